@@ -1,0 +1,32 @@
+# rockbounce: two commands on a fresh Debian 12 machine — `make demo` and `make test`.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+STAMP := $(VENV)/.installed
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+DEMO_DIR ?= demo-output
+
+.PHONY: setup test demo clean-demo
+
+# Idempotent: installs yade (Debian) when missing, python3-venv when needed, the venv and the package.
+setup: $(STAMP)
+	@command -v yade >/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y yade; }
+	@yade --version >/dev/null
+
+$(STAMP): pyproject.toml
+	@python3 -m venv --help >/dev/null 2>&1 && python3 -c "import ensurepip" 2>/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y python3-venv; }
+	@[ -x $(PY) ] || python3 -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+test: setup
+	$(PY) -m pytest -q
+
+# A small real campaign at the default fidelity, a surrogate trained on it, a prediction.
+demo: setup
+	$(PY) -m rockbounce.demo --out $(DEMO_DIR)
+
+clean-demo:
+	rm -rf $(DEMO_DIR)

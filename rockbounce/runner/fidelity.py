@@ -1,0 +1,117 @@
+"""Named fidelity levels of the YADE scene: every numerical choice, explicit.
+
+A level is a set of settings passed verbatim to ``scene.py`` and recorded with
+every result. The physics (materials, element sizes relative to the block, support
+length) is the thesis' at every level but ``smoke``; the levels differ in the
+numerics: time step, contact detection, membrane extent and sampling.
+
+Settings (lengths relative to the block radius R unless a unit is given):
+    cell_ratio            R / grid spacing (thesis: 5.2)
+    element_radius_ratio  R / node and connection radius (thesis: 20)
+    half_extent_t         membrane half-length along the incident tangent t, in R
+    half_extent_b         membrane half-width across t, in R
+    slide_allowance       extra membrane length along +t per unit of expected slide
+                          (|vt_in| x contact_time_scale x sqrt(R)), 0 to disable
+    contact_time_scale    s/m^0.5, expected contact duration ~ scale * sqrt(R)
+    support_length        m, length of the vertical supports (thesis: 2 m)
+    self_contacts         detect contacts between membrane elements (thesis: yes)
+    dt                    "stable" (safety x critical estimate) or a fixed value in s
+    dt_safety             fraction of the critical time step when dt = "stable"
+    sample_period         s, how often the block is sampled and end conditions checked
+    max_time              s, simulated time after which the run is "not_separated"
+    separation_hold       s, how long the block must be free and moving away
+    contact_force_fraction  a contact pushing with less than this x the peak force
+                          has ended (a block rolling off a weightless membrane)
+    initial_gap_ratio     gap between block and membrane at the start, in R
+    energy_growth_limit   block kinetic energy / input energy that flags "unstable"
+    track_energy          let YADE book energies (costs a little)
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+
+from rockbounce.space import ParameterError
+
+_COMMON = {
+    "cell_ratio": 5.2,
+    "element_radius_ratio": 20.0,
+    "support_length": 2.0,
+    "max_time": 0.5,
+    "separation_hold": 2e-3,
+    "initial_gap_ratio": 0.02,
+    "energy_growth_limit": 1.5,
+    "contact_force_fraction": 0.01,
+    "track_energy": True,
+}
+
+LEVELS = MappingProxyType({
+    # The published configuration: 25 x 25 corner nodes (24 x 24 cells of R/5.2),
+    # dt = 1e-7 s, contacts detected between all membrane elements.
+    "thesis": MappingProxyType({
+        **_COMMON,
+        "half_extent_t": 12 / 5.2,
+        "half_extent_b": 12 / 5.2,
+        "slide_allowance": 0.0,
+        "contact_time_scale": 0.12,
+        "self_contacts": True,
+        "dt": 1e-7,
+        "dt_safety": 1.0,
+        "sample_period": 1e-5,
+    }),
+    # The default: same physics, block-membrane contacts only, dt from the stability
+    # limit, membrane stretched along the expected slide.
+    "lean": MappingProxyType({
+        **_COMMON,
+        "half_extent_t": 12 / 5.2,
+        "half_extent_b": 12 / 5.2,
+        "slide_allowance": 1.0,
+        "contact_time_scale": 0.12,
+        "self_contacts": False,
+        "dt": "stable",
+        "dt_safety": 0.25,
+        "sample_period": 1e-4,
+    }),
+    # Tests only: seconds a run, physics not converged, never used for training.
+    "smoke": MappingProxyType({
+        **_COMMON,
+        "half_extent_t": 1.2,
+        "half_extent_b": 1.2,
+        "slide_allowance": 0.0,
+        "contact_time_scale": 0.12,
+        "self_contacts": False,
+        "dt": "stable",
+        "dt_safety": 0.5,
+        "sample_period": 2e-4,
+        "max_time": 0.3,
+        "track_energy": False,
+    }),
+})
+DEFAULT_LEVEL = "lean"
+
+
+def level_settings(name: str, **overrides) -> dict:
+    """The settings of level ``name`` with ``overrides`` applied (unknown keys refused)."""
+    if name not in LEVELS:
+        raise ParameterError("fidelity", name, f"one of {sorted(LEVELS)}")
+    settings = dict(LEVELS[name])
+    unknown = sorted(set(overrides) - set(settings))
+    if unknown:
+        raise ParameterError(unknown[0], overrides[unknown[0]], f"one of the fidelity settings {sorted(settings)}")
+    settings.update(overrides)
+    return settings
+
+
+def scene_settings(settings: dict, radius: float, velocity: float, angle: float) -> dict:
+    """Settings for one impact: the membrane stretched and shifted along the slide.
+
+    The block slides at most |vt_in| x contact_time along +t, so the membrane gets
+    that much extra length on the +t side (``offset_t`` shifts its centre, in R).
+    """
+    scene = dict(settings)
+    slide = velocity * math.cos(math.radians(angle)) * settings["contact_time_scale"] * math.sqrt(radius)
+    extra = settings["slide_allowance"] * slide / radius
+    scene["half_extent_t"] = settings["half_extent_t"] + extra / 2
+    scene["offset_t"] = extra / 2
+    return scene

@@ -1,0 +1,476 @@
+"""One block impact on the embankment-face membrane, run INSIDE YADE.
+
+Usage: ``yade -n -x scene.py INPUT.json OUTPUT.json``
+
+This is the only file of rockbounce that imports yade. It reads one impact and
+its fidelity settings from INPUT.json, builds the "profilometer" membrane of
+La Porta (2019, sections 6-8, Appendix B): grid nodes on a square grid of spacing
+R/cell_ratio with a centre node in every cell, grid connections along the edges
+and to the centres, four PFacets per cell, every node clumped to a vertical
+support on the impact side (so the supports work in tension) whose far end is
+fixed; edge nodes fixed; no gravity. The block is a sphere. The result (see
+``rockbounce.space.OUTPUTS``) is written to OUTPUT.json.
+
+Frame: the membrane lies in the x-z plane at y = 0, the outward normal n is +y,
+the incident tangential direction t is +x, and a positive omega is the rolling
+sense toward +t: angular velocity = omega * (n x t) = -omega * z.
+
+Everything here runs on YADE's own Python (Debian's /usr/bin/python3); only the
+standard library, numpy and yade are imported.
+"""
+
+import builtins
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import yade
+from yade import O, utils
+from yade.gridpfacet import gridConnection, gridNode, pfacet
+from yade.wrapper import (
+    Bo1_GridConnection_Aabb,
+    Bo1_PFacet_Aabb,
+    Bo1_Sphere_Aabb,
+    CohFrictMat,
+    ForceResetter,
+    FrictMat,
+    Ig2_GridConnection_GridConnection_GridCoGridCoGeom,
+    Ig2_GridConnection_PFacet_ScGeom,
+    Ig2_GridNode_GridNode_GridNodeGeom6D,
+    Ig2_PFacet_PFacet_ScGeom,
+    Ig2_Sphere_GridConnection_ScGridCoGeom,
+    Ig2_Sphere_PFacet_ScGridCoGeom,
+    Ig2_Sphere_Sphere_ScGeom,
+    InelastCohFrictMat,
+    InsertionSortCollider,
+    InteractionLoop,
+    Ip2_2xInelastCohFrictMat_InelastCohFrictPhys,
+    Ip2_CohFrictMat_CohFrictMat_CohFrictPhys,
+    Ip2_FrictMat_FrictMat_FrictPhys,
+    Ip2_WireMat_WireMat_WirePhys,
+    Law2_GridCoGridCoGeom_FrictPhys_CundallStrack,
+    Law2_ScGeom6D_CohFrictPhys_CohesionMoment,
+    Law2_ScGeom6D_InelastCohFrictPhys_CohesionMoment,
+    Law2_ScGeom_FrictPhys_CundallStrack,
+    Law2_ScGeom_WirePhys_WirePM,
+    Law2_ScGridCoGeom_FrictPhys_CundallStrack,
+    NewtonIntegrator,
+    PyRunner,
+    WireMat,
+)
+
+PROCESS_START = time.time()  # the wall-clock limit counts YADE's start-up and the building
+
+# Group masks. Two bodies may touch when their masks share a bit; bodies with the
+# same mask never touch when that mask shares a bit with avoidSelfInteractionMask.
+MEMBRANE_MASK = 1  # nodes, connections and PFacets of the face
+SUPPORT_MASK = 2  # vertical support elements: touch nothing
+BLOCK_MASK = 1 | 4  # touches the membrane only
+# The thesis scripts: edge connections mask 1, centre connections mask 4,
+# PFacets and nodes the default 1, only supports (2) avoided -> membrane
+# self-contacts everywhere.
+THESIS_CENTRE_MASK = 4
+
+
+def material_parameters(support, overrides):
+    """Material parameters of Appendix B (Table 12 elastic, Table 13 elasto-plastic).
+
+    Where the thesis' tables and its scripts (Appendix C) differ, the scripts are
+    followed, since they produced the published figures.
+    """
+    phi = math.radians(20.0)
+    if support == "elastic":
+        params = {
+            "node": dict(young=4e7, poisson=0.3, density=3500.0, frictionAngle=phi),
+            "connection": dict(young=4e7, poisson=0.3, density=1.0, frictionAngle=phi),
+            "pfacet": dict(young=4e7, poisson=0.3, density=2650.0, frictionAngle=phi),
+            "block": dict(young=4e7, poisson=0.3, frictionAngle=phi),
+            "support": dict(
+                young=2e8, poisson=0.3, density=3500.0, frictionAngle=phi,
+                strainStressValues=[(0.001923, 38461.54), (0.15, 3.0e6), (0.35, 7.0e6), (0.45, 9.0e6)],
+            ),
+        }
+    else:
+        params = {
+            "node": dict(young=4e7, poisson=0.3, density=4500.0, frictionAngle=phi),
+            "connection": dict(young=4e7, poisson=0.3, density=1.0, frictionAngle=phi),
+            "pfacet": dict(young=4e7, poisson=0.2, density=1500.0, frictionAngle=math.radians(30.0)),
+            "block": dict(young=4e7, poisson=0.3, frictionAngle=phi),
+            "support": dict(
+                poisson=0.3, frictionAngle=phi, density=4500.0,
+                epsilonMaxTension=17.0, epsilonMaxCompression=17.0,
+                sigmaCompression=3.5e7, sigmaTension=1.0,
+                compressionModulus=1e7, tensionModulus=1.5e6,
+                creepTension=1.0, creepBending=0.5, creepTwist=0.5,
+                unloadTension=10.0, unloadBending=1.0, unloadTwist=1.0,
+                shearCohesion=1.0, nuBending=1.0, nuTwist=1.0,
+            ),
+        }
+    for element, values in (overrides or {}).items():
+        params[element].update(values)
+    return params
+
+
+class Membrane:
+    """Builds the membrane and its supports; keeps the ids needed afterwards."""
+
+    def __init__(self, radius, support, pfacets, fidelity, materials):
+        self.radius = radius
+        self.support = support
+        self.fidelity = fidelity
+        spacing = radius / fidelity["cell_ratio"]
+        self.element_radius = radius / fidelity["element_radius_ratio"]
+        # Cells in each direction: half-extents in block radii along t (x) and across (z).
+        self.cells_x = 2 * max(1, int(math.ceil(fidelity["half_extent_t"] * radius / spacing)))
+        self.cells_z = 2 * max(1, int(math.ceil(fidelity["half_extent_b"] * radius / spacing)))
+        self.spacing = spacing
+        self.offset_t = fidelity.get("offset_t", 0.0) * radius  # membrane centre shifted along +t
+        self.materials = materials
+        self.node_ids = []
+        self.support_ids = []
+        self.pfacet_ids = []
+        self._build(pfacets)
+
+    def _position(self, i, j, centre=False):
+        shift = 0.5 if centre else 0.0
+        x = (i + shift - self.cells_x / 2) * self.spacing + self.offset_t
+        z = (j + shift - self.cells_z / 2) * self.spacing
+        return x, z
+
+    def _node(self, x, z, edge):
+        thesis_masks = self.fidelity["self_contacts"]
+        node = O.bodies.append(gridNode((x, 0.0, z), self.element_radius, wire=False, fixed=False,
+                                        material="node", color=(0.9, 0.2, 0.1)))
+        if not thesis_masks:
+            O.bodies[node].groupMask = MEMBRANE_MASK
+        self.node_ids.append(node)
+        foot_y = 2.0 * self.element_radius
+        anchor_y = self.fidelity["support_length"]
+        if self.support == "elastic":
+            foot = O.bodies.append(utils.sphere((x, foot_y, z), self.element_radius, wire=True,
+                                                fixed=False, material="support", mask=SUPPORT_MASK))
+            anchor = O.bodies.append(utils.sphere((x, anchor_y, z), self.element_radius, wire=True,
+                                                  fixed=True, material="support", mask=SUPPORT_MASK))
+            utils.createInteraction(foot, anchor)
+        else:
+            foot = O.bodies.append(gridNode((x, foot_y, z), self.element_radius, wire=True, fixed=False,
+                                            material="support"))
+            anchor = O.bodies.append(gridNode((x, anchor_y, z), self.element_radius, wire=True, fixed=True,
+                                              material="support"))
+            O.bodies[foot].groupMask = SUPPORT_MASK
+            O.bodies[anchor].groupMask = SUPPORT_MASK
+            O.bodies.append(gridConnection(foot, anchor, self.element_radius, wire=True,
+                                           material="connection", mask=SUPPORT_MASK))
+        clump = O.bodies.clump([foot, node])
+        # Edge supports fixed; inner clumps translate but do not rotate (thesis s.8).
+        # The elastic model also blocks the in-plane motion (thesis s.7).
+        if edge:
+            O.bodies[clump].state.blockedDOFs = "xyzXYZ"
+        elif self.support == "elastic":
+            O.bodies[clump].state.blockedDOFs = "xzXYZ"
+        else:
+            O.bodies[clump].state.blockedDOFs = "XYZ"
+        self.support_ids.append(clump)
+        return node
+
+    def _build(self, pfacets):
+        nx, nz = self.cells_x, self.cells_z
+        thesis_masks = self.fidelity["self_contacts"]
+        edge_mask = MEMBRANE_MASK
+        centre_mask = THESIS_CENTRE_MASK if thesis_masks else MEMBRANE_MASK
+        corner = {}
+        centre = {}
+        for i in range(nx + 1):
+            for j in range(nz + 1):
+                x, z = self._position(i, j)
+                corner[i, j] = self._node(x, z, edge=i in (0, nx) or j in (0, nz))
+        for i in range(nx):
+            for j in range(nz):
+                x, z = self._position(i, j, centre=True)
+                centre[i, j] = self._node(x, z, edge=False)
+        r = self.element_radius
+        for i in range(nx + 1):
+            for j in range(nz + 1):
+                if j < nz:
+                    O.bodies.append(gridConnection(corner[i, j], corner[i, j + 1], r, material="connection",
+                                                   mask=edge_mask))
+                if i < nx:
+                    O.bodies.append(gridConnection(corner[i, j], corner[i + 1, j], r, material="connection",
+                                                   mask=edge_mask))
+        for (i, j), c in centre.items():
+            for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                O.bodies.append(gridConnection(c, corner[i + di, j + dj], r, material="connection",
+                                               mask=centre_mask))
+        if pfacets:
+            for (i, j), c in centre.items():
+                ring = [corner[i, j], corner[i + 1, j], corner[i + 1, j + 1], corner[i, j + 1]]
+                for k in range(4):
+                    facet = O.bodies.append(pfacet(ring[k], ring[(k + 1) % 4], c, wire=False, material="pfacet"))
+                    if not thesis_masks:
+                        O.bodies[facet].groupMask = MEMBRANE_MASK
+                    self.pfacet_ids.append(facet)
+        self.corner = corner
+        self.centre = centre
+
+
+def build_engines(support, self_contacts):
+    ig2 = [
+        Ig2_Sphere_Sphere_ScGeom(),
+        Ig2_GridNode_GridNode_GridNodeGeom6D(),
+        Ig2_Sphere_GridConnection_ScGridCoGeom(),
+        Ig2_Sphere_PFacet_ScGridCoGeom(),
+    ]
+    law2 = [
+        Law2_ScGeom6D_CohFrictPhys_CohesionMoment(),
+        Law2_ScGeom_FrictPhys_CundallStrack(),
+        Law2_ScGridCoGeom_FrictPhys_CundallStrack(),
+    ]
+    if self_contacts:  # the membrane's own elements touching each other (thesis)
+        ig2 += [Ig2_GridConnection_GridConnection_GridCoGridCoGeom(), Ig2_GridConnection_PFacet_ScGeom(),
+                Ig2_PFacet_PFacet_ScGeom()]
+        law2 += [Law2_GridCoGridCoGeom_FrictPhys_CundallStrack()]
+    ip2 = [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True, setCohesionOnNewContacts=False),
+           Ip2_FrictMat_FrictMat_FrictPhys()]
+    if support == "elastic":
+        ip2.append(Ip2_WireMat_WireMat_WirePhys())
+        law2.append(Law2_ScGeom_WirePhys_WirePM())
+    else:
+        ip2.append(Ip2_2xInelastCohFrictMat_InelastCohFrictPhys())
+        law2.append(Law2_ScGeom6D_InelastCohFrictPhys_CohesionMoment())
+    collider = InsertionSortCollider([Bo1_PFacet_Aabb(), Bo1_Sphere_Aabb(), Bo1_GridConnection_Aabb()])
+    collider.avoidSelfInteractionMask = SUPPORT_MASK if self_contacts else (MEMBRANE_MASK | SUPPORT_MASK)
+    O.engines = [
+        ForceResetter(),
+        collider,
+        InteractionLoop(ig2, ip2, law2),
+        NewtonIntegrator(gravity=(0, 0, 0), damping=0.01, label="newton"),
+    ]
+
+
+def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfacet_young):
+    """Critical time step of the assembled scene [s].
+
+    Gershgorin bound on the largest eigenfrequency of the mass-spring network:
+    omega_max^2 <= max_i 2 K_i / m_i, with K_i the sum of the normal stiffnesses of
+    body i's interactions, plus the stiffness of a block contact (the block against a
+    PFacet/connection of radius ``element_radius``), so dt_crit >= min_i sqrt(2 m_i / K_i).
+    The block itself is checked against the same contact stiffness.
+    """
+    k_contact = 2.0 * block_young * block_radius * pfacet_young * element_radius / (
+        block_young * block_radius + pfacet_young * element_radius)
+    stiffness = {}
+    for inter in O.interactions:
+        if not inter.isReal:
+            continue
+        phys = inter.phys
+        k = getattr(phys, "kn", 0.0) or 0.0
+        for attr in ("knT", "knC", "kUnload", "kTUnld"):
+            k = max(k, getattr(phys, attr, 0.0) or 0.0)
+        for body_id in (inter.id1, inter.id2):
+            body = O.bodies[body_id]
+            owner = body.clumpId if body.isClumpMember else body_id
+            stiffness[owner] = stiffness.get(owner, 0.0) + k
+    best = math.inf
+    for owner, k in stiffness.items():
+        state = O.bodies[owner].state
+        if state.blockedDOFs == "xyzXYZ" or not O.bodies[owner].dynamic:
+            continue
+        k_total = k + k_contact
+        best = min(best, math.sqrt(2.0 * state.mass / k_total))
+    best = min(best, math.sqrt(2.0 * O.bodies[block_id].state.mass / (4.0 * k_contact)))
+    return best
+
+
+def face_components(vel, angvel):
+    """(vn, vt, omega) in the face frame: n = +y, t = +x, rolling axis n x t = -z."""
+    return vel[1], vel[0], -angvel[2]
+
+
+class ImpactMonitor:
+    """Samples the block every few steps and stops the run when the impact is over.
+
+    Stops with ``status``: ok (separated and moving away for ``separation_hold``
+    seconds), no_contact, not_separated (``max_time`` reached), unstable (NaN,
+    kinetic energy growing past ``energy_growth_limit`` x the input, or the block
+    through the membrane), or timeout (wall-clock or step limit).
+    """
+
+    def __init__(self, block, mass, inertia, energy_in, approach_time, settings, wall_limit, step_limit):
+        self.block, self.mass, self.inertia, self.energy_in = block, mass, inertia, energy_in
+        self.approach_time = approach_time
+        self.settings = settings
+        self.wall_limit, self.step_limit = wall_limit, step_limit
+        self.status, self.message = None, ""
+        self.t_first = self.t_last_contact = self.y_first = self.t_y_min = None
+        self.y_min = math.inf
+        self.force_max = 0.0
+
+    def stop(self, status, message=""):
+        self.status, self.message = status, message
+        O.pause()
+
+    def sample(self):
+        state = O.bodies[self.block].state
+        pos, vel, angvel = state.pos, state.vel, state.angVel
+        now = O.time
+        if not all(math.isfinite(v) for v in (pos[0], pos[1], vel[0], vel[1], angvel[2])):
+            return self.stop("unstable", "NaN in the block state at t=%.6g s" % now)
+        force = O.forces.f(self.block).norm()
+        # Touching without pushing (a block rolling off a weightless membrane) is not contact.
+        in_contact = (force > self.settings["contact_force_fraction"] * self.force_max
+                      and any(i.isReal for i in O.bodies[self.block].intrs()))
+        if in_contact:
+            self.force_max = max(self.force_max, force)
+            if self.t_first is None:
+                self.t_first, self.y_first = now, pos[1]
+            self.t_last_contact = now
+        if self.t_first is not None and pos[1] < self.y_min:
+            self.y_min, self.t_y_min = pos[1], now
+        kinetic = 0.5 * self.mass * vel.squaredNorm() + 0.5 * self.inertia * angvel.squaredNorm()
+        settings = self.settings
+        if kinetic > settings["energy_growth_limit"] * self.energy_in:
+            return self.stop("unstable", "block kinetic energy grew to %.3g x its initial value at t=%.6g s"
+                             % (kinetic / self.energy_in, now))
+        if self.t_first is not None and pos[1] < -settings["support_length"]:
+            return self.stop("unstable", "block passed through the membrane at t=%.6g s" % now)
+        if self.t_first is None and now > 3.0 * self.approach_time + settings["separation_hold"]:
+            return self.stop("no_contact", "no contact after %.6g s" % now)
+        if (self.t_first is not None and not in_contact and vel[1] > 0
+                and now - self.t_last_contact >= settings["separation_hold"]):
+            return self.stop("ok")
+        if now >= settings["max_time"]:
+            return self.stop("not_separated", "block still in contact or not moving away at t=%.6g s" % now)
+        if time.time() - PROCESS_START > self.wall_limit:
+            return self.stop("timeout", "wall-clock limit of %.6g s reached at t=%.6g s" % (self.wall_limit, now))
+        if self.step_limit is not None and O.iter >= self.step_limit:
+            return self.stop("timeout", "step limit of %d reached at t=%.6g s" % (self.step_limit, now))
+
+
+def run(spec):
+    impact = spec["impact"]
+    fid = spec["fidelity"]
+    settings = fid["settings"]
+    radius = impact["radius"]
+    speed = impact["velocity"]
+    angle = math.radians(impact["angle"])
+    omega = impact["omega"]
+    density = impact["density"]
+    support = spec["support"]
+    use_pfacets = spec["pfacets"]
+    params = material_parameters(support, spec.get("materials"))
+    element_radius = radius / settings["element_radius_ratio"]
+    if support == "elastic":
+        params["support"]["diameter"] = 2.0 * element_radius  # wire diameter 2 r (Appendix C)
+    O.reset()
+    add_materials(params, support, density)
+    build_engines(support, settings["self_contacts"])
+    membrane = Membrane(radius, support, use_pfacets, settings, O.materials)
+    # Block: starts just clear of the membrane, aimed at the central node.
+    gap = settings["initial_gap_ratio"] * radius
+    y0 = radius + element_radius + gap
+    vn_in = -speed * math.sin(angle)
+    vt_in = speed * math.cos(angle)
+    # Move the start back along the trajectory so that the first touch happens at x=0.
+    x0 = -gap / math.tan(angle) if angle < math.pi / 2 - 1e-12 else 0.0
+    block = O.bodies.append(utils.sphere((x0, y0, 0.0), radius, material="block", mask=BLOCK_MASK,
+                                         color=(0.2, 0.4, 0.9)))
+    O.bodies[block].state.vel = (vt_in, vn_in, 0.0)
+    O.bodies[block].state.angVel = (0.0, 0.0, -omega)
+    mass = O.bodies[block].state.mass
+    inertia = 0.4 * mass * radius ** 2
+    energy_in = 0.5 * mass * speed ** 2 + 0.5 * inertia * omega ** 2
+
+    # One step with dt ~ 0 creates the cohesive links, then the time step is chosen.
+    O.dt = 1e-12
+    O.step()
+    dt_mode = settings["dt"]
+    dt_estimate = stable_dt_estimate(block, radius, params["block"]["young"], element_radius,
+                                     params["pfacet"]["young"])
+    if dt_mode == "stable":
+        dt = settings["dt_safety"] * dt_estimate
+    else:
+        dt = float(dt_mode)
+    dt *= spec.get("dt_factor", 1.0)
+    O.dt = dt
+    O.trackEnergy = bool(settings.get("track_energy", True))
+
+    monitor = ImpactMonitor(block, mass, inertia, energy_in, gap / max(abs(vn_in), 1e-9), settings,
+                            wall_limit=spec.get("wall_limit", math.inf), step_limit=spec.get("max_steps"))
+    period = max(1, int(round(settings["sample_period"] / dt)))
+    builtins.rockbounce_sample = monitor.sample  # PyRunner commands run in YADE's namespace
+    O.engines = O.engines + [PyRunner(iterPeriod=period, command="rockbounce_sample()")]
+    start = time.time()
+    O.run()
+    O.wait()
+    wall = time.time() - start
+    status, message = monitor.status, monitor.message
+    t_first = monitor.t_first
+
+    state = O.bodies[block].state
+    vn_out, vt_out, omega_out = face_components(state.vel, state.angVel)
+    result = {
+        "status": status,
+        "message": message,
+        "vn_in": vn_in,
+        "vt_in": vt_in,
+        "omega_in": omega,
+        "vn_out": vn_out,
+        "vt_out": vt_out,
+        "omega_out": omega_out,
+        "energy_in": energy_in,
+        "force_max": monitor.force_max if t_first is not None else math.nan,
+        "penetration_max": (monitor.y_first - monitor.y_min) if t_first is not None else math.nan,
+        "contact_duration": (monitor.t_last_contact - t_first) if t_first is not None else math.nan,
+        "time_to_max_penetration": (monitor.t_y_min - t_first) if t_first is not None else math.nan,
+        "wall_time": wall,
+        "steps": O.iter,
+        "dt": dt,
+        "dt_estimate": dt_estimate,
+        "n_bodies": len(O.bodies),
+        "n_interactions": sum(1 for i in O.interactions if i.isReal),
+        "yade_version": yade.config.version,
+        "mass": mass,
+        "membrane_cells": [membrane.cells_x, membrane.cells_z],
+    }
+    energy_out = 0.5 * mass * state.vel.squaredNorm() + 0.5 * inertia * state.angVel.squaredNorm()
+    result["energy_out"] = energy_out
+    if O.trackEnergy:
+        terms = dict(O.energy.items())
+        result["energy_terms"] = {k: float(v) for k, v in terms.items()}
+        result["energy_plastic"] = float(terms.get("plastDissip", 0.0))
+    result["energy_membrane"] = float(utils.kineticEnergy() - energy_out)
+    return result
+
+
+def add_materials(params, support, block_density):
+    O.materials.append(CohFrictMat(normalCohesion=3e100, shearCohesion=3e100, momentRotationLaw=False,
+                                   label="node", **params["node"]))
+    O.materials.append(CohFrictMat(normalCohesion=3e100, shearCohesion=3e100, momentRotationLaw=False,
+                                   label="connection", **params["connection"]))
+    O.materials.append(FrictMat(label="pfacet", **params["pfacet"]))
+    O.materials.append(FrictMat(density=block_density, label="block", **params["block"]))
+    if support == "elastic":
+        O.materials.append(WireMat(isDoubleTwist=False, label="support", **params["support"]))
+    else:
+        O.materials.append(InelastCohFrictMat(label="support", **params["support"]))
+
+
+def main(argv):
+    input_path, output_path = argv[1], argv[2]
+    with open(input_path) as handle:
+        spec = json.load(handle)
+    try:
+        result = run(spec)
+    except Exception as error:  # reported as a crashed run, with the reason
+        import traceback
+        result = {"status": "crashed", "message": "%s: %s" % (type(error).__name__, error),
+                  "traceback": traceback.format_exc()}
+    with open(output_path + ".tmp", "w") as handle:
+        json.dump(result, handle, allow_nan=True)
+    os.replace(output_path + ".tmp", output_path)
+
+
+main(sys.argv)

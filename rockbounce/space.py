@@ -1,0 +1,135 @@
+"""The impact parameter space and the output variables: names, units, bounds.
+
+This module is the one source of truth for every name that crosses a module
+boundary: the sampler draws in ``DOMAIN``, the runner validates against
+``PHYSICAL_LIMITS``, the dataset writes ``INPUTS`` and ``OUTPUTS`` with their
+units and long names, the surrogate and the API read them back.
+
+Conventions (face frame): ``n`` is the outward normal of the embankment face,
+``t`` the tangential direction of the incident velocity (at normal incidence the
+scene's fixed in-plane axis), the angle is measured between the incident
+trajectory and the face (90 deg = normal impact), and a positive ``omega`` is the
+rolling sense toward +t, i.e. the angular velocity vector is ``omega * (n x t)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Mapping
+
+
+class ParameterError(ValueError):
+    """An input outside its allowed range; the message names the field and the range."""
+
+    def __init__(self, field: str, value, allowed: str):
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field}={value!r} is invalid: allowed {allowed}")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One impact parameter with its units and a closed or half-open range [low, high]."""
+
+    name: str
+    units: str
+    long_name: str
+    low: float
+    high: float
+    low_inclusive: bool = True
+    high_inclusive: bool = True
+
+    def describe(self) -> str:
+        left = "[" if self.low_inclusive else "("
+        right = "]" if self.high_inclusive else ")"
+        return f"{left}{self.low:g}, {self.high:g}{right} {self.units}".rstrip()
+
+    def contains(self, value: float) -> bool:
+        above = value >= self.low if self.low_inclusive else value > self.low
+        below = value <= self.high if self.high_inclusive else value < self.high
+        return above and below
+
+    def check(self, value) -> float:
+        """Return ``value`` as a float or raise ParameterError naming this field."""
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(self.name, value, f"a number in {self.describe()}") from None
+        if not math.isfinite(number) or not self.contains(number):
+            raise ParameterError(self.name, value, self.describe())
+        return number
+
+
+# The campaign domain: the thesis' Table 7 ranges, with both spin senses.
+DOMAIN: dict[str, Parameter] = {
+    "radius": Parameter("radius", "m", "block radius", 0.3, 2.0),
+    "velocity": Parameter("velocity", "m/s", "incident speed |v_in|", 5.0, 25.0),
+    "angle": Parameter("angle", "degree", "angle between trajectory and face (90 = normal)", 10.0, 90.0),
+    "omega": Parameter("omega", "rad/s", "incident spin, positive = rolling toward +t", -30.0, 30.0),
+}
+INPUT_NAMES: tuple[str, ...] = tuple(DOMAIN)
+
+# What a single simulation accepts: physically meaningful, wider than the domain.
+PHYSICAL_LIMITS: dict[str, Parameter] = {
+    "radius": replace(DOMAIN["radius"], low=0.0, high=10.0, low_inclusive=False),
+    "velocity": replace(DOMAIN["velocity"], low=0.0, high=100.0, low_inclusive=False),
+    "angle": replace(DOMAIN["angle"], low=0.0, high=90.0, low_inclusive=False),
+    "omega": replace(DOMAIN["omega"], low=-500.0, high=500.0),
+    "density": Parameter("density", "kg/m3", "block density", 100.0, 20000.0),
+}
+
+DEFAULT_DENSITY = 2650.0  # kg/m3, the thesis' block
+SUPPORT_LAWS = ("elastoplastic", "elastic")
+STATUSES = ("ok", "no_contact", "not_separated", "unstable", "timeout", "crashed")
+
+
+def validate_impact(values: Mapping[str, object], limits: Mapping[str, Parameter] = PHYSICAL_LIMITS) -> dict[str, float]:
+    """Check an impact's inputs against ``limits``; unknown names are refused.
+
+    Returns a new dict of floats; raises ParameterError naming the first bad field.
+    """
+    unknown = sorted(set(values) - set(limits))
+    if unknown:
+        raise ParameterError(unknown[0], values[unknown[0]], f"one of the fields {sorted(limits)}")
+    return {name: limits[name].check(value) for name, value in values.items()}
+
+
+@dataclass(frozen=True)
+class Output:
+    """One output variable of a run, as stored and as learnt."""
+
+    name: str
+    units: str
+    long_name: str
+
+
+_OUTPUT_TABLE = [
+    ("vn_in", "m/s", "incident normal velocity (n outward, negative toward the face)"),
+    ("vt_in", "m/s", "incident tangential velocity"),
+    ("vn_out", "m/s", "rebound normal velocity"),
+    ("vt_out", "m/s", "rebound tangential velocity"),
+    ("omega_in", "rad/s", "incident spin about n x t"),
+    ("omega_out", "rad/s", "rebound spin about n x t"),
+    ("Rn", "1", "normal restitution coefficient |vn_out / vn_in|"),
+    ("Rt", "1", "tangential restitution coefficient vt_out / vt_in (NaN when vt_in ~ 0)"),
+    ("vn_out_ratio", "1", "vn_out / |v_in|"),
+    ("vt_out_ratio", "1", "vt_out / |v_in|"),
+    ("RTE", "1", "total kinetic energy out / in, rotation included"),
+    ("R_omega", "1", "omega_out / omega_in (NaN when omega_in = 0)"),
+    ("force_max", "N", "peak contact force on the block"),
+    ("penetration_max", "m", "block displacement along -n past first contact"),
+    ("contact_duration", "s", "first contact to separation"),
+    ("time_to_max_penetration", "s", "first contact to maximum penetration"),
+    ("energy_in", "J", "block kinetic energy before impact"),
+    ("energy_out", "J", "block kinetic energy after impact"),
+    ("energy_plastic", "J", "energy dissipated in plastic support and friction work (YADE tracker)"),
+    ("energy_membrane", "J", "elastic and kinetic energy left in the membrane at the end"),
+    ("wall_time", "s", "wall-clock time of the YADE process"),
+    ("steps", "1", "time steps integrated"),
+    ("dt", "s", "time step"),
+    ("n_bodies", "1", "bodies in the scene"),
+    ("n_interactions", "1", "interactions at the end of the run"),
+]
+OUTPUTS: dict[str, Output] = {name: Output(name, units, long) for name, units, long in _OUTPUT_TABLE}

@@ -1,0 +1,96 @@
+"""The YADE backend on tiny real scenes (smoke fidelity): no mocks of YADE."""
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from rockbounce.runner import level_settings, restitution, simulate
+from rockbounce.space import OUTPUTS, ParameterError
+
+pytestmark = pytest.mark.yade
+SMOKE = dict(fidelity="smoke", timeout=300)
+
+
+@pytest.fixture(scope="module")
+def normal_impact():
+    return simulate(0.3, 8.0, 90.0, 0.0, **SMOKE)
+
+
+def test_normal_impact_without_spin_is_symmetric(normal_impact):
+    result = normal_impact
+    assert result.status == "ok", result.message + result.stderr_tail
+    vn_in = abs(result.vn_in)
+    assert result.vn_out > 0  # the block leaves the face
+    assert abs(result.vt_out) <= 0.02 * vn_in
+    assert abs(result.omega_out) * 0.3 <= 0.02 * vn_in  # rim speed of the spin
+    assert math.isnan(result.Rt)  # undefined at normal incidence ...
+    assert abs(result.vt_out_ratio) <= 0.02  # ... while the ratio always exists
+    assert 0 < result.Rn < 1 and 0 < result.RTE < 1
+
+
+def test_result_schema_is_complete(normal_impact):
+    flat = normal_impact.to_dict()
+    for name in OUTPUTS:
+        assert name in flat, name
+    for name in ("status", "message", "radius", "velocity", "angle", "omega", "density", "support",
+                 "pfacets", "fidelity", "yade_version", "rockbounce_version", "host", "start_time"):
+        assert name in flat, name
+    assert flat["yade_version"].startswith("20")
+    assert flat["steps"] > 10 and flat["dt"] > 0 and flat["n_bodies"] > 100
+    assert flat["force_max"] > 0 and flat["penetration_max"] > 0
+    assert 0 < flat["time_to_max_penetration"] < flat["contact_duration"]
+
+
+def test_absurd_time_step_is_reported_unstable():
+    result = simulate(0.3, 8.0, 90.0, 0.0, dt_factor=40.0, **SMOKE)
+    assert result.status == "unstable", (result.status, result.message)
+    assert "Rn" not in result.outputs and math.isnan(result.to_dict()["Rn"])
+
+
+def test_too_short_timeout_is_reported():
+    result = simulate(0.3, 8.0, 90.0, 0.0, fidelity="smoke", timeout=0.5)
+    assert result.status == "timeout", (result.status, result.message)
+
+
+@pytest.mark.parametrize("field, kwargs", [
+    ("radius", dict(radius=-1.0)),
+    ("radius", dict(radius=float("nan"))),
+    ("angle", dict(angle=0.0)),
+    ("angle", dict(angle=95.0)),
+    ("velocity", dict(velocity=float("inf"))),
+    ("density", dict(density=0.0)),
+    ("support", dict(support="rubber")),
+    ("fidelity", dict(fidelity="ultra")),
+    ("dt_factor", dict(dt_factor=0.0)),
+    ("materials.block.young", dict(materials={"block": {"young": float("nan")}})),
+])
+def test_bad_input_is_refused_before_launch(monkeypatch, field, kwargs):
+    monkeypatch.setenv("ROCKBOUNCE_YADE", "/nonexistent/yade")  # a launch would fail differently
+    args = dict(radius=0.3, velocity=8.0, angle=90.0, omega=0.0) | kwargs
+    with pytest.raises(ParameterError) as error:
+        simulate(**args)
+    assert error.value.field == field
+    assert field in str(error.value)
+
+
+def test_unknown_fidelity_setting_is_refused():
+    with pytest.raises(ParameterError, match="dt_safety_typo"):
+        level_settings("lean", dt_safety_typo=1)
+
+
+def test_two_concurrent_runs_succeed():
+    with ThreadPoolExecutor(2) as pool:
+        results = list(pool.map(lambda v: simulate(0.3, v, 90.0, 0.0, **SMOKE), (6.0, 8.0)))
+    assert [r.status for r in results] == ["ok", "ok"], [r.message + r.stderr_tail for r in results]
+    assert results[0].penetration_max < results[1].penetration_max
+
+
+def test_restitution_at_normal_incidence_is_nan_free_where_defined():
+    raw = dict(vn_in=-10.0, vt_in=0.0, vn_out=2.0, vt_out=0.1, omega_in=0.0, omega_out=1.0,
+               energy_in=100.0, energy_out=5.0)
+    coefficients = restitution(raw, 0.5)
+    assert coefficients["Rn"] == pytest.approx(0.2)
+    assert math.isnan(coefficients["Rt"]) and math.isnan(coefficients["R_omega"])
+    assert coefficients["vt_out_ratio"] == pytest.approx(0.01)
+    assert coefficients["RTE"] == pytest.approx(0.05)
