@@ -38,6 +38,54 @@ def cmd_simulate(args) -> int:
     return 0 if result.status == "ok" else 3
 
 
+def cmd_campaign_run(args) -> int:
+    from rockbounce.campaign import run_campaign
+    from rockbounce.sampler import parse_fix, parse_range
+
+    fix = dict(parse_fix(text) for text in args.fix)
+    ranges = dict(parse_range(text) for text in args.range)
+    summary = run_campaign(args.store, n=args.n, seed=args.seed, fix=fix, ranges=ranges, fidelity=args.fidelity,
+                           support=args.support, pfacets=not args.no_pfacets, density=args.density,
+                           workers=args.workers, scheduler=args.scheduler, retry_failed=args.retry_failed,
+                           extend=args.extend, timeout=args.timeout, progress=not args.quiet)
+    _print_summary(summary)
+    return 0
+
+
+def cmd_campaign_status(args) -> int:
+    from rockbounce.dataset import Store
+
+    summary = Store.open(args.store).summary(workers=args.workers)
+    if args.json:
+        _print_json(summary)
+    else:
+        _print_summary(summary)
+    return 0
+
+
+def _print_summary(summary: dict) -> None:
+    for key, value in summary.items():
+        print(f"{key:>24}: {value}")
+
+
+def cmd_export(args) -> int:
+    from rockbounce.dataset import export_netcdf
+
+    export_netcdf(args.store, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 1") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not an integer >= 1")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     from rockbounce.runner import DEFAULT_LEVEL, LEVELS
 
@@ -58,7 +106,43 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--threads", type=int, default=1, help="OpenMP threads inside YADE")
     sim.add_argument("--json", action="store_true", help="print the full result as JSON")
     sim.set_defaults(handler=cmd_simulate)
+
+    campaign = commands.add_parser("campaign", help="Latin-hypercube campaigns of YADE impacts")
+    campaign_commands = campaign.add_subparsers(dest="campaign_command", required=True)
+    run = campaign_commands.add_parser("run", help="create or resume a campaign")
+    run.add_argument("--store", required=True, help="the campaign's HDF5 store (created if missing)")
+    run.add_argument("--n", type=_positive_int, help="design size of a new campaign")
+    run.add_argument("--seed", type=int, help="seed of the Latin hypercube of a new campaign")
+    run.add_argument("--extend", type=_positive_int, help="add N space-filling points to an existing campaign")
+    run.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE", help="pin a parameter")
+    run.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH", help="narrow a range")
+    run.add_argument("--fidelity", choices=sorted(LEVELS), help=f"default {DEFAULT_LEVEL} for a new campaign")
+    run.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
+    run.add_argument("--no-pfacets", action="store_true")
+    run.add_argument("--density", type=float, default=DEFAULT_DENSITY, help="block density [kg/m3]")
+    run.add_argument("--workers", type=_positive_int, help="runs at once (default: one per core)")
+    run.add_argument("--scheduler", help="address of a Dask scheduler, e.g. tcp://host:8786")
+    run.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    run.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit of one run [s]")
+    run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.set_defaults(handler=cmd_campaign_run)
+    status = campaign_commands.add_parser("status", help="counts by status, CPU time, ETA")
+    status.add_argument("store")
+    status.add_argument("--workers", type=_positive_int, default=1, help="workers assumed for the ETA")
+    status.add_argument("--json", action="store_true")
+    status.set_defaults(handler=cmd_campaign_status)
+
+    export = commands.add_parser("export", help="write a store as CF-1.8 NetCDF-4")
+    export.add_argument("store")
+    export.add_argument("output")
+    export.set_defaults(handler=cmd_export)
     return parser
+
+
+def _store_errors() -> tuple:
+    from rockbounce.dataset import NotAStoreError, StoreLockedError
+
+    return (NotAStoreError, StoreLockedError)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,6 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.handler(args)
     except ParameterError as error:
+        print(f"rockbounce {args.command}: {error}", file=sys.stderr)
+        return 2
+    except (FileExistsError, FileNotFoundError) as error:
+        print(f"rockbounce {args.command}: {error}", file=sys.stderr)
+        return 2
+    except _store_errors() as error:
         print(f"rockbounce {args.command}: {error}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,120 @@
+"""A campaign: Latin-hypercube design -> parallel YADE runs -> crash-safe store.
+
+The design is written to the store before any run starts; the launcher is the
+only writer and records each result as it arrives, so an interrupted campaign
+resumes from its store: finished runs are never re-run, failed ones only when
+asked (``retry_failed``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from rockbounce.dataset import Store
+from rockbounce.runner import level_settings
+from rockbounce.runner.pool import run_impacts
+from rockbounce.sampler import extend_design, latin_hypercube, narrow_space, space_from_dict, space_to_dict
+from rockbounce.space import DEFAULT_DENSITY, INPUT_NAMES, OUTPUTS, SUPPORT_LAWS, ParameterError
+
+PROVENANCE_KEYS = ("yade_version", "rockbounce_version", "fidelity", "host", "start_time")
+
+
+def record_of(result) -> dict:
+    """The store's record of one ImpactResult: outputs, status, message, provenance."""
+    record = {name: result.outputs.get(name, math.nan) for name in OUTPUTS}
+    record.update(status=result.status, message=result.message, stderr_tail=result.stderr_tail)
+    record.update({key: result.provenance.get(key, "") for key in PROVENANCE_KEYS})
+    return record
+
+
+def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float, space: dict) -> dict:
+    """The fixed settings recorded with a campaign (all runs share them)."""
+    if support not in SUPPORT_LAWS:
+        raise ParameterError("support", support, f"one of {list(SUPPORT_LAWS)}")
+    return {
+        "fidelity": fidelity,
+        "fidelity_settings": level_settings(fidelity),
+        "support": support,
+        "pfacets": bool(pfacets),
+        "density": float(density),
+        "space": space_to_dict(space),
+    }
+
+
+class Progress:
+    """One status line on stderr: done / failed / running and an ETA."""
+
+    def __init__(self, total: int, workers: int, stream=sys.stderr):
+        self.total, self.workers, self.stream = total, workers, stream
+        self.done = self.failed = self.running = 0
+        self.started = time.monotonic()
+
+    def start(self, _run) -> None:
+        self.running += 1
+        self.show()
+
+    def finish(self, ok: bool) -> None:
+        self.running -= 1
+        self.done += ok
+        self.failed += not ok
+        self.show()
+
+    def show(self) -> None:
+        finished = self.done + self.failed
+        elapsed = time.monotonic() - self.started
+        eta = elapsed / finished * (self.total - finished) if finished else math.nan
+        eta_text = "--" if math.isnan(eta) else time.strftime("%H:%M:%S", time.gmtime(eta))
+        self.stream.write(f"\r[{finished}/{self.total}] ok {self.done}  failed {self.failed}  "
+                          f"running {self.running}  ETA {eta_text} ")
+        self.stream.flush()
+
+
+def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, fix: dict | None = None,
+                 ranges: dict | None = None, fidelity: str | None = None, support: str = "elastoplastic",
+                 pfacets: bool = True, density: float = DEFAULT_DENSITY, workers: int | None = None,
+                 scheduler: str | None = None, retry_failed: bool = False, extend: int | None = None,
+                 timeout: float = 3600.0, progress: bool = True) -> dict:
+    """Create or resume the campaign in ``store_path`` and run what is left of it.
+
+    A new store needs ``n`` and ``seed``; on an existing store the design and the
+    settings come from the store (a different ``fidelity`` is refused rather than
+    mixed in), and ``extend`` adds that many space-filling points first.
+    Returns the store's summary.
+    """
+    path = Path(store_path)
+    if path.exists():
+        store = Store.open(path)
+        settings = store.settings
+        if fidelity is not None and fidelity != settings["fidelity"]:
+            raise ParameterError("fidelity", fidelity, f"{settings['fidelity']!r}, the fidelity of {path}")
+        if n is not None and n != len(store) and extend is None:
+            raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")
+    else:
+        if n is None or seed is None:
+            raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
+        space = narrow_space(fix, ranges)
+        settings = campaign_settings(fidelity or "lean", support, pfacets, density, space)
+        design = latin_hypercube(n, space, seed)
+        store = Store.create(path, design, settings=settings, seed=seed)
+    options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],
+                   fidelity=settings["fidelity"], timeout=timeout)
+    with store.writer():
+        if extend:
+            existing_seeds = [s for s in store.design_seeds if s is not None]
+            new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
+            store.extend(extend_design(store.design, extend, space_from_dict(settings["space"]), new_seed), seed=new_seed)
+        todo = store.pending(retry_failed=retry_failed)
+        design = store.design
+        points = ((run, dict(zip(INPUT_NAMES, map(float, design[run])))) for run in todo)
+        bar = Progress(len(todo), workers or 1) if progress else None
+        for run, result in run_impacts(points, options, workers=workers, scheduler=scheduler,
+                                       on_start=bar.start if bar else None):
+            store.record(run, record_of(result))
+            if bar:
+                bar.finish(result.status == "ok")
+        if bar:
+            bar.stream.write("\n")
+    return store.summary(workers=workers or 1)

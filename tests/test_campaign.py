@@ -1,0 +1,137 @@
+"""Campaigns end to end: real smoke-fidelity YADE runs, a real HDF5 store, a real Dask cluster."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from rockbounce.campaign import run_campaign
+from rockbounce.cli import main as cli
+
+pytestmark = pytest.mark.yade
+QUICK = dict(fidelity="smoke", ranges={"radius": (0.3, 0.4), "velocity": (5.0, 8.0), "angle": (60.0, 90.0)},
+             progress=False, timeout=300)
+QUICK_ARGS = ["--fidelity", "smoke", "--range", "radius=0.3:0.4", "--range", "velocity=5:8",
+              "--range", "angle=60:90", "--quiet"]
+
+
+def finished_runs(path):
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        status = ds["status"].values.astype(str)
+        return {int(run): str(s) for run, s in zip(ds["run"].values, status) if s != "pending"}
+
+
+def test_local_campaign_runs_every_point_once(tmp_path):
+    store = tmp_path / "runs.h5"
+    summary = run_campaign(store, n=4, seed=1, workers=2, **QUICK)
+    done = finished_runs(store)
+    assert sorted(done) == [0, 1, 2, 3]
+    assert summary["counts"]["pending"] == 0
+    with xr.open_dataset(store, engine="h5netcdf") as ds:
+        ok = ds["status"].values.astype(str) == "ok"
+        assert ok.sum() >= 3, ds["message"].values
+        assert np.all(ds["Rn"].values[ok] > 0)
+        assert ds["Rn"].attrs["units"] == "1" and "long_name" in ds["radius"].attrs
+        assert set(ds["fidelity"].values.astype(str)) != {""}
+    # Resuming a finished campaign runs nothing again.
+    before = os.path.getmtime(store)
+    run_campaign(store, **QUICK)
+    assert finished_runs(store) == done
+    assert os.path.getmtime(store) == before
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster():
+    """A real Dask scheduler and two single-thread worker processes on loopback."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = os.path.join(os.path.dirname(sys.executable), "dask")
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                  "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = subprocess.Popen([dask, "worker", address, "--nworkers", "2", "--nthreads", "1",
+                                "--no-dashboard", "--host", "127.0.0.1"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    from distributed import Client
+
+    try:
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=120)
+        yield address
+    finally:
+        for process in (workers, scheduler):
+            process.terminate()
+        for process in (workers, scheduler):
+            process.wait(timeout=60)
+
+
+def test_campaign_through_a_dask_scheduler(tmp_path, dask_cluster):
+    store = tmp_path / "dask.h5"
+    run_campaign(store, n=4, seed=2, scheduler=dask_cluster, **QUICK)
+    done = finished_runs(store)
+    assert sorted(done) == [0, 1, 2, 3]
+    assert sum(status == "ok" for status in done.values()) >= 3
+
+
+def test_kill_minus_nine_then_resume_runs_each_point_exactly_once(tmp_path):
+    store = tmp_path / "killed.h5"
+    launcher = subprocess.Popen([sys.executable, "-m", "rockbounce.cli", "campaign", "run", "--store", str(store),
+                                 "--n", "5", "--seed", "3", "--workers", "1", *QUICK_ARGS],
+                                start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if store.exists() and len(finished_runs(store)) >= 2:
+            break
+        time.sleep(0.2)
+    os.killpg(launcher.pid, signal.SIGKILL)  # the launcher and the YADE run in flight
+    launcher.wait()
+    survived = finished_runs(store)
+    assert len(survived) >= 2, launcher.stderr.read()
+    with xr.open_dataset(store, engine="h5netcdf") as ds:
+        started_before = {run: str(ds["start_time"].values[run]) for run in survived}
+    assert cli(["campaign", "run", "--store", str(store), "--workers", "2", *QUICK_ARGS[:0], "--quiet"]) == 0
+    done = finished_runs(store)
+    assert sorted(done) == [0, 1, 2, 3, 4]
+    with xr.open_dataset(store, engine="h5netcdf") as ds:
+        assert ds.sizes["run"] == 5  # no duplicates
+        for run, start in started_before.items():  # finished runs were not run again
+            assert str(ds["start_time"].values[run]) == start
+
+
+def test_foreign_file_is_refused_and_left_unchanged(tmp_path, capsys):
+    foreign = tmp_path / "notes.h5"
+    foreign.write_bytes(b"not a rockbounce store\n")
+    before = foreign.read_bytes()
+    assert cli(["campaign", "run", "--store", str(foreign), "--quiet"]) == 2
+    assert "not a rockbounce store" in capsys.readouterr().err.lower()
+    assert foreign.read_bytes() == before
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--n", "0", "--seed", "1"], "--n"),
+    (["--n", "-3", "--seed", "1"], "--n"),
+    (["--n", "4", "--seed", "1", "--range", "radius=3:5"], "radius"),
+    (["--n", "4", "--seed", "1", "--range", "radius=1"], "radius"),
+    (["--n", "4", "--seed", "1", "--fix", "spin=0"], "spin"),
+    (["--n", "4", "--seed", "1", "--fix", "omega=99"], "omega"),
+])
+def test_bad_campaign_arguments_are_refused(tmp_path, capsys, argv, field):
+    store = tmp_path / "bad.h5"
+    try:
+        code = cli(["campaign", "run", "--store", str(store), "--quiet", *argv])
+    except SystemExit as exit_:  # argparse refuses malformed numbers itself
+        code = exit_.code
+    assert code == 2
+    assert field in capsys.readouterr().err
+    assert not store.exists()  # nothing was created
