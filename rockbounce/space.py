@@ -118,7 +118,7 @@ _OUTPUT_TABLE = [
     ("vt_out_ratio", "1", "vt_out / |v_in|"),
     ("RTE", "1", "total kinetic energy out / in, rotation included"),
     ("R_omega", "1", "omega_out / omega_in (NaN when omega_in = 0)"),
-    ("force_max", "N", "peak contact force on the block"),
+    ("force_max", "N", "peak contact force on the block, m |dv|/dt over the sample period"),
     ("penetration_max", "m", "block displacement along -n past first contact"),
     ("contact_duration", "s", "first contact to separation"),
     ("time_to_max_penetration", "s", "first contact to maximum penetration"),

@@ -20,6 +20,7 @@ Settings (lengths relative to the block radius R unless a unit is given):
     sample_period         s, how often the block is sampled and end conditions checked
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
+    stop_on_separation    end the run once the block has separated (else run to max_time)
     contact_force_fraction  a contact pushing with less than this x the peak force
                           has ended (a block rolling off a weightless membrane)
     initial_gap_ratio     gap between block and membrane at the start, in R
@@ -43,6 +44,7 @@ _COMMON = {
     "initial_gap_ratio": 0.02,
     "energy_growth_limit": 1.5,
     "contact_force_fraction": 0.01,
+    "stop_on_separation": True,
     "track_energy": True,
 }
 
@@ -58,7 +60,7 @@ LEVELS = MappingProxyType({
         "self_contacts": True,
         "dt": 1e-7,
         "dt_safety": 1.0,
-        "sample_period": 1e-5,
+        "sample_period": 5e-4,
     }),
     # The default: same physics, block-membrane contacts only, dt from the stability
     # limit, membrane stretched along the expected slide.
@@ -71,7 +73,7 @@ LEVELS = MappingProxyType({
         "self_contacts": False,
         "dt": "stable",
         "dt_safety": 0.25,
-        "sample_period": 1e-4,
+        "sample_period": 5e-4,
     }),
     # Tests only: seconds a run, physics not converged, never used for training.
     "smoke": MappingProxyType({
@@ -83,7 +85,7 @@ LEVELS = MappingProxyType({
         "self_contacts": False,
         "dt": "stable",
         "dt_safety": 0.5,
-        "sample_period": 2e-4,
+        "sample_period": 5e-4,
         "max_time": 0.3,
         "track_energy": False,
     }),

@@ -29,6 +29,7 @@ import time
 import numpy as np
 import yade
 from yade import O, utils
+from yade import Vector3
 from yade.gridpfacet import gridConnection, gridNode, pfacet
 from yade.wrapper import (
     Bo1_GridConnection_Aabb,
@@ -162,8 +163,11 @@ class Membrane:
                                               material="support"))
             O.bodies[foot].groupMask = SUPPORT_MASK
             O.bodies[anchor].groupMask = SUPPORT_MASK
-            O.bodies.append(gridConnection(foot, anchor, self.element_radius, wire=True,
-                                           material="connection", mask=SUPPORT_MASK))
+            link = O.bodies.append(gridConnection(foot, anchor, self.element_radius, wire=True,
+                                                  material="connection", mask=SUPPORT_MASK))
+            O.bodies[link].bounded = False
+        for body_id in (foot, anchor):
+            O.bodies[body_id].bounded = False  # linked explicitly, never detected
         clump = O.bodies.clump([foot, node])
         # Edge supports fixed; inner clumps translate but do not rotate (thesis s.8).
         # The elastic model also blocks the in-plane motion (thesis s.7).
@@ -255,8 +259,9 @@ def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfac
 
     Gershgorin bound on the largest eigenfrequency of the mass-spring network:
     omega_max^2 <= max_i 2 K_i / m_i, with K_i the sum of the normal stiffnesses of
-    body i's interactions, plus the stiffness of a block contact (the block against a
-    PFacet/connection of radius ``element_radius``), so dt_crit >= min_i sqrt(2 m_i / K_i).
+    body i's interactions, plus one block contact (the block against a PFacet or
+    connection of radius ``element_radius``) per link of the body, since the block can
+    press on every element around a node at once; so dt_crit >= min_i sqrt(2 m_i / K_i).
     The block itself is checked against the same contact stiffness.
     """
     k_contact = 2.0 * block_young * block_radius * pfacet_young * element_radius / (
@@ -272,14 +277,14 @@ def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfac
         for body_id in (inter.id1, inter.id2):
             body = O.bodies[body_id]
             owner = body.clumpId if body.isClumpMember else body_id
-            stiffness[owner] = stiffness.get(owner, 0.0) + k
+            links = 1 if body.groupMask == SUPPORT_MASK else 2  # itself + a block contact
+            stiffness[owner] = stiffness.get(owner, 0.0) + k + (links - 1) * k_contact
     best = math.inf
     for owner, k in stiffness.items():
         state = O.bodies[owner].state
         if state.blockedDOFs == "xyzXYZ" or not O.bodies[owner].dynamic:
             continue
-        k_total = k + k_contact
-        best = min(best, math.sqrt(2.0 * state.mass / k_total))
+        best = min(best, math.sqrt(2.0 * state.mass / k))
     best = min(best, math.sqrt(2.0 * O.bodies[block_id].state.mass / (4.0 * k_contact)))
     return best
 
@@ -306,7 +311,10 @@ class ImpactMonitor:
         self.status, self.message = None, ""
         self.t_first = self.t_last_contact = self.y_first = self.t_y_min = None
         self.y_min = math.inf
-        self.force_max = 0.0
+        self.force_max = 0.0  # N, peak of the sample-period-averaged contact force
+        self.force_peak_instant = 0.0  # N, peak of the instantaneous force at the samples
+        self.previous = None  # (time, velocity) at the previous sample
+        self.separated = False
 
     def stop(self, status, message=""):
         self.status, self.message = status, message
@@ -320,10 +328,16 @@ class ImpactMonitor:
             return self.stop("unstable", "NaN in the block state at t=%.6g s" % now)
         force = O.forces.f(self.block).norm()
         # Touching without pushing (a block rolling off a weightless membrane) is not contact.
-        in_contact = (force > self.settings["contact_force_fraction"] * self.force_max
+        in_contact = (force > self.settings["contact_force_fraction"] * self.force_peak_instant
                       and any(i.isReal for i in O.bodies[self.block].intrs()))
+        if self.previous is not None and now > self.previous[0]:
+            # No gravity: the block's momentum changes by contact only, so m |dv| / dt is
+            # the contact force averaged over the sample period.
+            averaged = self.mass * (vel - self.previous[1]).norm() / (now - self.previous[0])
+            self.force_max = max(self.force_max, averaged)
+        self.force_peak_instant = max(self.force_peak_instant, force)
+        self.previous = (now, Vector3(vel))
         if in_contact:
-            self.force_max = max(self.force_max, force)
             if self.t_first is None:
                 self.t_first, self.y_first = now, pos[1]
             self.t_last_contact = now
@@ -340,8 +354,12 @@ class ImpactMonitor:
             return self.stop("no_contact", "no contact after %.6g s" % now)
         if (self.t_first is not None and not in_contact and vel[1] > 0
                 and now - self.t_last_contact >= settings["separation_hold"]):
-            return self.stop("ok")
+            if settings["stop_on_separation"]:
+                return self.stop("ok")
+            self.separated = True  # a fixed-duration run goes on to max_time
         if now >= settings["max_time"]:
+            if self.separated:
+                return self.stop("ok")
             return self.stop("not_separated", "block still in contact or not moving away at t=%.6g s" % now)
         if time.time() - PROCESS_START > self.wall_limit:
             return self.stop("timeout", "wall-clock limit of %.6g s reached at t=%.6g s" % (self.wall_limit, now))
@@ -400,6 +418,8 @@ def run(spec):
     monitor = ImpactMonitor(block, mass, inertia, energy_in, gap / max(abs(vn_in), 1e-9), settings,
                             wall_limit=spec.get("wall_limit", math.inf), step_limit=spec.get("max_steps"))
     period = max(1, int(round(settings["sample_period"] / dt)))
+    if spec.get("max_steps"):
+        period = min(period, int(spec["max_steps"]))
     builtins.rockbounce_sample = monitor.sample  # PyRunner commands run in YADE's namespace
     O.engines = O.engines + [PyRunner(iterPeriod=period, command="rockbounce_sample()")]
     start = time.time()
@@ -432,6 +452,7 @@ def run(spec):
         "n_bodies": len(O.bodies),
         "n_interactions": sum(1 for i in O.interactions if i.isReal),
         "yade_version": yade.config.version,
+        "force_peak_instant": monitor.force_peak_instant,
         "mass": mass,
         "membrane_cells": [membrane.cells_x, membrane.cells_z],
     }
