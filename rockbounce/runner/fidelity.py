@@ -72,7 +72,7 @@ LEVELS = MappingProxyType({
         "contact_time_scale": 0.12,
         "self_contacts": False,
         "dt": "stable",
-        "dt_safety": 0.25,
+        "dt_safety": 0.125,
         "sample_period": 5e-4,
     }),
     # Tests only: seconds a run, physics not converged, never used for training.
