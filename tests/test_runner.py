@@ -94,3 +94,10 @@ def test_restitution_at_normal_incidence_is_nan_free_where_defined():
     assert math.isnan(coefficients["Rt"]) and math.isnan(coefficients["R_omega"])
     assert coefficients["vt_out_ratio"] == pytest.approx(0.01)
     assert coefficients["RTE"] == pytest.approx(0.05)
+
+
+def test_normal_impact_stays_symmetric_at_the_default_level():
+    """PFacet irregularity (thesis s.7.2) must not push a normal impact sideways."""
+    result = simulate(0.3, 10.0, 90.0, 0.0, timeout=600)
+    assert result.status == "ok", result.message + result.stderr_tail
+    assert abs(result.vt_out) / abs(result.vn_in) <= 0.02

@@ -1,0 +1,94 @@
+"""Campaign throughput: runs/hour with 1 and 2 workers, per-run overhead, threads vs side by side.
+
+The same design points (default fidelity) run once with one worker and once with
+two; the per-run overhead is split into YADE start-up (an empty script), scene
+building and time integration; finally one impact runs with 2 OpenMP threads
+against two impacts side by side with 1 thread each.
+
+Run: ``.venv/bin/python benchmarks/campaign_scaling.py [--runs 6]``
+Writes ``benchmarks/results/campaign_scaling.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from common import machine, write_json
+
+from rockbounce.runner import DEFAULT_LEVEL, simulate
+from rockbounce.runner.pool import run_impacts
+from rockbounce.sampler import latin_hypercube, narrow_space
+from rockbounce.space import INPUT_NAMES
+
+
+def yade_startup(repeats: int = 3) -> float:
+    """Median wall time [s] of ``yade -n -x`` on an empty script: process start and YADE import."""
+    with tempfile.TemporaryDirectory() as work:
+        script = Path(work) / "empty.py"
+        script.write_text("pass\n")
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            subprocess.run(["yade", "-n", "-x", str(script)], cwd=work, capture_output=True, check=True)
+            times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def campaign(points, workers: int, fidelity: str) -> dict:
+    start = time.perf_counter()
+    results = list(run_impacts(enumerate(points), {"fidelity": fidelity, "timeout": 3600}, workers=workers))
+    elapsed = time.perf_counter() - start
+    rows = [r for _, r in results]
+    return {"workers": workers, "runs": len(rows), "elapsed": elapsed, "runs_per_hour": 3600 * len(rows) / elapsed,
+            "statuses": [r.status for r in rows],
+            "wall_time": [r.outputs.get("wall_time") for r in rows],
+            "integration_time": [r.diagnostics.get("integration_time") for r in rows]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--runs", type=int, default=6)
+    parser.add_argument("--fidelity", default=DEFAULT_LEVEL)
+    args = parser.parse_args()
+    design = latin_hypercube(args.runs, narrow_space(None, None), seed=11)
+    points = [dict(zip(INPUT_NAMES, map(float, row))) for row in design]
+    startup = yade_startup()
+    one = campaign(points, 1, args.fidelity)
+    two = campaign(points, 2, args.fidelity)
+    walls = np.array(one["wall_time"], dtype=float)
+    integration = np.array(one["integration_time"], dtype=float)
+    overhead = {
+        "yade_startup_s": startup,
+        "median_wall_time_s": float(np.median(walls)),
+        "median_building_s": float(np.median(walls - integration - startup)),
+        "median_integration_s": float(np.median(integration)),
+        "overhead_fraction": float(np.median((walls - integration) / walls)),
+    }
+    case = dict(radius=1.0, velocity=12.0, angle=45.0, omega=0.0, fidelity=args.fidelity, timeout=3600)
+    threaded = simulate(**case, threads=2)
+    start = time.perf_counter()
+    with ThreadPoolExecutor(2) as pool:
+        pair = list(pool.map(lambda _: simulate(**case, threads=1), range(2)))
+    side_by_side = time.perf_counter() - start
+    threads = {
+        "one_impact_2_threads_s": threaded.outputs["wall_time"],
+        "two_impacts_side_by_side_s": side_by_side,
+        "impacts_per_hour_threads": 3600 / threaded.outputs["wall_time"],
+        "impacts_per_hour_side_by_side": 3600 * 2 / side_by_side,
+        "same_answer": abs(threaded.outputs["Rn"] - pair[0].outputs["Rn"]) < 1e-9,
+    }
+    payload = {"fidelity": args.fidelity, "machine": machine(), "one_worker": one, "two_workers": two,
+               "speedup_2_workers": two["runs_per_hour"] / one["runs_per_hour"], "overhead": overhead,
+               "threads_vs_side_by_side": threads}
+    print({k: payload[k] for k in ("speedup_2_workers",)}, overhead, threads)
+    write_json("campaign_scaling.json", payload)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+"""Shared helpers of the benchmark scripts: machine facts and JSON output."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import socket
+import subprocess
+from datetime import datetime, timezone
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def machine() -> dict:
+    """Where and when a benchmark ran: every timing is only valid with this."""
+    try:
+        yade = subprocess.run(["yade", "--version"], capture_output=True, text=True, timeout=60).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        yade = ""
+    return {
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "host": socket.gethostname(),
+        "cpus": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "yade": yade.splitlines()[-1] if yade else "",
+        "load_average_at_start": os.getloadavg(),
+    }
+
+
+def _clean(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def write_json(name: str, payload: dict) -> Path:
+    """Write ``benchmarks/results/NAME`` (NaN/inf as null) and return its path."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / name
+    path.write_text(json.dumps(_clean(payload), indent=2, sort_keys=False) + "\n")
+    print(f"wrote {path}")
+    return path

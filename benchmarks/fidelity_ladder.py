@@ -1,0 +1,225 @@
+"""Fidelity ladder: wall time per impact against the error of Rn, Rt, RTE.
+
+A panel of impacts spanning the domain is run at every variant. Each lever of the
+lean scene is measured on its own, applied to the thesis scene or removed from the
+lean one. The reference is the lean physics on a larger membrane with dt halved
+until Rn, Rt and RTE move by < 0.005. Variants too slow to run to the end (dt =
+1e-7 s) are timed over a few hundred steps and extrapolated to the steps the impact
+needs (``extrapolated: true``): those have no coefficients.
+
+Run: ``.venv/bin/python benchmarks/fidelity_ladder.py [--cases 0,3] [--variants lean,smoke]``
+Writes ``benchmarks/results/fidelity_ladder.json`` and ``fidelity_ladder.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+from common import RESULTS, machine, write_json
+
+from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
+
+# (radius [m], velocity [m/s], angle [deg], omega [rad/s]) spanning the domain.
+PANEL = [
+    (0.3, 5.0, 90.0, 0.0),
+    (0.3, 20.0, 30.0, 20.0),
+    (0.5, 25.0, 10.0, 0.0),
+    (1.0, 12.0, 45.0, 0.0),
+    (1.0, 25.0, 90.0, 0.0),
+    (1.0, 10.0, 70.0, -15.0),
+    (2.0, 5.0, 70.0, -30.0),
+    (2.0, 18.0, 20.0, 30.0),
+]
+COEFFICIENTS = ("Rn", "Rt", "RTE")
+REFERENCE_EXTENT = 3.5
+CONVERGED = 0.005
+EXTRAPOLATION_STEPS = (100, 300)
+THESIS_EXTENT = 12 / 5.2
+
+LEAN = level_settings(DEFAULT_LEVEL)
+REFERENCE_START_SAFETY = LEAN["dt_safety"] / 2
+MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
+# name -> (base level, overrides, mode)
+VARIANTS = {
+    "thesis": ("thesis", {}, "extrapolate"),
+    "thesis + stable dt": ("thesis", {"dt": "stable", "dt_safety": LEAN["dt_safety"]}, "full"),
+    "thesis + block-membrane contacts only": ("thesis", {"self_contacts": False}, "extrapolate"),
+    "lean without early stop": ("lean", {"stop_on_separation": False}, "full"),
+    "lean on the thesis membrane extent": ("lean", {"slide_allowance": 0.0, "half_extent_t": THESIS_EXTENT,
+                                                    "half_extent_b": THESIS_EXTENT}, "full"),
+    "lean": ("lean", {}, "full"),
+    "smoke": ("smoke", {}, "full"),
+}
+
+
+def coefficients(result) -> dict:
+    return {name: result.outputs.get(name, math.nan) for name in COEFFICIENTS}
+
+
+def worst_change(a: dict, b: dict) -> float:
+    """max |a - b| over the coefficients defined in both (Rt is NaN at normal incidence)."""
+    changes = [abs(a[k] - b[k]) for k in COEFFICIENTS if math.isfinite(a[k]) and math.isfinite(b[k])]
+    return max(changes) if changes else math.nan
+
+
+def run_case(case, base, overrides, **kwargs):
+    return simulate(*case, fidelity=base, fidelity_overrides=overrides, timeout=7200, **kwargs)
+
+
+def reference(case) -> dict:
+    """Halve dt from REFERENCE_START_SAFETY until the coefficients move < CONVERGED."""
+    overrides = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
+                 "dt_safety": REFERENCE_START_SAFETY}
+    history = []
+    previous = None
+    for halving in range(MAX_HALVINGS + 1):
+        result = run_case(case, "lean", overrides, dt_factor=0.5 ** halving)
+        row = row_of(case, result)
+        history.append(row)
+        print("  reference", case, halving, result.status, {k: row[k] for k in COEFFICIENTS}, flush=True)
+        if result.status != "ok":
+            break
+        if previous is not None and worst_change(coefficients(result), previous) < CONVERGED:
+            break
+        previous = coefficients(result)
+    final = dict(history[-1])
+    final["halvings"] = len(history) - 1
+    final["dt_history"] = [row["dt"] for row in history]
+    final["coefficient_history"] = [{k: row[k] for k in COEFFICIENTS} for row in history]
+    final["converged"] = (len(history) > 1 and history[-1]["status"] == "ok"
+                          and worst_change(history[-1], history[-2]) < CONVERGED)
+    return final
+
+
+def row_of(case, result, extrapolated=False, wall_time=None, steps=None) -> dict:
+    radius, velocity, angle, omega = case
+    row = {"radius": radius, "velocity": velocity, "angle": angle, "omega": omega,
+           "status": result.status, "message": result.message,
+           "wall_time": wall_time if wall_time is not None else result.outputs.get("wall_time"),
+           "steps": steps if steps is not None else result.outputs.get("steps"),
+           "dt": result.outputs.get("dt"), "n_bodies": result.outputs.get("n_bodies"),
+           "extrapolated": extrapolated}
+    row.update({name: (math.nan if extrapolated else result.outputs.get(name, math.nan)) for name in COEFFICIENTS})
+    for name in ("vt_out_ratio", "contact_duration"):
+        row[name] = math.nan if extrapolated else result.outputs.get(name, math.nan)
+    return row
+
+
+def extrapolated_row(case, base, overrides, needed_time) -> dict:
+    """Time steps EXTRAPOLATION_STEPS[0] to [1] and scale to the steps ``needed_time`` [s] takes.
+
+    The difference of two runs excludes building and the first steps' contact detection.
+    """
+    short, long = (run_case(case, base, overrides, max_steps=n) for n in EXTRAPOLATION_STEPS)
+    time_per_step = ((long.diagnostics["integration_time"] - short.diagnostics["integration_time"])
+                     / (long.outputs["steps"] - short.outputs["steps"]))
+    building = long.outputs["wall_time"] - long.diagnostics["integration_time"]
+    dt = long.outputs["dt"]
+    needed_steps = math.ceil(needed_time / dt)
+    row = row_of(case, long, extrapolated=True, wall_time=building + time_per_step * needed_steps,
+                 steps=needed_steps)
+    row["timed_steps"] = list(EXTRAPOLATION_STEPS)
+    row["time_per_step"] = time_per_step
+    return row
+
+
+def plot(payload, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    top = 0.0
+    for level in payload["levels"]:
+        errors = [c.get("error_to_reference", math.nan) for c in level["cases"]]
+        finite = [e for e in errors if e is not None and math.isfinite(e)]
+        top = max([top] + finite)
+    for level in payload["levels"]:
+        walls = [c["wall_time"] for c in level["cases"] if c["wall_time"]]
+        if not walls:
+            continue
+        median_wall = sorted(walls)[len(walls) // 2]
+        errors = [c.get("error_to_reference") for c in level["cases"]]
+        finite = [e for e in errors if e is not None and math.isfinite(e)]
+        if finite:
+            ax.scatter([median_wall], [max(finite)], s=60, label=f"{level['name']} (worst over panel)")
+            ax.annotate(level["name"], (median_wall, max(finite)), textcoords="offset points", xytext=(5, 5),
+                        fontsize=8)
+        else:
+            y = 1.15 * top if top else 1.0
+            ax.scatter([median_wall], [y], marker="^", s=70,
+                       label=f"{level['name']} (extrapolated, error not measured)")
+            ax.annotate(level["name"], (median_wall, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
+    ax.axhline(0.02, color="grey", linestyle="--", linewidth=1, label="target |Δ| = 0.02")
+    ax.set_xscale("log")
+    ax.set_xlabel("median wall time per impact [s] (log)")
+    ax.set_ylabel("worst |ΔRn|, |ΔRt|, |ΔRTE| to the reference over the panel [-]")
+    ax.set_title(f"Fidelity ladder: cost against error ({payload['machine']['date'][:10]}, "
+                 f"{payload['machine']['cpus']} cores)")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"wrote {path}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--cases", help="comma-separated panel indices (default: all)")
+    parser.add_argument("--variants", help="comma-separated variant names (default: all)")
+    parser.add_argument("--output", default="fidelity_ladder", help="file stem under benchmarks/results")
+    parser.add_argument("--workers", type=int, default=2, help="panel cases run side by side")
+    args = parser.parse_args()
+    cases = [PANEL[int(i)] for i in args.cases.split(",")] if args.cases else PANEL
+    names = args.variants.split(",") if args.variants else list(VARIANTS)
+    def run_all(case):
+        ref = reference(case)
+        rows = {}
+        for name in names:
+            base, overrides, mode = VARIANTS[name]
+            if mode == "extrapolate":
+                base_settings = level_settings(base)
+                approach = base_settings["initial_gap_ratio"] * case[0] / (case[1] * math.sin(math.radians(case[2])))
+                needed = approach + ref["contact_duration"] + base_settings["separation_hold"]
+                row = extrapolated_row(case, base, overrides, needed)
+            else:
+                row = row_of(case, run_case(case, base, overrides))
+                row["error_to_reference"] = worst_change(row, ref) if row["status"] == "ok" else math.nan
+            rows[name] = row
+            print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
+        return ref, rows
+
+    with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
+        outcomes = list(pool.map(run_all, cases))
+    levels = [{"name": "reference", "settings": dict(level_settings("lean"), dt_safety=REFERENCE_START_SAFETY,
+                                                         half_extent_t=REFERENCE_EXTENT,
+                                                         half_extent_b=REFERENCE_EXTENT),
+               "dt_halving": f"until the coefficients move < {CONVERGED}, at most {MAX_HALVINGS} times",
+               "cases": [ref for ref, _ in outcomes]}]
+    for name in names:
+        base, overrides, mode = VARIANTS[name]
+        levels.append({"name": name, "base": base, "overrides": overrides,
+                       "settings": dict(level_settings(base, **overrides)),
+                       "cases": [rows[name] for _, rows in outcomes]})
+    payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
+               "panel": [list(c) for c in cases], "converged_when": CONVERGED, "levels": levels}
+    lean = next((level for level in levels if level["name"] == DEFAULT_LEVEL), None)
+    thesis = next((level for level in levels if level["name"] == "thesis"), None)
+    if lean:
+        errors = [c["error_to_reference"] for c in lean["cases"]]
+        walls = sorted(c["wall_time"] for c in lean["cases"])
+        payload["default_summary"] = {"median_wall_time": walls[len(walls) // 2],
+                                      "worst_error": max(e for e in errors if math.isfinite(e)) if any(
+                                          math.isfinite(e) for e in errors) else math.nan,
+                                      "all_ok": all(c["status"] == "ok" for c in lean["cases"])}
+        if thesis:
+            ratios = sorted(t["wall_time"] / d["wall_time"] for t, d in zip(thesis["cases"], lean["cases"]))
+            payload["default_summary"]["median_speedup_vs_thesis"] = ratios[len(ratios) // 2]
+    write_json(f"{args.output}.json", payload)
+    plot(payload, RESULTS / f"{args.output}.png")
+
+
+if __name__ == "__main__":
+    main()

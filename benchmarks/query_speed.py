@@ -1,0 +1,103 @@
+"""Query speed on one core: rockbounce.predict against scikit-learn's GPR and a 1-NN lookup.
+
+Single-call latency in a Python loop and batched throughput for 1, 1e3, 1e5, 1e6
+queries (mean predictions, and mean + std), for the shipped surrogate, for
+scikit-learn's GaussianProcessRegressor.predict with the same kernel, the same
+hyperparameters and the same training data, and for a scipy cKDTree 1-NN lookup;
+and the ratio to one YADE impact at the default fidelity (the mean wall time of the
+shipped campaign's ok runs).
+
+Run (one core): ``taskset -c 0 .venv/bin/python benchmarks/query_speed.py``
+Writes ``benchmarks/results/query_speed.json``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from common import machine, write_json
+from scipy.spatial import cKDTree
+
+import rockbounce
+from rockbounce.api.query import resolve_model
+from rockbounce.space import DOMAIN, INPUT_NAMES
+
+SIZES = (1, 1_000, 100_000, 1_000_000)
+OUTPUT = "Rn"
+
+
+def queries(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    low = np.array([DOMAIN[k].low for k in INPUT_NAMES])
+    high = np.array([DOMAIN[k].high for k in INPUT_NAMES])
+    return low + (high - low) * rng.random((n, 4))
+
+
+def best_of(function, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def sklearn_model(model):
+    """scikit-learn GPR with our kernel and hyperparameters, fitted on our transformed targets."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern
+
+    process = model.processes[OUTPUT]
+    hyper = process.hyperparameters
+    kernel = ConstantKernel(hyper.amplitude ** 2, "fixed") * Matern(hyper.lengthscales, "fixed", nu=2.5)
+    gpr = GaussianProcessRegressor(kernel, alpha=hyper.noise ** 2 + process.jitter, optimizer=None)
+    gpr.fit(process.x, process.z)
+    return gpr
+
+
+def main() -> None:
+    model = resolve_model(None)
+    x_all = queries(max(SIZES))
+    results = {"machine": machine(), "model_training_runs": int(len(model.inputs))}
+
+    single = x_all[:2000]
+    start = time.perf_counter()
+    for row in single:
+        rockbounce.predict(*row, model=model)
+    results["single_call_us"] = {"rockbounce.predict": 1e6 * (time.perf_counter() - start) / len(single)}
+
+    batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},
+               "sklearn GPR predict (Rn, mean)": {}, "cKDTree 1-NN (Rn)": {}}
+    gpr = sklearn_model(model)
+    x01_train = model.scale_inputs(model.inputs)
+    tree = cKDTree(x01_train)
+    for n in SIZES:
+        x = x_all[:n]
+        repeats = 5 if n <= 1000 else 1
+        x01 = model.scale_inputs(x)
+        timings = {
+            "rockbounce.predict (mean + std, all outputs)":
+                best_of(lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model), repeats)
+                if n <= 100_000 else None,
+            "Surrogate.predict_mean (Rn)": best_of(lambda: model.predict_mean(x, names=[OUTPUT]), repeats),
+            "sklearn GPR predict (Rn, mean)": best_of(lambda: gpr.predict(x01), repeats),
+            "cKDTree 1-NN (Rn)": best_of(lambda: tree.query(x01, k=1), repeats),
+        }
+        for name, seconds in timings.items():
+            if seconds is not None:
+                batched[name][str(n)] = {"seconds": seconds, "per_second": n / seconds}
+        print(n, {k: (round(n / v) if v else None) for k, v in timings.items()}, flush=True)
+    results["batched"] = batched
+    ours = batched["Surrogate.predict_mean (Rn)"][str(max(SIZES))]["per_second"]
+    peer = batched["sklearn GPR predict (Rn, mean)"][str(max(SIZES))]["per_second"]
+    results["speedup_vs_sklearn_1e6"] = ours / peer
+    walls = model.provenance.get("mean_wall_time_ok_s")
+    if walls:
+        results["yade_impact_s"] = walls
+        results["predictions_per_yade_impact"] = walls * ours
+    write_json("query_speed.json", results)
+
+
+if __name__ == "__main__":
+    main()

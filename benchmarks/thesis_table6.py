@@ -1,0 +1,55 @@
+"""Thesis Table 6 side by side with the backend.
+
+The elastic model with PFacets, R = 1 m, density 2650 kg/m3 (m = 11 100 kg),
+normal impacts at 10 and 25 m/s, against La Porta (2019) Table 6, "System with
+PFacets": 0.39 m, 5.2 MN, 58 ms and 0.75 m, 12 MN, 49 ms. Targets: penetration
+within 10 %, force within 20 %, time to maximum penetration within 15 %.
+
+Run: ``.venv/bin/python benchmarks/thesis_table6.py [--fidelity lean]``
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from common import machine, write_json
+
+from rockbounce.runner import level_settings, simulate
+
+THESIS = {  # Table 6, system with PFacets
+    10.0: {"penetration_max": 0.39, "force_max": 5.2e6, "time_to_max_penetration": 0.058},
+    25.0: {"penetration_max": 0.75, "force_max": 1.2e7, "time_to_max_penetration": 0.049},
+}
+TOLERANCE = {"penetration_max": 0.10, "force_max": 0.20, "time_to_max_penetration": 0.15}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--fidelity", default="lean")
+    parser.add_argument("--dt-factor", type=float, default=1.0)
+    args = parser.parse_args()
+    rows = []
+    for velocity, thesis in THESIS.items():
+        result = simulate(1.0, velocity, 90.0, 0.0, density=2650.0, support="elastic", pfacets=True,
+                          fidelity=args.fidelity, dt_factor=args.dt_factor, timeout=3600)
+        row = {"velocity": velocity, "status": result.status, "message": result.message,
+               "mass": result.diagnostics.get("mass"), "wall_time": result.outputs.get("wall_time"),
+               "dt": result.outputs.get("dt"), "steps": result.outputs.get("steps"),
+               "force_peak_instant": result.diagnostics.get("force_peak_instant")}
+        for name, expected in thesis.items():
+            value = result.outputs.get(name, float("nan"))
+            row[name] = value
+            row[f"{name}_thesis"] = expected
+            row[f"{name}_relative_error"] = (value - expected) / expected
+            row[f"{name}_within_target"] = abs(value - expected) <= TOLERANCE[name] * expected
+        rows.append(row)
+        print({k: row[k] for k in ("velocity", "status", "penetration_max", "force_max", "time_to_max_penetration")})
+    write_json("thesis_table6.json", {
+        "description": "elastic model with PFacets, R = 1 m, m = 11 100 kg, normal impact, vs thesis Table 6",
+        "fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity),
+        "dt_factor": args.dt_factor, "tolerance": TOLERANCE, "machine": machine(), "rows": rows,
+    })
+
+
+if __name__ == "__main__":
+    main()
