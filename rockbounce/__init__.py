@@ -6,3 +6,12 @@ YADE DEM impacts (``rockbounce.runner``) feed a Gaussian-process surrogate
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    """``rockbounce.predict`` and ``rockbounce.rebound`` load JAX only when first used."""
+    if name in ("predict", "rebound"):
+        from rockbounce import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'rockbounce' has no attribute {name!r}")

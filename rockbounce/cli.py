@@ -76,6 +76,56 @@ def cmd_export(args) -> int:
     return 0
 
 
+DEFAULT_MODEL_HINT = "rockbounce/data/model.nc"
+
+
+def cmd_train(args) -> int:
+    from rockbounce.surrogate import fit
+    from rockbounce.surrogate.training import read_campaign
+
+    x, y, provenance = read_campaign(args.campaign)
+    if len(x) == 0:
+        raise ParameterError("campaign", args.campaign, "a campaign with at least one run of status ok")
+    model = fit(x, y, kernel=args.kernel, restarts=args.restarts, seed=args.seed, provenance=provenance)
+    model.save(args.output)
+    print(f"trained on {len(x)} ok runs of {provenance['runs_total']} "
+          f"(excluded by status: {provenance['runs_excluded_by_status']}); wrote {args.output}")
+    return 0
+
+
+SHIPPED_HOLDOUT = "data/campaign_holdout.nc"  # relative to the repository (editable install)
+
+
+def cmd_validate(args) -> int:
+    from pathlib import Path
+
+    from rockbounce.api.query import default_model_path
+    from rockbounce.surrogate import load, validate
+    from rockbounce.surrogate.training import read_campaign
+
+    model_path = args.model or default_model_path()
+    model = load(model_path)
+    holdout_path = args.holdout
+    if holdout_path is None and args.model is None:
+        holdout_path = str(Path(__file__).resolve().parent.parent / SHIPPED_HOLDOUT)
+    xh = yh = None
+    if holdout_path:
+        xh, yh, _ = read_campaign(holdout_path)
+    # k-fold on the model's own training runs, which the model file holds.
+    report = validate(model, model.inputs, model.training_outputs, xh, yh, k=args.k)
+    if args.json:
+        _print_json(report)
+        return 0
+    print(f"model {model_path}: {report['n_train']} training runs, {report['n_holdout']} held-out runs")
+    for section in ("holdout", "kfold"):
+        for name, scores in report.get(section, {}).items():
+            print(f"  {section:>8} {name:>16}: " + "  ".join(f"{k} {v:.4g}" for k, v in scores.items()))
+    for baseline, outputs in report.get("baselines", {}).items():
+        for name, scores in outputs.items():
+            print(f"  {baseline:>8} {name:>16}: " + "  ".join(f"{k} {v:.4g}" for k, v in scores.items()))
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -136,6 +186,21 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("store")
     export.add_argument("output")
     export.set_defaults(handler=cmd_export)
+
+    train = commands.add_parser("train", help="fit the GP surrogate on a campaign's ok runs")
+    train.add_argument("campaign", help="a campaign store (.h5) or its NetCDF export")
+    train.add_argument("-o", "--output", default="model.nc", help="the model file to write")
+    train.add_argument("--kernel", choices=("matern52", "se"), default="matern52")
+    train.add_argument("--restarts", type=_positive_int, default=3, help="optimiser starts per output")
+    train.add_argument("--seed", type=int, default=0)
+    train.set_defaults(handler=cmd_train)
+
+    valid = commands.add_parser("validate", help="k-fold and held-out scores against two baselines")
+    valid.add_argument("model", nargs="?", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    valid.add_argument("--holdout", help=f"held-out campaign (default with the shipped model: {SHIPPED_HOLDOUT})")
+    valid.add_argument("-k", type=_positive_int, default=5, help="folds")
+    valid.add_argument("--json", action="store_true")
+    valid.set_defaults(handler=cmd_validate)
     return parser
 
 

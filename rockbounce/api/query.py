@@ -1,0 +1,255 @@
+"""The query layer: rebound predictions for trajectory codes.
+
+``predict`` answers in the surrogate's own impact parameters (radius, speed,
+angle to the face, spin); ``rebound`` works with 3-D vectors in any frame.
+Both use ``model`` (a ``Surrogate`` or a path to a saved one), or by default the
+model shipped as ``rockbounce/data/model.nc``.  Loaded files are cached (keyed
+on path and modification time).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from pathlib import Path
+from collections.abc import Iterator, Mapping
+
+import numpy as np
+
+from ..space import DEFAULT_DENSITY, DOMAIN, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
+from ..surrogate import RT_MIN_COS, Surrogate, load
+
+PREDICTED_OUTPUTS = ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega",
+                     "force_max", "penetration_max", "contact_duration")
+REBOUND_OUTPUTS = ("Rn", "vt_out_ratio", "omega_out")
+UNIT_NORMAL_TOLERANCE = 1e-6
+NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is taken as normal
+
+
+@functools.lru_cache(maxsize=8)
+def _load_cached(path: str, modified_ns: int) -> Surrogate:
+    return load(path)
+
+
+def default_model_path() -> Path:
+    """Where the shipped default surrogate lives: ``rockbounce/data/model.nc`` in the package."""
+    return Path(__file__).resolve().parent.parent / "data" / "model.nc"
+
+
+def resolve_model(model: Surrogate | str | os.PathLike | None) -> Surrogate:
+    """``model`` itself, the surrogate saved at that path, or (``None``) the shipped default."""
+    if isinstance(model, Surrogate):
+        return model
+    path = default_model_path() if model is None else Path(model)
+    if not path.is_file():
+        if model is None:
+            raise FileNotFoundError(
+                f"no default surrogate at {path}: train one with `rockbounce train runs.h5 -o model.nc` "
+                "and pass model='model.nc', or ship it there")
+        raise FileNotFoundError(f"no surrogate file at {path}")
+    return _load_cached(str(path.resolve()), path.stat().st_mtime_ns)
+
+
+class Prediction(Mapping):
+    """Predicted outputs as numpy arrays of the broadcast input shape: ``p["Rn"]`` is ``p.Rn``.
+
+    Fields: each output of ``PREDICTED_OUTPUTS`` the surrogate provides, its
+    ``<name>_std``, and ``in_domain`` (True where all inputs lie in ``DOMAIN``).
+    """
+
+    def __init__(self, fields: dict[str, np.ndarray]):
+        self._fields = fields
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._fields[name]
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        try:
+            return self._fields[name]
+        except KeyError:
+            raise AttributeError(f"no field {name!r}: available {sorted(self._fields)}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def __repr__(self) -> str:
+        return f"Prediction(shape={self._fields['in_domain'].shape}, fields={list(self._fields)})"
+
+
+def _as_float_array(name: str, value) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a number or an array of numbers") from None
+
+
+def _require(name: str, values: np.ndarray, ok: np.ndarray, allowed: str) -> None:
+    """Raise ParameterError with the first offending value (or (..., 3) row) where ``ok`` is False."""
+    if not np.all(ok):
+        raise ParameterError(name, values[~ok][0].tolist(), allowed)
+
+
+def _inside(parameter, values: np.ndarray) -> np.ndarray:
+    above = values >= parameter.low if parameter.low_inclusive else values > parameter.low
+    below = values <= parameter.high if parameter.high_inclusive else values < parameter.high
+    return above & below
+
+
+def _positive(name: str, value) -> np.ndarray:
+    values = _as_float_array(name, value)
+    _require(name, values, np.isfinite(values) & (values > 0.0), f"a finite value > 0 {DOMAIN[name].units}")
+    return values
+
+
+def predict(radius, velocity, angle, omega, model=None, strict: bool = False) -> Prediction:
+    """Predicted rebound of a block from its impact parameters.
+
+    radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
+    (degree, 90 = normal), omega = incident spin (rad/s, > 0 rolls toward +t).
+    Scalars or arrays, broadcast together.  Always refused (ParameterError naming
+    the argument): NaN, radius or velocity <= 0, angle outside (0, 90].  Rows outside
+    ``DOMAIN`` are extrapolated and flagged ``in_domain = False``, or refused with
+    ``strict=True``.  Means are medians, stds 68.3 % half-widths (see
+    ``rockbounce.surrogate``).  ``Rt = vt_out_ratio / cos(angle)`` is NaN where
+    ``cos(angle) < RT_MIN_COS`` (normal incidence, vt_in ~ 0); ``R_omega`` is NaN
+    where ``omega == 0``.
+    """
+    inputs = {"radius": _positive("radius", radius), "velocity": _positive("velocity", velocity)}
+    inputs["angle"] = _as_float_array("angle", angle)
+    _require("angle", inputs["angle"], _inside(PHYSICAL_LIMITS["angle"], inputs["angle"]),
+             PHYSICAL_LIMITS["angle"].describe())
+    inputs["omega"] = _as_float_array("omega", omega)
+    _require("omega", inputs["omega"], np.isfinite(inputs["omega"]), f"a finite value in {DOMAIN['omega'].units}")
+    try:
+        broadcast = np.broadcast_arrays(*(inputs[name] for name in INPUT_NAMES))
+    except ValueError:
+        shapes = {name: inputs[name].shape for name in INPUT_NAMES}
+        raise ValueError(f"radius, velocity, angle and omega do not broadcast together: shapes {shapes}") from None
+    inputs = dict(zip(INPUT_NAMES, broadcast))
+    inside = {name: _inside(DOMAIN[name], inputs[name]) for name in INPUT_NAMES}
+    if strict:
+        for name in INPUT_NAMES:
+            _require(name, inputs[name], inside[name], DOMAIN[name].describe())
+    surrogate = resolve_model(model)
+    shape = broadcast[0].shape
+    X = np.stack([inputs[name].ravel() for name in INPUT_NAMES], axis=1)
+    answers = surrogate.predict(X)
+    fields = {}
+    for name in PREDICTED_OUTPUTS:
+        if name not in answers:
+            continue
+        mean, std = answers[name]
+        if name == "Rt":
+            normal_incidence = np.cos(np.radians(X[:, INPUT_NAMES.index("angle")])) < RT_MIN_COS
+            mean, std = np.where(normal_incidence, np.nan, mean), np.where(normal_incidence, np.nan, std)
+        fields[name] = mean.reshape(shape)
+        fields[f"{name}_std"] = std.reshape(shape)
+    fields["in_domain"] = np.logical_and.reduce([inside[name] for name in INPUT_NAMES])
+    return Prediction(fields)
+
+
+def _vectors(name: str, value) -> np.ndarray:
+    values = _as_float_array(name, value)
+    if values.ndim == 0 or values.shape[-1] != 3:
+        raise ParameterError(name, f"an array of shape {values.shape}", "an array of shape (..., 3)")
+    _require(name, values, np.isfinite(values).all(axis=-1), "finite components")
+    return values
+
+
+def _in_plane_axis(normal: np.ndarray) -> np.ndarray:
+    """A deterministic unit vector perpendicular to each normal: the coordinate axis least
+    aligned with it, projected on the face plane."""
+    axis = np.zeros_like(normal)
+    axis[np.arange(len(normal)), np.argmin(np.abs(normal), axis=1)] = 1.0
+    axis -= np.einsum("ij,ij->i", axis, normal)[:, None] * normal
+    return axis / np.linalg.norm(axis, axis=1, keepdims=True)
+
+
+def _kinetic_energy(velocity, spin, mass, inertia):
+    return 0.5 * mass * np.einsum("ij,ij->i", velocity, velocity) + 0.5 * inertia * np.einsum("ij,ij->i", spin, spin)
+
+
+def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
+            rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity (m/s) and angular velocity (rad/s) of a spherical block after it hits a face.
+
+    v_in, omega_in, normal: arrays (..., 3) in one frame; ``normal`` is the outward
+    unit face normal.  radius (m), density (kg/m3): scalars or arrays (...).  All
+    broadcast together; results have the broadcast shape (..., 3).
+
+    The impact is decomposed in the face frame: vn = v_in . n (must be < 0, toward
+    the face), t = direction of the tangential velocity (at normal incidence a fixed
+    in-plane axis: the coordinate axis least aligned with n, projected on the face),
+    angle = atan2(|vn|, |vt|), and the spin about the rolling axis n x t.  The part
+    of omega_in perpendicular to that axis is passed through unchanged.  The
+    surrogate gives Rn, vt_out_ratio and omega_out, so that
+    v_out = Rn |vn| n + vt_out_ratio |v_in| t (leaving the face) and
+    omega_out = omega_out (n x t) + the unchanged part.  Impacts outside ``DOMAIN``
+    are extrapolated.
+
+    Energy cap: if the kinetic energy out (translation + rotation, m = density 4/3 pi R^3,
+    I = 2/5 m R^2) exceeds the energy in, v_out and omega_out are scaled down by one
+    common factor to match it.  The result does not depend on ``density`` (validated
+    only): the cap compares energies of one block, and the campaign, hence the
+    surrogate, has a single density.
+
+    With ``rng`` each of Rn, vt_out_ratio, omega_out is drawn from its predictive
+    distribution on the GP's unbounded scale (so bounds hold) instead of the median;
+    a seeded generator gives reproducible draws.
+    """
+    velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
+    radius = _positive("radius", radius)
+    density = _as_float_array("density", density)
+    _require("density", density, _inside(PHYSICAL_LIMITS["density"], density), PHYSICAL_LIMITS["density"].describe())
+    shapes = {"v_in": velocity.shape, "omega_in": spin.shape, "normal": normal.shape,
+              "radius": radius.shape, "density": density.shape}
+    try:
+        shape = np.broadcast_shapes(velocity.shape[:-1], spin.shape[:-1], normal.shape[:-1],
+                                    radius.shape, density.shape)
+    except ValueError:
+        raise ValueError(f"v_in, omega_in, normal, radius and density do not broadcast: shapes {shapes}") from None
+    velocity, spin, normal = (np.broadcast_to(a, shape + (3,)).reshape(-1, 3) for a in (velocity, spin, normal))
+    radius, density = (np.broadcast_to(a, shape).ravel() for a in (radius, density))
+
+    normal_length = np.linalg.norm(normal, axis=1)
+    unit = np.abs(normal_length - 1.0) <= UNIT_NORMAL_TOLERANCE
+    _require("normal", normal, unit, f"a unit vector (|normal| = 1 within {UNIT_NORMAL_TOLERANCE:g})")
+    vn = np.einsum("ij,ij->i", velocity, normal)
+    _require("v_in", velocity, vn < 0.0, "a velocity toward the face: v_in . normal < 0")
+    tangential = velocity - vn[:, None] * normal
+    vt = np.linalg.norm(tangential, axis=1)
+    speed = np.linalg.norm(velocity, axis=1)
+    oblique = vt > NORMAL_INCIDENCE_TOLERANCE * speed
+    t = np.where(oblique[:, None], tangential / np.where(oblique, vt, 1.0)[:, None], _in_plane_axis(normal))
+    rolling_axis = np.cross(normal, t)
+    spin_about_axis = np.einsum("ij,ij->i", spin, rolling_axis)
+    spin_kept = spin - spin_about_axis[:, None] * rolling_axis
+    angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
+
+    outputs = _rebound_outputs(resolve_model(model), np.stack([radius, speed, angle, spin_about_axis], axis=1), rng)
+    v_out = (outputs["Rn"] * -vn)[:, None] * normal + (outputs["vt_out_ratio"] * speed)[:, None] * t
+    omega_out = outputs["omega_out"][:, None] * rolling_axis + spin_kept
+
+    mass = density * 4.0 / 3.0 * math.pi * radius**3
+    inertia = 0.4 * mass * radius**2
+    energy_in = _kinetic_energy(velocity, spin, mass, inertia)
+    energy_out = _kinetic_energy(v_out, omega_out, mass, inertia)
+    factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))[:, None]
+    return (v_out * factor).reshape(shape + (3,)), (omega_out * factor).reshape(shape + (3,))
+
+
+def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng: np.random.Generator | None) -> dict[str, np.ndarray]:
+    missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.learnt_outputs))
+    if missing:
+        raise ValueError(f"rebound needs a surrogate that learnt {REBOUND_OUTPUTS}; this one lacks {missing}")
+    if rng is None:
+        return surrogate.predict_mean(X, REBOUND_OUTPUTS)
+    latent = surrogate.predict_latent(X, REBOUND_OUTPUTS)
+    return {name: surrogate.transforms[name].from_unbounded(mean + std * rng.standard_normal(mean.shape))
+            for name, (mean, std) in latent.items()}

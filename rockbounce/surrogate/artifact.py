@@ -1,0 +1,362 @@
+"""The trained surrogate: one GP per learnt output, its transforms, and its file.
+
+``fit`` trains a ``Surrogate`` from impact inputs and outputs; ``Surrogate.save``
+and ``load`` write and read it as one NetCDF-4/HDF5 file (xarray, h5netcdf)
+that holds everything needed to predict: training inputs and outputs,
+hyperparameters, transforms, domain bounds, the jitter used, the optimiser
+restarts, the provenance and the rockbounce version.  Loading refactorises the
+covariance with the stored jitter, so predictions after a save/load round trip
+are bit-identical.
+
+Outputs (physical units, see ``rockbounce.space.OUTPUTS``):
+
+* learnt: the names of ``transforms.OUTPUT_TRANSFORMS`` present in the training data;
+* derived at prediction time:
+  ``Rt = vt_out_ratio / cos(angle)`` (|vt_in| = |v_in| cos(angle); the cosine is
+  clipped to ``>= RT_MIN_COS`` where it is smaller, i.e. only near normal
+  incidence, so Rt is never NaN there but meaningless: callers mask it), and
+  ``R_omega = omega_out / omega_in`` (NaN where ``omega_in == 0``).  Their std
+  follows linearly from the std of the learnt output (exact for this ratio).
+
+Means are medians on the physical scale and stds are 68.3 % half-widths (see
+``transforms``).  The std is that of a new run's output: GP noise included.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from typing import Iterable, Mapping
+
+import numpy as np
+import scipy.linalg
+import xarray as xr
+
+import rockbounce
+
+from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
+from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
+from .kernels import DISTANCE_FACTOR, check_kernel, correlation_inplace
+from .transforms import OUTPUT_TRANSFORMS, Transform, fit_transform
+
+FILE_FORMAT = "rockbounce-surrogate"
+FILE_FORMAT_VERSION = 1
+RT_MIN_COS = 1e-6
+DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
+_CHUNK_ELEMENTS = 1 << 17  # bound on the (outputs x queries x training runs) work array
+
+
+@dataclass(frozen=True)
+class _Stack:
+    """Per-output prediction arrays, stacked along a leading output axis (see ``Surrogate._stack``)."""
+
+    scales: np.ndarray  # (p, 1, 4): kernel units per [0, 1] input
+    training: np.ndarray  # (p, 6, n): augmented training points
+    weights: np.ndarray  # (p, n, 1): amplitude^2 * alpha
+    whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
+    prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
+    loc: np.ndarray  # (p, 1): standardisation of the unbounded scale
+    scale: np.ndarray  # (p, 1)
+
+
+def domain_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of ``DOMAIN`` in ``INPUT_NAMES`` order."""
+    return (np.array([DOMAIN[name].low for name in INPUT_NAMES]),
+            np.array([DOMAIN[name].high for name in INPUT_NAMES]))
+
+
+class Surrogate:
+    """Independent GPs, one per learnt output, predicting in physical units.
+
+    Build it with ``fit`` or ``load``.  Attributes: ``kernel``, ``inputs`` (n, 4),
+    ``training_outputs`` (name -> (n,), NaN where a run lacks the output),
+    ``transforms``, ``processes`` (name -> ``GaussianProcess``), ``reports``
+    (name -> ``TrainingReport``), ``domain_low``/``domain_high``, ``provenance``,
+    ``version``, ``fit_settings``.
+    """
+
+    def __init__(self, *, kernel: str, inputs: np.ndarray, training_outputs: Mapping[str, np.ndarray],
+                 transforms: Mapping[str, Transform], processes: Mapping[str, GaussianProcess],
+                 reports: Mapping[str, TrainingReport], domain_low: np.ndarray, domain_high: np.ndarray,
+                 provenance: Mapping, version: str, fit_settings: Mapping[str, int]):
+        self.kernel = check_kernel(kernel)
+        self.inputs = np.asarray(inputs, dtype=np.float64)
+        self.training_outputs = {name: np.asarray(y, dtype=np.float64) for name, y in training_outputs.items()}
+        self.transforms = dict(transforms)
+        self.processes = dict(processes)
+        self.reports = dict(reports)
+        self.domain_low = np.asarray(domain_low, dtype=np.float64)
+        self.domain_high = np.asarray(domain_high, dtype=np.float64)
+        self.provenance = dict(provenance)
+        self.version = version
+        self.fit_settings = dict(fit_settings)
+        self.learnt_outputs = tuple(self.processes)
+        self.derived_outputs = tuple(name for name, base in DERIVED_OUTPUTS.items() if base in self.processes)
+        self._inverse_range = 1.0 / (self.domain_high - self.domain_low)
+        self._stacks: dict[tuple[str, ...], _Stack] = {}
+        self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
+        self._stack(self.learnt_outputs)
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """Every output ``predict`` returns: learnt then derived."""
+        return self.learnt_outputs + self.derived_outputs
+
+    # -- prediction -----------------------------------------------------------------
+
+    def scale_inputs(self, x: np.ndarray) -> np.ndarray:
+        """Physical inputs (n, 4) -> the GP's [0, 1] scale (outside for out-of-domain inputs)."""
+        return (np.asarray(x, dtype=np.float64) - self.domain_low) / (self.domain_high - self.domain_low)
+
+    def predict(self, x) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Mean (median) and std of every output at inputs ``x`` (n, 4) or (4,), physical units."""
+        x = self._as_queries(x)
+        u_mean, u_std = self._latent(x, self.learnt_outputs, with_std=True)
+        result = {name: self.transforms[name].summarise(u_mean[k], u_std[k])
+                  for k, name in enumerate(self.learnt_outputs)}
+        for name in self.derived_outputs:
+            mean, std = result[DERIVED_OUTPUTS[name]]
+            divisor = self._derived_divisor(name, x)
+            result[name] = (mean / divisor, std / np.abs(divisor))
+        return result
+
+    def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+        """Mean (median) only: the fast path.  ``names`` defaults to every output."""
+        x = self._as_queries(x)
+        names = self.outputs if names is None else tuple(names)
+        learnt = self._learnt_needed(names)
+        u_mean, _ = self._latent(x, learnt, with_std=False)
+        means = {name: self.transforms[name].from_unbounded(u_mean[k]) for k, name in enumerate(learnt)}
+        return {name: (means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
+                       if name in DERIVED_OUTPUTS else means[name]) for name in names}
+
+    def _learnt_needed(self, names: tuple[str, ...]) -> tuple[str, ...]:
+        """The learnt outputs that ``names`` (learnt or derived) are computed from, memoised."""
+        if names not in self._learnt_for:
+            unknown = sorted(set(names) - set(self.outputs))
+            if unknown:
+                raise KeyError(f"unknown output {unknown[0]!r}: this surrogate predicts {self.outputs}")
+            self._learnt_for[names] = tuple(dict.fromkeys(DERIVED_OUTPUTS.get(name, name) for name in names))
+        return self._learnt_for[names]
+
+    def predict_latent(self, x, names: Iterable[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Gaussian predictive (mean, std) of learnt outputs on the unbounded scale ``u``.
+
+        Map samples back with ``self.transforms[name].from_unbounded``.
+        """
+        names = self.learnt_outputs if names is None else tuple(names)
+        unknown = sorted(set(names) - set(self.learnt_outputs))
+        if unknown:
+            raise KeyError(f"unknown learnt output {unknown[0]!r}: this surrogate learns {self.learnt_outputs}")
+        u_mean, u_std = self._latent(self._as_queries(x), names, with_std=True)
+        return {name: (u_mean[k], u_std[k]) for k, name in enumerate(names)}
+
+    def _as_queries(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim == 1:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != len(INPUT_NAMES):
+            raise ValueError(f"inputs must have shape (n, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {x.shape}")
+        return x
+
+    def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray:
+        if name == "Rt":
+            return np.maximum(np.cos(np.radians(x[:, INPUT_NAMES.index("angle")])), RT_MIN_COS)
+        omega_in = x[:, INPUT_NAMES.index("omega")]
+        return np.where(omega_in != 0.0, omega_in, np.nan)
+
+    def _stack(self, names: tuple[str, ...]) -> _Stack:
+        """Padded arrays for learnt outputs ``names``, built once per tuple of names.
+
+        All outputs share one batched kernel evaluation.  Each output's training
+        inputs, centred on the [0, 1] box and scaled to kernel units, are augmented
+        so that one matmul gives squared distances: [-2a, |a|^2, 1] . [b, 1, |b|^2]
+        = |a - b|^2.  Padding rows repeat a training point with zero weight.
+        """
+        if names in self._stacks:
+            return self._stacks[names]
+        n_max = max(len(self.processes[name].x) for name in names)
+        dims = len(INPUT_NAMES)
+        scales = np.empty((len(names), 1, dims))
+        training = np.empty((len(names), dims + 2, n_max))
+        weights = np.zeros((len(names), n_max, 1))
+        whitening = np.zeros((len(names), n_max, n_max))
+        prior_variance = np.empty((len(names), 1))
+        for i, name in enumerate(names):
+            process = self.processes[name]
+            h, n = process.hyperparameters, len(process.x)
+            scales[i, 0] = DISTANCE_FACTOR[self.kernel] / h.lengthscales
+            points = np.concatenate([process.x, np.repeat(process.x[:1], n_max - n, axis=0)])
+            b = (points - 0.5) * scales[i, 0]
+            training[i, :dims] = b.T
+            training[i, dims] = 1.0
+            training[i, dims + 1] = np.einsum("ij,ij->i", b, b)
+            weights[i, :n, 0] = h.amplitude**2 * process.alpha
+            inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
+            whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
+            prior_variance[i] = h.amplitude**2 + h.noise**2
+        stack = _Stack(scales, training, weights, whitening, prior_variance,
+                       np.array([[self.transforms[name].loc] for name in names]),
+                       np.array([[self.transforms[name].scale] for name in names]))
+        self._stacks[names] = stack
+        return stack
+
+    def _latent(self, x: np.ndarray, names: tuple[str, ...], with_std: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Unbounded-scale mean and std (None unless ``with_std``), shape (len(names), n), at physical ``x``.
+
+        The std comes from ``v = k* L^-T`` (a matmul with the precomputed inverse
+        Cholesky factor): variance = amplitude^2 + noise^2 - |v|^2.
+        """
+        stack = self._stack(names)
+        centred = (x - self.domain_low) * self._inverse_range - 0.5
+        z_mean = np.empty((len(names), len(x)))
+        z_std = np.empty((len(names), len(x))) if with_std else None
+        dims = len(INPUT_NAMES)
+        chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
+        for start in range(0, len(x), chunk):
+            rows = slice(start, min(start + chunk, len(x)))
+            a = centred[None, rows] * stack.scales
+            query = np.empty(a.shape[:2] + (dims + 2,))
+            np.multiply(a, -2.0, out=query[..., :dims])
+            np.einsum("pij,pij->pi", a, a, out=query[..., dims])
+            query[..., dims + 1] = 1.0
+            correlation = correlation_inplace(np.matmul(query, stack.training), self.kernel)
+            z_mean[:, rows] = np.matmul(correlation, stack.weights)[..., 0]
+            if with_std:
+                v = np.matmul(correlation, stack.whitening)
+                variance = stack.prior_variance - np.einsum("pij,pij->pi", v, v)
+                z_std[:, rows] = np.sqrt(np.maximum(variance, 0.0, out=variance), out=variance)
+        u_mean = stack.loc + stack.scale * z_mean
+        return u_mean, (stack.scale * z_std if with_std else None)
+
+    # -- persistence ----------------------------------------------------------------
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the surrogate to one NetCDF-4/HDF5 file (h5netcdf engine)."""
+        to_dataset(self).to_netcdf(path, engine="h5netcdf")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Surrogate:
+        """Read a surrogate written by ``save``."""
+        return load(path)
+
+    def __repr__(self) -> str:
+        return (f"Surrogate(kernel={self.kernel!r}, n_train={len(self.inputs)}, "
+                f"outputs={self.learnt_outputs}, version={self.version!r})")
+
+
+def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
+        provenance: Mapping | None = None) -> Surrogate:
+    """Train one GP per output of ``Y`` on inputs ``X``.
+
+    X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
+    for names in ``transforms.OUTPUT_TRANSFORMS``; NaN entries drop that run for that
+    output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
+    ``provenance``: a JSON-serialisable dict stored with the model.
+    """
+    check_kernel(kernel)
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] != len(INPUT_NAMES) or len(X) == 0:
+        raise ValueError(f"X must have shape (n >= 1, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X must be finite")
+    if not Y:
+        raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
+    provenance = dict(provenance or {})
+    try:
+        json.dumps(provenance)
+    except TypeError as error:
+        raise ValueError(f"provenance must be JSON-serialisable (it is saved as JSON): {error}") from None
+    low, high = domain_bounds()
+    x01 = (X - low) / (high - low)
+    rng = np.random.default_rng(seed)
+    training_outputs, transforms, processes, reports = {}, {}, {}, {}
+    for name, values in Y.items():
+        y = np.asarray(values, dtype=np.float64)
+        if y.shape != (len(X),):
+            raise ValueError(f"Y[{name!r}] must have shape ({len(X)},), got {y.shape}")
+        keep = np.isfinite(y)
+        if not keep.any():
+            raise ValueError(f"Y[{name!r}] has no finite value")
+        transform = fit_transform(name, y[keep])
+        z = transform.standardise(transform.to_unbounded(y[keep]))
+        processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng)
+        training_outputs[name], transforms[name] = y, transform
+    return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, transforms=transforms,
+                     processes=processes, reports=reports, domain_low=low, domain_high=high,
+                     provenance=provenance, version=rockbounce.__version__,
+                     fit_settings={"restarts": restarts, "seed": seed})
+
+
+def to_dataset(model: Surrogate) -> xr.Dataset:
+    """The surrogate as an xarray Dataset (the content of its file)."""
+    names = list(model.learnt_outputs)
+    processes = [model.processes[name] for name in names]
+    transforms = [model.transforms[name] for name in names]
+    reports = [model.reports[name] for name in names]
+    output_units = [OUTPUTS[name].units for name in names]
+    return xr.Dataset(
+        {
+            "inputs": (("run", "input"), model.inputs, {"long_name": "training impact inputs, physical units"}),
+            "training_outputs": (("output", "run"), np.stack([model.training_outputs[n] for n in names]),
+                                 {"long_name": "training outputs, physical units (NaN: run dropped)",
+                                  "units_by_output": output_units}),
+            "domain_low": (("input",), model.domain_low, {"long_name": "lower bound of the [0, 1] input scaling"}),
+            "domain_high": (("input",), model.domain_high, {"long_name": "upper bound of the [0, 1] input scaling"}),
+            "transform_kind": (("output",), np.array([t.kind for t in transforms], dtype=object)),
+            "transform_loc": (("output",), np.array([t.loc for t in transforms])),
+            "transform_scale": (("output",), np.array([t.scale for t in transforms])),
+            "transform_eps": (("output",), np.array([t.eps for t in transforms])),
+            "amplitude": (("output",), np.array([p.hyperparameters.amplitude for p in processes]),
+                          {"long_name": "GP signal std, standardised scale"}),
+            "lengthscale": (("output", "input"), np.stack([p.hyperparameters.lengthscales for p in processes]),
+                            {"long_name": "GP lengthscales on the [0, 1] input scale"}),
+            "noise": (("output",), np.array([p.hyperparameters.noise for p in processes]),
+                      {"long_name": "GP noise std, standardised scale"}),
+            "jitter": (("output",), np.array([p.jitter for p in processes]),
+                       {"long_name": "diagonal jitter variance used in the Cholesky factorisation"}),
+            "restart_nll": (("output", "restart"), np.stack([r.negative_log_likelihood for r in reports]),
+                            {"long_name": "final negative log marginal likelihood per optimiser start"}),
+            "restart_failed": (("output", "restart"), np.stack([r.failed for r in reports]).astype(np.int8),
+                               {"long_name": "1 where the optimiser start ended at a non-finite likelihood"}),
+        },
+        coords={"input": list(INPUT_NAMES), "output": names},
+        attrs={
+            "format": FILE_FORMAT,
+            "format_version": FILE_FORMAT_VERSION,
+            "kernel": model.kernel,
+            "rockbounce_version": model.version,
+            "provenance": json.dumps(model.provenance, sort_keys=True),
+            "fit_restarts": model.fit_settings["restarts"],
+            "fit_seed": model.fit_settings["seed"],
+        },
+    )
+
+
+def load(path: str | os.PathLike) -> Surrogate:
+    """Read a surrogate file written by ``Surrogate.save``."""
+    with xr.open_dataset(path, engine="h5netcdf") as opened:
+        ds = opened.load()
+    if ds.attrs.get("format") != FILE_FORMAT or int(ds.attrs.get("format_version", -1)) != FILE_FORMAT_VERSION:
+        raise ValueError(f"{os.fspath(path)!r} is not a {FILE_FORMAT} file of version {FILE_FORMAT_VERSION}")
+    kernel = str(ds.attrs["kernel"])
+    inputs = ds["inputs"].values
+    low, high = ds["domain_low"].values, ds["domain_high"].values
+    x01 = (inputs - low) / (high - low)
+    training_outputs, transforms, processes, reports = {}, {}, {}, {}
+    for i, name in enumerate(str(n) for n in ds["output"].values):
+        y = ds["training_outputs"].values[i]
+        transform = Transform(str(ds["transform_kind"].values[i]), float(ds["transform_loc"].values[i]),
+                              float(ds["transform_scale"].values[i]), float(ds["transform_eps"].values[i]))
+        keep = np.isfinite(y)
+        hyperparameters = Hyperparameters(float(ds["amplitude"].values[i]), ds["lengthscale"].values[i].copy(),
+                                          float(ds["noise"].values[i]))
+        z = transform.standardise(transform.to_unbounded(y[keep]))
+        processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, jitter=float(ds["jitter"].values[i]))
+        reports[name] = TrainingReport(ds["restart_nll"].values[i].copy(), ds["restart_failed"].values[i].astype(bool))
+        training_outputs[name], transforms[name] = y, transform
+    return Surrogate(kernel=kernel, inputs=inputs, training_outputs=training_outputs, transforms=transforms,
+                     processes=processes, reports=reports, domain_low=low, domain_high=high,
+                     provenance=json.loads(ds.attrs["provenance"]), version=str(ds.attrs["rockbounce_version"]),
+                     fit_settings={"restarts": int(ds.attrs["fit_restarts"]), "seed": int(ds.attrs["fit_seed"])})

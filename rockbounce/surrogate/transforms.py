@@ -1,0 +1,107 @@
+"""Output transforms: each learnt output is modelled by a GP on an unbounded scale.
+
+A transform is a monotone map ``u = g(y)`` from the physical value ``y`` to an
+unbounded value ``u``, followed by standardisation ``z = (u - loc) / scale`` with
+``loc``/``scale`` the mean/standard deviation of ``u`` over the training runs.
+
+=================  ==============  ==========================================
+output             kind            g(y)
+=================  ==============  ==========================================
+Rn, RTE            ``logit``       logit(clip(y, eps, 1 - eps))
+vt_out_ratio       ``scaled_logit`` logit(clip((y + 1) / 2, eps, 1 - eps))
+omega_out          ``identity``    y
+force_max, ...     ``log``         log(y), y > 0 required
+=================  ==============  ==========================================
+
+The inverse clips the bounded kinds back into ``[eps, 1 - eps]`` (on the [0, 1]
+scale), so bounded outputs always stay in range, whatever the latent value.
+
+Back on the physical scale a Gaussian latent ``N(mu, sigma)`` is summarised by
+its median ``g^-1(mu)`` (the "mean" returned by the surrogate) and by the
+half-width of its central 68.3 % interval, ``(g^-1(mu + sigma) - g^-1(mu - sigma)) / 2``
+(the "std": transformed-sample quantiles, equal to sigma for ``identity``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import expit, logit
+
+BOUNDED_EPS = 1e-4
+TRANSFORM_KINDS: tuple[str, ...] = ("logit", "scaled_logit", "identity", "log")
+
+# The outputs the surrogate learns and the transform each one uses.
+OUTPUT_TRANSFORMS: dict[str, str] = {
+    "Rn": "logit",
+    "RTE": "logit",
+    "vt_out_ratio": "scaled_logit",
+    "omega_out": "identity",
+    "force_max": "log",
+    "penetration_max": "log",
+    "contact_duration": "log",
+}
+
+
+@dataclass(frozen=True)
+class Transform:
+    """Physical value ``y`` <-> unbounded ``u`` <-> standardised ``z``."""
+
+    kind: str
+    loc: float = 0.0
+    scale: float = 1.0
+    eps: float = BOUNDED_EPS
+
+    def to_unbounded(self, y: np.ndarray) -> np.ndarray:
+        """``u = g(y)``; bounded kinds clip to ``[eps, 1 - eps]`` first."""
+        y = np.asarray(y, dtype=np.float64)
+        if self.kind == "logit":
+            return logit(np.clip(y, self.eps, 1.0 - self.eps))
+        if self.kind == "scaled_logit":
+            return logit(np.clip(0.5 * (y + 1.0), self.eps, 1.0 - self.eps))
+        if self.kind == "log":
+            return np.log(y)
+        return y.copy()
+
+    def from_unbounded(self, u: np.ndarray) -> np.ndarray:
+        """``y = g^-1(u)``, never outside the output's bounds."""
+        u = np.asarray(u, dtype=np.float64)
+        if self.kind == "logit":
+            return np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps)
+        if self.kind == "scaled_logit":
+            return 2.0 * np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps) - 1.0
+        if self.kind == "log":
+            return np.exp(u)
+        return u
+
+    def standardise(self, u: np.ndarray) -> np.ndarray:
+        return (u - self.loc) / self.scale
+
+    def unstandardise(self, z: np.ndarray) -> np.ndarray:
+        return self.loc + self.scale * z
+
+    def summarise(self, u_mean: np.ndarray, u_std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Physical (median, 68.3 % half-width) of a Gaussian latent ``N(u_mean, u_std)``."""
+        median = self.from_unbounded(u_mean)
+        if self.kind == "identity":
+            return median, np.asarray(u_std, dtype=np.float64)
+        half_width = 0.5 * (self.from_unbounded(u_mean + u_std) - self.from_unbounded(u_mean - u_std))
+        return median, half_width
+
+
+def fit_transform(name: str, y: np.ndarray) -> Transform:
+    """The transform of output ``name`` with ``loc``/``scale`` fitted on finite values ``y``.
+
+    A constant output (or a single run) gets ``scale = 1``.
+    """
+    if name not in OUTPUT_TRANSFORMS:
+        raise ValueError(f"output {name!r} cannot be learnt: allowed {sorted(OUTPUT_TRANSFORMS)}")
+    kind = OUTPUT_TRANSFORMS[name]
+    y = np.asarray(y, dtype=np.float64)
+    if kind == "log" and np.any(y <= 0.0):
+        raise ValueError(f"output {name!r} is log-transformed and must be > 0; mark bad runs as NaN to drop them")
+    u = Transform(kind).to_unbounded(y)
+    spread = float(np.std(u))
+    scale = spread if spread > 0.0 and np.isfinite(spread) else 1.0
+    return Transform(kind, loc=float(np.mean(u)), scale=scale)

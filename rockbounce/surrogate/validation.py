@@ -1,0 +1,158 @@
+"""Accuracy of a surrogate: metrics, k-fold cross-validation, hold-out, baselines.
+
+Validated outputs are the learnt ones (``Surrogate.learnt_outputs``).  The
+tangential coefficient is validated as ``vt_out_ratio`` = vt_out / |v_in| and
+named so: Rt = vt_out / vt_in is undefined near normal incidence.
+
+Baselines, fitted on the same training runs:
+
+* ``ConstantBaseline``: the training mean of each output, as the constant
+  restitution coefficients of Rockyfor3D or PlatRock's "Classical" model; its
+  std is the training standard deviation.
+* ``NearestNeighbourBaseline``: the output of the nearest training run in the
+  [0, 1]-scaled input space (``scipy.spatial.cKDTree``), as PlatRock's
+  Toe_Tree_2022 table look-up; no std (NaN, so coverage is NaN).
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .artifact import Surrogate, domain_bounds, fit
+
+COVERAGE_Z = 1.959963984540054  # two-sided 95 % normal quantile
+
+
+def metrics(y_true, mean, std) -> dict[str, float]:
+    """RMSE, Q2 = 1 - SS_res / SS_tot, max |error|, and the fraction within mean +- 1.96 std.
+
+    Rows where ``y_true`` is NaN are ignored; Q2 is NaN for a constant ``y_true``,
+    coverage95 is NaN when ``std`` is NaN.
+    """
+    y_true, mean, std = (np.asarray(a, dtype=np.float64).ravel() for a in (y_true, mean, std))
+    keep = np.isfinite(y_true)
+    y_true, mean, std = y_true[keep], mean[keep], std[keep]
+    if len(y_true) == 0:
+        return {"rmse": float("nan"), "q2": float("nan"), "max_abs": float("nan"), "coverage95": float("nan")}
+    error = y_true - mean
+    total = float(np.sum((y_true - y_true.mean()) ** 2))
+    return {
+        "rmse": float(np.sqrt(np.mean(error**2))),
+        "q2": 1.0 - float(np.sum(error**2)) / total if total > 0.0 else float("nan"),
+        "max_abs": float(np.max(np.abs(error))),
+        "coverage95": float(np.mean(np.abs(error) <= COVERAGE_Z * std)) if np.all(np.isfinite(std)) else float("nan"),
+    }
+
+
+def _scores(predictions: Mapping[str, tuple], Y: Mapping[str, np.ndarray], names) -> dict[str, dict]:
+    return {name: metrics(Y[name], *predictions[name]) for name in names if name in Y}
+
+
+def holdout(model, X_test, Y_test: Mapping[str, np.ndarray]) -> dict[str, dict]:
+    """Metrics of ``model`` (anything with ``predict``) on test runs, per learnt output in ``Y_test``."""
+    predictions = model.predict(np.asarray(X_test, dtype=np.float64))
+    return _scores(predictions, Y_test, [name for name in Y_test if name in predictions])
+
+
+def _fold_indices(n: int, k: int, seed: int) -> list[np.ndarray]:
+    if not 2 <= k <= n:
+        raise ValueError(f"k={k!r} is invalid: allowed an integer in [2, {n}] (the number of runs)")
+    return np.array_split(np.random.default_rng(seed).permutation(n), k)
+
+
+def _cross_validate(X, Y, k, seed, make_model) -> dict[str, dict]:
+    """Pooled out-of-fold metrics of models built by ``make_model(X_train, Y_train)``."""
+    X = np.asarray(X, dtype=np.float64)
+    Y = {name: np.asarray(y, dtype=np.float64) for name, y in Y.items()}
+    folds = _fold_indices(len(X), k, seed)
+    pooled = {name: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for name in Y}
+    for test in folds:
+        train = np.setdiff1d(np.arange(len(X)), test)
+        model = make_model(X[train], {name: y[train] for name, y in Y.items()})
+        for name, (mean, std) in model.predict(X[test]).items():
+            if name in pooled:
+                pooled[name][0][test], pooled[name][1][test] = mean, std
+    return _scores(pooled, Y, Y)
+
+
+def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, **fit_kwargs) -> dict[str, dict]:
+    """k-fold cross-validation of ``fit``: metrics over the pooled out-of-fold predictions.
+
+    Folds are a random partition of the runs; ``seed`` seeds it and each fold's ``fit``.
+    """
+    return _cross_validate(X, Y, k, seed, lambda X_train, Y_train: fit(X_train, Y_train, seed=seed, **fit_kwargs))
+
+
+class ConstantBaseline:
+    """The training mean of each output everywhere; std = the training standard deviation."""
+
+    def __init__(self, X_train, Y_train: Mapping[str, np.ndarray]):
+        self.means, self.stds = {}, {}
+        for name, y in Y_train.items():
+            y = np.asarray(y, dtype=np.float64)
+            y = y[np.isfinite(y)]
+            self.means[name] = float(np.mean(y))
+            self.stds[name] = float(np.std(y, ddof=1)) if len(y) > 1 else float("nan")
+
+    def predict(self, X) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        n = len(np.atleast_2d(X))
+        return {name: (np.full(n, self.means[name]), np.full(n, self.stds[name])) for name in self.means}
+
+
+class NearestNeighbourBaseline:
+    """The output of the nearest training run (in the [0, 1]-scaled inputs); std NaN."""
+
+    def __init__(self, X_train, Y_train: Mapping[str, np.ndarray]):
+        self._low, self._high = domain_bounds()
+        x01 = self._scale(X_train)
+        self._trees, self._values = {}, {}
+        for name, y in Y_train.items():
+            y = np.asarray(y, dtype=np.float64)
+            keep = np.isfinite(y)
+            self._trees[name] = cKDTree(x01[keep])
+            self._values[name] = y[keep]
+
+    def _scale(self, X) -> np.ndarray:
+        return (np.atleast_2d(np.asarray(X, dtype=np.float64)) - self._low) / (self._high - self._low)
+
+    def predict(self, X) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        x01 = self._scale(X)
+        result = {}
+        for name, tree in self._trees.items():
+            _, nearest = tree.query(x01)
+            result[name] = (self._values[name][nearest], np.full(len(x01), np.nan))
+        return result
+
+
+def validate(model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_holdout=None, Y_holdout=None,
+             k: int = 5) -> dict:
+    """The validation report of ``model`` trained on ``(X_train, Y_train)``, JSON-serialisable.
+
+    ``{"n_train", "n_holdout", "holdout": {output: metrics} ({} without hold-out runs), "kfold": {output: metrics},
+    "baselines": {"constant": {output: metrics}, "nearest": {output: metrics}}}``.
+    k-fold refits with the model's kernel, restarts and seed.  Baselines are fitted
+    on the training runs and scored on the hold-out runs when given, otherwise by
+    the same k-fold partition as the surrogate.
+    """
+    Y_train = {name: np.asarray(Y_train[name], dtype=np.float64) for name in model.learnt_outputs if name in Y_train}
+    settings = {"kernel": model.kernel, "restarts": model.fit_settings["restarts"]}
+    seed = model.fit_settings["seed"]
+    baselines = {"constant": ConstantBaseline, "nearest": NearestNeighbourBaseline}
+    if X_holdout is not None:
+        Y_holdout = {name: np.asarray(Y_holdout[name], dtype=np.float64) for name in Y_train if name in Y_holdout}
+        holdout_scores = holdout(model, X_holdout, Y_holdout)
+        baseline_scores = {key: holdout(cls(X_train, Y_train), X_holdout, Y_holdout) for key, cls in baselines.items()}
+        n_holdout = len(np.atleast_2d(X_holdout))
+    else:
+        holdout_scores, n_holdout = {}, 0
+        baseline_scores = {key: _cross_validate(X_train, Y_train, k, seed, cls) for key, cls in baselines.items()}
+    return {
+        "n_train": len(np.atleast_2d(X_train)),
+        "n_holdout": n_holdout,
+        "holdout": holdout_scores,
+        "kfold": kfold(X_train, Y_train, k=k, seed=seed, **settings),
+        "baselines": baseline_scores,
+    }

@@ -1,0 +1,272 @@
+"""Tests of the query layer on a small surrogate fitted to analytic data (no YADE data needed)."""
+
+import numpy as np
+import pytest
+
+from rockbounce.api import Prediction, predict, rebound, resolve_model
+from rockbounce.api import query
+from rockbounce.api.platrock import RockbounceBounceModel
+from rockbounce.space import DOMAIN, INPUT_NAMES, ParameterError
+from rockbounce.surrogate import fit
+
+LOW = np.array([DOMAIN[name].low for name in INPUT_NAMES])
+HIGH = np.array([DOMAIN[name].high for name in INPUT_NAMES])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def single_threaded_blas():
+    """The matrices here are small: BLAS threads only contend, badly on a shared machine."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        yield
+        return
+    with threadpool_limits(1):
+        yield
+
+
+def plausible_outputs(X):
+    """Smooth stand-ins for the DEM outputs, with realistic ranges and signs."""
+    radius, speed, angle, omega = X.T
+    normal_part = np.sin(np.radians(angle))
+    return {
+        "Rn": 1.0 / (1.0 + np.exp(0.8 + 0.04 * speed - 0.3 * radius)),
+        "RTE": 1.0 / (1.0 + np.exp(-0.5 + 1.2 * normal_part + 0.01 * omega)),
+        "vt_out_ratio": 0.7 * np.cos(np.radians(angle)) + 0.004 * omega * radius,
+        "omega_out": 0.6 * omega + 0.5 * speed * np.cos(np.radians(angle)) / radius,
+        "force_max": 2e5 * radius**2 * speed * normal_part,
+        "penetration_max": 0.05 * radius * speed * normal_part,
+        "contact_duration": 0.02 * radius**0.5 + 0.001 * speed,
+    }
+
+
+@pytest.fixture(scope="module")
+def model():
+    X = LOW + (HIGH - LOW) * np.random.default_rng(11).random((30, 4))
+    return fit(X, plausible_outputs(X), restarts=1, seed=0)
+
+
+def random_impacts(n, rng):
+    """Random 3-D impacts: unit normals, velocities toward the face, spins, radii, densities."""
+    normal = rng.standard_normal((n, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    direction = rng.standard_normal((n, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    toward = np.einsum("ij,ij->i", direction, normal)
+    direction -= np.where(toward > 0, 2 * toward, 0.0)[:, None] * normal  # mirror those leaving the face
+    speed = rng.uniform(5.0, 25.0, n)
+    spin = rng.uniform(-30.0, 30.0, (n, 3))
+    return direction * speed[:, None], spin, normal, rng.uniform(0.3, 2.0, n), rng.uniform(2000.0, 3000.0, n)
+
+
+def kinetic_energy(v, w, radius, density):
+    mass = density * 4.0 / 3.0 * np.pi * radius**3
+    return 0.5 * mass * np.sum(v * v, axis=-1) + 0.5 * 0.4 * mass * radius**2 * np.sum(w * w, axis=-1)
+
+
+def test_predict_broadcasts_inputs(model):
+    p = predict(np.array([0.5, 1.0])[:, None], np.array([10.0, 15.0, 20.0]), 45.0, 0.0, model=model)
+    assert isinstance(p, Prediction)
+    for name in query.PREDICTED_OUTPUTS:
+        assert p[name].shape == (2, 3) and p[f"{name}_std"].shape == (2, 3), name
+    assert p.in_domain.shape == (2, 3) and p.in_domain.all()
+    scalar = predict(1.0, 10.0, 30.0, 5.0, model=model)
+    assert scalar.Rn.shape == () and scalar.in_domain.shape == ()
+    with pytest.raises(ValueError, match="broadcast"):
+        predict(np.ones(2), np.ones(3) * 10, 45.0, 0.0, model=model)
+
+
+def test_fields_by_key_and_attribute(model):
+    p = predict(1.0, 10.0, 30.0, 5.0, model=model)
+    assert p.Rn is p["Rn"] and p.force_max_std is p["force_max_std"]
+    assert set(p) == {*query.PREDICTED_OUTPUTS, *(f"{n}_std" for n in query.PREDICTED_OUTPUTS), "in_domain"}
+    with pytest.raises(AttributeError, match="available"):
+        p.Rn_typo
+    with pytest.raises(KeyError):
+        p["Rn_typo"]
+
+
+def test_predictions_are_plausible_and_consistent(model):
+    angle = np.array([20.0, 45.0, 80.0, 90.0])
+    p = predict(1.0, 12.0, angle, np.array([-10.0, 0.0, 10.0, 20.0]), model=model)
+    assert np.all((p.Rn > 0) & (p.Rn < 1)) and np.all((p.RTE > 0) & (p.RTE < 1))
+    assert np.all(np.abs(p.vt_out_ratio) < 1) and np.all(p.force_max > 0) and np.all(p.contact_duration > 0)
+    np.testing.assert_allclose(p.Rt[:3], p.vt_out_ratio[:3] / np.cos(np.radians(angle[:3])), rtol=1e-12)
+    assert np.isnan(p.Rt[3]) and np.isnan(p.Rt_std[3])  # vt_in = 0 at normal incidence
+    assert np.isnan(p.R_omega[1]) and np.isfinite(p.R_omega[[0, 2, 3]]).all()  # undefined for omega_in = 0
+    truth = plausible_outputs(np.array([[1.0, 12.0, 45.0, 0.0]]))
+    assert p.Rn[1] == pytest.approx(truth["Rn"][0], abs=0.02)
+    assert np.all(p.Rn_std > 0)
+
+
+def test_out_of_domain_rows_are_flagged_or_refused(model):
+    radius = np.array([1.0, 3.0, 0.31])
+    p = predict(radius, 10.0, np.array([45.0, 45.0, 5.0]), 0.0, model=model)
+    np.testing.assert_array_equal(p.in_domain, [True, False, False])
+    assert np.all(np.isfinite(p.Rn)) and np.all((p.Rn > 0) & (p.Rn < 1))
+    with pytest.raises(ParameterError) as error:
+        predict(radius, 10.0, 45.0, 0.0, model=model, strict=True)
+    assert error.value.field == "radius" and "[0.3, 2] m" in str(error.value)
+    with pytest.raises(ParameterError) as error:
+        predict(1.0, 10.0, 45.0, 31.0, model=model, strict=True)
+    assert error.value.field == "omega"
+    assert predict(1.0, 10.0, 45.0, 30.0, model=model, strict=True).in_domain
+
+
+@pytest.mark.parametrize("field, arguments", [
+    ("radius", (np.nan, 10.0, 45.0, 0.0)),
+    ("radius", (-1.0, 10.0, 45.0, 0.0)),
+    ("velocity", (1.0, [10.0, 0.0], 45.0, 0.0)),
+    ("angle", (1.0, 10.0, 0.0, 0.0)),
+    ("angle", (1.0, 10.0, 95.0, 0.0)),
+    ("angle", (1.0, 10.0, np.nan, 0.0)),
+    ("omega", (1.0, 10.0, 45.0, np.inf)),
+    ("radius", ("big", 10.0, 45.0, 0.0)),
+])
+def test_invalid_inputs_raise_naming_the_field(model, field, arguments):
+    with pytest.raises(ParameterError) as error:
+        predict(*arguments, model=model)
+    assert error.value.field == field and field in str(error.value)
+
+
+def test_default_model_is_loaded_once_or_explained(model, tmp_path, monkeypatch):
+    monkeypatch.setattr(query, "default_model_path", lambda: tmp_path / "absent.nc")
+    with pytest.raises(FileNotFoundError, match="rockbounce train runs.h5 -o model.nc"):
+        predict(1.0, 10.0, 45.0, 0.0)
+    path = tmp_path / "model.nc"
+    model.save(path)
+    monkeypatch.setattr(query, "default_model_path", lambda: path)
+    assert resolve_model(None) is resolve_model(None)
+    by_default, by_path, by_object = (predict(1.0, 10.0, 45.0, 3.0, model=m) for m in (None, path, model))
+    assert by_default.Rn == by_path.Rn == by_object.Rn
+
+
+def test_rebound_at_exact_normal_incidence(model):
+    v_out, omega_out = rebound([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model)
+    assert v_out.shape == omega_out.shape == (3,)
+    assert np.all(np.isfinite(v_out)) and np.all(np.isfinite(omega_out))
+    assert v_out[2] > 0.0
+    tilted = np.array([0.0, 0.6, 0.8])
+    v_out, omega_out = rebound(-12.0 * tilted, [5.0, 0.0, 0.0], tilted, 0.5, model=model)
+    assert np.all(np.isfinite(v_out)) and np.all(np.isfinite(omega_out)) and v_out @ tilted > 0.0
+
+
+def test_rebound_matches_predict_in_the_face_frame(model):
+    angle = np.radians(35.0)
+    speed, spin = 15.0, 8.0
+    v_in = speed * np.array([np.cos(angle), 0.0, -np.sin(angle)])  # t = +x, n = +z, n x t = +y
+    v_out, omega_out = rebound(v_in, [0.0, spin, 2.0], [0.0, 0.0, 1.0], 1.2, model=model)
+    p = predict(1.2, speed, 35.0, spin, model=model)
+    assert v_out[1] == 0.0
+    assert v_out[2] / v_out[0] == pytest.approx(p.Rn * speed * np.sin(angle) / (p.vt_out_ratio * speed), rel=1e-9)
+    assert omega_out[1] / omega_out[2] == pytest.approx(p.omega_out / 2.0, rel=1e-9)  # spin about n kept, same factor
+
+
+def test_rebound_never_gains_energy_and_leaves_the_face(model):
+    rng = np.random.default_rng(12)
+    v_in, omega_in, normal, radius, density = random_impacts(10_000, rng)
+    for draws in (None, np.random.default_rng(5)):
+        v_out, omega_out = rebound(v_in, omega_in, normal, radius, density, model=model, rng=draws)
+        assert v_out.shape == omega_out.shape == (10_000, 3)
+        assert np.all(np.isfinite(v_out)) and np.all(np.isfinite(omega_out))
+        assert np.all(np.einsum("ij,ij->i", v_out, normal) > 0.0)
+        energy_in = kinetic_energy(v_in, omega_in, radius, density)
+        energy_out = kinetic_energy(v_out, omega_out, radius, density)
+        assert np.all(energy_out <= energy_in * (1.0 + 1e-12))
+
+
+def test_energy_cap_scales_down_a_too_bouncy_surrogate():
+    X = LOW + (HIGH - LOW) * np.random.default_rng(14).random((30, 4))
+    u = (X - LOW) / (HIGH - LOW)
+    bouncy = fit(X, {"Rn": 0.9 + 0.05 * u[:, 0], "vt_out_ratio": 0.8 + 0.1 * u[:, 1],
+                     "omega_out": 3.0 * X[:, 3] + 20.0}, restarts=1)
+    v_in, omega_in, normal, radius, density = random_impacts(2000, np.random.default_rng(15))
+    v_out, omega_out = rebound(v_in, omega_in, normal, radius, density, model=bouncy)
+    ratio = kinetic_energy(v_out, omega_out, radius, density) / kinetic_energy(v_in, omega_in, radius, density)
+    capped = np.abs(ratio - 1.0) < 1e-12
+    assert np.all(ratio <= 1.0 + 1e-12) and capped.mean() > 0.5
+    assert np.all(np.einsum("ij,ij->i", v_out, normal) > 0.0)
+
+
+def test_rebound_sampling_is_reproducible_and_random(model):
+    v_in, omega_in, normal, radius, density = random_impacts(50, np.random.default_rng(13))
+    first = rebound(v_in, omega_in, normal, radius, model=model, rng=np.random.default_rng(42))
+    second = rebound(v_in, omega_in, normal, radius, model=model, rng=np.random.default_rng(42))
+    median = rebound(v_in, omega_in, normal, radius, model=model)
+    np.testing.assert_array_equal(first[0], second[0])
+    np.testing.assert_array_equal(first[1], second[1])
+    assert not np.allclose(first[0], median[0])
+
+
+def test_rebound_broadcasts_shared_normal_and_radius(model):
+    v_in = np.array([[[3.0, 0.0, -10.0]], [[0.0, 4.0, -8.0]]])  # (2, 1, 3)
+    v_out, omega_out = rebound(v_in, np.zeros(3), [0.0, 0.0, 1.0], np.array([0.5, 1.0, 1.5]), model=model)
+    assert v_out.shape == omega_out.shape == (2, 3, 3)
+
+
+@pytest.mark.parametrize("field, arguments", [
+    ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.1], 1.0)),
+    ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0)),
+    ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 1.0], 1.0)),
+    ("v_in", ([0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+    ("v_in", ([1.0, 0.0, 10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+    ("v_in", ([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+    ("v_in", ([np.nan, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+    ("omega_in", ([0.0, 0.0, -10.0], 5.0, [0.0, 0.0, 1.0], 1.0)),
+    ("radius", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], -1.0)),
+])
+def test_rebound_refuses_bad_vectors(model, field, arguments):
+    with pytest.raises(ParameterError) as error:
+        rebound(*arguments, model=model)
+    assert error.value.field == field
+
+
+def test_rebound_refuses_shapes_that_do_not_broadcast(model):
+    with pytest.raises(ValueError, match="broadcast"):
+        rebound(np.tile([0.0, 0.0, -10.0], (2, 1)), np.zeros((3, 3)), [0.0, 0.0, 1.0], 1.0, model=model)
+
+
+class MinimalRock:
+    """The attributes PlatRock's 3-D bounce models use on a rock."""
+
+    def __init__(self, vel, angVel, radius, density=None, mass=None):
+        self.vel, self.angVel, self.radius = np.array(vel, float), np.array(angVel, float), radius
+        if density is not None:
+            self.density = density
+        if mass is not None:
+            self.mass = mass
+
+
+class MinimalFace:
+    def __init__(self, normal):
+        self.normal = np.array(normal, float)
+
+
+def test_platrock_bounce_model_updates_the_rock_in_place(model):
+    bounce = RockbounceBounceModel(model=model)
+    rock = MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8, density=2650.0)
+    face = MinimalFace([0.0, 0.0, 1.0])
+    vel, ang_vel = rock.vel, rock.angVel
+    expected = rebound(vel.copy(), ang_vel.copy(), face.normal, 0.8, density=2650.0, model=model)
+    bounce.run(rock, face)
+    assert rock.vel is vel and rock.angVel is ang_vel
+    np.testing.assert_array_equal(rock.vel, expected[0])
+    np.testing.assert_array_equal(rock.angVel, expected[1])
+    assert bounce.updated_normal is face.normal
+    by_mass = MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8, mass=2650.0 * 4 / 3 * np.pi * 0.8**3)
+    RockbounceBounceModel(model=model).run(by_mass, face)
+    np.testing.assert_allclose(by_mass.vel, expected[0], rtol=1e-12)
+    sampled = RockbounceBounceModel(model=model, rng=np.random.default_rng(1))
+    sampled.run(MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8), face)
+
+
+def test_platrock_objects(model):
+    try:  # platrock's __init__ exits the interpreter when GDAL is missing
+        import platrock.ThreeD.Objects as platrock_objects
+    except (ImportError, SystemExit):
+        pytest.skip("platrock (with GDAL) is not installed")
+    rock = platrock_objects.Sphere(volume=1.0, density=2650.0)
+    rock.setup_kinematics(pos=[0.0, 0.0, 5.0], vel=[3.0, 1.0, -9.0], angVel=[0.0, 2.0, 0.0], ori=[0.0, 0.0, 0.0])
+    face = MinimalFace([0.0, 0.0, 1.0])
+    RockbounceBounceModel(model=model).run(rock, face)
+    assert rock.vel[2] > 0.0 and np.all(np.isfinite(rock.angVel))

@@ -1,0 +1,312 @@
+"""Tests of the GP surrogate on small analytic data sets (no YADE data needed)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.surrogate import (
+    ConstantBaseline,
+    NearestNeighbourBaseline,
+    Surrogate,
+    fit,
+    holdout,
+    kfold,
+    load,
+    metrics,
+    validate,
+)
+from rockbounce.surrogate.kernels import KERNELS, kernel_matrix
+from rockbounce.surrogate.transforms import Transform
+
+LOW = np.array([DOMAIN[name].low for name in INPUT_NAMES])
+HIGH = np.array([DOMAIN[name].high for name in INPUT_NAMES])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def single_threaded_blas():
+    """The matrices here are small: BLAS threads only contend, badly on a shared machine."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        yield
+        return
+    with threadpool_limits(1):
+        yield
+
+
+def sample_inputs(n, rng, low=0.0, high=1.0):
+    """n physical inputs whose [0, 1]-scaled coordinates are uniform in [low, high]^4."""
+    return LOW + (HIGH - LOW) * rng.uniform(low, high, size=(n, 4))
+
+
+def analytic_outputs(X):
+    """Smooth, noise-free functions of the 4 inputs with plausible ranges."""
+    u = (X - LOW) / (HIGH - LOW)
+    return {
+        "Rn": 1.0 / (1.0 + np.exp(-(1.5 * u[:, 0] - u[:, 1] + 0.5 * np.sin(3.0 * u[:, 2])))),
+        "vt_out_ratio": 0.8 * np.tanh(u[:, 2] - 0.5 + 0.3 * u[:, 3]),
+        "omega_out": 10.0 * np.sin(2.0 * u[:, 0]) + 5.0 * u[:, 1] * u[:, 2] - 3.0 * np.cos(3.0 * u[:, 3]),
+        "force_max": np.exp(12.0 + u[:, 0] + 0.5 * u[:, 1]),
+    }
+
+
+@pytest.fixture(scope="module")
+def data():
+    X = sample_inputs(40, np.random.default_rng(1))
+    return X, analytic_outputs(X)
+
+
+@pytest.fixture(scope="module")
+def model(data):
+    X, Y = data
+    return fit(X, Y, restarts=2, seed=0, provenance={"campaign": "analytic", "n": 40})
+
+
+def test_interpolates_noise_free_data_at_training_points(model, data):
+    X, Y = data
+    means = model.predict_mean(X)
+    for name, y in Y.items():
+        assert np.max(np.abs(means[name] - y)) < 1e-6 * max(1.0, np.max(np.abs(y))), name
+    for process in model.processes.values():  # the jitter stays tiny relative to the signal variance
+        assert process.jitter <= 1e-10 * process.hyperparameters.amplitude**2
+
+
+def test_predict_gives_mean_and_std_for_learnt_and_derived_outputs(model, data):
+    X, _ = data
+    prediction = model.predict(X[:5])
+    assert set(prediction) == {"Rn", "vt_out_ratio", "omega_out", "force_max", "Rt", "R_omega"}
+    for mean, std in prediction.values():
+        assert mean.shape == std.shape == (5,)
+        assert np.all(std >= 0.0)
+    angle = np.radians(X[:5, INPUT_NAMES.index("angle")])
+    np.testing.assert_allclose(prediction["Rt"][0], prediction["vt_out_ratio"][0] / np.cos(angle), rtol=1e-12)
+    mean_only = model.predict_mean(X[:5], names=["Rt", "Rn"])
+    assert list(mean_only) == ["Rt", "Rn"]
+    np.testing.assert_array_equal(mean_only["Rn"], prediction["Rn"][0])
+
+
+def test_fast_path_matches_exact_gp(model):
+    x = sample_inputs(50, np.random.default_rng(7))
+    latent = model.predict_latent(x)
+    for name, process in model.processes.items():
+        z_mean, z_std = process.predict(model.scale_inputs(x))
+        transform = model.transforms[name]
+        np.testing.assert_allclose(latent[name][0], transform.unstandardise(z_mean), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(latent[name][1], transform.scale * z_std, rtol=1e-6, atol=1e-9)
+
+
+def test_std_grows_away_from_the_data():
+    rng = np.random.default_rng(3)
+    X = sample_inputs(30, rng, 0.0, 0.5)  # data in one corner of the domain
+    model = fit(X, {"omega_out": analytic_outputs(X)["omega_out"]}, restarts=1)
+    near = X[0] + 0.01 * (HIGH - LOW)
+    far = HIGH
+    _, std = model.predict(np.stack([near, far]))["omega_out"]
+    assert std[1] > 10.0 * std[0]
+
+
+def test_degenerate_data_give_finite_predictions():
+    rng = np.random.default_rng(4)
+    X = sample_inputs(6, rng)
+    duplicated = np.concatenate([X, X, X[:2]])
+    y = analytic_outputs(duplicated)
+    queries = np.concatenate([sample_inputs(5, rng), duplicated[:3]])
+    cases = {
+        "duplicated inputs": (duplicated, {"Rn": y["Rn"], "omega_out": y["omega_out"] + 0.1 * rng.standard_normal(14)}),
+        "constant outputs": (X, {"Rn": np.full(6, 0.7), "force_max": np.full(6, 3e5)}),
+        "one run": (X[:1], {"Rn": np.array([0.4]), "omega_out": np.array([2.0])}),
+    }
+    for label, (inputs, outputs) in cases.items():
+        model = fit(inputs, outputs, restarts=2)
+        for name, (mean, std) in model.predict(queries).items():
+            if name == "R_omega":
+                continue  # NaN by definition where omega_in == 0
+            assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std)), (label, name)
+        assert np.all(np.isfinite([p.jitter for p in model.processes.values()])), label
+    constant = fit(X, {"Rn": np.full(6, 0.7)}, restarts=1)
+    np.testing.assert_allclose(constant.predict_mean(queries)["Rn"], 0.7, rtol=1e-9)
+
+
+def test_nan_outputs_drop_runs_for_that_output_only(data):
+    X, Y = data
+    partial = dict(Y, Rn=np.where(np.arange(len(X)) % 4 == 0, np.nan, Y["Rn"]))
+    model = fit(X, {"Rn": partial["Rn"], "omega_out": partial["omega_out"]}, restarts=1)
+    assert len(model.processes["Rn"].x) == 30
+    assert len(model.processes["omega_out"].x) == 40
+
+
+def test_save_load_round_trip_is_bit_identical(model, tmp_path):
+    path = tmp_path / "model.nc"
+    model.save(path)
+    loaded = load(path)
+    assert isinstance(loaded, Surrogate)
+    x = sample_inputs(200, np.random.default_rng(5), -0.2, 1.2)
+    before, after = model.predict(x), loaded.predict(x)
+    assert set(before) == set(after)
+    for name in before:
+        assert np.array_equal(before[name][0], after[name][0], equal_nan=True), name
+        assert np.array_equal(before[name][1], after[name][1], equal_nan=True), name
+    assert loaded.provenance == {"campaign": "analytic", "n": 40}
+    assert loaded.version == model.version and loaded.kernel == model.kernel
+    for name, report in model.reports.items():
+        assert np.array_equal(loaded.reports[name].negative_log_likelihood, report.negative_log_likelihood)
+        assert loaded.processes[name].jitter == model.processes[name].jitter
+
+
+def test_saved_file_is_self_describing(model, tmp_path):
+    import rockbounce
+    import xarray as xr
+
+    path = tmp_path / "model.nc"
+    model.save(path)
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert ds.attrs["rockbounce_version"] == rockbounce.__version__
+        assert json.loads(ds.attrs["provenance"])["campaign"] == "analytic"
+        assert list(ds["input"].values) == list(INPUT_NAMES)
+        np.testing.assert_array_equal(ds["domain_low"].values, LOW)
+        assert ds["jitter"].dims == ("output",) and ds["restart_failed"].dims == ("output", "restart")
+
+
+def test_bounded_outputs_stay_in_range_for_extreme_inputs(model):
+    extreme = np.array([
+        [1e-3, 1e3, 1e-3, -1e4],
+        [1e3, -1e3, 179.0, 1e4],
+        [0.3, 5.0, 90.0, 0.0],
+        [50.0, 0.0, 45.0, 300.0],
+    ])
+    prediction = model.predict(extreme)
+    means = model.predict_mean(extreme)
+    rn, rn_std = prediction["Rn"]
+    assert np.all((rn >= 0.0) & (rn <= 1.0)) and np.all((means["Rn"] >= 0.0) & (means["Rn"] <= 1.0))
+    assert np.all(np.isfinite(rn_std))
+    vt = prediction["vt_out_ratio"][0]
+    assert np.all((vt >= -1.0) & (vt <= 1.0))
+    assert np.all(prediction["force_max"][0] > 0.0)
+    rng = np.random.default_rng(0)
+    for name in ("Rn", "vt_out_ratio"):
+        u_mean, u_std = model.predict_latent(extreme, [name])[name]
+        samples = model.transforms[name].from_unbounded(u_mean + 50.0 * u_std * rng.standard_normal(u_mean.shape))
+        low = 0.0 if name == "Rn" else -1.0
+        assert np.all((samples >= low) & (samples <= 1.0))
+
+
+def test_transforms_round_trip():
+    y = np.array([0.01, 0.5, 0.99])
+    for kind, values in (("logit", y), ("scaled_logit", 2 * y - 1), ("identity", 10 * y), ("log", 1e5 * y)):
+        transform = Transform(kind, loc=0.3, scale=2.0)
+        u = transform.to_unbounded(values)
+        np.testing.assert_allclose(transform.from_unbounded(transform.unstandardise(transform.standardise(u))),
+                                   values, rtol=1e-12)
+    with pytest.raises(ValueError, match="force_max"):
+        fit(sample_inputs(3, np.random.default_rng(0)), {"force_max": np.array([1.0, 0.0, 2.0])})
+    with pytest.raises(ValueError, match="cannot be learnt"):
+        fit(sample_inputs(3, np.random.default_rng(0)), {"energy_in": np.ones(3)})
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_kernel_matrix_is_positive_semidefinite_in_4d(kernel):
+    rng = np.random.default_rng(6)
+    x = rng.random((200, 4))
+    K = kernel_matrix(x, x, 1.3, np.array([0.1, 0.5, 2.0, 0.05]), kernel)
+    eigenvalues = np.linalg.eigvalsh(K)
+    assert eigenvalues.min() >= -1e-10 * eigenvalues.max()
+
+
+def test_tinygp_l1_matern_is_not_positive_definite_in_4d_but_ours_is():
+    tinygp = pytest.importorskip("tinygp")
+    rng = np.random.default_rng(0)
+    x = rng.random((150, 4))
+    l1 = np.asarray(tinygp.kernels.Matern52(scale=0.5)(x, x))
+    l2 = np.asarray(tinygp.kernels.Matern52(scale=0.5, distance=tinygp.kernels.distance.L2Distance())(x, x))
+    ours = kernel_matrix(x, x, 1.0, np.full(4, 0.5), "matern52")
+    assert np.linalg.eigvalsh(l1).min() < -1e-6
+    np.testing.assert_allclose(ours, l2, rtol=1e-10, atol=1e-12)
+    assert np.linalg.eigvalsh(ours).min() >= -1e-10 * 150
+
+
+def test_squared_exponential_kernel_fits(data):
+    X, Y = data
+    model = fit(X, {"omega_out": Y["omega_out"]}, kernel="se", restarts=1)
+    assert model.kernel == "se"
+    assert np.max(np.abs(model.predict_mean(X)["omega_out"] - Y["omega_out"])) < 1e-4
+    with pytest.raises(ValueError, match="kernel"):
+        fit(X, Y, kernel="rbf")
+
+
+def test_restarts_are_recorded(model):
+    for report in model.reports.values():
+        assert report.negative_log_likelihood.shape == report.failed.shape == (2,)
+        assert not report.failed.any()
+        assert np.all(np.isfinite(report.negative_log_likelihood))
+
+
+def test_failed_restarts_are_recorded_and_survived(data, monkeypatch, tmp_path):
+    from rockbounce.surrogate import gp
+
+    def non_finite(theta, x, z, mask, kernel):
+        return np.nan, np.full(len(theta), np.nan)
+
+    monkeypatch.setattr(gp, "_value_and_grad", non_finite)
+    X, Y = data
+    model = fit(X, {"Rn": Y["Rn"]}, restarts=3)
+    report = model.reports["Rn"]
+    assert report.failed.all() and np.all(np.isinf(report.negative_log_likelihood))
+    h = model.processes["Rn"].hyperparameters  # the default start is kept
+    assert h.amplitude == pytest.approx(1.0) and np.allclose(h.lengthscales, 0.5)
+    assert np.all(np.isfinite(model.predict_mean(X)["Rn"]))
+    model.save(tmp_path / "failed.nc")
+    assert load(tmp_path / "failed.nc").reports["Rn"].failed.all()
+
+
+def test_metrics_values():
+    y = np.array([1.0, 2.0, 3.0, np.nan])
+    result = metrics(y, np.array([1.0, 2.0, 4.0, 0.0]), np.array([0.1, 0.1, 0.1, 0.1]))
+    assert result["rmse"] == pytest.approx(np.sqrt(1.0 / 3.0))
+    assert result["q2"] == pytest.approx(1.0 - 1.0 / 2.0)
+    assert result["max_abs"] == pytest.approx(1.0)
+    assert result["coverage95"] == pytest.approx(2.0 / 3.0)
+    assert np.isnan(metrics(y, y, np.full(4, np.nan))["coverage95"])
+
+
+def test_baselines(data):
+    X, Y = data
+    constant = ConstantBaseline(X, Y).predict(X[:3])
+    np.testing.assert_allclose(constant["Rn"][0], np.mean(Y["Rn"]))
+    nearest = NearestNeighbourBaseline(X, Y).predict(X[:3] + 1e-6)
+    np.testing.assert_array_equal(nearest["omega_out"][0], Y["omega_out"][:3])
+    assert np.all(np.isnan(nearest["omega_out"][1]))
+
+
+def test_validation_report_shape_and_quality(data):
+    X, Y = data
+    X_test = sample_inputs(20, np.random.default_rng(8), 0.1, 0.9)
+    Y_test = analytic_outputs(X_test)
+    small = {name: Y[name] for name in ("Rn", "omega_out")}
+    surrogate = fit(X, small, restarts=1)
+    report = validate(surrogate, X, small, X_test, Y_test, k=3)
+    assert set(report) == {"n_train", "n_holdout", "holdout", "kfold", "baselines"}
+    assert report["n_train"] == 40 and report["n_holdout"] == 20
+    assert set(report["holdout"]) == set(report["kfold"]) == {"Rn", "omega_out"}
+    assert set(report["baselines"]) == {"constant", "nearest"}
+    for scores in (report["holdout"]["Rn"], report["kfold"]["omega_out"], report["baselines"]["nearest"]["Rn"]):
+        assert set(scores) == {"rmse", "q2", "max_abs", "coverage95"}
+    for name in small:
+        assert report["holdout"][name]["q2"] > 0.95 and report["kfold"][name]["q2"] > 0.9
+        assert report["holdout"][name]["rmse"] < report["baselines"]["nearest"][name]["rmse"]
+        assert report["holdout"][name]["rmse"] < report["baselines"]["constant"][name]["rmse"]
+    assert holdout(surrogate, X_test, Y_test)["Rn"] == report["holdout"]["Rn"]
+    json.dumps(report)
+
+
+def test_validation_without_holdout_scores_baselines_by_kfold(data):
+    X, Y = data
+    surrogate = fit(X[:12], {"Rn": Y["Rn"][:12]}, restarts=1)
+    report = validate(surrogate, X[:12], {"Rn": Y["Rn"][:12]}, k=2)
+    assert report["holdout"] == {} and report["n_holdout"] == 0
+    assert set(report["kfold"]) == set(report["baselines"]["constant"]) == set(report["baselines"]["nearest"]) == {"Rn"}
+    assert np.isnan(report["baselines"]["nearest"]["Rn"]["coverage95"])
+    assert kfold(X[:12], {"Rn": Y["Rn"][:12]}, k=2, restarts=1) == report["kfold"]
+    with pytest.raises(ValueError, match="k=13"):
+        kfold(X[:12], {"Rn": Y["Rn"][:12]}, k=13)
