@@ -126,6 +126,83 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def _read_impacts(path: str) -> dict:
+    """Impact columns (radius, velocity, angle, omega) of a CSV (header row) or NetCDF file."""
+    from rockbounce.space import INPUT_NAMES
+
+    if path.endswith(".nc"):
+        import xarray as xr
+
+        with xr.open_dataset(path) as ds:
+            missing = [name for name in INPUT_NAMES if name not in ds]
+            columns = {name: ds[name].values.astype(float) for name in INPUT_NAMES if name in ds}
+    else:
+        import numpy as np
+
+        table = np.genfromtxt(path, delimiter=",", names=True, dtype=float, encoding="utf-8")
+        names = table.dtype.names or ()
+        missing = [name for name in INPUT_NAMES if name not in names]
+        columns = {name: np.atleast_1d(table[name]) for name in INPUT_NAMES if name in names}
+    if missing:
+        raise ParameterError("input", path, f"a file with the columns {list(INPUT_NAMES)} (missing {missing})")
+    return columns
+
+
+def _write_predictions(path: str, columns: dict, prediction) -> None:
+    import numpy as np
+
+    fields = {**columns, **{name: np.asarray(prediction[name]) for name in prediction}}
+    if path.endswith(".nc"):
+        import xarray as xr
+
+        from rockbounce.space import DOMAIN, OUTPUTS
+
+        ds = xr.Dataset({name: ("impact", np.asarray(values)) for name, values in fields.items()})
+        for name in ds.data_vars:
+            base = name.removesuffix("_std")
+            meta = DOMAIN.get(base) or OUTPUTS.get(base)
+            if meta is not None and name != "in_domain":
+                ds[name].attrs["units"] = meta.units
+                ds[name].attrs["long_name"] = meta.long_name + (" (standard deviation)" if name.endswith("_std") else "")
+        ds.attrs["Conventions"] = "CF-1.8"
+        ds.to_netcdf(path, engine="h5netcdf")
+    else:
+        names = list(fields)
+        table = np.column_stack([np.asarray(fields[name], dtype=float) for name in names])
+        np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+
+
+def cmd_predict(args) -> int:
+    import rockbounce
+
+    if args.input:
+        if not args.output:
+            raise ParameterError("output", None, "an output file (.csv or .nc) with --input")
+        columns = _read_impacts(args.input)
+        prediction = rockbounce.predict(columns["radius"], columns["velocity"], columns["angle"], columns["omega"],
+                                        model=args.model, strict=args.strict)
+        _write_predictions(args.output, columns, prediction)
+        print(f"wrote {len(columns['radius'])} predictions to {args.output} "
+              f"({int((~prediction['in_domain']).sum())} outside the training domain)")
+        return 0
+    for name in ("radius", "velocity", "angle"):
+        if getattr(args, name) is None:
+            raise ParameterError(name, None, "a number (or give --input FILE)")
+    prediction = rockbounce.predict(args.radius, args.velocity, args.angle, args.omega, model=args.model,
+                                    strict=args.strict)
+    values = {name: float(prediction[name]) if name != "in_domain" else bool(prediction[name])
+              for name in prediction}
+    if args.json:
+        _print_json(values)
+    else:
+        for name in ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega", "force_max", "penetration_max",
+                     "contact_duration"):
+            if name in values:
+                print(f"  {name:>18} = {values[name]:.4g} ± {values.get(name + '_std', float('nan')):.2g}")
+        print(f"  {'in_domain':>18} = {values['in_domain']}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -201,6 +278,18 @@ def build_parser() -> argparse.ArgumentParser:
     valid.add_argument("-k", type=_positive_int, default=5, help="folds")
     valid.add_argument("--json", action="store_true")
     valid.set_defaults(handler=cmd_validate)
+
+    pred = commands.add_parser("predict", help="rebound coefficients from the surrogate")
+    pred.add_argument("--radius", type=float, help="block radius [m]")
+    pred.add_argument("--velocity", type=float, help="incident speed [m/s]")
+    pred.add_argument("--angle", type=float, help="angle between trajectory and face [deg], 90 = normal")
+    pred.add_argument("--omega", type=float, default=0.0, help="incident spin [rad/s]")
+    pred.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    pred.add_argument("--strict", action="store_true", help="refuse impacts outside the training domain")
+    pred.add_argument("--input", help="batch: a .csv (header radius,velocity,angle,omega) or .nc file")
+    pred.add_argument("--output", help="batch: where to write the predictions (.csv or .nc)")
+    pred.add_argument("--json", action="store_true")
+    pred.set_defaults(handler=cmd_predict)
     return parser
 
 

@@ -1,0 +1,96 @@
+"""train, validate and predict from the command line, on small real files."""
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from rockbounce.cli import main as cli
+from rockbounce.dataset import Store, export_netcdf
+from rockbounce.sampler import latin_hypercube, narrow_space
+
+
+def synthetic_outputs(x):
+    """Plausible smooth outputs of (radius, velocity, angle, omega): a stand-in for YADE runs."""
+    u = (x - [0.3, 5, 10, -30]) / [1.7, 20, 80, 60]
+    rn = 0.1 + 0.25 * u[:, 0] * (1 - 0.5 * u[:, 1]) + 0.05 * u[:, 2]
+    return {"Rn": rn, "RTE": np.clip(rn ** 2 + 0.3 * (1 - u[:, 2]), 0.02, 0.98),
+            "vt_out_ratio": 0.6 * np.cos(np.radians(x[:, 2])) + 0.02 * u[:, 3],
+            "omega_out": 10 * np.cos(np.radians(x[:, 2])) * x[:, 1] / x[:, 0] / 20,
+            "force_max": 1e6 * x[:, 0] ** 2 * x[:, 1] / 10, "penetration_max": 0.05 + 0.3 * u[:, 0] * u[:, 1],
+            "contact_duration": 0.03 + 0.05 * u[:, 0]}
+
+
+def make_campaign(path, n, seed, failed=()):
+    design = latin_hypercube(n, narrow_space(None, None), seed)
+    outputs = synthetic_outputs(design)
+    store = Store.create(path, design, settings={"fidelity": "synthetic"}, seed=seed)
+    with store.writer():
+        for run in range(n):
+            status = "unstable" if run in failed else "ok"
+            record = {name: float(values[run]) for name, values in outputs.items()} if status == "ok" else {}
+            store.record(run, dict(record, status=status, wall_time=10.0))
+    return path
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli")
+    train = make_campaign(folder / "train.h5", 24, 1, failed=(3, 7))
+    holdout = folder / "holdout.nc"
+    export_netcdf(make_campaign(folder / "holdout.h5", 8, 2), holdout)
+    model = folder / "model.nc"
+    assert cli(["train", str(train), "-o", str(model), "--restarts", "1"]) == 0
+    return folder, model, holdout
+
+
+def test_train_uses_only_ok_runs(trained):
+    from rockbounce.surrogate import load
+
+    _, model, _ = trained
+    loaded = load(model)
+    assert len(loaded.inputs) == 22  # two unstable runs left out
+    assert loaded.provenance["runs_excluded_by_status"]["unstable"] == 2
+
+
+def test_validate_reports_holdout_and_baselines(trained, capsys):
+    _, model, holdout = trained
+    assert cli(["validate", str(model), "--holdout", str(holdout), "-k", "3", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["n_train"] == 22 and report["n_holdout"] == 8
+    assert {"Rn", "RTE", "vt_out_ratio"} <= set(report["holdout"])
+    assert {"constant", "nearest"} <= set(report["baselines"])
+
+
+def test_predict_one_impact(trained, capsys):
+    _, model, _ = trained
+    assert cli(["predict", "--radius", "1", "--velocity", "12", "--angle", "45", "--omega", "0",
+                "--model", str(model), "--json"]) == 0
+    values = json.loads(capsys.readouterr().out)
+    assert 0 < values["Rn"] < 1 and 0 < values["RTE"] < 1 and values["in_domain"] is True
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".nc"])
+def test_predict_batch(trained, suffix):
+    folder, model, _ = trained
+    table = folder / "impacts.csv"
+    table.write_text("radius,velocity,angle,omega\n0.5,10,90,0\n1.0,12,45,5\n3.0,12,45,5\n")
+    out = folder / f"out{suffix}"
+    assert cli(["predict", "--input", str(table), "--output", str(out), "--model", str(model)]) == 0
+    if suffix == ".csv":
+        rows = np.genfromtxt(out, delimiter=",", names=True)
+        assert len(rows) == 3 and np.all((rows["Rn"] > 0) & (rows["Rn"] < 1))
+        assert list(rows["in_domain"]) == [1, 1, 0]  # radius 3 m is outside the campaign domain
+    else:
+        with xr.open_dataset(out) as ds:
+            assert ds.sizes["impact"] == 3 and ds["Rn"].attrs["units"] == "1"
+            assert ds["radius"].attrs["units"] == "m"
+
+
+def test_predict_refuses_bad_input(trained, capsys):
+    _, model, _ = trained
+    assert cli(["predict", "--velocity", "12", "--angle", "45", "--model", str(model)]) == 2
+    assert "radius" in capsys.readouterr().err
+    assert cli(["predict", "--radius", "1", "--velocity", "12", "--angle", "0", "--model", str(model)]) == 2
+    assert "angle" in capsys.readouterr().err
