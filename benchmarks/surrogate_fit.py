@@ -59,14 +59,14 @@ def sklearn_peer(x_train, y_train, x_test, y_test) -> dict:
     for name in TARGETS:
         keep = np.isfinite(y_train[name])
         transform = fit_transform(name, y_train[name][keep])
-        z = transform.forward(y_train[name][keep])
+        z = transform.to_unbounded(y_train[name][keep])
         loc, scale = z.mean(), z.std() or 1.0
         kernel = ConstantKernel(1.0) * Matern(length_scale=np.ones(4), nu=2.5) + WhiteKernel(1e-3)
         gpr = GaussianProcessRegressor(kernel, n_restarts_optimizer=2, random_state=0, normalize_y=False)
         start = time.perf_counter()
         gpr.fit((x_train[keep] - low) / (high - low), (z - loc) / scale)
         total += time.perf_counter() - start
-        mean = transform.inverse(gpr.predict((x_test - low) / (high - low)) * scale + loc)
+        mean = transform.from_unbounded(gpr.predict((x_test - low) / (high - low)) * scale + loc)
         truth = y_test[name]
         ok = np.isfinite(truth)
         scores[name] = {"rmse": float(np.sqrt(np.mean((mean[ok] - truth[ok]) ** 2)))}

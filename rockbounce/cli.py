@@ -203,6 +203,12 @@ def cmd_predict(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from rockbounce.report import run
+
+    return run(args)
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -290,6 +296,11 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--output", help="batch: where to write the predictions (.csv or .nc)")
     pred.add_argument("--json", action="store_true")
     pred.set_defaults(handler=cmd_predict)
+    from rockbounce.report import add_arguments as add_report_arguments
+
+    report = commands.add_parser("report", help="figures and a Markdown page of the benchmarks and validation")
+    add_report_arguments(report)
+    report.set_defaults(handler=cmd_report)
     return parser
 
 
