@@ -14,7 +14,9 @@ Writes ``benchmarks/results/fidelity_ladder.json`` and ``fidelity_ladder.png``.
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 from common import RESULTS, machine, write_json
@@ -41,7 +43,10 @@ THESIS_EXTENT = 12 / 5.2
 LEAN = level_settings(DEFAULT_LEVEL)
 REFERENCE_START_SAFETY = LEAN["dt_safety"] / 2
 MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
-# name -> (base level, overrides, mode)
+# name -> (base level, overrides, mode). The named levels run on the whole panel; the
+# single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES only.
+LEVELS_RUN = ("thesis", "lean", "smoke")
+LEVER_CASES = (0, 1, 3)
 VARIANTS = {
     "thesis": ("thesis", {}, "extrapolate"),
     "thesis + stable dt": ("thesis", {"dt": "stable", "dt_safety": LEAN["dt_safety"]}, "full"),
@@ -174,22 +179,41 @@ def main() -> None:
     args = parser.parse_args()
     cases = [PANEL[int(i)] for i in args.cases.split(",")] if args.cases else PANEL
     names = args.variants.split(",") if args.variants else list(VARIANTS)
+    cache_path = RESULTS / f"{args.output}_cache.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    lock = threading.Lock()
+
+    def cached(key, compute):
+        """Rows already measured are reused, so an interrupted ladder resumes."""
+        if key in cache:
+            return cache[key]
+        value = compute()
+        with lock:
+            cache[key] = value
+            cache_path.write_text(json.dumps(cache))
+        return value
+
     def run_all(case):
-        ref = reference(case)
+        ref = cached(f"reference {case}", lambda: reference(case))
         rows = {}
         for name in names:
-            base, overrides, mode = VARIANTS[name]
-            if mode == "extrapolate":
-                base_settings = level_settings(base)
-                approach = base_settings["initial_gap_ratio"] * case[0] / (case[1] * math.sin(math.radians(case[2])))
-                needed = approach + ref["contact_duration"] + base_settings["separation_hold"]
-                row = extrapolated_row(case, base, overrides, needed)
-            else:
-                row = row_of(case, run_case(case, base, overrides))
-                row["error_to_reference"] = worst_change(row, ref) if row["status"] == "ok" else math.nan
-            rows[name] = row
-            print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
+            if name not in LEVELS_RUN and PANEL.index(case) not in LEVER_CASES:
+                continue
+            rows[name] = cached(f"{name} {case}", lambda: variant_row(name, case, ref))
         return ref, rows
+
+    def variant_row(name, case, ref):
+        base, overrides, mode = VARIANTS[name]
+        if mode == "extrapolate":
+            base_settings = level_settings(base)
+            approach = base_settings["initial_gap_ratio"] * case[0] / (case[1] * math.sin(math.radians(case[2])))
+            needed = approach + ref["contact_duration"] + base_settings["separation_hold"]
+            row = extrapolated_row(case, base, overrides, needed)
+        else:
+            row = row_of(case, run_case(case, base, overrides))
+            row["error_to_reference"] = worst_change(row, ref) if row["status"] == "ok" else math.nan
+        print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
+        return row
 
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
         outcomes = list(pool.map(run_all, cases))
@@ -202,7 +226,7 @@ def main() -> None:
         base, overrides, mode = VARIANTS[name]
         levels.append({"name": name, "base": base, "overrides": overrides,
                        "settings": dict(level_settings(base, **overrides)),
-                       "cases": [rows[name] for _, rows in outcomes]})
+                       "cases": [rows[name] for _, rows in outcomes if name in rows]})
     payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
                "panel": [list(c) for c in cases], "converged_when": CONVERGED, "levels": levels}
     lean = next((level for level in levels if level["name"] == DEFAULT_LEVEL), None)

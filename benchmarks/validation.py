@@ -1,0 +1,52 @@
+"""Validation of the shipped surrogate: held-out and k-fold scores against two baselines.
+
+The same numbers as ``rockbounce validate --json`` (shipped model on the shipped
+held-out campaign), with the issue's targets checked.
+
+Run: ``.venv/bin/python benchmarks/validation.py``
+Writes ``benchmarks/results/validation.json``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from common import machine, write_json
+
+from rockbounce.api.query import resolve_model
+from rockbounce.surrogate import validate
+from rockbounce.surrogate.training import read_campaign
+
+HOLDOUT = Path(__file__).resolve().parents[1] / "data" / "campaign_holdout.nc"
+
+
+def targets(report: dict) -> dict:
+    """The targets on the held-out runs: Q2/RMSE, 95 % coverage, and 2x better than both baselines."""
+    checks = {}
+    for name, q2_min, rmse_max in (("Rn", 0.9, 0.03), ("RTE", 0.9, 0.03), ("vt_out_ratio", 0.85, None)):
+        scores = report["holdout"][name]
+        checks[name] = {
+            "q2_ok": scores["q2"] >= q2_min,
+            "rmse_ok": None if rmse_max is None else scores["rmse"] <= rmse_max,
+            "coverage95_ok": 0.90 <= scores["coverage95"] <= 0.99,
+            "twice_better_than_constant": 2 * scores["rmse"] <= report["baselines"]["constant"][name]["rmse"],
+            "twice_better_than_nearest": 2 * scores["rmse"] <= report["baselines"]["nearest"][name]["rmse"],
+        }
+    return checks
+
+
+def main() -> None:
+    model = resolve_model(None)
+    x, y, provenance = read_campaign(HOLDOUT)
+    report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
+    report["targets"] = targets(report)
+    report["holdout_provenance"] = provenance
+    report["model_provenance"] = model.provenance
+    report["machine"] = machine()
+    for name, checks in report["targets"].items():
+        print(name, report["holdout"][name], checks)
+    write_json("validation.json", report)
+
+
+if __name__ == "__main__":
+    main()
