@@ -14,6 +14,7 @@ Writes ``benchmarks/results/fidelity_ladder.json`` and ``fidelity_ladder.png``.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import math
 import threading
@@ -179,18 +180,24 @@ def main() -> None:
     args = parser.parse_args()
     cases = [PANEL[int(i)] for i in args.cases.split(",")] if args.cases else PANEL
     names = args.variants.split(",") if args.variants else list(VARIANTS)
-    cache_path = RESULTS / f"{args.output}_cache.json"
-    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    cache_path = RESULTS / "fidelity_ladder_cache.json"
     lock = threading.Lock()
 
+    def read_cache() -> dict:
+        return json.loads(cache_path.read_text()) if cache_path.exists() else {}
+
     def cached(key, compute):
-        """Rows already measured are reused, so an interrupted ladder resumes."""
-        if key in cache:
-            return cache[key]
+        """Rows already measured are reused, so an interrupted ladder resumes; ladders
+        running side by side on disjoint cases share the cache (merged under a file lock)."""
+        known = read_cache()
+        if key in known:
+            return known[key]
         value = compute()
-        with lock:
-            cache[key] = value
-            cache_path.write_text(json.dumps(cache))
+        with lock, open(cache_path.with_suffix(".lock"), "w") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            merged = read_cache()
+            merged[key] = value
+            cache_path.write_text(json.dumps(merged))
         return value
 
     def run_all(case):
