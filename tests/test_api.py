@@ -6,23 +6,12 @@ import pytest
 from rockbounce.api import Prediction, predict, rebound, resolve_model
 from rockbounce.api import query
 from rockbounce.api.platrock import RockbounceBounceModel
-from rockbounce.space import DOMAIN, INPUT_NAMES, ParameterError
+from rockbounce.space import ParameterError
 from rockbounce.surrogate import fit
+from rockbounce.surrogate.artifact import domain_bounds
 
-LOW = np.array([DOMAIN[name].low for name in INPUT_NAMES])
-HIGH = np.array([DOMAIN[name].high for name in INPUT_NAMES])
+LOW, HIGH = domain_bounds()
 
-
-@pytest.fixture(scope="module", autouse=True)
-def single_threaded_blas():
-    """The matrices here are small: BLAS threads only contend, badly on a shared machine."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        yield
-        return
-    with threadpool_limits(1):
-        yield
 
 
 def plausible_outputs(X):

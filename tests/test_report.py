@@ -21,25 +21,14 @@ from rockbounce.report import (
     bourrier_rebound,
     build_report,
 )
-from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.space import INPUT_NAMES
 from rockbounce.surrogate import fit
+from rockbounce.surrogate.artifact import domain_bounds
 
-LOW = np.array([DOMAIN[name].low for name in INPUT_NAMES])
-HIGH = np.array([DOMAIN[name].high for name in INPUT_NAMES])
+LOW, HIGH = domain_bounds()
 MACHINE = {"date": "2026-01-02T03:04:05+00:00", "host": "fixture-host", "cpus": 2, "processor": "x86_64",
            "python": "3.11.7", "yade": "Yade version: 2023.02a", "load_average_at_start": [1.0, 1.0, 1.0]}
 
-
-@pytest.fixture(scope="module", autouse=True)
-def single_threaded_blas():
-    """Small matrices: BLAS threads would only contend on a shared machine."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        yield
-        return
-    with threadpool_limits(1):
-        yield
 
 
 def synthetic_outputs(X):

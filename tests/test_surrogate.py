@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.space import INPUT_NAMES
 from rockbounce.surrogate import (
     ConstantBaseline,
     NearestNeighbourBaseline,
@@ -17,23 +17,12 @@ from rockbounce.surrogate import (
     metrics,
     validate,
 )
+from rockbounce.surrogate.artifact import domain_bounds
 from rockbounce.surrogate.kernels import KERNELS, kernel_matrix
 from rockbounce.surrogate.transforms import Transform
 
-LOW = np.array([DOMAIN[name].low for name in INPUT_NAMES])
-HIGH = np.array([DOMAIN[name].high for name in INPUT_NAMES])
+LOW, HIGH = domain_bounds()
 
-
-@pytest.fixture(scope="module", autouse=True)
-def single_threaded_blas():
-    """The matrices here are small: BLAS threads only contend, badly on a shared machine."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        yield
-        return
-    with threadpool_limits(1):
-        yield
 
 
 def sample_inputs(n, rng, low=0.0, high=1.0):
