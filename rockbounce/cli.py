@@ -71,7 +71,7 @@ def _print_summary(summary: dict) -> None:
 def cmd_export(args) -> int:
     from rockbounce.dataset import export_netcdf
 
-    export_netcdf(args.store, args.output)
+    export_netcdf(args.store, args.output, command=" ".join(sys.argv), overwrite=args.overwrite)
     print(f"wrote {args.output}")
     return 0
 
@@ -268,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export", help="write a store as CF-1.8 NetCDF-4")
     export.add_argument("store")
     export.add_argument("output")
+    export.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     export.set_defaults(handler=cmd_export)
 
     train = commands.add_parser("train", help="fit the GP surrogate on a campaign's ok runs")
