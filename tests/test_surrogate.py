@@ -19,7 +19,7 @@ from rockbounce.surrogate import (
 )
 from rockbounce.surrogate.artifact import domain_bounds
 from rockbounce.surrogate.kernels import KERNELS, kernel_matrix
-from rockbounce.surrogate.transforms import Transform
+from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform
 
 LOW, HIGH = domain_bounds()
 
@@ -171,14 +171,14 @@ def test_bounded_outputs_stay_in_range_for_extreme_inputs(model):
     assert np.all((rn >= 0.0) & (rn <= 1.0)) and np.all((means["Rn"] >= 0.0) & (means["Rn"] <= 1.0))
     assert np.all(np.isfinite(rn_std))
     vt = prediction["vt_out_ratio"][0]
-    assert np.all((vt >= -1.0) & (vt <= 1.0))
+    assert np.all((vt >= -TANGENTIAL_BOUND) & (vt <= TANGENTIAL_BOUND))
     assert np.all(prediction["force_max"][0] > 0.0)
     rng = np.random.default_rng(0)
     for name in ("Rn", "vt_out_ratio"):
         u_mean, u_std = model.predict_latent(extreme, [name])[name]
         samples = model.transforms[name].from_unbounded(u_mean + 50.0 * u_std * rng.standard_normal(u_mean.shape))
-        low = 0.0 if name == "Rn" else -1.0
-        assert np.all((samples >= low) & (samples <= 1.0))
+        low, high = (0.0, 1.0) if name == "Rn" else (-TANGENTIAL_BOUND, TANGENTIAL_BOUND)
+        assert np.all((samples >= low) & (samples <= high))
 
 
 def test_transforms_round_trip():

@@ -41,7 +41,7 @@ from .kernels import DISTANCE_FACTOR, check_kernel, correlation_inplace
 from .transforms import OUTPUT_TRANSFORMS, Transform, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 1
+FILE_FORMAT_VERSION = 2  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
 _CHUNK_ELEMENTS = 1 << 17  # bound on the (outputs x queries x training runs) work array

@@ -8,7 +8,7 @@ unbounded value ``u``, followed by standardisation ``z = (u - loc) / scale`` wit
 output             kind            g(y)
 =================  ==============  ==========================================
 Rn, RTE            ``logit``       logit(clip(y, eps, 1 - eps))
-vt_out_ratio       ``scaled_logit`` logit(clip((y + 1) / 2, eps, 1 - eps))
+vt_out_ratio       ``scaled_logit`` logit(clip((y / B + 1) / 2, eps, 1 - eps)), B = TANGENTIAL_BOUND
 omega_out          ``identity``    y
 force_max, ...     ``log``         log(y), y > 0 required
 =================  ==============  ==========================================
@@ -30,6 +30,10 @@ import numpy as np
 from scipy.special import expit, logit
 
 BOUNDED_EPS = 1e-4
+# vt_out / |v_in| lies in [-B, B]. A spinning block can leave faster than it came: the
+# campaign has vt_out / |v_in| up to 1.07 (omega 11-30 rad/s, 10-30 degrees); energy caps it
+# at sqrt(1 + 0.4 (omega R / v)^2), which B = 2 leaves room for over most of the domain.
+TANGENTIAL_BOUND = 2.0
 TRANSFORM_KINDS: tuple[str, ...] = ("logit", "scaled_logit", "identity", "log")
 
 # The outputs the surrogate learns and the transform each one uses.
@@ -59,7 +63,7 @@ class Transform:
         if self.kind == "logit":
             return logit(np.clip(y, self.eps, 1.0 - self.eps))
         if self.kind == "scaled_logit":
-            return logit(np.clip(0.5 * (y + 1.0), self.eps, 1.0 - self.eps))
+            return logit(np.clip(0.5 * (y / TANGENTIAL_BOUND + 1.0), self.eps, 1.0 - self.eps))
         if self.kind == "log":
             return np.log(y)
         return y.copy()
@@ -70,7 +74,7 @@ class Transform:
         if self.kind == "logit":
             return np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps)
         if self.kind == "scaled_logit":
-            return 2.0 * np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps) - 1.0
+            return TANGENTIAL_BOUND * (2.0 * np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps) - 1.0)
         if self.kind == "log":
             return np.exp(u)
         return u
