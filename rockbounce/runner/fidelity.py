@@ -20,6 +20,8 @@ Settings (lengths relative to the block radius R unless a unit is given):
     sample_period         s, how often the block is sampled and end conditions checked
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
+    max_travel_per_step   largest (|v| + |omega| R) dt / element radius; beyond it a run is
+                          refused as unstable, its answer would drift
     stop_on_separation    end the run once the block has separated (else run to max_time)
     contact_force_fraction  a contact pushing with less than this x the peak force
                           has ended (a block rolling off a weightless membrane)
@@ -44,6 +46,7 @@ _COMMON = {
     "initial_gap_ratio": 0.02,
     "energy_growth_limit": 1.5,
     "contact_force_fraction": 0.01,
+    "max_travel_per_step": 0.25,
     "stop_on_separation": True,
     "track_energy": True,
 }
@@ -88,6 +91,7 @@ LEVELS = MappingProxyType({
         "sample_period": 5e-4,
         "max_time": 0.3,
         "track_energy": False,
+        "max_travel_per_step": 0.6,  # not converged anyway: only blow-ups are refused
     }),
 })
 DEFAULT_LEVEL = "lean"

@@ -413,6 +413,14 @@ def run(spec):
         dt = float(dt_mode)
     dt *= spec.get("dt_factor", 1.0)
     O.dt = dt
+    # Contact detection needs the block's contact point to move a fraction of an element
+    # radius per step; past that the run may finish but its answer drifts (stability map).
+    travel = (speed + abs(omega) * radius) * dt / element_radius
+    if travel > settings["max_travel_per_step"]:
+        return {"status": "unstable", "dt": dt, "dt_estimate": dt_estimate, "steps": 0,
+                "yade_version": yade.config.version,
+                "message": "time step %.3g s too large: the contact point moves %.2f element radii a step "
+                           "(limit %.2f)" % (dt, travel, settings["max_travel_per_step"])}
     O.trackEnergy = bool(settings.get("track_energy", True))
 
     monitor = ImpactMonitor(block, mass, inertia, energy_in, gap / max(abs(vn_in), 1e-9), settings,
