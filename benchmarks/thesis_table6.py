@@ -27,6 +27,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--fidelity", default="lean")
     parser.add_argument("--dt-factor", type=float, default=1.0)
+    parser.add_argument("--output", default="thesis_table6.json", help="file name under benchmarks/results")
     args = parser.parse_args()
     rows = []
     for velocity, thesis in THESIS.items():
@@ -35,7 +36,8 @@ def main() -> None:
         row = {"velocity": velocity, "status": result.status, "message": result.message,
                "mass": result.diagnostics.get("mass"), "wall_time": result.outputs.get("wall_time"),
                "dt": result.outputs.get("dt"), "steps": result.outputs.get("steps"),
-               "force_peak_instant": result.diagnostics.get("force_peak_instant")}
+               "force_peak_instant": result.diagnostics.get("force_peak_instant"),
+               "membrane_deflection_max": result.outputs.get("membrane_deflection_max")}
         for name, expected in thesis.items():
             value = result.outputs.get(name, float("nan"))
             row[name] = value
@@ -44,7 +46,7 @@ def main() -> None:
             row[f"{name}_within_target"] = abs(value - expected) <= TOLERANCE[name] * expected
         rows.append(row)
         print({k: row[k] for k in ("velocity", "status", "penetration_max", "force_max", "time_to_max_penetration")})
-    write_json("thesis_table6.json", {
+    write_json(args.output, {
         "description": "elastic model with PFacets, R = 1 m, m = 11 100 kg, normal impact, vs thesis Table 6",
         "fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity),
         "dt_factor": args.dt_factor, "tolerance": TOLERANCE, "machine": machine(), "rows": rows,

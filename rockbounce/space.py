@@ -120,6 +120,7 @@ _OUTPUT_TABLE = [
     ("R_omega", "1", "omega_out / omega_in (NaN when omega_in = 0)"),
     ("force_max", "N", "peak contact force on the block, m |dv|/dt over the sample period"),
     ("penetration_max", "m", "block displacement along -n past first contact"),
+    ("membrane_deflection_max", "m", "deepest membrane node below the undeformed face during contact"),
     ("contact_duration", "s", "first contact to separation"),
     ("time_to_max_penetration", "s", "first contact to maximum penetration"),
     ("energy_in", "J", "block kinetic energy before impact"),

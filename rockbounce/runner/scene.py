@@ -303,8 +303,11 @@ class ImpactMonitor:
     through the membrane), or timeout (wall-clock or step limit).
     """
 
-    def __init__(self, block, mass, inertia, energy_in, approach_time, settings, wall_limit, step_limit):
+    def __init__(self, block, mass, inertia, energy_in, approach_time, settings, wall_limit, step_limit,
+                 membrane_nodes):
         self.block, self.mass, self.inertia, self.energy_in = block, mass, inertia, energy_in
+        self.membrane_nodes = membrane_nodes
+        self.deflection_max = 0.0  # m, deepest membrane node below the face plane
         self.approach_time = approach_time
         self.settings = settings
         self.wall_limit, self.step_limit = wall_limit, step_limit
@@ -343,6 +346,9 @@ class ImpactMonitor:
             self.t_last_contact = now
         if self.t_first is not None and pos[1] < self.y_min:
             self.y_min, self.t_y_min = pos[1], now
+        if self.t_first is not None and now - self.t_last_contact < self.settings["separation_hold"]:
+            lowest = min(O.bodies[i].state.pos[1] for i in self.membrane_nodes)
+            self.deflection_max = max(self.deflection_max, -lowest)
         kinetic = 0.5 * self.mass * vel.squaredNorm() + 0.5 * self.inertia * angvel.squaredNorm()
         settings = self.settings
         if kinetic > settings["energy_growth_limit"] * self.energy_in:
@@ -424,7 +430,8 @@ def run(spec):
     O.trackEnergy = bool(settings.get("track_energy", True))
 
     monitor = ImpactMonitor(block, mass, inertia, energy_in, gap / max(abs(vn_in), 1e-9), settings,
-                            wall_limit=spec.get("wall_limit", math.inf), step_limit=spec.get("max_steps"))
+                            wall_limit=spec.get("wall_limit", math.inf), step_limit=spec.get("max_steps"),
+                            membrane_nodes=membrane.node_ids)
     period = max(1, int(round(settings["sample_period"] / dt)))
     if spec.get("max_steps"):
         period = min(period, int(spec["max_steps"]))
@@ -451,6 +458,7 @@ def run(spec):
         "energy_in": energy_in,
         "force_max": monitor.force_max if t_first is not None else math.nan,
         "penetration_max": (monitor.y_first - monitor.y_min) if t_first is not None else math.nan,
+        "membrane_deflection_max": monitor.deflection_max if t_first is not None else math.nan,
         "contact_duration": (monitor.t_last_contact - t_first) if t_first is not None else math.nan,
         "time_to_max_penetration": (monitor.t_y_min - t_first) if t_first is not None else math.nan,
         "wall_time": wall,
