@@ -137,7 +137,7 @@ def plot(payload, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = plt.subplots(figsize=(11, 5.5))
     top = 0.0
     for level in payload["levels"]:
         errors = [c.get("error_to_reference", math.nan) for c in level["cases"]]
@@ -150,7 +150,10 @@ def plot(payload, path) -> None:
         median_wall = sorted(walls)[len(walls) // 2]
         errors = [c.get("error_to_reference") for c in level["cases"]]
         finite = [e for e in errors if e is not None and math.isfinite(e)]
-        if finite:
+        if level["name"] == "reference":
+            ax.scatter([median_wall], [0.0], marker="*", s=140, color="black", label="reference (error 0 by definition)")
+            ax.annotate("reference", (median_wall, 0.0), textcoords="offset points", xytext=(5, 5), fontsize=8)
+        elif finite:
             ax.scatter([median_wall], [max(finite)], s=60, label=f"{level['name']} (worst over panel)")
             ax.annotate(level["name"], (median_wall, max(finite)), textcoords="offset points", xytext=(5, 5),
                         fontsize=8)
@@ -165,7 +168,7 @@ def plot(payload, path) -> None:
     ax.set_ylabel("worst |ΔRn|, |ΔRt|, |ΔRTE| to the reference over the panel [-]")
     ax.set_title(f"Fidelity ladder: cost against error ({payload['machine']['date'][:10]}, "
                  f"{payload['machine']['cpus']} cores)")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     print(f"wrote {path}")
@@ -177,6 +180,8 @@ def main() -> None:
     parser.add_argument("--variants", help="comma-separated variant names (default: all)")
     parser.add_argument("--output", default="fidelity_ladder", help="file stem under benchmarks/results")
     parser.add_argument("--workers", type=int, default=2, help="panel cases run side by side")
+    parser.add_argument("--cached-only", action="store_true",
+                        help="write the results of the rows measured so far, run nothing")
     args = parser.parse_args()
     cases = [PANEL[int(i)] for i in args.cases.split(",")] if args.cases else PANEL
     names = args.variants.split(",") if args.variants else list(VARIANTS)
@@ -192,6 +197,8 @@ def main() -> None:
         known = read_cache()
         if key in known:
             return known[key]
+        if args.cached_only:
+            return None
         value = compute()
         with lock, open(cache_path.with_suffix(".lock"), "w") as handle:
             fcntl.flock(handle, fcntl.LOCK_EX)
@@ -203,10 +210,14 @@ def main() -> None:
     def run_all(case):
         ref = cached(f"reference {case}", lambda: reference(case))
         rows = {}
+        if ref is None:
+            return None, rows
         for name in names:
             if name not in LEVELS_RUN and PANEL.index(case) not in LEVER_CASES:
                 continue
-            rows[name] = cached(f"{name} {case}", lambda: variant_row(name, case, ref))
+            row = cached(f"{name} {case}", lambda: variant_row(name, case, ref))
+            if row is not None:
+                rows[name] = row
         return ref, rows
 
     def variant_row(name, case, ref):
@@ -223,7 +234,7 @@ def main() -> None:
         return row
 
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
-        outcomes = list(pool.map(run_all, cases))
+        outcomes = [outcome for outcome in pool.map(run_all, cases) if outcome[0] is not None]
     levels = [{"name": "reference", "settings": dict(level_settings("lean"), dt_safety=REFERENCE_START_SAFETY,
                                                          half_extent_t=REFERENCE_EXTENT,
                                                          half_extent_b=REFERENCE_EXTENT),
@@ -235,7 +246,7 @@ def main() -> None:
                        "settings": dict(level_settings(base, **overrides)),
                        "cases": [rows[name] for _, rows in outcomes if name in rows]})
     payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
-               "panel": [list(c) for c in cases], "converged_when": CONVERGED, "levels": levels}
+               "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED, "levels": levels}
     lean = next((level for level in levels if level["name"] == DEFAULT_LEVEL), None)
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
     if lean:
@@ -246,7 +257,10 @@ def main() -> None:
                                           math.isfinite(e) for e in errors) else math.nan,
                                       "all_ok": all(c["status"] == "ok" for c in lean["cases"])}
         if thesis:
-            ratios = sorted(t["wall_time"] / d["wall_time"] for t, d in zip(thesis["cases"], lean["cases"]))
+            impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
+            lean_by_impact = {impact(row): row for row in lean["cases"]}
+            ratios = sorted(row["wall_time"] / lean_by_impact[impact(row)]["wall_time"]
+                            for row in thesis["cases"] if impact(row) in lean_by_impact)
             payload["default_summary"]["median_speedup_vs_thesis"] = ratios[len(ratios) // 2]
     write_json(f"{args.output}.json", payload)
     plot(payload, RESULTS / f"{args.output}.png")
