@@ -47,8 +47,8 @@ def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float
 class Progress:
     """One status line on stderr: done / failed / running and an ETA."""
 
-    def __init__(self, total: int, workers: int, stream=sys.stderr):
-        self.total, self.workers, self.stream = total, workers, stream
+    def __init__(self, total: int, stream=sys.stderr):
+        self.total, self.stream = total, stream
         self.done = self.failed = self.running = 0
         self.started = time.monotonic()
 
@@ -109,7 +109,7 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
         points = ((run, dict(zip(INPUT_NAMES, map(float, design[run])))) for run in todo)
-        bar = Progress(len(todo), workers or 1) if progress else None
+        bar = Progress(len(todo)) if progress else None
         for run, result in run_impacts(points, options, workers=workers, scheduler=scheduler,
                                        on_start=bar.start if bar else None):
             store.record(run, record_of(result))

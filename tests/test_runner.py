@@ -89,7 +89,7 @@ def test_two_concurrent_runs_succeed():
 def test_restitution_at_normal_incidence_is_nan_free_where_defined():
     raw = dict(vn_in=-10.0, vt_in=0.0, vn_out=2.0, vt_out=0.1, omega_in=0.0, omega_out=1.0,
                energy_in=100.0, energy_out=5.0)
-    coefficients = restitution(raw, 0.5)
+    coefficients = restitution(raw)
     assert coefficients["Rn"] == pytest.approx(0.2)
     assert math.isnan(coefficients["Rt"]) and math.isnan(coefficients["R_omega"])
     assert coefficients["vt_out_ratio"] == pytest.approx(0.01)

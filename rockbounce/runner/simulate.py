@@ -69,7 +69,7 @@ class ImpactResult:
         return flat
 
 
-def restitution(raw: dict, radius: float) -> dict:
+def restitution(raw: dict) -> dict:
     """Restitution coefficients from the face-frame velocities of a run.
 
     Rn = |vn_out / vn_in|; Rt = vt_out / vt_in, NaN when |vt_in| < 1e-6 |v_in|
@@ -165,7 +165,7 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
     outputs = {name: float(raw[name]) for name in OUTPUTS if name in raw and raw[name] is not None}
     outputs["wall_time"] = elapsed
     if status == "ok":
-        outputs.update(restitution(raw, impact["radius"]))
+        outputs.update(restitution(raw))
     result = ImpactResult(inputs=inputs, status=status, message=raw.get("message", ""),
                           outputs=outputs, provenance=provenance)
     if status != "ok":
