@@ -21,26 +21,10 @@ from scipy.spatial import cKDTree
 
 import rockbounce
 from rockbounce.api.query import resolve_model
-from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.report import best_of, domain_queries
 
 SIZES = (1, 1_000, 100_000, 1_000_000)
 OUTPUT = "Rn"
-
-
-def queries(n: int, seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    low = np.array([DOMAIN[k].low for k in INPUT_NAMES])
-    high = np.array([DOMAIN[k].high for k in INPUT_NAMES])
-    return low + (high - low) * rng.random((n, 4))
-
-
-def best_of(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def sklearn_model(model):
@@ -58,7 +42,7 @@ def sklearn_model(model):
 
 def main() -> None:
     model = resolve_model(None)
-    x_all = queries(max(SIZES))
+    x_all = domain_queries(max(SIZES))
     results = {"machine": machine(), "model_training_runs": int(len(model.inputs))}
 
     single = x_all[:2000]

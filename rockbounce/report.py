@@ -304,7 +304,8 @@ def _when(payload: Mapping) -> str:
     return f"{m.get('date', '?')} on {m.get('host', '?')} ({m.get('cpus', '?')} CPUs)"
 
 
-def _best_of(function: Callable[[], object], repeats: int = 3) -> float:
+def best_of(function: Callable[[], object], repeats: int = 3) -> float:
+    """Shortest wall time [s] of ``repeats`` calls of ``function``."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -313,7 +314,8 @@ def _best_of(function: Callable[[], object], repeats: int = 3) -> float:
     return min(times)
 
 
-def _domain_queries(n: int, seed: int = 0) -> np.ndarray:
+def domain_queries(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` uniform random impacts (n, 4) inside ``DOMAIN``, physical units."""
     low = np.array([DOMAIN[name].low for name in INPUT_NAMES])
     high = np.array([DOMAIN[name].high for name in INPUT_NAMES])
     return low + (high - low) * np.random.default_rng(seed).random((n, len(INPUT_NAMES)))
@@ -734,10 +736,10 @@ def _own_costs(bourrier: BourrierBaseline | None, scores: Mapping) -> dict[str, 
     costs = {}
     if "constant" in scores:
         n = 10 * TIMING_QUERIES
-        costs["constant"] = _best_of(lambda: np.broadcast_to(np.float64(0.3), (n,)).copy(), 5) / n
+        costs["constant"] = best_of(lambda: np.broadcast_to(np.float64(0.3), (n,)).copy(), 5) / n
     if bourrier is not None:
-        x = _domain_queries(TIMING_QUERIES)
-        costs["bourrier"] = _best_of(lambda: bourrier.predict(x)) / TIMING_QUERIES
+        x = domain_queries(TIMING_QUERIES)
+        costs["bourrier"] = best_of(lambda: bourrier.predict(x)) / TIMING_QUERIES
     return costs
 
 
