@@ -80,10 +80,31 @@ def test_fast_path_matches_exact_gp(model):
     x = sample_inputs(50, np.random.default_rng(7))
     latent = model.predict_latent(x)
     for name, process in model.processes.items():
-        z_mean, z_std = process.predict(model.scale_inputs(x))
         transform = model.transforms[name]
+        gradient = transform.noise_gradient(transform.from_unbounded(latent[name][0]))
+        z_mean, z_std = process.predict(model.scale_inputs(x), gradient)
         np.testing.assert_allclose(latent[name][0], transform.unstandardise(z_mean), rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(latent[name][1], transform.scale * z_std, rtol=1e-6, atol=1e-9)
+
+
+def test_physical_noise_is_recovered_and_widens_the_logit_intervals_near_the_bound():
+    """Scatter constant on the physical scale of a logit output: the MLE finds its size, and the
+    latent std is wider where the logit stretches it (Rn near 0) than mid-range."""
+    rng = np.random.default_rng(11)
+    X = sample_inputs(150, rng)
+    u = (X - LOW) / (HIGH - LOW)
+    clean = 0.02 + 0.6 * u[:, 2] ** 2  # from 0.02 to 0.62
+    scatter = 0.01
+    model = fit(X, {"Rn": clean + scatter * rng.standard_normal(len(X))}, restarts=2, seed=0)
+    recovered = model.processes["Rn"].hyperparameters.physical_noise * model.transforms["Rn"].spread
+    assert 0.5 * scatter < recovered < 2.0 * scatter
+    low_rn, mid_rn = LOW + (HIGH - LOW) * 0.5, LOW + (HIGH - LOW) * 0.5
+    low_rn[2], mid_rn[2] = LOW[2], LOW[2] + 0.8 * (HIGH[2] - LOW[2])
+    mean, std = model.predict(np.stack([low_rn, mid_rn]))["Rn"]
+    assert mean[0] < 0.1 < 0.3 < mean[1]
+    _, latent_std = model.predict_latent(np.stack([low_rn, mid_rn]), ["Rn"])["Rn"]
+    assert latent_std[0] > 2.0 * latent_std[1]
+    np.testing.assert_allclose(std, scatter, rtol=0.6)  # about the scatter on the physical scale at both
 
 
 def test_std_grows_away_from_the_data():
@@ -234,7 +255,7 @@ def test_restarts_are_recorded(model):
 def test_failed_restarts_are_recorded_and_survived(data, monkeypatch, tmp_path):
     from rockbounce.surrogate import gp
 
-    def non_finite(theta, x, z, mask, kernel):
+    def non_finite(theta, x, z, noise_gradient, mask, kernel):
         return np.nan, np.full(len(theta), np.nan)
 
     monkeypatch.setattr(gp, "_value_and_grad", non_finite)

@@ -19,7 +19,8 @@ Outputs (physical units, see ``rockbounce.space.OUTPUTS``):
   follows linearly from the std of the learnt output (exact for this ratio).
 
 Means are medians on the physical scale and stds are 68.3 % half-widths (see
-``transforms``).  The std is that of a new run's output: GP noise included.
+``transforms``).  The std is that of a new run's output: GP noise included, its
+physical part (see ``gp``) evaluated at the predicted median.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from .kernels import DISTANCE_FACTOR, check_kernel, correlation_inplace
 from .transforms import OUTPUT_TRANSFORMS, Transform, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 2  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1
+FILE_FORMAT_VERSION = 3  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
 _CHUNK_ELEMENTS = 1 << 17  # bound on the (outputs x queries x training runs) work array
@@ -56,6 +57,7 @@ class _Stack:
     weights: np.ndarray  # (p, n, 1): amplitude^2 * alpha
     whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
+    physical_variance: np.ndarray  # (p,): physical_noise^2
     loc: np.ndarray  # (p, 1): standardisation of the unbounded scale
     scale: np.ndarray  # (p, 1)
 
@@ -183,6 +185,7 @@ class Surrogate:
         weights = np.zeros((len(names), n_max, 1))
         whitening = np.zeros((len(names), n_max, n_max))
         prior_variance = np.empty((len(names), 1))
+        physical_variance = np.empty(len(names))
         for i, name in enumerate(names):
             process = self.processes[name]
             h, n = process.hyperparameters, len(process.x)
@@ -196,7 +199,8 @@ class Surrogate:
             inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
             whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
             prior_variance[i] = h.amplitude**2 + h.noise**2
-        stack = _Stack(scales, training, weights, whitening, prior_variance,
+            physical_variance[i] = h.physical_noise**2
+        stack = _Stack(scales, training, weights, whitening, prior_variance, physical_variance,
                        np.array([[self.transforms[name].loc] for name in names]),
                        np.array([[self.transforms[name].scale] for name in names]))
         self._stacks[names] = stack
@@ -206,7 +210,8 @@ class Surrogate:
         """Unbounded-scale mean and std (None unless ``with_std``), shape (len(names), n), at physical ``x``.
 
         The std comes from ``v = k* L^-T`` (a matmul with the precomputed inverse
-        Cholesky factor): variance = amplitude^2 + noise^2 - |v|^2.
+        Cholesky factor): variance = amplitude^2 + noise^2 - |v|^2, plus the physical
+        noise variance at the predicted median.
         """
         stack = self._stack(names)
         centred = (x - self.domain_low) * self._inverse_range - 0.5
@@ -226,9 +231,15 @@ class Surrogate:
             if with_std:
                 v = np.matmul(correlation, stack.whitening)
                 variance = stack.prior_variance - np.einsum("pij,pij->pi", v, v)
-                z_std[:, rows] = np.sqrt(np.maximum(variance, 0.0, out=variance), out=variance)
+                z_std[:, rows] = np.maximum(variance, 0.0, out=variance)  # a variance until the end
         u_mean = stack.loc + stack.scale * z_mean
-        return u_mean, (stack.scale * z_std if with_std else None)
+        if not with_std:
+            return u_mean, None
+        for k, name in enumerate(names):
+            transform = self.transforms[name]
+            gradient = transform.noise_gradient(transform.from_unbounded(u_mean[k]))
+            z_std[k] += stack.physical_variance[k] * np.square(gradient)
+        return u_mean, stack.scale * np.sqrt(z_std, out=z_std)
 
     # -- persistence ----------------------------------------------------------------
 
@@ -281,7 +292,8 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
             raise ValueError(f"Y[{name!r}] has no finite value")
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng)
+        processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng,
+                                               noise_gradient=transform.noise_gradient(y[keep]))
         training_outputs[name], transforms[name] = y, transform
     return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, transforms=transforms,
                      processes=processes, reports=reports, domain_low=low, domain_high=high,
@@ -308,12 +320,16 @@ def to_dataset(model: Surrogate) -> xr.Dataset:
             "transform_loc": (("output",), np.array([t.loc for t in transforms])),
             "transform_scale": (("output",), np.array([t.scale for t in transforms])),
             "transform_eps": (("output",), np.array([t.eps for t in transforms])),
+            "transform_spread": (("output",), np.array([t.spread for t in transforms]),
+                                 {"long_name": "std of the physical training outputs: unit of physical_noise"}),
             "amplitude": (("output",), np.array([p.hyperparameters.amplitude for p in processes]),
                           {"long_name": "GP signal std, standardised scale"}),
             "lengthscale": (("output", "input"), np.stack([p.hyperparameters.lengthscales for p in processes]),
                             {"long_name": "GP lengthscales on the [0, 1] input scale"}),
             "noise": (("output",), np.array([p.hyperparameters.noise for p in processes]),
                       {"long_name": "GP noise std, standardised scale"}),
+            "physical_noise": (("output",), np.array([p.hyperparameters.physical_noise for p in processes]),
+                               {"long_name": "GP noise std constant on the physical scale, in transform_spread"}),
             "jitter": (("output",), np.array([p.jitter for p in processes]),
                        {"long_name": "diagonal jitter variance used in the Cholesky factorisation"}),
             "restart_nll": (("output", "restart"), np.stack([r.negative_log_likelihood for r in reports]),
@@ -348,12 +364,14 @@ def load(path: str | os.PathLike) -> Surrogate:
     for i, name in enumerate(str(n) for n in ds["output"].values):
         y = ds["training_outputs"].values[i]
         transform = Transform(str(ds["transform_kind"].values[i]), float(ds["transform_loc"].values[i]),
-                              float(ds["transform_scale"].values[i]), float(ds["transform_eps"].values[i]))
+                              float(ds["transform_scale"].values[i]), float(ds["transform_eps"].values[i]),
+                              float(ds["transform_spread"].values[i]))
         keep = np.isfinite(y)
         hyperparameters = Hyperparameters(float(ds["amplitude"].values[i]), ds["lengthscale"].values[i].copy(),
-                                          float(ds["noise"].values[i]))
+                                          float(ds["noise"].values[i]), float(ds["physical_noise"].values[i]))
         z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, jitter=float(ds["jitter"].values[i]))
+        processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, transform.noise_gradient(y[keep]),
+                                          jitter=float(ds["jitter"].values[i]))
         reports[name] = TrainingReport(ds["restart_nll"].values[i].copy(), ds["restart_failed"].values[i].astype(bool))
         training_outputs[name], transforms[name] = y, transform
     return Surrogate(kernel=kernel, inputs=inputs, training_outputs=training_outputs, transforms=transforms,

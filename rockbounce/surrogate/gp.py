@@ -1,7 +1,8 @@
 """One zero-mean Gaussian process on [0, 1]^d inputs and standardised targets.
 
 Hyperparameters (signal amplitude, one lengthscale per input, noise standard
-deviation; all on the standardised scale) maximise the log marginal likelihood:
+deviation, all on the standardised scale; and a physical noise) maximise the log
+marginal likelihood:
 L-BFGS-B over their logarithms within ``LOG_BOUNDS``, with exact JAX gradients
 (jitted), from a default start plus seeded random restarts.  The training set
 is padded to a multiple of 32 rows that do not change the likelihood, so one
@@ -12,6 +13,13 @@ always exists (duplicated inputs, constant outputs, a single run): it starts at
 ``JITTER_START * amplitude**2`` and grows tenfold until the factorisation
 succeeds; the value actually used is kept.  It is small enough (1e-12 relative)
 for noise-free data to be interpolated to ~1e-9 at the training points.
+
+Noise has two parts.  ``noise`` is constant on the standardised scale.
+``physical_noise`` is constant on the physical scale of the output (relative to
+the output's spread over the training runs): the simulator's scatter, which a
+logit or log transform stretches where the output is near its bounds.  Row i
+gets the variance ``noise**2 + physical_noise**2 * g_i**2`` with ``g_i`` its
+``noise_gradient`` (d z / d (y / spread), see ``transforms.Transform.noise_gradient``).
 
 The factorised model predicts in plain numpy float64; JAX is only used to train.
 """
@@ -33,14 +41,16 @@ LOG_BOUNDS = {
     "amplitude": (math.log(1e-3), math.log(1e1)),
     "lengthscale": (math.log(1e-2), math.log(1e1)),
     "noise": (math.log(1e-6), math.log(1e0)),
+    "physical_noise": (math.log(1e-6), math.log(1e0)),
 }
 # Where random restarts start: a narrower, plausible part of the bounds.
 _RESTART_RANGE = {
     "amplitude": (math.log(0.3), math.log(3.0)),
     "lengthscale": (math.log(0.05), math.log(3.0)),
     "noise": (math.log(1e-5), math.log(0.3)),
+    "physical_noise": (math.log(1e-4), math.log(0.1)),
 }
-_DEFAULT_START = {"amplitude": 1.0, "lengthscale": 0.5, "noise": 1e-2}
+_DEFAULT_START = {"amplitude": 1.0, "lengthscale": 0.5, "noise": 1e-2, "physical_noise": 1e-3}
 JITTER_START = 1e-12
 JITTER_MAX = 1e-2
 _FAILED_OBJECTIVE = 1e25  # returned to the optimiser where the likelihood is not finite
@@ -50,19 +60,25 @@ _PAD_MULTIPLE = 32  # the likelihood is compiled for n rounded up to this: one c
 
 @dataclass(frozen=True)
 class Hyperparameters:
-    """Amplitude, per-input lengthscales and noise std, on the standardised scale."""
+    """Amplitude, per-input lengthscales, noise std (standardised scale), physical noise (relative)."""
 
     amplitude: float
     lengthscales: np.ndarray
     noise: float
+    physical_noise: float
 
     @classmethod
     def from_log(cls, theta: np.ndarray) -> Hyperparameters:
         theta = np.asarray(theta, dtype=np.float64)
-        return cls(float(np.exp(theta[0])), np.exp(theta[1:-1]), float(np.exp(theta[-1])))
+        return cls(float(np.exp(theta[0])), np.exp(theta[1:-2]), float(np.exp(theta[-2])), float(np.exp(theta[-1])))
 
     def to_log(self) -> np.ndarray:
-        return np.concatenate([[math.log(self.amplitude)], np.log(self.lengthscales), [math.log(self.noise)]])
+        return np.concatenate([[math.log(self.amplitude)], np.log(self.lengthscales),
+                               [math.log(self.noise), math.log(self.physical_noise)]])
+
+    def noise_variance(self, noise_gradient: np.ndarray) -> np.ndarray:
+        """Noise variance (standardised scale) of observations with these ``noise_gradient`` values."""
+        return self.noise**2 + self.physical_noise**2 * np.square(noise_gradient)
 
 
 @dataclass(frozen=True)
@@ -77,15 +93,18 @@ class GaussianProcess:
     """A factorised GP: Cholesky factor of the training covariance and ``alpha = K^-1 z``."""
 
     def __init__(self, x: np.ndarray, z: np.ndarray, kernel: str, hyperparameters: Hyperparameters,
-                 jitter: float | None = None):
-        """Factorise; ``jitter`` (absolute variance) is where the jitter search starts."""
+                 noise_gradient: np.ndarray | None = None, jitter: float | None = None):
+        """Factorise; ``noise_gradient`` per row (default 0: no physical noise); ``jitter``
+        (absolute variance) is where the jitter search starts."""
         self.x = np.asarray(x, dtype=np.float64)
         self.z = np.asarray(z, dtype=np.float64)
+        self.noise_gradient = (np.zeros(len(self.x)) if noise_gradient is None
+                               else np.asarray(noise_gradient, dtype=np.float64))
         self.kernel = check_kernel(kernel)
         self.hyperparameters = hyperparameters
         amplitude2 = hyperparameters.amplitude**2
         covariance = kernel_matrix(self.x, self.x, hyperparameters.amplitude, hyperparameters.lengthscales, kernel)
-        covariance[np.diag_indices_from(covariance)] += hyperparameters.noise**2
+        covariance[np.diag_indices_from(covariance)] += hyperparameters.noise_variance(self.noise_gradient)
         jitter = JITTER_START * amplitude2 if jitter is None else jitter
         while True:
             try:
@@ -102,23 +121,25 @@ class GaussianProcess:
         self.cholesky = factor
         self.alpha = alpha
 
-    def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Standardised mean and std of a new observation (noise included) at rows of ``x`` in [0, 1].
+    def predict(self, x: np.ndarray, noise_gradient=0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Standardised mean and std of a new observation at rows of ``x`` in [0, 1], noise included
+        (``noise_gradient`` of the new observations: a scalar or one per row).
 
         The exact reference (explicit differences, triangular solve); ``Surrogate`` has the fast path.
         """
         h = self.hyperparameters
         cross = kernel_matrix(np.asarray(x, dtype=np.float64), self.x, h.amplitude, h.lengthscales, self.kernel)
         v = scipy.linalg.solve_triangular(self.cholesky, cross.T, lower=True)
-        variance = h.amplitude**2 + h.noise**2 - np.einsum("ij,ij->j", v, v)
+        variance = h.amplitude**2 + h.noise_variance(noise_gradient) - np.einsum("ij,ij->j", v, v)
         return cross @ self.alpha, np.sqrt(np.maximum(variance, 0.0))
 
 
-def _negative_log_likelihood(theta, x, z, mask, kernel):
+def _negative_log_likelihood(theta, x, z, noise_gradient, mask, kernel):
     """-log p(z | theta); rows where ``mask`` is 0 are padding, decoupled with unit variance and z = 0."""
     amplitude = jnp.exp(theta[0])
-    lengthscales = jnp.exp(theta[1:-1])
-    noise_variance = jnp.exp(2.0 * theta[-1]) + JITTER_START * amplitude**2
+    lengthscales = jnp.exp(theta[1:-2])
+    noise_variance = (jnp.exp(2.0 * theta[-2]) + jnp.exp(2.0 * theta[-1]) * noise_gradient**2
+                      + JITTER_START * amplitude**2)
     covariance = kernel_matrix(x, x, amplitude, lengthscales, kernel, xp=jnp) * jnp.outer(mask, mask)
     covariance = covariance + jnp.diag(noise_variance * mask + (1.0 - mask))
     factor = jnp.linalg.cholesky(covariance)
@@ -131,25 +152,27 @@ _value_and_grad = jax.jit(jax.value_and_grad(_negative_log_likelihood), static_a
 
 
 def _bounds(dimensions: int) -> list[tuple[float, float]]:
-    return [LOG_BOUNDS["amplitude"]] + [LOG_BOUNDS["lengthscale"]] * dimensions + [LOG_BOUNDS["noise"]]
+    return ([LOG_BOUNDS["amplitude"]] + [LOG_BOUNDS["lengthscale"]] * dimensions
+            + [LOG_BOUNDS["noise"], LOG_BOUNDS["physical_noise"]])
 
 
 def _starts(dimensions: int, restarts: int, rng: np.random.Generator) -> list[np.ndarray]:
     default = Hyperparameters(_DEFAULT_START["amplitude"], np.full(dimensions, _DEFAULT_START["lengthscale"]),
-                              _DEFAULT_START["noise"]).to_log()
+                              _DEFAULT_START["noise"], _DEFAULT_START["physical_noise"]).to_log()
     starts = [default]
     for _ in range(restarts - 1):
         starts.append(np.concatenate([
             [rng.uniform(*_RESTART_RANGE["amplitude"])],
             rng.uniform(*_RESTART_RANGE["lengthscale"], size=dimensions),
-            [rng.uniform(*_RESTART_RANGE["noise"])],
+            [rng.uniform(*_RESTART_RANGE["noise"]), rng.uniform(*_RESTART_RANGE["physical_noise"])],
         ]))
     return starts
 
 
-def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.random.Generator
-          ) -> tuple[GaussianProcess, TrainingReport]:
-    """Maximum-marginal-likelihood GP on inputs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,).
+def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.random.Generator,
+          noise_gradient: np.ndarray | None = None) -> tuple[GaussianProcess, TrainingReport]:
+    """Maximum-marginal-likelihood GP on inputs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,),
+    with ``noise_gradient`` (n,) per row (default 0: the physical noise has no effect).
 
     ``restarts`` optimiser starts: the default one, then ``restarts - 1`` random ones.
     A start fails when its final likelihood is not finite; if all fail the
@@ -160,13 +183,15 @@ def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.rand
         raise ValueError(f"restarts={restarts!r} is invalid: allowed an integer >= 1")
     x = np.asarray(x, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
+    noise_gradient = np.zeros(len(x)) if noise_gradient is None else np.asarray(noise_gradient, dtype=np.float64)
     padded = -(-len(x) // _PAD_MULTIPLE) * _PAD_MULTIPLE
     x_device = jnp.asarray(np.concatenate([x, np.zeros((padded - len(x), x.shape[1]))]))
     z_device = jnp.asarray(np.concatenate([z, np.zeros(padded - len(x))]))
+    gradient_device = jnp.asarray(np.concatenate([noise_gradient, np.zeros(padded - len(x))]))
     mask = jnp.asarray(np.arange(padded) < len(x), dtype=jnp.float64)
 
     def objective(theta):
-        value, gradient = _value_and_grad(jnp.asarray(theta), x_device, z_device, mask, kernel)
+        value, gradient = _value_and_grad(jnp.asarray(theta), x_device, z_device, gradient_device, mask, kernel)
         value, gradient = float(value), np.asarray(gradient, dtype=np.float64)
         if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
             return _FAILED_OBJECTIVE, np.zeros_like(theta)
@@ -177,11 +202,11 @@ def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.rand
     for start in starts:
         result = scipy.optimize.minimize(objective, start, jac=True, method="L-BFGS-B", bounds=_bounds(x.shape[1]),
                                          options={"maxiter": _MAX_ITERATIONS})
-        value = float(_value_and_grad(jnp.asarray(result.x), x_device, z_device, mask, kernel)[0])
+        value = float(_value_and_grad(jnp.asarray(result.x), x_device, z_device, gradient_device, mask, kernel)[0])
         finals.append(result.x)
         values.append(value if math.isfinite(value) else math.inf)
     values = np.asarray(values)
     failed = ~np.isfinite(values)
     best = starts[0] if failed.all() else finals[int(np.argmin(values))]
-    process = GaussianProcess(x, z, kernel, Hyperparameters.from_log(best))
+    process = GaussianProcess(x, z, kernel, Hyperparameters.from_log(best), noise_gradient)
     return process, TrainingReport(values, failed)

@@ -13,6 +13,9 @@ omega_out          ``identity``    y
 force_max, ...     ``log``         log(y), y > 0 required
 =================  ==============  ==========================================
 
+``spread`` is the standard deviation of ``y`` itself over the training runs: the unit
+of the GP's physical noise (see ``noise_gradient``).
+
 The inverse clips the bounded kinds back into ``[eps, 1 - eps]`` (on the [0, 1]
 scale), so bounded outputs always stay in range, whatever the latent value.
 
@@ -56,6 +59,7 @@ class Transform:
     loc: float = 0.0
     scale: float = 1.0
     eps: float = BOUNDED_EPS
+    spread: float = 1.0
 
     def to_unbounded(self, y: np.ndarray) -> np.ndarray:
         """``u = g(y)``; bounded kinds clip to ``[eps, 1 - eps]`` first."""
@@ -78,6 +82,24 @@ class Transform:
         if self.kind == "log":
             return np.exp(u)
         return u
+
+    def noise_gradient(self, y: np.ndarray) -> np.ndarray:
+        """``d z / d (y / spread)`` at ``y``: how a physical scatter of one ``spread`` shows on the z scale.
+
+        Bounded kinds are evaluated at ``y`` clipped to ``[eps, 1 - eps]`` (on the [0, 1] scale).
+        """
+        y = np.asarray(y, dtype=np.float64)
+        if self.kind == "logit":
+            p = np.clip(y, self.eps, 1.0 - self.eps)
+            slope = 1.0 / (p * (1.0 - p))
+        elif self.kind == "scaled_logit":
+            p = np.clip(0.5 * (y / TANGENTIAL_BOUND + 1.0), self.eps, 1.0 - self.eps)
+            slope = 0.5 / (TANGENTIAL_BOUND * p * (1.0 - p))
+        elif self.kind == "log":
+            slope = 1.0 / y
+        else:
+            slope = np.ones_like(y)
+        return slope * (self.spread / self.scale)
 
     def standardise(self, u: np.ndarray) -> np.ndarray:
         return (u - self.loc) / self.scale
@@ -106,6 +128,6 @@ def fit_transform(name: str, y: np.ndarray) -> Transform:
     if kind == "log" and np.any(y <= 0.0):
         raise ValueError(f"output {name!r} is log-transformed and must be > 0; mark bad runs as NaN to drop them")
     u = Transform(kind).to_unbounded(y)
-    spread = float(np.std(u))
-    scale = spread if spread > 0.0 and np.isfinite(spread) else 1.0
-    return Transform(kind, loc=float(np.mean(u)), scale=scale)
+    scale, spread = float(np.std(u)), float(np.std(y))
+    return Transform(kind, loc=float(np.mean(u)), scale=scale if scale > 0.0 and np.isfinite(scale) else 1.0,
+                     spread=spread if spread > 0.0 and np.isfinite(spread) else 1.0)
