@@ -352,10 +352,14 @@ def _save(fig, path: Path) -> Path:
 
 
 def _ladder_rmse(level: Mapping, reference: Mapping) -> float:
-    """Worst over ERROR_OUTPUTS of the RMSE of ``level`` to ``reference`` over the panel (ok runs of both)."""
+    """Worst over ERROR_OUTPUTS of the RMSE of ``level`` to ``reference`` over the panel cases both ran
+    (matched by impact; ok runs of both)."""
+    impact = lambda case: tuple(_f(case.get(k)) for k in INPUT_NAMES)  # noqa: E731
+    references = {impact(ref): ref for ref in reference["cases"]}
+    pairs = [(case, references[impact(case)]) for case in level["cases"] if impact(case) in references]
     rmses = []
     for name in ERROR_OUTPUTS:
-        deltas = [_f(case.get(name)) - _f(ref.get(name)) for case, ref in zip(level["cases"], reference["cases"])
+        deltas = [_f(case.get(name)) - _f(ref.get(name)) for case, ref in pairs
                   if case["status"] == "ok" and ref["status"] == "ok"]
         deltas = [d for d in deltas if math.isfinite(d)]
         if deltas:
@@ -391,8 +395,8 @@ def _cost_error_points(results: Mapping, scores: Mapping, own_costs: Mapping) ->
         reference = next(level for level in ladder["levels"] if level["name"] == ladder["reference"])
         reference_cost = _median_wall(reference)
         for level in ladder["levels"]:
-            if level is reference:
-                continue
+            if level is reference or level["name"] not in COST_LEVELS:
+                continue  # single-lever variants are on the ladder figure
             extrapolated = any(case.get("extrapolated") for case in level["cases"])
             points.append({"family": "YADE", "label": level["name"], "cost": _median_wall(level),
                            "error": _ladder_rmse(level, reference), "worst": _worst_delta(level),
@@ -408,8 +412,10 @@ def _cost_error_points(results: Mapping, scores: Mapping, own_costs: Mapping) ->
         gp_note += f"; cost of the {speed['model_training_runs']}-run model, batches of {size:,}"
     fit_json = results.get("surrogate_fit")
     if fit_json:
-        for entry in fit_json["learning_curve"]:
-            points.append({"family": "GP", "label": f"n={entry['n_train']}", "cost": gp_cost,
+        curve = fit_json["learning_curve"]
+        for entry in curve:
+            labelled = entry is curve[0]  # the others crowd the model's own star
+            points.append({"family": "GP", "label": f"n={entry['n_train']}" if labelled else "", "cost": gp_cost,
                            "error": _worst_rmse(entry["holdout"]), "note": gp_note})
     labels = {"gp": ("GP (this model)", gp_cost), "nearest": ("1-NN look-up", nn_cost),
               "constant": ("constant coefficients", own_costs.get("constant", math.nan)),
@@ -421,16 +427,17 @@ def _cost_error_points(results: Mapping, scores: Mapping, own_costs: Mapping) ->
     return points, reference_cost
 
 
-FAMILY_STYLE = {"YADE": ("o", "tab:blue", "YADE fidelity level (vs reference)"),
-                "GP": ("s", "tab:orange", "GP, learning curve (surrogate_fit)"),
-                "gp": ("*", "tab:orange", "GP, this model"),
-                "nearest": ("D", "tab:green", "1-NN look-up (cKDTree)"),
-                "constant": ("P", "tab:grey", "constant coefficients (training mean)"),
-                "bourrier": ("X", "tab:red", "PlatRock Bourrier, fitted")}
+COST_LEVELS = ("thesis", "lean", "smoke")  # the named fidelity levels of rockbounce.runner
+FAMILY_STYLE = {"YADE": ("o", "tab:blue", "YADE fidelity level: RMSE to the reference over the panel"),
+                "GP": ("s", "tab:orange", "GP, learning curve (surrogate_fit): held-out RMSE to lean YADE"),
+                "gp": ("*", "tab:orange", "GP, this model: held-out RMSE to lean YADE"),
+                "nearest": ("D", "tab:green", "1-NN look-up (cKDTree), held-out"),
+                "constant": ("P", "tab:grey", "constant coefficients (training mean), held-out"),
+                "bourrier": ("X", "tab:red", "PlatRock Bourrier, fitted, held-out")}
 
 
 def _figure_cost_vs_error(path: Path, points: list[dict], reference_cost: float, missing: list[str]) -> Path:
-    fig, axes = _figure(size=(9.0, 6.0))
+    fig, axes = _figure(size=(12.0, 6.0))
     ax = axes[0, 0]
     finite = [p["error"] for p in points if math.isfinite(p["error"]) and p["error"] > 0 and math.isfinite(p["cost"])]
     top = 1.5 * max(finite) if finite else 1.0
@@ -461,7 +468,7 @@ def _figure_cost_vs_error(path: Path, points: list[dict], reference_cost: float,
             ax.plot([], [], " ", label=text)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        for text in ax.legend(fontsize=7, loc="best").get_texts():
+        for text in ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0)).get_texts():
             if text.get_text() in missing:
                 text.set_color("tab:red")
     elif missing:

@@ -229,3 +229,16 @@ def test_bourrier_fit_recovers_its_parameters():
 
     assert baseline.parameters == pytest.approx(truth, rel=1e-4)
     np.testing.assert_allclose(baseline.predict(X)["Rn"][0], out["Rn"], rtol=1e-6)
+
+
+def test_ladder_error_pairs_each_case_with_the_reference_of_the_same_impact():
+    """Levels measure different subsets of the panel, in any order: pairs go by impact, not position."""
+    from rockbounce.report import _ladder_rmse
+
+    def case(radius, rn):
+        return {"radius": radius, "velocity": 10.0, "angle": 45.0, "omega": 0.0, "status": "ok",
+                "Rn": rn, "Rt": 0.5, "RTE": 0.3}
+
+    reference = {"cases": [case(0.3, 0.10), case(1.0, 0.20), case(2.0, 0.30)]}
+    level = {"cases": [case(2.0, 0.33), case(0.3, 0.14)]}  # no R = 1 m case, reversed order
+    assert _ladder_rmse(level, reference) == pytest.approx(np.sqrt((0.03**2 + 0.04**2) / 2))
