@@ -259,3 +259,15 @@ def test_platrock_objects(model):
     face = MinimalFace([0.0, 0.0, 1.0])
     RockbounceBounceModel(model=model).run(rock, face)
     assert rock.vel[2] > 0.0 and np.all(np.isfinite(rock.angVel))
+
+
+def test_predict_computes_only_the_outputs_asked_for(model):
+    everything = predict([0.5, 1.5], 12.0, 40.0, 5.0, model=model)
+    some = predict([0.5, 1.5], 12.0, 40.0, 5.0, model=model, outputs=("Rt", "RTE"))
+    assert set(some) == {"Rt", "Rt_std", "RTE", "RTE_std", "in_domain"}
+    for name in ("Rt", "Rt_std", "RTE", "RTE_std"):
+        np.testing.assert_array_equal(some[name], everything[name])
+    with pytest.raises(ParameterError, match="outputs='Rx'.*names among"):
+        predict(1.0, 12.0, 40.0, 0.0, model=model, outputs=["Rn", "Rx"])
+    with pytest.raises(ParameterError, match="outputs"):
+        predict(1.0, 12.0, 40.0, 0.0, model=model, outputs=[])

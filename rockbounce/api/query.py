@@ -107,7 +107,7 @@ def _positive(name: str, value) -> np.ndarray:
     return values
 
 
-def predict(radius, velocity, angle, omega, model=None, strict: bool = False) -> Prediction:
+def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None) -> Prediction:
     """Predicted rebound of a block from its impact parameters.
 
     radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
@@ -118,7 +118,8 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False) ->
     ``strict=True``.  Means are medians, stds 68.3 % half-widths (see
     ``rockbounce.surrogate``).  ``Rt = vt_out_ratio / cos(angle)`` is NaN where
     ``cos(angle) < RT_MIN_COS`` (normal incidence, vt_in ~ 0); ``R_omega`` is NaN
-    where ``omega == 0``.
+    where ``omega == 0``.  ``outputs``: the names to predict (default: every one of
+    ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.
     """
     inputs = {"radius": _positive("radius", radius), "velocity": _positive("velocity", velocity)}
     inputs["angle"] = _as_float_array("angle", angle)
@@ -137,13 +138,19 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False) ->
         for name in INPUT_NAMES:
             _require(name, inputs[name], inside[name], DOMAIN[name].describe())
     surrogate = resolve_model(model)
+    available = tuple(name for name in PREDICTED_OUTPUTS if name in surrogate.outputs)
+    if outputs is None:
+        names = available
+    else:
+        names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+        unknown = [name for name in names if name not in available]
+        if unknown or not names:
+            raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     shape = broadcast[0].shape
     X = np.stack([inputs[name].ravel() for name in INPUT_NAMES], axis=1)
-    answers = surrogate.predict(X)
+    answers = surrogate.predict(X, names)
     fields = {}
-    for name in PREDICTED_OUTPUTS:
-        if name not in answers:
-            continue
+    for name in names:
         mean, std = answers[name]
         if name == "Rt":
             normal_incidence = np.cos(np.radians(X[:, INPUT_NAMES.index("angle")])) < RT_MIN_COS

@@ -38,14 +38,14 @@ import rockbounce
 
 from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
 from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
-from .kernels import DISTANCE_FACTOR, check_kernel, correlation_inplace
+from .kernels import DISTANCE_FACTOR, FAST_PATH_SCALE, check_kernel, correlation_inplace
 from .transforms import OUTPUT_TRANSFORMS, Transform, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
 FILE_FORMAT_VERSION = 3  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
-_CHUNK_ELEMENTS = 1 << 17  # bound on the (outputs x queries x training runs) work array
+_CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) work arrays: they stay in L2
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class _Stack:
     """Per-output prediction arrays, stacked along a leading output axis (see ``Surrogate._stack``)."""
 
     scales: np.ndarray  # (p, 1, 4): kernel units per [0, 1] input
-    training: np.ndarray  # (p, 6, n): augmented training points
+    training: np.ndarray  # (p, 6, n): augmented training points, times FAST_PATH_SCALE
     weights: np.ndarray  # (p, n, 1): amplitude^2 * alpha
     whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
@@ -111,17 +111,20 @@ class Surrogate:
         """Physical inputs (n, 4) -> the GP's [0, 1] scale (outside for out-of-domain inputs)."""
         return (np.asarray(x, dtype=np.float64) - self.domain_low) / (self.domain_high - self.domain_low)
 
-    def predict(self, x) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Mean (median) and std of every output at inputs ``x`` (n, 4) or (4,), physical units."""
+    def predict(self, x, names: Iterable[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Mean (median) and std at inputs ``x`` (n, 4) or (4,), physical units, of the
+        outputs ``names`` (default: every output; only the learnt ones they need are computed)."""
         x = self._as_queries(x)
-        u_mean, u_std = self._latent(x, self.learnt_outputs, with_std=True)
-        result = {name: self.transforms[name].summarise(u_mean[k], u_std[k])
-                  for k, name in enumerate(self.learnt_outputs)}
-        for name in self.derived_outputs:
-            mean, std = result[DERIVED_OUTPUTS[name]]
-            divisor = self._derived_divisor(name, x)
-            result[name] = (mean / divisor, std / np.abs(divisor))
-        return result
+        names = self.outputs if names is None else tuple(names)
+        learnt = self._learnt_needed(names)
+        u_mean, u_std = self._latent(x, learnt, with_std=True)
+        result = {name: self.transforms[name].summarise(u_mean[k], u_std[k]) for k, name in enumerate(learnt)}
+        for name in names:
+            if name in DERIVED_OUTPUTS:
+                mean, std = result[DERIVED_OUTPUTS[name]]
+                divisor = self._derived_divisor(name, x)
+                result[name] = (mean / divisor, std / np.abs(divisor))
+        return {name: result[name] for name in names}
 
     def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
         """Mean (median) only: the fast path.  ``names`` defaults to every output."""
@@ -174,7 +177,8 @@ class Surrogate:
         All outputs share one batched kernel evaluation.  Each output's training
         inputs, centred on the [0, 1] box and scaled to kernel units, are augmented
         so that one matmul gives squared distances: [-2a, |a|^2, 1] . [b, 1, |b|^2]
-        = |a - b|^2.  Padding rows repeat a training point with zero weight.
+        = |a - b|^2, here times the kernel's ``FAST_PATH_SCALE``.  Padding rows
+        repeat a training point with zero weight.
         """
         if names in self._stacks:
             return self._stacks[names]
@@ -195,6 +199,7 @@ class Surrogate:
             training[i, :dims] = b.T
             training[i, dims] = 1.0
             training[i, dims + 1] = np.einsum("ij,ij->i", b, b)
+            training[i] *= FAST_PATH_SCALE[self.kernel]
             weights[i, :n, 0] = h.amplitude**2 * process.alpha
             inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
             whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
@@ -218,15 +223,19 @@ class Surrogate:
         z_mean = np.empty((len(names), len(x)))
         z_std = np.empty((len(names), len(x))) if with_std else None
         dims = len(INPUT_NAMES)
-        chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
+        chunk = min(len(x), max(1, _CHUNK_ELEMENTS // stack.weights.size))
+        outputs, n_train = stack.weights.shape[:2]
+        query_buffer = np.empty((outputs, chunk, dims + 2))
+        query_buffer[..., dims + 1] = 1.0
+        scaled_buffer, work_buffer = np.empty((outputs, chunk, n_train)), np.empty((outputs, chunk, n_train))
         for start in range(0, len(x), chunk):
             rows = slice(start, min(start + chunk, len(x)))
+            size = rows.stop - start
+            query, scaled, work = query_buffer[:, :size], scaled_buffer[:, :size], work_buffer[:, :size]
             a = centred[None, rows] * stack.scales
-            query = np.empty(a.shape[:2] + (dims + 2,))
             np.multiply(a, -2.0, out=query[..., :dims])
             np.einsum("pij,pij->pi", a, a, out=query[..., dims])
-            query[..., dims + 1] = 1.0
-            correlation = correlation_inplace(np.matmul(query, stack.training), self.kernel)
+            correlation = correlation_inplace(np.matmul(query, stack.training, out=scaled), work, self.kernel)
             z_mean[:, rows] = np.matmul(correlation, stack.weights)[..., 0]
             if with_std:
                 v = np.matmul(correlation, stack.whitening)

@@ -57,20 +57,28 @@ def kernel_matrix(x1, x2, amplitude, lengthscales, kernel: str, xp=np):
     return amplitude**2 * correlation(squared_distance, kernel, xp)
 
 
-def correlation_inplace(squared_distance: np.ndarray, kernel: str) -> np.ndarray:
-    """Overwrite a numpy array of squared distances with the correlation; the fast path.
+# The fast path gets FAST_PATH_SCALE[kernel] * q from one matmul (see ``Surrogate._stack``):
+# q / 3 for the Matern kernel, -q for the squared exponential.
+FAST_PATH_SCALE: dict[str, float] = {"matern52": 1.0 / 3.0, "se": -1.0}
+_MINUS_SQRT3 = -math.sqrt(3.0)
 
-    Negative entries (rounding of an |a|^2 + |b|^2 - 2ab expansion) are taken as 0.
+
+def correlation_inplace(scaled: np.ndarray, work: np.ndarray, kernel: str) -> np.ndarray:
+    """Overwrite ``scaled`` = FAST_PATH_SCALE[kernel] x squared distances with the correlation.
+
+    ``work`` is a scratch array of the same shape.  Rounding of the |a|^2 + |b|^2 - 2ab
+    expansion can make q slightly negative; it is taken as 0.  Seven passes over the
+    array for the Matern kernel: with q3 = q / 3 and s = sqrt(q) = sqrt(3 q3),
+    (1 + s + q3) exp(-s).
     """
-    q = np.maximum(squared_distance, 0.0, out=squared_distance)
     if kernel == "se":
-        np.negative(q, out=q)
-        return np.exp(q, out=q)
-    s = np.sqrt(q)
-    decay = np.negative(s)
-    np.exp(decay, out=decay)
-    q *= 1.0 / 3.0
-    q += s
-    q += 1.0
-    q *= decay
-    return q
+        np.minimum(scaled, 0.0, out=scaled)
+        return np.exp(scaled, out=scaled)
+    np.maximum(scaled, 0.0, out=scaled)
+    np.sqrt(scaled, out=work)
+    work *= _MINUS_SQRT3  # -s
+    scaled -= work  # q3 + s
+    np.exp(work, out=work)
+    scaled += 1.0
+    scaled *= work
+    return scaled
