@@ -2,10 +2,12 @@
 
 The same design points (default fidelity) run once with one worker and once with
 two; the per-run overhead is split into YADE start-up (an empty script), scene
-building and time integration; finally one impact runs with 2 OpenMP threads
-against two impacts side by side with 1 thread each.
+building and time integration; one impact runs with 2 OpenMP threads against two
+impacts side by side with 1 thread each.  Finally the machine's own ceiling: the
+throughput ratio of 2 processes to 1 for a loop that stays in cache and for one that
+streams memory (64 MB arrays), to tell YADE's scaling from the machine's.
 
-Run: ``.venv/bin/python benchmarks/campaign_scaling.py [--runs 6]``
+Run: ``.venv/bin/python benchmarks/campaign_scaling.py [--runs 24]``
 Writes ``benchmarks/results/campaign_scaling.json``.
 """
 
@@ -15,7 +17,7 @@ import argparse
 import subprocess
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +42,38 @@ def yade_startup(repeats: int = 3) -> float:
     return float(np.median(times))
 
 
+def _cached_loop(repeats: int) -> float:
+    """Seconds for ``repeats`` passes over 1.6 MB (fits in L2)."""
+    a, b = np.ones(200_000), np.empty(200_000)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        np.multiply(a, 1.0001, out=b)
+        a, b = b, a
+    return time.perf_counter() - start
+
+
+def _streaming_loop(repeats: int) -> float:
+    """Seconds for ``repeats`` passes over 2 x 64 MB (memory bandwidth bound)."""
+    a, b = np.ones(8_000_000), np.empty(8_000_000)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        np.multiply(a, 1.0001, out=b)
+        a, b = b, a
+    return time.perf_counter() - start
+
+
+def machine_ceiling() -> dict:
+    """Throughput of 2 processes relative to 1 for a cache-resident and a memory-streaming loop."""
+    ceiling = {}
+    with ProcessPoolExecutor(2) as pool:
+        for name, loop, repeats in (("cache_resident", _cached_loop, 6000), ("memory_streaming", _streaming_loop, 150)):
+            alone = loop(repeats)
+            start = time.perf_counter()
+            list(pool.map(loop, [repeats, repeats]))
+            ceiling[name] = 2 * alone / (time.perf_counter() - start)
+    return ceiling
+
+
 def campaign(points, workers: int, fidelity: str) -> dict:
     start = time.perf_counter()
     results = list(run_impacts(enumerate(points), {"fidelity": fidelity, "timeout": 3600}, workers=workers))
@@ -53,11 +87,12 @@ def campaign(points, workers: int, fidelity: str) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--runs", type=int, default=6)
+    parser.add_argument("--runs", type=int, default=24)
     parser.add_argument("--fidelity", default=DEFAULT_LEVEL)
     args = parser.parse_args()
     design = latin_hypercube(args.runs, narrow_space(None, None), seed=11)
     points = [dict(zip(INPUT_NAMES, map(float, row))) for row in design]
+    started = machine()
     startup = yade_startup()
     one = campaign(points, 1, args.fidelity)
     two = campaign(points, 2, args.fidelity)
@@ -83,10 +118,13 @@ def main() -> None:
         "impacts_per_hour_side_by_side": 3600 * 2 / side_by_side,
         "same_answer": abs(threaded.outputs["Rn"] - pair[0].outputs["Rn"]) < 1e-9,
     }
-    payload = {"fidelity": args.fidelity, "machine": machine(), "one_worker": one, "two_workers": two,
-               "speedup_2_workers": two["runs_per_hour"] / one["runs_per_hour"], "overhead": overhead,
-               "threads_vs_side_by_side": threads}
-    print({k: payload[k] for k in ("speedup_2_workers",)}, overhead, threads)
+    payload = {"fidelity": args.fidelity, "machine": started, "one_worker": one, "two_workers": two,
+               "speedup_2_workers": two["runs_per_hour"] / one["runs_per_hour"],
+               "cpu_time_per_run_2_workers_vs_1": sum(two["wall_time"]) / sum(one["wall_time"]),
+               "overhead": overhead, "threads_vs_side_by_side": threads,
+               "machine_ceiling_2_processes": machine_ceiling()}
+    print({k: payload[k] for k in ("speedup_2_workers", "cpu_time_per_run_2_workers_vs_1",
+                                   "machine_ceiling_2_processes")}, overhead, threads)
     write_json("campaign_scaling.json", payload)
 
 

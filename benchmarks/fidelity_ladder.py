@@ -7,6 +7,11 @@ until Rn, Rt and RTE move by < 0.005. Variants too slow to run to the end (dt =
 1e-7 s) are timed over a few hundred steps and extrapolated to the steps the impact
 needs (``extrapolated: true``): those have no coefficients.
 
+On CONVERGENCE_CASES, lean and the reference are also run as ensembles of
+ENSEMBLE_SIZE impacts with the angle lowered by k x 1e-6 degrees: the DEM outcome is
+chaotic at the 0.01 level, so the difference of the ensemble means, with its
+standard error, says whether lean moved the answer or only drew another sample.
+
 Run: ``.venv/bin/python benchmarks/fidelity_ladder.py [--cases 0,3] [--variants lean,smoke]``
 Writes ``benchmarks/results/fidelity_ladder.json`` and ``fidelity_ladder.png``.
 """
@@ -45,9 +50,12 @@ LEAN = level_settings(DEFAULT_LEVEL)
 REFERENCE_START_SAFETY = LEAN["dt_safety"] / 2
 MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
 # name -> (base level, overrides, mode). The named levels run on the whole panel; the
-# single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES only.
+# single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
+# convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
 LEVELS_RUN = ("thesis", "lean", "smoke")
 LEVER_CASES = (0, 1, 3)
+# The two cases where lean misses the reference most: which lever, dt or extent, closes the gap.
+CONVERGENCE_CASES = (3, 7)
 VARIANTS = {
     "thesis": ("thesis", {}, "extrapolate"),
     "thesis + stable dt": ("thesis", {"dt": "stable", "dt_safety": LEAN["dt_safety"]}, "full"),
@@ -57,7 +65,15 @@ VARIANTS = {
                                                     "half_extent_b": THESIS_EXTENT}, "full"),
     "lean": ("lean", {}, "full"),
     "smoke": ("smoke", {}, "full"),
+    "lean with dt / 2": ("lean", {"dt_safety": LEAN["dt_safety"] / 2}, "full"),
+    "lean with dt / 4": ("lean", {"dt_safety": LEAN["dt_safety"] / 4}, "full"),
+    "lean on the reference extent": ("lean", {"half_extent_t": REFERENCE_EXTENT,
+                                              "half_extent_b": REFERENCE_EXTENT}, "full"),
 }
+VARIANT_CASES = {"lean with dt / 2": tuple(range(len(PANEL))), "lean with dt / 4": CONVERGENCE_CASES,
+                 "lean on the reference extent": CONVERGENCE_CASES}
+ENSEMBLE_SIZE = 5
+ENSEMBLE_SHIFT = 1e-6  # degrees
 
 
 def coefficients(result) -> dict:
@@ -68,6 +84,17 @@ def worst_change(a: dict, b: dict) -> float:
     """max |a - b| over the coefficients defined in both (Rt is NaN at normal incidence)."""
     changes = [abs(a[k] - b[k]) for k in COEFFICIENTS if math.isfinite(a[k]) and math.isfinite(b[k])]
     return max(changes) if changes else math.nan
+
+
+def ensemble_summary(members: list[dict]) -> dict:
+    """Mean and sample std of each coefficient over the ok members (NaN where undefined)."""
+    summary = {"members": members, "mean": {}, "std": {}}
+    for name in COEFFICIENTS:
+        values = [m[name] for m in members if m.get("status") == "ok" and math.isfinite(m[name])]
+        summary["mean"][name] = sum(values) / len(values) if values else math.nan
+        summary["std"][name] = (math.sqrt(sum((v - summary["mean"][name]) ** 2 for v in values) / (len(values) - 1))
+                                if len(values) > 1 else math.nan)
+    return summary
 
 
 def run_case(case, base, overrides, **kwargs):
@@ -213,7 +240,7 @@ def main() -> None:
         if ref is None:
             return None, rows
         for name in names:
-            if name not in LEVELS_RUN and PANEL.index(case) not in LEVER_CASES:
+            if name not in LEVELS_RUN and PANEL.index(case) not in VARIANT_CASES.get(name, LEVER_CASES):
                 continue
             row = cached(f"{name} {case}", lambda: variant_row(name, case, ref))
             if row is not None:
@@ -233,8 +260,47 @@ def main() -> None:
         print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
         return row
 
+    def member(case, k, base, overrides, dt_factor):
+        shifted = (case[0], case[1], case[2] - k * ENSEMBLE_SHIFT, case[3])
+        result = run_case(shifted, base, overrides, dt_factor=dt_factor)
+        print("  ensemble", base, shifted, result.status, coefficients(result), flush=True)
+        return {"status": result.status, "angle": shifted[2], "wall_time": result.outputs.get("wall_time"),
+                **coefficients(result)}
+
+    def scatter(case, ref, lean_row):
+        """Ensembles of lean and of the reference (member 0: the rows already run)."""
+        reference_overrides = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
+                               "dt_safety": REFERENCE_START_SAFETY}
+        summaries = {}
+        for name, first, base, overrides, dt_factor in (
+                ("lean", lean_row, "lean", {}, 1.0),
+                ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"])):
+            members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
+                        **{k: first[k] for k in COEFFICIENTS}}]
+            members += [cached(f"{name} ensemble member {k} {case}",
+                               lambda k=k: member(case, k, base, overrides, dt_factor))
+                        for k in range(1, ENSEMBLE_SIZE)]
+            if any(m is None for m in members):
+                return None
+            summaries[name] = ensemble_summary(members)
+        lean, reference = summaries["lean"], summaries["reference"]
+        return {"case": list(case), "ensemble_size": ENSEMBLE_SIZE, "angle_shift_deg": ENSEMBLE_SHIFT,
+                "lean": lean, "reference": reference,
+                "mean_difference": {k: lean["mean"][k] - reference["mean"][k] for k in COEFFICIENTS},
+                "standard_error": {k: math.sqrt((lean["std"][k] ** 2 + reference["std"][k] ** 2) / ENSEMBLE_SIZE)
+                                   for k in COEFFICIENTS}}
+
+    def run_with_scatter(case):
+        ref, rows = run_all(case)
+        spread = None
+        if ref is not None and "lean" in rows and PANEL.index(case) in CONVERGENCE_CASES:
+            spread = scatter(case, ref, rows["lean"])
+        return ref, rows, spread
+
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
-        outcomes = [outcome for outcome in pool.map(run_all, cases) if outcome[0] is not None]
+        results = list(pool.map(run_with_scatter, cases))
+    outcomes = [(ref, rows) for ref, rows, _ in results if ref is not None]
+    scatters = [spread for _, _, spread in results if spread is not None]
     levels = [{"name": "reference", "settings": dict(level_settings("lean"), dt_safety=REFERENCE_START_SAFETY,
                                                          half_extent_t=REFERENCE_EXTENT,
                                                          half_extent_b=REFERENCE_EXTENT),
@@ -246,7 +312,8 @@ def main() -> None:
                        "settings": dict(level_settings(base, **overrides)),
                        "cases": [rows[name] for _, rows in outcomes if name in rows]})
     payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
-               "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED, "levels": levels}
+               "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
+               "levels": levels, "scatter": scatters}
     lean = next((level for level in levels if level["name"] == DEFAULT_LEVEL), None)
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
     if lean:
