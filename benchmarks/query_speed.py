@@ -46,10 +46,24 @@ def main() -> None:
     results = {"machine": machine(), "model_training_runs": int(len(model.inputs))}
 
     single = x_all[:2000]
-    start = time.perf_counter()
-    for row in single:
-        rockbounce.predict(*row, model=model)
-    results["single_call_us"] = {"rockbounce.predict": 1e6 * (time.perf_counter() - start) / len(single)}
+    normal = np.array([0.0, 1.0, 0.0])
+    angles = np.radians(single[:, 2])
+    v_in = single[:, 1:2] * np.stack([np.cos(angles), -np.sin(angles), np.zeros_like(angles)], axis=1)
+    spin = np.stack([np.zeros_like(angles), np.zeros_like(angles), -single[:, 3]], axis=1)
+    calls = {
+        "rockbounce.predict (all outputs, with std)": lambda i: rockbounce.predict(*single[i], model=model),
+        "rockbounce.predict (Rn, Rt, RTE with std)":
+            lambda i: rockbounce.predict(*single[i], model=model, outputs=("Rn", "Rt", "RTE")),
+        "rockbounce.rebound (mean)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal, single[i, 0], model=model),
+        "Surrogate.predict_mean (Rn)": lambda i: model.predict_mean(single[i], names=[OUTPUT]),
+    }
+    results["single_call_us"] = {}
+    for name, call in calls.items():
+        start = time.perf_counter()
+        for i in range(len(single)):
+            call(i)
+        results["single_call_us"][name] = 1e6 * (time.perf_counter() - start) / len(single)
+    print(results["single_call_us"], flush=True)
 
     batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},
                "sklearn GPR predict (Rn, mean)": {}, "cKDTree 1-NN (Rn)": {}}

@@ -91,7 +91,7 @@ def _as_float_array(name: str, value) -> np.ndarray:
 
 def _require(name: str, values: np.ndarray, ok: np.ndarray, allowed: str) -> None:
     """Raise ParameterError with the first offending value (or (..., 3) row) where ``ok`` is False."""
-    if not np.all(ok):
+    if not ok.all():
         raise ParameterError(name, values[~ok][0].tolist(), allowed)
 
 
@@ -178,8 +178,22 @@ def _in_plane_axis(normal: np.ndarray) -> np.ndarray:
     return axis / np.linalg.norm(axis, axis=1, keepdims=True)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product of (n, 3) arrays."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (np.cross costs more for a few rows)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _kinetic_energy(velocity, spin, mass, inertia):
-    return 0.5 * mass * np.einsum("ij,ij->i", velocity, velocity) + 0.5 * inertia * np.einsum("ij,ij->i", spin, spin)
+    return 0.5 * mass * _dot(velocity, velocity) + 0.5 * inertia * _dot(spin, spin)
 
 
 def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
@@ -221,21 +235,25 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
                                     radius.shape, density.shape)
     except ValueError:
         raise ValueError(f"v_in, omega_in, normal, radius and density do not broadcast: shapes {shapes}") from None
-    velocity, spin, normal = (np.broadcast_to(a, shape + (3,)).reshape(-1, 3) for a in (velocity, spin, normal))
-    radius, density = (np.broadcast_to(a, shape).ravel() for a in (radius, density))
+    velocity, spin, normal = (a.reshape(-1, 3) if a.shape[:-1] == shape else
+                              np.broadcast_to(a, shape + (3,)).reshape(-1, 3) for a in (velocity, spin, normal))
+    radius, density = (a.ravel() if a.shape == shape else np.broadcast_to(a, shape).ravel()
+                       for a in (radius, density))
 
-    normal_length = np.linalg.norm(normal, axis=1)
+    normal_length = np.sqrt(_dot(normal, normal))
     unit = np.abs(normal_length - 1.0) <= UNIT_NORMAL_TOLERANCE
     _require("normal", normal, unit, f"a unit vector (|normal| = 1 within {UNIT_NORMAL_TOLERANCE:g})")
-    vn = np.einsum("ij,ij->i", velocity, normal)
+    vn = _dot(velocity, normal)
     _require("v_in", velocity, vn < 0.0, "a velocity toward the face: v_in . normal < 0")
     tangential = velocity - vn[:, None] * normal
-    vt = np.linalg.norm(tangential, axis=1)
-    speed = np.linalg.norm(velocity, axis=1)
+    vt = np.sqrt(_dot(tangential, tangential))
+    speed = np.sqrt(_dot(velocity, velocity))
     oblique = vt > NORMAL_INCIDENCE_TOLERANCE * speed
-    t = np.where(oblique[:, None], tangential / np.where(oblique, vt, 1.0)[:, None], _in_plane_axis(normal))
-    rolling_axis = np.cross(normal, t)
-    spin_about_axis = np.einsum("ij,ij->i", spin, rolling_axis)
+    t = tangential / np.where(oblique, vt, 1.0)[:, None]
+    if not oblique.all():
+        t[~oblique] = _in_plane_axis(normal[~oblique])
+    rolling_axis = _cross(normal, t)
+    spin_about_axis = _dot(spin, rolling_axis)
     spin_kept = spin - spin_about_axis[:, None] * rolling_axis
     angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
 
