@@ -37,7 +37,8 @@ def main() -> None:
                "mass": result.diagnostics.get("mass"), "wall_time": result.outputs.get("wall_time"),
                "dt": result.outputs.get("dt"), "steps": result.outputs.get("steps"),
                "force_peak_instant": result.diagnostics.get("force_peak_instant"),
-               "membrane_deflection_max": result.outputs.get("membrane_deflection_max")}
+               "membrane_deflection_max": result.outputs.get("membrane_deflection_max"),
+               "supports_broken": result.diagnostics.get("supports_broken")}
         for name, expected in thesis.items():
             value = result.outputs.get(name, float("nan"))
             row[name] = value

@@ -101,3 +101,13 @@ def test_normal_impact_stays_symmetric_at_the_default_level():
     result = simulate(0.3, 10.0, 90.0, 0.0, timeout=600)
     assert result.status == "ok", result.message + result.stderr_tail
     assert abs(result.vt_out) / abs(result.vn_in) <= 0.02
+
+
+def test_overstrained_elastic_supports_break_and_are_counted(normal_impact):
+    """A wire strained past the last point of its stress-strain curve loses its interaction;
+    the run reports how many did (the elasto-plastic supports have none to lose)."""
+    hard = simulate(0.3, 25.0, 90.0, 0.0, support="elastic", **SMOKE)
+    gentle = simulate(0.3, 5.0, 90.0, 0.0, support="elastic", **SMOKE)
+    assert hard.diagnostics["supports_broken"] > 0, hard.message
+    assert gentle.diagnostics["supports_broken"] == 0
+    assert normal_impact.diagnostics["supports_broken"] == 0

@@ -132,8 +132,15 @@ class Membrane:
         self.materials = materials
         self.node_ids = []
         self.support_ids = []
+        self.wire_pairs = []  # (foot, anchor) of each elastic support: a Wire interaction that can break
         self.pfacet_ids = []
         self._build(pfacets)
+
+    def broken_wires(self):
+        """How many elastic supports have lost their Wire interaction (strained past the last
+        point of the stress-strain curve); 0 for the elasto-plastic supports."""
+        return sum(1 for foot, anchor in self.wire_pairs
+                   if not (O.interactions.has(foot, anchor) and O.interactions[foot, anchor].isReal))
 
     def _position(self, i, j, centre=False):
         shift = 0.5 if centre else 0.0
@@ -156,6 +163,7 @@ class Membrane:
             anchor = O.bodies.append(utils.sphere((x, anchor_y, z), self.element_radius, wire=True,
                                                   fixed=True, material="support", mask=SUPPORT_MASK))
             utils.createInteraction(foot, anchor)
+            self.wire_pairs.append((foot, anchor))
         else:
             foot = O.bodies.append(gridNode((x, foot_y, z), self.element_radius, wire=True, fixed=False,
                                             material="support"))
@@ -471,6 +479,7 @@ def run(spec):
         "force_peak_instant": monitor.force_peak_instant,
         "mass": mass,
         "membrane_cells": [membrane.cells_x, membrane.cells_z],
+        "supports_broken": membrane.broken_wires(),
     }
     energy_out = 0.5 * mass * state.vel.squaredNorm() + 0.5 * inertia * state.angVel.squaredNorm()
     result["energy_out"] = energy_out

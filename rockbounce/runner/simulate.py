@@ -89,6 +89,10 @@ def restitution(raw: dict) -> dict:
     }
 
 
+# Scene outputs kept as diagnostics (not campaign variables).
+DIAGNOSTICS = ("dt_estimate", "membrane_cells", "energy_terms", "mass", "force_peak_instant", "supports_broken")
+
+
 def check_request(radius, velocity, angle, omega, density, support, pfacets, materials, dt_factor,
                   timeout, threads) -> dict:
     """Validate everything before launch; returns the impact as floats."""
@@ -170,7 +174,7 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
                           outputs=outputs, provenance=provenance)
     if status != "ok":
         result.stderr_tail = (raw.get("traceback", "") + stderr)[-STDERR_TAIL:]
-    result.diagnostics = {k: raw[k] for k in ("dt_estimate", "membrane_cells", "energy_terms", "mass", "force_peak_instant") if k in raw}
+    result.diagnostics = {k: raw[k] for k in DIAGNOSTICS if k in raw}
     if "wall_time" in raw:
         result.diagnostics["integration_time"] = raw["wall_time"]  # building excluded
     return result
