@@ -320,3 +320,9 @@ def test_validation_without_holdout_scores_baselines_by_kfold(data):
     assert kfold(X[:12], {"Rn": Y["Rn"][:12]}, k=2, restarts=1) == report["kfold"]
     with pytest.raises(ValueError, match="k=13"):
         kfold(X[:12], {"Rn": Y["Rn"][:12]}, k=13)
+
+
+def test_no_queries_give_empty_answers(model):
+    assert model.predict_mean(np.empty((0, 4)))["Rn"].shape == (0,)
+    mean, std = model.predict(np.empty((0, 4)), ["Rn", "Rt"])["Rt"]
+    assert mean.shape == std.shape == (0,)

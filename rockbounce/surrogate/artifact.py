@@ -223,7 +223,7 @@ class Surrogate:
         z_mean = np.empty((len(names), len(x)))
         z_std = np.empty((len(names), len(x))) if with_std else None
         dims = len(INPUT_NAMES)
-        chunk = min(len(x), max(1, _CHUNK_ELEMENTS // stack.weights.size))
+        chunk = max(1, min(len(x), _CHUNK_ELEMENTS // stack.weights.size))
         outputs, n_train = stack.weights.shape[:2]
         query_buffer = np.empty((outputs, chunk, dims + 2))
         query_buffer[..., dims + 1] = 1.0
