@@ -267,6 +267,9 @@ def _campaign(data_dir: Path, stem: str):
     return None
 
 
+PROVENANCE_SHOWN = ("campaign", "runs_total", "runs_ok", "fidelity", "yade_versions", "mean_wall_time_ok_s")
+
+
 def _surrogate(model):
     """(Surrogate or None, description) for the ``model`` argument (None: the shipped one if present)."""
     from .api.query import default_model_path, resolve_model
@@ -274,7 +277,7 @@ def _surrogate(model):
 
     if model is None:
         try:
-            return resolve_model(None), f"shipped model {default_model_path()}"
+            return resolve_model(None), "shipped model `rockbounce/data/model.nc`"
         except FileNotFoundError:
             return None, f"no surrogate (none given, none shipped at {default_model_path()})"
     if isinstance(model, Surrogate):
@@ -968,7 +971,8 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
 
     data_lines = [f"- {role} runs: " + (f"`{found[2]}` ({len(found[0])} ok runs)" if found else "none found")
                   for role, found in (("training", train), ("held-out", holdout))]
-    provenance = json.dumps(surrogate.provenance, sort_keys=True)[:400] if surrogate is not None else ""
+    provenance = (json.dumps({key: surrogate.provenance[key] for key in PROVENANCE_SHOWN if key in surrogate.provenance})
+                  if surrogate is not None else "")
     sections = [
         "# rockbounce: rebound models, benchmarks and validation", "",
         f"Built {here['date']} on {here['host']} ({here['cpus']} CPUs) by rockbounce {rockbounce.__version__} "
