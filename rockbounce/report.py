@@ -51,6 +51,7 @@ FIGURES = {
     "response_surfaces": "Response surfaces: surrogate against direct YADE runs",
 }
 ERROR_OUTPUTS = ("Rn", "RTE")  # the error of a model is the worst of their RMSEs
+ERROR_OUTPUTS_WITH_RT = ("Rn", "Rt", "RTE")  # the coefficients the fidelity ladder compares
 SCORED_OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 RESPONSE_RADII = (0.3, 1.0)  # m
 RT_MAX_ANGLE = 80.0  # degree: Rt = vt_out / vt_in is drawn below this only (vt_in -> 0 at 90)
@@ -823,6 +824,19 @@ def _section_ladder(results, missing) -> str:
               _table(("level", "median wall time [s]", "worst abs Δ of Rn, Rt, RTE [-]", "worst RMSE(Rn, RTE) [-]",
                       "ok runs",
                       "extrapolated"), rows)]
+    scatter = ladder.get("scatter") or []
+    if scatter:
+        rows = []
+        for entry in scatter:
+            for name in ERROR_OUTPUTS_WITH_RT:
+                lean, ref = entry["lean"], entry["reference"]
+                rows.append((", ".join(_fmt(v) for v in entry["case"]), name,
+                             f"{_fmt(lean['mean'][name])} ± {_fmt(lean['std'][name])}",
+                             f"{_fmt(ref['mean'][name])} ± {_fmt(ref['std'][name])}",
+                             f"{_fmt(entry['mean_difference'][name])} ± {_fmt(entry['standard_error'][name])}"))
+        lines += ["", f"Scatter: {scatter[0]['ensemble_size']} impacts per level with the angle lowered by "
+                  f"k × {scatter[0]['angle_shift_deg']:g}° (mean ± sample std; difference ± its standard error).", "",
+                  _table(("impact (R, v, angle, ω)", "coefficient", "lean", "reference", "lean − reference"), rows)]
     return "\n".join(lines)
 
 
@@ -920,9 +934,9 @@ def _section_timings(results, missing, here, refresh_codes) -> str:
         sizes = sorted({size for entries in speed["batched"].values() for size in entries}, key=int)
         rows = [(method, *(_fmt(entries.get(size, {}).get("per_second"), ".3g") for size in sizes))
                 for method, entries in speed["batched"].items()]
+        single = "; ".join(f"{name} {_fmt(us)} µs" for name, us in speed["single_call_us"].items())
         lines += ["", f"Query throughput [queries/s] on one core, {_when(speed)}; surrogate of "
-                      f"{speed['model_training_runs']} runs; rockbounce.predict single call "
-                      f"{_fmt(speed['single_call_us']['rockbounce.predict'])} µs:", "",
+                      f"{speed['model_training_runs']} runs; one call in a Python loop: {single}.", "",
                   _table(("method", *(f"{int(s):,} queries" for s in sizes)), rows)]
     scaling = results.get("campaign_scaling")
     if scaling:
@@ -935,6 +949,8 @@ def _section_timings(results, missing, here, refresh_codes) -> str:
                 ("median time integration [s]", _fmt(overhead["median_integration_s"])),
                 ("impacts per hour, 1 impact on 2 threads", _fmt(threads["impacts_per_hour_threads"])),
                 ("impacts per hour, 2 impacts side by side", _fmt(threads["impacts_per_hour_side_by_side"]))]
+        for name, ratio in scaling.get("machine_ceiling_2_processes", {}).items():
+            rows.append((f"machine ceiling: 2 processes / 1, {name.replace('_', '-')} loop", _fmt(ratio)))
         lines += ["", f"Campaign throughput, fidelity `{scaling['fidelity']}`, {_when(scaling)}:", "",
                   _table(("quantity", "value"), rows)]
     return "\n".join(lines)

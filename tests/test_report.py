@@ -102,6 +102,11 @@ def fixtures() -> dict:
              + [case_row(panel[2], status="unstable", wall=3.0, error=None)]},
         ],
         "default_summary": {"median_wall_time": 60.0, "worst_error": 0.004, "all_ok": True},
+        "scatter": [{"case": list(panel[1]), "ensemble_size": 5, "angle_shift_deg": 1e-6,
+                     **{level: {"members": [], "mean": {"Rn": 0.25, "Rt": 0.69, "RTE": 0.3},
+                                "std": {"Rn": 0.01, "Rt": 0.005, "RTE": 0.004}} for level in ("lean", "reference")},
+                     "mean_difference": {"Rn": 0.0, "Rt": 0.0, "RTE": 0.0},
+                     "standard_error": {"Rn": 0.006, "Rt": 0.003, "RTE": 0.002}}],
     }
     stability = {
         "level": "lean", "settings": {}, "machine": MACHINE, "factors": [0.5, 1.0, 4.0],
@@ -138,7 +143,8 @@ def fixtures() -> dict:
                                "sklearn": {"fit_time_s": 9.0, "holdout": {k: {"rmse": 0.031} for k in scores}}},
     }
     timing = {str(n): {"seconds": n * 1e-6, "per_second": 1e6} for n in (1, 1000, 100000)}
-    query_speed = {"machine": MACHINE, "model_training_runs": 100, "single_call_us": {"rockbounce.predict": 150.0},
+    query_speed = {"machine": MACHINE, "model_training_runs": 100, "single_call_us": {"rockbounce.predict (all outputs, with std)": 150.0,
+                                                                                   "rockbounce.rebound (mean)": 90.0},
                    "batched": {"rockbounce.predict (mean + std, all outputs)": timing,
                                "Surrogate.predict_mean (Rn)": timing, "sklearn GPR predict (Rn, mean)": timing,
                                "cKDTree 1-NN (Rn)": {k: {"seconds": v["seconds"] / 50, "per_second": 5e7}
@@ -152,7 +158,8 @@ def fixtures() -> dict:
                             "median_integration_s": 50.0, "overhead_fraction": 0.17},
                "threads_vs_side_by_side": {"one_impact_2_threads_s": 40.0, "two_impacts_side_by_side_s": 62.0,
                                            "impacts_per_hour_threads": 90.0, "impacts_per_hour_side_by_side": 116.0,
-                                           "same_answer": True}}
+                                           "same_answer": True},
+               "machine_ceiling_2_processes": {"cache_resident": 1.97, "memory_streaming": 1.5}}
     runs = []
     for sweep in RESPONSE_SWEEPS:
         for radius in RESPONSE_RADII:
@@ -201,6 +208,8 @@ def test_report_renders_every_benchmark(tmp_path, dataset):
     assert "| 10 | maximum penetration [m] | 0.41 | 0.39 | +5.0 | ±10 % | yes | ok |" in text
     assert "PlatRock Bourrier model fitted" in text and "1-NN look-up" in text
     assert "energy grew" in text  # the failed response point is listed
+    assert "| 1, 12, 45, 0 | Rn | 0.25 ± 0.01 | 0.25 ± 0.01 | 0 ± 0.006 |" in text  # the ladder's ensembles
+    assert "rockbounce.rebound (mean) 90 µs" in text and "memory-streaming loop | 1.5 |" in text
 
 
 def test_report_without_benchmark_json(tmp_path, dataset):
