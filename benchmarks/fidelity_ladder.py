@@ -260,10 +260,10 @@ def main() -> None:
         print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
         return row
 
-    def member(case, k, base, overrides, dt_factor):
+    def member(case, k, name, base, overrides, dt_factor):
         shifted = (case[0], case[1], case[2] - k * ENSEMBLE_SHIFT, case[3])
         result = run_case(shifted, base, overrides, dt_factor=dt_factor)
-        print("  ensemble", base, shifted, result.status, coefficients(result), flush=True)
+        print("  ensemble", name, shifted, result.status, coefficients(result), flush=True)
         return {"status": result.status, "angle": shifted[2], "wall_time": result.outputs.get("wall_time"),
                 **coefficients(result)}
 
@@ -278,7 +278,7 @@ def main() -> None:
             members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
                         **{k: first[k] for k in COEFFICIENTS}}]
             members += [cached(f"{name} ensemble member {k} {case}",
-                               lambda k=k: member(case, k, base, overrides, dt_factor))
+                               lambda k=k: member(case, k, name, base, overrides, dt_factor))
                         for k in range(1, ENSEMBLE_SIZE)]
             if any(m is None for m in members):
                 return None
