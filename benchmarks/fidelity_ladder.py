@@ -158,13 +158,39 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
     return row
 
 
+def plot_scatter(ax, scatter) -> None:
+    """Ensemble mean +- sample std of each coefficient, lean beside the reference, per case."""
+    labels, position = [], 0
+    for entry in scatter:
+        for name in COEFFICIENTS:
+            for offset, level, colour in ((-0.15, "lean", "tab:orange"), (0.15, "reference", "black")):
+                mean, std = entry[level]["mean"][name], entry[level]["std"][name]
+                if math.isfinite(mean):
+                    ax.errorbar([position + offset], [mean], yerr=[std if math.isfinite(std) else 0.0], fmt="o",
+                                color=colour, capsize=3, label=level if position == 0 else None)
+            radius, velocity, angle, omega = entry["case"]
+            labels.append(f"{name}\nR={radius:g}, {velocity:g} m/s,\n{angle:g}°, ω={omega:g}")
+            position += 1
+    ax.set_xticks(range(len(labels)), labels, fontsize=7)
+    ax.set_ylabel("coefficient [-]")
+    ax.set_title(f"Scatter: ensembles of {scatter[0]['ensemble_size']} (angle − k·{scatter[0]['angle_shift_deg']:g}°),"
+                 " mean ± std")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def plot(payload, path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(11, 5.5))
+    scatter = payload.get("scatter") or []
+    if scatter:
+        fig, (ax, spread_ax) = plt.subplots(1, 2, figsize=(17, 8), gridspec_kw={"width_ratios": [11, 6]})
+        plot_scatter(spread_ax, scatter)
+    else:
+        fig, ax = plt.subplots(figsize=(11, 8))
     top = 0.0
     for level in payload["levels"]:
         errors = [c.get("error_to_reference", math.nan) for c in level["cases"]]
@@ -195,7 +221,7 @@ def plot(payload, path) -> None:
     ax.set_ylabel("worst |ΔRn|, |ΔRt|, |ΔRTE| to the reference over the panel [-]")
     ax.set_title(f"Fidelity ladder: cost against error ({payload['machine']['date'][:10]}, "
                  f"{payload['machine']['cpus']} cores)")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     print(f"wrote {path}")
