@@ -271,3 +271,30 @@ def test_predict_computes_only_the_outputs_asked_for(model):
         predict(1.0, 12.0, 40.0, 0.0, model=model, outputs=["Rn", "Rx"])
     with pytest.raises(ParameterError, match="outputs"):
         predict(1.0, 12.0, 40.0, 0.0, model=model, outputs=[])
+
+
+def test_one_impact_takes_the_plain_float_path_with_the_same_answer(model):
+    """rebound() of a single (3,) impact skips numpy's per-call cost; it must agree with the
+    array path (the same impact given as a (1, 3) batch) to rounding (the GP amplifies input rounding
+    to ~1e-12), normal incidence included."""
+    rng = np.random.default_rng(5)
+    normal = np.array([0.3, 0.9, -0.1])
+    normal /= np.linalg.norm(normal)
+    cases = [(np.array([4.0, -11.0, 2.0]), np.array([0.5, -3.0, 7.0]), normal, 0.8),
+             (-9.0 * normal, np.zeros(3), normal, 1.5),  # exactly normal
+             ([8.0, -9.0, 0.0], (0.0, 0.0, 12.0), [0.0, 1.0, 0.0], 1)]  # lists, tuples, an int radius
+    for _ in range(20):
+        v = rng.normal(size=3) * 10.0
+        v -= (max(v @ normal, 0.0) + 1.0) * normal  # toward the face
+        cases.append((v, rng.normal(size=3) * 10.0, normal, float(rng.uniform(0.3, 2.0))))
+    for v_in, omega_in, n, radius in cases:
+        v_one, w_one = rebound(v_in, omega_in, n, radius, model=model)
+        v_batch, w_batch = rebound(np.atleast_2d(v_in), np.atleast_2d(omega_in), np.atleast_2d(n), [radius],
+                                   model=model)
+        assert v_one.shape == w_one.shape == (3,)
+        np.testing.assert_allclose(v_one, v_batch[0], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(w_one, w_batch[0], rtol=1e-10, atol=1e-10)
+    with pytest.raises(ParameterError, match="v_in"):  # invalid single impacts get the array path's errors
+        rebound([1.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1.0, model=model)
+    with pytest.raises(ParameterError, match="density"):
+        rebound([1.0, -1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1.0, density=1e6, model=model)

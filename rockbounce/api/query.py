@@ -180,20 +180,78 @@ def _in_plane_axis(normal: np.ndarray) -> np.ndarray:
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise dot product of (n, 3) arrays."""
-    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (n, 3) arrays (np.cross costs more for a few rows)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
+    return np.einsum("ij,ij->i", a, b)
 
 
 def _kinetic_energy(velocity, spin, mass, inertia):
     return 0.5 * mass * _dot(velocity, velocity) + 0.5 * inertia * _dot(spin, spin)
+
+
+def _as_three_floats(value) -> list[float] | None:
+    """``value`` as 3 finite Python floats if it is one 3-vector, else None."""
+    if isinstance(value, np.ndarray):
+        if value.shape != (3,):
+            return None
+        value = value.tolist()
+    elif not (isinstance(value, (list, tuple)) and len(value) == 3):
+        return None
+    try:
+        floats = [float(c) for c in value]
+    except (TypeError, ValueError):
+        return None
+    return floats if all(math.isfinite(c) for c in floats) else None
+
+
+def _single_impact(v_in, omega_in, normal, radius, density):
+    """The arguments of one valid impact as plain floats, or None (then the array path decides,
+    and raises its errors)."""
+    vectors = [_as_three_floats(value) for value in (v_in, omega_in, normal)]
+    if any(v is None for v in vectors) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                  for x in (radius, density)):
+        return None
+    velocity, spin, n = vectors
+    radius, density = float(radius), float(density)
+    if not (math.isfinite(radius) and radius > 0.0 and PHYSICAL_LIMITS["density"].contains(density)):
+        return None
+    if abs(math.sqrt(sum(c * c for c in n)) - 1.0) > UNIT_NORMAL_TOLERANCE:
+        return None
+    if not sum(a * b for a, b in zip(velocity, n)) < 0.0:
+        return None
+    return velocity, spin, n, radius, density
+
+
+def _rebound_one(velocity, spin, n, radius, density, surrogate) -> tuple[np.ndarray, np.ndarray]:
+    """``rebound`` of one valid impact in plain floats: the steps of the array path without
+    numpy's per-call cost (a trajectory code calls it once per impact)."""
+    def dot(a, b):
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+    vn = dot(velocity, n)
+    tangential = [v - vn * c for v, c in zip(velocity, n)]
+    vt, speed = math.sqrt(dot(tangential, tangential)), math.sqrt(dot(velocity, velocity))
+    if vt > NORMAL_INCIDENCE_TOLERANCE * speed:
+        t = [c / vt for c in tangential]
+    else:
+        t = [0.0, 0.0, 0.0]
+        t[min(range(3), key=lambda k: abs(n[k]))] = 1.0  # the coordinate axis least aligned with n
+        along = dot(t, n)
+        t = [a - along * c for a, c in zip(t, n)]
+        length = math.sqrt(dot(t, t))
+        t = [c / length for c in t]
+        vt = 0.0
+    rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
+    spin_about_axis = dot(spin, rolling_axis)
+    angle = math.degrees(math.atan2(-vn, vt))
+    outputs = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), None)
+    rn, ratio, omega = (float(outputs[name][0]) for name in REBOUND_OUTPUTS)
+    v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
+    omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
+    mass = density * 4.0 / 3.0 * math.pi * radius**3
+    inertia = 0.4 * mass * radius**2
+    energy_in = 0.5 * mass * dot(velocity, velocity) + 0.5 * inertia * dot(spin, spin)
+    energy_out = 0.5 * mass * dot(v_out, v_out) + 0.5 * inertia * dot(omega_out, omega_out)
+    factor = math.sqrt(min(1.0, energy_in / energy_out))
+    return np.array(v_out) * factor, np.array(omega_out) * factor
 
 
 def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
@@ -224,6 +282,10 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     distribution on the GP's unbounded scale (so bounds hold) instead of the median;
     a seeded generator gives reproducible draws.
     """
+    if rng is None:
+        single = _single_impact(v_in, omega_in, normal, radius, density)
+        if single is not None:
+            return _rebound_one(*single, resolve_model(model))
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
@@ -252,7 +314,7 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     t = tangential / np.where(oblique, vt, 1.0)[:, None]
     if not oblique.all():
         t[~oblique] = _in_plane_axis(normal[~oblique])
-    rolling_axis = _cross(normal, t)
+    rolling_axis = np.cross(normal, t)
     spin_about_axis = _dot(spin, rolling_axis)
     spin_kept = spin - spin_about_axis[:, None] * rolling_axis
     angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
