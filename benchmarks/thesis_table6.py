@@ -5,7 +5,11 @@ normal impacts at 10 and 25 m/s, against La Porta (2019) Table 6, "System with
 PFacets": 0.39 m, 5.2 MN, 58 ms and 0.75 m, 12 MN, 49 ms. Targets: penetration
 within 10 %, force within 20 %, time to maximum penetration within 15 %.
 
-Run: ``.venv/bin/python benchmarks/thesis_table6.py [--fidelity lean]``
+``--unbreakable-wires`` extends the wires' stress-strain curve past its last point
+(strain 0.45) along its last slope up to strain 1: an experiment, not the thesis'
+model, to see how much of the deeper penetration at 25 m/s comes from wires breaking.
+
+Run: ``.venv/bin/python benchmarks/thesis_table6.py [--fidelity lean] [--dt-factor 0.5] [--unbreakable-wires]``
 """
 
 from __future__ import annotations
@@ -21,6 +25,11 @@ THESIS = {  # Table 6, system with PFacets
     25.0: {"penetration_max": 0.75, "force_max": 1.2e7, "time_to_max_penetration": 0.049},
 }
 TOLERANCE = {"penetration_max": 0.10, "force_max": 0.20, "time_to_max_penetration": 0.15}
+# The thesis' wire curve (Appendix C script; the default of rockbounce/runner/scene.py, which only
+# YADE can import), (strain, stress [Pa]), and its extension to strain 1.
+WIRE_CURVE = [(0.001923, 38461.54), (0.15, 3.0e6), (0.35, 7.0e6), (0.45, 9.0e6)]
+LAST_SLOPE = (WIRE_CURVE[-1][1] - WIRE_CURVE[-2][1]) / (WIRE_CURVE[-1][0] - WIRE_CURVE[-2][0])
+EXTENDED_WIRE_CURVE = WIRE_CURVE + [(1.0, WIRE_CURVE[-1][1] + LAST_SLOPE * (1.0 - WIRE_CURVE[-1][0]))]
 
 
 def main() -> None:
@@ -28,11 +37,14 @@ def main() -> None:
     parser.add_argument("--fidelity", default="lean")
     parser.add_argument("--dt-factor", type=float, default=1.0)
     parser.add_argument("--output", default="thesis_table6.json", help="file name under benchmarks/results")
+    parser.add_argument("--unbreakable-wires", action="store_true",
+                        help="extend the wire curve to strain 1 along its last slope (an experiment)")
     args = parser.parse_args()
+    materials = {"support": {"strainStressValues": EXTENDED_WIRE_CURVE}} if args.unbreakable_wires else None
     rows = []
     for velocity, thesis in THESIS.items():
         result = simulate(1.0, velocity, 90.0, 0.0, density=2650.0, support="elastic", pfacets=True,
-                          fidelity=args.fidelity, dt_factor=args.dt_factor, timeout=3600)
+                          fidelity=args.fidelity, dt_factor=args.dt_factor, materials=materials, timeout=3600)
         row = {"velocity": velocity, "status": result.status, "message": result.message,
                "mass": result.diagnostics.get("mass"), "wall_time": result.outputs.get("wall_time"),
                "dt": result.outputs.get("dt"), "steps": result.outputs.get("steps"),
@@ -50,7 +62,8 @@ def main() -> None:
     write_json(args.output, {
         "description": "elastic model with PFacets, R = 1 m, m = 11 100 kg, normal impact, vs thesis Table 6",
         "fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity),
-        "dt_factor": args.dt_factor, "tolerance": TOLERANCE, "machine": machine(), "rows": rows,
+        "dt_factor": args.dt_factor, "materials": materials, "tolerance": TOLERANCE, "machine": machine(),
+        "rows": rows,
     })
 
 

@@ -64,6 +64,11 @@ def test_too_short_timeout_is_reported():
     ("fidelity", dict(fidelity="ultra")),
     ("dt_factor", dict(dt_factor=0.0)),
     ("materials.block.young", dict(materials={"block": {"young": float("nan")}})),
+    ("materials.support.strainStressValues",  # strain not increasing
+     dict(support="elastic", materials={"support": {"strainStressValues": [(0.2, 1e6), (0.1, 2e6)]}})),
+    ("materials.support.strainStressValues",  # a curve for the elasto-plastic supports
+     dict(materials={"support": {"strainStressValues": [(0.1, 1e6), (0.2, 2e6)]}})),
+    ("materials.support.strainStressValues", dict(support="elastic", materials={"support": {"strainStressValues": 3}})),
 ])
 def test_bad_input_is_refused_before_launch(monkeypatch, field, kwargs):
     monkeypatch.setenv("ROCKBOUNCE_YADE", "/nonexistent/yade")  # a launch would fail differently

@@ -93,6 +93,22 @@ def restitution(raw: dict) -> dict:
 DIAGNOSTICS = ("dt_estimate", "membrane_cells", "energy_terms", "mass", "force_peak_instant", "supports_broken")
 
 
+def _check_curve(points, support) -> None:
+    """The elastic supports' stress-strain curve: >= 2 (strain, stress [Pa]) points, finite,
+    >= 0, strain increasing; a wire strained past the last point breaks."""
+    allowed = "for support='elastic', a list of >= 2 (strain, stress) pairs, finite, >= 0, strain increasing"
+    field = "materials.support.strainStressValues"
+    if support != "elastic":
+        raise ParameterError(field, points, allowed)
+    try:
+        pairs = [(float(strain), float(stress)) for strain, stress in points]
+    except (TypeError, ValueError):
+        raise ParameterError(field, points, allowed) from None
+    if (len(pairs) < 2 or not all(math.isfinite(x) and x >= 0 for pair in pairs for x in pair)
+            or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:]))):
+        raise ParameterError(field, points, allowed)
+
+
 def check_request(radius, velocity, angle, omega, density, support, pfacets, materials, dt_factor,
                   timeout, threads) -> dict:
     """Validate everything before launch; returns the impact as floats."""
@@ -105,7 +121,9 @@ def check_request(radius, velocity, angle, omega, density, support, pfacets, mat
         if element not in MATERIAL_ELEMENTS:
             raise ParameterError("materials", element, f"elements {list(MATERIAL_ELEMENTS)}")
         for key, value in values.items():
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            if (element, key) == ("support", "strainStressValues"):
+                _check_curve(value, support)
+            elif not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ParameterError(f"materials.{element}.{key}", value, "a finite number >= 0")
     if not (isinstance(dt_factor, (int, float)) and math.isfinite(dt_factor) and dt_factor > 0):
         raise ParameterError("dt_factor", dt_factor, "a finite number > 0")
