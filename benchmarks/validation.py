@@ -1,7 +1,9 @@
 """Validation of the shipped surrogate: held-out and k-fold scores against two baselines.
 
 The same numbers as ``rockbounce validate --json`` (shipped model on the shipped
-held-out campaign), with the issue's targets checked.
+held-out campaign), with the issue's targets checked, the physical noise each GP
+fitted, and the held-out RMSE of the GP and of the 1-NN lookup per quarter of each
+input range (does any region of the domain carry the error?).
 
 Run: ``.venv/bin/python benchmarks/validation.py``
 Writes ``benchmarks/results/validation.json``.
@@ -11,10 +13,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from common import machine, write_json
 
 from rockbounce.api.query import resolve_model
-from rockbounce.surrogate import validate
+from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.surrogate import NearestNeighbourBaseline, validate
 from rockbounce.surrogate.training import read_campaign
 
 HOLDOUT = Path(__file__).resolve().parents[1] / "data" / "campaign_holdout.nc"
@@ -35,11 +39,34 @@ def targets(report: dict) -> dict:
     return checks
 
 
+def rmse_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
+    """Held-out RMSE of the GP and of the 1-NN lookup in each quarter of each input's range."""
+    gp = model.predict(x, names)
+    nearest = NearestNeighbourBaseline(model.inputs, {n: model.training_outputs[n] for n in names}).predict(x)
+    table = {}
+    for column, parameter in enumerate(INPUT_NAMES):
+        edges = np.linspace(DOMAIN[parameter].low, DOMAIN[parameter].high, 5)
+        quarters = np.clip(np.searchsorted(edges, x[:, column], side="right") - 1, 0, 3)
+        table[parameter] = []
+        for q in range(4):
+            rows = quarters == q
+            entry = {"range": [float(edges[q]), float(edges[q + 1])], "n": int(rows.sum())}
+            for name in names:
+                for label, mean in (("gp", gp[name][0]), ("nearest", nearest[name][0])):
+                    error = y[name][rows] - mean[rows]
+                    entry[f"{name}_{label}_rmse"] = float(np.sqrt(np.nanmean(error**2))) if rows.any() else None
+            table[parameter].append(entry)
+    return table
+
+
 def main() -> None:
     model = resolve_model(None)
     x, y, provenance = read_campaign(HOLDOUT)
     report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
     report["targets"] = targets(report)
+    report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
+                                for name, process in model.processes.items()}
+    report["holdout_rmse_by_quarter"] = rmse_by_quarter(model, x, y)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["machine"] = machine()
