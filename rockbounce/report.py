@@ -271,6 +271,14 @@ def _campaign(data_dir: Path, stem: str):
 PROVENANCE_SHOWN = ("campaign", "runs_total", "runs_ok", "fidelity", "yade_versions", "mean_wall_time_ok_s")
 
 
+def _provenance_summary(provenance: Mapping) -> dict:
+    """The PROVENANCE_SHOWN fields; a fidelity recorded as JSON (name and settings) by its name."""
+    shown = {key: provenance[key] for key in PROVENANCE_SHOWN if key in provenance}
+    if isinstance(shown.get("fidelity"), str) and shown["fidelity"].startswith("{"):
+        shown["fidelity"] = json.loads(shown["fidelity"]).get("name", shown["fidelity"])
+    return shown
+
+
 def _surrogate(model):
     """(Surrogate or None, description) for the ``model`` argument (None: the shipped one if present)."""
     from .api.query import default_model_path, resolve_model
@@ -987,8 +995,7 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
 
     data_lines = [f"- {role} runs: " + (f"`{found[2]}` ({len(found[0])} ok runs)" if found else "none found")
                   for role, found in (("training", train), ("held-out", holdout))]
-    provenance = (json.dumps({key: surrogate.provenance[key] for key in PROVENANCE_SHOWN if key in surrogate.provenance})
-                  if surrogate is not None else "")
+    provenance = json.dumps(_provenance_summary(surrogate.provenance)) if surrogate is not None else ""
     sections = [
         "# rockbounce: rebound models, benchmarks and validation", "",
         f"Built {here['date']} on {here['host']} ({here['cpus']} CPUs) by rockbounce {rockbounce.__version__} "
