@@ -42,9 +42,9 @@ def yade_startup(repeats: int = 3) -> float:
     return float(np.median(times))
 
 
-def _cached_loop(repeats: int) -> float:
-    """Seconds for ``repeats`` passes over 1.6 MB (fits in L2)."""
-    a, b = np.ones(200_000), np.empty(200_000)
+def _multiply_passes(size: int, repeats: int) -> float:
+    """Seconds for ``repeats`` passes of an in-place multiply over two arrays of ``size`` doubles."""
+    a, b = np.ones(size), np.empty(size)
     start = time.perf_counter()
     for _ in range(repeats):
         np.multiply(a, 1.0001, out=b)
@@ -52,24 +52,18 @@ def _cached_loop(repeats: int) -> float:
     return time.perf_counter() - start
 
 
-def _streaming_loop(repeats: int) -> float:
-    """Seconds for ``repeats`` passes over 2 x 64 MB (memory bandwidth bound)."""
-    a, b = np.ones(8_000_000), np.empty(8_000_000)
-    start = time.perf_counter()
-    for _ in range(repeats):
-        np.multiply(a, 1.0001, out=b)
-        a, b = b, a
-    return time.perf_counter() - start
+# (array size, passes): 2 x 1.6 MB stays in L2; 2 x 64 MB streams from memory.
+CEILING_LOOPS = {"cache_resident": (200_000, 6000), "memory_streaming": (8_000_000, 150)}
 
 
 def machine_ceiling() -> dict:
     """Throughput of 2 processes relative to 1 for a cache-resident and a memory-streaming loop."""
     ceiling = {}
     with ProcessPoolExecutor(2) as pool:
-        for name, loop, repeats in (("cache_resident", _cached_loop, 6000), ("memory_streaming", _streaming_loop, 150)):
-            alone = loop(repeats)
+        for name, (size, repeats) in CEILING_LOOPS.items():
+            alone = _multiply_passes(size, repeats)
             start = time.perf_counter()
-            list(pool.map(loop, [repeats, repeats]))
+            list(pool.map(_multiply_passes, [size, size], [repeats, repeats]))
             ceiling[name] = 2 * alone / (time.perf_counter() - start)
     return ceiling
 
