@@ -54,8 +54,9 @@ MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked c
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
 LEVELS_RUN = ("thesis", "lean", "smoke")
 LEVER_CASES = (0, 1, 3)
-# The two cases where lean misses the reference most: which lever, dt or extent, closes the gap.
-CONVERGENCE_CASES = (3, 7)
+# The four cases where lean misses the reference by more than 0.02: which lever, dt or extent,
+# closes the gap, and is the miss more than the scatter?
+CONVERGENCE_CASES = (3, 5, 6, 7)
 VARIANTS = {
     "thesis": ("thesis", {}, "extrapolate"),
     "thesis + stable dt": ("thesis", {"dt": "stable", "dt_safety": LEAN["dt_safety"]}, "full"),
@@ -168,14 +169,19 @@ def plot_scatter(ax, scatter) -> None:
                 if math.isfinite(mean):
                     ax.errorbar([position + offset], [mean], yerr=[std if math.isfinite(std) else 0.0], fmt="o",
                                 color=colour, capsize=3, label=level if position == 0 else None)
-            radius, velocity, angle, omega = entry["case"]
-            labels.append(f"{name}\nR={radius:g}, {velocity:g} m/s,\n{angle:g}°, ω={omega:g}")
+            labels.append(name)
             position += 1
+        radius, velocity, angle, omega = entry["case"]
+        centre = position - 1 - (len(COEFFICIENTS) - 1) / 2
+        ax.text(centre, -0.09, f"R={radius:g} m, {velocity:g} m/s,\n{angle:g}°, ω={omega:g} rad/s", ha="center",
+                va="top", fontsize=7, transform=ax.get_xaxis_transform())
+        ax.axvline(position - 0.5, color="grey", linewidth=0.5)
     ax.set_xticks(range(len(labels)), labels, fontsize=7)
+    ax.set_xlim(-0.5, position - 0.5)
     ax.set_ylabel("coefficient [-]")
     ax.set_title(f"Scatter: ensembles of {scatter[0]['ensemble_size']} (angle − k·{scatter[0]['angle_shift_deg']:g}°),"
                  " mean ± std")
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
 
 
