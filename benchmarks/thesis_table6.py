@@ -9,10 +9,11 @@ within 10 %, force within 20 %, time to maximum penetration within 15 %.
 (strain 0.45) along its last slope up to strain 1: an experiment, not the thesis'
 model, to see how much of the deeper penetration at 25 m/s comes from wires breaking.
 
-``--wire-young`` sets the wires' Young's modulus (the script's 2e8 Pa by default; Table 12 says 2e7).
+``--material ELEMENT.KEY=VALUE`` overrides one material number, e.g. ``support.young=2e7`` (Table 12's
+wire modulus; the script's 2e8 is the default) or ``pfacet.density=3500`` (Table 12; the script: 2650).
 
 Run: ``.venv/bin/python benchmarks/thesis_table6.py [--fidelity lean] [--dt-factor 0.5] [--unbreakable-wires]
-[--wire-young PA] [--output NAME.json]``
+[--material ELEMENT.KEY=VALUE] [--output NAME.json]``
 """
 
 from __future__ import annotations
@@ -42,15 +43,17 @@ def main() -> None:
     parser.add_argument("--output", default="thesis_table6.json", help="file name under benchmarks/results")
     parser.add_argument("--unbreakable-wires", action="store_true",
                         help="extend the wire curve to strain 1 along its last slope (an experiment)")
-    parser.add_argument("--wire-young", type=float,
-                        help="Young's modulus of the wires [Pa] (script: 2e8, Table 12: 2e7; an experiment)")
+    parser.add_argument("--material", action="append", default=[], metavar="ELEMENT.KEY=VALUE",
+                        help="override one material number, e.g. support.young=2e7 (repeatable; an experiment)")
     args = parser.parse_args()
-    support = {}
+    materials = {}
+    for item in args.material:
+        key, _, value = item.partition("=")
+        element, _, name = key.partition(".")
+        materials.setdefault(element, {})[name] = float(value)
     if args.unbreakable_wires:
-        support["strainStressValues"] = EXTENDED_WIRE_CURVE
-    if args.wire_young is not None:
-        support["young"] = args.wire_young
-    materials = {"support": support} if support else None
+        materials.setdefault("support", {})["strainStressValues"] = EXTENDED_WIRE_CURVE
+    materials = materials or None
     rows = []
     for velocity, thesis in THESIS.items():
         result = simulate(1.0, velocity, 90.0, 0.0, density=2650.0, support="elastic", pfacets=True,
