@@ -187,6 +187,11 @@ def _kinetic_energy(velocity, spin, mass, inertia):
     return 0.5 * mass * _dot(velocity, velocity) + 0.5 * inertia * _dot(spin, spin)
 
 
+def _dot3(a, b) -> float:
+    """Dot product of two 3-vectors given as sequences of Python floats."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def _as_three_floats(value) -> list[float] | None:
     """``value`` as 3 finite Python floats if it is one 3-vector, else None."""
     if isinstance(value, np.ndarray):
@@ -213,9 +218,9 @@ def _single_impact(v_in, omega_in, normal, radius, density):
     radius, density = float(radius), float(density)
     if not (math.isfinite(radius) and radius > 0.0 and PHYSICAL_LIMITS["density"].contains(density)):
         return None
-    if abs(math.sqrt(sum(c * c for c in n)) - 1.0) > UNIT_NORMAL_TOLERANCE:
+    if abs(math.sqrt(_dot3(n, n)) - 1.0) > UNIT_NORMAL_TOLERANCE:
         return None
-    if not sum(a * b for a, b in zip(velocity, n)) < 0.0:
+    if not _dot3(velocity, n) < 0.0:
         return None
     return velocity, spin, n, radius, density
 
@@ -223,24 +228,21 @@ def _single_impact(v_in, omega_in, normal, radius, density):
 def _rebound_one(velocity, spin, n, radius, density, surrogate) -> tuple[np.ndarray, np.ndarray]:
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
     numpy's per-call cost (a trajectory code calls it once per impact)."""
-    def dot(a, b):
-        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-    vn = dot(velocity, n)
+    vn = _dot3(velocity, n)
     tangential = [v - vn * c for v, c in zip(velocity, n)]
-    vt, speed = math.sqrt(dot(tangential, tangential)), math.sqrt(dot(velocity, velocity))
+    vt, speed = math.sqrt(_dot3(tangential, tangential)), math.sqrt(_dot3(velocity, velocity))
     if vt > NORMAL_INCIDENCE_TOLERANCE * speed:
         t = [c / vt for c in tangential]
     else:
         t = [0.0, 0.0, 0.0]
         t[min(range(3), key=lambda k: abs(n[k]))] = 1.0  # the coordinate axis least aligned with n
-        along = dot(t, n)
+        along = _dot3(t, n)
         t = [a - along * c for a, c in zip(t, n)]
-        length = math.sqrt(dot(t, t))
+        length = math.sqrt(_dot3(t, t))
         t = [c / length for c in t]
         vt = 0.0
     rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
-    spin_about_axis = dot(spin, rolling_axis)
+    spin_about_axis = _dot3(spin, rolling_axis)
     angle = math.degrees(math.atan2(-vn, vt))
     outputs = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), None)
     rn, ratio, omega = (float(outputs[name][0]) for name in REBOUND_OUTPUTS)
@@ -248,8 +250,8 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate) -> tuple[np.ndar
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
     mass = density * 4.0 / 3.0 * math.pi * radius**3
     inertia = 0.4 * mass * radius**2
-    energy_in = 0.5 * mass * dot(velocity, velocity) + 0.5 * inertia * dot(spin, spin)
-    energy_out = 0.5 * mass * dot(v_out, v_out) + 0.5 * inertia * dot(omega_out, omega_out)
+    energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
+    energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
     factor = math.sqrt(min(1.0, energy_in / energy_out))
     return np.array(v_out) * factor, np.array(omega_out) * factor
 
