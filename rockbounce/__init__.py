@@ -5,7 +5,7 @@ YADE DEM impacts (``rockbounce.runner``) feed a Gaussian-process surrogate
 ``rockbounce.predict`` and ``rockbounce.rebound``.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def __getattr__(name):

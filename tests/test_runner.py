@@ -116,3 +116,35 @@ def test_overstrained_elastic_supports_break_and_are_counted(normal_impact):
     assert hard.diagnostics["supports_broken"] > 0, hard.message
     assert gentle.diagnostics["supports_broken"] == 0
     assert normal_impact.diagnostics["supports_broken"] == 0
+
+
+def expected_membrane_mass(result, support, node_density, support_density):
+    """Mass of the membrane's clumps from its geometry [kg]: each grid connection lends its
+    nodes its length x pi r^2 x the node density; each foot adds its own share (a wire sphere,
+    or half the elasto-plastic support cylinder)."""
+    settings = level_settings("smoke")
+    radius = result.inputs["radius"]
+    spacing = radius / settings["cell_ratio"]
+    r = radius / settings["element_radius_ratio"]
+    nx, nz = result.diagnostics["membrane_cells"]
+    nodes = (nx + 1) * (nz + 1) + nx * nz
+    connection_length = ((nx + 1) * nz + nx * (nz + 1)) * spacing + 4 * nx * nz * spacing / math.sqrt(2.0)
+    membrane = node_density * math.pi * r**2 * connection_length
+    if support == "elastic":
+        foot = support_density * 4.0 / 3.0 * math.pi * r**3
+    else:
+        foot = support_density * 0.5 * (settings["support_length"] - 2.0 * r) * math.pi * r**2
+    return membrane + nodes * foot
+
+
+@pytest.mark.parametrize("support, node_density, support_density", [
+    ("elastic", 3500.0, 3500.0), ("elastic", 7000.0, 3500.0),
+    ("elastoplastic", 4500.0, 4500.0), ("elastoplastic", 9000.0, 4500.0)])
+def test_membrane_mass_follows_the_node_density(support, node_density, support_density):
+    """YADE fixes a clump's mass when the clump is made; the nodes must already carry their
+    connections' mass then (thesis Appendix C clumps last), or the membrane weighs nothing."""
+    result = simulate(0.3, 8.0, 90.0, 0.0, support=support, materials={"node": {"density": node_density}},
+                      max_steps=2, **SMOKE)
+    assert result.status == "timeout", result.message + result.stderr_tail
+    expected = expected_membrane_mass(result, support, node_density, support_density)
+    assert result.diagnostics["membrane_mass"] == pytest.approx(expected, rel=1e-9)

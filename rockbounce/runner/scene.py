@@ -134,6 +134,7 @@ class Membrane:
         self.support_ids = []
         self.wire_pairs = []  # (foot, anchor) of each elastic support: a Wire interaction that can break
         self.pfacet_ids = []
+        self._unclumped = []  # (foot, node, edge) awaiting _clump_supports
         self._build(pfacets)
 
     def broken_wires(self):
@@ -176,17 +177,30 @@ class Membrane:
             O.bodies[link].bounded = False
         for body_id in (foot, anchor):
             O.bodies[body_id].bounded = False  # linked explicitly, never detected
-        clump = O.bodies.clump([foot, node])
-        # Edge supports fixed; inner clumps translate but do not rotate (thesis s.8).
-        # The elastic model also blocks the in-plane motion (thesis s.7).
-        if edge:
-            O.bodies[clump].state.blockedDOFs = "xyzXYZ"
-        elif self.support == "elastic":
-            O.bodies[clump].state.blockedDOFs = "xzXYZ"
-        else:
-            O.bodies[clump].state.blockedDOFs = "XYZ"
-        self.support_ids.append(clump)
+        self._unclumped.append((foot, node, edge))
         return node
+
+    def _clump_supports(self):
+        """Clump every node to its support foot. YADE fixes a clump's mass when it is made,
+        from its members' masses then, and a grid node only gets mass (its density times half
+        of every connection at it) when connections are added: so clump after the membrane's
+        connections, as the thesis' scripts do, or the membrane weighs nothing."""
+        for foot, node, edge in self._unclumped:
+            clump = O.bodies.clump([foot, node])
+            # Edge supports fixed; inner clumps translate but do not rotate (thesis s.8).
+            # The elastic model also blocks the in-plane motion (thesis s.7).
+            if edge:
+                O.bodies[clump].state.blockedDOFs = "xyzXYZ"
+            elif self.support == "elastic":
+                O.bodies[clump].state.blockedDOFs = "xzXYZ"
+            else:
+                O.bodies[clump].state.blockedDOFs = "XYZ"
+            self.support_ids.append(clump)
+        self._unclumped = []
+
+    def mass(self):
+        """Mass of the membrane and its support feet [kg]: the sum over the clumps."""
+        return sum(O.bodies[clump].state.mass for clump in self.support_ids)
 
     def _build(self, pfacets):
         nx, nz = self.cells_x, self.cells_z
@@ -216,6 +230,7 @@ class Membrane:
             for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
                 O.bodies.append(gridConnection(c, corner[i + di, j + dj], r, material="connection",
                                                mask=centre_mask))
+        self._clump_supports()
         if pfacets:
             for (i, j), c in centre.items():
                 ring = [corner[i, j], corner[i + 1, j], corner[i + 1, j + 1], corner[i, j + 1]]
@@ -480,6 +495,7 @@ def run(spec):
         "mass": mass,
         "membrane_cells": [membrane.cells_x, membrane.cells_z],
         "supports_broken": membrane.broken_wires(),
+        "membrane_mass": membrane.mass(),
     }
     energy_out = 0.5 * mass * state.vel.squaredNorm() + 0.5 * inertia * state.angVel.squaredNorm()
     result["energy_out"] = energy_out

@@ -90,7 +90,8 @@ def restitution(raw: dict) -> dict:
 
 
 # Scene outputs kept as diagnostics (not campaign variables).
-DIAGNOSTICS = ("dt_estimate", "membrane_cells", "energy_terms", "mass", "force_peak_instant", "supports_broken")
+DIAGNOSTICS = ("dt_estimate", "membrane_cells", "membrane_mass", "energy_terms", "mass", "force_peak_instant",
+               "supports_broken")
 
 
 def _check_curve(points, support) -> None:
