@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -12,6 +13,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+SCENE = Path(__file__).resolve().parent.parent / "rockbounce" / "runner" / "scene.py"
+
+
+def scene_fingerprint() -> str:
+    """First 12 hex digits of the SHA-256 of the YADE scene script: which scene a result
+    (or a cached run) comes from."""
+    return hashlib.sha256(SCENE.read_bytes()).hexdigest()[:12]
 
 
 def machine() -> dict:
@@ -28,6 +36,7 @@ def machine() -> dict:
         "python": platform.python_version(),
         "yade": yade.splitlines()[-1] if yade else "",
         "load_average_at_start": os.getloadavg(),
+        "scene_sha256": scene_fingerprint(),
     }
 
 

@@ -25,7 +25,7 @@ import math
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-from common import RESULTS, machine, write_json
+from common import RESULTS, machine, scene_fingerprint, write_json
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
@@ -247,8 +247,12 @@ def main() -> None:
     cache_path = RESULTS / "fidelity_ladder_cache.json"
     lock = threading.Lock()
 
+    scene = scene_fingerprint()
+
     def read_cache() -> dict:
-        return json.loads(cache_path.read_text()) if cache_path.exists() else {}
+        """The cached rows of this scene script (rows of another scene are never reused)."""
+        stored = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+        return stored if stored.get("scene_sha256") == scene else {"scene_sha256": scene}
 
     def cached(key, compute):
         """Rows already measured are reused, so an interrupted ladder resumes; ladders

@@ -109,12 +109,14 @@ def test_normal_impact_stays_symmetric_at_the_default_level():
 
 
 def test_overstrained_elastic_supports_break_and_are_counted(normal_impact):
-    """A wire strained past the last point of its stress-strain curve loses its interaction;
-    the run reports how many did (the elasto-plastic supports have none to lose)."""
-    hard = simulate(0.3, 25.0, 90.0, 0.0, support="elastic", **SMOKE)
-    gentle = simulate(0.3, 5.0, 90.0, 0.0, support="elastic", **SMOKE)
-    assert hard.diagnostics["supports_broken"] > 0, hard.message
-    assert gentle.diagnostics["supports_broken"] == 0
+    """A wire strained past the last point of its stress-strain curve (here cut at 1 %) loses its
+    interaction; the run reports how many did (none on the thesis' curve, which reaches 45 %; the
+    elasto-plastic supports have none to lose)."""
+    short_curve = {"support": {"strainStressValues": [(0.001923, 38461.54), (0.01, 2.0e5)]}}
+    overstrained = simulate(0.3, 25.0, 90.0, 0.0, support="elastic", materials=short_curve, **SMOKE)
+    thesis_curve = simulate(0.3, 25.0, 90.0, 0.0, support="elastic", **SMOKE)
+    assert overstrained.diagnostics["supports_broken"] > 0, overstrained.message
+    assert thesis_curve.diagnostics["supports_broken"] == 0
     assert normal_impact.diagnostics["supports_broken"] == 0
 
 
