@@ -926,13 +926,16 @@ def _section_timings(results, missing, here, refresh_codes) -> str:
         if name in results:
             m = results[name]["machine"]
             rows.append((f"benchmarks/{name}.py", m.get("date", "?"), m.get("host", "?"), m.get("cpus", "?"),
-                         _fmt(m.get("load_average_at_start", [math.nan])[0], ".2f")))
+                         _fmt(m.get("load_average_at_start", [math.nan])[0], ".2f"),
+                         f"`{m['scene_sha256']}`" if "scene_sha256" in m else "not recorded (before 0.2.0)"))
         else:
-            rows.append((f"benchmarks/{name}.py", f"**{missing[name]}**", "", "", ""))
+            rows.append((f"benchmarks/{name}.py", f"**{missing[name]}**", "", "", "", ""))
     rows.append(("this report (constant, Bourrier costs)", here["date"], here["host"], here["cpus"],
-                 _fmt(os.getloadavg()[0], ".2f")))
+                 _fmt(os.getloadavg()[0], ".2f"), ""))
     lines = ["## Where and when every timing was measured", "",
-             _table(("timing", "date (UTC)", "host", "CPUs", "load average at start"), rows)]
+             "The scene column is the SHA-256 (first 12 digits) of the YADE scene script the benchmark ran; "
+             "results written before rockbounce 0.2.0 come from the scene whose membrane lacked its nodes' mass.",
+             "", _table(("timing", "date (UTC)", "host", "CPUs", "load average at start", "scene"), rows)]
     failed = {name: code for name, code in refresh_codes.items() if code != 0}
     if failed:
         lines += ["", "**--refresh: " + ", ".join(f"benchmarks/{n}.py exited with {c}" for n, c in failed.items())
