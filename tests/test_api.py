@@ -1,5 +1,7 @@
 """Tests of the query layer on a small surrogate fitted to analytic data (no YADE data needed)."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -128,6 +130,10 @@ def test_default_model_is_loaded_once_or_explained(model, tmp_path, monkeypatch)
     assert resolve_model(None) is resolve_model(None)
     by_default, by_path, by_object = (predict(1.0, 10.0, 45.0, 3.0, model=m) for m in (None, path, model))
     assert by_default.Rn == by_path.Rn == by_object.Rn
+    first = resolve_model(None)
+    modified = path.stat().st_mtime_ns + 10**9
+    os.utime(path, ns=(modified, modified))  # a retrained file: reloaded, not the cached one
+    assert resolve_model(None) is not first
 
 
 def test_rebound_at_exact_normal_incidence(model):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import stat
 from pathlib import Path
 from collections.abc import Iterator, Mapping
 
@@ -32,23 +33,34 @@ def _load_cached(path: str, modified_ns: int) -> Surrogate:
     return load(path)
 
 
+_SHIPPED_MODEL = Path(__file__).resolve().parent.parent / "data" / "model.nc"
+
+
 def default_model_path() -> Path:
     """Where the shipped default surrogate lives: ``rockbounce/data/model.nc`` in the package."""
-    return Path(__file__).resolve().parent.parent / "data" / "model.nc"
+    return _SHIPPED_MODEL
 
 
 def resolve_model(model: Surrogate | str | os.PathLike | None) -> Surrogate:
-    """``model`` itself, the surrogate saved at that path, or (``None``) the shipped default."""
+    """``model`` itself, the surrogate saved at that path, or (``None``) the shipped default.
+
+    A file is loaded once and reloaded only when its modification time changes: one
+    ``os.stat`` a call (a trajectory code calls this once per impact)."""
     if isinstance(model, Surrogate):
         return model
-    path = default_model_path() if model is None else Path(model)
-    if not path.is_file():
+    path = default_model_path() if model is None else Path(model).resolve()
+    try:
+        status = os.stat(path)
+        found = stat.S_ISREG(status.st_mode)
+    except OSError:
+        found = False
+    if not found:
         if model is None:
             raise FileNotFoundError(
                 f"no default surrogate at {path}: train one with `rockbounce train runs.h5 -o model.nc` "
                 "and pass model='model.nc', or ship it there")
         raise FileNotFoundError(f"no surrogate file at {path}")
-    return _load_cached(str(path.resolve()), path.stat().st_mtime_ns)
+    return _load_cached(os.fspath(path), status.st_mtime_ns)
 
 
 class Prediction(Mapping):
