@@ -67,6 +67,27 @@ def test_predict_broadcasts_inputs(model):
         predict(np.ones(2), np.ones(3) * 10, 45.0, 0.0, model=model)
 
 
+def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
+    """predict() of four real scalars skips the array validation; every field must equal the (1,)
+    array call's, out of the domain, at normal incidence and with numpy scalars too, and
+    invalid or (strict) out-of-domain scalars get the array path's errors."""
+    cases = [(1.0, 10.0, 30.0, 5.0), (0.3, 25, 90, 0), (2.5, 30.0, 5.0, -40.0), (np.float64(1.2), np.int64(8), 60.0, 1.0)]
+    for case in cases:
+        one = predict(*case, model=model)
+        batch = predict(*(np.array([value]) for value in case), model=model)
+        assert set(one) == set(batch)
+        for name in one:
+            assert one[name].shape == (), name
+            np.testing.assert_array_equal(one[name], batch[name][0], err_msg=name)
+    assert not predict(2.5, 30.0, 5.0, -40.0, model=model).in_domain
+    with pytest.raises(ParameterError, match="radius"):
+        predict(2.5, 30.0, 45.0, 0.0, model=model, strict=True)
+    for bad, field in (((-1.0, 10.0, 30.0, 0.0), "radius"), ((1.0, float("nan"), 30.0, 0.0), "velocity"),
+                       ((1.0, 10.0, 0.0, 0.0), "angle"), ((1.0, 10.0, 30.0, float("inf")), "omega")):
+        with pytest.raises(ParameterError, match=field):
+            predict(*bad, model=model)
+
+
 def test_fields_by_key_and_attribute(model):
     p = predict(1.0, 10.0, 30.0, 5.0, model=model)
     assert p.Rn is p["Rn"] and p.force_max_std is p["force_max_std"]
@@ -298,6 +319,11 @@ def test_one_impact_takes_the_plain_float_path_with_the_same_answer(model):
         v_batch, w_batch = rebound(np.atleast_2d(v_in), np.atleast_2d(omega_in), np.atleast_2d(n), [radius],
                                    model=model)
         assert v_one.shape == w_one.shape == (3,)
+        np.testing.assert_allclose(v_one, v_batch[0], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(w_one, w_batch[0], rtol=1e-10, atol=1e-10)
+        v_one, w_one = rebound(v_in, omega_in, n, radius, model=model, rng=np.random.default_rng(3))
+        v_batch, w_batch = rebound(np.atleast_2d(v_in), np.atleast_2d(omega_in), np.atleast_2d(n), [radius],
+                                   model=model, rng=np.random.default_rng(3))  # the same seeded draws
         np.testing.assert_allclose(v_one, v_batch[0], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(w_one, w_batch[0], rtol=1e-10, atol=1e-10)
     with pytest.raises(ParameterError, match="v_in"):  # invalid single impacts get the array path's errors

@@ -19,7 +19,7 @@ from rockbounce.surrogate import (
 )
 from rockbounce.surrogate.artifact import domain_bounds
 from rockbounce.surrogate.kernels import KERNELS, kernel_matrix
-from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform
+from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 
 LOW, HIGH = domain_bounds()
 
@@ -213,6 +213,27 @@ def test_transforms_round_trip():
         fit(sample_inputs(3, np.random.default_rng(0)), {"force_max": np.array([1.0, 0.0, 2.0])})
     with pytest.raises(ValueError, match="cannot be learnt"):
         fit(sample_inputs(3, np.random.default_rng(0)), {"energy_in": np.ones(3)})
+
+
+def test_stacked_transforms_agree_with_each_transform():
+    """TransformStack (the prediction path) maps every row as its own Transform does, far tails included."""
+    transforms = [Transform("logit", 0.1, 2.0, spread=0.2), Transform("scaled_logit", -0.3, 1.5, spread=0.4),
+                  Transform("identity", 3.0, 7.0, spread=6.0), Transform("log", 12.0, 0.8, spread=1e5)]
+    u = np.random.default_rng(2).normal(0.0, 3.0, (len(transforms), 200))
+    u[:, :3] = [-60.0, 0.0, 60.0]  # far tails: bounded kinds clip, exp stays finite here
+    u_std = np.abs(u[::-1]) / 3.0 + 0.01
+    stack = TransformStack(transforms)
+    y = stack.from_unbounded(u)
+    median, gradient = stack.median_and_noise_gradient(u)
+    half_width = stack.half_width(u, u_std)
+    for k, transform in enumerate(transforms):
+        np.testing.assert_allclose(y[k], transform.from_unbounded(u[k]), rtol=1e-14, err_msg=transform.kind)
+        np.testing.assert_array_equal(median[k], y[k])
+        np.testing.assert_allclose(gradient[k], transform.noise_gradient(y[k]), rtol=1e-12, err_msg=transform.kind)
+        expected = 0.5 * (transform.from_unbounded(u[k] + u_std[k]) - transform.from_unbounded(u[k] - u_std[k]))
+        np.testing.assert_allclose(half_width[k], u_std[k] if transform.kind == "identity" else expected,
+                                   rtol=1e-12, atol=1e-300, err_msg=transform.kind)
+        np.testing.assert_allclose(stack.unstandardise(u)[k], transform.unstandardise(u[k]), rtol=1e-15)
 
 
 @pytest.mark.parametrize("kernel", KERNELS)

@@ -119,20 +119,23 @@ def _positive(name: str, value) -> np.ndarray:
     return values
 
 
-def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None) -> Prediction:
-    """Predicted rebound of a block from its impact parameters.
+def _scalar_inputs(radius, velocity, angle, omega, strict: bool) -> list[float] | None:
+    """The four inputs as floats if they are real scalars that ``predict`` accepts, else None
+    (then the array path decides, and raises its errors)."""
+    if not all(isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+               for value in (radius, velocity, angle, omega)):
+        return None
+    values = [float(radius), float(velocity), float(angle), float(omega)]
+    if not (values[0] > 0.0 and values[1] > 0.0 and math.isfinite(values[0]) and math.isfinite(values[1])
+            and PHYSICAL_LIMITS["angle"].contains(values[2]) and math.isfinite(values[3])):
+        return None
+    if strict and not all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, values)):
+        return None
+    return values
 
-    radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
-    (degree, 90 = normal), omega = incident spin (rad/s, > 0 rolls toward +t).
-    Scalars or arrays, broadcast together.  Always refused (ParameterError naming
-    the argument): NaN, radius or velocity <= 0, angle outside (0, 90].  Rows outside
-    ``DOMAIN`` are extrapolated and flagged ``in_domain = False``, or refused with
-    ``strict=True``.  Means are medians, stds 68.3 % half-widths (see
-    ``rockbounce.surrogate``).  ``Rt = vt_out_ratio / cos(angle)`` is NaN where
-    ``cos(angle) < RT_MIN_COS`` (normal incidence, vt_in ~ 0); ``R_omega`` is NaN
-    where ``omega == 0``.  ``outputs``: the names to predict (default: every one of
-    ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.
-    """
+
+def _array_inputs(radius, velocity, angle, omega, strict: bool) -> tuple[np.ndarray, tuple, np.ndarray]:
+    """Validated, broadcast inputs as a (n, 4) array, the broadcast shape and the in-domain mask."""
     inputs = {"radius": _positive("radius", radius), "velocity": _positive("velocity", velocity)}
     inputs["angle"] = _as_float_array("angle", angle)
     _require("angle", inputs["angle"], _inside(PHYSICAL_LIMITS["angle"], inputs["angle"]),
@@ -149,6 +152,30 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     if strict:
         for name in INPUT_NAMES:
             _require(name, inputs[name], inside[name], DOMAIN[name].describe())
+    X = np.stack([inputs[name].ravel() for name in INPUT_NAMES], axis=1)
+    return X, broadcast[0].shape, np.logical_and.reduce([inside[name] for name in INPUT_NAMES])
+
+
+def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None) -> Prediction:
+    """Predicted rebound of a block from its impact parameters.
+
+    radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
+    (degree, 90 = normal), omega = incident spin (rad/s, > 0 rolls toward +t).
+    Scalars or arrays, broadcast together.  Always refused (ParameterError naming
+    the argument): NaN, radius or velocity <= 0, angle outside (0, 90].  Rows outside
+    ``DOMAIN`` are extrapolated and flagged ``in_domain = False``, or refused with
+    ``strict=True``.  Means are medians, stds 68.3 % half-widths (see
+    ``rockbounce.surrogate``).  ``Rt = vt_out_ratio / cos(angle)`` is NaN where
+    ``cos(angle) < RT_MIN_COS`` (normal incidence, vt_in ~ 0); ``R_omega`` is NaN
+    where ``omega == 0``.  ``outputs``: the names to predict (default: every one of
+    ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.
+    """
+    scalar = _scalar_inputs(radius, velocity, angle, omega, strict)
+    if scalar is None:
+        X, shape, in_domain = _array_inputs(radius, velocity, angle, omega, strict)
+    else:
+        X, shape = np.array([scalar]), ()
+        in_domain = np.bool_(all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar)))
     surrogate = resolve_model(model)
     available = tuple(name for name in PREDICTED_OUTPUTS if name in surrogate.outputs)
     if outputs is None:
@@ -158,8 +185,6 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         unknown = [name for name in names if name not in available]
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
-    shape = broadcast[0].shape
-    X = np.stack([inputs[name].ravel() for name in INPUT_NAMES], axis=1)
     answers = surrogate.predict(X, names)
     fields = {}
     for name in names:
@@ -169,7 +194,7 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
             mean, std = np.where(normal_incidence, np.nan, mean), np.where(normal_incidence, np.nan, std)
         fields[name] = mean.reshape(shape)
         fields[f"{name}_std"] = std.reshape(shape)
-    fields["in_domain"] = np.logical_and.reduce([inside[name] for name in INPUT_NAMES])
+    fields["in_domain"] = in_domain
     return Prediction(fields)
 
 
@@ -237,7 +262,7 @@ def _single_impact(v_in, omega_in, normal, radius, density):
     return velocity, spin, n, radius, density
 
 
-def _rebound_one(velocity, spin, n, radius, density, surrogate) -> tuple[np.ndarray, np.ndarray]:
+def _rebound_one(velocity, spin, n, radius, density, surrogate, rng) -> tuple[np.ndarray, np.ndarray]:
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
     numpy's per-call cost (a trajectory code calls it once per impact)."""
     vn = _dot3(velocity, n)
@@ -256,7 +281,7 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate) -> tuple[np.ndar
     rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
     spin_about_axis = _dot3(spin, rolling_axis)
     angle = math.degrees(math.atan2(-vn, vt))
-    outputs = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), None)
+    outputs = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng)
     rn, ratio, omega = (float(outputs[name][0]) for name in REBOUND_OUTPUTS)
     v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
@@ -296,10 +321,9 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     distribution on the GP's unbounded scale (so bounds hold) instead of the median;
     a seeded generator gives reproducible draws.
     """
-    if rng is None:
-        single = _single_impact(v_in, omega_in, normal, radius, density)
-        if single is not None:
-            return _rebound_one(*single, resolve_model(model))
+    single = _single_impact(v_in, omega_in, normal, radius, density)
+    if single is not None:
+        return _rebound_one(*single, resolve_model(model), rng)
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
@@ -351,6 +375,4 @@ def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng: np.random.Generat
         raise ValueError(f"rebound needs a surrogate that learnt {REBOUND_OUTPUTS}; this one lacks {missing}")
     if rng is None:
         return surrogate.predict_mean(X, REBOUND_OUTPUTS)
-    latent = surrogate.predict_latent(X, REBOUND_OUTPUTS)
-    return {name: surrogate.transforms[name].from_unbounded(mean + std * rng.standard_normal(mean.shape))
-            for name, (mean, std) in latent.items()}
+    return surrogate.sample(X, REBOUND_OUTPUTS, rng)

@@ -38,8 +38,8 @@ import rockbounce
 
 from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
 from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
-from .kernels import DISTANCE_FACTOR, FAST_PATH_SCALE, check_kernel, correlation_inplace
-from .transforms import OUTPUT_TRANSFORMS, Transform, fit_transform
+from .kernels import DISTANCE_FACTOR, augment_queries, check_kernel, fast_correlation, fast_path_rows
+from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
 FILE_FORMAT_VERSION = 3  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise
@@ -53,13 +53,12 @@ class _Stack:
     """Per-output prediction arrays, stacked along a leading output axis (see ``Surrogate._stack``)."""
 
     scales: np.ndarray  # (p, 1, 4): kernel units per [0, 1] input
-    training: np.ndarray  # (p, 6, n): augmented training points, times FAST_PATH_SCALE
+    rows: tuple[np.ndarray, ...]  # kernels.fast_path_rows of the training points, each (p, 6, n)
     weights: np.ndarray  # (p, n, 1): amplitude^2 * alpha
     whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
-    physical_variance: np.ndarray  # (p,): physical_noise^2
-    loc: np.ndarray  # (p, 1): standardisation of the unbounded scale
-    scale: np.ndarray  # (p, 1)
+    physical_variance: np.ndarray  # (p, 1): physical_noise^2
+    transforms: TransformStack
 
 
 def domain_bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +116,9 @@ class Surrogate:
         x = self._as_queries(x)
         names = self.outputs if names is None else tuple(names)
         learnt = self._learnt_needed(names)
-        u_mean, u_std = self._latent(x, learnt, with_std=True)
-        result = {name: self.transforms[name].summarise(u_mean[k], u_std[k]) for k, name in enumerate(learnt)}
+        u_mean, u_std, median = self._latent(x, learnt, with_std=True)
+        half_width = self._stack(learnt).transforms.half_width(u_mean, u_std)
+        result = {name: (median[k], half_width[k]) for k, name in enumerate(learnt)}
         for name in names:
             if name in DERIVED_OUTPUTS:
                 mean, std = result[DERIVED_OUTPUTS[name]]
@@ -131,8 +131,9 @@ class Surrogate:
         x = self._as_queries(x)
         names = self.outputs if names is None else tuple(names)
         learnt = self._learnt_needed(names)
-        u_mean, _ = self._latent(x, learnt, with_std=False)
-        means = {name: self.transforms[name].from_unbounded(u_mean[k]) for k, name in enumerate(learnt)}
+        u_mean, _, _ = self._latent(x, learnt, with_std=False)
+        medians = self._stack(learnt).transforms.from_unbounded(u_mean)
+        means = {name: medians[k] for k, name in enumerate(learnt)}
         return {name: (means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
                        if name in DERIVED_OUTPUTS else means[name]) for name in names}
 
@@ -150,12 +151,23 @@ class Surrogate:
 
         Map samples back with ``self.transforms[name].from_unbounded``.
         """
-        names = self.learnt_outputs if names is None else tuple(names)
+        names = self._check_learnt(self.learnt_outputs if names is None else tuple(names))
+        u_mean, u_std, _ = self._latent(self._as_queries(x), names, with_std=True)
+        return {name: (u_mean[k], u_std[k]) for k, name in enumerate(names)}
+
+    def sample(self, x, names: Iterable[str], rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """One draw per query from the predictive distribution of each learnt output ``names``, physical
+        units: drawn on the unbounded scale (so bounds hold), output by output in ``names`` order."""
+        names = self._check_learnt(tuple(names))
+        u_mean, u_std, _ = self._latent(self._as_queries(x), names, with_std=True)
+        draws = self._stack(names).transforms.from_unbounded(u_mean + u_std * rng.standard_normal(u_mean.shape))
+        return {name: draws[k] for k, name in enumerate(names)}
+
+    def _check_learnt(self, names: tuple[str, ...]) -> tuple[str, ...]:
         unknown = sorted(set(names) - set(self.learnt_outputs))
         if unknown:
             raise KeyError(f"unknown learnt output {unknown[0]!r}: this surrogate learns {self.learnt_outputs}")
-        u_mean, u_std = self._latent(self._as_queries(x), names, with_std=True)
-        return {name: (u_mean[k], u_std[k]) for k, name in enumerate(names)}
+        return names
 
     def _as_queries(self, x) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
@@ -174,45 +186,40 @@ class Surrogate:
     def _stack(self, names: tuple[str, ...]) -> _Stack:
         """Padded arrays for learnt outputs ``names``, built once per tuple of names.
 
-        All outputs share one batched kernel evaluation.  Each output's training
+        All outputs share one batched kernel evaluation: each output's training
         inputs, centred on the [0, 1] box and scaled to kernel units, are augmented
-        so that one matmul gives squared distances: [-2a, |a|^2, 1] . [b, 1, |b|^2]
-        = |a - b|^2, here times the kernel's ``FAST_PATH_SCALE``.  Padding rows
-        repeat a training point with zero weight.
+        (``kernels.fast_path_rows``) so that matmuls give the squared distances.
+        Padding rows repeat a training point with zero weight.
         """
         if names in self._stacks:
             return self._stacks[names]
         n_max = max(len(self.processes[name].x) for name in names)
         dims = len(INPUT_NAMES)
         scales = np.empty((len(names), 1, dims))
-        training = np.empty((len(names), dims + 2, n_max))
+        rows = []
         weights = np.zeros((len(names), n_max, 1))
         whitening = np.zeros((len(names), n_max, n_max))
         prior_variance = np.empty((len(names), 1))
-        physical_variance = np.empty(len(names))
+        physical_variance = np.empty((len(names), 1))
         for i, name in enumerate(names):
             process = self.processes[name]
             h, n = process.hyperparameters, len(process.x)
             scales[i, 0] = DISTANCE_FACTOR[self.kernel] / h.lengthscales
             points = np.concatenate([process.x, np.repeat(process.x[:1], n_max - n, axis=0)])
-            b = (points - 0.5) * scales[i, 0]
-            training[i, :dims] = b.T
-            training[i, dims] = 1.0
-            training[i, dims + 1] = np.einsum("ij,ij->i", b, b)
-            training[i] *= FAST_PATH_SCALE[self.kernel]
+            rows.append(fast_path_rows((points - 0.5) * scales[i, 0], self.kernel))
             weights[i, :n, 0] = h.amplitude**2 * process.alpha
             inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
             whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
-        stack = _Stack(scales, training, weights, whitening, prior_variance, physical_variance,
-                       np.array([[self.transforms[name].loc] for name in names]),
-                       np.array([[self.transforms[name].scale] for name in names]))
+        stack = _Stack(scales, tuple(np.stack(part) for part in zip(*rows)), weights, whitening, prior_variance,
+                       physical_variance, TransformStack([self.transforms[name] for name in names]))
         self._stacks[names] = stack
         return stack
 
-    def _latent(self, x: np.ndarray, names: tuple[str, ...], with_std: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """Unbounded-scale mean and std (None unless ``with_std``), shape (len(names), n), at physical ``x``.
+    def _latent(self, x: np.ndarray, names: tuple[str, ...], with_std: bool):
+        """Unbounded-scale mean, std and the physical median, each (len(names), n), at physical ``x``
+        (std and median None unless ``with_std``).
 
         The std comes from ``v = k* L^-T`` (a matmul with the precomputed inverse
         Cholesky factor): variance = amplitude^2 + noise^2 - |v|^2, plus the physical
@@ -221,34 +228,28 @@ class Surrogate:
         stack = self._stack(names)
         centred = (x - self.domain_low) * self._inverse_range - 0.5
         z_mean = np.empty((len(names), len(x)))
-        z_std = np.empty((len(names), len(x))) if with_std else None
+        variance = np.empty((len(names), len(x))) if with_std else None
         dims = len(INPUT_NAMES)
         chunk = max(1, min(len(x), _CHUNK_ELEMENTS // stack.weights.size))
         outputs, n_train = stack.weights.shape[:2]
         query_buffer = np.empty((outputs, chunk, dims + 2))
-        query_buffer[..., dims + 1] = 1.0
-        scaled_buffer, work_buffer = np.empty((outputs, chunk, n_train)), np.empty((outputs, chunk, n_train))
+        first_buffer, second_buffer = np.empty((outputs, chunk, n_train)), np.empty((outputs, chunk, n_train))
         for start in range(0, len(x), chunk):
             rows = slice(start, min(start + chunk, len(x)))
             size = rows.stop - start
-            query, scaled, work = query_buffer[:, :size], scaled_buffer[:, :size], work_buffer[:, :size]
-            a = centred[None, rows] * stack.scales
-            np.multiply(a, -2.0, out=query[..., :dims])
-            np.einsum("pij,pij->pi", a, a, out=query[..., dims])
-            correlation = correlation_inplace(np.matmul(query, stack.training, out=scaled), work, self.kernel)
+            query = augment_queries(centred[None, rows] * stack.scales, query_buffer[:, :size])
+            correlation = fast_correlation(query, stack.rows, first_buffer[:, :size], second_buffer[:, :size])
             z_mean[:, rows] = np.matmul(correlation, stack.weights)[..., 0]
             if with_std:
                 v = np.matmul(correlation, stack.whitening)
-                variance = stack.prior_variance - np.einsum("pij,pij->pi", v, v)
-                z_std[:, rows] = np.maximum(variance, 0.0, out=variance)  # a variance until the end
-        u_mean = stack.loc + stack.scale * z_mean
+                variance[:, rows] = stack.prior_variance - np.einsum("pij,pij->pi", v, v)
+        u_mean = stack.transforms.unstandardise(z_mean)
         if not with_std:
-            return u_mean, None
-        for k, name in enumerate(names):
-            transform = self.transforms[name]
-            gradient = transform.noise_gradient(transform.from_unbounded(u_mean[k]))
-            z_std[k] += stack.physical_variance[k] * np.square(gradient)
-        return u_mean, stack.scale * np.sqrt(z_std, out=z_std)
+            return u_mean, None, None
+        median, gradient = stack.transforms.median_and_noise_gradient(u_mean)
+        np.maximum(variance, 0.0, out=variance)
+        variance += stack.physical_variance * np.square(gradient)
+        return u_mean, stack.transforms.scale * np.sqrt(variance, out=variance), median
 
     # -- persistence ----------------------------------------------------------------
 

@@ -57,28 +57,52 @@ def kernel_matrix(x1, x2, amplitude, lengthscales, kernel: str, xp=np):
     return amplitude**2 * correlation(squared_distance, kernel, xp)
 
 
-# The fast path gets FAST_PATH_SCALE[kernel] * q from one matmul (see ``Surrogate._stack``):
-# q / 3 for the Matern kernel, -q for the squared exponential.
-FAST_PATH_SCALE: dict[str, float] = {"matern52": 1.0 / 3.0, "se": -1.0}
-_MINUS_SQRT3 = -math.sqrt(3.0)
+# Relative excess added to |a|^2 + |b|^2 on the fast path: it exceeds the rounding error of
+# the 6-term dot product (<= 6 eps (|a|^2 + |b|^2 + 2 |a||b|) <= 2.7e-15 (|a|^2 + |b|^2)), so the
+# squared distance never comes out negative, and changes a correlation by < 1e-13 (|a|^2 + |b|^2) / 6.
+ROUNDING_GUARD = 1e-13
 
 
-def correlation_inplace(scaled: np.ndarray, work: np.ndarray, kernel: str) -> np.ndarray:
-    """Overwrite ``scaled`` = FAST_PATH_SCALE[kernel] x squared distances with the correlation.
+def fast_path_rows(b: np.ndarray, kernel: str) -> tuple[np.ndarray, ...]:
+    """Training-side rows of the fast path, for points ``b`` (n, d) in kernel units.
 
-    ``work`` is a scratch array of the same shape.  Rounding of the |a|^2 + |b|^2 - 2ab
-    expansion can make q slightly negative; it is taken as 0.  Seven passes over the
-    array for the Matern kernel: with q3 = q / 3 and s = sqrt(q) = sqrt(3 q3),
-    (1 + s + q3) exp(-s).
+    With a query ``a`` augmented as ``[-2a, |a|^2, 1]`` (``augment_queries``), a matmul with
+    each returned (d + 2, n) array gives, for every training point:
+
+    * the squared distance ``q = (1 + ROUNDING_GUARD)(|a|^2 + |b|^2) - 2 a.b >= 0``,
+      negated for ``"se"`` (its correlation is ``exp(-q)``);
+    * for ``"matern52"`` also ``q / 3 + 1``, the polynomial part of ``(1 + s + q / 3) exp(-s)``.
     """
+    squared_norm = np.einsum("ij,ij->i", b, b)
+    distance = np.vstack([b.T, np.full(len(b), 1.0 + ROUNDING_GUARD), (1.0 + ROUNDING_GUARD) * squared_norm])
     if kernel == "se":
-        np.minimum(scaled, 0.0, out=scaled)
-        return np.exp(scaled, out=scaled)
-    np.maximum(scaled, 0.0, out=scaled)
-    np.sqrt(scaled, out=work)
-    work *= _MINUS_SQRT3  # -s
-    scaled -= work  # q3 + s
-    np.exp(work, out=work)
-    scaled += 1.0
-    scaled *= work
-    return scaled
+        return (-distance,)
+    polynomial = np.vstack([b.T / 3.0, np.full(len(b), 1.0 / 3.0), squared_norm / 3.0 + 1.0])
+    return distance, polynomial
+
+
+def augment_queries(a: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Write ``[-2a, |a|^2, 1]`` for queries ``a`` (..., d) in kernel units into ``out`` (..., d + 2)."""
+    d = a.shape[-1]
+    np.multiply(a, -2.0, out=out[..., :d])
+    np.einsum("...j,...j->...", a, a, out=out[..., d])
+    out[..., d + 1] = 1.0
+    return out
+
+
+def fast_correlation(queries: np.ndarray, rows: tuple[np.ndarray, ...], first: np.ndarray,
+                     second: np.ndarray) -> np.ndarray:
+    """Correlations between augmented ``queries`` (p, m, d + 2) and the training points of
+    ``rows`` (``fast_path_rows``, each stacked to (p, d + 2, n)), written into and returned as
+    ``second`` (p, m, n); ``first`` is scratch of the same shape.  Matern: seven passes over the
+    (m, n) arrays, two of them matmuls; squared exponential: a matmul and an exp.
+    """
+    if len(rows) == 1:
+        return np.exp(np.matmul(queries, rows[0], out=second), out=second)
+    distance, polynomial = rows
+    s = np.sqrt(np.matmul(queries, distance, out=first), out=first)
+    correlation = np.matmul(queries, polynomial, out=second)
+    correlation += s  # 1 + s + q / 3
+    np.negative(s, out=s)
+    correlation *= np.exp(s, out=s)
+    return correlation

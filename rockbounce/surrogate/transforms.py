@@ -107,13 +107,58 @@ class Transform:
     def unstandardise(self, z: np.ndarray) -> np.ndarray:
         return self.loc + self.scale * z
 
-    def summarise(self, u_mean: np.ndarray, u_std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Physical (median, 68.3 % half-width) of a Gaussian latent ``N(u_mean, u_std)``."""
-        median = self.from_unbounded(u_mean)
-        if self.kind == "identity":
-            return median, np.asarray(u_std, dtype=np.float64)
-        half_width = 0.5 * (self.from_unbounded(u_mean + u_std) - self.from_unbounded(u_mean - u_std))
-        return median, half_width
+
+class TransformStack:
+    """The transforms of several outputs applied at once to ``(p, m)`` arrays, row k by ``transforms[k]``.
+
+    The same maps as ``Transform`` in a few numpy passes over all rows: the
+    prediction path calls it once per query batch rather than a method per output.
+    A logistic kind is ``y = gain * clip(expit(u), eps, 1 - eps) + offset``
+    (``logit``: gain 1, offset 0; ``scaled_logit``: gain 2B, offset -B).
+    """
+
+    def __init__(self, transforms):
+        def column(values, dtype=np.float64):
+            return np.array(values, dtype=dtype)[:, None]
+
+        kinds = [t.kind for t in transforms]
+        self.loc, self.scale = column([t.loc for t in transforms]), column([t.scale for t in transforms])
+        self._low, self._high = column([t.eps for t in transforms]), column([1.0 - t.eps for t in transforms])
+        scaled_logit = [kind == "scaled_logit" for kind in kinds]
+        self._gain = column([2.0 * TANGENTIAL_BOUND if s else 1.0 for s in scaled_logit])
+        self._offset = column([-TANGENTIAL_BOUND if s else 0.0 for s in scaled_logit])
+        self._noise_unit = column([t.spread / t.scale for t in transforms])
+        self._log = column([kind == "log" for kind in kinds], bool)
+        self._identity = column([kind == "identity" for kind in kinds], bool)
+        self._all_logistic = not (self._log.any() or self._identity.any())
+
+    def unstandardise(self, z: np.ndarray) -> np.ndarray:
+        return self.loc + self.scale * z
+
+    def _select(self, u, logistic, log, identity):
+        if self._all_logistic:
+            return logistic
+        with np.errstate(over="ignore"):
+            return np.where(self._log, log(u), np.where(self._identity, identity(u), logistic))
+
+    def from_unbounded(self, u: np.ndarray) -> np.ndarray:
+        """``Transform.from_unbounded`` of every row; ``u`` is (p, m) or (k, p, m)."""
+        logistic = self._gain * np.clip(expit(u), self._low, self._high) + self._offset
+        return self._select(u, logistic, np.exp, lambda u: u)
+
+    def median_and_noise_gradient(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``y = from_unbounded(u)`` and ``Transform.noise_gradient(y)`` of every row."""
+        p = np.clip(expit(u), self._low, self._high)
+        median = self._select(u, self._gain * p + self._offset, np.exp, lambda u: u)
+        slope = self._select(u, 1.0 / (self._gain * p * (1.0 - p)), lambda u: np.exp(-u), np.ones_like)
+        return median, slope * self._noise_unit
+
+    def half_width(self, u_mean: np.ndarray, u_std: np.ndarray) -> np.ndarray:
+        """Physical 68.3 % half-width of the latent ``N(u_mean, u_std)``: transformed-sample
+        quantiles, ``(g^-1(u + sigma) - g^-1(u - sigma)) / 2`` (exactly ``u_std`` for ``identity``)."""
+        lower, upper = self.from_unbounded(np.stack([u_mean - u_std, u_mean + u_std]))
+        half_width = 0.5 * (upper - lower)
+        return np.where(self._identity, u_std, half_width) if self._identity.any() else half_width
 
 
 def fit_transform(name: str, y: np.ndarray) -> Transform:
