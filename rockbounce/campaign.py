@@ -72,6 +72,21 @@ class Progress:
         self.stream.flush()
 
 
+def extension_space(campaign_space: dict, fix: dict | None, ranges: dict | None) -> dict:
+    """The space an extension samples: the campaign's, with ``fix``/``ranges`` narrowing it.
+
+    A pinned value or range must lie inside the campaign's own range (ParameterError naming it).
+    """
+    narrowed = narrow_space(fix, ranges)
+    space = dict(campaign_space)
+    for name in [*(fix or {}), *(ranges or {})]:
+        inner, outer = narrowed[name], campaign_space[name]
+        if not outer.low <= inner.low <= inner.high <= outer.high:
+            raise ParameterError(name, (inner.low, inner.high), f"inside the campaign's range {outer.describe()}")
+        space[name] = inner
+    return space
+
+
 def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, fix: dict | None = None,
                  ranges: dict | None = None, fidelity: str | None = None, support: str = "elastoplastic",
                  pfacets: bool = True, density: float = DEFAULT_DENSITY, workers: int | None = None,
@@ -80,8 +95,9 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
     """Create or resume the campaign in ``store_path`` and run what is left of it.
 
     A new store needs ``n`` and ``seed``; on an existing store the design and the
-    settings come from the store (a different ``fidelity`` is refused rather than
-    mixed in), and ``extend`` adds that many space-filling points first.
+    settings come from the store (a different ``fidelity`` or space is refused rather
+    than mixed in), and ``extend`` adds that many space-filling points first, in the
+    campaign's space narrowed by ``fix``/``ranges`` (``extension_space``).
     Returns the store's summary.
     """
     path = Path(store_path)
@@ -92,6 +108,15 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
             raise ParameterError("fidelity", fidelity, f"{settings['fidelity']!r}, the fidelity of {path}")
         if n is not None and n != len(store) and extend is None:
             raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")
+        campaign_space = space_from_dict(settings["space"])
+        if extend:
+            new_space = extension_space(campaign_space, fix, ranges)
+        elif fix or ranges:
+            asked = space_to_dict(narrow_space(fix, ranges))
+            differing = [name for name in INPUT_NAMES if asked[name] != settings["space"][name]]
+            if differing:
+                raise ParameterError(differing[0], asked[differing[0]],
+                                     f"{settings['space'][differing[0]]}, the range of {path}, or use --extend")
     else:
         if n is None or seed is None:
             raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
@@ -105,7 +130,7 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]
             new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
-            store.extend(extend_design(store.design, extend, space_from_dict(settings["space"]), new_seed), seed=new_seed)
+            store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed)
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
         points = ((run, dict(zip(INPUT_NAMES, map(float, design[run])))) for run in todo)

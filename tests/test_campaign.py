@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rockbounce.campaign import run_campaign
+from rockbounce.campaign import campaign_settings, extension_space, run_campaign
 from rockbounce.cli import main as cli
+from rockbounce.dataset import Store
+from rockbounce.sampler import latin_hypercube, narrow_space
+from rockbounce.space import ParameterError
 
 pytestmark = pytest.mark.yade
 QUICK = dict(fidelity="smoke", ranges={"radius": (0.3, 0.4), "velocity": (5.0, 8.0), "angle": (60.0, 90.0)},
@@ -116,6 +119,23 @@ def test_foreign_file_is_refused_and_left_unchanged(tmp_path, capsys):
     assert cli(["campaign", "run", "--store", str(foreign), "--quiet"]) == 2
     assert "not a rockbounce store" in capsys.readouterr().err.lower()
     assert foreign.read_bytes() == before
+
+
+def test_an_extension_samples_the_asked_range_inside_the_campaign_and_nothing_else(tmp_path):
+    space = narrow_space(ranges=QUICK["ranges"])
+    narrowed = extension_space(space, {"omega": 0.0}, {"angle": (70.0, 80.0)})
+    assert (narrowed["angle"].low, narrowed["angle"].high) == (70.0, 80.0)
+    assert narrowed["omega"].low == narrowed["omega"].high == 0.0
+    assert narrowed["radius"] == space["radius"] and narrowed["velocity"] == space["velocity"]
+    store = tmp_path / "runs.h5"
+    Store.create(store, latin_hypercube(2, space, 1), settings=campaign_settings("smoke", "elastoplastic", True,
+                                                                                  2650.0, space), seed=1)
+    before = store.read_bytes()
+    with pytest.raises(ParameterError, match="angle.*campaign's range"):  # outside the campaign's own range
+        run_campaign(store, extend=3, ranges={"angle": (10.0, 30.0)}, progress=False)
+    with pytest.raises(ParameterError, match="angle.*or use --extend"):  # a different range only with --extend
+        run_campaign(store, ranges={**QUICK["ranges"], "angle": (70.0, 80.0)}, progress=False)
+    assert store.read_bytes() == before  # nothing stored was touched
 
 
 @pytest.mark.parametrize("argv, field", [
