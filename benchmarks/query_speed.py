@@ -1,7 +1,8 @@
 """Query speed on one core: rockbounce.predict against scikit-learn's GPR and a 1-NN lookup.
 
-Single-call latency in a Python loop and batched throughput for 1, 1e3, 1e5, 1e6
-queries (mean predictions, and mean + std), for the shipped surrogate, for
+Single-call latency in a Python loop (the best of three loops of 2000 calls) and
+batched throughput for 1, 1e3, 1e5, 1e6 queries (mean predictions, and mean + std),
+for the shipped surrogate, for
 scikit-learn's GaussianProcessRegressor.predict with the same kernel, the same
 hyperparameters and the same training data, and for a scipy cKDTree 1-NN lookup;
 and the ratio to one YADE impact at the default fidelity (the mean wall time of the
@@ -47,6 +48,7 @@ def main() -> None:
 
     single = x_all[:2000]
     normal = np.array([0.0, 1.0, 0.0])
+    rng = np.random.default_rng(0)
     angles = np.radians(single[:, 2])
     v_in = single[:, 1:2] * np.stack([np.cos(angles), -np.sin(angles), np.zeros_like(angles)], axis=1)
     spin = np.stack([np.zeros_like(angles), np.zeros_like(angles), -single[:, 3]], axis=1)
@@ -55,14 +57,19 @@ def main() -> None:
         "rockbounce.predict (Rn, Rt, RTE with std)":
             lambda i: rockbounce.predict(*single[i], model=model, outputs=("Rn", "Rt", "RTE")),
         "rockbounce.rebound (mean)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal, single[i, 0], model=model),
+        "rockbounce.rebound (mean, default model=None)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal,
+                                                                                      single[i, 0]),
+        "rockbounce.rebound (seeded draw, rng=...)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal,
+                                                                                  single[i, 0], model=model, rng=rng),
         "Surrogate.predict_mean (Rn)": lambda i: model.predict_mean(single[i], names=[OUTPUT]),
     }
-    results["single_call_us"] = {}
-    for name, call in calls.items():
+    def loop(call) -> float:
         start = time.perf_counter()
         for i in range(len(single)):
             call(i)
-        results["single_call_us"][name] = 1e6 * (time.perf_counter() - start) / len(single)
+        return 1e6 * (time.perf_counter() - start) / len(single)
+
+    results["single_call_us"] = {name: min(loop(call) for _ in range(3)) for name, call in calls.items()}
     print(results["single_call_us"], flush=True)
 
     batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},

@@ -9,9 +9,11 @@ __version__ = "0.2.0"
 
 
 def __getattr__(name):
-    """``rockbounce.predict`` and ``rockbounce.rebound`` load JAX only when first used."""
+    """``rockbounce.predict`` and ``rockbounce.rebound`` load JAX only when first used (then they are
+    module attributes: later look-ups do not come here)."""
     if name in ("predict", "rebound"):
         from rockbounce import api
 
-        return getattr(api, name)
+        globals()[name] = value = getattr(api, name)
+        return value
     raise AttributeError(f"module 'rockbounce' has no attribute {name!r}")

@@ -118,8 +118,8 @@ class TransformStack:
     """
 
     def __init__(self, transforms):
-        def column(values, dtype=np.float64):
-            return np.array(values, dtype=dtype)[:, None]
+        def column(values):
+            return np.array(values, dtype=np.float64)[:, None]
 
         kinds = [t.kind for t in transforms]
         self.loc, self.scale = column([t.loc for t in transforms]), column([t.scale for t in transforms])
@@ -128,29 +128,35 @@ class TransformStack:
         self._gain = column([2.0 * TANGENTIAL_BOUND if s else 1.0 for s in scaled_logit])
         self._offset = column([-TANGENTIAL_BOUND if s else 0.0 for s in scaled_logit])
         self._noise_unit = column([t.spread / t.scale for t in transforms])
-        self._log = column([kind == "log" for kind in kinds], bool)
-        self._identity = column([kind == "identity" for kind in kinds], bool)
-        self._all_logistic = not (self._log.any() or self._identity.any())
+        self._log = np.flatnonzero([kind == "log" for kind in kinds])
+        self._identity = np.flatnonzero([kind == "identity" for kind in kinds])
 
     def unstandardise(self, z: np.ndarray) -> np.ndarray:
         return self.loc + self.scale * z
 
-    def _select(self, u, logistic, log, identity):
-        if self._all_logistic:
-            return logistic
-        with np.errstate(over="ignore"):
-            return np.where(self._log, log(u), np.where(self._identity, identity(u), logistic))
+    def _probability(self, u: np.ndarray) -> np.ndarray:
+        """``clip(expit(u), eps, 1 - eps)`` (two ufuncs in place: cheaper than ``np.clip`` on small arrays)."""
+        p = expit(u)
+        return np.minimum(np.maximum(p, self._low, out=p), self._high, out=p)
+
+    def _overwrite(self, y: np.ndarray, u: np.ndarray, log, identity) -> np.ndarray:
+        """Replace the logistic formula's rows of ``y`` by ``log(u)``/``identity(u)`` on those kinds' rows."""
+        if self._log.size:
+            y[..., self._log, :] = log(u[..., self._log, :])
+        if self._identity.size:
+            y[..., self._identity, :] = identity(u[..., self._identity, :])
+        return y
 
     def from_unbounded(self, u: np.ndarray) -> np.ndarray:
         """``Transform.from_unbounded`` of every row; ``u`` is (p, m) or (k, p, m)."""
-        logistic = self._gain * np.clip(expit(u), self._low, self._high) + self._offset
-        return self._select(u, logistic, np.exp, lambda u: u)
+        y = self._gain * self._probability(u) + self._offset
+        return self._overwrite(y, u, np.exp, lambda u: u)
 
     def median_and_noise_gradient(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``y = from_unbounded(u)`` and ``Transform.noise_gradient(y)`` of every row."""
-        p = np.clip(expit(u), self._low, self._high)
-        median = self._select(u, self._gain * p + self._offset, np.exp, lambda u: u)
-        slope = self._select(u, 1.0 / (self._gain * p * (1.0 - p)), lambda u: np.exp(-u), np.ones_like)
+        p = self._probability(u)
+        median = self._overwrite(self._gain * p + self._offset, u, np.exp, lambda u: u)
+        slope = self._overwrite(1.0 / (self._gain * p * (1.0 - p)), u, lambda u: np.exp(-u), np.ones_like)
         return median, slope * self._noise_unit
 
     def half_width(self, u_mean: np.ndarray, u_std: np.ndarray) -> np.ndarray:
@@ -158,7 +164,9 @@ class TransformStack:
         quantiles, ``(g^-1(u + sigma) - g^-1(u - sigma)) / 2`` (exactly ``u_std`` for ``identity``)."""
         lower, upper = self.from_unbounded(np.stack([u_mean - u_std, u_mean + u_std]))
         half_width = 0.5 * (upper - lower)
-        return np.where(self._identity, u_std, half_width) if self._identity.any() else half_width
+        if self._identity.size:
+            half_width[self._identity] = u_std[self._identity]
+        return half_width
 
 
 def fit_transform(name: str, y: np.ndarray) -> Transform:
