@@ -238,20 +238,21 @@ def _as_three_floats(value) -> list[float] | None:
     elif not (isinstance(value, (list, tuple)) and len(value) == 3):
         return None
     try:
-        floats = [float(c) for c in value]
+        x, y, z = float(value[0]), float(value[1]), float(value[2])
     except (TypeError, ValueError):
         return None
-    return floats if all(math.isfinite(c) for c in floats) else None
+    return [x, y, z] if math.isfinite(x) and math.isfinite(y) and math.isfinite(z) else None
 
 
 def _single_impact(v_in, omega_in, normal, radius, density):
     """The arguments of one valid impact as plain floats, or None (then the array path decides,
     and raises its errors)."""
-    vectors = [_as_three_floats(value) for value in (v_in, omega_in, normal)]
-    if any(v is None for v in vectors) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                  for x in (radius, density)):
+    if isinstance(radius, bool) or isinstance(density, bool) or not (
+            isinstance(radius, (int, float)) and isinstance(density, (int, float))):
         return None
-    velocity, spin, n = vectors
+    velocity, spin, n = _as_three_floats(v_in), _as_three_floats(omega_in), _as_three_floats(normal)
+    if velocity is None or spin is None or n is None:
+        return None
     radius, density = float(radius), float(density)
     if not (math.isfinite(radius) and radius > 0.0 and PHYSICAL_LIMITS["density"].contains(density)):
         return None

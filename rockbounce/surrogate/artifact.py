@@ -52,7 +52,8 @@ _CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) wo
 class _Stack:
     """Per-output prediction arrays, stacked along a leading output axis (see ``Surrogate._stack``)."""
 
-    scales: np.ndarray  # (p, 1, 4): kernel units per [0, 1] input
+    query_scale: np.ndarray  # (p, 1, 4): kernel units per physical input unit
+    query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
     rows: tuple[np.ndarray, ...]  # kernels.fast_path_rows of the training points, each (p, 6, n)
     weights: np.ndarray  # (p, n, 1): amplitude^2 * alpha
     whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
@@ -195,7 +196,7 @@ class Surrogate:
             return self._stacks[names]
         n_max = max(len(self.processes[name].x) for name in names)
         dims = len(INPUT_NAMES)
-        scales = np.empty((len(names), 1, dims))
+        scales = np.empty((len(names), 1, dims))  # kernel units per [0, 1] input
         rows = []
         weights = np.zeros((len(names), n_max, 1))
         whitening = np.zeros((len(names), n_max, n_max))
@@ -212,7 +213,8 @@ class Surrogate:
             whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
-        stack = _Stack(scales, tuple(np.stack(part) for part in zip(*rows)), weights, whitening, prior_variance,
+        stack = _Stack(self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales,
+                       tuple(np.stack(part) for part in zip(*rows)), weights, whitening, prior_variance,
                        physical_variance, TransformStack([self.transforms[name] for name in names]))
         self._stacks[names] = stack
         return stack
@@ -226,7 +228,6 @@ class Surrogate:
         noise variance at the predicted median.
         """
         stack = self._stack(names)
-        centred = (x - self.domain_low) * self._inverse_range - 0.5
         z_mean = np.empty((len(names), len(x)))
         variance = np.empty((len(names), len(x))) if with_std else None
         dims = len(INPUT_NAMES)
@@ -237,7 +238,7 @@ class Surrogate:
         for start in range(0, len(x), chunk):
             rows = slice(start, min(start + chunk, len(x)))
             size = rows.stop - start
-            query = augment_queries(centred[None, rows] * stack.scales, query_buffer[:, :size])
+            query = augment_queries(x[None, rows] * stack.query_scale - stack.query_offset, query_buffer[:, :size])
             correlation = fast_correlation(query, stack.rows, first_buffer[:, :size], second_buffer[:, :size])
             z_mean[:, rows] = np.matmul(correlation, stack.weights)[..., 0]
             if with_std:
