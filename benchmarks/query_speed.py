@@ -1,12 +1,14 @@
 """Query speed on one core: rockbounce.predict against scikit-learn's GPR and a 1-NN lookup.
 
 Single-call latency in a Python loop (the best of three loops of 2000 calls) and
-batched throughput for 1, 1e3, 1e5, 1e6 queries (mean predictions, and mean + std),
-for the shipped surrogate, for
-scikit-learn's GaussianProcessRegressor.predict with the same kernel, the same
-hyperparameters and the same training data, and for a scipy cKDTree 1-NN lookup;
-and the ratio to one YADE impact at the default fidelity (the mean wall time of the
-shipped campaign's ok runs).
+batched throughput for 1, 1e3, 1e5, 1e6 queries (mean predictions, and mean + std;
+the best of 3-5 calls), for the shipped surrogate, for scikit-learn's
+GaussianProcessRegressor.predict with the same kernel, the same hyperparameters and
+the same training data, and for a scipy cKDTree 1-NN lookup, the methods taking
+turns so that a slow spell of the shared machine does not fall on one of them;
+the ratio to one YADE impact at the default fidelity (the mean wall time of the
+shipped campaign's ok runs); and the query cost against the number of training runs
+(every query sums over all of them: the price of a larger campaign).
 
 Run (one core): ``taskset -c 0 .venv/bin/python benchmarks/query_speed.py``
 Writes ``benchmarks/results/query_speed.json``.
@@ -14,6 +16,7 @@ Writes ``benchmarks/results/query_speed.json``.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -22,6 +25,7 @@ from scipy.spatial import cKDTree
 
 import rockbounce
 from rockbounce.api.query import resolve_model
+from rockbounce.surrogate import fit
 from rockbounce.report import best_of, domain_queries
 
 SIZES = (1, 1_000, 100_000, 1_000_000)
@@ -39,6 +43,33 @@ def sklearn_model(model):
     gpr = GaussianProcessRegressor(kernel, alpha=hyper.noise ** 2 + process.jitter, optimizer=None)
     gpr.fit(process.x, process.z)
     return gpr
+
+
+def by_training_size(model, x, one, impact) -> list[dict]:
+    """Query cost against the number of training runs: the shipped model's first n runs refitted
+    (one optimiser start; the cost depends on n, not on the hyperparameters)."""
+    rows = []
+    names = ("Rn", "vt_out_ratio", "omega_out", "RTE")
+    for n in sorted({100, 224, len(model.inputs)}):
+        refit = model if n == len(model.inputs) else fit(
+            model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
+
+        def loop(call, calls=2000) -> float:
+            start = time.perf_counter()
+            for _ in range(calls):
+                call()
+            return 1e6 * (time.perf_counter() - start) / calls
+
+        rows.append({
+            "n_train": n,
+            "predict_mean_Rn_per_second": len(x) / best_of(lambda: refit.predict_mean(x, names=[OUTPUT]), 3),
+            "rebound_single_us": min(loop(lambda: rockbounce.rebound(*impact, one[0], model=refit)) for _ in range(3)),
+            "predict_Rn_Rt_RTE_single_us": min(loop(lambda: rockbounce.predict(*one, model=refit,
+                                                                               outputs=("Rn", "Rt", "RTE")))
+                                               for _ in range(3)),
+        })
+        print(rows[-1], flush=True)
+    return rows
 
 
 def main() -> None:
@@ -69,7 +100,10 @@ def main() -> None:
             call(i)
         return 1e6 * (time.perf_counter() - start) / len(single)
 
-    results["single_call_us"] = {name: min(loop(call) for _ in range(3)) for name, call in calls.items()}
+    results["single_call_us"] = dict.fromkeys(calls, math.inf)
+    for _ in range(3):  # round robin, as for the batches below
+        for name, call in calls.items():
+            results["single_call_us"][name] = min(results["single_call_us"][name], loop(call))
     print(results["single_call_us"], flush=True)
 
     batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},
@@ -79,21 +113,26 @@ def main() -> None:
     tree = cKDTree(x01_train)
     for n in SIZES:
         x = x_all[:n]
-        repeats = 5 if n <= 1000 else 1
+        repeats = 5 if n <= 1000 else 3
         x01 = model.scale_inputs(x)
-        timings = {
+        methods = {
             "rockbounce.predict (mean + std, all outputs)":
-                best_of(lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model), repeats)
-                if n <= 100_000 else None,
-            "Surrogate.predict_mean (Rn)": best_of(lambda: model.predict_mean(x, names=[OUTPUT]), repeats),
-            "sklearn GPR predict (Rn, mean)": best_of(lambda: gpr.predict(x01), repeats),
-            "cKDTree 1-NN (Rn)": best_of(lambda: tree.query(x01, k=1), repeats),
+                (lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model)) if n <= 100_000 else None,
+            "Surrogate.predict_mean (Rn)": lambda: model.predict_mean(x, names=[OUTPUT]),
+            "sklearn GPR predict (Rn, mean)": lambda: gpr.predict(x01),
+            "cKDTree 1-NN (Rn)": lambda: tree.query(x01, k=1),
         }
+        timings = dict.fromkeys(methods)
+        for _ in range(repeats):  # round robin: a slow spell of the shared machine hits every method
+            for name, method in methods.items():
+                if method is not None:
+                    timings[name] = min(best_of(method, 1), timings[name] or math.inf)
         for name, seconds in timings.items():
             if seconds is not None:
                 batched[name][str(n)] = {"seconds": seconds, "per_second": n / seconds}
         print(n, {k: (round(n / v) if v else None) for k, v in timings.items()}, flush=True)
     results["batched"] = batched
+    results["by_training_size"] = by_training_size(model, x_all[:100_000], single[0], (v_in[0], spin[0], normal))
     ours = batched["Surrogate.predict_mean (Rn)"][str(max(SIZES))]["per_second"]
     peer = batched["sklearn GPR predict (Rn, mean)"][str(max(SIZES))]["per_second"]
     results["speedup_vs_sklearn_1e6"] = ours / peer
