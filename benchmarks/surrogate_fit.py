@@ -5,7 +5,8 @@
   synthetic inputs with an analytic response (marked ``synthetic``) — fit time
   depends on n, not on the values;
 * learning curve: held-out RMSE of Rn, vt_out_ratio and RTE against the number of
-  training runs and against the CPU-hours of YADE simulation those runs cost;
+  training runs (the first n in run order, and each whole design batch) and against
+  the CPU-hours of YADE simulation those runs cost;
 * scikit-learn's GaussianProcessRegressor (ARD Matern 5/2 + white noise, same
   transformed targets, same split) for accuracy and time.
 
@@ -29,12 +30,14 @@ from rockbounce.surrogate.transforms import fit_transform
 TARGETS = ("Rn", "vt_out_ratio", "RTE")
 
 
-def wall_times(path) -> np.ndarray:
+def wall_times_and_batch_ends(path) -> tuple[np.ndarray, list[int]]:
+    """Wall time [s] of each ok run, in run order, and the number of ok runs at the end of each design batch."""
     import xarray as xr
 
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         ok = ds["status"].values.astype(str) == "ok"
-        return ds["wall_time"].values[ok].astype(float)
+        batch = ds["design_index"].values[ok]
+        return ds["wall_time"].values[ok].astype(float), [int(np.sum(batch <= b)) for b in np.unique(batch)]
 
 
 def synthetic(n: int, seed: int) -> tuple[np.ndarray, dict]:
@@ -80,7 +83,7 @@ def main() -> None:
     args = parser.parse_args()
     x, y, _ = read_campaign(args.train)
     xh, yh, _ = read_campaign(args.holdout)
-    cpu = wall_times(args.train)
+    cpu, batch_ends = wall_times_and_batch_ends(args.train)
 
     timing = []
     for n in (50, 100, 200, 400):
@@ -93,7 +96,7 @@ def main() -> None:
         print(timing[-1], flush=True)
 
     curve = []
-    sizes = sorted({s for s in (25, 50, 100, 150, 200, len(x)) if s <= len(x)})
+    sizes = sorted({s for s in (25, 50, 100, 150, 200, *batch_ends) if s <= len(x)})
     for n in sizes:
         model = fit(x[:n], {k: v[:n] for k, v in y.items()}, restarts=3, seed=0)
         scores = holdout(model, xh, yh)
