@@ -1,0 +1,175 @@
+"""The held-out impacts run again: how much of the surrogate's held-out error is the simulator's.
+
+A single DEM impact on the PFacet membrane is one draw: the same impact with its
+angle shifted by 1e-6 degrees gives another Rn (``simulator_scatter.py``). Every
+held-out impact of the shipped campaign is run ``--repeats`` more times with the
+angle shifted by k x 1e-6 degrees (away from the domain's bound), into a resumable
+campaign store. From the original run and its repeats this script measures
+
+* the simulator's scatter at each held-out point (std over the runs) and pooled
+  (``pooled_std`` = sqrt(mean std^2)): the error floor it sets, since a predictor that
+  knew the simulator's mean response exactly would still score RMSE = pooled_std
+  against single runs (and ``rmse_floor_point_means`` against the means of the runs);
+* the shipped surrogate and the two practice baselines (constant, 1-NN) scored
+  against the single runs (as ``rockbounce validate``) and against the mean of
+  the runs at each point (the simulator's response with its scatter averaged
+  out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m).
+
+Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--store data/campaign_holdout_repeats.h5]``
+(resumes an interrupted store). Writes ``benchmarks/results/holdout_repeats.json`` and a PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from common import RESULTS, machine, write_json
+
+from rockbounce.api.query import resolve_model
+from rockbounce.campaign import run_campaign
+from rockbounce.dataset import Store
+from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
+from rockbounce.surrogate.training import read_campaign
+from rockbounce.surrogate.validation import COVERAGE_Z
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+SHIFT = 1e-6  # degrees
+OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
+
+
+def repeat_design(design: np.ndarray, repeats: int) -> np.ndarray:
+    """``repeats`` copies of every point, copy k with its angle moved by k x SHIFT away from the nearer bound."""
+    angle = INPUT_NAMES.index("angle")
+    low, high = DOMAIN["angle"].low, DOMAIN["angle"].high
+    sign = np.where(design[:, angle] - low > high - design[:, angle], -1.0, 1.0)
+    copies = []
+    for k in range(1, repeats + 1):
+        copy = design.copy()
+        copy[:, angle] += sign * k * SHIFT
+        copies.append(copy)
+    return np.concatenate(copies)
+
+
+def run_repeats(holdout_path: Path, store_path: Path, repeats: int, workers: int) -> Store:
+    """Create (or resume) the store of the repeats and run what is pending."""
+    holdout = Store.open(holdout_path)
+    if not store_path.exists():
+        Store.create(store_path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
+    run_campaign(store_path, workers=workers)
+    return Store.open(store_path)
+
+
+def runs_per_point(holdout_path: Path, store_path: Path, repeats: int) -> tuple[np.ndarray, dict]:
+    """Held-out inputs (N, 4) and, per output, (N, 1 + repeats) values: column 0 the shipped
+    held-out run, column k its k-th repeat; NaN where a run is not ok."""
+    original, again = Store.open(holdout_path).dataset(), Store.open(store_path).dataset()
+    n = original.sizes["run"]
+    if again.sizes["run"] != n * repeats:
+        raise ValueError(f"{store_path} has {again.sizes['run']} runs, expected {n} x {repeats}")
+    X = np.column_stack([original[name].values for name in INPUT_NAMES])
+    values = {}
+    for name in OUTPUTS:
+        columns = [np.where(ds["status"].values.astype(str) == "ok", ds[name].values, np.nan) for ds in (original, again)]
+        values[name] = np.column_stack([columns[0], columns[1].reshape(repeats, n).T])
+    return X, values
+
+
+def interval_for_means(model, X: np.ndarray, name: str, runs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """95 % interval of the mean of ``runs`` (per point) new runs: latent variance
+    var_f + var_noise / runs (the model's std is that of one run: var_f + var_noise)."""
+    process, transform = model.processes[name], model.transforms[name]
+    x01 = model.scale_inputs(X)
+    z_mean, _ = process.predict(x01)
+    gradient = transform.noise_gradient(transform.from_unbounded(transform.unstandardise(z_mean)))
+    _, z_total = process.predict(x01, gradient)
+    noise_variance = process.hyperparameters.noise_variance(gradient)
+    z_std = np.sqrt(np.maximum(z_total**2 - noise_variance, 0.0) + noise_variance / runs)
+    return tuple(transform.from_unbounded(transform.unstandardise(z_mean + k * COVERAGE_Z * z_std)) for k in (-1, 1))
+
+
+def analyse(X: np.ndarray, values: dict, train_path: Path) -> dict:
+    model = resolve_model(None)
+    X_train, Y_train, _ = read_campaign(train_path)
+    predictors = {"surrogate": model, "constant": ConstantBaseline(X_train, Y_train),
+                  "nearest": NearestNeighbourBaseline(X_train, Y_train)}
+    predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
+    result = {"scatter": {}, "first_run": {}, "single_runs": {}, "point_means": {}, "coverage95_of_means": {}}
+    for name in OUTPUTS:
+        runs = values[name]
+        ok = np.isfinite(runs)
+        count = ok.sum(axis=1)
+        means = np.where(count >= 2, np.nanmean(runs, axis=1), np.nan)
+        std = np.where(count >= 2, np.nanstd(runs, axis=1, ddof=1), np.nan)
+        variance = np.nanmean(std**2)
+        result["scatter"][name] = {
+            "pooled_std": float(np.sqrt(variance)),
+            "median_std": float(np.nanmedian(std)),
+            "max_std": float(np.nanmax(std)),
+            "rmse_floor_point_means": float(np.sqrt(np.nanmean(std**2 / np.maximum(count, 1)))),
+            "q2_ceiling_single_runs": float(1.0 - variance / np.nanvar(runs)),
+            "per_point_std": std.tolist(), "per_point_runs": count.tolist(),
+        }
+        for key, predicted in predictions.items():
+            mean, sd = predicted[name]
+            single = metrics(runs, np.broadcast_to(mean[:, None], runs.shape), np.broadcast_to(sd[:, None], runs.shape))
+            result["first_run"].setdefault(key, {})[name] = metrics(runs[:, 0], mean, sd)
+            result["single_runs"].setdefault(key, {})[name] = single
+            result["point_means"].setdefault(key, {})[name] = metrics(means, mean, np.full_like(mean, np.nan))
+        low, high = interval_for_means(model, X, name, np.maximum(count, 1))
+        inside = (means >= low) & (means <= high)
+        result["coverage95_of_means"][name] = float(np.mean(inside[np.isfinite(means)]))
+        result["point_means"]["surrogate"][name]["abs_error"] = np.abs(means - predictions["surrogate"][name][0]).tolist()
+    for target in ("first_run", "single_runs", "point_means"):
+        result[target]["rmse_ratio_nearest_to_surrogate"] = {
+            name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"] for name in OUTPUTS}
+    return result
+
+
+def plot(X: np.ndarray, result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    angle = X[:, INPUT_NAMES.index("angle")]
+    fig, axes = plt.subplots(1, len(OUTPUTS), figsize=(13, 4), sharex=True)
+    for ax, name in zip(axes, OUTPUTS):
+        ax.plot(angle, result["scatter"][name]["per_point_std"], "o", label="simulator scatter (std of the runs)")
+        ax.plot(angle, result["point_means"]["surrogate"][name]["abs_error"], "x",
+                label="|surrogate - mean of the runs|")
+        ax.set_xlabel("impact angle [deg]")
+        ax.set_title(name)
+    axes[0].set_ylabel("per held-out impact")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Held-out impacts run 5 times (angle + k x 1e-6 deg): scatter and surrogate error")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"wrote {path}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--holdout", type=Path, default=DATA / "campaign_holdout.h5")
+    parser.add_argument("--train", type=Path, default=DATA / "campaign_train.h5")
+    parser.add_argument("--store", type=Path, default=DATA / "campaign_holdout_repeats.h5")
+    parser.add_argument("--repeats", type=int, default=4, help="extra runs per held-out impact")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    run_repeats(args.holdout, args.store, args.repeats, args.workers)
+    X, values = runs_per_point(args.holdout, args.store, args.repeats)
+    result = analyse(X, values, args.train)
+    summary = {name: {"scatter": round(result["scatter"][name]["pooled_std"], 4),
+                      "rmse_vs_means": round(result["point_means"]["surrogate"][name]["rmse"], 4),
+                      "1nn_ratio_vs_means": round(result["point_means"]["rmse_ratio_nearest_to_surrogate"][name], 2)}
+               for name in OUTPUTS}
+    print(summary)
+    write_json("holdout_repeats.json", {"machine": machine(), "angle_shift_deg": SHIFT, "repeats": args.repeats,
+                                        "store": args.store.name, "n_points": len(X), **result})
+    plot(X, result, RESULTS / "holdout_repeats.png")
+
+
+if __name__ == "__main__":
+    main()
