@@ -1,0 +1,102 @@
+"""Does the default time step move the answer, or only the single run? Ensembles at three dt factors.
+
+``stability_map.py`` shows Rn of single runs changing with the dt factor K (e.g. 0.205,
+0.190, 0.166 at K = 0.25, 0.5, 1 for R = 1 m at 25 m/s, normal), but one run is one
+draw: the same impact with its angle shifted by 1e-6 degrees gives another Rn
+(``simulator_scatter.py``). Here each case is run ``--repeats`` times (angle - k x 1e-6
+degrees) at K = 0.25, 0.5, 1 so that a change of the mean with K can be told from the
+scatter: the difference of means to K = 0.25 with its standard error.
+
+Run: ``.venv/bin/python benchmarks/dt_ensembles.py [--repeats 4]``
+Writes ``benchmarks/results/dt_ensembles.json`` and ``dt_ensembles.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from common import RESULTS, machine, write_json
+
+from rockbounce.runner import DEFAULT_LEVEL, level_settings
+from rockbounce.runner.pool import run_impacts
+
+CASES = [(1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0)]
+FACTORS = [0.25, 0.5, 1.0]
+OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
+SHIFT = 1e-6  # degrees
+
+
+def plot(payload, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(payload["cases"]), figsize=(11, 4))
+    for ax, case in zip(np.atleast_1d(axes), payload["cases"]):
+        for name, marker in zip(OUTPUTS, "osd"):
+            rows = [row for row in case["factors"] if row["n_ok"]]
+            ks = [row["dt_factor"] for row in rows]
+            for row in rows:
+                ax.plot([row["dt_factor"]] * len(row["values"][name]), row["values"][name], marker, alpha=0.3,
+                        color={"Rn": "tab:blue", "vt_out_ratio": "tab:green", "RTE": "tab:red"}[name])
+            ax.errorbar(ks, [row["mean"][name] for row in rows], yerr=[row["sem"][name] for row in rows],
+                        marker=marker, capsize=3, label=f"{name}: mean ± s.e.",
+                        color={"Rn": "tab:blue", "vt_out_ratio": "tab:green", "RTE": "tab:red"}[name])
+        ax.set_xscale("log")
+        ax.axvline(1.0, color="grey", linestyle=":")
+        ax.set_xlabel("dt factor K (1 = default)")
+        ax.set_title("R={0} m, v={1} m/s, {2}°, ω={3} rad/s".format(*case["impact"]), fontsize=9)
+    np.atleast_1d(axes)[0].set_ylabel("coefficient (dots: single runs)")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"wrote {path}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    points = [{"radius": r, "velocity": v, "angle": a - k * SHIFT, "omega": w}
+              for r, v, a, w in CASES for k in range(args.repeats)]
+    results = {}
+    for factor in FACTORS:
+        options = {"fidelity": DEFAULT_LEVEL, "timeout": 3600, "dt_factor": factor}
+        for index, result in run_impacts(enumerate(points), options, workers=args.workers):
+            results[factor, index] = result
+            print(factor, points[index], result.status, round(result.outputs.get("Rn", np.nan), 4), flush=True)
+    cases = []
+    for c, impact in enumerate(CASES):
+        rows = []
+        for factor in FACTORS:
+            runs = [results[factor, c * args.repeats + k] for k in range(args.repeats)]
+            ok = [r for r in runs if r.status == "ok"]
+            values = {name: [r.outputs[name] for r in ok] for name in OUTPUTS}
+            rows.append({"dt_factor": factor, "statuses": [r.status for r in runs], "n_ok": len(ok),
+                         "dt": ok[0].outputs.get("dt") if ok else None,
+                         "wall_time_median": float(np.median([r.outputs["wall_time"] for r in ok])) if ok else None,
+                         "values": values,
+                         "mean": {k: float(np.mean(v)) if v else None for k, v in values.items()},
+                         "sem": {k: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None
+                                 for k, v in values.items()}})
+        finest = rows[0]
+        for row in rows:
+            row["mean_minus_finest"] = {
+                name: (row["mean"][name] - finest["mean"][name]) if row["n_ok"] and finest["n_ok"] else None
+                for name in OUTPUTS}
+            row["its_standard_error"] = {
+                name: float(np.hypot(row["sem"][name], finest["sem"][name]))
+                if row["sem"][name] is not None and finest["sem"][name] is not None else None for name in OUTPUTS}
+        cases.append({"impact": list(impact), "factors": rows})
+        print(impact, [(r["dt_factor"], r["mean_minus_finest"]) for r in rows], flush=True)
+    payload = {"level": DEFAULT_LEVEL, "settings": level_settings(DEFAULT_LEVEL), "angle_shift_deg": SHIFT,
+               "repeats": args.repeats, "machine": machine(), "cases": cases}
+    write_json("dt_ensembles.json", payload)
+    plot(payload, RESULTS / "dt_ensembles.png")
+
+
+if __name__ == "__main__":
+    main()
