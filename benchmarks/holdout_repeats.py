@@ -80,14 +80,12 @@ def runs_per_point(holdout_path: Path, store_path: Path, repeats: int) -> tuple[
 def interval_for_means(model, X: np.ndarray, name: str, runs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """95 % interval of the mean of ``runs`` (per point) new runs: latent variance
     var_f + var_noise / runs (the model's std is that of one run: var_f + var_noise)."""
-    process, transform = model.processes[name], model.transforms[name]
-    x01 = model.scale_inputs(X)
-    z_mean, _ = process.predict(x01)
-    gradient = transform.noise_gradient(transform.from_unbounded(transform.unstandardise(z_mean)))
-    _, z_total = process.predict(x01, gradient)
-    noise_variance = process.hyperparameters.noise_variance(gradient)
-    z_std = np.sqrt(np.maximum(z_total**2 - noise_variance, 0.0) + noise_variance / runs)
-    return tuple(transform.from_unbounded(transform.unstandardise(z_mean + k * COVERAGE_Z * z_std)) for k in (-1, 1))
+    transform = model.transforms[name]
+    u_mean, u_std = model.predict_latent(X, [name])[name]
+    gradient = transform.noise_gradient(transform.from_unbounded(u_mean))
+    noise_variance = model.processes[name].hyperparameters.noise_variance(gradient)
+    z_std = np.sqrt(np.maximum((u_std / transform.scale) ** 2 - noise_variance, 0.0) + noise_variance / runs)
+    return tuple(transform.from_unbounded(u_mean + k * COVERAGE_Z * transform.scale * z_std) for k in (-1, 1))
 
 
 def analyse(X: np.ndarray, values: dict, train_path: Path) -> dict:

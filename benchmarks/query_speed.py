@@ -45,6 +45,14 @@ def sklearn_model(model):
     return gpr
 
 
+def per_call_us(call, calls: int = 2000) -> float:
+    """Mean wall time [us] of ``call(i)`` for i = 0 .. calls - 1 in a Python loop."""
+    start = time.perf_counter()
+    for i in range(calls):
+        call(i)
+    return 1e6 * (time.perf_counter() - start) / calls
+
+
 def by_training_size(model, x, one, impact) -> list[dict]:
     """Query cost against the number of training runs: the shipped model's first n runs refitted
     (one optimiser start; the cost depends on n, not on the hyperparameters)."""
@@ -54,19 +62,13 @@ def by_training_size(model, x, one, impact) -> list[dict]:
         refit = model if n == len(model.inputs) else fit(
             model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
 
-        def loop(call, calls=2000) -> float:
-            start = time.perf_counter()
-            for _ in range(calls):
-                call()
-            return 1e6 * (time.perf_counter() - start) / calls
-
         rows.append({
             "n_train": n,
             "predict_mean_Rn_per_second": len(x) / best_of(lambda: refit.predict_mean(x, names=[OUTPUT]), 3),
-            "rebound_single_us": min(loop(lambda: rockbounce.rebound(*impact, one[0], model=refit)) for _ in range(3)),
-            "predict_Rn_Rt_RTE_single_us": min(loop(lambda: rockbounce.predict(*one, model=refit,
-                                                                               outputs=("Rn", "Rt", "RTE")))
-                                               for _ in range(3)),
+            "rebound_single_us": min(per_call_us(lambda _: rockbounce.rebound(*impact, one[0], model=refit))
+                                     for _ in range(3)),
+            "predict_Rn_Rt_RTE_single_us": min(per_call_us(lambda _: rockbounce.predict(
+                *one, model=refit, outputs=("Rn", "Rt", "RTE"))) for _ in range(3)),
         })
         print(rows[-1], flush=True)
     return rows
@@ -94,16 +96,10 @@ def main() -> None:
                                                                                   single[i, 0], model=model, rng=rng),
         "Surrogate.predict_mean (Rn)": lambda i: model.predict_mean(single[i], names=[OUTPUT]),
     }
-    def loop(call) -> float:
-        start = time.perf_counter()
-        for i in range(len(single)):
-            call(i)
-        return 1e6 * (time.perf_counter() - start) / len(single)
-
     results["single_call_us"] = dict.fromkeys(calls, math.inf)
     for _ in range(3):  # round robin, as for the batches below
         for name, call in calls.items():
-            results["single_call_us"][name] = min(results["single_call_us"][name], loop(call))
+            results["single_call_us"][name] = min(results["single_call_us"][name], per_call_us(call, len(single)))
     print(results["single_call_us"], flush=True)
 
     batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},

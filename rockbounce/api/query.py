@@ -119,7 +119,7 @@ def _positive(name: str, value) -> np.ndarray:
     return values
 
 
-def _scalar_inputs(radius, velocity, angle, omega, strict: bool) -> list[float] | None:
+def _scalar_inputs(radius, velocity, angle, omega) -> list[float] | None:
     """The four inputs as floats if they are real scalars that ``predict`` accepts, else None
     (then the array path decides, and raises its errors)."""
     if not all(isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
@@ -128,8 +128,6 @@ def _scalar_inputs(radius, velocity, angle, omega, strict: bool) -> list[float] 
     values = [float(radius), float(velocity), float(angle), float(omega)]
     if not (values[0] > 0.0 and values[1] > 0.0 and math.isfinite(values[0]) and math.isfinite(values[1])
             and PHYSICAL_LIMITS["angle"].contains(values[2]) and math.isfinite(values[3])):
-        return None
-    if strict and not all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, values)):
         return None
     return values
 
@@ -170,12 +168,12 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     where ``omega == 0``.  ``outputs``: the names to predict (default: every one of
     ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.
     """
-    scalar = _scalar_inputs(radius, velocity, angle, omega, strict)
-    if scalar is None:
+    scalar = _scalar_inputs(radius, velocity, angle, omega)
+    inside = scalar is not None and all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar))
+    if scalar is None or (strict and not inside):  # the array path raises the errors
         X, shape, in_domain = _array_inputs(radius, velocity, angle, omega, strict)
     else:
-        X, shape = np.array([scalar]), ()
-        in_domain = np.bool_(all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar)))
+        X, shape, in_domain = np.array([scalar]), (), np.bool_(inside)
     surrogate = resolve_model(model)
     available = tuple(name for name in PREDICTED_OUTPUTS if name in surrogate.outputs)
     if outputs is None:

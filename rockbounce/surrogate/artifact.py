@@ -219,7 +219,8 @@ class Surrogate:
         self._stacks[names] = stack
         return stack
 
-    def _latent(self, x: np.ndarray, names: tuple[str, ...], with_std: bool):
+    def _latent(self, x: np.ndarray, names: tuple[str, ...],
+                with_std: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Unbounded-scale mean, std and the physical median, each (len(names), n), at physical ``x``
         (std and median None unless ``with_std``).
 
