@@ -12,6 +12,8 @@ import subprocess
 from datetime import datetime, timezone
 from pathlib import Path
 
+import numpy as np
+
 RESULTS = Path(__file__).resolve().parent / "results"
 SCENE = Path(__file__).resolve().parent.parent / "rockbounce" / "runner" / "scene.py"
 
@@ -57,3 +59,13 @@ def write_json(name: str, payload: dict) -> Path:
     path.write_text(json.dumps(_clean(payload), indent=2, sort_keys=False) + "\n")
     print(f"wrote {path}")
     return path
+
+
+def wall_times_and_batch_ends(path) -> tuple[np.ndarray, list[int]]:
+    """Wall time [s] of each ok run, in run order, and the number of ok runs at the end of each design batch."""
+    import xarray as xr
+
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        ok = ds["status"].values.astype(str) == "ok"
+        batch = ds["design_index"].values[ok]
+        return ds["wall_time"].values[ok].astype(float), [int(np.sum(batch <= b)) for b in np.unique(batch)]

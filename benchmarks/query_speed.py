@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
-from common import machine, write_json
+from common import machine, wall_times_and_batch_ends, write_json
 from scipy.spatial import cKDTree
 
 import rockbounce
@@ -29,6 +30,7 @@ from rockbounce.surrogate import fit
 from rockbounce.report import best_of, domain_queries
 
 SIZES = (1, 1_000, 100_000, 1_000_000)
+TRAINING_CAMPAIGN = Path(__file__).resolve().parent.parent / "data" / "campaign_train.nc"
 OUTPUT = "Rn"
 
 
@@ -54,11 +56,13 @@ def per_call_us(call, calls: int = 2000) -> float:
 
 
 def by_training_size(model, x, one, impact) -> list[dict]:
-    """Query cost against the number of training runs: the shipped model's first n runs refitted
-    (one optimiser start; the cost depends on n, not on the hyperparameters)."""
+    """Query cost against the number of training runs, at the learning curve's sizes
+    (``surrogate_fit.py``): the shipped model's first n runs refitted (one optimiser start;
+    the cost depends on n, not on the hyperparameters)."""
     rows = []
     names = ("Rn", "vt_out_ratio", "omega_out", "RTE")
-    for n in sorted({100, 224, len(model.inputs)}):
+    _, batch_ends = wall_times_and_batch_ends(TRAINING_CAMPAIGN)
+    for n in sorted({s for s in (25, 50, 100, 150, 200, *batch_ends) if s <= len(model.inputs)}):
         refit = model if n == len(model.inputs) else fit(
             model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
 

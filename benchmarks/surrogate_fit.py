@@ -20,7 +20,7 @@ import argparse
 import time
 
 import numpy as np
-from common import RESULTS, machine, write_json
+from common import RESULTS, machine, wall_times_and_batch_ends, write_json
 
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import fit, holdout
@@ -28,16 +28,6 @@ from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
 
 TARGETS = ("Rn", "vt_out_ratio", "RTE")
-
-
-def wall_times_and_batch_ends(path) -> tuple[np.ndarray, list[int]]:
-    """Wall time [s] of each ok run, in run order, and the number of ok runs at the end of each design batch."""
-    import xarray as xr
-
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        ok = ds["status"].values.astype(str) == "ok"
-        batch = ds["design_index"].values[ok]
-        return ds["wall_time"].values[ok].astype(float), [int(np.sum(batch <= b)) for b in np.unique(batch)]
 
 
 def synthetic(n: int, seed: int) -> tuple[np.ndarray, dict]:

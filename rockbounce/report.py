@@ -425,10 +425,15 @@ def _cost_error_points(results: Mapping, scores: Mapping, own_costs: Mapping) ->
     fit_json = results.get("surrogate_fit")
     if fit_json:
         curve = fit_json["learning_curve"]
+        by_size = {row["n_train"]: 1.0 / row["predict_mean_Rn_per_second"]
+                   for row in (speed or {}).get("by_training_size", [])}
         for entry in curve:
             labelled = entry is curve[0]  # the others crowd the model's own star
-            points.append({"family": "GP", "label": f"n={entry['n_train']}" if labelled else "", "cost": gp_cost,
-                           "error": _worst_rmse(entry["holdout"]), "note": gp_note})
+            n = entry["n_train"]
+            cost, note = ((by_size[n], "held-out split of surrogate_fit; cost of a model refitted on these "
+                           f"{n} runs (query_speed by_training_size)") if n in by_size else (gp_cost, gp_note))
+            points.append({"family": "GP", "label": f"n={n}" if labelled else "", "cost": cost,
+                           "error": _worst_rmse(entry["holdout"]), "note": note})
     labels = {"gp": ("GP (this model)", gp_cost), "nearest": ("1-NN look-up", nn_cost),
               "constant": ("constant coefficients", own_costs.get("constant", math.nan)),
               "bourrier": ("PlatRock Bourrier (fitted)", own_costs.get("bourrier", math.nan))}

@@ -149,7 +149,9 @@ def fixtures() -> dict:
                                "Surrogate.predict_mean (Rn)": timing, "sklearn GPR predict (Rn, mean)": timing,
                                "cKDTree 1-NN (Rn)": {k: {"seconds": v["seconds"] / 50, "per_second": 5e7}
                                                      for k, v in timing.items()}},
-                   "speedup_vs_sklearn_1e6": 2.0, "yade_impact_s": 60.0, "predictions_per_yade_impact": 6e7}
+                   "speedup_vs_sklearn_1e6": 2.0, "yade_impact_s": 60.0, "predictions_per_yade_impact": 6e7,
+                   "by_training_size": [{"n_train": 50, "predict_mean_Rn_per_second": 2e6, "rebound_single_us": 80.0,
+                                         "predict_Rn_Rt_RTE_single_us": 100.0}]}
     workers = {"workers": 1, "runs": 2, "elapsed": 120.0, "runs_per_hour": 60.0, "statuses": ["ok", "ok"],
                "wall_time": [60.0, 60.0], "integration_time": [50.0, 50.0]}
     scaling = {"fidelity": "lean", "machine": MACHINE, "one_worker": workers,
@@ -210,6 +212,9 @@ def test_report_renders_every_benchmark(tmp_path, dataset):
     assert "energy grew" in text  # the failed response point is listed
     assert "| 1, 12, 45, 0 | Rn | 0.25 ± 0.01 | 0.25 ± 0.01 | 0 ± 0.006 |" in text  # the ladder's ensembles
     assert "rockbounce.rebound (mean) 90 µs" in text and "memory-streaming loop | 1.5 |" in text
+    # learning-curve points are priced by their own training size where query_speed measured it
+    assert "| 5e-07 | " in text and "cost of a model refitted on these 50 runs" in text
+    assert "cost of the 100-run model" in text  # the sizes it did not measure
 
 
 def test_report_without_benchmark_json(tmp_path, dataset):
