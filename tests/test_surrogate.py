@@ -233,7 +233,6 @@ def test_stacked_transforms_agree_with_each_transform():
         expected = 0.5 * (transform.from_unbounded(u[k] + u_std[k]) - transform.from_unbounded(u[k] - u_std[k]))
         np.testing.assert_allclose(half_width[k], u_std[k] if transform.kind == "identity" else expected,
                                    rtol=1e-12, atol=1e-300, err_msg=transform.kind)
-        np.testing.assert_allclose(stack.unstandardise(u)[k], transform.unstandardise(u[k]), rtol=1e-15)
 
 
 @pytest.mark.parametrize("kernel", KERNELS)

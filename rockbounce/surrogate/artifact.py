@@ -55,7 +55,7 @@ class _Stack:
     query_scale: np.ndarray  # (p, 1, 4): kernel units per physical input unit
     query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
     rows: tuple[np.ndarray, ...]  # kernels.fast_path_rows of the training points, each (p, 6, n)
-    weights: np.ndarray  # (p, n, 1): amplitude^2 * alpha
+    weights: np.ndarray  # (p, n, 1): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
     whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
@@ -208,7 +208,7 @@ class Surrogate:
             scales[i, 0] = DISTANCE_FACTOR[self.kernel] / h.lengthscales
             points = np.concatenate([process.x, np.repeat(process.x[:1], n_max - n, axis=0)])
             rows.append(fast_path_rows((points - 0.5) * scales[i, 0], self.kernel))
-            weights[i, :n, 0] = h.amplitude**2 * process.alpha
+            weights[i, :n, 0] = self.transforms[name].scale * h.amplitude**2 * process.alpha
             inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
             whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
             prior_variance[i] = h.amplitude**2 + h.noise**2
@@ -229,29 +229,35 @@ class Surrogate:
         noise variance at the predicted median.
         """
         stack = self._stack(names)
-        z_mean = np.empty((len(names), len(x)))
-        variance = np.empty((len(names), len(x))) if with_std else None
-        dims = len(INPUT_NAMES)
-        chunk = max(1, min(len(x), _CHUNK_ELEMENTS // stack.weights.size))
-        outputs, n_train = stack.weights.shape[:2]
-        query_buffer = np.empty((outputs, chunk, dims + 2))
-        first_buffer, second_buffer = np.empty((outputs, chunk, n_train)), np.empty((outputs, chunk, n_train))
-        for start in range(0, len(x), chunk):
-            rows = slice(start, min(start + chunk, len(x)))
-            size = rows.stop - start
-            query = augment_queries(x[None, rows] * stack.query_scale - stack.query_offset, query_buffer[:, :size])
-            correlation = fast_correlation(query, stack.rows, first_buffer[:, :size], second_buffer[:, :size])
-            z_mean[:, rows] = np.matmul(correlation, stack.weights)[..., 0]
-            if with_std:
-                v = np.matmul(correlation, stack.whitening)
-                variance[:, rows] = stack.prior_variance - np.einsum("pij,pij->pi", v, v)
-        u_mean = stack.transforms.unstandardise(z_mean)
+        chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
+        parts = [self._latent_chunk(stack, x[start:start + chunk], with_std)
+                 for start in range(0, max(len(x), 1), chunk)]
+        if len(parts) == 1:  # a single query or a small batch: nothing to join
+            u_mean, variance = parts[0]
+        else:
+            u_mean = np.concatenate([part[0] for part in parts], axis=1)
+            variance = np.concatenate([part[1] for part in parts], axis=1) if with_std else None
         if not with_std:
             return u_mean, None, None
         median, gradient = stack.transforms.median_and_noise_gradient(u_mean)
         np.maximum(variance, 0.0, out=variance)
         variance += stack.physical_variance * np.square(gradient)
         return u_mean, stack.transforms.scale * np.sqrt(variance, out=variance), median
+
+    @staticmethod
+    def _latent_chunk(stack: _Stack, x: np.ndarray, with_std: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Unbounded-scale mean and (``with_std``) standardised-scale variance without the physical
+        noise, (p, m), of one chunk of queries ``x`` (m, 4)."""
+        outputs, n_train = stack.weights.shape[:2]
+        query = augment_queries(x[None] * stack.query_scale - stack.query_offset,
+                                np.empty((outputs, len(x), len(INPUT_NAMES) + 2)))
+        correlation = fast_correlation(query, stack.rows, np.empty((outputs, len(x), n_train)),
+                                       np.empty((outputs, len(x), n_train)))
+        u_mean = np.matmul(correlation, stack.weights)[..., 0] + stack.transforms.loc
+        if not with_std:
+            return u_mean, None
+        v = np.matmul(correlation, stack.whitening)
+        return u_mean, stack.prior_variance - np.einsum("pij,pij->pi", v, v)
 
     # -- persistence ----------------------------------------------------------------
 

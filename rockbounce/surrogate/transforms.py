@@ -131,9 +131,6 @@ class TransformStack:
         self._log = np.flatnonzero([kind == "log" for kind in kinds])
         self._identity = np.flatnonzero([kind == "identity" for kind in kinds])
 
-    def unstandardise(self, z: np.ndarray) -> np.ndarray:
-        return self.loc + self.scale * z
-
     def _probability(self, u: np.ndarray) -> np.ndarray:
         """``clip(expit(u), eps, 1 - eps)`` (two ufuncs in place: cheaper than ``np.clip`` on small arrays)."""
         p = expit(u)
