@@ -69,3 +69,12 @@ def wall_times_and_batch_ends(path) -> tuple[np.ndarray, list[int]]:
         ok = ds["status"].values.astype(str) == "ok"
         batch = ds["design_index"].values[ok]
         return ds["wall_time"].values[ok].astype(float), [int(np.sum(batch <= b)) for b in np.unique(batch)]
+
+
+def learning_curve_sizes(batch_ends: list[int], n_runs: int) -> list[int]:
+    """The training sizes of the learning curve: fixed steps and the end of each design batch, up to ``n_runs``.
+
+    ``surrogate_fit.py`` fits at these sizes and ``query_speed.py`` times queries at them,
+    so that the report can price every learning-curve point by its own size.
+    """
+    return sorted({n for n in (25, 50, 100, 150, 200, *batch_ends) if n <= n_runs})

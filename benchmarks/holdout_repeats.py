@@ -53,13 +53,12 @@ def repeat_design(design: np.ndarray, repeats: int) -> np.ndarray:
     return np.concatenate(copies)
 
 
-def run_repeats(holdout_path: Path, store_path: Path, repeats: int, workers: int) -> Store:
+def run_repeats(holdout_path: Path, store_path: Path, repeats: int, workers: int) -> None:
     """Create (or resume) the store of the repeats and run what is pending."""
     holdout = Store.open(holdout_path)
     if not store_path.exists():
         Store.create(store_path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
     run_campaign(store_path, workers=workers)
-    return Store.open(store_path)
 
 
 def runs_per_point(holdout_path: Path, store_path: Path, repeats: int) -> tuple[np.ndarray, dict]:

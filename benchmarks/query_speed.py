@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import machine, wall_times_and_batch_ends, write_json
+from common import learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
 from scipy.spatial import cKDTree
 
 import rockbounce
@@ -62,7 +62,7 @@ def by_training_size(model, x, one, impact) -> list[dict]:
     rows = []
     names = ("Rn", "vt_out_ratio", "omega_out", "RTE")
     _, batch_ends = wall_times_and_batch_ends(TRAINING_CAMPAIGN)
-    for n in sorted({s for s in (25, 50, 100, 150, 200, *batch_ends) if s <= len(model.inputs)}):
+    for n in learning_curve_sizes(batch_ends, len(model.inputs)):
         refit = model if n == len(model.inputs) else fit(
             model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
 

@@ -20,7 +20,7 @@ import argparse
 import time
 
 import numpy as np
-from common import RESULTS, machine, wall_times_and_batch_ends, write_json
+from common import RESULTS, learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
 
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import fit, holdout
@@ -86,7 +86,7 @@ def main() -> None:
         print(timing[-1], flush=True)
 
     curve = []
-    sizes = sorted({s for s in (25, 50, 100, 150, 200, *batch_ends) if s <= len(x)})
+    sizes = learning_curve_sizes(batch_ends, len(x))
     for n in sizes:
         model = fit(x[:n], {k: v[:n] for k, v in y.items()}, restarts=3, seed=0)
         scores = holdout(model, xh, yh)
