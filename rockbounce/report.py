@@ -569,6 +569,9 @@ def _impact_label(radius, velocity, angle, omega) -> str:
     return f"R={radius:g} m, v={velocity:g} m/s, {angle:g}°, ω={omega:g} rad/s"
 
 
+STABILITY_SWEEPS = ("guarded", "unguarded")  # benchmarks/stability_map.py
+
+
 def _symmetry_points(ladder: Mapping | None, stability: Mapping | None) -> list[tuple[str, str, float]]:
     """(source, impact, |vt_out_ratio|) of every ok normal-incidence run in the ladder and stability JSON."""
     points = []
@@ -579,10 +582,11 @@ def _symmetry_points(ladder: Mapping | None, stability: Mapping | None) -> list[
                 points.append((f"ladder: {level['name']}", impact, abs(_f(case["vt_out_ratio"]))))
     for case in (stability or {}).get("cases", []):
         if case["impact"][2] == 90.0:
-            for run in case["runs"]:
-                if run["status"] == "ok" and math.isfinite(_f(run.get("vt_out_ratio"))):
-                    points.append((f"stability: K={run['dt_factor']:g}", _impact_label(*case["impact"]),
-                                   abs(_f(run["vt_out_ratio"]))))
+            for sweep in STABILITY_SWEEPS:
+                for run in case[f"{sweep}_runs"]:
+                    if run["status"] == "ok" and math.isfinite(_f(run.get("vt_out_ratio"))):
+                        points.append((f"stability, {sweep}: K={run['dt_factor']:g}", _impact_label(*case["impact"]),
+                                       abs(_f(run["vt_out_ratio"]))))
     return points
 
 
@@ -591,17 +595,22 @@ def _figure_stability(path: Path, stability: Mapping | None, ladder: Mapping | N
     status_ax, symmetry_ax = axes[0]
     jitter_ax, restart_ax = axes[1]
     if stability:
-        for index, case in enumerate(stability["cases"]):
-            for run in case["runs"]:
-                status_ax.scatter(run["dt_factor"], index, color=STATUS_COLOURS.get(run["status"], "black"), s=70)
-        status_ax.set_yticks(range(len(stability["cases"])))
-        status_ax.set_yticklabels([_impact_label(*c["impact"]) for c in stability["cases"]], fontsize=7)
-        seen = {run["status"] for case in stability["cases"] for run in case["runs"]}
+        labels = []
+        for case in stability["cases"]:
+            for sweep, marker in zip(STABILITY_SWEEPS, "oD"):
+                for run in case[f"{sweep}_runs"]:
+                    status_ax.scatter(run["dt_factor"], len(labels), color=STATUS_COLOURS.get(run["status"], "black"),
+                                      marker=marker, s=60)
+                labels.append(f"{_impact_label(*case['impact'])}: {sweep}")
+        status_ax.set_yticks(range(len(labels)))
+        status_ax.set_yticklabels(labels, fontsize=6)
+        seen = {run["status"] for case in stability["cases"] for sweep in STABILITY_SWEEPS
+                for run in case[f"{sweep}_runs"]}
         for status in sorted(seen):
             status_ax.scatter([], [], color=STATUS_COLOURS.get(status, "black"), label=status)
         status_ax.axvline(1.0, color="grey", linestyle=":", label="default dt (K = 1)")
         status_ax.set_xscale("log")
-        status_ax.set_xticks(stability["factors"], [f"{k:g}" for k in stability["factors"]])
+        status_ax.set_xticks(stability["unguarded_factors"], [f"{k:g}" for k in stability["unguarded_factors"]])
         status_ax.minorticks_off()
         status_ax.legend(fontsize=7)
         status_ax.set_title(f"dt stability map, {stability['level']} level ({stability['machine']['date'][:10]})")
@@ -857,10 +866,16 @@ def _section_stability(results, missing, model) -> str:
     lines = [f"## 4. {FIGURES['stability']}", "", f"![{FIGURES['stability']}](stability.png)", ""]
     stability = results.get("stability_map")
     if stability:
-        rows = [(_impact_label(*c["impact"]), _fmt(c["largest_stable_factor_below_first_failure"]),
-                 _fmt(c["smallest_unstable_factor"])) for c in stability["cases"]]
-        lines += [f"Stability map measured {_when(stability)}.", "",
-                  _table(("impact", "largest stable K below the first failure", "smallest unstable K"), rows)]
+        rows = [(_impact_label(*c["impact"]), _fmt(c["default_travel_per_step"]), _fmt(c["guard_margin"]),
+                 *(_fmt(c[f"{sweep}_{key}"]) for sweep in STABILITY_SWEEPS
+                   for key in ("largest_ok_factor_below_first_failure", "smallest_failing_factor")))
+                for c in stability["cases"]]
+        lines += [f"Stability map measured {_when(stability)}. Guarded: the level as a campaign runs it (a dt at "
+                  "which the contact point moves more than its travel limit a step is refused); unguarded: that "
+                  "refusal off, failures are the integration's own (NaN, energy growth, block through the membrane).",
+                  "", _table(("impact", "contact travel a step at K = 1 [element radii]", "travel limit / travel",
+                              "guarded: largest ok K", "guarded: first failing K",
+                              "unguarded: largest ok K", "unguarded: first failing K"), rows)]
     else:
         lines.append(f"**{missing['stability_map']}**")
     points = _symmetry_points(results.get("fidelity_ladder"), stability)

@@ -108,14 +108,21 @@ def fixtures() -> dict:
                      "mean_difference": {"Rn": 0.0, "Rt": 0.0, "RTE": 0.0},
                      "standard_error": {"Rn": 0.006, "Rt": 0.003, "RTE": 0.002}}],
     }
+    def stability_runs(statuses):
+        return [{"dt_factor": k, "status": s, "message": "", "dt": 5e-5 * k, "travel_per_step": 0.1 * k,
+                 "steps": 2000 / k, "wall_time": 60.0 / k, "Rn": 0.3 if s == "ok" else None, "Rt": None,
+                 "RTE": 0.1 if s == "ok" else None, "vt_out_ratio": 2e-4 * k if s == "ok" else None}
+                for k, s in statuses]
+
     stability = {
         "level": "lean", "settings": {}, "machine": MACHINE, "factors": [0.5, 1.0, 4.0],
+        "unguarded_factors": [0.5, 1.0, 4.0, 8.0],
         "cases": [{"impact": [1.0, 25.0, 90.0, 0.0],
-                   "runs": [{"dt_factor": k, "status": s, "message": "", "dt": 5e-5 * k, "steps": 2000 / k,
-                             "wall_time": 60.0 / k, "Rn": 0.3 if s == "ok" else None, "Rt": None,
-                             "RTE": 0.1 if s == "ok" else None, "vt_out_ratio": 2e-4 * k if s == "ok" else None}
-                            for k, s in ((0.5, "ok"), (1.0, "ok"), (4.0, "unstable"))],
-                   "largest_stable_factor_below_first_failure": 1.0, "smallest_unstable_factor": 4.0}],
+                   "guarded_runs": stability_runs(((0.5, "ok"), (1.0, "ok"), (4.0, "unstable"))),
+                   "guarded_largest_ok_factor_below_first_failure": 1.0, "guarded_smallest_failing_factor": 4.0,
+                   "unguarded_runs": stability_runs(((0.5, "ok"), (1.0, "ok"), (4.0, "ok"), (8.0, "unstable"))),
+                   "unguarded_largest_ok_factor_below_first_failure": 4.0, "unguarded_smallest_failing_factor": 8.0,
+                   "default_travel_per_step": 0.1, "guard_margin": 2.5}],
     }
     table6_rows = []
     for velocity, (pen, force, time) in {10.0: (0.39, 5.2e6, 0.058), 25.0: (0.75, 1.2e7, 0.049)}.items():

@@ -42,9 +42,14 @@ def test_result_schema_is_complete(normal_impact):
     assert 0 < flat["time_to_max_penetration"] < flat["contact_duration"]
 
 
-def test_absurd_time_step_is_reported_unstable():
-    result = simulate(0.3, 8.0, 90.0, 0.0, dt_factor=40.0, **SMOKE)
+@pytest.mark.parametrize("overrides, cause", [
+    ({}, "too large: the contact point moves"),  # refused before the first step
+    ({"max_travel_per_step": math.inf}, "kinetic energy grew"),  # refusal off: the integration blows up
+])
+def test_absurd_time_step_is_reported_unstable(overrides, cause):
+    result = simulate(0.3, 8.0, 90.0, 0.0, dt_factor=40.0, fidelity_overrides=overrides, **SMOKE)
     assert result.status == "unstable", (result.status, result.message)
+    assert cause in result.message
     assert "Rn" not in result.outputs and math.isnan(result.to_dict()["Rn"])
 
 
