@@ -123,14 +123,14 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         space = narrow_space(fix, ranges)
         settings = campaign_settings(fidelity or "lean", support, pfacets, density, space)
         design = latin_hypercube(n, space, seed)
-        store = Store.create(path, design, settings=settings, seed=seed)
+        store = Store.create(path, design, settings=settings, seed=seed, space=space)
     options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],
                    fidelity=settings["fidelity"], timeout=timeout)
     with store.writer():
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]
             new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
-            store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed)
+            store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed, space=new_space)
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
         points = ((run, dict(zip(INPUT_NAMES, map(float, design[run])))) for run in todo)

@@ -14,8 +14,8 @@ import xarray as xr
 from rockbounce.campaign import campaign_settings, extension_space, run_campaign
 from rockbounce.cli import main as cli
 from rockbounce.dataset import Store
-from rockbounce.sampler import latin_hypercube, narrow_space
-from rockbounce.space import ParameterError
+from rockbounce.sampler import latin_hypercube, narrow_space, space_to_dict
+from rockbounce.space import INPUT_NAMES, ParameterError
 
 pytestmark = pytest.mark.yade
 QUICK = dict(fidelity="smoke", ranges={"radius": (0.3, 0.4), "velocity": (5.0, 8.0), "angle": (60.0, 90.0)},
@@ -129,13 +129,21 @@ def test_an_extension_samples_the_asked_range_inside_the_campaign_and_nothing_el
     assert narrowed["radius"] == space["radius"] and narrowed["velocity"] == space["velocity"]
     store = tmp_path / "runs.h5"
     Store.create(store, latin_hypercube(2, space, 1), settings=campaign_settings("smoke", "elastoplastic", True,
-                                                                                  2650.0, space), seed=1)
+                                                                                  2650.0, space), seed=1, space=space)
     before = store.read_bytes()
     with pytest.raises(ParameterError, match="angle.*campaign's range"):  # outside the campaign's own range
         run_campaign(store, extend=3, ranges={"angle": (10.0, 30.0)}, progress=False)
     with pytest.raises(ParameterError, match="angle.*or use --extend"):  # a different range only with --extend
         run_campaign(store, ranges={**QUICK["ranges"], "angle": (70.0, 80.0)}, progress=False)
     assert store.read_bytes() == before  # nothing stored was touched
+    run_campaign(store, extend=1, fix={"omega": 0.0}, ranges={"angle": (70.0, 80.0)}, workers=2, progress=False,
+                 timeout=300)
+    extended = Store.open(store)
+    assert extended.design_seeds == [1, 2]
+    assert extended.design_spaces == [space_to_dict(space), space_to_dict(narrowed)]  # the batch's own space
+    angle, omega = extended.design[2, INPUT_NAMES.index("angle")], extended.design[2, INPUT_NAMES.index("omega")]
+    assert 70.0 <= angle <= 80.0 and omega == 0.0
+    assert extended.summary()["counts"]["pending"] == 0
 
 
 @pytest.mark.parametrize("argv, field", [

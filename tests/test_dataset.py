@@ -191,6 +191,7 @@ def test_extend_appends_pending_batch(store):
     reopened = Store.open(store.path)
     assert len(reopened) == 10
     assert reopened.design_seeds == [1, 9, None]
+    assert reopened.design_spaces == [None, None, None]  # no space given: unknown, not guessed
     np.testing.assert_array_equal(reopened.design[6:9], new_points)
     assert reopened.pending() == [1, 2, 3, 4, 5, 6, 8, 9]
     ds = reopened.dataset()
@@ -382,3 +383,20 @@ def test_export_is_cf_netcdf4_readable_by_netcdf4(tmp_path, store):
     export_netcdf(store.path, nc_path, overwrite=True)
     with pytest.raises(ValueError):
         export_netcdf(store.path, store.path, overwrite=True)
+
+
+def test_each_design_batch_keeps_the_space_it_was_sampled_in(tmp_path):
+    narrowed = narrow_space({"omega": 0.0}, {"radius": (0.3, 0.5), "angle": (10.0, 30.0)})
+    store = Store.create(tmp_path / "runs.h5", latin_hypercube(3, SPACE, 1), settings=SETTINGS, seed=1, space=SPACE)
+    with store.writer():
+        store.extend(latin_hypercube(2, narrowed, 2), seed=2, space=narrowed)
+        before = (tmp_path / "runs.h5").read_bytes()
+        with pytest.raises(ParameterError) as error:  # points outside the space they claim
+            store.extend(latin_hypercube(2, SPACE, 3), seed=3, space=narrowed)
+        assert error.value.field in ("radius", "angle")
+    assert (tmp_path / "runs.h5").read_bytes() == before  # the refused batch left nothing behind
+    reopened = Store.open(tmp_path / "runs.h5")
+    assert reopened.design_spaces == [space_to_dict(SPACE), space_to_dict(narrowed)]
+    assert reopened.design_seeds == [1, 2]
+    with xr.open_dataset(tmp_path / "runs.h5", engine="h5netcdf") as ds:
+        assert json.loads(ds.attrs["design_spaces"])[1]["angle"] == [10.0, 30.0]

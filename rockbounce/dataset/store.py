@@ -11,7 +11,9 @@ Layout (``xarray.open_dataset(path, engine="h5netcdf")`` opens it):
   recorded), all variable-length UTF-8 strings;
 * ``design_index``: the design batch a run comes from (0 = the design given to
   ``Store.create``, k = the k-th ``Store.extend``); the global attribute
-  ``design_seeds`` is the JSON list of the batches' seeds (``null`` if unknown);
+  ``design_seeds`` is the JSON list of the batches' seeds (``null`` if unknown) and
+  ``design_spaces`` the JSON list of the spaces they were sampled in
+  (``{name: [low, high]}``, ``null`` if unknown);
 * global attributes: ``rockbounce_store = "1"`` (the format marker), CF
   ``Conventions``/``title``/``history``/``references``/``source``, the campaign
   settings one per attribute (str, int and float as such, anything else as a
@@ -49,7 +51,7 @@ import h5py
 import numpy as np
 
 from rockbounce import __version__
-from rockbounce.sampler import validate_points
+from rockbounce.sampler import space_to_dict, validate_points
 from rockbounce.space import DOMAIN, INPUT_NAMES, OUTPUTS, PHYSICAL_LIMITS, STATUSES
 
 if TYPE_CHECKING:
@@ -77,7 +79,7 @@ STRINGS: dict[str, str] = {
 }
 RESULT_KEYS = frozenset(OUTPUTS) | frozenset(STRINGS)
 _RESERVED_ATTRS = frozenset(
-    {MARKER, "rockbounce_settings", "design_seeds", "Conventions", "title", "history", "source", "references", "institution"}
+    {MARKER, "rockbounce_settings", "design_seeds", "design_spaces", "Conventions", "title", "history", "source", "references", "institution"}
 )
 _SETTING_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _RUN_ATTRS = {"units": "1", "long_name": "run index"}
@@ -154,6 +156,14 @@ def _check_seed(seed) -> int | None:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise TypeError(f"seed must be an integer or None, not {seed!r}")
     return int(seed)
+
+
+def _batch_space(points: np.ndarray, space) -> dict | None:
+    """``space`` as ``{name: [low, high]}`` after checking that every point lies in it (None: unknown)."""
+    if space is None:
+        return None
+    validate_points(points, space)
+    return space_to_dict(space)
 
 
 def _clean_string(text: str) -> str:
@@ -319,16 +329,18 @@ class Store:
         self._lock_fd: int | None = None
 
     @classmethod
-    def create(cls, path, design, *, settings: Mapping, seed: int | None) -> "Store":
+    def create(cls, path, design, *, settings: Mapping, seed: int | None, space: Mapping | None = None) -> "Store":
         """Write a new store with every design point ``pending``; never overwrites (FileExistsError).
 
         ``design`` is ``(n, 4)`` in ``INPUT_NAMES`` order and physical units, within
         ``space.PHYSICAL_LIMITS``; ``settings`` are the campaign's fixed settings
         (density, support law, fidelity, pfacets, narrowed space...); ``seed`` is
-        the design's seed, kept in ``design_seeds``.
+        the design's seed, kept in ``design_seeds``; ``space`` (name -> ``Parameter``)
+        the space it was sampled in, kept in ``design_spaces`` (every point must lie in it).
         """
         path = os.fspath(path)
         design = _check_design(design, "design")
+        batch_space = _batch_space(design, space)
         attrs = {
             MARKER: FORMAT_VERSION,
             "Conventions": "CF-1.8",
@@ -337,6 +349,7 @@ class Store:
             "source": f"rockbounce {__version__}, YADE DEM impact simulations",
             "references": REFERENCES,
             "design_seeds": _to_json([_check_seed(seed)]),
+            "design_spaces": _to_json([batch_space]),
             **_setting_attrs(settings),
         }
         store = cls(path, _new_columns(design, 0), attrs)
@@ -389,6 +402,13 @@ class Store:
         """Seed of each design batch, indexed by ``design_index``."""
         return json.loads(self._attrs["design_seeds"])
 
+    @property
+    def design_spaces(self) -> list[dict | None]:
+        """Space ``{name: [low, high]}`` each design batch was sampled in, indexed by
+        ``design_index`` (None if unknown, e.g. every batch of a store older than this record)."""
+        known = json.loads(self._attrs.get("design_spaces", "[]"))
+        return known + [None] * (len(self.design_seeds) - len(known))
+
     def pending(self, retry_failed: bool = False) -> list[int]:
         """Run indices still to do: ``pending`` ones, plus every non-``ok`` status if ``retry_failed``."""
         todo = (PENDING, *FAILED) if retry_failed else (PENDING,)
@@ -415,16 +435,21 @@ class Store:
                 self._columns[name][run] = value
             raise
 
-    def extend(self, points, *, seed: int | None = None) -> list[int]:
-        """Append ``points`` ``(m, 4)`` as pending runs of a new design batch; return their run indices."""
+    def extend(self, points, *, seed: int | None = None, space: Mapping | None = None) -> list[int]:
+        """Append ``points`` ``(m, 4)`` as pending runs of a new design batch; return their run indices.
+
+        ``seed`` and ``space`` (name -> ``Parameter``, every point must lie in it) are
+        recorded as the batch's ``design_seeds`` and ``design_spaces`` entries.
+        """
         self._require_writer("extend")
         points = _check_design(points, "points")
+        spaces = self.design_spaces + [_batch_space(points, space)]
         seeds = self.design_seeds + [_check_seed(seed)]
         added = _new_columns(points, len(seeds) - 1)
         previous = (self._columns, self._attrs)
         start = len(self)
         self._columns = {name: np.concatenate([values, added[name]]) for name, values in self._columns.items()}
-        self._attrs = {**self._attrs, "design_seeds": _to_json(seeds)}
+        self._attrs = {**self._attrs, "design_seeds": _to_json(seeds), "design_spaces": _to_json(spaces)}
         try:
             self._write()
         except BaseException:
