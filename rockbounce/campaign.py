@@ -15,7 +15,7 @@ from pathlib import Path
 
 from rockbounce.dataset import Store
 from rockbounce.runner import level_settings
-from rockbounce.runner.pool import run_impacts
+from rockbounce.runner.pool import default_workers, run_impacts
 from rockbounce.sampler import extend_design, latin_hypercube, narrow_space, space_from_dict, space_to_dict
 from rockbounce.space import DEFAULT_DENSITY, INPUT_NAMES, OUTPUTS, SUPPORT_LAWS, ParameterError
 
@@ -142,4 +142,4 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
                 bar.finish(result.status == "ok")
         if bar:
             bar.stream.write("\n")
-    return store.summary(workers=workers or 1)
+    return store.summary(workers=workers or (1 if scheduler else default_workers()))

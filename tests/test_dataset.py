@@ -210,7 +210,7 @@ def test_summary(store):
     assert summary["counts"] == {PENDING: 2, "ok": 2, "no_contact": 0, "not_separated": 0, "unstable": 0, "timeout": 1, "crashed": 1}
     assert summary["cpu_time_s"] == 130.0
     assert summary["mean_wall_time_ok_s"] == 15.0
-    assert summary["eta_s"] == 15.0
+    assert summary["eta_s"] == 15.0 and summary["eta_workers"] == 2
     assert store.summary()["eta_s"] == 30.0
     with pytest.raises(ValueError):
         store.summary(workers=0)

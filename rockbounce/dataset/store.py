@@ -470,7 +470,7 @@ class Store:
 
         ``cpu_time_s``: sum of ``wall_time`` over finished runs; ``mean_wall_time_ok_s``:
         mean over ``ok`` runs (NaN if none); ``eta_s``: time for the pending runs on
-        ``workers`` parallel workers at that mean.
+        ``eta_workers`` (= ``workers``) parallel workers at that mean.
         """
         if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
             raise ValueError(f"workers={workers!r} must be a positive integer")
@@ -486,7 +486,7 @@ class Store:
             "cpu_time_s": float(np.nansum(wall[status != PENDING])),
             "mean_wall_time_ok_s": mean_ok,
             "eta_s": math.ceil(n_pending / workers) * mean_ok if n_pending else 0.0,
-            "workers": int(workers),
+            "eta_workers": int(workers),
         }
 
     def _require_writer(self, action: str) -> None:
