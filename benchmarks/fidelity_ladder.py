@@ -7,7 +7,7 @@ until Rn, Rt and RTE move by < 0.005. Variants too slow to run to the end (dt =
 1e-7 s) are timed over a few hundred steps and extrapolated to the steps the impact
 needs (``extrapolated: true``): those have no coefficients.
 
-On CONVERGENCE_CASES, lean and the reference are also run as ensembles of
+On every panel case, lean and the reference are also run as ensembles of
 ENSEMBLE_SIZE impacts with the angle lowered by k x 1e-6 degrees: the DEM outcome is
 chaotic at the 0.01 level, so the difference of the ensemble means, with its
 standard error, says whether lean moved the answer or only drew another sample.
@@ -43,6 +43,7 @@ PANEL = [
 COEFFICIENTS = ("Rn", "Rt", "RTE")
 REFERENCE_EXTENT = 3.5
 CONVERGED = 0.005
+TARGET = 0.02  # issue 3: worst |ΔRn|, |ΔRt|, |ΔRTE| of the default level to the reference
 EXTRAPOLATION_STEPS = (100, 300)
 THESIS_EXTENT = 12 / 5.2
 
@@ -74,6 +75,7 @@ VARIANTS = {
 VARIANT_CASES = {"lean with dt / 2": tuple(range(len(PANEL))), "lean with dt / 4": CONVERGENCE_CASES,
                  "lean on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
+ENSEMBLE_CASES = tuple(range(len(PANEL)))
 ENSEMBLE_SHIFT = 1e-6  # degrees
 
 
@@ -160,28 +162,23 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
 
 
 def plot_scatter(ax, scatter) -> None:
-    """Ensemble mean +- sample std of each coefficient, lean beside the reference, per case."""
-    labels, position = [], 0
-    for entry in scatter:
-        for name in COEFFICIENTS:
-            for offset, level, colour in ((-0.15, "lean", "tab:orange"), (0.15, "reference", "black")):
-                mean, std = entry[level]["mean"][name], entry[level]["std"][name]
-                if math.isfinite(mean):
-                    ax.errorbar([position + offset], [mean], yerr=[std if math.isfinite(std) else 0.0], fmt="o",
-                                color=colour, capsize=3, label=level if position == 0 else None)
-            labels.append(name)
-            position += 1
-        radius, velocity, angle, omega = entry["case"]
-        centre = position - 1 - (len(COEFFICIENTS) - 1) / 2
-        ax.text(centre, -0.09, f"R={radius:g} m, {velocity:g} m/s,\n{angle:g}°, ω={omega:g} rad/s", ha="center",
-                va="top", fontsize=7, transform=ax.get_xaxis_transform())
-        ax.axvline(position - 0.5, color="grey", linewidth=0.5)
-    ax.set_xticks(range(len(labels)), labels, fontsize=7)
-    ax.set_xlim(-0.5, position - 0.5)
-    ax.set_ylabel("coefficient [-]")
-    ax.set_title(f"Scatter: ensembles of {scatter[0]['ensemble_size']} (angle − k·{scatter[0]['angle_shift_deg']:g}°),"
-                 " mean ± std")
-    ax.grid(alpha=0.3, axis="y")
+    """Ensemble mean of lean minus that of the reference, +- one standard error, per case and coefficient."""
+    colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
+    labels = []
+    for row, entry in enumerate(scatter):
+        for offset, name in zip((-0.2, 0.0, 0.2), COEFFICIENTS):
+            difference, error = entry["mean_difference"][name], entry["standard_error"][name]
+            if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
+                ax.errorbar([difference], [row + offset], xerr=[error], fmt="o", color=colours[name], capsize=3,
+                            label=name if name not in ax.get_legend_handles_labels()[1] else None)
+        labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
+    ax.axvspan(-TARGET, TARGET, color="grey", alpha=0.15, label=f"target |Δ| ≤ {TARGET:g}")
+    ax.axvline(0.0, color="grey", linewidth=0.8)
+    ax.set_yticks(range(len(labels)), labels, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("lean − reference, ensemble means ± one standard error [-]")
+    ax.set_title(f"Ensembles of {scatter[0]['ensemble_size']} impacts (angle − k·{scatter[0]['angle_shift_deg']:g}°)")
+    ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=8)
 
 
@@ -221,7 +218,7 @@ def plot(payload, path) -> None:
             ax.scatter([median_wall], [y], marker="^", s=70,
                        label=f"{level['name']} (extrapolated, error not measured)")
             ax.annotate(level["name"], (median_wall, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
-    ax.axhline(0.02, color="grey", linestyle="--", linewidth=1, label="target |Δ| = 0.02")
+    ax.axhline(TARGET, color="grey", linestyle="--", linewidth=1, label=f"target |Δ| = {TARGET:g}")
     ax.set_xscale("log")
     ax.set_xlabel("median wall time per impact [s] (log)")
     ax.set_ylabel("worst |ΔRn|, |ΔRt|, |ΔRTE| to the reference over the panel [-]")
@@ -329,7 +326,7 @@ def main() -> None:
     def run_with_scatter(case):
         ref, rows = run_all(case)
         spread = None
-        if ref is not None and "lean" in rows and PANEL.index(case) in CONVERGENCE_CASES:
+        if ref is not None and "lean" in rows and PANEL.index(case) in ENSEMBLE_CASES:
             spread = scatter(case, ref, rows["lean"])
         return ref, rows, spread
 
@@ -359,6 +356,12 @@ def main() -> None:
                                       "worst_error": max(e for e in errors if math.isfinite(e)) if any(
                                           math.isfinite(e) for e in errors) else math.nan,
                                       "all_ok": all(c["status"] == "ok" for c in lean["cases"])}
+        if scatters:
+            worst = max(((abs(d), k, spread) for spread in scatters for k, d in spread["mean_difference"].items()
+                         if math.isfinite(d)), key=lambda item: item[0])
+            payload["default_summary"]["worst_ensemble_mean_difference"] = {
+                "value": worst[0], "coefficient": worst[1], "case": worst[2]["case"],
+                "standard_error": worst[2]["standard_error"][worst[1]], "cases": len(scatters)}
         if thesis:
             impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
             lean_by_impact = {impact(row): row for row in lean["cases"]}
