@@ -1,11 +1,16 @@
-"""Does the default time step move the answer, or only the single run? Ensembles at three dt factors.
+"""Does the default time step move the answer, or only the single run? Ensembles at six dt factors.
 
 ``stability_map.py`` shows Rn of single runs changing with the dt factor K (e.g. 0.205,
 0.190, 0.166 at K = 0.25, 0.5, 1 for R = 1 m at 25 m/s, normal), but one run is one
 draw: the same impact with its angle shifted by 1e-6 degrees gives another Rn
 (``simulator_scatter.py``). Here each case is run ``--repeats`` times (angle - k x 1e-6
-degrees) at K = 0.25, 0.5, 1 so that a change of the mean with K can be told from the
-scatter: the difference of means to K = 0.25 with its standard error.
+degrees) at K = 0.25 ... 8 so that a change of the mean with K can be told from the
+scatter: the difference of means to K = 0.25 with its standard error. The runner's
+refusal of a dt at which the contact point travels more than ``max_travel_per_step``
+element radii a step is switched off (it never fires at K <= 1 on these cases), so
+that the factors above 1 show how far the mean answer holds, i.e. the margin of the
+default dt. The cases: the three of the stability map and the panel case with the
+largest contact travel at the default dt (a 2 m block at 18 m/s spinning at 30 rad/s).
 
 Run: ``.venv/bin/python benchmarks/dt_ensembles.py [--repeats 4]``
 Writes ``benchmarks/results/dt_ensembles.json`` and ``dt_ensembles.png``.
@@ -14,6 +19,7 @@ Writes ``benchmarks/results/dt_ensembles.json`` and ``dt_ensembles.png``.
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 from common import RESULTS, machine, write_json
@@ -21,10 +27,12 @@ from common import RESULTS, machine, write_json
 from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.runner.pool import run_impacts
 
-CASES = [(1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0)]
-FACTORS = [0.25, 0.5, 1.0]
+CASES = [(0.3, 20.0, 30.0, 20.0), (1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0), (2.0, 18.0, 20.0, 30.0)]
+FACTORS = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0]
+GUARD_OFF = {"max_travel_per_step": math.inf}
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 SHIFT = 1e-6  # degrees
+TARGET = 0.02  # issue 3: how far the default level may be from the converged answer
 
 
 def plot(payload, path) -> None:
@@ -33,23 +41,33 @@ def plot(payload, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(payload["cases"]), figsize=(11, 4))
+    colours = {"Rn": "tab:blue", "vt_out_ratio": "tab:green", "RTE": "tab:red"}
+    fig, axes = plt.subplots(1, len(payload["cases"]), figsize=(4 * len(payload["cases"]), 4.4), sharey=True)
     for ax, case in zip(np.atleast_1d(axes), payload["cases"]):
-        for name, marker in zip(OUTPUTS, "osd"):
-            rows = [row for row in case["factors"] if row["n_ok"]]
-            ks = [row["dt_factor"] for row in rows]
-            for row in rows:
-                ax.plot([row["dt_factor"]] * len(row["values"][name]), row["values"][name], marker, alpha=0.3,
-                        color={"Rn": "tab:blue", "vt_out_ratio": "tab:green", "RTE": "tab:red"}[name])
-            ax.errorbar(ks, [row["mean"][name] for row in rows], yerr=[row["sem"][name] for row in rows],
-                        marker=marker, capsize=3, label=f"{name}: mean ± s.e.",
-                        color={"Rn": "tab:blue", "vt_out_ratio": "tab:green", "RTE": "tab:red"}[name])
-        ax.set_xscale("log")
+        rows = [row for row in case["factors"] if row["n_ok"]]
+        for shift, (name, marker) in zip((0.94, 1.0, 1.06), zip(OUTPUTS, "osd")):
+            shown = [row for row in rows if row["its_standard_error"][name] is not None]
+            ax.errorbar([row["dt_factor"] * shift for row in shown], [row["mean_minus_finest"][name] for row in shown],
+                        yerr=[row["its_standard_error"][name] for row in shown], marker=marker, capsize=3,
+                        color=colours[name], label=f"{name}")
+        for row in case["factors"]:
+            if row["n_ok"] < len(row["statuses"]):
+                ax.annotate(f"{len(row['statuses']) - row['n_ok']} of {len(row['statuses'])}\nnot ok",
+                            (row["dt_factor"], 0.0), textcoords="offset points", xytext=(0, 30), ha="center",
+                            fontsize=7, color="tab:orange")
+        ax.axhspan(-TARGET, TARGET, color="grey", alpha=0.15)
+        ax.axhline(0.0, color="grey", linewidth=0.8)
         ax.axvline(1.0, color="grey", linestyle=":")
+        ax.set_xscale("log")
+        ax.set_xticks(FACTORS, [f"{k:g}" for k in FACTORS])
+        ax.minorticks_off()
         ax.set_xlabel("dt factor K (1 = default)")
         ax.set_title("R={0} m, v={1} m/s, {2}°, ω={3} rad/s".format(*case["impact"]), fontsize=9)
-    np.atleast_1d(axes)[0].set_ylabel("coefficient (dots: single runs)")
-    np.atleast_1d(axes)[0].legend(fontsize=7)
+    first = np.atleast_1d(axes)[0]
+    first.set_ylabel(f"ensemble mean at K minus at K = {FACTORS[0]:g}, ± s.e. [-]")
+    first.legend(fontsize=7, title=f"grey: ±{TARGET:g}", title_fontsize=7)
+    fig.suptitle(f"Does dt move the mean answer? {payload['repeats']} impacts per K (angle − k·{SHIFT:g}°), "
+                 "contact-travel refusal off", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     print(f"wrote {path}")
@@ -64,7 +82,7 @@ def main() -> None:
               for r, v, a, w in CASES for k in range(args.repeats)]
     results = {}
     for factor in FACTORS:
-        options = {"fidelity": DEFAULT_LEVEL, "timeout": 3600, "dt_factor": factor}
+        options = {"fidelity": DEFAULT_LEVEL, "fidelity_overrides": GUARD_OFF, "timeout": 3600, "dt_factor": factor}
         for index, result in run_impacts(enumerate(points), options, workers=args.workers):
             results[factor, index] = result
             print(factor, points[index], result.status, round(result.outputs.get("Rn", np.nan), 4), flush=True)
@@ -92,7 +110,7 @@ def main() -> None:
                 if row["sem"][name] is not None and finest["sem"][name] is not None else None for name in OUTPUTS}
         cases.append({"impact": list(impact), "factors": rows})
         print(impact, [(r["dt_factor"], r["mean_minus_finest"]) for r in rows], flush=True)
-    payload = {"level": DEFAULT_LEVEL, "settings": level_settings(DEFAULT_LEVEL), "angle_shift_deg": SHIFT,
+    payload = {"level": DEFAULT_LEVEL, "settings": level_settings(DEFAULT_LEVEL, **GUARD_OFF), "angle_shift_deg": SHIFT,
                "repeats": args.repeats, "machine": machine(), "cases": cases}
     write_json("dt_ensembles.json", payload)
     plot(payload, RESULTS / "dt_ensembles.png")
