@@ -15,8 +15,11 @@ Settings (lengths relative to the block radius R unless a unit is given):
     contact_time_scale    s/m^0.5, expected contact duration ~ scale * sqrt(R)
     support_length        m, length of the vertical supports (thesis: 2 m)
     self_contacts         detect contacts between membrane elements (thesis: yes)
-    dt                    "stable" (safety x critical estimate) or a fixed value in s
+    dt                    "stable" (the smaller of safety x critical estimate and the
+                          contact-travel limit) or a fixed value in s
     dt_safety             fraction of the critical time step when dt = "stable"
+    contact_travel_per_step  with dt = "stable", dt is at most this many element radii over
+                          the contact point's speed (|v| + |omega| R); inf to disable
     sample_period         s, how often the block is sampled and end conditions checked
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
@@ -47,6 +50,7 @@ _COMMON = {
     "energy_growth_limit": 1.5,
     "contact_force_fraction": 0.01,
     "max_travel_per_step": 0.25,
+    "contact_travel_per_step": math.inf,
     "stop_on_separation": True,
     "track_energy": True,
 }

@@ -437,7 +437,10 @@ def run(spec):
     dt_estimate = stable_dt_estimate(block, radius, params["block"]["young"], element_radius,
                                      params["pfacet"]["young"])
     if dt_mode == "stable":
-        dt = settings["dt_safety"] * dt_estimate
+        # A fraction of the critical step, and short enough for the contact point to move at
+        # most contact_travel_per_step element radii a step (contact resolution, ensembles).
+        dt = min(settings["dt_safety"] * dt_estimate,
+                 settings["contact_travel_per_step"] * element_radius / (speed + abs(omega) * radius))
     else:
         dt = float(dt_mode)
     dt *= spec.get("dt_factor", 1.0)
