@@ -54,6 +54,10 @@ MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked c
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
 LEVELS_RUN = ("thesis", "lean", "smoke")
+# A candidate default: lean with dt also capped by the contact travel a step, at the
+# reference's travel on the fastest cases (ensembles on every case, like lean).
+CANDIDATE_TRAVEL = 0.06
+CANDIDATE = f"lean with contact travel <= {CANDIDATE_TRAVEL:g}"
 LEVER_CASES = (0, 1, 3)
 # The four cases where lean misses the reference by more than 0.02: which lever, dt or extent,
 # closes the gap, and is the miss more than the scatter?
@@ -71,8 +75,10 @@ VARIANTS = {
     "lean with dt / 4": ("lean", {"dt_safety": LEAN["dt_safety"] / 4}, "full"),
     "lean on the reference extent": ("lean", {"half_extent_t": REFERENCE_EXTENT,
                                               "half_extent_b": REFERENCE_EXTENT}, "full"),
+    CANDIDATE: ("lean", {"contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
 }
-VARIANT_CASES = {"lean with dt / 2": tuple(range(len(PANEL))), "lean with dt / 4": CONVERGENCE_CASES,
+VARIANT_CASES = {"lean with dt / 2": tuple(range(len(PANEL))), CANDIDATE: tuple(range(len(PANEL))),
+                 "lean with dt / 4": CONVERGENCE_CASES,
                  "lean on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_CASES = tuple(range(len(PANEL)))
@@ -97,6 +103,28 @@ def ensemble_summary(members: list[dict]) -> dict:
         summary["mean"][name] = sum(values) / len(values) if values else math.nan
         summary["std"][name] = (math.sqrt(sum((v - summary["mean"][name]) ** 2 for v in values) / (len(values) - 1))
                                 if len(values) > 1 else math.nan)
+    return summary
+
+
+def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
+    """Median wall time, worst single-run and ensemble-mean |difference| to the reference,
+    and the median wall-time ratio of the thesis scene to ``level`` over the panel."""
+    errors = [c["error_to_reference"] for c in level["cases"] if math.isfinite(c["error_to_reference"])]
+    walls = sorted(c["wall_time"] for c in level["cases"])
+    summary = {"median_wall_time": walls[len(walls) // 2], "worst_error": max(errors, default=math.nan),
+               "all_ok": all(c["status"] == "ok" for c in level["cases"])}
+    if ensembles:
+        worst = max(((abs(d), k, entry, case) for entry, case in zip(ensembles, ensemble_cases)
+                     for k, d in entry["mean_difference"].items() if math.isfinite(d)), key=lambda item: item[0])
+        summary["worst_ensemble_mean_difference"] = {
+            "value": worst[0], "coefficient": worst[1], "case": worst[3],
+            "standard_error": worst[2]["standard_error"][worst[1]], "cases": len(ensembles)}
+    if thesis:
+        impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
+        by_impact = {impact(row): row for row in level["cases"]}
+        ratios = sorted(row["wall_time"] / by_impact[impact(row)]["wall_time"]
+                        for row in thesis["cases"] if impact(row) in by_impact)
+        summary["median_speedup_vs_thesis"] = ratios[len(ratios) // 2]
     return summary
 
 
@@ -162,24 +190,31 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
 
 
 def plot_scatter(ax, scatter) -> None:
-    """Ensemble mean of lean minus that of the reference, +- one standard error, per case and coefficient."""
+    """Ensemble mean minus that of the reference, +- one standard error, per case and coefficient:
+    lean (filled) and the candidate (hollow, where measured)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
     labels = []
     for row, entry in enumerate(scatter):
-        for offset, name in zip((-0.2, 0.0, 0.2), COEFFICIENTS):
-            difference, error = entry["mean_difference"][name], entry["standard_error"][name]
-            if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
-                ax.errorbar([difference], [row + offset], xerr=[error], fmt="o", color=colours[name], capsize=3,
-                            label=name if name not in ax.get_legend_handles_labels()[1] else None)
+        for level, (offset, fill) in (("lean", (-0.2, True)), ("candidate", (0.2, False))):
+            source = entry if level == "lean" else entry.get("candidate")
+            if source is None:
+                continue
+            for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
+                difference, error = source["mean_difference"][name], source["standard_error"][name]
+                if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
+                    label = f"{name}, {'lean' if fill else source['name']}"
+                    ax.errorbar([difference], [row + offset + step], xerr=[error], fmt="o", color=colours[name],
+                                markerfacecolor=colours[name] if fill else "white", capsize=3,
+                                label=label if label not in ax.get_legend_handles_labels()[1] else None)
         labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
     ax.axvspan(-TARGET, TARGET, color="grey", alpha=0.15, label=f"target |Δ| ≤ {TARGET:g}")
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_yticks(range(len(labels)), labels, fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel("lean − reference, ensemble means ± one standard error [-]")
+    ax.set_xlabel("ensemble mean − reference's, ± one standard error [-]")
     ax.set_title(f"Ensembles of {scatter[0]['ensemble_size']} impacts (angle − k·{scatter[0]['angle_shift_deg']:g}°)")
     ax.grid(alpha=0.3, axis="x")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
 
 
 def plot(payload, path) -> None:
@@ -300,14 +335,15 @@ def main() -> None:
         return {"status": result.status, "angle": shifted[2], "wall_time": result.outputs.get("wall_time"),
                 **coefficients(result)}
 
-    def scatter(case, ref, lean_row):
-        """Ensembles of lean and of the reference (member 0: the rows already run)."""
+    def scatter(case, ref, lean_row, candidate_row):
+        """Ensembles of lean, of the reference and of the candidate (member 0: the rows already run)."""
         reference_overrides = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
                                "dt_safety": REFERENCE_START_SAFETY}
         summaries = {}
         for name, first, base, overrides, dt_factor in (
                 ("lean", lean_row, "lean", {}, 1.0),
-                ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"])):
+                ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"]),
+                (CANDIDATE, candidate_row, *VARIANTS[CANDIDATE][:2], 1.0)):
             members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
                         **{k: first[k] for k in COEFFICIENTS}}]
             members += [cached(f"{name} ensemble member {k} {case}",
@@ -316,18 +352,22 @@ def main() -> None:
             if any(m is None for m in members):
                 return None
             summaries[name] = ensemble_summary(members)
-        lean, reference = summaries["lean"], summaries["reference"]
+        reference = summaries["reference"]
+
+        def against_reference(summary):
+            return {"mean_difference": {k: summary["mean"][k] - reference["mean"][k] for k in COEFFICIENTS},
+                    "standard_error": {k: math.sqrt((summary["std"][k] ** 2 + reference["std"][k] ** 2)
+                                                    / ENSEMBLE_SIZE) for k in COEFFICIENTS}}
+
         return {"case": list(case), "ensemble_size": ENSEMBLE_SIZE, "angle_shift_deg": ENSEMBLE_SHIFT,
-                "lean": lean, "reference": reference,
-                "mean_difference": {k: lean["mean"][k] - reference["mean"][k] for k in COEFFICIENTS},
-                "standard_error": {k: math.sqrt((lean["std"][k] ** 2 + reference["std"][k] ** 2) / ENSEMBLE_SIZE)
-                                   for k in COEFFICIENTS}}
+                "lean": summaries["lean"], "reference": reference, **against_reference(summaries["lean"]),
+                "candidate": {"name": CANDIDATE, **summaries[CANDIDATE], **against_reference(summaries[CANDIDATE])}}
 
     def run_with_scatter(case):
         ref, rows = run_all(case)
         spread = None
-        if ref is not None and "lean" in rows and PANEL.index(case) in ENSEMBLE_CASES:
-            spread = scatter(case, ref, rows["lean"])
+        if ref is not None and "lean" in rows and CANDIDATE in rows and PANEL.index(case) in ENSEMBLE_CASES:
+            spread = scatter(case, ref, rows["lean"], rows[CANDIDATE])
         return ref, rows, spread
 
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
@@ -347,27 +387,12 @@ def main() -> None:
     payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
                "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
                "levels": levels, "scatter": scatters}
-    lean = next((level for level in levels if level["name"] == DEFAULT_LEVEL), None)
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
-    if lean:
-        errors = [c["error_to_reference"] for c in lean["cases"]]
-        walls = sorted(c["wall_time"] for c in lean["cases"])
-        payload["default_summary"] = {"median_wall_time": walls[len(walls) // 2],
-                                      "worst_error": max(e for e in errors if math.isfinite(e)) if any(
-                                          math.isfinite(e) for e in errors) else math.nan,
-                                      "all_ok": all(c["status"] == "ok" for c in lean["cases"])}
-        if scatters:
-            worst = max(((abs(d), k, spread) for spread in scatters for k, d in spread["mean_difference"].items()
-                         if math.isfinite(d)), key=lambda item: item[0])
-            payload["default_summary"]["worst_ensemble_mean_difference"] = {
-                "value": worst[0], "coefficient": worst[1], "case": worst[2]["case"],
-                "standard_error": worst[2]["standard_error"][worst[1]], "cases": len(scatters)}
-        if thesis:
-            impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
-            lean_by_impact = {impact(row): row for row in lean["cases"]}
-            ratios = sorted(row["wall_time"] / lean_by_impact[impact(row)]["wall_time"]
-                            for row in thesis["cases"] if impact(row) in lean_by_impact)
-            payload["default_summary"]["median_speedup_vs_thesis"] = ratios[len(ratios) // 2]
+    for key, name, ensembles in (("default_summary", DEFAULT_LEVEL, scatters),
+                                 ("candidate_summary", CANDIDATE, [spread["candidate"] for spread in scatters])):
+        level = next((level for level in levels if level["name"] == name), None)
+        if level:
+            payload[key] = level_summary(level, ensembles, [spread["case"] for spread in scatters], thesis)
     write_json(f"{args.output}.json", payload)
     plot(payload, RESULTS / f"{args.output}.png")
 
