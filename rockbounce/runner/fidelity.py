@@ -19,7 +19,7 @@ Settings (lengths relative to the block radius R unless a unit is given):
                           contact-travel limit) or a fixed value in s
     dt_safety             fraction of the critical time step when dt = "stable"
     contact_travel_per_step  with dt = "stable", dt is at most this many element radii over
-                          the contact point's speed (|v| + |omega| R); inf to disable
+                          the contact point's speed (|v| + |omega| R); None: no cap
     sample_period         s, how often the block is sampled and end conditions checked
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
@@ -50,7 +50,7 @@ _COMMON = {
     "energy_growth_limit": 1.5,
     "contact_force_fraction": 0.01,
     "max_travel_per_step": 0.25,
-    "contact_travel_per_step": math.inf,
+    "contact_travel_per_step": None,  # None, not inf: settings are stored as strict JSON
     "stop_on_separation": True,
     "track_energy": True,
 }

@@ -439,8 +439,9 @@ def run(spec):
     if dt_mode == "stable":
         # A fraction of the critical step, and short enough for the contact point to move at
         # most contact_travel_per_step element radii a step (contact resolution, ensembles).
-        dt = min(settings["dt_safety"] * dt_estimate,
-                 settings["contact_travel_per_step"] * element_radius / (speed + abs(omega) * radius))
+        dt = settings["dt_safety"] * dt_estimate
+        if settings["contact_travel_per_step"] is not None:
+            dt = min(dt, settings["contact_travel_per_step"] * element_radius / (speed + abs(omega) * radius))
     else:
         dt = float(dt_mode)
     dt *= spec.get("dt_factor", 1.0)
