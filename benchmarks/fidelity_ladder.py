@@ -22,6 +22,7 @@ import argparse
 import fcntl
 import json
 import math
+import statistics
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
@@ -110,8 +111,7 @@ def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
     """Median wall time, worst single-run and ensemble-mean |difference| to the reference,
     and the median wall-time ratio of the thesis scene to ``level`` over the panel."""
     errors = [c["error_to_reference"] for c in level["cases"] if math.isfinite(c["error_to_reference"])]
-    walls = sorted(c["wall_time"] for c in level["cases"])
-    summary = {"median_wall_time": walls[len(walls) // 2], "worst_error": max(errors, default=math.nan),
+    summary = {"median_wall_time": statistics.median(c["wall_time"] for c in level["cases"]), "worst_error": max(errors, default=math.nan),
                "all_ok": all(c["status"] == "ok" for c in level["cases"])}
     if ensembles:
         worst = max(((abs(d), k, entry, case) for entry, case in zip(ensembles, ensemble_cases)
@@ -122,9 +122,8 @@ def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
     if thesis:
         impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
         by_impact = {impact(row): row for row in level["cases"]}
-        ratios = sorted(row["wall_time"] / by_impact[impact(row)]["wall_time"]
-                        for row in thesis["cases"] if impact(row) in by_impact)
-        summary["median_speedup_vs_thesis"] = ratios[len(ratios) // 2]
+        summary["median_speedup_vs_thesis"] = statistics.median(
+            row["wall_time"] / by_impact[impact(row)]["wall_time"] for row in thesis["cases"] if impact(row) in by_impact)
     return summary
 
 
