@@ -19,7 +19,6 @@ Writes ``benchmarks/results/dt_ensembles.json`` and ``dt_ensembles.png``.
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 from common import RESULTS, machine, write_json
@@ -29,7 +28,7 @@ from rockbounce.runner.pool import run_impacts
 
 CASES = [(0.3, 20.0, 30.0, 20.0), (1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0), (2.0, 18.0, 20.0, 30.0)]
 FACTORS = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0]
-GUARD_OFF = {"max_travel_per_step": math.inf}
+GUARD_OFF = {"max_travel_per_step": None}
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 SHIFT = 1e-6  # degrees
 TARGET = 0.02  # issue 3: how far the default level may be from the converged answer

@@ -28,7 +28,7 @@ from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 CASES = [(0.3, 20.0, 30.0, 20.0), (1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0)]
 FACTORS = [0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 20.0]
 UNGUARDED_FACTORS = FACTORS + [30.0, 40.0]
-SWEEPS = {"guarded": ({}, FACTORS), "unguarded": ({"max_travel_per_step": math.inf}, UNGUARDED_FACTORS)}
+SWEEPS = {"guarded": ({}, FACTORS), "unguarded": ({"max_travel_per_step": None}, UNGUARDED_FACTORS)}
 COEFFICIENTS = ("Rn", "Rt", "RTE", "vt_out_ratio")
 TOP = 1.1  # upper limit of the coefficient axis
 

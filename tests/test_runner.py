@@ -45,7 +45,7 @@ def test_result_schema_is_complete(normal_impact):
 
 @pytest.mark.parametrize("overrides, cause", [
     ({}, "too large: the contact point moves"),  # refused before the first step
-    ({"max_travel_per_step": math.inf}, "kinetic energy grew"),  # refusal off: the integration blows up
+    ({"max_travel_per_step": None}, "kinetic energy grew"),  # refusal off: the integration blows up
 ])
 def test_absurd_time_step_is_reported_unstable(overrides, cause):
     result = simulate(0.3, 8.0, 90.0, 0.0, dt_factor=40.0, fidelity_overrides=overrides, **SMOKE)

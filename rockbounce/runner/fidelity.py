@@ -24,7 +24,7 @@ Settings (lengths relative to the block radius R unless a unit is given):
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
     max_travel_per_step   largest (|v| + |omega| R) dt / element radius; beyond it a run is
-                          refused as unstable, its answer would drift
+                          refused as unstable, its answer would drift (None: never refused)
     stop_on_separation    end the run once the block has separated (else run to max_time)
     contact_force_fraction  a contact pushing with less than this x the peak force
                           has ended (a block rolling off a weightless membrane)

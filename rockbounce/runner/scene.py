@@ -437,8 +437,8 @@ def run(spec):
     dt_estimate = stable_dt_estimate(block, radius, params["block"]["young"], element_radius,
                                      params["pfacet"]["young"])
     if dt_mode == "stable":
-        # A fraction of the critical step, and short enough for the contact point to move at
-        # most contact_travel_per_step element radii a step (contact resolution, ensembles).
+        # A fraction of the critical step; optionally also short enough for the contact point
+        # to move at most contact_travel_per_step element radii a step (a fidelity-ladder lever).
         dt = settings["dt_safety"] * dt_estimate
         if settings["contact_travel_per_step"] is not None:
             dt = min(dt, settings["contact_travel_per_step"] * element_radius / (speed + abs(omega) * radius))
@@ -449,7 +449,7 @@ def run(spec):
     # Contact detection needs the block's contact point to move a fraction of an element
     # radius per step; past that the run may finish but its answer drifts (stability map).
     travel = (speed + abs(omega) * radius) * dt / element_radius
-    if travel > settings["max_travel_per_step"]:
+    if settings["max_travel_per_step"] is not None and travel > settings["max_travel_per_step"]:
         return {"status": "unstable", "dt": dt, "dt_estimate": dt_estimate, "steps": 0,
                 "yade_version": yade.config.version,
                 "message": "time step %.3g s too large: the contact point moves %.2f element radii a step "
