@@ -16,6 +16,8 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SCENE = Path(__file__).resolve().parent.parent / "rockbounce" / "runner" / "scene.py"
+# Issue 3: the default level's Rn, Rt, RTE may differ from the converged answer by at most this.
+COEFFICIENT_TARGET = 0.02
 
 
 def scene_fingerprint() -> str:

@@ -26,7 +26,7 @@ import statistics
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-from common import RESULTS, machine, scene_fingerprint, write_json
+from common import COEFFICIENT_TARGET, RESULTS, machine, scene_fingerprint, write_json
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
@@ -44,7 +44,6 @@ PANEL = [
 COEFFICIENTS = ("Rn", "Rt", "RTE")
 REFERENCE_EXTENT = 3.5
 CONVERGED = 0.005
-TARGET = 0.02  # issue 3: worst |ΔRn|, |ΔRt|, |ΔRTE| of the default level to the reference
 EXTRAPOLATION_STEPS = (100, 300)
 THESIS_EXTENT = 12 / 5.2
 
@@ -206,7 +205,8 @@ def plot_scatter(ax, scatter) -> None:
                                 markerfacecolor=colours[name] if fill else "white", capsize=3,
                                 label=label if label not in ax.get_legend_handles_labels()[1] else None)
         labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
-    ax.axvspan(-TARGET, TARGET, color="grey", alpha=0.15, label=f"target |Δ| ≤ {TARGET:g}")
+    ax.axvspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15,
+               label=f"target |Δ| ≤ {COEFFICIENT_TARGET:g}")
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_yticks(range(len(labels)), labels, fontsize=7)
     ax.invert_yaxis()
@@ -252,7 +252,8 @@ def plot(payload, path) -> None:
             ax.scatter([median_wall], [y], marker="^", s=70,
                        label=f"{level['name']} (extrapolated, error not measured)")
             ax.annotate(level["name"], (median_wall, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
-    ax.axhline(TARGET, color="grey", linestyle="--", linewidth=1, label=f"target |Δ| = {TARGET:g}")
+    ax.axhline(COEFFICIENT_TARGET, color="grey", linestyle="--", linewidth=1,
+               label=f"target |Δ| = {COEFFICIENT_TARGET:g}")
     ax.set_xscale("log")
     ax.set_xlabel("median wall time per impact [s] (log)")
     ax.set_ylabel("worst |ΔRn|, |ΔRt|, |ΔRTE| to the reference over the panel [-]")
