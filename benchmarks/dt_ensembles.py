@@ -1,11 +1,11 @@
-"""Does the default time step move the answer, or only the single run? Ensembles at six dt factors.
+"""Does the default time step move the answer, or only the single run? Ensembles at seven dt factors.
 
 ``stability_map.py`` shows Rn of single runs changing with the dt factor K (e.g. 0.205,
 0.190, 0.166 at K = 0.25, 0.5, 1 for R = 1 m at 25 m/s, normal), but one run is one
 draw: the same impact with its angle shifted by 1e-6 degrees gives another Rn
 (``simulator_scatter.py``). Here each case is run ``--repeats`` times (angle - k x 1e-6
-degrees) at K = 0.25 ... 8 so that a change of the mean with K can be told from the
-scatter: the difference of means to K = 0.25 with its standard error. The runner's
+degrees) at K = 0.125 ... 8 so that a change of the mean with K can be told from the
+scatter: the difference of means to the finest K with its standard error. The runner's
 refusal of a dt at which the contact point travels more than ``max_travel_per_step``
 element radii a step is switched off (it never fires at K <= 1 on these cases), so
 that the factors above 1 show how far the mean answer holds, i.e. the margin of the
@@ -21,17 +21,16 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from common import RESULTS, machine, write_json
+from common import COEFFICIENT_TARGET, RESULTS, machine, write_json
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.runner.pool import run_impacts
 
 CASES = [(0.3, 20.0, 30.0, 20.0), (1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0), (2.0, 18.0, 20.0, 30.0)]
-FACTORS = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0]
+FACTORS = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0]
 GUARD_OFF = {"max_travel_per_step": None}
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 SHIFT = 1e-6  # degrees
-TARGET = 0.02  # issue 3: how far the default level may be from the converged answer
 
 
 def plot(payload, path) -> None:
@@ -54,7 +53,7 @@ def plot(payload, path) -> None:
                 ax.annotate(f"{len(row['statuses']) - row['n_ok']} of {len(row['statuses'])}\nnot ok",
                             (row["dt_factor"], 0.0), textcoords="offset points", xytext=(0, 30), ha="center",
                             fontsize=7, color="tab:orange")
-        ax.axhspan(-TARGET, TARGET, color="grey", alpha=0.15)
+        ax.axhspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15)
         ax.axhline(0.0, color="grey", linewidth=0.8)
         ax.axvline(1.0, color="grey", linestyle=":")
         ax.set_xscale("log")
@@ -64,7 +63,7 @@ def plot(payload, path) -> None:
         ax.set_title("R={0} m, v={1} m/s, {2}°, ω={3} rad/s".format(*case["impact"]), fontsize=9)
     first = np.atleast_1d(axes)[0]
     first.set_ylabel(f"ensemble mean at K minus at K = {FACTORS[0]:g}, ± s.e. [-]")
-    first.legend(fontsize=7, title=f"grey: ±{TARGET:g}", title_fontsize=7)
+    first.legend(fontsize=7, title=f"grey: ±{COEFFICIENT_TARGET:g}", title_fontsize=7)
     fig.suptitle(f"Does dt move the mean answer? {payload['repeats']} impacts per K (angle − k·{SHIFT:g}°), "
                  "contact-travel refusal off", fontsize=10)
     fig.tight_layout()
