@@ -77,11 +77,11 @@ VARIANTS = {
                                               "half_extent_b": REFERENCE_EXTENT}, "full"),
     CANDIDATE: ("lean", {"contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
 }
-VARIANT_CASES = {"lean with dt / 2": tuple(range(len(PANEL))), CANDIDATE: tuple(range(len(PANEL))),
+ALL_CASES = tuple(range(len(PANEL)))
+VARIANT_CASES = {"lean with dt / 2": ALL_CASES, CANDIDATE: ALL_CASES,
                  "lean with dt / 4": CONVERGENCE_CASES,
                  "lean on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
-ENSEMBLE_CASES = tuple(range(len(PANEL)))
 ENSEMBLE_SHIFT = 1e-6  # degrees
 
 
@@ -110,7 +110,8 @@ def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
     """Median wall time, worst single-run and ensemble-mean |difference| to the reference,
     and the median wall-time ratio of the thesis scene to ``level`` over the panel."""
     errors = [c["error_to_reference"] for c in level["cases"] if math.isfinite(c["error_to_reference"])]
-    summary = {"median_wall_time": statistics.median(c["wall_time"] for c in level["cases"]), "worst_error": max(errors, default=math.nan),
+    summary = {"median_wall_time": statistics.median(c["wall_time"] for c in level["cases"]),
+               "worst_error": max(errors, default=math.nan),
                "all_ok": all(c["status"] == "ok" for c in level["cases"])}
     if ensembles:
         worst = max(((abs(d), k, entry, case) for entry, case in zip(ensembles, ensemble_cases)
@@ -122,7 +123,8 @@ def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
         impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
         by_impact = {impact(row): row for row in level["cases"]}
         summary["median_speedup_vs_thesis"] = statistics.median(
-            row["wall_time"] / by_impact[impact(row)]["wall_time"] for row in thesis["cases"] if impact(row) in by_impact)
+            row["wall_time"] / by_impact[impact(row)]["wall_time"]
+            for row in thesis["cases"] if impact(row) in by_impact)
     return summary
 
 
@@ -211,7 +213,8 @@ def plot_scatter(ax, scatter) -> None:
     ax.set_yticks(range(len(labels)), labels, fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel("ensemble mean − reference's, ± one standard error [-]")
-    ax.set_title(f"Ensembles of {scatter[0]['ensemble_size']} impacts (angle − k·{scatter[0]['angle_shift_deg']:g}°)")
+    ax.set_title(f"Ensembles of {scatter[0]['ensemble_size']} impacts "
+                 f"(angle − k·{scatter[0]['angle_shift_deg']:g}°)")
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=7)
 
@@ -366,7 +369,7 @@ def main() -> None:
     def run_with_scatter(case):
         ref, rows = run_all(case)
         spread = None
-        if ref is not None and "lean" in rows and CANDIDATE in rows and PANEL.index(case) in ENSEMBLE_CASES:
+        if ref is not None and "lean" in rows and CANDIDATE in rows:
             spread = scatter(case, ref, rows["lean"], rows[CANDIDATE])
         return ref, rows, spread
 

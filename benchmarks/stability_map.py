@@ -43,8 +43,8 @@ def travel_per_step(impact, dt) -> float:
 def first_failure(runs) -> tuple[float | None, float | None]:
     """(largest ok K below the first failing one, smallest failing K); None where there is none."""
     failing = min((r["dt_factor"] for r in runs if r["status"] != "ok"), default=None)
-    stable = max((r["dt_factor"] for r in runs if r["status"] == "ok" and (failing is None or r["dt_factor"] < failing)),
-                 default=None)
+    stable = max((r["dt_factor"] for r in runs
+                  if r["status"] == "ok" and (failing is None or r["dt_factor"] < failing)), default=None)
     return stable, failing
 
 
