@@ -99,6 +99,21 @@ def test_bad_input_is_refused_before_launch(monkeypatch, field, kwargs):
     assert field in str(error.value)
 
 
+@pytest.mark.parametrize("shift", [1.0, -0.1, float("nan"), "half", True])
+@pytest.mark.parametrize("field", ["grid_shift_t", "grid_shift_b"])
+def test_grid_shift_outside_one_cell_is_refused(field, shift):
+    with pytest.raises(ParameterError) as error:
+        level_settings("lean", **{field: shift})
+    assert error.value.field == field and "[0, 1)" in str(error.value)
+
+
+def test_grid_shift_moves_where_the_block_lands():  # half a cell both ways: a cell centre, not a node
+    on_node = simulate(0.3, 8.0, 90.0, 0.0, **SMOKE)
+    in_cell = simulate(0.3, 8.0, 90.0, 0.0, **SMOKE, fidelity_overrides={"grid_shift_t": 0.5, "grid_shift_b": 0.5})
+    assert on_node.status == in_cell.status == "ok", (on_node.message, in_cell.message)
+    assert on_node.outputs["Rn"] != in_cell.outputs["Rn"]
+
+
 def test_unknown_fidelity_setting_is_refused():
     with pytest.raises(ParameterError, match="dt_safety_typo"):
         level_settings("lean", dt_safety_typo=1)

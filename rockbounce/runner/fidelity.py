@@ -14,6 +14,10 @@ Settings (lengths relative to the block radius R unless a unit is given):
                           (|vt_in| x contact_time_scale x sqrt(R)), 0 to disable
     contact_time_scale    s/m^0.5, expected contact duration ~ scale * sqrt(R)
     support_length        m, length of the vertical supports (thesis: 2 m)
+    grid_shift_t, grid_shift_b  the grid moved along t and across it by these fractions
+                          of a cell, in [0, 1): where in a cell the block lands (0: on a
+                          node line across t, the campaigns' choice; along t the slide
+                          offset already moves it with the impact)
     self_contacts         detect contacts between membrane elements (thesis: yes)
     dt                    "stable" (the smaller of safety x critical estimate and the
                           contact-travel limit) or a fixed value in s
@@ -53,6 +57,8 @@ _COMMON = {
     "contact_travel_per_step": None,  # None, not inf: settings are stored as strict JSON
     "stop_on_separation": True,
     "track_energy": True,
+    "grid_shift_t": 0.0,
+    "grid_shift_b": 0.0,
 }
 
 LEVELS = MappingProxyType({
@@ -110,6 +116,10 @@ def level_settings(name: str, **overrides) -> dict:
     if unknown:
         raise ParameterError(unknown[0], overrides[unknown[0]], f"one of the fidelity settings {sorted(settings)}")
     settings.update(overrides)
+    for key in ("grid_shift_t", "grid_shift_b"):
+        shift = settings[key]
+        if isinstance(shift, bool) or not isinstance(shift, (int, float)) or not 0.0 <= shift < 1.0:
+            raise ParameterError(key, shift, "a fraction of a cell in [0, 1)")
     return settings
 
 

@@ -129,6 +129,9 @@ class Membrane:
         self.cells_z = 2 * max(1, int(math.ceil(fidelity["half_extent_b"] * radius / spacing)))
         self.spacing = spacing
         self.offset_t = fidelity.get("offset_t", 0.0) * radius  # membrane centre shifted along +t
+        # Where the block lands within a cell: the grid shifted by these fractions of a cell.
+        self.grid_shift_t = fidelity["grid_shift_t"]
+        self.grid_shift_b = fidelity["grid_shift_b"]
         self.materials = materials
         self.node_ids = []
         self.support_ids = []
@@ -145,8 +148,8 @@ class Membrane:
 
     def _position(self, i, j, centre=False):
         shift = 0.5 if centre else 0.0
-        x = (i + shift - self.cells_x / 2) * self.spacing + self.offset_t
-        z = (j + shift - self.cells_z / 2) * self.spacing
+        x = (i + shift - self.cells_x / 2 + self.grid_shift_t) * self.spacing + self.offset_t
+        z = (j + shift - self.cells_z / 2 + self.grid_shift_b) * self.spacing
         return x, z
 
     def _node(self, x, z, edge):
