@@ -30,13 +30,16 @@ def record_of(result) -> dict:
     return record
 
 
-def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float, space: dict) -> dict:
-    """The fixed settings recorded with a campaign (all runs share them)."""
+def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float, space: dict,
+                      overrides: dict | None = None) -> dict:
+    """The fixed settings recorded with a campaign (all runs share them); ``overrides``
+    change settings of the fidelity level (``simulate``'s ``fidelity_overrides``)."""
     if support not in SUPPORT_LAWS:
         raise ParameterError("support", support, f"one of {list(SUPPORT_LAWS)}")
     return {
         "fidelity": fidelity,
-        "fidelity_settings": level_settings(fidelity),
+        "fidelity_settings": level_settings(fidelity, **(overrides or {})),
+        "fidelity_overrides": dict(overrides or {}),
         "support": support,
         "pfacets": bool(pfacets),
         "density": float(density),
@@ -125,7 +128,8 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         design = latin_hypercube(n, space, seed)
         store = Store.create(path, design, settings=settings, seed=seed, space=space)
     options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],
-                   fidelity=settings["fidelity"], timeout=timeout)
+                   fidelity=settings["fidelity"], fidelity_overrides=settings.get("fidelity_overrides") or None,
+                   timeout=timeout)
     with store.writer():
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]

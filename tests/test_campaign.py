@@ -1,5 +1,6 @@
 """Campaigns end to end: real smoke-fidelity YADE runs, a real HDF5 store, a real Dask cluster."""
 
+import json
 import os
 import signal
 import socket
@@ -47,6 +48,18 @@ def test_local_campaign_runs_every_point_once(tmp_path):
     run_campaign(store, **QUICK)
     assert finished_runs(store) == done
     assert os.path.getmtime(store) == before
+
+
+def test_a_campaign_runs_with_its_recorded_fidelity_overrides(tmp_path):
+    store = tmp_path / "shifted.h5"
+    space = narrow_space(None, QUICK["ranges"])
+    overrides = {"grid_shift_t": 0.25, "grid_shift_b": 0.5}
+    Store.create(store, latin_hypercube(2, space, 3), seed=3, space=space,
+                 settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space, overrides))
+    run_campaign(store, progress=False, timeout=300, workers=2)
+    with xr.open_dataset(store, engine="h5netcdf") as ds:
+        used = [json.loads(text)["settings"] for text in ds["fidelity"].values.astype(str)]
+    assert [(s["grid_shift_t"], s["grid_shift_b"]) for s in used] == [(0.25, 0.5)] * 2
 
 
 def _free_port():
