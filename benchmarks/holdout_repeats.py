@@ -1,10 +1,20 @@
 """The held-out impacts run again: how much of the surrogate's held-out error is the simulator's.
 
 A single DEM impact on the PFacet membrane is one draw: the same impact with its
-angle shifted by 1e-6 degrees gives another Rn (``simulator_scatter.py``). Every
-held-out impact of the shipped campaign is run ``--repeats`` more times with the
-angle shifted by k x 1e-6 degrees (away from the domain's bound), into a resumable
-campaign store. From the original run and its repeats this script measures
+angle shifted by 1e-6 degrees gives another Rn (``simulator_scatter.py``), and so
+does the same impact landing elsewhere in a membrane cell (R / 5.2 wide: where it
+lands is a discretisation choice, not an input). Every held-out impact of the
+shipped campaign is run ``--repeats`` more times, perturbed one of two ways
+(``--perturb``), into resumable campaign stores:
+
+* ``angle``: the angle shifted by k x 1e-6 degrees (away from the domain's bound);
+  the grid stays where it was, so this samples the contact sequence's chaos only;
+* ``grid``: the membrane grid shifted by a fraction of a cell along t and across it
+  (``grid_shift_t``, ``grid_shift_b``; repeat k takes the k-th point of a seeded
+  2-D Latin hypercube in [0, 1)^2, one store per shift); this samples where in a
+  cell the block lands, and the chaos with it.
+
+From the original run and its repeats this script measures
 
 * the simulator's scatter at each held-out point (std over the runs) and pooled
   (``pooled_std`` = sqrt(mean std^2)): the error floor it sets, since a predictor that
@@ -15,8 +25,11 @@ campaign store. From the original run and its repeats this script measures
   the runs at each point (the simulator's response with its scatter averaged
   out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m).
 
-Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--store data/campaign_holdout_repeats.h5]``
-(resumes an interrupted store). Writes ``benchmarks/results/holdout_repeats.json`` and a PNG.
+Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid]`` (resumes
+interrupted stores: ``data/campaign_holdout_repeats.h5`` for ``angle``,
+``data/campaign_holdout_grid_<k>.h5`` for ``grid``). Writes
+``benchmarks/results/holdout_repeats.json`` (``angle``) or ``holdout_grid_repeats.json``
+(``grid``) and a PNG of the same name.
 """
 
 from __future__ import annotations
@@ -25,11 +38,13 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import qmc
 from common import RESULTS, machine, write_json
 
 from rockbounce.api.query import resolve_model
-from rockbounce.campaign import run_campaign
+from rockbounce.campaign import campaign_settings, run_campaign
 from rockbounce.dataset import Store
+from rockbounce.sampler import space_from_dict
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
 from rockbounce.surrogate.training import read_campaign
@@ -37,6 +52,7 @@ from rockbounce.surrogate.validation import COVERAGE_Z
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SHIFT = 1e-6  # degrees
+GRID_SEED = 2026
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 
 
@@ -53,26 +69,52 @@ def repeat_design(design: np.ndarray, repeats: int) -> np.ndarray:
     return np.concatenate(copies)
 
 
-def run_repeats(holdout_path: Path, store_path: Path, repeats: int, workers: int) -> None:
-    """Create (or resume) the store of the repeats and run what is pending."""
+def grid_shifts(repeats: int) -> np.ndarray:
+    """(repeats, 2) grid shifts (along t, across) in [0, 1): a seeded 2-D Latin hypercube."""
+    return qmc.LatinHypercube(d=2, seed=GRID_SEED).random(repeats)
+
+
+def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) -> list[Path]:
+    """Create (or resume) the stores of the repeats, run what is pending, return their paths."""
     holdout = Store.open(holdout_path)
-    if not store_path.exists():
-        Store.create(store_path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
-    run_campaign(store_path, workers=workers)
+    if perturb == "angle":
+        path = DATA / "campaign_holdout_repeats.h5"
+        if not path.exists():
+            Store.create(path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
+        paths = [path]
+    else:
+        settings = holdout.settings
+        space = space_from_dict(settings["space"])
+        paths = []
+        for k, (along, across) in enumerate(grid_shifts(repeats), start=1):
+            path = DATA / f"campaign_holdout_grid_{k}.h5"
+            if not path.exists():
+                overrides = {"grid_shift_t": float(along), "grid_shift_b": float(across)}
+                Store.create(path, holdout.design, seed=None, space=space, settings=campaign_settings(
+                    settings["fidelity"], settings["support"], settings["pfacets"], settings["density"], space,
+                    overrides))
+            paths.append(path)
+    for path in paths:
+        run_campaign(path, workers=workers)
+    return paths
 
 
-def runs_per_point(holdout_path: Path, store_path: Path, repeats: int) -> tuple[np.ndarray, dict]:
+def runs_per_point(holdout_path: Path, store_paths: list[Path]) -> tuple[np.ndarray, dict]:
     """Held-out inputs (N, 4) and, per output, (N, 1 + repeats) values: column 0 the shipped
-    held-out run, column k its k-th repeat; NaN where a run is not ok."""
-    original, again = Store.open(holdout_path).dataset(), Store.open(store_path).dataset()
+    held-out run, then the repeats (a store of k x N runs holds k repeats, repeat-major);
+    NaN where a run is not ok."""
+    original = Store.open(holdout_path).dataset()
+    stores = [Store.open(path).dataset() for path in store_paths]
     n = original.sizes["run"]
-    if again.sizes["run"] != n * repeats:
-        raise ValueError(f"{store_path} has {again.sizes['run']} runs, expected {n} x {repeats}")
+    for path, ds in zip(store_paths, stores):
+        if ds.sizes["run"] % n:
+            raise ValueError(f"{path} has {ds.sizes['run']} runs, not a multiple of the {n} held-out runs")
     X = np.column_stack([original[name].values for name in INPUT_NAMES])
     values = {}
     for name in OUTPUTS:
-        columns = [np.where(ds["status"].values.astype(str) == "ok", ds[name].values, np.nan) for ds in (original, again)]
-        values[name] = np.column_stack([columns[0], columns[1].reshape(repeats, n).T])
+        columns = [np.where(ds["status"].values.astype(str) == "ok", ds[name].values, np.nan)
+                   for ds in [original] + stores]
+        values[name] = np.column_stack([columns[0]] + [c.reshape(-1, n).T for c in columns[1:]])
     return X, values
 
 
@@ -125,7 +167,7 @@ def analyse(X: np.ndarray, values: dict, train_path: Path) -> dict:
     return result
 
 
-def plot(X: np.ndarray, result: dict, path: Path) -> None:
+def plot(X: np.ndarray, result: dict, title: str, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -141,7 +183,7 @@ def plot(X: np.ndarray, result: dict, path: Path) -> None:
         ax.set_title(name)
     axes[0].set_ylabel("per held-out impact")
     axes[0].legend(fontsize=8)
-    fig.suptitle("Held-out impacts run 5 times (angle + k x 1e-6 deg): scatter and surrogate error")
+    fig.suptitle(f"Held-out impacts run again ({title}): scatter and surrogate error")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     print(f"wrote {path}")
@@ -151,21 +193,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--holdout", type=Path, default=DATA / "campaign_holdout.h5")
     parser.add_argument("--train", type=Path, default=DATA / "campaign_train.h5")
-    parser.add_argument("--store", type=Path, default=DATA / "campaign_holdout_repeats.h5")
+    parser.add_argument("--perturb", choices=("angle", "grid"), default="angle")
     parser.add_argument("--repeats", type=int, default=4, help="extra runs per held-out impact")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    run_repeats(args.holdout, args.store, args.repeats, args.workers)
-    X, values = runs_per_point(args.holdout, args.store, args.repeats)
+    paths = run_repeats(args.holdout, args.perturb, args.repeats, args.workers)
+    X, values = runs_per_point(args.holdout, paths)
     result = analyse(X, values, args.train)
     summary = {name: {"scatter": round(result["scatter"][name]["pooled_std"], 4),
                       "rmse_vs_means": round(result["point_means"]["surrogate"][name]["rmse"], 4),
                       "1nn_ratio_vs_means": round(result["point_means"]["rmse_ratio_nearest_to_surrogate"][name], 2)}
                for name in OUTPUTS}
     print(summary)
-    write_json("holdout_repeats.json", {"machine": machine(), "angle_shift_deg": SHIFT, "repeats": args.repeats,
-                                        "store": args.store.name, "n_points": len(X), **result})
-    plot(X, result, RESULTS / "holdout_repeats.png")
+    if args.perturb == "angle":
+        name, title = "holdout_repeats", f"angle + k x {SHIFT:g} deg"
+        perturbation = {"angle_shift_deg": SHIFT}
+    else:
+        name, title = "holdout_grid_repeats", "grid shifted within a cell"
+        perturbation = {"grid_shifts": grid_shifts(args.repeats).tolist(), "grid_seed": GRID_SEED}
+    write_json(f"{name}.json", {"machine": machine(), "perturbation": args.perturb, **perturbation,
+                                "repeats": args.repeats, "stores": [path.name for path in paths],
+                                "n_points": len(X), **result})
+    plot(X, result, title, RESULTS / f"{name}.png")
 
 
 if __name__ == "__main__":
