@@ -76,8 +76,9 @@ def test_predict_gives_mean_and_std_for_learnt_and_derived_outputs(model, data):
     np.testing.assert_array_equal(mean_only["Rn"], prediction["Rn"][0])
 
 
-def test_fast_path_matches_exact_gp(model):
-    x = sample_inputs(50, np.random.default_rng(7))
+@pytest.mark.parametrize("queries", [1, 50])  # one query takes BLAS dtrmv, a batch dtrmm
+def test_fast_path_matches_exact_gp(model, queries):
+    x = sample_inputs(queries, np.random.default_rng(7))
     latent = model.predict_latent(x)
     for name, process in model.processes.items():
         transform = model.transforms[name]

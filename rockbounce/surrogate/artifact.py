@@ -33,6 +33,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import scipy.linalg
 import xarray as xr
+from scipy.linalg.blas import dtrmm, dtrmv
 
 import rockbounce
 
@@ -56,7 +57,7 @@ class _Stack:
     query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
     rows: tuple[np.ndarray, ...]  # kernels.fast_path_rows of the training points, each (p, 6, n)
     weights: np.ndarray  # (p, n, 1): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
-    whitening: np.ndarray  # (p, n, n): amplitude^2 * L^-T
+    whitening: tuple[np.ndarray, ...]  # per output (n_k, n_k), Fortran order: amplitude^2 * L^-T (upper triangular)
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
@@ -199,7 +200,7 @@ class Surrogate:
         scales = np.empty((len(names), 1, dims))  # kernel units per [0, 1] input
         rows = []
         weights = np.zeros((len(names), n_max, 1))
-        whitening = np.zeros((len(names), n_max, n_max))
+        whitening = []
         prior_variance = np.empty((len(names), 1))
         physical_variance = np.empty((len(names), 1))
         for i, name in enumerate(names):
@@ -210,11 +211,11 @@ class Surrogate:
             rows.append(fast_path_rows((points - 0.5) * scales[i, 0], self.kernel))
             weights[i, :n, 0] = self.transforms[name].scale * h.amplitude**2 * process.alpha
             inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
-            whitening[i, :n, :n] = h.amplitude**2 * inverse_factor.T
+            whitening.append(np.asfortranarray(h.amplitude**2 * inverse_factor.T))
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
         stack = _Stack(self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales,
-                       tuple(np.stack(part) for part in zip(*rows)), weights, whitening, prior_variance,
+                       tuple(np.stack(part) for part in zip(*rows)), weights, tuple(whitening), prior_variance,
                        physical_variance, TransformStack([self.transforms[name] for name in names]))
         self._stacks[names] = stack
         return stack
@@ -224,9 +225,10 @@ class Surrogate:
         """Unbounded-scale mean, std and the physical median, each (len(names), n), at physical ``x``
         (std and median None unless ``with_std``).
 
-        The std comes from ``v = k* L^-T`` (a matmul with the precomputed inverse
-        Cholesky factor): variance = amplitude^2 + noise^2 - |v|^2, plus the physical
-        noise variance at the predicted median.
+        The std comes from ``v = k* L^-T`` (a triangular matmul with the precomputed
+        inverse Cholesky factor, BLAS ``dtrmm``/``dtrmv``: half the work of a dense one):
+        variance = amplitude^2 + noise^2 - |v|^2, plus the physical noise variance at
+        the predicted median.
         """
         stack = self._stack(names)
         chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
@@ -256,8 +258,16 @@ class Surrogate:
         u_mean = np.matmul(correlation, stack.weights)[..., 0] + stack.transforms.loc
         if not with_std:
             return u_mean, None
-        v = np.matmul(correlation, stack.whitening)
-        return u_mean, stack.prior_variance - np.einsum("pij,pij->pi", v, v)
+        variance = np.empty((outputs, len(x)))
+        for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular
+            cross = correlation[k, :, :len(whitening)]
+            if len(x) == 1:  # BLAS level 2: dtrmm is slow on a single column
+                v = dtrmv(whitening, cross[0], trans=1)
+                variance[k, 0] = stack.prior_variance[k, 0] - v @ v
+            else:
+                v = dtrmm(1.0, whitening, cross.T, trans_a=1)
+                variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
+        return u_mean, variance
 
     # -- persistence ----------------------------------------------------------------
 
