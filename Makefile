@@ -14,9 +14,13 @@ setup: $(STAMP)
 	@command -v yade >/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y yade; }
 	@yade --version >/dev/null
 
-$(STAMP): pyproject.toml
+# The package compiles one C extension (the surrogate's kernels): a C compiler and Python's headers.
+$(STAMP): pyproject.toml setup.py rockbounce/surrogate/_kernels.c
 	@python3 -m venv --help >/dev/null 2>&1 && python3 -c "import ensurepip" 2>/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y python3-venv; }
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
+	@command -v gcc >/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y gcc libc6-dev; }
+	@$(PY) -c "import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))" \
+		|| { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y python3-dev; }
 	$(PIP) install --quiet --upgrade pip
 	$(PIP) install --quiet -e '.[test]'
 	@touch $(STAMP)

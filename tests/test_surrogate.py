@@ -17,6 +17,7 @@ from rockbounce.surrogate import (
     metrics,
     validate,
 )
+from rockbounce.surrogate import _kernels
 from rockbounce.surrogate.artifact import domain_bounds
 from rockbounce.surrogate.kernels import KERNELS, kernel_matrix
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
@@ -76,8 +77,16 @@ def test_predict_gives_mean_and_std_for_learnt_and_derived_outputs(model, data):
     np.testing.assert_array_equal(mean_only["Rn"], prediction["Rn"][0])
 
 
+@pytest.fixture(scope="module")
+def se_model(data):
+    X, Y = data
+    return fit(X, {name: Y[name] for name in ("Rn", "omega_out")}, kernel="se", restarts=1, seed=0)
+
+
+@pytest.mark.parametrize("kernel", ["matern52", "se"])
 @pytest.mark.parametrize("queries", [1, 50])  # one query takes BLAS dtrmv, a batch dtrmm
-def test_fast_path_matches_exact_gp(model, queries):
+def test_fast_path_matches_exact_gp(model, se_model, kernel, queries):
+    model = model if kernel == "matern52" else se_model
     x = sample_inputs(queries, np.random.default_rng(7))
     latent = model.predict_latent(x)
     for name, process in model.processes.items():
@@ -347,3 +356,15 @@ def test_no_queries_give_empty_answers(model):
     assert model.predict_mean(np.empty((0, 4)))["Rn"].shape == (0,)
     mean, std = model.predict(np.empty((0, 4)), ["Rn", "Rt"])["Rt"]
     assert mean.shape == std.shape == (0,)
+
+
+def test_compiled_kernels_refuse_mismatched_buffers():
+    queries, train = np.zeros((1, 3, 4)), np.zeros((1, 4, 5))
+    with pytest.raises(ValueError, match="buffer sizes"):
+        _kernels.correlations(0, queries, train, np.empty((1, 3, 4)), 1, 3, 5)
+    with pytest.raises(ValueError, match="buffer sizes"):
+        _kernels.means(0, queries, train, np.zeros((1, 4)), np.empty((1, 3)), 1, 3, 5)
+    with pytest.raises(ValueError, match="kind=7"):
+        _kernels.correlations(7, queries, train, np.empty((1, 3, 5)), 1, 3, 5)
+    with pytest.raises(ValueError, match="contiguous"):  # a transposed view: refused, not misread
+        _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5)

@@ -39,14 +39,14 @@ import rockbounce
 
 from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
 from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
-from .kernels import DISTANCE_FACTOR, augment_queries, check_kernel, fast_correlation, fast_path_rows
+from .kernels import DISTANCE_FACTOR, check_kernel, fast_correlations, fast_means
 from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
 FILE_FORMAT_VERSION = 3  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
-_CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) work arrays: they stay in L2
+_CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) correlations: they stay in L2
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,8 @@ class _Stack:
 
     query_scale: np.ndarray  # (p, 1, 4): kernel units per physical input unit
     query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
-    rows: tuple[np.ndarray, ...]  # kernels.fast_path_rows of the training points, each (p, 6, n)
-    weights: np.ndarray  # (p, n, 1): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
+    train: np.ndarray  # (p, 4, n): the training points in kernel units, centred on the box, one row per input
+    weights: np.ndarray  # (p, n): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
     whitening: tuple[np.ndarray, ...]  # per output (n_k, n_k), Fortran order: amplitude^2 * L^-T (upper triangular)
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
@@ -188,18 +188,18 @@ class Surrogate:
     def _stack(self, names: tuple[str, ...]) -> _Stack:
         """Padded arrays for learnt outputs ``names``, built once per tuple of names.
 
-        All outputs share one batched kernel evaluation: each output's training
-        inputs, centred on the [0, 1] box and scaled to kernel units, are augmented
-        (``kernels.fast_path_rows``) so that matmuls give the squared distances.
-        Padding rows repeat a training point with zero weight.
+        All outputs share one batched, compiled kernel evaluation
+        (``kernels.fast_means``, ``fast_correlations``) on each output's training
+        inputs, centred on the [0, 1] box and scaled to kernel units.  Padding rows
+        repeat a training point with zero weight.
         """
         if names in self._stacks:
             return self._stacks[names]
         n_max = max(len(self.processes[name].x) for name in names)
         dims = len(INPUT_NAMES)
         scales = np.empty((len(names), 1, dims))  # kernel units per [0, 1] input
-        rows = []
-        weights = np.zeros((len(names), n_max, 1))
+        train = np.empty((len(names), dims, n_max))
+        weights = np.zeros((len(names), n_max))
         whitening = []
         prior_variance = np.empty((len(names), 1))
         physical_variance = np.empty((len(names), 1))
@@ -208,14 +208,14 @@ class Surrogate:
             h, n = process.hyperparameters, len(process.x)
             scales[i, 0] = DISTANCE_FACTOR[self.kernel] / h.lengthscales
             points = np.concatenate([process.x, np.repeat(process.x[:1], n_max - n, axis=0)])
-            rows.append(fast_path_rows((points - 0.5) * scales[i, 0], self.kernel))
-            weights[i, :n, 0] = self.transforms[name].scale * h.amplitude**2 * process.alpha
+            train[i] = ((points - 0.5) * scales[i, 0]).T
+            weights[i, :n] = self.transforms[name].scale * h.amplitude**2 * process.alpha
             inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
             whitening.append(np.asfortranarray(h.amplitude**2 * inverse_factor.T))
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
         stack = _Stack(self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales,
-                       tuple(np.stack(part) for part in zip(*rows)), weights, tuple(whitening), prior_variance,
+                       train, weights, tuple(whitening), prior_variance,
                        physical_variance, TransformStack([self.transforms[name] for name in names]))
         self._stacks[names] = stack
         return stack
@@ -231,43 +231,32 @@ class Surrogate:
         the predicted median.
         """
         stack = self._stack(names)
-        chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
-        parts = [self._latent_chunk(stack, x[start:start + chunk], with_std)
-                 for start in range(0, max(len(x), 1), chunk)]
-        if len(parts) == 1:  # a single query or a small batch: nothing to join
-            u_mean, variance = parts[0]
-        else:
-            u_mean = np.concatenate([part[0] for part in parts], axis=1)
-            variance = np.concatenate([part[1] for part in parts], axis=1) if with_std else None
+        queries = x[None] * stack.query_scale - stack.query_offset  # (p, m, 4) in kernel units
+        u_mean = fast_means(self.kernel, queries, stack.train, stack.weights) + stack.transforms.loc
         if not with_std:
             return u_mean, None, None
+        chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
+        variance = np.concatenate([self._latent_variance(stack, queries[:, start:start + chunk])
+                                   for start in range(0, max(len(x), 1), chunk)], axis=1)
         median, gradient = stack.transforms.median_and_noise_gradient(u_mean)
         np.maximum(variance, 0.0, out=variance)
         variance += stack.physical_variance * np.square(gradient)
         return u_mean, stack.transforms.scale * np.sqrt(variance, out=variance), median
 
-    @staticmethod
-    def _latent_chunk(stack: _Stack, x: np.ndarray, with_std: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """Unbounded-scale mean and (``with_std``) standardised-scale variance without the physical
-        noise, (p, m), of one chunk of queries ``x`` (m, 4)."""
-        outputs, n_train = stack.weights.shape[:2]
-        query = augment_queries(x[None] * stack.query_scale - stack.query_offset,
-                                np.empty((outputs, len(x), len(INPUT_NAMES) + 2)))
-        correlation = fast_correlation(query, stack.rows, np.empty((outputs, len(x), n_train)),
-                                       np.empty((outputs, len(x), n_train)))
-        u_mean = np.matmul(correlation, stack.weights)[..., 0] + stack.transforms.loc
-        if not with_std:
-            return u_mean, None
-        variance = np.empty((outputs, len(x)))
+    def _latent_variance(self, stack: _Stack, queries: np.ndarray) -> np.ndarray:
+        """Standardised-scale variance without the physical noise, (p, m), of one chunk of
+        queries (p, m, 4) in kernel units."""
+        correlation = fast_correlations(self.kernel, queries, stack.train)
+        variance = np.empty(queries.shape[:2])
         for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular
             cross = correlation[k, :, :len(whitening)]
-            if len(x) == 1:  # BLAS level 2: dtrmm is slow on a single column
+            if len(cross) == 1:  # BLAS level 2: dtrmm is slow on a single column
                 v = dtrmv(whitening, cross[0], trans=1)
                 variance[k, 0] = stack.prior_variance[k, 0] - v @ v
             else:
                 v = dtrmm(1.0, whitening, cross.T, trans_a=1)
                 variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
-        return u_mean, variance
+        return variance
 
     # -- persistence ----------------------------------------------------------------
 

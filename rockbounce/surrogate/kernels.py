@@ -9,7 +9,8 @@ predictions in 4-D).
 
 To share one code path between training and the fast prediction path, the
 inputs are multiplied by ``DISTANCE_FACTOR[kernel] / lengthscale`` so that the
-correlation is a function of the squared distance ``q`` in those units alone:
+correlation is a function of the squared distance ``q`` in those units alone
+(``_kernels.c`` evaluates the same formulas in one compiled pass for prediction):
 
 * ``"matern52"``: ``(1 + s + s**2 / 3) * exp(-s)`` with ``s = sqrt(q)`` (factor sqrt 5),
 * ``"se"`` (squared exponential): ``exp(-q)`` (factor sqrt 1/2).
@@ -20,6 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from . import _kernels
 
 KERNELS: tuple[str, ...] = ("matern52", "se")
 DISTANCE_FACTOR: dict[str, float] = {"matern52": math.sqrt(5.0), "se": math.sqrt(0.5)}
@@ -57,52 +60,25 @@ def kernel_matrix(x1, x2, amplitude, lengthscales, kernel: str, xp=np):
     return amplitude**2 * correlation(squared_distance, kernel, xp)
 
 
-# Relative excess added to |a|^2 + |b|^2 on the fast path: it exceeds the rounding error of
-# the 6-term dot product (<= 6 eps (|a|^2 + |b|^2 + 2 |a||b|) <= 2.7e-15 (|a|^2 + |b|^2)), so the
-# squared distance never comes out negative, and changes a correlation by < 1e-13 (|a|^2 + |b|^2) / 6.
-ROUNDING_GUARD = 1e-13
+KERNEL_CODES: dict[str, int] = {"matern52": 0, "se": 1}  # the kinds of ``_kernels.c``
 
 
-def fast_path_rows(b: np.ndarray, kernel: str) -> tuple[np.ndarray, ...]:
-    """Training-side rows of the fast path, for points ``b`` (n, d) in kernel units.
-
-    With a query ``a`` augmented as ``[-2a, |a|^2, 1]`` (``augment_queries``), a matmul with
-    each returned (d + 2, n) array gives, for every training point:
-
-    * the squared distance ``q = (1 + ROUNDING_GUARD)(|a|^2 + |b|^2) - 2 a.b >= 0``,
-      negated for ``"se"`` (its correlation is ``exp(-q)``);
-    * for ``"matern52"`` also ``q / 3 + 1``, the polynomial part of ``(1 + s + q / 3) exp(-s)``.
-    """
-    squared_norm = np.einsum("ij,ij->i", b, b)
-    distance = np.vstack([b.T, np.full(len(b), 1.0 + ROUNDING_GUARD), (1.0 + ROUNDING_GUARD) * squared_norm])
-    if kernel == "se":
-        return (-distance,)
-    polynomial = np.vstack([b.T / 3.0, np.full(len(b), 1.0 / 3.0), squared_norm / 3.0 + 1.0])
-    return distance, polynomial
-
-
-def augment_queries(a: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Write ``[-2a, |a|^2, 1]`` for queries ``a`` (..., d) in kernel units into ``out`` (..., d + 2)."""
-    d = a.shape[-1]
-    np.multiply(a, -2.0, out=out[..., :d])
-    np.einsum("...j,...j->...", a, a, out=out[..., d])
-    out[..., d + 1] = 1.0
+def fast_correlations(kernel: str, queries: np.ndarray, train: np.ndarray) -> np.ndarray:
+    """Correlations (p, m, n) between queries (p, m, 4) and training points given as (p, 4, n),
+    both in kernel units (the compiled, fused pass of ``_kernels.c``)."""
+    queries, train = np.ascontiguousarray(queries, dtype=np.float64), np.ascontiguousarray(train, dtype=np.float64)
+    (p, m, _), n = queries.shape, train.shape[2]
+    out = np.empty((p, m, n))
+    _kernels.correlations(KERNEL_CODES[kernel], queries, train, out, p, m, n)
     return out
 
 
-def fast_correlation(queries: np.ndarray, rows: tuple[np.ndarray, ...], first: np.ndarray,
-                     second: np.ndarray) -> np.ndarray:
-    """Correlations between augmented ``queries`` (p, m, d + 2) and the training points of
-    ``rows`` (``fast_path_rows``, each stacked to (p, d + 2, n)), written into and returned as
-    ``second`` (p, m, n); ``first`` is scratch of the same shape.  Matern: seven passes over the
-    (m, n) arrays, two of them matmuls; squared exponential: a matmul and an exp.
-    """
-    if len(rows) == 1:
-        return np.exp(np.matmul(queries, rows[0], out=second), out=second)
-    distance, polynomial = rows
-    s = np.sqrt(np.matmul(queries, distance, out=first), out=first)
-    correlation = np.matmul(queries, polynomial, out=second)
-    correlation += s  # 1 + s + q / 3
-    np.negative(s, out=s)
-    correlation *= np.exp(s, out=s)
-    return correlation
+def fast_means(kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``sum_j weights[k, j] * correlation`` (p, m) for queries (p, m, 4), training points
+    (p, 4, n) in kernel units and weights (p, n): no (m, n) array is formed."""
+    queries, train = np.ascontiguousarray(queries, dtype=np.float64), np.ascontiguousarray(train, dtype=np.float64)
+    weights = np.ascontiguousarray(weights, dtype=np.float64)
+    p, m, _ = queries.shape
+    out = np.empty((p, m))
+    _kernels.means(KERNEL_CODES[kernel], queries, train, weights, out, p, m, train.shape[2])
+    return out
