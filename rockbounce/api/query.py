@@ -154,6 +154,12 @@ def _array_inputs(radius, velocity, angle, omega, strict: bool) -> tuple[np.ndar
     return X, broadcast[0].shape, np.logical_and.reduce([inside[name] for name in INPUT_NAMES])
 
 
+@functools.lru_cache(maxsize=32)
+def _available_outputs(surrogate_outputs: tuple[str, ...]) -> tuple[str, ...]:
+    """The names of ``PREDICTED_OUTPUTS`` a surrogate with these outputs provides, in that order."""
+    return tuple(name for name in PREDICTED_OUTPUTS if name in surrogate_outputs)
+
+
 def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None) -> Prediction:
     """Predicted rebound of a block from its impact parameters.
 
@@ -175,7 +181,7 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     else:
         X, shape, in_domain = np.array([scalar]), (), np.bool_(inside)
     surrogate = resolve_model(model)
-    available = tuple(name for name in PREDICTED_OUTPUTS if name in surrogate.outputs)
+    available = _available_outputs(surrogate.outputs)
     if outputs is None:
         names = available
     else:
@@ -189,7 +195,8 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         mean, std = answers[name]
         if name == "Rt":
             normal_incidence = np.cos(np.radians(X[:, INPUT_NAMES.index("angle")])) < RT_MIN_COS
-            mean, std = np.where(normal_incidence, np.nan, mean), np.where(normal_incidence, np.nan, std)
+            if normal_incidence.any():
+                mean, std = np.where(normal_incidence, np.nan, mean), np.where(normal_incidence, np.nan, std)
         fields[name] = mean.reshape(shape)
         fields[f"{name}_std"] = std.reshape(shape)
     fields["in_domain"] = in_domain

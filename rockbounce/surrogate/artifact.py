@@ -236,8 +236,9 @@ class Surrogate:
         if not with_std:
             return u_mean, None, None
         chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
-        variance = np.concatenate([self._latent_variance(stack, queries[:, start:start + chunk])
-                                   for start in range(0, max(len(x), 1), chunk)], axis=1)
+        variance = (self._latent_variance(stack, queries) if len(x) <= chunk else
+                    np.concatenate([self._latent_variance(stack, queries[:, start:start + chunk])
+                                    for start in range(0, len(x), chunk)], axis=1))
         median, gradient = stack.transforms.median_and_noise_gradient(u_mean)
         np.maximum(variance, 0.0, out=variance)
         variance += stack.physical_variance * np.square(gradient)

@@ -159,7 +159,10 @@ class TransformStack:
     def half_width(self, u_mean: np.ndarray, u_std: np.ndarray) -> np.ndarray:
         """Physical 68.3 % half-width of the latent ``N(u_mean, u_std)``: transformed-sample
         quantiles, ``(g^-1(u + sigma) - g^-1(u - sigma)) / 2`` (exactly ``u_std`` for ``identity``)."""
-        lower, upper = self.from_unbounded(np.stack([u_mean - u_std, u_mean + u_std]))
+        bounds = np.empty((2,) + np.shape(u_mean))
+        np.subtract(u_mean, u_std, out=bounds[0])
+        np.add(u_mean, u_std, out=bounds[1])
+        lower, upper = self.from_unbounded(bounds)
         half_width = 0.5 * (upper - lower)
         if self._identity.size:
             half_width[self._identity] = u_std[self._identity]
