@@ -18,6 +18,15 @@ RESULTS = Path(__file__).resolve().parent / "results"
 SCENE = Path(__file__).resolve().parent.parent / "rockbounce" / "runner" / "scene.py"
 # Issue 3: the default level's Rn, Rt, RTE may differ from the converged answer by at most this.
 COEFFICIENT_TARGET = 0.02
+GRID_SEED = 2026
+
+
+def grid_shifts(count: int) -> np.ndarray:
+    """(count, 2) membrane grid shifts (``grid_shift_t``, ``grid_shift_b``) in [0, 1): a seeded
+    2-D Latin hypercube, so that repeats land all over a cell."""
+    from scipy.stats import qmc
+
+    return qmc.LatinHypercube(d=2, seed=GRID_SEED).random(count)
 
 
 def scene_fingerprint() -> str:

@@ -8,9 +8,12 @@ until Rn, Rt and RTE move by < 0.005. Variants too slow to run to the end (dt =
 needs (``extrapolated: true``): those have no coefficients.
 
 On every panel case, lean and the reference are also run as ensembles of
-ENSEMBLE_SIZE impacts with the angle lowered by k x 1e-6 degrees: the DEM outcome is
-chaotic at the 0.01 level, so the difference of the ensemble means, with its
-standard error, says whether lean moved the answer or only drew another sample.
+ENSEMBLE_SIZE impacts, perturbed two ways: the angle lowered by k x 1e-6 degrees
+(the DEM outcome is chaotic at the 0.01 level), and the membrane grid shifted
+within a cell (``grid_shift_t``, ``grid_shift_b`` from ``common.grid_shifts``: where
+the block lands in a cell, which the angle shifts never move). The difference of
+the ensemble means, with its standard error, says whether lean moved the answer or
+only drew another sample.
 
 Run: ``.venv/bin/python benchmarks/fidelity_ladder.py [--cases 0,3] [--variants lean,smoke]``
 Writes ``benchmarks/results/fidelity_ladder.json`` and ``fidelity_ladder.png``.
@@ -26,7 +29,7 @@ import statistics
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-from common import COEFFICIENT_TARGET, RESULTS, machine, scene_fingerprint, write_json
+from common import COEFFICIENT_TARGET, RESULTS, grid_shifts, machine, scene_fingerprint, write_json
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
@@ -83,6 +86,7 @@ VARIANT_CASES = {"lean with dt / 2": ALL_CASES, CANDIDATE: ALL_CASES,
                  "lean on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
+GRID_SHIFTS = grid_shifts(ENSEMBLE_SIZE - 1)  # member k > 0 of a grid ensemble; member 0 is unshifted
 
 
 def coefficients(result) -> dict:
@@ -106,6 +110,15 @@ def ensemble_summary(members: list[dict]) -> dict:
     return summary
 
 
+def worst_mean_difference(ensembles, cases=None) -> dict:
+    """The largest |ensemble mean - reference's| over the cases and coefficients, with its standard error."""
+    cases = cases or [entry["case"] for entry in ensembles]
+    worst = max(((abs(d), k, entry, case) for entry, case in zip(ensembles, cases)
+                 for k, d in entry["mean_difference"].items() if math.isfinite(d)), key=lambda item: item[0])
+    return {"value": worst[0], "coefficient": worst[1], "case": worst[3],
+            "standard_error": worst[2]["standard_error"][worst[1]], "cases": len(ensembles)}
+
+
 def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
     """Median wall time, worst single-run and ensemble-mean |difference| to the reference,
     and the median wall-time ratio of the thesis scene to ``level`` over the panel."""
@@ -114,11 +127,7 @@ def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
                "worst_error": max(errors, default=math.nan),
                "all_ok": all(c["status"] == "ok" for c in level["cases"])}
     if ensembles:
-        worst = max(((abs(d), k, entry, case) for entry, case in zip(ensembles, ensemble_cases)
-                     for k, d in entry["mean_difference"].items() if math.isfinite(d)), key=lambda item: item[0])
-        summary["worst_ensemble_mean_difference"] = {
-            "value": worst[0], "coefficient": worst[1], "case": worst[3],
-            "standard_error": worst[2]["standard_error"][worst[1]], "cases": len(ensembles)}
+        summary["worst_ensemble_mean_difference"] = worst_mean_difference(ensembles, ensemble_cases)
     if thesis:
         impact = lambda row: (row["radius"], row["velocity"], row["angle"], row["omega"])  # noqa: E731
         by_impact = {impact(row): row for row in level["cases"]}
@@ -189,24 +198,27 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
     return row
 
 
-def plot_scatter(ax, scatter) -> None:
+def plot_scatter(ax, scatter, grid_scatter) -> None:
     """Ensemble mean minus that of the reference, +- one standard error, per case and coefficient:
-    lean (filled) and the candidate (hollow, where measured)."""
+    lean (filled circles), the candidate (hollow, where measured), lean with grid-shift
+    ensembles (squares, where measured)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
     labels = []
+    grid_by_case = {tuple(entry["case"]): entry for entry in grid_scatter}
     for row, entry in enumerate(scatter):
-        for level, (offset, fill) in (("lean", (-0.2, True)), ("candidate", (0.2, False))):
-            source = entry if level == "lean" else entry.get("candidate")
+        sources = (("lean", entry, -0.25, "o", True), ("candidate", entry.get("candidate"), 0.0, "o", False),
+                   ("lean, grid shifts", grid_by_case.get(tuple(entry["case"])), 0.25, "s", True))
+        for level, source, offset, marker, fill in sources:
             if source is None:
                 continue
-            for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
+            for step, name in zip((-0.07, 0.0, 0.07), COEFFICIENTS):
                 difference, error = source["mean_difference"][name], source["standard_error"][name]
                 if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
-                    label = f"{name}, {'lean' if fill else source['name']}"
-                    ax.errorbar([difference], [row + offset + step], xerr=[error], fmt="o", color=colours[name],
+                    label = f"{name}, {source['name'] if level == 'candidate' else level}"
+                    ax.errorbar([difference], [row + offset + step], xerr=[error], fmt=marker, color=colours[name],
                                 markerfacecolor=colours[name] if fill else "white", capsize=3,
                                 label=label if label not in ax.get_legend_handles_labels()[1] else None)
-        labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
+    labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
     ax.axvspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15,
                label=f"target |Δ| ≤ {COEFFICIENT_TARGET:g}")
     ax.axvline(0.0, color="grey", linewidth=0.8)
@@ -214,7 +226,7 @@ def plot_scatter(ax, scatter) -> None:
     ax.invert_yaxis()
     ax.set_xlabel("ensemble mean − reference's, ± one standard error [-]")
     ax.set_title(f"Ensembles of {scatter[0]['ensemble_size']} impacts "
-                 f"(angle − k·{scatter[0]['angle_shift_deg']:g}°)")
+                 f"(angle − k·{scatter[0]['angle_shift_deg']:g}°; squares: grid shifted within a cell)")
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=7)
 
@@ -228,7 +240,7 @@ def plot(payload, path) -> None:
     scatter = payload.get("scatter") or []
     if scatter:
         fig, (ax, spread_ax) = plt.subplots(1, 2, figsize=(17, 8), gridspec_kw={"width_ratios": [11, 6]})
-        plot_scatter(spread_ax, scatter)
+        plot_scatter(spread_ax, scatter, payload.get("grid_scatter") or [])
     else:
         fig, ax = plt.subplots(figsize=(11, 8))
     top = 0.0
@@ -331,26 +343,34 @@ def main() -> None:
         print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
         return row
 
-    def member(case, k, name, base, overrides, dt_factor):
-        shifted = (case[0], case[1], case[2] - k * ENSEMBLE_SHIFT, case[3])
-        result = run_case(shifted, base, overrides, dt_factor=dt_factor)
-        print("  ensemble", name, shifted, result.status, coefficients(result), flush=True)
-        return {"status": result.status, "angle": shifted[2], "wall_time": result.outputs.get("wall_time"),
+    def member(case, k, name, base, overrides, dt_factor, kind):
+        """Ensemble member k > 0: the angle lowered by k x ENSEMBLE_SHIFT, or the grid shifted."""
+        if kind == "angle":
+            impact, shift = (case[0], case[1], case[2] - k * ENSEMBLE_SHIFT, case[3]), {}
+        else:
+            impact = case
+            shift = dict(zip(("grid_shift_t", "grid_shift_b"), map(float, GRID_SHIFTS[k - 1])))
+        result = run_case(impact, base, {**overrides, **shift}, dt_factor=dt_factor)
+        print("  ensemble", kind, name, impact, shift, result.status, coefficients(result), flush=True)
+        return {"status": result.status, "angle": impact[2], **shift, "wall_time": result.outputs.get("wall_time"),
                 **coefficients(result)}
 
-    def scatter(case, ref, lean_row, candidate_row):
-        """Ensembles of lean, of the reference and of the candidate (member 0: the rows already run)."""
+    def scatter(case, ref, lean_row, candidate_row, kind):
+        """Ensembles of lean, of the reference and (angle kind) of the candidate; member 0: the rows
+        already run."""
         reference_overrides = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
                                "dt_safety": REFERENCE_START_SAFETY}
+        levels = [("lean", lean_row, "lean", {}, 1.0),
+                  ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"])]
+        if kind == "angle":
+            levels.append((CANDIDATE, candidate_row, *VARIANTS[CANDIDATE][:2], 1.0))
         summaries = {}
-        for name, first, base, overrides, dt_factor in (
-                ("lean", lean_row, "lean", {}, 1.0),
-                ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"]),
-                (CANDIDATE, candidate_row, *VARIANTS[CANDIDATE][:2], 1.0)):
+        for name, first, base, overrides, dt_factor in levels:
             members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
                         **{k: first[k] for k in COEFFICIENTS}}]
-            members += [cached(f"{name} ensemble member {k} {case}",
-                               lambda k=k: member(case, k, name, base, overrides, dt_factor))
+            label = "ensemble" if kind == "angle" else "grid ensemble"
+            members += [cached(f"{name} {label} member {k} {case}",
+                               lambda k=k: member(case, k, name, base, overrides, dt_factor, kind))
                         for k in range(1, ENSEMBLE_SIZE)]
             if any(m is None for m in members):
                 return None
@@ -362,21 +382,27 @@ def main() -> None:
                     "standard_error": {k: math.sqrt((summary["std"][k] ** 2 + reference["std"][k] ** 2)
                                                     / ENSEMBLE_SIZE) for k in COEFFICIENTS}}
 
-        return {"case": list(case), "ensemble_size": ENSEMBLE_SIZE, "angle_shift_deg": ENSEMBLE_SHIFT,
-                "lean": summaries["lean"], "reference": reference, **against_reference(summaries["lean"]),
-                "candidate": {"name": CANDIDATE, **summaries[CANDIDATE], **against_reference(summaries[CANDIDATE])}}
+        entry = {"case": list(case), "ensemble_size": ENSEMBLE_SIZE, "lean": summaries["lean"],
+                 "reference": reference, **against_reference(summaries["lean"])}
+        if kind == "angle":
+            entry["angle_shift_deg"] = ENSEMBLE_SHIFT
+            entry["candidate"] = {"name": CANDIDATE, **summaries[CANDIDATE], **against_reference(summaries[CANDIDATE])}
+        else:
+            entry["grid_shifts"] = GRID_SHIFTS.tolist()
+        return entry
 
     def run_with_scatter(case):
         ref, rows = run_all(case)
-        spread = None
+        spreads = {}
         if ref is not None and "lean" in rows and CANDIDATE in rows:
-            spread = scatter(case, ref, rows["lean"], rows[CANDIDATE])
-        return ref, rows, spread
+            spreads = {kind: scatter(case, ref, rows["lean"], rows[CANDIDATE], kind) for kind in ("angle", "grid")}
+        return ref, rows, spreads
 
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
         results = list(pool.map(run_with_scatter, cases))
     outcomes = [(ref, rows) for ref, rows, _ in results if ref is not None]
-    scatters = [spread for _, _, spread in results if spread is not None]
+    scatters = [spreads["angle"] for _, _, spreads in results if spreads.get("angle")]
+    grid_scatters = [spreads["grid"] for _, _, spreads in results if spreads.get("grid")]
     levels = [{"name": "reference", "settings": dict(level_settings("lean"), dt_safety=REFERENCE_START_SAFETY,
                                                          half_extent_t=REFERENCE_EXTENT,
                                                          half_extent_b=REFERENCE_EXTENT),
@@ -389,13 +415,15 @@ def main() -> None:
                        "cases": [rows[name] for _, rows in outcomes if name in rows]})
     payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
                "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
-               "levels": levels, "scatter": scatters}
+               "levels": levels, "scatter": scatters, "grid_scatter": grid_scatters}
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
     for key, name, ensembles in (("default_summary", DEFAULT_LEVEL, scatters),
                                  ("candidate_summary", CANDIDATE, [spread["candidate"] for spread in scatters])):
         level = next((level for level in levels if level["name"] == name), None)
         if level:
             payload[key] = level_summary(level, ensembles, [spread["case"] for spread in scatters], thesis)
+    if grid_scatters and "default_summary" in payload:
+        payload["default_summary"]["worst_grid_ensemble_mean_difference"] = worst_mean_difference(grid_scatters)
     write_json(f"{args.output}.json", payload)
     plot(payload, RESULTS / f"{args.output}.png")
 

@@ -38,8 +38,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import qmc
-from common import RESULTS, machine, write_json
+from common import GRID_SEED, RESULTS, grid_shifts, machine, write_json
 
 from rockbounce.api.query import resolve_model
 from rockbounce.campaign import campaign_settings, run_campaign
@@ -52,7 +51,6 @@ from rockbounce.surrogate.validation import COVERAGE_Z
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SHIFT = 1e-6  # degrees
-GRID_SEED = 2026
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 
 
@@ -67,11 +65,6 @@ def repeat_design(design: np.ndarray, repeats: int) -> np.ndarray:
         copy[:, angle] += sign * k * SHIFT
         copies.append(copy)
     return np.concatenate(copies)
-
-
-def grid_shifts(repeats: int) -> np.ndarray:
-    """(repeats, 2) grid shifts (along t, across) in [0, 1): a seeded 2-D Latin hypercube."""
-    return qmc.LatinHypercube(d=2, seed=GRID_SEED).random(repeats)
 
 
 def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) -> list[Path]:

@@ -846,8 +846,11 @@ def _section_ladder(results, missing) -> str:
               _table(("level", "median wall time [s]", "worst abs Δ of Rn, Rt, RTE [-]", "worst RMSE(Rn, RTE) [-]",
                       "ok runs",
                       "extrapolated"), rows)]
-    scatter = ladder.get("scatter") or []
-    if scatter:
+    for key, perturbation in (("scatter", "with the angle lowered by k × {angle_shift_deg:g}°"),
+                              ("grid_scatter", "with the membrane grid shifted within a cell")):
+        scatter = ladder.get(key) or []
+        if not scatter:
+            continue
         rows = []
         for entry in scatter:
             for name in ERROR_OUTPUTS_WITH_RT:
@@ -856,8 +859,8 @@ def _section_ladder(results, missing) -> str:
                              f"{_fmt(lean['mean'][name])} ± {_fmt(lean['std'][name])}",
                              f"{_fmt(ref['mean'][name])} ± {_fmt(ref['std'][name])}",
                              f"{_fmt(entry['mean_difference'][name])} ± {_fmt(entry['standard_error'][name])}"))
-        lines += ["", f"Scatter: {scatter[0]['ensemble_size']} impacts per level with the angle lowered by "
-                  f"k × {scatter[0]['angle_shift_deg']:g}° (mean ± sample std; difference ± its standard error).", "",
+        lines += ["", f"Scatter: {scatter[0]['ensemble_size']} impacts per level {perturbation.format(**scatter[0])} "
+                  "(mean ± sample std; difference ± its standard error).", "",
                   _table(("impact (R, v, angle, ω)", "coefficient", "lean", "reference", "lean − reference"), rows)]
     return "\n".join(lines)
 
