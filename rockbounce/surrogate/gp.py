@@ -21,7 +21,8 @@ logit or log transform stretches where the output is near its bounds.  Row i
 gets the variance ``noise**2 + physical_noise**2 * g_i**2`` with ``g_i`` its
 ``noise_gradient`` (d z / d (y / spread), see ``transforms.Transform.noise_gradient``).
 
-The factorised model predicts in plain numpy float64; JAX is only used to train.
+The factorised model predicts in float64 with numpy, BLAS and one compiled kernel pass
+(``_kernels.c``); JAX is only used to train.
 """
 
 from __future__ import annotations
