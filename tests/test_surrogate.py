@@ -366,5 +366,16 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         _kernels.means(0, queries, train, np.zeros((1, 4)), np.empty((1, 3)), 1, 3, 5)
     with pytest.raises(ValueError, match="kind=7"):
         _kernels.correlations(7, queries, train, np.empty((1, 3, 5)), 1, 3, 5)
-    with pytest.raises(ValueError, match="contiguous"):  # a transposed view: refused, not misread
+    with pytest.raises(ValueError, match="train must be a C-contiguous float64"):  # refused, not misread
         _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5)
+    with pytest.raises(ValueError, match="queries must be a C-contiguous float64"):  # int64: same size, not read
+        _kernels.means(0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.empty((1, 3)), 1, 3, 5)
+    packed, sizes, correlation, prior = np.zeros(6), np.array([3]), np.zeros((1, 3)), np.ones(1)
+    with pytest.raises(ValueError, match="offsets must be a C-contiguous int64"):
+        _kernels.variances(packed, np.zeros(1), sizes, correlation, prior, np.empty(1), 1, 3)
+    with pytest.raises(ValueError, match="outside packed"):  # a triangle of order 3 from entry 1 of 6
+        _kernels.variances(packed, np.array([1]), sizes, correlation, prior, np.empty(1), 1, 3)
+    with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
+        read_only = np.empty((1, 3, 5))
+        read_only.flags.writeable = False
+        _kernels.correlations(0, queries, train, read_only, 1, 3, 5)

@@ -26,6 +26,7 @@ PREDICTED_OUTPUTS = ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega",
 REBOUND_OUTPUTS = ("Rn", "vt_out_ratio", "omega_out")
 UNIT_NORMAL_TOLERANCE = 1e-6
 NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is taken as normal
+NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
 
 
 @functools.lru_cache(maxsize=8)
@@ -194,7 +195,7 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     for name in names:
         mean, std = answers[name]
         if name == "Rt":
-            normal_incidence = np.cos(np.radians(X[:, INPUT_NAMES.index("angle")])) < RT_MIN_COS
+            normal_incidence = X[:, INPUT_NAMES.index("angle")] > NORMAL_INCIDENCE_ANGLE  # cos < RT_MIN_COS
             if normal_incidence.any():
                 mean, std = np.where(normal_incidence, np.nan, mean), np.where(normal_incidence, np.nan, std)
         fields[name] = mean.reshape(shape)

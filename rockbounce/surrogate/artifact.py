@@ -33,13 +33,13 @@ from typing import Iterable, Mapping
 import numpy as np
 import scipy.linalg
 import xarray as xr
-from scipy.linalg.blas import dtrmm, dtrmv
+from scipy.linalg.blas import dtrmm
 
 import rockbounce
 
 from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
 from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
-from .kernels import DISTANCE_FACTOR, check_kernel, fast_correlations, fast_means
+from .kernels import DISTANCE_FACTOR, check_kernel, fast_correlations, fast_means, fast_variances, packed_upper
 from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
@@ -58,7 +58,10 @@ class _Stack:
     train: np.ndarray  # (p, 4, n): the training points in kernel units, centred on the box, one row per input
     weights: np.ndarray  # (p, n): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
     whitening: tuple[np.ndarray, ...]  # per output (n_k, n_k), Fortran order: amplitude^2 * L^-T (upper triangular)
-    prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2
+    packed_whitening: np.ndarray  # the same triangles packed by columns, one after the other (one query's path)
+    packed_offsets: np.ndarray  # (p,) int64: where each output's triangle starts in packed_whitening
+    packed_sizes: np.ndarray  # (p,) int64: n_k
+    prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2, C-contiguous
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
 
@@ -215,7 +218,9 @@ class Surrogate:
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
         stack = _Stack(self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales,
-                       train, weights, tuple(whitening), prior_variance,
+                       train, weights, tuple(whitening), np.concatenate([packed_upper(w) for w in whitening]),
+                       np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
+                       np.array([len(w) for w in whitening], dtype=np.int64), prior_variance,
                        physical_variance, TransformStack([self.transforms[name] for name in names]))
         self._stacks[names] = stack
         return stack
@@ -226,19 +231,23 @@ class Surrogate:
         (std and median None unless ``with_std``).
 
         The std comes from ``v = k* L^-T`` (a triangular matmul with the precomputed
-        inverse Cholesky factor, BLAS ``dtrmm``/``dtrmv``: half the work of a dense one):
+        inverse Cholesky factor, BLAS ``dtrmm`` or, for one query, ``kernels.fast_variances``:
+        half the work of a dense one):
         variance = amplitude^2 + noise^2 - |v|^2, plus the physical noise variance at
         the predicted median.
         """
         stack = self._stack(names)
-        queries = x[None] * stack.query_scale - stack.query_offset  # (p, m, 4) in kernel units
+        # (p, m, 4) in kernel units; C order whatever the layout of x (the compiled kernels need it)
+        queries = np.ascontiguousarray(x[None] * stack.query_scale - stack.query_offset)
         u_mean = fast_means(self.kernel, queries, stack.train, stack.weights) + stack.transforms.loc
         if not with_std:
             return u_mean, None, None
         chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
-        variance = (self._latent_variance(stack, queries) if len(x) <= chunk else
-                    np.concatenate([self._latent_variance(stack, queries[:, start:start + chunk])
-                                    for start in range(0, len(x), chunk)], axis=1))
+        if len(x) <= chunk:
+            variance = self._latent_variance(stack, queries)
+        else:  # a slice along queries is not C-contiguous when p > 1
+            variance = np.concatenate([self._latent_variance(stack, np.ascontiguousarray(queries[:, i:i + chunk]))
+                                       for i in range(0, len(x), chunk)], axis=1)
         median, gradient = stack.transforms.median_and_noise_gradient(u_mean)
         np.maximum(variance, 0.0, out=variance)
         variance += stack.physical_variance * np.square(gradient)
@@ -248,15 +257,13 @@ class Surrogate:
         """Standardised-scale variance without the physical noise, (p, m), of one chunk of
         queries (p, m, 4) in kernel units."""
         correlation = fast_correlations(self.kernel, queries, stack.train)
+        if queries.shape[1] == 1:  # one query: every output's triangular product in one compiled call
+            return fast_variances(stack.packed_whitening, stack.packed_offsets, stack.packed_sizes,
+                                  correlation[:, 0], stack.prior_variance[:, 0])[:, None]
         variance = np.empty(queries.shape[:2])
-        for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular
-            cross = correlation[k, :, :len(whitening)]
-            if len(cross) == 1:  # BLAS level 2: dtrmm is slow on a single column
-                v = dtrmv(whitening, cross[0], trans=1)
-                variance[k, 0] = stack.prior_variance[k, 0] - v @ v
-            else:
-                v = dtrmm(1.0, whitening, cross.T, trans_a=1)
-                variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
+        for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular (BLAS-3)
+            v = dtrmm(1.0, whitening, correlation[k, :, :len(whitening)].T, trans_a=1)
+            variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
         return variance
 
     # -- persistence ----------------------------------------------------------------

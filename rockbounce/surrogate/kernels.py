@@ -65,8 +65,8 @@ KERNEL_CODES: dict[str, int] = {"matern52": 0, "se": 1}  # the kinds of ``_kerne
 
 def fast_correlations(kernel: str, queries: np.ndarray, train: np.ndarray) -> np.ndarray:
     """Correlations (p, m, n) between queries (p, m, 4) and training points given as (p, 4, n),
-    both in kernel units (the compiled, fused pass of ``_kernels.c``)."""
-    queries, train = np.ascontiguousarray(queries, dtype=np.float64), np.ascontiguousarray(train, dtype=np.float64)
+    both in kernel units (the compiled, fused pass of ``_kernels.c``).  Arrays must be
+    C-contiguous float64 (the prediction path's are; anything else is refused, not misread)."""
     (p, m, _), n = queries.shape, train.shape[2]
     out = np.empty((p, m, n))
     _kernels.correlations(KERNEL_CODES[kernel], queries, train, out, p, m, n)
@@ -75,10 +75,26 @@ def fast_correlations(kernel: str, queries: np.ndarray, train: np.ndarray) -> np
 
 def fast_means(kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """``sum_j weights[k, j] * correlation`` (p, m) for queries (p, m, 4), training points
-    (p, 4, n) in kernel units and weights (p, n): no (m, n) array is formed."""
-    queries, train = np.ascontiguousarray(queries, dtype=np.float64), np.ascontiguousarray(train, dtype=np.float64)
-    weights = np.ascontiguousarray(weights, dtype=np.float64)
+    (p, 4, n) in kernel units and weights (p, n), C-contiguous float64: no (m, n) array is formed."""
     p, m, _ = queries.shape
     out = np.empty((p, m))
     _kernels.means(KERNEL_CODES[kernel], queries, train, weights, out, p, m, train.shape[2])
+    return out
+
+
+def packed_upper(matrix: np.ndarray) -> np.ndarray:
+    """The upper triangle of a square matrix by columns (column j: its j + 1 upper entries),
+    the layout ``fast_variances`` reads."""
+    return np.ascontiguousarray(matrix.T[np.tril_indices(len(matrix))], dtype=np.float64)
+
+
+def fast_variances(packed: np.ndarray, offsets: np.ndarray, sizes: np.ndarray, correlation: np.ndarray,
+                   prior: np.ndarray) -> np.ndarray:
+    """``prior[k] - |W_k^T c_k|^2`` (p,) for one query: ``W_k`` upper triangular of order
+    ``sizes[k]`` packed (``packed_upper``) from ``packed[offsets[k]]``, ``c_k`` the first
+    ``sizes[k]`` entries of ``correlation[k]`` (p, n).  One compiled call for all outputs
+    (offsets, sizes int64; the rest C-contiguous float64)."""
+    p, n = correlation.shape
+    out = np.empty(p)
+    _kernels.variances(packed, offsets, sizes, correlation, prior, out, p, n)
     return out
