@@ -87,6 +87,33 @@ static int get_doubles(PyObject *obj, Py_buffer *view, int writable, const char 
     return get_array(obj, view, writable, name, "d", sizeof(double), "float64");
 }
 
+typedef struct {
+    const char *name;
+    int writable;
+    int integer; /* int64, else float64 */
+} BufferSpec;
+
+static void release_buffers(Py_buffer *views, int count)
+{
+    for (int i = 0; i < count; i++)
+        PyBuffer_Release(&views[i]);
+}
+
+/* The buffers of objects as specs say (0), else -1 with ValueError set and nothing held. */
+static int get_buffers(PyObject **objects, Py_buffer *views, const BufferSpec *specs, int count)
+{
+    for (int i = 0; i < count; i++) {
+        int failed = specs[i].integer
+                         ? get_array(objects[i], &views[i], 0, specs[i].name, "l", sizeof(long), "int64")
+                         : get_doubles(objects[i], &views[i], specs[i].writable, specs[i].name);
+        if (failed) {
+            release_buffers(views, i);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* 0 if every buffer has the size its shape needs, else -1 with ValueError set. */
 static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, const Py_buffer *queries,
                        const Py_buffer *train, const Py_buffer *weights, const Py_buffer *out, Py_ssize_t out_items)
@@ -107,36 +134,25 @@ static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, const
 
 static PyObject *correlations(PyObject *self, PyObject *args)
 {
+    static const BufferSpec specs[3] = {{"queries", 0, 0}, {"train", 0, 0}, {"out", 1, 0}};
+    PyObject *objects[3];
+    Py_buffer views[3];
     int kind;
-    PyObject *queries_obj, *train_obj, *out_obj;
-    Py_buffer queries, train, out;
     Py_ssize_t p, m, n;
-    if (!PyArg_ParseTuple(args, "iOOOnnn", &kind, &queries_obj, &train_obj, &out_obj, &p, &m, &n))
+    if (!PyArg_ParseTuple(args, "iOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &p, &m, &n)
+        || get_buffers(objects, views, specs, 3) < 0)
         return NULL;
-    if (get_doubles(queries_obj, &queries, 0, "queries") < 0)
-        return NULL;
-    if (get_doubles(train_obj, &train, 0, "train") < 0) {
-        PyBuffer_Release(&queries);
-        return NULL;
-    }
-    if (get_doubles(out_obj, &out, 1, "out") < 0) {
-        PyBuffer_Release(&queries);
-        PyBuffer_Release(&train);
-        return NULL;
-    }
-    int ok = check_sizes(kind, p, m, n, &queries, &train, NULL, &out, p * m * n) == 0;
+    int ok = check_sizes(kind, p, m, n, &views[0], &views[1], NULL, &views[2], p * m * n) == 0;
     if (ok) {
-        const double *a = queries.buf, *b = train.buf;
-        double *c = out.buf;
+        const double *a = views[0].buf, *b = views[1].buf;
+        double *c = views[2].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
                 correlation_row(kind, a + (k * m + i) * DIMENSIONS, b + k * DIMENSIONS * n, n, c + (k * m + i) * n);
         Py_END_ALLOW_THREADS
     }
-    PyBuffer_Release(&queries);
-    PyBuffer_Release(&train);
-    PyBuffer_Release(&out);
+    release_buffers(views, 3);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -144,43 +160,25 @@ static PyObject *correlations(PyObject *self, PyObject *args)
 
 static PyObject *means(PyObject *self, PyObject *args)
 {
+    static const BufferSpec specs[4] = {{"queries", 0, 0}, {"train", 0, 0}, {"weights", 0, 0}, {"out", 1, 0}};
+    PyObject *objects[4];
+    Py_buffer views[4];
     int kind;
-    PyObject *queries_obj, *train_obj, *weights_obj, *out_obj;
-    Py_buffer queries, train, weights, out;
     Py_ssize_t p, m, n;
-    if (!PyArg_ParseTuple(args, "iOOOOnnn", &kind, &queries_obj, &train_obj, &weights_obj, &out_obj, &p, &m, &n))
+    if (!PyArg_ParseTuple(args, "iOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3], &p, &m, &n)
+        || get_buffers(objects, views, specs, 4) < 0)
         return NULL;
-    if (get_doubles(queries_obj, &queries, 0, "queries") < 0)
-        return NULL;
-    if (get_doubles(train_obj, &train, 0, "train") < 0) {
-        PyBuffer_Release(&queries);
-        return NULL;
-    }
-    if (get_doubles(weights_obj, &weights, 0, "weights") < 0) {
-        PyBuffer_Release(&queries);
-        PyBuffer_Release(&train);
-        return NULL;
-    }
-    if (get_doubles(out_obj, &out, 1, "out") < 0) {
-        PyBuffer_Release(&queries);
-        PyBuffer_Release(&train);
-        PyBuffer_Release(&weights);
-        return NULL;
-    }
-    int ok = check_sizes(kind, p, m, n, &queries, &train, &weights, &out, p * m) == 0;
+    int ok = check_sizes(kind, p, m, n, &views[0], &views[1], &views[2], &views[3], p * m) == 0;
     if (ok) {
-        const double *a = queries.buf, *b = train.buf, *w = weights.buf;
-        double *y = out.buf;
+        const double *a = views[0].buf, *b = views[1].buf, *w = views[2].buf;
+        double *y = views[3].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
                 y[k * m + i] = mean_row(kind, a + (k * m + i) * DIMENSIONS, b + k * DIMENSIONS * n, w + k * n, n);
         Py_END_ALLOW_THREADS
     }
-    PyBuffer_Release(&queries);
-    PyBuffer_Release(&train);
-    PyBuffer_Release(&weights);
-    PyBuffer_Release(&out);
+    release_buffers(views, 4);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -192,26 +190,21 @@ static PyObject *means(PyObject *self, PyObject *args)
  * correlation[k, :sizes[k]] of a (p, n) array.  One call for all outputs. */
 static PyObject *variances(PyObject *self, PyObject *args)
 {
+    static const BufferSpec specs[6] = {{"packed", 0, 0}, {"offsets", 0, 1}, {"sizes", 0, 1},
+                                        {"correlation", 0, 0}, {"prior", 0, 0}, {"out", 1, 0}};
     PyObject *objects[6];
     Py_buffer views[6];
     Py_ssize_t p, n;
-    static const char *names[6] = {"packed", "offsets", "sizes", "correlation", "prior", "out"};
     if (!PyArg_ParseTuple(args, "OOOOOOnn", &objects[0], &objects[1], &objects[2], &objects[3], &objects[4],
-                          &objects[5], &p, &n))
+                          &objects[5], &p, &n)
+        || get_buffers(objects, views, specs, 6) < 0)
         return NULL;
-    int got = 0, ok = 1;
-    for (; got < 6 && ok; got++) {
-        int integer = got == 1 || got == 2;
-        ok = (integer ? get_array(objects[got], &views[got], 0, names[got], "l", sizeof(long), "int64")
-                      : get_doubles(objects[got], &views[got], got == 5, names[got])) == 0;
-    }
-    if (!ok)
-        got--;  /* the failed one holds no buffer */
-    const double *packed = ok ? views[0].buf : NULL;
-    const long *offsets = ok ? views[1].buf : NULL, *sizes = ok ? views[2].buf : NULL;
-    if (ok && (p < 0 || n < 0 || views[1].len != (Py_ssize_t)sizeof(long) * p || views[2].len != views[1].len
-               || views[3].len != (Py_ssize_t)sizeof(double) * p * n
-               || views[4].len != (Py_ssize_t)sizeof(double) * p || views[5].len != views[4].len)) {
+    const double *packed = views[0].buf;
+    const long *offsets = views[1].buf, *sizes = views[2].buf;
+    int ok = 1;
+    if (p < 0 || n < 0 || views[1].len != (Py_ssize_t)sizeof(long) * p || views[2].len != views[1].len
+        || views[3].len != (Py_ssize_t)sizeof(double) * p * n || views[4].len != (Py_ssize_t)sizeof(double) * p
+        || views[5].len != views[4].len) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
         ok = 0;
     }
@@ -240,8 +233,7 @@ static PyObject *variances(PyObject *self, PyObject *args)
         }
         Py_END_ALLOW_THREADS
     }
-    for (int i = 0; i < got; i++)
-        PyBuffer_Release(&views[i]);
+    release_buffers(views, 6);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
