@@ -21,12 +21,12 @@ COEFFICIENT_TARGET = 0.02
 GRID_SEED = 2026
 
 
-def grid_shifts(count: int) -> np.ndarray:
+def grid_shifts(count: int, seed: int = GRID_SEED) -> np.ndarray:
     """(count, 2) membrane grid shifts (``grid_shift_t``, ``grid_shift_b``) in [0, 1): a seeded
     2-D Latin hypercube, so that repeats land all over a cell."""
     from scipy.stats import qmc
 
-    return qmc.LatinHypercube(d=2, seed=GRID_SEED).random(count)
+    return qmc.LatinHypercube(d=2, seed=seed).random(count)
 
 
 def scene_fingerprint() -> str:

@@ -15,7 +15,8 @@ the block lands in a cell, which the angle shifts never move). The difference of
 the ensemble means, with its standard error, says whether lean moved the answer or
 only drew another sample.
 
-Run: ``.venv/bin/python benchmarks/fidelity_ladder.py [--cases 0,3] [--variants lean,smoke]``
+Run: ``.venv/bin/python benchmarks/fidelity_ladder.py [--cases 0,3] [--variants lean,smoke]
+[--grid-members 25]``
 Writes ``benchmarks/results/fidelity_ladder.json`` and ``fidelity_ladder.png``.
 """
 
@@ -29,7 +30,8 @@ import statistics
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-from common import COEFFICIENT_TARGET, RESULTS, grid_shifts, machine, scene_fingerprint, write_json
+import numpy as np
+from common import COEFFICIENT_TARGET, GRID_SEED, RESULTS, grid_shifts, machine, scene_fingerprint, write_json
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
@@ -86,7 +88,16 @@ VARIANT_CASES = {"lean with dt / 2": ALL_CASES, CANDIDATE: ALL_CASES,
                  "lean on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
-GRID_SHIFTS = grid_shifts(ENSEMBLE_SIZE - 1)  # member k > 0 of a grid ensemble; member 0 is unshifted
+
+
+def grid_member_shifts(members: int) -> np.ndarray:
+    """Grid shifts of grid-ensemble members 1 .. members - 1 (member 0 is unshifted): the first
+    ENSEMBLE_SIZE - 1 a Latin hypercube, any further ones a second hypercube with its own seed,
+    so that a larger ensemble (``--grid-members``) extends the cached members instead of moving them."""
+    first = grid_shifts(ENSEMBLE_SIZE - 1)[:members - 1]
+    if members <= ENSEMBLE_SIZE:
+        return first
+    return np.concatenate([first, grid_shifts(members - ENSEMBLE_SIZE, seed=GRID_SEED + 1)])
 
 
 def coefficients(result) -> dict:
@@ -286,6 +297,8 @@ def main() -> None:
     parser.add_argument("--variants", help="comma-separated variant names (default: all)")
     parser.add_argument("--output", default="fidelity_ladder", help="file stem under benchmarks/results")
     parser.add_argument("--workers", type=int, default=2, help="panel cases run side by side")
+    parser.add_argument("--grid-members", type=int, default=ENSEMBLE_SIZE,
+                        help=f"members of each grid-shift ensemble (default {ENSEMBLE_SIZE}; more extend the cached ones)")
     parser.add_argument("--cached-only", action="store_true",
                         help="write the results of the rows measured so far, run nothing")
     args = parser.parse_args()
@@ -343,13 +356,15 @@ def main() -> None:
         print(name, case, row["status"], row["wall_time"], row.get("error_to_reference"), flush=True)
         return row
 
+    shifts = grid_member_shifts(args.grid_members)
+
     def member(case, k, name, base, overrides, dt_factor, kind):
         """Ensemble member k > 0: the angle lowered by k x ENSEMBLE_SHIFT, or the grid shifted."""
         if kind == "angle":
             impact, shift = (case[0], case[1], case[2] - k * ENSEMBLE_SHIFT, case[3]), {}
         else:
             impact = case
-            shift = dict(zip(("grid_shift_t", "grid_shift_b"), map(float, GRID_SHIFTS[k - 1])))
+            shift = dict(zip(("grid_shift_t", "grid_shift_b"), map(float, shifts[k - 1])))
         result = run_case(impact, base, {**overrides, **shift}, dt_factor=dt_factor)
         print("  ensemble", kind, name, impact, shift, result.status, coefficients(result), flush=True)
         return {"status": result.status, "angle": impact[2], **shift, "wall_time": result.outputs.get("wall_time"),
@@ -364,6 +379,7 @@ def main() -> None:
                   ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"])]
         if kind == "angle":
             levels.append((CANDIDATE, candidate_row, *VARIANTS[CANDIDATE][:2], 1.0))
+        size = ENSEMBLE_SIZE if kind == "angle" else args.grid_members
         summaries = {}
         for name, first, base, overrides, dt_factor in levels:
             members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
@@ -371,7 +387,7 @@ def main() -> None:
             label = "ensemble" if kind == "angle" else "grid ensemble"
             members += [cached(f"{name} {label} member {k} {case}",
                                lambda k=k: member(case, k, name, base, overrides, dt_factor, kind))
-                        for k in range(1, ENSEMBLE_SIZE)]
+                        for k in range(1, size)]
             if any(m is None for m in members):
                 return None
             summaries[name] = ensemble_summary(members)
@@ -380,15 +396,15 @@ def main() -> None:
         def against_reference(summary):
             return {"mean_difference": {k: summary["mean"][k] - reference["mean"][k] for k in COEFFICIENTS},
                     "standard_error": {k: math.sqrt((summary["std"][k] ** 2 + reference["std"][k] ** 2)
-                                                    / ENSEMBLE_SIZE) for k in COEFFICIENTS}}
+                                                    / size) for k in COEFFICIENTS}}
 
-        entry = {"case": list(case), "ensemble_size": ENSEMBLE_SIZE, "lean": summaries["lean"],
+        entry = {"case": list(case), "ensemble_size": size, "lean": summaries["lean"],
                  "reference": reference, **against_reference(summaries["lean"])}
         if kind == "angle":
             entry["angle_shift_deg"] = ENSEMBLE_SHIFT
             entry["candidate"] = {"name": CANDIDATE, **summaries[CANDIDATE], **against_reference(summaries[CANDIDATE])}
         else:
-            entry["grid_shifts"] = GRID_SHIFTS.tolist()
+            entry["grid_shifts"] = shifts.tolist()
         return entry
 
     def run_with_scatter(case):
