@@ -26,6 +26,7 @@ import argparse
 import fcntl
 import json
 import math
+import os
 import statistics
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -327,7 +328,9 @@ def main() -> None:
             fcntl.flock(handle, fcntl.LOCK_EX)
             merged = read_cache()
             merged[key] = value
-            cache_path.write_text(json.dumps(merged))
+            partial = cache_path.with_suffix(".json.tmp")  # a kill mid-write must not lose the cache
+            partial.write_text(json.dumps(merged))
+            os.replace(partial, cache_path)
         return value
 
     def run_all(case):
