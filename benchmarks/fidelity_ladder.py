@@ -55,6 +55,9 @@ THESIS_EXTENT = 12 / 5.2
 
 LEAN = level_settings(DEFAULT_LEVEL)
 REFERENCE_START_SAFETY = LEAN["dt_safety"] / 2
+# The reference: the lean physics on a larger membrane, from half the lean dt (halved further by dt_factor).
+REFERENCE_OVERRIDES = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
+                       "dt_safety": REFERENCE_START_SAFETY}
 MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
 # name -> (base level, overrides, mode). The named levels run on the whole panel; the
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
@@ -155,12 +158,10 @@ def run_case(case, base, overrides, **kwargs):
 
 def reference(case) -> dict:
     """Halve dt from REFERENCE_START_SAFETY until the coefficients move < CONVERGED."""
-    overrides = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
-                 "dt_safety": REFERENCE_START_SAFETY}
     history = []
     previous = None
     for halving in range(MAX_HALVINGS + 1):
-        result = run_case(case, "lean", overrides, dt_factor=0.5 ** halving)
+        result = run_case(case, "lean", REFERENCE_OVERRIDES, dt_factor=0.5 ** halving)
         row = row_of(case, result)
         history.append(row)
         print("  reference", case, halving, result.status, {k: row[k] for k in COEFFICIENTS}, flush=True)
@@ -376,18 +377,15 @@ def main() -> None:
     def scatter(case, ref, lean_row, candidate_row, kind):
         """Ensembles of lean, of the reference and (angle kind) of the candidate; member 0: the rows
         already run."""
-        reference_overrides = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
-                               "dt_safety": REFERENCE_START_SAFETY}
         levels = [("lean", lean_row, "lean", {}, 1.0),
-                  ("reference", ref, "lean", reference_overrides, 0.5 ** ref["halvings"])]
+                  ("reference", ref, "lean", REFERENCE_OVERRIDES, 0.5 ** ref["halvings"])]
         if kind == "angle":
             levels.append((CANDIDATE, candidate_row, *VARIANTS[CANDIDATE][:2], 1.0))
-        size = ENSEMBLE_SIZE if kind == "angle" else args.grid_members
+        size, label = (ENSEMBLE_SIZE, "ensemble") if kind == "angle" else (args.grid_members, "grid ensemble")
         summaries = {}
         for name, first, base, overrides, dt_factor in levels:
             members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
                         **{k: first[k] for k in COEFFICIENTS}}]
-            label = "ensemble" if kind == "angle" else "grid ensemble"
             members += [cached(f"{name} {label} member {k} {case}",
                                lambda k=k: member(case, k, name, base, overrides, dt_factor, kind))
                         for k in range(1, size)]
@@ -422,9 +420,7 @@ def main() -> None:
     outcomes = [(ref, rows) for ref, rows, _ in results if ref is not None]
     scatters = [spreads["angle"] for _, _, spreads in results if spreads.get("angle")]
     grid_scatters = [spreads["grid"] for _, _, spreads in results if spreads.get("grid")]
-    levels = [{"name": "reference", "settings": dict(level_settings("lean"), dt_safety=REFERENCE_START_SAFETY,
-                                                         half_extent_t=REFERENCE_EXTENT,
-                                                         half_extent_b=REFERENCE_EXTENT),
+    levels = [{"name": "reference", "settings": level_settings("lean", **REFERENCE_OVERRIDES),
                "dt_halving": f"until the coefficients move < {CONVERGED}, at most {MAX_HALVINGS} times",
                "cases": [ref for ref, _ in outcomes]}]
     for name in names:
