@@ -19,7 +19,7 @@ from rockbounce.surrogate import (
 )
 from rockbounce.surrogate import _kernels
 from rockbounce.surrogate.artifact import domain_bounds
-from rockbounce.surrogate.kernels import KERNELS, kernel_matrix
+from rockbounce.surrogate.kernels import KERNELS, ONE_QUERY_COLUMNS, kernel_matrix
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 
 LOW, HIGH = domain_bounds()
@@ -95,6 +95,25 @@ def test_fast_path_matches_exact_gp(model, se_model, kernel, queries):
         z_mean, z_std = process.predict(model.scale_inputs(x), gradient)
         np.testing.assert_allclose(latent[name][0], transform.unstandardise(z_mean), rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(latent[name][1], transform.scale * z_std, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("kernel", ["matern52", "se"])
+def test_one_compiled_query_agrees_with_the_batch_path(model, se_model, kernel):
+    """One query takes ``_kernels.one_query`` (transforms in C); a batch the numpy path. All four
+    transform kinds, inside and far outside the domain (where the logistic outputs clip).  The
+    latent means are the same sums; the stds are not bit for bit (packed dot products against
+    BLAS dtrmm, cancellation in prior - |v|^2: the tolerance of the exact-GP test above)."""
+    model = model if kernel == "matern52" else se_model
+    x = np.concatenate([sample_inputs(20, np.random.default_rng(3)), sample_inputs(5, np.random.default_rng(4), -3, 4)])
+    batch, latent = model.predict(x), model.predict_latent(x)
+    for i in range(len(x)):
+        one, one_latent = model.predict(x[i]), model.predict_latent(x[i:i + 1])
+        for name in batch:
+            np.testing.assert_allclose(one[name][0], batch[name][0][i:i + 1], rtol=1e-14, atol=1e-15)
+            np.testing.assert_allclose(one[name][1], batch[name][1][i:i + 1], rtol=1e-6, atol=1e-9)
+        for name in latent:
+            np.testing.assert_array_equal(one_latent[name][0], latent[name][0][i:i + 1])
+            np.testing.assert_allclose(one_latent[name][1], latent[name][1][i:i + 1], rtol=1e-6, atol=1e-9)
 
 
 def test_physical_noise_is_recovered_and_widens_the_logit_intervals_near_the_bound():
@@ -370,11 +389,15 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5)
     with pytest.raises(ValueError, match="queries must be a C-contiguous float64"):  # int64: same size, not read
         _kernels.means(0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.empty((1, 3)), 1, 3, 5)
-    packed, sizes, correlation, prior = np.zeros(6), np.array([3]), np.zeros((1, 3)), np.ones(1)
+    query, parameters, train3, weights = np.zeros(4), np.zeros((1, len(ONE_QUERY_COLUMNS))), np.zeros((1, 4, 3)), np.zeros((1, 3))
+    packed, sizes = np.zeros(6), np.array([3])
     with pytest.raises(ValueError, match="offsets must be a C-contiguous int64"):
-        _kernels.variances(packed, np.zeros(1), sizes, correlation, prior, np.empty(1), 1, 3)
+        _kernels.one_query(0, query, parameters, train3, weights, packed, np.zeros(1), sizes, np.empty((4, 1)), 1, 3)
     with pytest.raises(ValueError, match="outside packed"):  # a triangle of order 3 from entry 1 of 6
-        _kernels.variances(packed, np.array([1]), sizes, correlation, prior, np.empty(1), 1, 3)
+        _kernels.one_query(0, query, parameters, train3, weights, packed, np.array([1]), sizes, np.empty((4, 1)), 1, 3)
+    with pytest.raises(ValueError, match="buffer sizes"):  # one parameter column short
+        _kernels.one_query(0, query, parameters[:, 1:].copy(), train3, weights, packed, np.array([0]), sizes,
+                           np.empty((4, 1)), 1, 3)
     with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
         read_only = np.empty((1, 3, 5))
         read_only.flags.writeable = False

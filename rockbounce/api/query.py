@@ -27,6 +27,7 @@ REBOUND_OUTPUTS = ("Rn", "vt_out_ratio", "omega_out")
 UNIT_NORMAL_TOLERANCE = 1e-6
 NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is taken as normal
 NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
+ANGLE = INPUT_NAMES.index("angle")
 
 
 @functools.lru_cache(maxsize=8)
@@ -191,15 +192,14 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     answers = surrogate.predict(X, names)
+    if "Rt" in answers:  # cos(angle) < RT_MIN_COS: normal incidence, vt_in ~ 0
+        normal_incidence = X[:, ANGLE] > NORMAL_INCIDENCE_ANGLE
+        if normal_incidence.any():
+            answers["Rt"] = tuple(np.where(normal_incidence, np.nan, value) for value in answers["Rt"])
     fields = {}
-    for name in names:
-        mean, std = answers[name]
-        if name == "Rt":
-            normal_incidence = X[:, INPUT_NAMES.index("angle")] > NORMAL_INCIDENCE_ANGLE  # cos < RT_MIN_COS
-            if normal_incidence.any():
-                mean, std = np.where(normal_incidence, np.nan, mean), np.where(normal_incidence, np.nan, std)
+    for name, (mean, std) in answers.items():
         fields[name] = mean.reshape(shape)
-        fields[f"{name}_std"] = std.reshape(shape)
+        fields[name + "_std"] = std.reshape(shape)
     fields["in_domain"] = in_domain
     return Prediction(fields)
 

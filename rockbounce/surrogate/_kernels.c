@@ -10,7 +10,7 @@
  *
  * correlations(kind, queries, train, out, p, m, n): out[k, i, j] = corr(queries[k, i], train[k, :, j])
  * means(kind, queries, train, weights, out, p, m, n): out[k, i] = sum_j weights[k, j] corr(...)
- * variances(...): the predictive variance's triangular product for one query (see below).
+ * one_query(...): everything one query's prediction needs, transforms included (see below).
  * queries (p, m, 4), train (p, 4, n) (transposed: one row per input), weights (p, n), out:
  * C-contiguous float64 buffers (anything else is refused); the GIL is released while they run.
  */
@@ -184,56 +184,155 @@ static PyObject *means(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* variances(packed, offsets, sizes, correlation, prior, out, p, n):
- * out[k] = prior[k] - |W_k^T c_k|^2 for one query, W_k upper triangular of order sizes[k],
- * stored from packed[offsets[k]] by columns (column j: its j + 1 upper entries); c_k =
- * correlation[k, :sizes[k]] of a (p, n) array.  One call for all outputs. */
-static PyObject *variances(PyObject *self, PyObject *args)
+/* Columns of one_query's per-output parameters (p, PARAMETERS), named in kernels.py. */
+#define QUERY_SCALE 0   /* 4 columns: kernel units per physical input unit */
+#define QUERY_OFFSET 4  /* 4 columns: a = x * scale - offset */
+#define LOC 8           /* transform loc: u = mean + loc */
+#define SCALE 9         /* transform scale: u_std = scale * standardised std */
+#define PRIOR 10        /* amplitude^2 + noise^2 (standardised) */
+#define PHYSICAL 11     /* physical noise variance, in units of the transform's spread */
+#define KIND 12         /* transform: 0 logistic, 1 log, 2 identity */
+#define GAIN 13         /* logistic: y = gain * clip(expit(u), low, high) + offset */
+#define OFFSET 14
+#define LOW 15
+#define HIGH 16
+#define NOISE_UNIT 17   /* spread / scale */
+#define PARAMETERS 18
+
+static double logistic(const double *q, double u)
 {
-    static const BufferSpec specs[6] = {{"packed", 0, 0}, {"offsets", 0, 1}, {"sizes", 0, 1},
-                                        {"correlation", 0, 0}, {"prior", 0, 0}, {"out", 1, 0}};
-    PyObject *objects[6];
-    Py_buffer views[6];
+    double p = 1.0 / (1.0 + exp(-u));
+    p = p < q[LOW] ? q[LOW] : (p > q[HIGH] ? q[HIGH] : p);
+    return p;
+}
+
+/* g^-1(u): the physical value of the unbounded u. */
+static double physical(const double *q, double u)
+{
+    if (q[KIND] == 1.0)
+        return exp(u);
+    if (q[KIND] == 2.0)
+        return u;
+    return q[GAIN] * logistic(q, u) + q[OFFSET];
+}
+
+/* d z / d (y / spread) at the median g^-1(u) (transforms.TransformStack.median_and_noise_gradient). */
+static double noise_gradient(const double *q, double u)
+{
+    double slope;
+    if (q[KIND] == 1.0)
+        slope = exp(-u);
+    else if (q[KIND] == 2.0)
+        slope = 1.0;
+    else {
+        double p = logistic(q, u);
+        slope = 1.0 / (q[GAIN] * p * (1.0 - p));
+    }
+    return slope * q[NOISE_UNIT];
+}
+
+/* |W^T c|^2 for W upper triangular of order `order` packed by columns.  Four columns at a time
+ * (four independent sums sharing the loads of c): 1.2-1.3x faster than one column at a time in a
+ * C harness on this machine; either way the loop is bound by reading W (~0.12 ns an entry from
+ * L2, ~0.17 from L3). */
+static double squared_norm(const double *column, const double *c, Py_ssize_t order)
+{
+    double squares = 0.0;
+    Py_ssize_t j = 0;
+    for (; j + 3 < order; j += 4) {
+        const double *c0 = column, *c1 = c0 + j + 1, *c2 = c1 + j + 2, *c3 = c2 + j + 3;
+        double v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0;
+#pragma omp simd reduction(+ : v0, v1, v2, v3)
+        for (Py_ssize_t i = 0; i <= j; i++) {
+            v0 += c0[i] * c[i];
+            v1 += c1[i] * c[i];
+            v2 += c2[i] * c[i];
+            v3 += c3[i] * c[i];
+        }
+        v1 += c1[j + 1] * c[j + 1];
+        v2 += c2[j + 1] * c[j + 1] + c2[j + 2] * c[j + 2];
+        v3 += c3[j + 1] * c[j + 1] + c3[j + 2] * c[j + 2] + c3[j + 3] * c[j + 3];
+        squares += v0 * v0 + v1 * v1 + v2 * v2 + v3 * v3;
+        column = c3 + j + 4;
+    }
+    for (; j < order; j++) {
+        double v = 0.0;
+#pragma omp simd reduction(+ : v)
+        for (Py_ssize_t i = 0; i <= j; i++)
+            v += column[i] * c[i];
+        squares += v * v;
+        column += j + 1;
+    }
+    return squares;
+}
+
+/* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n):
+ * the whole prediction of one physical query (4,) for p outputs, as Surrogate._latent and
+ * TransformStack.half_width compute it for a batch: out (4, p) = unbounded mean, unbounded
+ * std, median, 68.3 % half-width.  The std's triangle W_k (upper, order sizes[k]) is packed by
+ * columns (column j: its j + 1 upper entries) from packed[offsets[k]]. */
+static PyObject *one_query(PyObject *self, PyObject *args)
+{
+    static const BufferSpec specs[8] = {{"query", 0, 0},   {"parameters", 0, 0}, {"train", 0, 0},
+                                        {"weights", 0, 0}, {"packed", 0, 0},     {"offsets", 0, 1},
+                                        {"sizes", 0, 1},   {"out", 1, 0}};
+    PyObject *objects[8];
+    Py_buffer views[8];
+    int kind;
     Py_ssize_t p, n;
-    if (!PyArg_ParseTuple(args, "OOOOOOnn", &objects[0], &objects[1], &objects[2], &objects[3], &objects[4],
-                          &objects[5], &p, &n)
-        || get_buffers(objects, views, specs, 6) < 0)
+    if (!PyArg_ParseTuple(args, "iOOOOOOOOnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
+                          &objects[4], &objects[5], &objects[6], &objects[7], &p, &n)
+        || get_buffers(objects, views, specs, 8) < 0)
         return NULL;
-    const double *packed = views[0].buf;
-    const long *offsets = views[1].buf, *sizes = views[2].buf;
+    const long *offsets = views[5].buf, *sizes = views[6].buf;
+    const Py_ssize_t d = sizeof(double);
     int ok = 1;
-    if (p < 0 || n < 0 || views[1].len != (Py_ssize_t)sizeof(long) * p || views[2].len != views[1].len
-        || views[3].len != (Py_ssize_t)sizeof(double) * p * n || views[4].len != (Py_ssize_t)sizeof(double) * p
-        || views[5].len != views[4].len) {
+    if (kind != 0 && kind != 1) {
+        PyErr_Format(PyExc_ValueError, "kind=%d is unknown: allowed 0 (matern52) or 1 (se)", kind);
+        ok = 0;
+    } else if (p < 0 || n < 0 || views[0].len != d * DIMENSIONS || views[1].len != d * p * PARAMETERS
+               || views[2].len != d * p * DIMENSIONS * n || views[3].len != d * p * n
+               || views[5].len != (Py_ssize_t)sizeof(long) * p || views[6].len != views[5].len
+               || views[7].len != d * 4 * p) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
         ok = 0;
     }
     for (Py_ssize_t k = 0; ok && k < p; k++)
         if (sizes[k] < 0 || sizes[k] > n || offsets[k] < 0
-            || (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) * (Py_ssize_t)sizeof(double) > views[0].len) {
+            || (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) * d > views[4].len) {
             PyErr_SetString(PyExc_ValueError, "a triangle runs outside packed or exceeds n");
             ok = 0;
         }
+    double *c = ok ? PyMem_RawMalloc(d * (n > 0 ? n : 1)) : NULL; /* the correlations of one output */
+    if (ok && !c) {
+        PyErr_NoMemory();
+        ok = 0;
+    }
     if (ok) {
-        const double *c = views[3].buf, *prior = views[4].buf;
-        double *out = views[5].buf;
+        const double *x = views[0].buf, *parameters = views[1].buf, *train = views[2].buf, *weights = views[3].buf;
+        const double *packed = views[4].buf;
+        double *out = views[7].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++) {
-            const double *column = packed + offsets[k], *ck = c + k * n;
-            double squares = 0.0;
-            for (Py_ssize_t j = 0; j < sizes[k]; j++) {
-                double v = 0.0;
-#pragma omp simd reduction(+ : v)
-                for (Py_ssize_t i = 0; i <= j; i++)
-                    v += column[i] * ck[i];
-                squares += v * v;
-                column += j + 1;
-            }
-            out[k] = prior[k] - squares;
+            const double *q = parameters + k * PARAMETERS, *b = train + k * DIMENSIONS * n, *w = weights + k * n;
+            double a[DIMENSIONS];
+            for (int i = 0; i < DIMENSIONS; i++)
+                a[i] = x[i] * q[QUERY_SCALE + i] - q[QUERY_OFFSET + i];
+            double mean = mean_row(kind, a, b, w, n); /* as means() sums: one query's mean is a batch's */
+            correlation_row(kind, a, b, n, c);
+            double u = mean + q[LOC], variance = q[PRIOR] - squared_norm(packed + offsets[k], c, sizes[k]);
+            double gradient = noise_gradient(q, u);
+            variance = (variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient;
+            double std = q[SCALE] * sqrt(variance);
+            out[k] = u;
+            out[p + k] = std;
+            out[2 * p + k] = physical(q, u);
+            out[3 * p + k] = q[KIND] == 2.0 ? std : 0.5 * (physical(q, u + std) - physical(q, u - std));
         }
         Py_END_ALLOW_THREADS
     }
-    release_buffers(views, 6);
+    PyMem_RawFree(c);
+    release_buffers(views, 8);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -244,8 +343,9 @@ static PyMethodDef methods[] = {
      "correlations(kind, queries, train, out, p, m, n): kernel correlations into out (p, m, n)"},
     {"means", means, METH_VARARGS,
      "means(kind, queries, train, weights, out, p, m, n): weighted sums of the correlations into out (p, m)"},
-    {"variances", variances, METH_VARARGS,
-     "variances(packed, offsets, sizes, correlation, prior, out, p, n): prior - |W^T c|^2 per output, one query"},
+    {"one_query", one_query, METH_VARARGS,
+     "one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n): "
+     "unbounded mean and std, median and half-width (4, p) of one query"},
     {NULL, NULL, 0, NULL},
 };
 

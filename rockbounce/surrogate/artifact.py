@@ -26,6 +26,7 @@ physical part (see ``gp``) evaluated at the predicted median.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from typing import Iterable, Mapping
@@ -39,13 +40,15 @@ import rockbounce
 
 from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
 from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
-from .kernels import DISTANCE_FACTOR, check_kernel, fast_correlations, fast_means, fast_variances, packed_upper
+from .kernels import (DISTANCE_FACTOR, ONE_QUERY_COLUMNS, check_kernel, fast_correlations, fast_means,
+                      fast_one_query, packed_upper)
 from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
 FILE_FORMAT_VERSION = 3  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
+ANGLE, OMEGA = INPUT_NAMES.index("angle"), INPUT_NAMES.index("omega")
 _CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) correlations: they stay in L2
 
 
@@ -64,6 +67,7 @@ class _Stack:
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2, C-contiguous
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
+    one_query_parameters: np.ndarray  # (p, len(ONE_QUERY_COLUMNS)): the scalars above, for fast_one_query
 
 
 def domain_bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -121,14 +125,17 @@ class Surrogate:
         x = self._as_queries(x)
         names = self.outputs if names is None else tuple(names)
         learnt = self._learnt_needed(names)
-        u_mean, u_std, median = self._latent(x, learnt, with_std=True)
-        half_width = self._stack(learnt).transforms.half_width(u_mean, u_std)
+        if len(x) == 1:
+            _, _, median, half_width = self._one_query(x, learnt)[:, :, None]
+        else:
+            u_mean, u_std, median = self._latent(x, learnt, with_std=True)
+            half_width = self._stack(learnt).transforms.half_width(u_mean, u_std)
         result = {name: (median[k], half_width[k]) for k, name in enumerate(learnt)}
         for name in names:
             if name in DERIVED_OUTPUTS:
                 mean, std = result[DERIVED_OUTPUTS[name]]
                 divisor = self._derived_divisor(name, x)
-                result[name] = (mean / divisor, std / np.abs(divisor))
+                result[name] = (mean / divisor, std / abs(divisor))
         return {name: result[name] for name in names}
 
     def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
@@ -182,10 +189,16 @@ class Surrogate:
             raise ValueError(f"inputs must have shape (n, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {x.shape}")
         return x
 
-    def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray:
+    def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
+        """What the learnt output is divided by: (m,), or a float for one query (no numpy calls)."""
+        if len(x) == 1:
+            if name == "Rt":
+                return max(math.cos(math.radians(x[0, ANGLE])), RT_MIN_COS)
+            omega_in = float(x[0, OMEGA])
+            return omega_in if omega_in != 0.0 else math.nan
         if name == "Rt":
-            return np.maximum(np.cos(np.radians(x[:, INPUT_NAMES.index("angle")])), RT_MIN_COS)
-        omega_in = x[:, INPUT_NAMES.index("omega")]
+            return np.maximum(np.cos(np.radians(x[:, ANGLE])), RT_MIN_COS)
+        omega_in = x[:, OMEGA]
         return np.where(omega_in != 0.0, omega_in, np.nan)
 
     def _stack(self, names: tuple[str, ...]) -> _Stack:
@@ -217,11 +230,17 @@ class Surrogate:
             whitening.append(np.asfortranarray(h.amplitude**2 * inverse_factor.T))
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
-        stack = _Stack(self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales,
-                       train, weights, tuple(whitening), np.concatenate([packed_upper(w) for w in whitening]),
+        query_scale, query_offset = self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales
+        transforms = TransformStack([self.transforms[name] for name in names])
+        columns = {**{f"query_scale_{d}": query_scale[:, 0, d] for d in range(dims)},
+                   **{f"query_offset_{d}": query_offset[:, 0, d] for d in range(dims)},
+                   "prior_variance": prior_variance[:, 0], "physical_variance": physical_variance[:, 0],
+                   **transforms.compiled_parameters()}
+        stack = _Stack(query_scale, query_offset, train, weights, tuple(whitening),
+                       np.concatenate([packed_upper(w) for w in whitening]),
                        np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
-                       np.array([len(w) for w in whitening], dtype=np.int64), prior_variance,
-                       physical_variance, TransformStack([self.transforms[name] for name in names]))
+                       np.array([len(w) for w in whitening], dtype=np.int64), prior_variance, physical_variance,
+                       transforms, np.column_stack([columns[name] for name in ONE_QUERY_COLUMNS]))
         self._stacks[names] = stack
         return stack
 
@@ -231,11 +250,13 @@ class Surrogate:
         (std and median None unless ``with_std``).
 
         The std comes from ``v = k* L^-T`` (a triangular matmul with the precomputed
-        inverse Cholesky factor, BLAS ``dtrmm`` or, for one query, ``kernels.fast_variances``:
-        half the work of a dense one):
+        inverse Cholesky factor, BLAS ``dtrmm``: half the work of a dense one):
         variance = amplitude^2 + noise^2 - |v|^2, plus the physical noise variance at
-        the predicted median.
+        the predicted median.  One query takes ``_one_query`` (the same in one compiled call).
         """
+        if with_std and len(x) == 1:
+            u_mean, u_std, median, _ = self._one_query(x, names)[:, :, None]
+            return u_mean, u_std, median
         stack = self._stack(names)
         # (p, m, 4) in kernel units; C order whatever the layout of x (the compiled kernels need it)
         queries = np.ascontiguousarray(x[None] * stack.query_scale - stack.query_offset)
@@ -257,14 +278,19 @@ class Surrogate:
         """Standardised-scale variance without the physical noise, (p, m), of one chunk of
         queries (p, m, 4) in kernel units."""
         correlation = fast_correlations(self.kernel, queries, stack.train)
-        if queries.shape[1] == 1:  # one query: every output's triangular product in one compiled call
-            return fast_variances(stack.packed_whitening, stack.packed_offsets, stack.packed_sizes,
-                                  correlation[:, 0], stack.prior_variance[:, 0])[:, None]
         variance = np.empty(queries.shape[:2])
         for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular (BLAS-3)
             v = dtrmm(1.0, whitening, correlation[k, :, :len(whitening)].T, trans_a=1)
             variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
         return variance
+
+    def _one_query(self, x: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+        """Unbounded mean, unbounded std, median and half-width (4, len(names)) of the one
+        physical query ``x`` (1, 4): ``_latent`` and the half-width in one compiled call
+        (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads)."""
+        stack = self._stack(names)
+        return fast_one_query(self.kernel, np.ascontiguousarray(x[0]), stack.one_query_parameters, stack.train,
+                              stack.weights, stack.packed_whitening, stack.packed_offsets, stack.packed_sizes)
 
     # -- persistence ----------------------------------------------------------------
 

@@ -84,17 +84,28 @@ def fast_means(kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.
 
 def packed_upper(matrix: np.ndarray) -> np.ndarray:
     """The upper triangle of a square matrix by columns (column j: its j + 1 upper entries),
-    the layout ``fast_variances`` reads."""
+    the layout ``fast_one_query`` reads."""
     return np.ascontiguousarray(matrix.T[np.tril_indices(len(matrix))], dtype=np.float64)
 
 
-def fast_variances(packed: np.ndarray, offsets: np.ndarray, sizes: np.ndarray, correlation: np.ndarray,
-                   prior: np.ndarray) -> np.ndarray:
-    """``prior[k] - |W_k^T c_k|^2`` (p,) for one query: ``W_k`` upper triangular of order
-    ``sizes[k]`` packed (``packed_upper``) from ``packed[offsets[k]]``, ``c_k`` the first
-    ``sizes[k]`` entries of ``correlation[k]`` (p, n).  One compiled call for all outputs
-    (offsets, sizes int64; the rest C-contiguous float64)."""
-    p, n = correlation.shape
-    out = np.empty(p)
-    _kernels.variances(packed, offsets, sizes, correlation, prior, out, p, n)
+# The per-output columns of ``fast_one_query``'s parameters, in the order ``_kernels.c`` reads them.
+ONE_QUERY_COLUMNS: tuple[str, ...] = (
+    "query_scale_0", "query_scale_1", "query_scale_2", "query_scale_3",
+    "query_offset_0", "query_offset_1", "query_offset_2", "query_offset_3",
+    "loc", "scale", "prior_variance", "physical_variance", "kind", "gain", "offset", "low", "high", "noise_unit")
+
+
+def fast_one_query(kernel: str, query: np.ndarray, parameters: np.ndarray, train: np.ndarray, weights: np.ndarray,
+                   packed: np.ndarray, offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """Unbounded mean, unbounded std, median and 68.3 % half-width, (4, p), of one physical
+    query (4,) in one compiled call: ``Surrogate._latent`` and ``TransformStack.half_width``
+    for a single query, without their numpy calls on (p, 1) arrays.
+
+    parameters (p, len(ONE_QUERY_COLUMNS)); train (p, 4, n) and weights (p, n) as for
+    ``fast_means``; the std's triangles ``W_k`` (upper, order ``sizes[k]``) packed
+    (``packed_upper``) from ``packed[offsets[k]]``.  offsets, sizes int64, the rest
+    C-contiguous float64."""
+    p, n = weights.shape
+    out = np.empty((4, p))
+    _kernels.one_query(KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, out, p, n)
     return out

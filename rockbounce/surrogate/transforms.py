@@ -38,6 +38,8 @@ BOUNDED_EPS = 1e-4
 # at sqrt(1 + 0.4 (omega R / v)^2), which B = 2 leaves room for over most of the domain.
 TANGENTIAL_BOUND = 2.0
 TRANSFORM_KINDS: tuple[str, ...] = ("logit", "scaled_logit", "identity", "log")
+# How _kernels.c names the kinds: 0 logistic (gain, offset), 1 log, 2 identity.
+COMPILED_KIND_CODES: dict[str, float] = {"logit": 0.0, "scaled_logit": 0.0, "log": 1.0, "identity": 2.0}
 
 # The outputs the surrogate learns and the transform each one uses.
 OUTPUT_TRANSFORMS: dict[str, str] = {
@@ -130,6 +132,14 @@ class TransformStack:
         self._noise_unit = column([t.spread / t.scale for t in transforms])
         self._log = np.flatnonzero([kind == "log" for kind in kinds])
         self._identity = np.flatnonzero([kind == "identity" for kind in kinds])
+        self._kind_codes = column([COMPILED_KIND_CODES[kind] for kind in kinds])
+
+    def compiled_parameters(self) -> dict[str, np.ndarray]:
+        """The rows' parameters by the names of ``kernels.ONE_QUERY_COLUMNS``, each (p,): what the
+        compiled one-query path needs to apply these transforms."""
+        columns = {"loc": self.loc, "scale": self.scale, "kind": self._kind_codes, "gain": self._gain,
+                   "offset": self._offset, "low": self._low, "high": self._high, "noise_unit": self._noise_unit}
+        return {name: values[:, 0] for name, values in columns.items()}
 
     def _probability(self, u: np.ndarray) -> np.ndarray:
         """``clip(expit(u), eps, 1 - eps)`` (two ufuncs in place: cheaper than ``np.clip`` on small arrays)."""
