@@ -23,7 +23,8 @@ From the original run and its repeats this script measures
 * the shipped surrogate and the two practice baselines (constant, 1-NN) scored
   against the single runs (as ``rockbounce validate``) and against the mean of
   the runs at each point (the simulator's response with its scatter averaged
-  out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m).
+  out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m);
+* the same scatter and errors against the means by band of impact angle (``by_angle``).
 
 Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid]`` (resumes
 interrupted stores: ``data/campaign_holdout_repeats.h5`` for ``angle``,
@@ -157,7 +158,30 @@ def analyse(X: np.ndarray, values: dict, train_path: Path) -> dict:
     for target in ("first_run", "single_runs", "point_means"):
         result[target]["rmse_ratio_nearest_to_surrogate"] = {
             name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"] for name in OUTPUTS}
+    result["by_angle"] = by_angle(X, values, predictions)
     return result
+
+
+def by_angle(X: np.ndarray, values: dict, predictions: dict, bands: int = 4) -> list[dict]:
+    """Per band of impact angle (equal widths over the domain): the simulator's pooled scatter
+    and the RMSE of the surrogate and the 1-NN lookup against the means of the runs, so that
+    where the model misses can be told from where the simulator scatters."""
+    angle = X[:, INPUT_NAMES.index("angle")]
+    edges = np.linspace(DOMAIN["angle"].low, DOMAIN["angle"].high, bands + 1)
+    rows = []
+    for low, high in zip(edges[:-1], edges[1:]):
+        inside = (angle >= low) & ((angle < high) if high < edges[-1] else (angle <= high))
+        row = {"range": [float(low), float(high)], "n": int(inside.sum())}
+        for name in OUTPUTS:
+            runs = values[name][inside]
+            count = np.isfinite(runs).sum(axis=1)
+            means = np.where(count >= 2, np.nanmean(runs, axis=1), np.nan)
+            std = np.where(count >= 2, np.nanstd(runs, axis=1, ddof=1), np.nan)
+            row[name] = {"pooled_std": float(np.sqrt(np.nanmean(std**2))),
+                         **{f"{key}_rmse_vs_means": float(np.sqrt(np.nanmean((predictions[key][name][0][inside] - means)
+                                                                             ** 2))) for key in ("surrogate", "nearest")}}
+        rows.append(row)
+    return rows
 
 
 def plot(X: np.ndarray, result: dict, title: str, path: Path) -> None:
@@ -198,6 +222,8 @@ def main() -> None:
                       "1nn_ratio_vs_means": round(result["point_means"]["rmse_ratio_nearest_to_surrogate"][name], 2)}
                for name in OUTPUTS}
     print(summary)
+    for row in result["by_angle"]:
+        print("angle", row["range"], {name: {key: round(value, 4) for key, value in row[name].items()} for name in OUTPUTS})
     if args.perturb == "angle":
         name, title = "holdout_repeats", f"angle + k x {SHIFT:g} deg"
         perturbation = {"angle_shift_deg": SHIFT}
