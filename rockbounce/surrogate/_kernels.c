@@ -6,7 +6,8 @@
  *   se       (kind 1): exp(-q).
  * Distances come from explicit differences (exact to rounding).  One pass over the
  * training points per query, vectorised over them (OpenMP SIMD; exp from glibc's
- * libmvec where available): numpy needs seven passes over an (m, n) array for this.
+ * libmvec where available), then for a mean the dot product of that row, still in L1,
+ * with the weights: numpy needs seven passes over an (m, n) array for this.
  *
  * correlations(kind, queries, train, out, p, m, n): out[k, i, j] = corr(queries[k, i], train[k, :, j])
  * means(kind, queries, train, weights, out, p, m, n): out[k, i] = sum_j weights[k, j] corr(...)
@@ -49,18 +50,15 @@ static void correlation_row(int kind, const double *a, const double *b, Py_ssize
     }
 }
 
-static double mean_row(int kind, const double *a, const double *b, const double *w, Py_ssize_t n)
+/* sum_j w[j] corr(a, b_j), the correlations left in c (n doubles): the one sum both the batch
+ * means and one_query form, so that one query's mean is a batch's, bit for bit. */
+static double weighted_sum(int kind, const double *a, const double *b, const double *w, Py_ssize_t n, double *c)
 {
+    correlation_row(kind, a, b, n, c);
     double sum = 0.0;
-    if (kind == 0) {
 #pragma omp simd reduction(+ : sum)
-        for (Py_ssize_t j = 0; j < n; j++)
-            sum += w[j] * correlation(0, a, b, n, j);
-    } else {
-#pragma omp simd reduction(+ : sum)
-        for (Py_ssize_t j = 0; j < n; j++)
-            sum += w[j] * correlation(1, a, b, n, j);
-    }
+    for (Py_ssize_t j = 0; j < n; j++)
+        sum += w[j] * c[j];
     return sum;
 }
 
@@ -169,15 +167,21 @@ static PyObject *means(PyObject *self, PyObject *args)
         || get_buffers(objects, views, specs, 4) < 0)
         return NULL;
     int ok = check_sizes(kind, p, m, n, &views[0], &views[1], &views[2], &views[3], p * m) == 0;
+    double *c = ok ? PyMem_RawMalloc(sizeof(double) * (n > 0 ? n : 1)) : NULL; /* one row of correlations */
+    if (ok && !c) {
+        PyErr_NoMemory();
+        ok = 0;
+    }
     if (ok) {
         const double *a = views[0].buf, *b = views[1].buf, *w = views[2].buf;
         double *y = views[3].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
-                y[k * m + i] = mean_row(kind, a + (k * m + i) * DIMENSIONS, b + k * DIMENSIONS * n, w + k * n, n);
+                y[k * m + i] = weighted_sum(kind, a + (k * m + i) * DIMENSIONS, b + k * DIMENSIONS * n, w + k * n, n, c);
         Py_END_ALLOW_THREADS
     }
+    PyMem_RawFree(c);
     release_buffers(views, 4);
     if (!ok)
         return NULL;
@@ -318,8 +322,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             double a[DIMENSIONS];
             for (int i = 0; i < DIMENSIONS; i++)
                 a[i] = x[i] * q[QUERY_SCALE + i] - q[QUERY_OFFSET + i];
-            double mean = mean_row(kind, a, b, w, n); /* as means() sums: one query's mean is a batch's */
-            correlation_row(kind, a, b, n, c);
+            double mean = weighted_sum(kind, a, b, w, n, c);
             double u = mean + q[LOC], variance = q[PRIOR] - squared_norm(packed + offsets[k], c, sizes[k]);
             double gradient = noise_gradient(q, u);
             variance = (variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient;
