@@ -6,7 +6,8 @@ reference in two settings: a larger dt and a smaller membrane. This script runs 
 grid-shift ensembles (the ladder's shifts, member 0 unshifted) for single-lever variants of
 lean — by default ``lean with dt / 4`` (the reference's dt: half lean's, halved once more)
 and ``lean on the reference extent`` — and compares each ensemble mean with lean's and the
-reference's, read from the ladder's cache (run the ladder first; nothing of it is re-run).
+reference's, read from the ladder's cache at the end (the ladder's members must be there by
+then; nothing of it is re-run).
 
 Run: ``.venv/bin/python benchmarks/lever_ensembles.py --case 5 [--members 25]
 [--variants "lean with dt / 4,lean on the reference extent"] [--workers 2]``
@@ -72,8 +73,6 @@ def main() -> None:
     ladder = json.loads(LADDER_CACHE.read_text())
     if ladder.get("scene_sha256") != scene:
         raise SystemExit("the ladder's cache is of another scene script: rerun the ladder")
-    lean = ensemble_summary(ladder_members(ladder, "lean", case, args.members))
-    reference = ensemble_summary(ladder_members(ladder, "reference", case, args.members))
     cache = json.loads(CACHE.read_text()) if CACHE.exists() else {}
     if cache.get("scene_sha256") != scene:
         cache = {"scene_sha256": scene}
@@ -101,6 +100,9 @@ def main() -> None:
     jobs = [(name, k) for name in names for k in range(args.members)]
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
         rows = list(pool.map(lambda job: member(*job), jobs))
+    ladder = json.loads(LADDER_CACHE.read_text())  # the ladder may have run on meanwhile
+    lean = ensemble_summary(ladder_members(ladder, "lean", case, args.members))
+    reference = ensemble_summary(ladder_members(ladder, "reference", case, args.members))
     entries = {}
     for name in names:
         summary = ensemble_summary([row for (variant, _), row in zip(jobs, rows) if variant == name])
