@@ -11,7 +11,7 @@ then; nothing of it is re-run).
 
 Run: ``.venv/bin/python benchmarks/lever_ensembles.py --case 5 [--members 25]
 [--variants "lean with dt / 4,lean on the reference extent"] [--workers 2]``
-Writes ``benchmarks/results/lever_ensembles.json`` (cases merge) and caches every member in
+Writes ``benchmarks/results/lever_ensembles.json`` (cases and variants merge) and caches every member in
 ``lever_ensembles_cache.json`` (keyed on the scene script, so an interrupted run resumes).
 """
 
@@ -113,8 +113,9 @@ def main() -> None:
     path = RESULTS / OUTPUT
     results = json.loads(path.read_text()) if path.exists() else {}
     cases = {tuple(entry["case"]): entry for entry in results.get("cases", [])}
+    kept = cases.get(case, {}).get("variants", {}) if cases.get(case, {}).get("ensemble_size") == args.members else {}
     cases[case] = {"case": list(case), "ensemble_size": args.members, "lean": lean, "reference": reference,
-                   "lean_against_reference": compare(lean, reference, args.members), "variants": entries}
+                   "lean_against_reference": compare(lean, reference, args.members), "variants": {**kept, **entries}}
     write_json(OUTPUT, {"machine": machine(), "target": COEFFICIENT_TARGET, "cases": list(cases.values())})
 
 
