@@ -432,8 +432,10 @@ def main() -> None:
                "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
                "levels": levels, "scatter": scatters, "grid_scatter": grid_scatters}
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
+    # half_step_summary: the cost of lean at dt / 2, whose ensembles lever_ensembles.py runs
     for key, name, ensembles in (("default_summary", DEFAULT_LEVEL, scatters),
-                                 ("candidate_summary", CANDIDATE, [spread["candidate"] for spread in scatters])):
+                                 ("candidate_summary", CANDIDATE, [spread["candidate"] for spread in scatters]),
+                                 ("half_step_summary", "lean with dt / 2", [])):
         level = next((level for level in levels if level["name"] == name), None)
         if level:
             payload[key] = level_summary(level, ensembles, [spread["case"] for spread in scatters], thesis)
