@@ -231,15 +231,16 @@ def plot_scatter(ax, scatter, grid_scatter) -> None:
                     ax.errorbar([difference], [row + offset + step], xerr=[error], fmt=marker, color=colours[name],
                                 markerfacecolor=colours[name] if fill else "white", capsize=3,
                                 label=label if label not in ax.get_legend_handles_labels()[1] else None)
-    labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
+        labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
     ax.axvspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15,
                label=f"target |Δ| ≤ {COEFFICIENT_TARGET:g}")
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_yticks(range(len(labels)), labels, fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel("ensemble mean − reference's, ± one standard error [-]")
-    ax.set_title(f"Ensembles of {scatter[0]['ensemble_size']} impacts "
-                 f"(angle − k·{scatter[0]['angle_shift_deg']:g}°; squares: grid shifted within a cell)")
+    grid_size = f"{grid_scatter[0]['ensemble_size']}, grid shifted in a cell" if grid_scatter else "none"
+    ax.set_title(f"Ensembles — circles: {scatter[0]['ensemble_size']} impacts, angle − "
+                 f"k·{scatter[0]['angle_shift_deg']:g}°; squares: {grid_size}", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=7)
 
