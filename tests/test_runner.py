@@ -69,8 +69,10 @@ def test_level_settings_are_strict_json(level):  # a campaign store keeps them a
 
 
 def test_too_short_timeout_is_reported():
-    result = simulate(0.3, 8.0, 90.0, 0.0, fidelity="smoke", timeout=0.5)
+    # A lean impact takes seconds even on a fast idle machine (a smoke one can end within 0.5 s).
+    result = simulate(1.0, 10.0, 70.0, 0.0, fidelity="lean", timeout=0.5)
     assert result.status == "timeout", (result.status, result.message)
+    assert "wall-clock limit" in result.message and result.outputs["wall_time"] < 30.0
 
 
 @pytest.mark.parametrize("field, kwargs", [
