@@ -125,6 +125,13 @@ def ensemble_summary(members: list[dict]) -> dict:
     return summary
 
 
+def ensemble_difference(summary: dict, other: dict, members: int) -> dict:
+    """Mean difference of two ensembles of ``members`` each and its standard error, per coefficient."""
+    return {"mean_difference": {k: summary["mean"][k] - other["mean"][k] for k in COEFFICIENTS},
+            "standard_error": {k: math.sqrt((summary["std"][k] ** 2 + other["std"][k] ** 2) / members)
+                               for k in COEFFICIENTS}}
+
+
 def worst_mean_difference(ensembles, cases=None) -> dict:
     """The largest |ensemble mean - reference's| over the cases and coefficients, with its standard error."""
     cases = cases or [entry["case"] for entry in ensembles]
@@ -395,16 +402,12 @@ def main() -> None:
             summaries[name] = ensemble_summary(members)
         reference = summaries["reference"]
 
-        def against_reference(summary):
-            return {"mean_difference": {k: summary["mean"][k] - reference["mean"][k] for k in COEFFICIENTS},
-                    "standard_error": {k: math.sqrt((summary["std"][k] ** 2 + reference["std"][k] ** 2)
-                                                    / size) for k in COEFFICIENTS}}
-
         entry = {"case": list(case), "ensemble_size": size, "lean": summaries["lean"],
-                 "reference": reference, **against_reference(summaries["lean"])}
+                 "reference": reference, **ensemble_difference(summaries["lean"], reference, size)}
         if kind == "angle":
             entry["angle_shift_deg"] = ENSEMBLE_SHIFT
-            entry["candidate"] = {"name": CANDIDATE, **summaries[CANDIDATE], **against_reference(summaries[CANDIDATE])}
+            entry["candidate"] = {"name": CANDIDATE, **summaries[CANDIDATE],
+                                  **ensemble_difference(summaries[CANDIDATE], reference, size)}
         else:
             entry["grid_shifts"] = shifts.tolist()
         return entry

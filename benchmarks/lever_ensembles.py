@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
 from common import COEFFICIENT_TARGET, RESULTS, machine, scene_fingerprint, write_json
-from fidelity_ladder import (COEFFICIENTS, PANEL, VARIANTS, coefficients, ensemble_summary, grid_member_shifts,
-                             run_case)
+from fidelity_ladder import (COEFFICIENTS, PANEL, VARIANTS, coefficients, ensemble_difference, ensemble_summary,
+                             grid_member_shifts, run_case)
 
 DEFAULT_VARIANTS = ("lean with dt / 4", "lean on the reference extent")
 LADDER_CACHE = RESULTS / "fidelity_ladder_cache.json"
@@ -44,15 +43,6 @@ def ladder_members(cache: dict, name: str, case: tuple, members: int) -> list[di
             raise SystemExit(f"the ladder's cache lacks {key!r}: run fidelity_ladder.py --grid-members {members} first")
         rows.append(cache[key])
     return rows
-
-
-def compare(summary: dict, other: dict, members: int) -> dict:
-    """Mean difference of two ensembles of ``members`` and its standard error, per coefficient."""
-    difference, error = {}, {}
-    for k in COEFFICIENTS:
-        difference[k] = summary["mean"][k] - other["mean"][k]
-        error[k] = math.sqrt((summary["std"][k] ** 2 + other["std"][k] ** 2) / members)
-    return {"mean_difference": difference, "standard_error": error}
 
 
 def main() -> None:
@@ -106,8 +96,8 @@ def main() -> None:
     entries = {}
     for name in names:
         summary = ensemble_summary([row for (variant, _), row in zip(jobs, rows) if variant == name])
-        entries[name] = {**summary, "against_reference": compare(summary, reference, args.members),
-                         "against_lean": compare(summary, lean, args.members)}
+        entries[name] = {**summary, "against_reference": ensemble_difference(summary, reference, args.members),
+                         "against_lean": ensemble_difference(summary, lean, args.members)}
         print(name, {k: f"{entries[name]['against_reference']['mean_difference'][k]:+.3f} ± "
                         f"{entries[name]['against_reference']['standard_error'][k]:.3f}" for k in COEFFICIENTS})
     path = RESULTS / OUTPUT
@@ -115,7 +105,8 @@ def main() -> None:
     cases = {tuple(entry["case"]): entry for entry in results.get("cases", [])}
     kept = cases.get(case, {}).get("variants", {}) if cases.get(case, {}).get("ensemble_size") == args.members else {}
     cases[case] = {"case": list(case), "ensemble_size": args.members, "lean": lean, "reference": reference,
-                   "lean_against_reference": compare(lean, reference, args.members), "variants": {**kept, **entries}}
+                   "lean_against_reference": ensemble_difference(lean, reference, args.members),
+                   "variants": {**kept, **entries}}
     write_json(OUTPUT, {"machine": machine(), "target": COEFFICIENT_TARGET, "cases": list(cases.values())})
 
 
