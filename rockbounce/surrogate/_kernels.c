@@ -112,14 +112,31 @@ static int get_buffers(PyObject **objects, Py_buffer *views, const BufferSpec *s
     return 0;
 }
 
-/* 0 if every buffer has the size its shape needs, else -1 with ValueError set. */
-static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, const Py_buffer *queries,
-                       const Py_buffer *train, const Py_buffer *weights, const Py_buffer *out, Py_ssize_t out_items)
+/* 0 if kind names a kernel, else -1 with ValueError set. */
+static int check_kind(int kind)
 {
     if (kind != 0 && kind != 1) {
         PyErr_Format(PyExc_ValueError, "kind=%d is unknown: allowed 0 (matern52) or 1 (se)", kind);
         return -1;
     }
+    return 0;
+}
+
+/* A row of n doubles (a query's correlations), or NULL with MemoryError set. */
+static double *scratch(Py_ssize_t n)
+{
+    double *buffer = PyMem_RawMalloc(sizeof(double) * (n > 0 ? n : 1));
+    if (!buffer)
+        PyErr_NoMemory();
+    return buffer;
+}
+
+/* 0 if every buffer has the size its shape needs, else -1 with ValueError set. */
+static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, const Py_buffer *queries,
+                       const Py_buffer *train, const Py_buffer *weights, const Py_buffer *out, Py_ssize_t out_items)
+{
+    if (check_kind(kind) < 0)
+        return -1;
     if (p < 0 || m < 0 || n < 0 || queries->len != (Py_ssize_t)sizeof(double) * p * m * DIMENSIONS
         || train->len != (Py_ssize_t)sizeof(double) * p * DIMENSIONS * n
         || (weights && weights->len != (Py_ssize_t)sizeof(double) * p * n)
@@ -167,11 +184,8 @@ static PyObject *means(PyObject *self, PyObject *args)
         || get_buffers(objects, views, specs, 4) < 0)
         return NULL;
     int ok = check_sizes(kind, p, m, n, &views[0], &views[1], &views[2], &views[3], p * m) == 0;
-    double *c = ok ? PyMem_RawMalloc(sizeof(double) * (n > 0 ? n : 1)) : NULL; /* one row of correlations */
-    if (ok && !c) {
-        PyErr_NoMemory();
-        ok = 0;
-    }
+    double *c = ok ? scratch(n) : NULL; /* one row of correlations */
+    ok = ok && c;
     if (ok) {
         const double *a = views[0].buf, *b = views[1].buf, *w = views[2].buf;
         double *y = views[3].buf;
@@ -291,8 +305,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
     const long *offsets = views[5].buf, *sizes = views[6].buf;
     const Py_ssize_t d = sizeof(double);
     int ok = 1;
-    if (kind != 0 && kind != 1) {
-        PyErr_Format(PyExc_ValueError, "kind=%d is unknown: allowed 0 (matern52) or 1 (se)", kind);
+    if (check_kind(kind) < 0) {
         ok = 0;
     } else if (p < 0 || n < 0 || views[0].len != d * DIMENSIONS || views[1].len != d * p * PARAMETERS
                || views[2].len != d * p * DIMENSIONS * n || views[3].len != d * p * n
@@ -307,11 +320,8 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             PyErr_SetString(PyExc_ValueError, "a triangle runs outside packed or exceeds n");
             ok = 0;
         }
-    double *c = ok ? PyMem_RawMalloc(d * (n > 0 ? n : 1)) : NULL; /* the correlations of one output */
-    if (ok && !c) {
-        PyErr_NoMemory();
-        ok = 0;
-    }
+    double *c = ok ? scratch(n) : NULL; /* the correlations of one output */
+    ok = ok && c;
     if (ok) {
         const double *x = views[0].buf, *parameters = views[1].buf, *train = views[2].buf, *weights = views[3].buf;
         const double *packed = views[4].buf;
