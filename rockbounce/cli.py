@@ -86,7 +86,8 @@ def cmd_train(args) -> int:
     x, y, provenance = read_campaign(args.campaign)
     if len(x) == 0:
         raise ParameterError("campaign", args.campaign, "a campaign with at least one run of status ok")
-    model = fit(x, y, kernel=args.kernel, restarts=args.restarts, seed=args.seed, provenance=provenance)
+    model = fit(x, y, kernel=args.kernel, restarts=args.restarts, seed=args.seed,
+                auxiliary_runs=args.auxiliary_runs, provenance=provenance)
     model.save(args.output)
     print(f"trained on {len(x)} ok runs of {provenance['runs_total']} "
           f"(excluded by status: {provenance['runs_excluded_by_status']}); wrote {args.output}")
@@ -277,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--kernel", choices=("matern52", "se"), default="matern52")
     train.add_argument("--restarts", type=_positive_int, default=3, help="optimiser starts per output")
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--auxiliary-runs", type=_positive_int, default=None, metavar="N",
+                       help="train force_max, penetration_max and contact_duration on a space-filling subset "
+                            "of at most N runs (a query of every output then reads less); default: all runs")
     train.set_defaults(handler=cmd_train)
 
     valid = commands.add_parser("validate", help="k-fold and held-out scores against two baselines")

@@ -41,7 +41,7 @@ def trained(tmp_path_factory):
     holdout = folder / "holdout.nc"
     export_netcdf(make_campaign(folder / "holdout.h5", 8, 2), holdout)
     model = folder / "model.nc"
-    assert cli(["train", str(train), "-o", str(model), "--restarts", "1"]) == 0
+    assert cli(["train", str(train), "-o", str(model), "--restarts", "1", "--auxiliary-runs", "16"]) == 0
     return folder, model, holdout
 
 
@@ -52,6 +52,9 @@ def test_train_uses_only_ok_runs(trained):
     loaded = load(model)
     assert len(loaded.inputs) == 22  # two unstable runs left out
     assert loaded.provenance["runs_excluded_by_status"]["unstable"] == 2
+    assert {name: int(mask.sum()) for name, mask in loaded.trained.items()} == {
+        "Rn": 22, "RTE": 22, "vt_out_ratio": 22, "omega_out": 22,
+        "force_max": 16, "penetration_max": 16, "contact_duration": 16}  # --auxiliary-runs 16
 
 
 def test_validate_reports_holdout_and_baselines(trained, capsys):

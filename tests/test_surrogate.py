@@ -18,7 +18,7 @@ from rockbounce.surrogate import (
     validate,
 )
 from rockbounce.surrogate import _kernels
-from rockbounce.surrogate.artifact import domain_bounds
+from rockbounce.surrogate.artifact import domain_bounds, space_filling_subset
 from rockbounce.surrogate.kernels import KERNELS, ONE_QUERY_COLUMNS, kernel_matrix
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 
@@ -174,6 +174,48 @@ def test_nan_outputs_drop_runs_for_that_output_only(data):
     model = fit(X, {"Rn": partial["Rn"], "omega_out": partial["omega_out"]}, restarts=1)
     assert len(model.processes["Rn"].x) == 30
     assert len(model.processes["omega_out"].x) == 40
+
+
+def test_space_filling_subset_starts_at_the_centre_and_spreads():
+    x = np.random.default_rng(3).uniform(size=(200, 4))
+    chosen = space_filling_subset(x, 20)
+    assert len(set(chosen.tolist())) == 20
+    assert chosen[0] == np.argmin(np.linalg.norm(x - 0.5, axis=1))
+    assert np.array_equal(chosen, space_filling_subset(x, 20))
+
+    def covering_radius(rows):  # the farthest any run is from the nearest chosen one
+        return np.max(np.min(np.linalg.norm(x[:, None] - x[rows][None], axis=2), axis=1))
+
+    assert covering_radius(chosen) < covering_radius(np.arange(20))  # the first 20 runs of a random sample
+
+
+def test_auxiliary_outputs_train_on_a_subset_that_survives_save_load_and_kfold(data, tmp_path, monkeypatch):
+    X, Y = data
+    Y = dict(Y, force_max=np.where(np.arange(len(X)) == 7, np.nan, Y["force_max"]))
+    model = fit(X, {"Rn": Y["Rn"], "force_max": Y["force_max"]}, restarts=1, auxiliary_runs=15)
+    assert len(model.processes["Rn"].x) == 40 and model.trained["Rn"].all()
+    assert len(model.processes["force_max"].x) == model.trained["force_max"].sum() == 15
+    assert not model.trained["force_max"][7]  # chosen among the runs that have the output
+    np.testing.assert_array_equal(model.training_outputs["force_max"], Y["force_max"])  # nothing stored is lost
+    assert fit(X, {"force_max": Y["force_max"]}, restarts=1, auxiliary_runs=100).trained["force_max"].sum() == 39
+
+    model.save(tmp_path / "subset.nc")
+    loaded = load(tmp_path / "subset.nc")
+    assert loaded.fit_settings["auxiliary_runs"] == 15
+    for name in ("Rn", "force_max"):
+        np.testing.assert_array_equal(loaded.trained[name], model.trained[name])
+    x = sample_inputs(50, np.random.default_rng(6))
+    for name, (mean, std) in model.predict(x).items():
+        assert np.array_equal(mean, loaded.predict(x)[name][0]) and np.array_equal(std, loaded.predict(x)[name][1])
+
+    from rockbounce.surrogate import validation
+    seen = []
+    monkeypatch.setattr(validation, "fit", lambda *args, **kwargs: seen.append(kwargs) or fit(*args, **kwargs))
+    validate(loaded, loaded.inputs, loaded.training_outputs, k=2)
+    assert seen and all(kwargs["auxiliary_runs"] == 15 for kwargs in seen)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="auxiliary_runs"):
+            fit(X, {"force_max": Y["force_max"]}, auxiliary_runs=bad)
 
 
 def test_save_load_round_trip_is_bit_identical(model, tmp_path):

@@ -2,9 +2,9 @@
 
 ``fit`` trains a ``Surrogate`` from impact inputs and outputs; ``Surrogate.save``
 and ``load`` write and read it as one NetCDF-4/HDF5 file (xarray, h5netcdf)
-that holds everything needed to predict: training inputs and outputs,
-hyperparameters, transforms, domain bounds, the jitter used, the optimiser
-restarts, the provenance and the rockbounce version.  Loading refactorises the
+that holds everything needed to predict: training inputs and outputs (and which
+runs train each output), hyperparameters, transforms, domain bounds, the jitter
+used, the optimiser restarts, the provenance and the rockbounce version.  Loading refactorises the
 covariance with the stored jitter, so predictions after a save/load round trip
 are bit-identical.
 
@@ -45,9 +45,12 @@ from .kernels import (DISTANCE_FACTOR, ONE_QUERY_COLUMNS, check_kernel, fast_cor
 from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 3  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise
+FILE_FORMAT_VERSION = 4  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise; 4: trained
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
+# Outputs no rebound needs (the contact's diagnostics): ``fit(auxiliary_runs=N)`` trains them on a
+# space-filling subset of at most N runs, so that a query of every output reads fewer covariance entries.
+AUXILIARY_OUTPUTS = ("force_max", "penetration_max", "contact_duration")
 ANGLE, OMEGA = INPUT_NAMES.index("angle"), INPUT_NAMES.index("omega")
 _CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) correlations: they stay in L2
 
@@ -80,19 +83,22 @@ class Surrogate:
     """Independent GPs, one per learnt output, predicting in physical units.
 
     Build it with ``fit`` or ``load``.  Attributes: ``kernel``, ``inputs`` (n, 4),
-    ``training_outputs`` (name -> (n,), NaN where a run lacks the output),
-    ``transforms``, ``processes`` (name -> ``GaussianProcess``), ``reports``
+    ``training_outputs`` (name -> (n,), NaN where a run lacks the output), ``trained``
+    (name -> (n,) bool: the runs that output's GP is trained on), ``transforms``,
+    ``processes`` (name -> ``GaussianProcess``), ``reports``
     (name -> ``TrainingReport``), ``domain_low``/``domain_high``, ``provenance``,
     ``version``, ``fit_settings``.
     """
 
     def __init__(self, *, kernel: str, inputs: np.ndarray, training_outputs: Mapping[str, np.ndarray],
-                 transforms: Mapping[str, Transform], processes: Mapping[str, GaussianProcess],
-                 reports: Mapping[str, TrainingReport], domain_low: np.ndarray, domain_high: np.ndarray,
-                 provenance: Mapping, version: str, fit_settings: Mapping[str, int]):
+                 trained: Mapping[str, np.ndarray], transforms: Mapping[str, Transform],
+                 processes: Mapping[str, GaussianProcess], reports: Mapping[str, TrainingReport],
+                 domain_low: np.ndarray, domain_high: np.ndarray, provenance: Mapping, version: str,
+                 fit_settings: Mapping):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
         self.training_outputs = {name: np.asarray(y, dtype=np.float64) for name, y in training_outputs.items()}
+        self.trained = {name: np.asarray(mask, dtype=bool) for name, mask in trained.items()}
         self.transforms = dict(transforms)
         self.processes = dict(processes)
         self.reports = dict(reports)
@@ -308,14 +314,27 @@ class Surrogate:
                 f"outputs={self.learnt_outputs}, version={self.version!r})")
 
 
+def space_filling_subset(x: np.ndarray, size: int) -> np.ndarray:
+    """Indices of ``size`` rows of ``x`` (n, d), in the order chosen: the row nearest the centre of
+    the [0, 1] box, then each time the row farthest from those already chosen (greedy maximin)."""
+    chosen = [int(np.argmin(np.linalg.norm(x - 0.5, axis=1)))]
+    distance = np.linalg.norm(x - x[chosen[0]], axis=1)
+    while len(chosen) < size:
+        chosen.append(int(np.argmax(distance)))
+        np.minimum(distance, np.linalg.norm(x - x[chosen[-1]], axis=1), out=distance)
+    return np.array(chosen)
+
+
 def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
-        provenance: Mapping | None = None) -> Surrogate:
+        auxiliary_runs: int | None = None, provenance: Mapping | None = None) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
     X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
     for names in ``transforms.OUTPUT_TRANSFORMS``; NaN entries drop that run for that
     output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
-    ``provenance``: a JSON-serialisable dict stored with the model.
+    ``auxiliary_runs``: the outputs of ``AUXILIARY_OUTPUTS`` train on a space-filling
+    subset of at most this many of their runs (``space_filling_subset`` on the [0, 1]
+    inputs); None: on all.  ``provenance``: a JSON-serialisable dict stored with the model.
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
@@ -325,6 +344,9 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         raise ValueError("X must be finite")
     if not Y:
         raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
+    if auxiliary_runs is not None and (isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int)
+                                       or auxiliary_runs < 1):
+        raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
     provenance = dict(provenance or {})
     try:
         json.dumps(provenance)
@@ -333,7 +355,7 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
     low, high = domain_bounds()
     x01 = (X - low) / (high - low)
     rng = np.random.default_rng(seed)
-    training_outputs, transforms, processes, reports = {}, {}, {}, {}
+    training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for name, values in Y.items():
         y = np.asarray(values, dtype=np.float64)
         if y.shape != (len(X),):
@@ -341,15 +363,19 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         keep = np.isfinite(y)
         if not keep.any():
             raise ValueError(f"Y[{name!r}] has no finite value")
+        if name in AUXILIARY_OUTPUTS and auxiliary_runs is not None and keep.sum() > auxiliary_runs:
+            rows = np.flatnonzero(keep)
+            keep = np.zeros(len(X), dtype=bool)
+            keep[rows[space_filling_subset(x01[rows], auxiliary_runs)]] = True
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
         processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng,
                                                noise_gradient=transform.noise_gradient(y[keep]))
-        training_outputs[name], transforms[name] = y, transform
-    return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, transforms=transforms,
-                     processes=processes, reports=reports, domain_low=low, domain_high=high,
-                     provenance=provenance, version=rockbounce.__version__,
-                     fit_settings={"restarts": restarts, "seed": seed})
+        training_outputs[name], trained[name], transforms[name] = y, keep, transform
+    return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, trained=trained,
+                     transforms=transforms, processes=processes, reports=reports, domain_low=low,
+                     domain_high=high, provenance=provenance, version=rockbounce.__version__,
+                     fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs})
 
 
 def to_dataset(model: Surrogate) -> xr.Dataset:
@@ -365,6 +391,8 @@ def to_dataset(model: Surrogate) -> xr.Dataset:
             "training_outputs": (("output", "run"), np.stack([model.training_outputs[n] for n in names]),
                                  {"long_name": "training outputs, physical units (NaN: run dropped)",
                                   "units_by_output": output_units}),
+            "trained": (("output", "run"), np.stack([model.trained[n] for n in names]).astype(np.int8),
+                        {"long_name": "1 where the run trains this output's GP"}),
             "domain_low": (("input",), model.domain_low, {"long_name": "lower bound of the [0, 1] input scaling"}),
             "domain_high": (("input",), model.domain_high, {"long_name": "upper bound of the [0, 1] input scaling"}),
             "transform_kind": (("output",), np.array([t.kind for t in transforms], dtype=object)),
@@ -397,6 +425,7 @@ def to_dataset(model: Surrogate) -> xr.Dataset:
             "provenance": json.dumps(model.provenance, sort_keys=True),
             "fit_restarts": model.fit_settings["restarts"],
             "fit_seed": model.fit_settings["seed"],
+            "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
         },
     )
 
@@ -411,21 +440,23 @@ def load(path: str | os.PathLike) -> Surrogate:
     inputs = ds["inputs"].values
     low, high = ds["domain_low"].values, ds["domain_high"].values
     x01 = (inputs - low) / (high - low)
-    training_outputs, transforms, processes, reports = {}, {}, {}, {}
+    training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for i, name in enumerate(str(n) for n in ds["output"].values):
         y = ds["training_outputs"].values[i]
         transform = Transform(str(ds["transform_kind"].values[i]), float(ds["transform_loc"].values[i]),
                               float(ds["transform_scale"].values[i]), float(ds["transform_eps"].values[i]),
                               float(ds["transform_spread"].values[i]))
-        keep = np.isfinite(y)
+        keep = ds["trained"].values[i].astype(bool)
         hyperparameters = Hyperparameters(float(ds["amplitude"].values[i]), ds["lengthscale"].values[i].copy(),
                                           float(ds["noise"].values[i]), float(ds["physical_noise"].values[i]))
         z = transform.standardise(transform.to_unbounded(y[keep]))
         processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, transform.noise_gradient(y[keep]),
                                           jitter=float(ds["jitter"].values[i]))
         reports[name] = TrainingReport(ds["restart_nll"].values[i].copy(), ds["restart_failed"].values[i].astype(bool))
-        training_outputs[name], transforms[name] = y, transform
-    return Surrogate(kernel=kernel, inputs=inputs, training_outputs=training_outputs, transforms=transforms,
-                     processes=processes, reports=reports, domain_low=low, domain_high=high,
-                     provenance=json.loads(ds.attrs["provenance"]), version=str(ds.attrs["rockbounce_version"]),
-                     fit_settings={"restarts": int(ds.attrs["fit_restarts"]), "seed": int(ds.attrs["fit_seed"])})
+        training_outputs[name], trained[name], transforms[name] = y, keep, transform
+    return Surrogate(kernel=kernel, inputs=inputs, training_outputs=training_outputs, trained=trained,
+                     transforms=transforms, processes=processes, reports=reports, domain_low=low,
+                     domain_high=high, provenance=json.loads(ds.attrs["provenance"]),
+                     version=str(ds.attrs["rockbounce_version"]),
+                     fit_settings={"restarts": int(ds.attrs["fit_restarts"]), "seed": int(ds.attrs["fit_seed"]),
+                                   "auxiliary_runs": json.loads(ds.attrs["fit_auxiliary_runs"])})
