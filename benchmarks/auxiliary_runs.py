@@ -1,0 +1,90 @@
+"""How many runs the auxiliary outputs need: single-call latency against their held-out accuracy.
+
+``predict()`` of every output reads one packed covariance triangle per learnt output:
+n (n + 1) / 2 float64 entries, 333 kB each at the shipped campaign's 288 runs, 2.3 MB for
+all seven, more than the 2 MiB L2 cache of a core here. ``force_max``, ``penetration_max``
+and ``contact_duration`` (``AUXILIARY_OUTPUTS``: no rebound needs them) can train on a
+space-filling subset (``fit(auxiliary_runs=N)``). For each N this script fits the shipped
+campaign with the shipped settings (3 restarts, seed 0: the other outputs' GPs are the
+same for every N) and measures, the models taking turns (best of three loops of 2000
+calls, ``query_speed.per_call_us``), the single-call latency of ``rockbounce.predict`` of
+every output with std, and the held-out scores of the auxiliary outputs on the shipped
+hold-out campaign.
+
+Run (one core): ``taskset -c 0 .venv/bin/python benchmarks/auxiliary_runs.py``
+Writes ``benchmarks/results/auxiliary_runs.json`` and ``auxiliary_runs.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from common import RESULTS, machine, write_json
+from query_speed import per_call_us
+
+import rockbounce
+from rockbounce.report import domain_queries
+from rockbounce.surrogate import fit, holdout
+from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
+from rockbounce.surrogate.training import read_campaign
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+SUBSET_SIZES = (48, 96, 144, 192, 240, None)  # None: every run
+ROUNDS = 3
+
+
+def main() -> None:
+    x, y, provenance = read_campaign(DATA / "campaign_train.nc")
+    x_holdout, y_holdout, _ = read_campaign(DATA / "campaign_holdout.nc")
+    single = domain_queries(2000)
+    models, rows = {}, []
+    for size in SUBSET_SIZES:
+        start = time.perf_counter()
+        models[size] = fit(x, y, restarts=3, seed=0, auxiliary_runs=size, provenance=provenance)
+        fit_seconds = time.perf_counter() - start
+        scores = holdout(models[size], x_holdout, {name: y_holdout[name] for name in AUXILIARY_OUTPUTS})
+        rows.append({"auxiliary_runs": size if size is not None else len(x), "all_runs": size is None,
+                     "fit_seconds": fit_seconds, "holdout": scores,
+                     "triangle_bytes": int(sum(8 * n * (n + 1) // 2 for n in
+                                               (len(p.x) for p in models[size].processes.values())))})
+        print(rows[-1], flush=True)
+    latency = dict.fromkeys(SUBSET_SIZES, math.inf)
+    for _ in range(ROUNDS):  # round robin: a slow spell of the shared machine hits every model
+        for size, model in models.items():
+            latency[size] = min(latency[size], per_call_us(lambda i: rockbounce.predict(*single[i], model=model),
+                                                           len(single)))
+    for row, size in zip(rows, SUBSET_SIZES):
+        row["predict_all_outputs_single_us"] = latency[size]
+        print(row["auxiliary_runs"], "runs:", round(latency[size], 1), "us", flush=True)
+    write_json("auxiliary_runs.json", {"machine": machine(), "training_runs": int(len(x)),
+                                       "n_holdout": int(len(x_holdout)), "auxiliary_outputs": list(AUXILIARY_OUTPUTS),
+                                       "rows": rows})
+    chart(rows)
+
+
+def chart(rows) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6.4, 4.2))
+    latency = [row["predict_all_outputs_single_us"] for row in rows]
+    for name, marker in zip(AUXILIARY_OUTPUTS, "osd"):
+        axis.plot(latency, [row["holdout"][name]["q2"] for row in rows], marker=marker, label=name)
+    for row, x in zip(rows, latency):
+        axis.annotate(str(row["auxiliary_runs"]), (x, row["holdout"][AUXILIARY_OUTPUTS[-1]]["q2"]),
+                      textcoords="offset points", xytext=(0, -12), ha="center", fontsize=8)
+    axis.axvline(100.0, color="grey", linestyle=":", label="100 µs target")
+    axis.set_xlabel("rockbounce.predict, every output with std, one call [µs]")
+    axis.set_ylabel("held-out Q²")
+    axis.set_title("auxiliary outputs trained on N of the 288 runs (N under the points)", fontsize=9)
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(RESULTS / "auxiliary_runs.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()
