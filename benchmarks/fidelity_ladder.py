@@ -95,13 +95,14 @@ ENSEMBLE_SHIFT = 1e-6  # degrees
 
 
 def grid_member_shifts(members: int) -> np.ndarray:
-    """Grid shifts of grid-ensemble members 1 .. members - 1 (member 0 is unshifted): the first
-    ENSEMBLE_SIZE - 1 a Latin hypercube, any further ones a second hypercube with its own seed,
-    so that a larger ensemble (``--grid-members``) extends the cached members instead of moving them."""
-    first = grid_shifts(ENSEMBLE_SIZE - 1)[:members - 1]
-    if members <= ENSEMBLE_SIZE:
-        return first
-    return np.concatenate([first, grid_shifts(members - ENSEMBLE_SIZE, seed=GRID_SEED + 1)])
+    """Grid shifts of grid-ensemble members 1 .. members - 1 (member 0 is unshifted): members
+    1 .. 4 a Latin hypercube, 5 .. 24 a second one with its own seed, then blocks of 25 members,
+    each its own hypercube, so that a larger ensemble (``--grid-members``) extends the cached
+    members instead of moving them."""
+    sizes = [ENSEMBLE_SIZE - 1, 25 - ENSEMBLE_SIZE]
+    while sum(sizes) < members - 1:
+        sizes.append(25)
+    return np.concatenate([grid_shifts(size, seed=GRID_SEED + block) for block, size in enumerate(sizes)])[:members - 1]
 
 
 def coefficients(result) -> dict:

@@ -10,9 +10,10 @@ reference's, read from the ladder's cache at the end (the ladder's members must 
 then; nothing of it is re-run).
 
 Run: ``.venv/bin/python benchmarks/lever_ensembles.py --case 5 [--members 25]
-[--variants "lean with dt / 4,lean on the reference extent"] [--workers 2]``
-Writes ``benchmarks/results/lever_ensembles.json`` (cases and variants merge) and caches every member in
-``lever_ensembles_cache.json`` (keyed on the scene script, so an interrupted run resumes).
+[--variants "lean with dt / 4,lean on the reference extent"] [--workers 2] [--output NAME.json]``
+Writes ``benchmarks/results/lever_ensembles.json`` (or ``--output``; cases and variants of one
+ensemble size merge) and caches every member in ``lever_ensembles_cache.json`` (keyed on the
+scene script, so an interrupted run resumes).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ def main() -> None:
     parser.add_argument("--members", type=int, default=25)
     parser.add_argument("--variants", default=",".join(DEFAULT_VARIANTS), help="names from fidelity_ladder.VARIANTS")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--output", default=OUTPUT, help="results file under benchmarks/results")
     args = parser.parse_args()
     if not 0 <= args.case < len(PANEL):
         parser.error(f"--case {args.case} is outside 0 .. {len(PANEL) - 1}")
@@ -100,14 +102,14 @@ def main() -> None:
                          "against_lean": ensemble_difference(summary, lean, args.members)}
         print(name, {k: f"{entries[name]['against_reference']['mean_difference'][k]:+.3f} ± "
                         f"{entries[name]['against_reference']['standard_error'][k]:.3f}" for k in COEFFICIENTS})
-    path = RESULTS / OUTPUT
+    path = RESULTS / args.output
     results = json.loads(path.read_text()) if path.exists() else {}
     cases = {tuple(entry["case"]): entry for entry in results.get("cases", [])}
     kept = cases.get(case, {}).get("variants", {}) if cases.get(case, {}).get("ensemble_size") == args.members else {}
     cases[case] = {"case": list(case), "ensemble_size": args.members, "lean": lean, "reference": reference,
                    "lean_against_reference": ensemble_difference(lean, reference, args.members),
                    "variants": {**kept, **entries}}
-    write_json(OUTPUT, {"machine": machine(), "target": COEFFICIENT_TARGET, "cases": list(cases.values())})
+    write_json(args.output, {"machine": machine(), "target": COEFFICIENT_TARGET, "cases": list(cases.values())})
 
 
 if __name__ == "__main__":
