@@ -18,7 +18,7 @@ from rockbounce.surrogate import (
     validate,
 )
 from rockbounce.surrogate import _kernels
-from rockbounce.surrogate.artifact import domain_bounds, space_filling_subset
+from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds, space_filling_subset
 from rockbounce.surrogate.kernels import KERNELS, ONE_QUERY_COLUMNS, kernel_matrix
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 
@@ -27,13 +27,18 @@ LOW, HIGH = domain_bounds()
 
 
 def sample_inputs(n, rng, low=0.0, high=1.0):
-    """n physical inputs whose [0, 1]-scaled coordinates are uniform in [low, high]^4."""
-    return LOW + (HIGH - LOW) * rng.uniform(low, high, size=(n, 4))
+    """n physical inputs whose coordinates as the GPs see them (log radius and speed, then
+    scaled to [0, 1]) are uniform in [low, high]^4."""
+    scaling = InputScaling(LOW, HIGH, LOG_SCALED_INPUTS)
+    x = scaling.low + rng.uniform(low, high, size=(n, 4)) / scaling.inverse_range
+    logged = [INPUT_NAMES.index(name) for name in LOG_SCALED_INPUTS]
+    x[:, logged] = np.exp(x[:, logged])
+    return x
 
 
 def analytic_outputs(X):
-    """Smooth, noise-free functions of the 4 inputs with plausible ranges."""
-    u = (X - LOW) / (HIGH - LOW)
+    """Smooth, noise-free functions of the 4 inputs, as the GPs see them, with plausible ranges."""
+    u = InputScaling(LOW, HIGH, LOG_SCALED_INPUTS).unit(X)
     return {
         "Rn": 1.0 / (1.0 + np.exp(-(1.5 * u[:, 0] - u[:, 1] + 0.5 * np.sin(3.0 * u[:, 2])))),
         "vt_out_ratio": 0.8 * np.tanh(u[:, 2] - 0.5 + 0.3 * u[:, 3]),
@@ -218,6 +223,17 @@ def test_auxiliary_outputs_train_on_a_subset_that_survives_save_load_and_kfold(d
             fit(X, {"force_max": Y["force_max"]}, auxiliary_runs=bad)
 
 
+def test_log_scaled_inputs_must_be_positive_and_named(model, data):
+    for query in ([0.0, 10.0, 45.0, 0.0], [[1.0, 10.0, 45.0, 0.0], [1.0, -2.0, 45.0, 0.0]]):
+        with pytest.raises(ValueError, match="must be > 0"):
+            model.predict(np.array(query))
+    X, Y = data
+    with pytest.raises(ValueError, match="log_inputs"):
+        fit(X, {"Rn": Y["Rn"]}, log_inputs=("mass",))
+    linear = fit(X, {"Rn": Y["Rn"]}, restarts=1, log_inputs=())
+    np.testing.assert_allclose(linear.scale_inputs(X), (X - LOW) / (HIGH - LOW))
+
+
 def test_save_load_round_trip_is_bit_identical(model, tmp_path):
     path = tmp_path / "model.nc"
     model.save(path)
@@ -230,6 +246,7 @@ def test_save_load_round_trip_is_bit_identical(model, tmp_path):
         assert np.array_equal(before[name][0], after[name][0], equal_nan=True), name
         assert np.array_equal(before[name][1], after[name][1], equal_nan=True), name
     assert loaded.provenance == {"campaign": "analytic", "n": 40}
+    assert loaded.scaling.log_inputs == model.scaling.log_inputs == LOG_SCALED_INPUTS
     assert loaded.version == model.version and loaded.kernel == model.kernel
     for name, report in model.reports.items():
         assert np.array_equal(loaded.reports[name].negative_log_likelihood, report.negative_log_likelihood)
@@ -253,9 +270,9 @@ def test_saved_file_is_self_describing(model, tmp_path):
 def test_bounded_outputs_stay_in_range_for_extreme_inputs(model):
     extreme = np.array([
         [1e-3, 1e3, 1e-3, -1e4],
-        [1e3, -1e3, 179.0, 1e4],
+        [1e3, 1e-3, 179.0, 1e4],  # radius and speed > 0: the GPs see their logarithms
         [0.3, 5.0, 90.0, 0.0],
-        [50.0, 0.0, 45.0, 300.0],
+        [50.0, 1e4, 45.0, 300.0],
     ])
     prediction = model.predict(extreme)
     means = model.predict_mean(extreme)

@@ -45,12 +45,17 @@ from .kernels import (DISTANCE_FACTOR, ONE_QUERY_COLUMNS, check_kernel, fast_cor
 from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 4  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise; 4: trained
+FILE_FORMAT_VERSION = 5  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
+# 4: trained runs per output; 5: log-scaled inputs
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
 # Outputs no rebound needs (the contact's diagnostics): ``fit(auxiliary_runs=N)`` trains them on a
 # space-filling subset of at most N runs, so that a query of every output reads fewer covariance entries.
 AUXILIARY_OUTPUTS = ("force_max", "penetration_max", "contact_duration")
+# Inputs the GPs see on a log scale (then scaled to [0, 1] between the log bounds): the marginal
+# likelihood and the k-fold error on the training runs prefer it for every output
+# (benchmarks/input_scaling.py). Radius and speed span factors of 6.7 and 5.
+LOG_SCALED_INPUTS = ("radius", "velocity")
 ANGLE, OMEGA = INPUT_NAMES.index("angle"), INPUT_NAMES.index("omega")
 _CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) correlations: they stay in L2
 
@@ -79,6 +84,47 @@ def domain_bounds() -> tuple[np.ndarray, np.ndarray]:
             np.array([DOMAIN[name].high for name in INPUT_NAMES]))
 
 
+class InputScaling:
+    """Physical inputs -> the GPs' coordinates: the log of ``log_inputs``, then linear, the
+    domain's bounds (on the same scale) at 0 and 1."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, log_inputs: Iterable[str]):
+        self.log_inputs = tuple(log_inputs)
+        unknown = sorted(set(self.log_inputs) - set(INPUT_NAMES))
+        if unknown:
+            raise ValueError(f"log_inputs: {unknown[0]!r} is not an input: allowed names among {INPUT_NAMES}")
+        self._columns = [INPUT_NAMES.index(name) for name in self.log_inputs]
+        self.low, self.high = self.warp(low), self.warp(high)  # on the warped scale
+        self.inverse_range = 1.0 / (self.high - self.low)
+
+    def warp(self, x: np.ndarray) -> np.ndarray:
+        """``x`` (..., 4) with the log-scaled inputs replaced by their logarithm (a new array)."""
+        x = np.array(x, dtype=np.float64)
+        for column in self._columns:
+            values = x[..., column]
+            if not np.all(values > 0.0):
+                self._refuse(column, values[~(values > 0.0)].flat[0])
+            x[..., column] = np.log(values)
+        return x
+
+    def warp_one(self, row: np.ndarray) -> np.ndarray:
+        """``warp`` of one query (4,), with Python floats (a trajectory code's single call)."""
+        values = row.tolist()
+        for column in self._columns:
+            if not values[column] > 0.0:
+                self._refuse(column, values[column])
+            values[column] = math.log(values[column])
+        return np.array(values)
+
+    @staticmethod
+    def _refuse(column: int, value: float):
+        raise ValueError(f"{INPUT_NAMES[column]} must be > 0 (the surrogate sees it on a log scale), got {value!r}")
+
+    def unit(self, x: np.ndarray) -> np.ndarray:
+        """Physical inputs (n, 4) -> [0, 1] coordinates (outside for out-of-domain inputs)."""
+        return (self.warp(x) - self.low) * self.inverse_range
+
+
 class Surrogate:
     """Independent GPs, one per learnt output, predicting in physical units.
 
@@ -86,15 +132,16 @@ class Surrogate:
     ``training_outputs`` (name -> (n,), NaN where a run lacks the output), ``trained``
     (name -> (n,) bool: the runs that output's GP is trained on), ``transforms``,
     ``processes`` (name -> ``GaussianProcess``), ``reports``
-    (name -> ``TrainingReport``), ``domain_low``/``domain_high``, ``provenance``,
+    (name -> ``TrainingReport``), ``domain_low``/``domain_high``, ``scaling`` (``InputScaling``:
+    the log-scaled inputs and the map to [0, 1]), ``provenance``,
     ``version``, ``fit_settings``.
     """
 
     def __init__(self, *, kernel: str, inputs: np.ndarray, training_outputs: Mapping[str, np.ndarray],
                  trained: Mapping[str, np.ndarray], transforms: Mapping[str, Transform],
                  processes: Mapping[str, GaussianProcess], reports: Mapping[str, TrainingReport],
-                 domain_low: np.ndarray, domain_high: np.ndarray, provenance: Mapping, version: str,
-                 fit_settings: Mapping):
+                 domain_low: np.ndarray, domain_high: np.ndarray, log_inputs: Iterable[str],
+                 provenance: Mapping, version: str, fit_settings: Mapping):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
         self.training_outputs = {name: np.asarray(y, dtype=np.float64) for name, y in training_outputs.items()}
@@ -109,7 +156,7 @@ class Surrogate:
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
         self.derived_outputs = tuple(name for name, base in DERIVED_OUTPUTS.items() if base in self.processes)
-        self._inverse_range = 1.0 / (self.domain_high - self.domain_low)
+        self.scaling = InputScaling(self.domain_low, self.domain_high, log_inputs)
         self._stacks: dict[tuple[str, ...], _Stack] = {}
         self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._stack(self.learnt_outputs)
@@ -123,7 +170,7 @@ class Surrogate:
 
     def scale_inputs(self, x: np.ndarray) -> np.ndarray:
         """Physical inputs (n, 4) -> the GP's [0, 1] scale (outside for out-of-domain inputs)."""
-        return (np.asarray(x, dtype=np.float64) - self.domain_low) / (self.domain_high - self.domain_low)
+        return self.scaling.unit(x)
 
     def predict(self, x, names: Iterable[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Mean (median) and std at inputs ``x`` (n, 4) or (4,), physical units, of the
@@ -236,7 +283,8 @@ class Surrogate:
             whitening.append(np.asfortranarray(h.amplitude**2 * inverse_factor.T))
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
-        query_scale, query_offset = self._inverse_range * scales, (self.domain_low * self._inverse_range + 0.5) * scales
+        inverse_range = self.scaling.inverse_range
+        query_scale, query_offset = inverse_range * scales, (self.scaling.low * inverse_range + 0.5) * scales
         transforms = TransformStack([self.transforms[name] for name in names])
         columns = {**{f"query_scale_{d}": query_scale[:, 0, d] for d in range(dims)},
                    **{f"query_offset_{d}": query_offset[:, 0, d] for d in range(dims)},
@@ -253,7 +301,8 @@ class Surrogate:
     def _latent(self, x: np.ndarray, names: tuple[str, ...],
                 with_std: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Unbounded-scale mean, std and the physical median, each (len(names), n), at physical ``x``
-        (std and median None unless ``with_std``).
+        (std and median None unless ``with_std``).  ``stack.query_scale``/``query_offset`` map the
+        warped inputs (``InputScaling.warp``) to kernel units.
 
         The std comes from ``v = k* L^-T`` (a triangular matmul with the precomputed
         inverse Cholesky factor, BLAS ``dtrmm``: half the work of a dense one):
@@ -265,7 +314,7 @@ class Surrogate:
             return u_mean, u_std, median
         stack = self._stack(names)
         # (p, m, 4) in kernel units; C order whatever the layout of x (the compiled kernels need it)
-        queries = np.ascontiguousarray(x[None] * stack.query_scale - stack.query_offset)
+        queries = np.ascontiguousarray(self.scaling.warp(x)[None] * stack.query_scale - stack.query_offset)
         u_mean = fast_means(self.kernel, queries, stack.train, stack.weights) + stack.transforms.loc
         if not with_std:
             return u_mean, None, None
@@ -295,7 +344,7 @@ class Surrogate:
         physical query ``x`` (1, 4): ``_latent`` and the half-width in one compiled call
         (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads)."""
         stack = self._stack(names)
-        return fast_one_query(self.kernel, np.ascontiguousarray(x[0]), stack.one_query_parameters, stack.train,
+        return fast_one_query(self.kernel, self.scaling.warp_one(x[0]), stack.one_query_parameters, stack.train,
                               stack.weights, stack.packed_whitening, stack.packed_offsets, stack.packed_sizes)
 
     # -- persistence ----------------------------------------------------------------
@@ -326,7 +375,8 @@ def space_filling_subset(x: np.ndarray, size: int) -> np.ndarray:
 
 
 def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
-        auxiliary_runs: int | None = None, provenance: Mapping | None = None) -> Surrogate:
+        auxiliary_runs: int | None = None, log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
+        provenance: Mapping | None = None) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
     X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
@@ -334,7 +384,8 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
     output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
     ``auxiliary_runs``: the outputs of ``AUXILIARY_OUTPUTS`` train on a space-filling
     subset of at most this many of their runs (``space_filling_subset`` on the [0, 1]
-    inputs); None: on all.  ``provenance``: a JSON-serialisable dict stored with the model.
+    inputs); None: on all.  ``log_inputs``: the inputs the GPs see on a log scale (they must
+    be > 0).  ``provenance``: a JSON-serialisable dict stored with the model.
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
@@ -353,7 +404,8 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
     except TypeError as error:
         raise ValueError(f"provenance must be JSON-serialisable (it is saved as JSON): {error}") from None
     low, high = domain_bounds()
-    x01 = (X - low) / (high - low)
+    log_inputs = tuple(log_inputs)
+    x01 = InputScaling(low, high, log_inputs).unit(X)
     rng = np.random.default_rng(seed)
     training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for name, values in Y.items():
@@ -374,7 +426,8 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, trained=trained,
                      transforms=transforms, processes=processes, reports=reports, domain_low=low,
-                     domain_high=high, provenance=provenance, version=rockbounce.__version__,
+                     domain_high=high, log_inputs=log_inputs, provenance=provenance,
+                     version=rockbounce.__version__,
                      fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs})
 
 
@@ -393,8 +446,10 @@ def to_dataset(model: Surrogate) -> xr.Dataset:
                                   "units_by_output": output_units}),
             "trained": (("output", "run"), np.stack([model.trained[n] for n in names]).astype(np.int8),
                         {"long_name": "1 where the run trains this output's GP"}),
-            "domain_low": (("input",), model.domain_low, {"long_name": "lower bound of the [0, 1] input scaling"}),
-            "domain_high": (("input",), model.domain_high, {"long_name": "upper bound of the [0, 1] input scaling"}),
+            "domain_low": (("input",), model.domain_low,
+                           {"long_name": "lower bound of the [0, 1] input scaling, physical units"}),
+            "domain_high": (("input",), model.domain_high,
+                            {"long_name": "upper bound of the [0, 1] input scaling, physical units"}),
             "transform_kind": (("output",), np.array([t.kind for t in transforms], dtype=object)),
             "transform_loc": (("output",), np.array([t.loc for t in transforms])),
             "transform_scale": (("output",), np.array([t.scale for t in transforms])),
@@ -421,6 +476,7 @@ def to_dataset(model: Surrogate) -> xr.Dataset:
             "format": FILE_FORMAT,
             "format_version": FILE_FORMAT_VERSION,
             "kernel": model.kernel,
+            "log_inputs": json.dumps(list(model.scaling.log_inputs)),
             "rockbounce_version": model.version,
             "provenance": json.dumps(model.provenance, sort_keys=True),
             "fit_restarts": model.fit_settings["restarts"],
@@ -439,7 +495,8 @@ def load(path: str | os.PathLike) -> Surrogate:
     kernel = str(ds.attrs["kernel"])
     inputs = ds["inputs"].values
     low, high = ds["domain_low"].values, ds["domain_high"].values
-    x01 = (inputs - low) / (high - low)
+    log_inputs = json.loads(ds.attrs["log_inputs"])
+    x01 = InputScaling(low, high, log_inputs).unit(inputs)
     training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for i, name in enumerate(str(n) for n in ds["output"].values):
         y = ds["training_outputs"].values[i]
@@ -456,7 +513,7 @@ def load(path: str | os.PathLike) -> Surrogate:
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return Surrogate(kernel=kernel, inputs=inputs, training_outputs=training_outputs, trained=trained,
                      transforms=transforms, processes=processes, reports=reports, domain_low=low,
-                     domain_high=high, provenance=json.loads(ds.attrs["provenance"]),
+                     domain_high=high, log_inputs=log_inputs, provenance=json.loads(ds.attrs["provenance"]),
                      version=str(ds.attrs["rockbounce_version"]),
                      fit_settings={"restarts": int(ds.attrs["fit_restarts"]), "seed": int(ds.attrs["fit_seed"]),
                                    "auxiliary_runs": json.loads(ds.attrs["fit_auxiliary_runs"])})
