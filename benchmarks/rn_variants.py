@@ -16,7 +16,8 @@ both noise terms, inputs (log R, log v, angle, omega) scaled to [0, 1] between t
 
 Scores on ``data/campaign_holdout.nc`` (48 runs): RMSE, RMSE at 10-30 degrees, RMSE against
 the means of the five grid-shifted runs of each held-out impact (``holdout_repeats.py
---perturb grid``), 95 % coverage, and the fitted negative log marginal likelihood (comparable
+--perturb grid``), 95 % coverage (as ``rockbounce validate``: |error| <= 1.96 x the 68 %
+half-width), and the fitted negative log marginal likelihood (comparable
 between variants with the same targets, i.e. the features and noise variants).
 
 Run: ``.venv/bin/python benchmarks/rn_variants.py``; writes ``benchmarks/results/rn_variants.json``.
@@ -31,6 +32,7 @@ from common import machine, write_json
 
 import rockbounce.surrogate  # noqa: F401  (switches JAX to float64)
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
+from rockbounce.surrogate import metrics
 from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
@@ -81,7 +83,7 @@ def score(spec, X, y, Xh, yh, mean5):
     physical = lambda z: transform.from_unbounded(z * scale + loc - offset(Xh))  # noqa: E731
     median = physical(mean)
     _, std = process.predict(to_unit(Fh), transform.noise_gradient(median) * transform.scale / scale * noise(Xh))
-    inside = (yh >= physical(mean - 1.96 * std)) & (yh <= physical(mean + 1.96 * std))
+    half_width = (physical(mean + std) - physical(mean - std)) / 2.0  # the surrogate's "std"
     grazing = (Xh[:, 2] >= GRAZING[0]) & (Xh[:, 2] <= GRAZING[1])
     rmse = lambda error: float(np.sqrt(np.mean(np.square(error))))  # noqa: E731
     result = {"n_train": int(len(X)),
@@ -91,7 +93,7 @@ def score(spec, X, y, Xh, yh, mean5):
               "negative_log_likelihood": float(np.min(report.negative_log_likelihood))}
     if "train_below" not in spec:  # a local model answers only at grazing incidence
         result.update(rmse=rmse(median - yh), rmse_vs_five_run_means=rmse(median - mean5),
-                      coverage95=float(np.mean(inside)))
+                      coverage95=metrics(yh, median, half_width)["coverage95"])
     return result
 
 
