@@ -8,7 +8,7 @@
   training runs (the first n in run order, and each whole design batch) and against
   the CPU-hours of YADE simulation those runs cost;
 * scikit-learn's GaussianProcessRegressor (ARD Matern 5/2 + white noise, same
-  transformed targets, same split) for accuracy and time.
+  transformed targets, same input scaling, same split) for accuracy and time.
 
 Run: ``.venv/bin/python benchmarks/surrogate_fit.py [--train data/campaign_train.nc] [--holdout ...]``
 Writes ``benchmarks/results/surrogate_fit.json`` and ``surrogate_fit.png``.
@@ -24,6 +24,7 @@ from common import RESULTS, learning_curve_sizes, machine, wall_times_and_batch_
 
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import fit, holdout
+from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
 
@@ -45,8 +46,7 @@ def sklearn_peer(x_train, y_train, x_test, y_test) -> dict:
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
-    low = np.array([DOMAIN[k].low for k in INPUT_NAMES])
-    high = np.array([DOMAIN[k].high for k in INPUT_NAMES])
+    unit = InputScaling(*domain_bounds(), LOG_SCALED_INPUTS).unit  # the inputs as our GPs see them
     scores = {}
     total = 0.0
     for name in TARGETS:
@@ -57,9 +57,9 @@ def sklearn_peer(x_train, y_train, x_test, y_test) -> dict:
         kernel = ConstantKernel(1.0) * Matern(length_scale=np.ones(4), nu=2.5) + WhiteKernel(1e-3)
         gpr = GaussianProcessRegressor(kernel, n_restarts_optimizer=2, random_state=0, normalize_y=False)
         start = time.perf_counter()
-        gpr.fit((x_train[keep] - low) / (high - low), (z - loc) / scale)
+        gpr.fit(unit(x_train[keep]), (z - loc) / scale)
         total += time.perf_counter() - start
-        mean = transform.from_unbounded(gpr.predict((x_test - low) / (high - low)) * scale + loc)
+        mean = transform.from_unbounded(gpr.predict(unit(x_test)) * scale + loc)
         truth = y_test[name]
         ok = np.isfinite(truth)
         scores[name] = {"rmse": float(np.sqrt(np.mean((mean[ok] - truth[ok]) ** 2)))}

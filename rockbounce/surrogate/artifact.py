@@ -94,12 +94,17 @@ class InputScaling:
         if unknown:
             raise ValueError(f"log_inputs: {unknown[0]!r} is not an input: allowed names among {INPUT_NAMES}")
         self._columns = [INPUT_NAMES.index(name) for name in self.log_inputs]
+        columns = self._columns
+        adjacent = bool(columns) and columns == list(range(columns[0], columns[-1] + 1))
+        self._span = slice(columns[0], columns[-1] + 1) if adjacent else columns  # a view for radius, speed
         self.low, self.high = self.warp(low), self.warp(high)  # on the warped scale
         self.inverse_range = 1.0 / (self.high - self.low)
 
     def warp(self, x: np.ndarray) -> np.ndarray:
         """``x`` (..., 4) with the log-scaled inputs replaced by their logarithm (a new array)."""
         x = np.array(x, dtype=np.float64)
+        if x.shape == (1, len(INPUT_NAMES)):  # one query: fewer numpy calls, the same log
+            return self.warp_one(x[0])[None]
         for column in self._columns:
             values = x[..., column]
             if not np.all(values > 0.0):
@@ -108,13 +113,15 @@ class InputScaling:
         return x
 
     def warp_one(self, row: np.ndarray) -> np.ndarray:
-        """``warp`` of one query (4,), with Python floats (a trajectory code's single call)."""
-        values = row.tolist()
+        """``warp`` of one query (4,) (a trajectory code's single call), with numpy's ``log`` as
+        ``warp``: ``math.log`` differs from it in the last bit now and then."""
         for column in self._columns:
-            if not values[column] > 0.0:
-                self._refuse(column, values[column])
-            values[column] = math.log(values[column])
-        return np.array(values)
+            if not row[column] > 0.0:
+                self._refuse(column, row[column])
+        values = np.array(row, dtype=np.float64)
+        if self._columns:
+            values[self._span] = np.log(values[self._span])
+        return values
 
     @staticmethod
     def _refuse(column: int, value: float):
