@@ -233,7 +233,7 @@ def test_log_scaled_inputs_must_be_positive_and_named(model, data):
     linear = fit(X, {"Rn": Y["Rn"]}, restarts=1, log_inputs=())
     np.testing.assert_allclose(linear.scale_inputs(X), (X - LOW) / (HIGH - LOW))
     # one query's log is the batch's, bit for bit (math.log differs from numpy's now and then)
-    rows = sample_inputs(20_000, np.random.default_rng(8))  # math.log differs in 74 of these 40 000 logs
+    rows = sample_inputs(20_000, np.random.default_rng(8))  # math.log differs in 74 of these 40 000 logs here
     for scaling in (model.scaling, InputScaling(LOW, HIGH, ("radius", "angle"))):
         batch = scaling.warp(rows)
         assert all(np.array_equal(scaling.warp_one(row), batch[i]) for i, row in enumerate(rows))
