@@ -3,10 +3,10 @@
 ``fit`` trains a ``Surrogate`` from impact inputs and outputs; ``Surrogate.save``
 and ``load`` write and read it as one NetCDF-4/HDF5 file (xarray, h5netcdf)
 that holds everything needed to predict: training inputs and outputs (and which
-runs train each output), hyperparameters, transforms, domain bounds, the jitter
-used, the optimiser restarts, the provenance and the rockbounce version.  Loading refactorises the
-covariance with the stored jitter, so predictions after a save/load round trip
-are bit-identical.
+runs train each output), hyperparameters, transforms, domain bounds and the inputs
+seen on a log scale, the jitter used, the optimiser restarts, the provenance and
+the rockbounce version.  Loading refactorises the covariance with the stored
+jitter, so predictions after a save/load round trip are bit-identical.
 
 Outputs (physical units, see ``rockbounce.space.OUTPUTS``):
 
@@ -53,7 +53,7 @@ DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
 # space-filling subset of at most N runs, so that a query of every output reads fewer covariance entries.
 AUXILIARY_OUTPUTS = ("force_max", "penetration_max", "contact_duration")
 # Inputs the GPs see on a log scale (then scaled to [0, 1] between the log bounds): the marginal
-# likelihood and the k-fold error on the training runs prefer it for every output
+# likelihood and the k-fold error on the training runs prefer it for six of the seven outputs
 # (benchmarks/input_scaling.py). Radius and speed span factors of 6.7 and 5.
 LOG_SCALED_INPUTS = ("radius", "velocity")
 ANGLE, OMEGA = INPUT_NAMES.index("angle"), INPUT_NAMES.index("omega")

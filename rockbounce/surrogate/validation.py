@@ -133,9 +133,9 @@ def validate(model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_hol
 
     ``{"n_train", "n_holdout", "holdout": {output: metrics} ({} without hold-out runs), "kfold": {output: metrics},
     "baselines": {"constant": {output: metrics}, "nearest": {output: metrics}}}``.
-    k-fold refits with the model's kernel, restarts, seed, auxiliary_runs and log-scaled inputs.  Baselines are fitted
-    on the training runs and scored on the hold-out runs when given, otherwise by
-    the same k-fold partition as the surrogate.
+    k-fold refits with the model's kernel, restarts, seed, auxiliary_runs and log-scaled
+    inputs.  Baselines are fitted on the training runs and scored on the hold-out runs
+    when given, otherwise by the same k-fold partition as the surrogate.
     """
     Y_train = {name: np.asarray(Y_train[name], dtype=np.float64) for name in model.learnt_outputs if name in Y_train}
     settings = {"kernel": model.kernel, "restarts": model.fit_settings["restarts"],
