@@ -92,6 +92,7 @@ VARIANT_CASES = {"lean with dt / 2": ALL_CASES, CANDIDATE: ALL_CASES,
                  "lean on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
+GRID_BLOCK = 25  # grid-ensemble members 25, 50, ... start a new hypercube of shifts
 
 
 def grid_member_shifts(members: int) -> np.ndarray:
@@ -99,9 +100,9 @@ def grid_member_shifts(members: int) -> np.ndarray:
     1 .. 4 a Latin hypercube, 5 .. 24 a second one with its own seed, then blocks of 25 members,
     each its own hypercube, so that a larger ensemble (``--grid-members``) extends the cached
     members instead of moving them."""
-    sizes = [ENSEMBLE_SIZE - 1, 25 - ENSEMBLE_SIZE]
+    sizes = [ENSEMBLE_SIZE - 1, GRID_BLOCK - ENSEMBLE_SIZE]
     while sum(sizes) < members - 1:
-        sizes.append(25)
+        sizes.append(GRID_BLOCK)
     return np.concatenate([grid_shifts(size, seed=GRID_SEED + block) for block, size in enumerate(sizes)])[:members - 1]
 
 

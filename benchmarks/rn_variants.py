@@ -7,7 +7,8 @@ is fitted and scored like the shipped one (Matern-5/2 ARD, 3 restarts, seed 0, l
 both noise terms, inputs (log R, log v, angle, omega) scaled to [0, 1] between the domain's bounds):
 
 * ``features``: other inputs, each scaled to [0, 1] over the training runs: (R, v, angle,
-  omega) linear, the normal and tangential speeds, the angle warped by log or sqrt;
+  omega) linear, the normal and tangential speeds (1 + v cos under a log: it is 0 at normal
+  incidence), the angle warped by log or sqrt;
 * ``offset``: logit(Rn) + log(sin angle) is modelled instead, so that Rn ~ vn_out / |v_in| / sin(angle)
   follows the steep rise of Rn at grazing incidence (the mean function a rebound with
   vn_out ~ |v_in| would have);
@@ -30,9 +31,8 @@ from pathlib import Path
 import numpy as np
 from common import machine, write_json
 
-import rockbounce.surrogate  # noqa: F401  (switches JAX to float64)
+from rockbounce.surrogate import metrics  # (importing rockbounce.surrogate switches JAX to float64)
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
-from rockbounce.surrogate import metrics
 from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
@@ -46,7 +46,7 @@ VARIANTS = {
     "features (R, v, angle, omega)": {"features": lambda X: X},
     "features (log R, v sin, v cos, omega)": {"features": lambda X: np.column_stack(
         [np.log(X[:, 0]), X[:, 1] * np.sin(np.radians(X[:, 2])), X[:, 1] * np.cos(np.radians(X[:, 2])), X[:, 3]])},
-    "features (log R, log v sin, log v cos, omega)": {"features": lambda X: np.column_stack(
+    "features (log R, log v sin, log(1 + v cos), omega)": {"features": lambda X: np.column_stack(
         [np.log(X[:, 0]), np.log(X[:, 1] * np.sin(np.radians(X[:, 2]))),
          np.log(X[:, 1] * np.cos(np.radians(X[:, 2])) + 1.0), X[:, 3]])},
     "features (log R, log v, log angle, omega)": {"features": lambda X: np.column_stack(
