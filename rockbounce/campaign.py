@@ -94,13 +94,15 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
                  ranges: dict | None = None, fidelity: str | None = None, support: str = "elastoplastic",
                  pfacets: bool = True, density: float = DEFAULT_DENSITY, workers: int | None = None,
                  scheduler: str | None = None, retry_failed: bool = False, extend: int | None = None,
-                 timeout: float = 3600.0, progress: bool = True) -> dict:
+                 timeout: float = 3600.0, progress: bool = True, fidelity_overrides: dict | None = None) -> dict:
     """Create or resume the campaign in ``store_path`` and run what is left of it.
 
     A new store needs ``n`` and ``seed``; on an existing store the design and the
-    settings come from the store (a different ``fidelity`` or space is refused rather
-    than mixed in), and ``extend`` adds that many space-filling points first, in the
-    campaign's space narrowed by ``fix``/``ranges`` (``extension_space``).
+    settings come from the store (a different ``fidelity``, ``fidelity_overrides`` or space
+    is refused rather than mixed in), and ``extend`` adds that many space-filling points
+    first, in the campaign's space narrowed by ``fix``/``ranges`` (``extension_space``).
+    ``fidelity_overrides`` change settings of the level for a new campaign (e.g.
+    ``{"dt_safety": 0.0625}``); they are recorded with it.
     Returns the store's summary.
     """
     path = Path(store_path)
@@ -109,6 +111,9 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         settings = store.settings
         if fidelity is not None and fidelity != settings["fidelity"]:
             raise ParameterError("fidelity", fidelity, f"{settings['fidelity']!r}, the fidelity of {path}")
+        recorded = settings.get("fidelity_overrides") or {}
+        if fidelity_overrides is not None and dict(fidelity_overrides) != recorded:
+            raise ParameterError("fidelity_overrides", fidelity_overrides, f"{recorded}, the overrides of {path}")
         if n is not None and n != len(store) and extend is None:
             raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")
         campaign_space = space_from_dict(settings["space"])
@@ -124,7 +129,7 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         if n is None or seed is None:
             raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
         space = narrow_space(fix, ranges)
-        settings = campaign_settings(fidelity or "lean", support, pfacets, density, space)
+        settings = campaign_settings(fidelity or "lean", support, pfacets, density, space, fidelity_overrides)
         design = latin_hypercube(n, space, seed)
         store = Store.create(path, design, settings=settings, seed=seed, space=space)
     options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],

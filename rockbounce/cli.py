@@ -47,7 +47,8 @@ def cmd_campaign_run(args) -> int:
     summary = run_campaign(args.store, n=args.n, seed=args.seed, fix=fix, ranges=ranges, fidelity=args.fidelity,
                            support=args.support, pfacets=not args.no_pfacets, density=args.density,
                            workers=args.workers, scheduler=args.scheduler, retry_failed=args.retry_failed,
-                           extend=args.extend, timeout=args.timeout, progress=not args.quiet)
+                           extend=args.extend, timeout=args.timeout, progress=not args.quiet,
+                           fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety})
     _print_summary(summary)
     return 0
 
@@ -251,6 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE", help="pin a parameter")
     run.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH", help="narrow a range")
     run.add_argument("--fidelity", choices=sorted(LEVELS), help=f"default {DEFAULT_LEVEL} for a new campaign")
+    run.add_argument("--dt-safety", type=float, metavar="F",
+                     help="fraction of the critical time step instead of the level's (lean: 0.125); recorded "
+                          "with a new campaign, and must match on an existing one")
     run.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
     run.add_argument("--no-pfacets", action="store_true")
     run.add_argument("--density", type=float, default=DEFAULT_DENSITY, help="block density [kg/m3]")

@@ -62,6 +62,22 @@ def test_a_campaign_runs_with_its_recorded_fidelity_overrides(tmp_path):
     assert [(s["grid_shift_t"], s["grid_shift_b"]) for s in used] == [(0.25, 0.5)] * 2
 
 
+def test_a_new_campaign_records_its_dt_safety_and_keeps_it(tmp_path, capsys):
+    store = tmp_path / "fine.h5"
+    assert cli(["campaign", "run", "--store", str(store), "--n", "1", "--seed", "3", "--dt-safety", "0.25",
+                *QUICK_ARGS]) == 0
+    with xr.open_dataset(store, engine="h5netcdf") as ds:
+        used = json.loads(ds["fidelity"].values.astype(str)[0])["settings"]
+    assert used["dt_safety"] == 0.25 and Store.open(store).settings["fidelity_overrides"] == {"dt_safety": 0.25}
+    with pytest.raises(ParameterError, match="fidelity_overrides"):  # a different step is not mixed in
+        run_campaign(store, fidelity_overrides={"dt_safety": 0.5}, progress=False)
+    run_campaign(store, fidelity_overrides={"dt_safety": 0.25}, progress=False)  # the same one resumes
+    for bad in (0.0, float("nan"), -1.0):
+        with pytest.raises(ParameterError, match="dt_safety"):
+            run_campaign(tmp_path / f"bad{bad}.h5", n=1, seed=3, fidelity_overrides={"dt_safety": bad}, **QUICK)
+        assert not (tmp_path / f"bad{bad}.h5").exists()
+
+
 def _free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

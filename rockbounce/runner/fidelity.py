@@ -116,6 +116,9 @@ def level_settings(name: str, **overrides) -> dict:
     if unknown:
         raise ParameterError(unknown[0], overrides[unknown[0]], f"one of the fidelity settings {sorted(settings)}")
     settings.update(overrides)
+    safety = settings["dt_safety"]
+    if isinstance(safety, bool) or not isinstance(safety, (int, float)) or not 0.0 < safety < math.inf:
+        raise ParameterError("dt_safety", safety, "a finite fraction > 0 of the critical time step")
     for key in ("grid_shift_t", "grid_shift_b"):
         shift = settings[key]
         if isinstance(shift, bool) or not isinstance(shift, (int, float)) or not 0.0 <= shift < 1.0:
