@@ -5,12 +5,13 @@ held-out campaign), with the issue's targets checked, the physical noise each GP
 fitted, and the held-out RMSE of the GP and of the 1-NN lookup per quarter of each
 input range (does any region of the domain carry the error?).
 
-Run: ``.venv/bin/python benchmarks/validation.py``
-Writes ``benchmarks/results/validation.json``.
+Run: ``.venv/bin/python benchmarks/validation.py [--model m.nc --holdout runs.nc --output NAME.json]``
+Writes ``benchmarks/results/validation.json`` (or ``--output``).
 """
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +61,13 @@ def rmse_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
 
 
 def main() -> None:
-    model = resolve_model(None)
-    x, y, provenance = read_campaign(HOLDOUT)
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--model", type=Path, help="a model file (default: the shipped model)")
+    parser.add_argument("--holdout", type=Path, default=HOLDOUT, help="held-out campaign (store or NetCDF)")
+    parser.add_argument("--output", default="validation.json", help="results file under benchmarks/results")
+    args = parser.parse_args()
+    model = resolve_model(args.model)
+    x, y, provenance = read_campaign(args.holdout)
     report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
     report["targets"] = targets(report)
     report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
@@ -72,7 +78,7 @@ def main() -> None:
     report["machine"] = machine()
     for name, checks in report["targets"].items():
         print(name, report["holdout"][name], checks)
-    write_json("validation.json", report)
+    write_json(args.output, report)
 
 
 if __name__ == "__main__":
