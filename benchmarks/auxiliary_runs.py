@@ -19,10 +19,8 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
-import numpy as np
-from common import RESULTS, machine, write_json
+from common import DATA, RESULTS, machine, write_json
 from query_speed import per_call_us
 
 import rockbounce
@@ -31,7 +29,6 @@ from rockbounce.surrogate import fit, holdout
 from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
 from rockbounce.surrogate.training import read_campaign
 
-DATA = Path(__file__).resolve().parent.parent / "data"
 SUBSET_SIZES = (48, 96, 144, 192, 240, None)  # None: every run
 ROUNDS = 3
 

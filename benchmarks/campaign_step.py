@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
-from common import machine, write_json
+from common import DATA, machine, write_json
 
-DATA = Path(__file__).resolve().parent.parent / "data"
+from rockbounce.space import INPUT_NAMES
+
 PAIRS = (("campaign_train.h5", "campaign_train_half_dt.h5"), ("campaign_holdout.h5", "campaign_holdout_half_dt.h5"))
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE", "Rt")
 BANDS = ((10.0, 30.0), (30.0, 50.0), (50.0, 70.0), (70.0, 90.0))
@@ -55,10 +56,7 @@ def main() -> None:
     campaigns = {}
     for lean_name, half_name in PAIRS:
         lean, half = read(DATA / lean_name), read(DATA / half_name)
-        design = np.column_stack([lean[name].values for name in ("radius", "velocity", "angle", "omega")])
-        same = np.array_equal(design, np.column_stack([half[name].values for name in ("radius", "velocity",
-                                                                                          "angle", "omega")]))
-        if not same:
+        if not all(np.array_equal(lean[name].values, half[name].values) for name in INPUT_NAMES):
             raise SystemExit(f"{half_name} does not repeat the design of {lean_name}")
         ok = (lean["status"].values.astype(str) == "ok") & (half["status"].values.astype(str) == "ok")
         angle = lean["angle"].values

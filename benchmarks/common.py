@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
+DATA = Path(__file__).resolve().parent.parent / "data"  # the shipped campaigns
 SCENE = Path(__file__).resolve().parent.parent / "rockbounce" / "runner" / "scene.py"
 # Issue 3: the default level's Rn, Rt, RTE may differ from the converged answer by at most this.
 COEFFICIENT_TARGET = 0.02

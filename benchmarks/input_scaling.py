@@ -13,16 +13,14 @@ Run: ``.venv/bin/python benchmarks/input_scaling.py``; writes ``benchmarks/resul
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
-from common import machine, write_json
+from common import DATA, machine, write_json
 
 from rockbounce.surrogate import fit, holdout, kfold
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS
 from rockbounce.surrogate.training import read_campaign
 
-DATA = Path(__file__).resolve().parent.parent / "data"
 CANDIDATES = ((), ("radius",), ("radius", "velocity"))
 AUXILIARY_RUNS = 192
 

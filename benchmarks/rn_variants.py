@@ -26,10 +26,9 @@ Run: ``.venv/bin/python benchmarks/rn_variants.py``; writes ``benchmarks/results
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
-from common import machine, write_json
+from common import DATA, machine, write_json
 
 from rockbounce.surrogate import metrics  # (importing rockbounce.surrogate switches JAX to float64)
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
@@ -37,7 +36,6 @@ from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
 
-DATA = Path(__file__).resolve().parent.parent / "data"
 GRAZING = (10.0, 30.0)
 
 

@@ -22,7 +22,6 @@ import time
 import numpy as np
 from common import RESULTS, learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
 
-from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import fit, holdout
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
 from rockbounce.surrogate.training import read_campaign
@@ -33,8 +32,7 @@ TARGETS = ("Rn", "vt_out_ratio", "RTE")
 
 def synthetic(n: int, seed: int) -> tuple[np.ndarray, dict]:
     rng = np.random.default_rng(seed)
-    low = np.array([DOMAIN[k].low for k in INPUT_NAMES])
-    high = np.array([DOMAIN[k].high for k in INPUT_NAMES])
+    low, high = domain_bounds()
     x = low + (high - low) * rng.random((n, 4))
     u = (x - low) / (high - low)
     rn = 0.1 + 0.3 * u[:, 0] * (1 - u[:, 1]) + 0.05 * np.sin(3 * u[:, 2])
