@@ -2,7 +2,8 @@
 
 A panel of impacts spanning the domain is run at every variant. Each lever of the
 lean scene is measured on its own, applied to the thesis scene or removed from the
-lean one. The reference is the lean physics on a larger membrane with dt halved
+lean one (those single-lever rows were measured at lean's first step, twice today's dt:
+``lean with dt × 2 ...``). The reference is the lean physics on a larger membrane with dt halved
 until Rn, Rt and RTE move by < 0.005. Variants too slow to run to the end (dt =
 1e-7 s) are timed over a few hundred steps and extrapolated to the steps the impact
 needs (``extrapolated: true``): those have no coefficients.
@@ -54,42 +55,48 @@ EXTRAPOLATION_STEPS = (100, 300)
 THESIS_EXTENT = 12 / 5.2
 
 LEAN = level_settings(DEFAULT_LEVEL)
-REFERENCE_START_SAFETY = LEAN["dt_safety"] / 2
-# The reference: the lean physics on a larger membrane, from half the lean dt (halved further by dt_factor).
+# The reference's first step, fixed in numbers so that its cached rows keep their meaning
+# when the default level changes: half of lean's first dt_safety (1/8), now lean's own.
+REFERENCE_START_SAFETY = 0.0625
+# The reference: the lean physics on a larger membrane, dt halved from REFERENCE_START_SAFETY.
 REFERENCE_OVERRIDES = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
                        "dt_safety": REFERENCE_START_SAFETY}
 MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
+# lean's first dt_safety: the single-lever variants below were measured at it.
+COARSE = {"dt_safety": 0.125}
+COARSE_NAME = "lean with dt × 2"
 # name -> (base level, overrides, mode). The named levels run on the whole panel; the
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
 LEVELS_RUN = ("thesis", "lean", "smoke")
-# A candidate default: lean with dt also capped by the contact travel a step, at the
-# reference's travel on the fastest cases (ensembles on every case, like lean).
+# A candidate default before the step was halved: dt also capped by the contact travel a step,
+# at the reference's travel on the fastest cases (ensembles on every case, like lean).
 CANDIDATE_TRAVEL = 0.06
-CANDIDATE = f"lean with contact travel <= {CANDIDATE_TRAVEL:g}"
+CANDIDATE = f"{COARSE_NAME} and contact travel <= {CANDIDATE_TRAVEL:g}"
 LEVER_CASES = (0, 1, 3)
-# The four cases where lean misses the reference by more than 0.02: which lever, dt or extent,
-# closes the gap, and is the miss more than the scatter?
+# The four cases where lean at dt x 2 missed the reference by more than 0.02: which lever,
+# dt or extent, closes the gap, and is the miss more than the scatter?
 CONVERGENCE_CASES = (3, 5, 6, 7)
 VARIANTS = {
     "thesis": ("thesis", {}, "extrapolate"),
-    "thesis + stable dt": ("thesis", {"dt": "stable", "dt_safety": LEAN["dt_safety"]}, "full"),
+    "thesis + stable dt": ("thesis", {"dt": "stable", **COARSE}, "full"),
     "thesis + block-membrane contacts only": ("thesis", {"self_contacts": False}, "extrapolate"),
-    "lean without early stop": ("lean", {"stop_on_separation": False}, "full"),
-    "lean on the thesis membrane extent": ("lean", {"slide_allowance": 0.0, "half_extent_t": THESIS_EXTENT,
-                                                    "half_extent_b": THESIS_EXTENT}, "full"),
+    f"{COARSE_NAME} without early stop": ("lean", {**COARSE, "stop_on_separation": False}, "full"),
+    f"{COARSE_NAME} on the thesis membrane extent": ("lean", {**COARSE, "slide_allowance": 0.0,
+                                                              "half_extent_t": THESIS_EXTENT,
+                                                              "half_extent_b": THESIS_EXTENT}, "full"),
     "lean": ("lean", {}, "full"),
     "smoke": ("smoke", {}, "full"),
+    COARSE_NAME: ("lean", COARSE, "full"),
     "lean with dt / 2": ("lean", {"dt_safety": LEAN["dt_safety"] / 2}, "full"),
-    "lean with dt / 4": ("lean", {"dt_safety": LEAN["dt_safety"] / 4}, "full"),
-    "lean on the reference extent": ("lean", {"half_extent_t": REFERENCE_EXTENT,
-                                              "half_extent_b": REFERENCE_EXTENT}, "full"),
-    CANDIDATE: ("lean", {"contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
+    f"{COARSE_NAME} on the reference extent": ("lean", {**COARSE, "half_extent_t": REFERENCE_EXTENT,
+                                                        "half_extent_b": REFERENCE_EXTENT}, "full"),
+    CANDIDATE: ("lean", {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
-VARIANT_CASES = {"lean with dt / 2": ALL_CASES, CANDIDATE: ALL_CASES,
-                 "lean with dt / 4": CONVERGENCE_CASES,
-                 "lean on the reference extent": CONVERGENCE_CASES}
+VARIANT_CASES = {COARSE_NAME: ALL_CASES, CANDIDATE: ALL_CASES,
+                 "lean with dt / 2": CONVERGENCE_CASES,
+                 f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
 GRID_BLOCK = 25  # grid-ensemble members 25, 50, ... start a new hypercube of shifts
@@ -222,7 +229,7 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
 
 def plot_scatter(ax, scatter, grid_scatter) -> None:
     """Ensemble mean minus that of the reference, +- one standard error, per case and coefficient:
-    lean (filled circles), the candidate (hollow, where measured), lean with grid-shift
+    lean (filled circles), the dt x 2 candidate (hollow, where measured), lean with grid-shift
     ensembles (squares, where measured)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
     labels = []
@@ -438,10 +445,11 @@ def main() -> None:
                "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
                "levels": levels, "scatter": scatters, "grid_scatter": grid_scatters}
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
-    # half_step_summary: the cost of lean at dt / 2, whose ensembles lever_ensembles.py runs
+    # coarse_summary: the cost of lean at dt x 2 (its first step), whose grid ensembles
+    # lever_ensembles.py compares
     for key, name, ensembles in (("default_summary", DEFAULT_LEVEL, scatters),
                                  ("candidate_summary", CANDIDATE, [spread["candidate"] for spread in scatters]),
-                                 ("half_step_summary", "lean with dt / 2", [])):
+                                 ("coarse_summary", COARSE_NAME, [])):
         level = next((level for level in levels if level["name"] == name), None)
         if level:
             payload[key] = level_summary(level, ensembles, [spread["case"] for spread in scatters], thesis)

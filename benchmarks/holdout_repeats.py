@@ -39,7 +39,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from common import GRID_SEED, RESULTS, grid_shifts, machine, write_json
+from common import DATA, GRID_SEED, RESULTS, grid_shifts, machine, write_json
 
 from rockbounce.api.query import resolve_model
 from rockbounce.campaign import campaign_settings, run_campaign
@@ -50,7 +50,6 @@ from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, met
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.validation import COVERAGE_Z
 
-DATA = Path(__file__).resolve().parent.parent / "data"
 SHIFT = 1e-6  # degrees
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 
@@ -83,7 +82,8 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
         for k, (along, across) in enumerate(grid_shifts(repeats), start=1):
             path = DATA / f"campaign_holdout_grid_{k}.h5"
             if not path.exists():
-                overrides = {"grid_shift_t": float(along), "grid_shift_b": float(across)}
+                overrides = {**(settings.get("fidelity_overrides") or {}),
+                             "grid_shift_t": float(along), "grid_shift_b": float(across)}
                 Store.create(path, holdout.design, seed=None, space=space, settings=campaign_settings(
                     settings["fidelity"], settings["support"], settings["pfacets"], settings["density"], space,
                     overrides))

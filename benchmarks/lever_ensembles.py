@@ -4,13 +4,13 @@ Where the fidelity ladder's grid-shift ensembles show lean's mean off the refere
 more than the target (``fidelity_ladder.py --grid-members N``), lean differs from the
 reference in two settings: a larger dt and a smaller membrane. This script runs the same
 grid-shift ensembles (the ladder's shifts, member 0 unshifted) for single-lever variants of
-lean — by default ``lean with dt / 4`` (the reference's dt: half lean's, halved once more)
-and ``lean on the reference extent`` — and compares each ensemble mean with lean's and the
+lean — by default ``lean with dt / 2`` (the reference's dt after its halving) and
+``lean with dt × 2`` (lean's first step, 1/8 of the critical one) — and compares each ensemble mean with lean's and the
 reference's, read from the ladder's cache at the end (the ladder's members must be there by
 then; nothing of it is re-run).
 
 Run: ``.venv/bin/python benchmarks/lever_ensembles.py --case 5 [--members 25]
-[--variants "lean with dt / 4,lean on the reference extent"] [--workers 2] [--output NAME.json]``
+[--variants "lean with dt / 2,lean with dt × 2"] [--workers 2] [--output NAME.json]``
 Writes ``benchmarks/results/lever_ensembles.json`` (or ``--output``; cases and variants of one
 ensemble size merge) and caches every member in ``lever_ensembles_cache.json`` (keyed on the
 scene script, so an interrupted run resumes).
@@ -28,7 +28,7 @@ from common import COEFFICIENT_TARGET, RESULTS, machine, scene_fingerprint, writ
 from fidelity_ladder import (COEFFICIENTS, PANEL, VARIANTS, coefficients, ensemble_difference, ensemble_summary,
                              grid_member_shifts, run_case)
 
-DEFAULT_VARIANTS = ("lean with dt / 4", "lean on the reference extent")
+DEFAULT_VARIANTS = ("lean with dt / 2", "lean with dt × 2")
 LADDER_CACHE = RESULTS / "fidelity_ladder_cache.json"
 CACHE = RESULTS / "lever_ensembles_cache.json"
 OUTPUT = "lever_ensembles.json"

@@ -47,6 +47,17 @@ def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float
     }
 
 
+def recorded_overrides(settings: dict) -> dict:
+    """Overrides that turn the campaign's level, as it is defined today, into the settings the
+    campaign recorded: a store resumes with the numerics it started with even after its level
+    changed (``lean`` halved its dt_safety once). Settings added since take their defaults."""
+    current = level_settings(settings["fidelity"])
+    overrides = dict(settings.get("fidelity_overrides") or {})
+    overrides.update({key: value for key, value in (settings.get("fidelity_settings") or {}).items()
+                      if key in current and current[key] != value})
+    return overrides
+
+
 class Progress:
     """One status line on stderr: done / failed / running and an ETA."""
 
@@ -133,7 +144,7 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         design = latin_hypercube(n, space, seed)
         store = Store.create(path, design, settings=settings, seed=seed, space=space)
     options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],
-                   fidelity=settings["fidelity"], fidelity_overrides=settings.get("fidelity_overrides") or None,
+                   fidelity=settings["fidelity"], fidelity_overrides=recorded_overrides(settings) or None,
                    timeout=timeout)
     with store.writer():
         if extend:

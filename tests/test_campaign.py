@@ -62,6 +62,19 @@ def test_a_campaign_runs_with_its_recorded_fidelity_overrides(tmp_path):
     assert [(s["grid_shift_t"], s["grid_shift_b"]) for s in used] == [(0.25, 0.5)] * 2
 
 
+def test_a_campaign_resumes_with_the_settings_it_recorded_after_its_level_changed(tmp_path):
+    store = tmp_path / "older.h5"
+    space = narrow_space(None, QUICK["ranges"])
+    settings = campaign_settings("smoke", "elastoplastic", True, 2650.0, space)
+    assert settings["fidelity_settings"]["dt_safety"] != 0.25
+    settings["fidelity_settings"].update(dt_safety=0.25, max_time=0.2)  # as if smoke had been defined so
+    Store.create(store, latin_hypercube(1, space, 3), seed=3, space=space, settings=settings)
+    run_campaign(store, progress=False, timeout=300, workers=1)
+    with xr.open_dataset(store, engine="h5netcdf") as ds:
+        used = json.loads(ds["fidelity"].values.astype(str)[0])["settings"]
+    assert (used["dt_safety"], used["max_time"]) == (0.25, 0.2)
+
+
 def test_a_new_campaign_records_its_dt_safety_and_keeps_it(tmp_path, capsys):
     store = tmp_path / "fine.h5"
     assert cli(["campaign", "run", "--store", str(store), "--n", "1", "--seed", "3", "--dt-safety", "0.25",

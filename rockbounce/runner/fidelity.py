@@ -76,7 +76,8 @@ LEVELS = MappingProxyType({
         "sample_period": 5e-4,
     }),
     # The default: same physics, block-membrane contacts only, dt from the stability
-    # limit, membrane stretched along the expected slide.
+    # limit (1/16 of it: at 1/8 the mean Rt of a backspin impact moved by 0.025 over
+    # 50 landings, benchmarks/fidelity_ladder.py), membrane stretched along the slide.
     "lean": MappingProxyType({
         **_COMMON,
         "half_extent_t": 12 / 5.2,
@@ -85,7 +86,7 @@ LEVELS = MappingProxyType({
         "contact_time_scale": 0.12,
         "self_contacts": False,
         "dt": "stable",
-        "dt_safety": 0.125,
+        "dt_safety": 0.0625,
         "sample_period": 5e-4,
     }),
     # Tests only: seconds a run, physics not converged, never used for training.
