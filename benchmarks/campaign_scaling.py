@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from common import machine, write_json
 
-from rockbounce.runner import DEFAULT_LEVEL, simulate
+from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 from rockbounce.runner.pool import run_impacts
 from rockbounce.sampler import latin_hypercube, narrow_space
 from rockbounce.space import INPUT_NAMES
@@ -112,7 +112,7 @@ def main() -> None:
         "impacts_per_hour_side_by_side": 3600 * 2 / side_by_side,
         "same_answer": abs(threaded.outputs["Rn"] - pair[0].outputs["Rn"]) < 1e-9,
     }
-    payload = {"fidelity": args.fidelity, "machine": started, "one_worker": one, "two_workers": two,
+    payload = {"fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity), "machine": started, "one_worker": one, "two_workers": two,
                "speedup_2_workers": two["runs_per_hour"] / one["runs_per_hour"],
                "cpu_time_per_run_2_workers_vs_1": sum(two["wall_time"]) / sum(one["wall_time"]),
                "overhead": overhead, "threads_vs_side_by_side": threads,

@@ -18,7 +18,7 @@ import argparse
 import numpy as np
 from common import machine, write_json
 
-from rockbounce.runner import DEFAULT_LEVEL
+from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.runner.pool import run_impacts
 
 CASES = [(0.3, 5.0, 89.0, 0.0), (0.5, 15.0, 60.0, 10.0), (1.0, 12.0, 45.0, 0.0), (1.0, 25.0, 80.0, -20.0),
@@ -53,7 +53,8 @@ def main() -> None:
         print(case, {k: round(v, 4) for k, v in rows[-1]["std"].items()}, flush=True)
     pooled = {kind: {name: float(np.sqrt(np.mean([row["std"][name] ** 2 for row in rows if row["kind"] == kind])))
                      for name in OUTPUTS} for kind in ("domain", "holdout_worst")}
-    write_json("simulator_scatter.json", {"fidelity": DEFAULT_LEVEL, "angle_shift_deg": SHIFT,
+    write_json("simulator_scatter.json", {"fidelity": DEFAULT_LEVEL, "fidelity_settings": level_settings(DEFAULT_LEVEL),
+                                          "angle_shift_deg": SHIFT,
                                           "repeats": args.repeats, "machine": machine(), "cases": rows,
                                           "pooled_std": pooled["domain"],
                                           "pooled_std_holdout_worst": pooled["holdout_worst"]})
