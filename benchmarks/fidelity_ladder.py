@@ -297,6 +297,12 @@ def plot(payload, path) -> None:
             ax.scatter([median_wall], [y], marker="^", s=70,
                        label=f"{level['name']} (extrapolated, error not measured)")
             ax.annotate(level["name"], (median_wall, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
+    worst_mean = (payload.get("default_summary") or {}).get("worst_grid_ensemble_mean_difference")
+    if worst_mean:  # the default's answer as the ensembles measure it, not one draw
+        ax.errorbar([payload["default_summary"]["median_wall_time"]], [worst_mean["value"]],
+                    yerr=[worst_mean["standard_error"]], fmt="D", color="black", capsize=3,
+                    label=f"{payload['default']}: worst |Δ| of a grid-ensemble mean "
+                          f"({payload['grid_scatter'][0]['ensemble_size']} landings), ± s.e.")
     ax.axhline(COEFFICIENT_TARGET, color="grey", linestyle="--", linewidth=1,
                label=f"target |Δ| = {COEFFICIENT_TARGET:g}")
     ax.set_xscale("log")

@@ -18,8 +18,10 @@ both noise terms, inputs (log R, log v, angle, omega) scaled to [0, 1] between t
 Scores on ``data/campaign_holdout.nc`` (48 runs): RMSE, RMSE at 10-30 degrees, RMSE against
 the means of the five grid-shifted runs of each held-out impact (``holdout_repeats.py
 --perturb grid``), 95 % coverage (as ``rockbounce validate``: |error| <= 1.96 x the 68 %
-half-width), and the fitted negative log marginal likelihood (comparable
-between variants with the same targets, i.e. the features and noise variants).
+half-width), the fitted negative log marginal likelihood (comparable
+between variants with the same targets, i.e. the features and noise variants), and the
+5-fold RMSE and coverage on the training runs (``kfold_*``). The likelihood and the k-fold
+scores use the training runs only: they, not the held-out scores, may choose a variant.
 
 Run: ``.venv/bin/python benchmarks/rn_variants.py``; writes ``benchmarks/results/rn_variants.json``.
 """
@@ -37,6 +39,7 @@ from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
 
 GRAZING = (10.0, 30.0)
+FOLDS = 5
 
 
 VARIANTS = {
@@ -58,32 +61,50 @@ VARIANTS = {
 }
 
 
-def score(spec, X, y, Xh, yh, mean5):
-    """Fit the variant on (X, y), score it on (Xh, yh) and on the five-run means."""
+def fit_predict(spec, X, y, Xq):
+    """Fit the variant on (X, y); its median and 68 % half-width at Xq, and the fit's report."""
     features = spec.get("features")
     offset = spec.get("offset", lambda X: np.zeros(len(X)))
     noise = spec.get("noise", lambda X: np.ones(len(X)))
-    rows = X[:, 2] < spec.get("train_below", np.inf)
-    X, y = X[rows], y[rows]
     transform = fit_transform("Rn", y)
     u = transform.to_unbounded(y) + offset(X)
     loc, scale = float(np.mean(u)), float(np.std(u))
     if "features" in spec:
-        F, Fh = features(X), features(Xh)
+        F, Fq = features(X), features(Xq)
         low, high = F.min(axis=0), F.max(axis=0)
         to_unit = lambda F: (F - low) / (high - low)  # noqa: E731
     else:
-        F, Fh, to_unit = X, Xh, InputScaling(*domain_bounds(), LOG_SCALED_INPUTS).unit
+        F, Fq, to_unit = X, Xq, InputScaling(*domain_bounds(), LOG_SCALED_INPUTS).unit
     gradient = transform.noise_gradient(y) * transform.scale / scale * noise(X)
     process, report = train(to_unit(F), (u - loc) / scale, "matern52", 3, np.random.default_rng(0),
                             noise_gradient=gradient)
-    mean, _ = process.predict(to_unit(Fh), 0.0)
-    physical = lambda z: transform.from_unbounded(z * scale + loc - offset(Xh))  # noqa: E731
+    mean, _ = process.predict(to_unit(Fq), 0.0)
+    physical = lambda z: transform.from_unbounded(z * scale + loc - offset(Xq))  # noqa: E731
     median = physical(mean)
-    _, std = process.predict(to_unit(Fh), transform.noise_gradient(median) * transform.scale / scale * noise(Xh))
-    half_width = (physical(mean + std) - physical(mean - std)) / 2.0  # the surrogate's "std"
+    _, std = process.predict(to_unit(Fq), transform.noise_gradient(median) * transform.scale / scale * noise(Xq))
+    return median, (physical(mean + std) - physical(mean - std)) / 2.0, process, report
+
+
+def rmse(error) -> float:
+    return float(np.sqrt(np.mean(np.square(error))))
+
+
+def kfold_scores(spec, X, y) -> dict:
+    """RMSE and 95 % coverage of the pooled out-of-fold predictions, FOLDS folds (seeded): a
+    score on the training runs alone, so a variant can be chosen without the held-out runs."""
+    median, half_width = np.empty(len(y)), np.empty(len(y))
+    for fold in np.array_split(np.random.default_rng(0).permutation(len(y)), FOLDS):
+        train_rows = np.setdiff1d(np.arange(len(y)), fold)
+        median[fold], half_width[fold], _, _ = fit_predict(spec, X[train_rows], y[train_rows], X[fold])
+    return {"kfold_rmse": rmse(median - y), "kfold_coverage95": metrics(y, median, half_width)["coverage95"]}
+
+
+def score(spec, X, y, Xh, yh, mean5):
+    """Fit the variant on (X, y), score it on (Xh, yh), on the five-run means and by k-fold."""
+    rows = X[:, 2] < spec.get("train_below", np.inf)
+    X, y = X[rows], y[rows]
+    median, half_width, process, report = fit_predict(spec, X, y, Xh)
     grazing = (Xh[:, 2] >= GRAZING[0]) & (Xh[:, 2] <= GRAZING[1])
-    rmse = lambda error: float(np.sqrt(np.mean(np.square(error))))  # noqa: E731
     result = {"n_train": int(len(X)),
               "rmse_grazing": rmse(median[grazing] - yh[grazing]),
               "rmse_grazing_vs_five_run_means": rmse(median[grazing] - mean5[grazing]),
@@ -91,7 +112,7 @@ def score(spec, X, y, Xh, yh, mean5):
               "negative_log_likelihood": float(np.min(report.negative_log_likelihood))}
     if "train_below" not in spec:  # a local model answers only at grazing incidence
         result.update(rmse=rmse(median - yh), rmse_vs_five_run_means=rmse(median - mean5),
-                      coverage95=metrics(yh, median, half_width)["coverage95"])
+                      coverage95=metrics(yh, median, half_width)["coverage95"], **kfold_scores(spec, X, y))
     return result
 
 
