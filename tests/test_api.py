@@ -1,6 +1,8 @@
 """Tests of the query layer on a small surrogate fitted to analytic data (no YADE data needed)."""
 
+import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,9 +10,11 @@ import pytest
 from rockbounce.api import Prediction, predict, rebound, resolve_model
 from rockbounce.api import query
 from rockbounce.api.platrock import RockbounceBounceModel
+from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.space import ParameterError
 from rockbounce.surrogate import fit
 from rockbounce.surrogate.artifact import domain_bounds
+from rockbounce.surrogate.training import read_campaign
 
 LOW, HIGH = domain_bounds()
 
@@ -155,6 +159,19 @@ def test_default_model_is_loaded_once_or_explained(model, tmp_path, monkeypatch)
     modified = path.stat().st_mtime_ns + 10**9
     os.utime(path, ns=(modified, modified))  # a retrained file: reloaded, not the cached one
     assert resolve_model(None) is not first
+
+
+def test_the_shipped_model_is_trained_on_the_shipped_campaign_at_the_default_level():
+    """rockbounce/data/model.nc loads (its file format is the current one), holds the runs of
+    data/campaign_train.nc, and those ran at the default level as it is defined today."""
+    shipped = query.default_model_path()
+    X, _, provenance = read_campaign(Path(__file__).resolve().parents[1] / "data" / "campaign_train.nc")
+    model = resolve_model(shipped)
+    assert np.array_equal(model.inputs, X) and model.provenance["runs_ok"] == provenance["runs_ok"] == len(X)
+    fidelity = json.loads(model.provenance["fidelity"])
+    assert fidelity["name"] == DEFAULT_LEVEL and fidelity["settings"] == level_settings(DEFAULT_LEVEL)
+    p = predict(1.0, 12.0, 45.0, 0.0, model=model)
+    assert 0.0 < p.Rn < 1.0 and 0.0 < p.RTE < 1.0 and p.in_domain
 
 
 def test_rebound_at_exact_normal_incidence(model):
