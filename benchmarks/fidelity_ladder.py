@@ -92,11 +92,14 @@ VARIANTS = {
     f"{COARSE_NAME} on the reference extent": ("lean", {**COARSE, "half_extent_t": REFERENCE_EXTENT,
                                                         "half_extent_b": REFERENCE_EXTENT}, "full"),
     CANDIDATE: ("lean", {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
+    # Is the reference converged in its step? Its ensembles at half its final step.
+    "reference with dt / 2": ("lean", {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {COARSE_NAME: ALL_CASES, CANDIDATE: ALL_CASES,
                  "lean with dt / 2": CONVERGENCE_CASES,
-                 f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES}
+                 f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
+                 "reference with dt / 2": (5, 6)}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
 GRID_BLOCK = 25  # grid-ensemble members 25, 50, ... start a new hypercube of shifts
