@@ -5,9 +5,9 @@ more than the target (``fidelity_ladder.py --grid-members N``), lean differs fro
 reference in two settings: a larger dt and a smaller membrane. This script runs the same
 grid-shift ensembles (the ladder's shifts, member 0 unshifted) for single-lever variants of
 lean — by default ``lean with dt / 2`` (the reference's dt after its halving) and
-``lean with dt × 2`` (lean's first step, 1/8 of the critical one) — and compares each ensemble mean with lean's and the
-reference's, read from the ladder's cache at the end (the ladder's members must be there by
-then; nothing of it is re-run).
+``lean with dt × 2`` (lean's first step, 1/8 of the critical one) — and compares each
+ensemble mean with lean's and the reference's, read from the ladder's cache at the end (the
+ladder's members must be there by then; nothing of it is re-run).
 
 Run: ``.venv/bin/python benchmarks/lever_ensembles.py --case 5 [--members 25]
 [--variants "lean with dt / 2,lean with dt × 2"] [--workers 2] [--output NAME.json]``
