@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
-from common import learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
+from common import DATA, learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
 from scipy.spatial import cKDTree
 
 import rockbounce
@@ -30,7 +29,7 @@ from rockbounce.surrogate import fit
 from rockbounce.report import best_of, domain_queries
 
 SIZES = (1, 1_000, 100_000, 1_000_000)
-TRAINING_CAMPAIGN = Path(__file__).resolve().parent.parent / "data" / "campaign_train.nc"
+TRAINING_CAMPAIGN = DATA / "campaign_train.nc"
 OUTPUT = "Rn"
 
 

@@ -15,14 +15,14 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from common import machine, write_json
+from common import DATA, machine, write_json
 
 from rockbounce.api.query import resolve_model
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import NearestNeighbourBaseline, validate
 from rockbounce.surrogate.training import read_campaign
 
-HOLDOUT = Path(__file__).resolve().parents[1] / "data" / "campaign_holdout.nc"
+HOLDOUT = DATA / "campaign_holdout.nc"
 
 
 def targets(report: dict) -> dict:
