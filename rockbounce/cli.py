@@ -253,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH", help="narrow a range")
     run.add_argument("--fidelity", choices=sorted(LEVELS), help=f"default {DEFAULT_LEVEL} for a new campaign")
     run.add_argument("--dt-safety", type=float, metavar="F",
-                     help="fraction of the critical time step instead of the level's (lean: 0.125); recorded "
+                     help=f"fraction of the critical time step instead of the level's "
+                          f"({DEFAULT_LEVEL}: {LEVELS[DEFAULT_LEVEL]['dt_safety']:g}); recorded "
                           "with a new campaign, and must match on an existing one")
     run.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
     run.add_argument("--no-pfacets", action="store_true")
