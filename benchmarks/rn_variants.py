@@ -37,6 +37,7 @@ from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domai
 from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
+from rockbounce.surrogate.validation import _cross_validate
 
 GRAZING = (10.0, 30.0)
 FOLDS = 5
@@ -89,14 +90,22 @@ def rmse(error) -> float:
     return float(np.sqrt(np.mean(np.square(error))))
 
 
+class _Variant:
+    """A variant fitted on some runs, in the shape ``surrogate.validation`` cross-validates."""
+
+    def __init__(self, spec, X, y):
+        self.spec, self.X, self.y = spec, X, y
+
+    def predict(self, Xq):
+        return {"Rn": fit_predict(self.spec, self.X, self.y, Xq)[:2]}
+
+
 def kfold_scores(spec, X, y) -> dict:
-    """RMSE and 95 % coverage of the pooled out-of-fold predictions, FOLDS folds (seeded): a
-    score on the training runs alone, so a variant can be chosen without the held-out runs."""
-    median, half_width = np.empty(len(y)), np.empty(len(y))
-    for fold in np.array_split(np.random.default_rng(0).permutation(len(y)), FOLDS):
-        train_rows = np.setdiff1d(np.arange(len(y)), fold)
-        median[fold], half_width[fold], _, _ = fit_predict(spec, X[train_rows], y[train_rows], X[fold])
-    return {"kfold_rmse": rmse(median - y), "kfold_coverage95": metrics(y, median, half_width)["coverage95"]}
+    """RMSE and 95 % coverage of the pooled out-of-fold predictions, FOLDS folds (seed 0, the
+    partition ``rockbounce validate`` uses): a score on the training runs alone, so a variant can
+    be chosen without the held-out runs."""
+    scores = _cross_validate(X, {"Rn": y}, FOLDS, 0, lambda X_train, Y_train: _Variant(spec, X_train, Y_train["Rn"]))
+    return {"kfold_rmse": scores["Rn"]["rmse"], "kfold_coverage95": scores["Rn"]["coverage95"]}
 
 
 def score(spec, X, y, Xh, yh, mean5):
