@@ -95,7 +95,8 @@ def cmd_train(args) -> int:
     return 0
 
 
-SHIPPED_HOLDOUT = "data/campaign_holdout.nc"  # relative to the repository (editable install)
+# Relative to the repository (editable install).
+SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc",)
 
 
 def cmd_validate(args) -> int:
@@ -103,16 +104,16 @@ def cmd_validate(args) -> int:
 
     from rockbounce.api.query import default_model_path
     from rockbounce.surrogate import load, validate
-    from rockbounce.surrogate.training import read_campaign
+    from rockbounce.surrogate.training import read_campaigns
 
     model_path = args.model or default_model_path()
     model = load(model_path)
-    holdout_path = args.holdout
-    if holdout_path is None and args.model is None:
-        holdout_path = str(Path(__file__).resolve().parent.parent / SHIPPED_HOLDOUT)
+    holdout_paths = args.holdout
+    if holdout_paths is None and args.model is None:
+        holdout_paths = [str(Path(__file__).resolve().parent.parent / path) for path in SHIPPED_HOLDOUTS]
     xh = yh = None
-    if holdout_path:
-        xh, yh, _ = read_campaign(holdout_path)
+    if holdout_paths:
+        xh, yh, _ = read_campaigns(holdout_paths)
     # k-fold on the model's own training runs, which the model file holds.
     report = validate(model, model.inputs, model.training_outputs, xh, yh, k=args.k)
     if args.json:
@@ -290,7 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     valid = commands.add_parser("validate", help="k-fold and held-out scores against two baselines")
     valid.add_argument("model", nargs="?", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
-    valid.add_argument("--holdout", help=f"held-out campaign (default with the shipped model: {SHIPPED_HOLDOUT})")
+    valid.add_argument("--holdout", action="append", metavar="CAMPAIGN",
+                       help="held-out campaign; repeat to pool several (default with the shipped model: "
+                            f"{' and '.join(SHIPPED_HOLDOUTS)})")
     valid.add_argument("-k", type=_positive_int, default=5, help="folds")
     valid.add_argument("--json", action="store_true")
     valid.set_defaults(handler=cmd_validate)

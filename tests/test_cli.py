@@ -66,6 +66,19 @@ def test_validate_reports_holdout_and_baselines(trained, capsys):
     assert {"constant", "nearest"} <= set(report["baselines"])
 
 
+def test_validate_pools_repeated_holdouts(trained, capsys):
+    folder, model, holdout = trained
+    second = make_campaign(folder / "holdout_b.h5", 6, 3)
+    scores = {}
+    for label, files in (("first", [holdout]), ("second", [second]), ("pooled", [holdout, second])):
+        assert cli(["validate", str(model), *[f"--holdout={path}" for path in files], "-k", "2", "--json"]) == 0
+        scores[label] = json.loads(capsys.readouterr().out)
+    assert scores["pooled"]["n_holdout"] == 14
+    for name in ("Rn", "RTE"):
+        squares = {label: report["holdout"][name]["rmse"] ** 2 for label, report in scores.items()}
+        assert np.isclose(14 * squares["pooled"], 8 * squares["first"] + 6 * squares["second"], rtol=1e-12)
+
+
 def test_predict_one_impact(trained, capsys):
     _, model, _ = trained
     assert cli(["predict", "--radius", "1", "--velocity", "12", "--angle", "45", "--omega", "0",

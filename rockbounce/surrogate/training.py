@@ -37,3 +37,17 @@ def read_campaign(path) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
             "campaign_attrs": {k: str(v) for k, v in ds.attrs.items()},
         }
     return x, y, provenance
+
+
+def read_campaigns(paths) -> tuple[np.ndarray, dict[str, np.ndarray], list[dict]]:
+    """The ok runs of several campaign files pooled, in the order given: (X, outputs, provenances).
+
+    An output a campaign lacks is NaN for its runs (the scores skip NaN).
+    """
+    parts = [read_campaign(path) for path in paths]
+    if not parts:
+        raise ValueError("read_campaigns needs at least one campaign file")
+    names = sorted({name for _, y, _ in parts for name in y})
+    x = np.concatenate([part[0] for part in parts])
+    y = {name: np.concatenate([part[1].get(name, np.full(len(part[0]), np.nan)) for part in parts]) for name in names}
+    return x, y, [part[2] for part in parts]
