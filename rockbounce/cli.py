@@ -95,8 +95,8 @@ def cmd_train(args) -> int:
     return 0
 
 
-# Relative to the repository (editable install).
-SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc",)
+# Two independent hypercubes (seeds 2 and 3), relative to the repository (editable install).
+SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc", "data/campaign_holdout_seed3.nc")
 
 
 def cmd_validate(args) -> int:

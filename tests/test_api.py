@@ -174,6 +174,23 @@ def test_the_shipped_model_is_trained_on_the_shipped_campaign_at_the_default_lev
     assert 0.0 < p.Rn < 1.0 and 0.0 < p.RTE < 1.0 and p.in_domain
 
 
+def test_the_shipped_holdouts_are_independent_of_the_training_runs_and_at_the_same_level():
+    """The held-out campaigns ``rockbounce validate`` scores by default: their own hypercube seeds,
+    no training impact among them, and the training campaign's fidelity."""
+    from rockbounce.cli import SHIPPED_HOLDOUTS
+
+    root = Path(__file__).resolve().parents[1]
+    X, _, train = read_campaign(root / "data" / "campaign_train.nc")
+    seeds = [json.loads(train["campaign_attrs"]["design_seeds"])[0]]
+    for path in SHIPPED_HOLDOUTS:
+        Xh, _, holdout = read_campaign(root / path)
+        assert len(Xh) >= 40 and holdout["fidelity"] == train["fidelity"]
+        seed = json.loads(holdout["campaign_attrs"]["design_seeds"])[0]
+        assert seed not in seeds
+        seeds.append(seed)
+        assert not (Xh[:, None, :] == X[None, :, :]).all(axis=2).any()
+
+
 def test_rebound_at_exact_normal_incidence(model):
     v_out, omega_out = rebound([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model)
     assert v_out.shape == omega_out.shape == (3,)
