@@ -1,11 +1,12 @@
 """Validation of the shipped surrogate: held-out and k-fold scores against two baselines.
 
-The same numbers as ``rockbounce validate --json`` (shipped model on the shipped
-held-out campaign), with the issue's targets checked, the physical noise each GP
-fitted, and the held-out RMSE of the GP and of the 1-NN lookup per quarter of each
-input range (does any region of the domain carry the error?).
+The same numbers as ``rockbounce validate --json`` (shipped model on the shipped held-out
+campaigns, pooled), with the issue's targets checked, each held-out campaign's own scores,
+a 95 % Clopper-Pearson interval on every coverage (how far a held-out set of this size pins
+it down), a closed-form leave-one-out check of each GP's variance, the physical noise each GP fitted, and the held-out RMSE of the GP and of the
+1-NN lookup per quarter of each input range (does any region of the domain carry the error?).
 
-Run: ``.venv/bin/python benchmarks/validation.py [--model m.nc --holdout runs.nc --output NAME.json]``
+Run: ``.venv/bin/python benchmarks/validation.py [--model m.nc] [--holdout runs.nc ...] [--output NAME.json]``
 Writes ``benchmarks/results/validation.json`` (or ``--output``).
 """
 
@@ -15,20 +16,24 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 from common import DATA, machine, write_json
+from scipy.stats import binomtest
 
 from rockbounce.api.query import resolve_model
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import NearestNeighbourBaseline, validate
-from rockbounce.surrogate.training import read_campaign
+from rockbounce.surrogate.validation import COVERAGE_Z, holdout
+from rockbounce.surrogate.training import read_campaigns
 
-HOLDOUT = DATA / "campaign_holdout.nc"
+HOLDOUTS = (DATA / "campaign_holdout.nc", DATA / "campaign_holdout_seed3.nc")
+TARGET_OUTPUTS = ("Rn", "RTE", "vt_out_ratio")
 
 
 def targets(report: dict) -> dict:
     """The targets on the held-out runs: Q2/RMSE, 95 % coverage, and 2x better than both baselines."""
     checks = {}
-    for name, q2_min, rmse_max in (("Rn", 0.9, 0.03), ("RTE", 0.9, 0.03), ("vt_out_ratio", 0.85, None)):
+    for name, q2_min, rmse_max in zip(TARGET_OUTPUTS, (0.9, 0.9, 0.85), (0.03, 0.03, None)):
         scores = report["holdout"][name]
         checks[name] = {
             "q2_ok": scores["q2"] >= q2_min,
@@ -40,8 +45,34 @@ def targets(report: dict) -> dict:
     return checks
 
 
-def rmse_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
-    """Held-out RMSE of the GP and of the 1-NN lookup in each quarter of each input's range."""
+def leave_one_out(model) -> dict:
+    """Closed-form leave-one-out check of each GP's variance on its own training runs (standardised
+    scale): ``variance_scale`` = sqrt(mean of the squared standardised LOO residuals) — 1 when the
+    fitted amplitude and noise are right on average (Bachoc 2013's CV estimate of the variance is
+    its square) — and the fraction of runs within 1.96 LOO stds (``coverage95``)."""
+    scores = {}
+    for name, process in model.processes.items():
+        precision = scipy.linalg.cho_solve((process.cholesky, True), np.eye(len(process.x)))
+        standardised = process.alpha / np.sqrt(np.diag(precision))  # LOO residual / LOO std
+        scores[name] = {"variance_scale": float(np.sqrt(np.mean(standardised**2))),
+                        "coverage95": float(np.mean(np.abs(standardised) <= COVERAGE_Z))}
+    return scores
+
+
+def coverage_intervals(report: dict, n_holdout: int) -> dict:
+    """95 % Clopper-Pearson interval of each held-out coverage95 (a binomial fraction of n_holdout)."""
+    intervals = {}
+    for name, scores in report["holdout"].items():
+        if np.isfinite(scores["coverage95"]):
+            inside = int(round(scores["coverage95"] * n_holdout))
+            interval = binomtest(inside, n_holdout).proportion_ci(0.95, method="exact")
+            intervals[name] = [float(interval.low), float(interval.high)]
+    return intervals
+
+
+def scores_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
+    """Held-out RMSE of the GP and of the 1-NN lookup, and the GP's 95 % coverage, in each quarter
+    of each input's range."""
     gp = model.predict(x, names)
     nearest = NearestNeighbourBaseline(model.inputs, {n: model.training_outputs[n] for n in names}).predict(x)
     table = {}
@@ -56,6 +87,8 @@ def rmse_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
                 for label, mean in (("gp", gp[name][0]), ("nearest", nearest[name][0])):
                     error = y[name][rows] - mean[rows]
                     entry[f"{name}_{label}_rmse"] = float(np.sqrt(np.nanmean(error**2))) if rows.any() else None
+                inside = np.abs(y[name][rows] - gp[name][0][rows]) <= COVERAGE_Z * gp[name][1][rows]
+                entry[f"{name}_gp_coverage95"] = float(np.mean(inside)) if rows.any() else None
             table[parameter].append(entry)
     return table
 
@@ -63,16 +96,28 @@ def rmse_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", type=Path, help="a model file (default: the shipped model)")
-    parser.add_argument("--holdout", type=Path, default=HOLDOUT, help="held-out campaign (store or NetCDF)")
+    parser.add_argument("--holdout", type=Path, nargs="+", default=HOLDOUTS,
+                        help="held-out campaigns (stores or NetCDF), scored pooled and one by one")
     parser.add_argument("--output", default="validation.json", help="results file under benchmarks/results")
     args = parser.parse_args()
     model = resolve_model(args.model)
-    x, y, provenance = read_campaign(args.holdout)
+    x, y, provenance = read_campaigns(args.holdout)
     report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
     report["targets"] = targets(report)
+    report["coverage95_interval"] = coverage_intervals(report, len(x))
+    report["leave_one_out"] = leave_one_out(model)
+    report["holdout_by_campaign"] = {}
+    for path in args.holdout:
+        xc, yc, _ = read_campaigns([path])
+        yc = {name: yc[name] for name in TARGET_OUTPUTS}
+        own = {"holdout": holdout(model, xc, yc)}
+        nearest = NearestNeighbourBaseline(model.inputs, {name: model.training_outputs[name] for name in yc})
+        report["holdout_by_campaign"][path.name] = {
+            "n_holdout": len(xc), "holdout": own["holdout"], "coverage95_interval": coverage_intervals(own, len(xc)),
+            "nearest": holdout(nearest, xc, yc)}
     report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
                                 for name, process in model.processes.items()}
-    report["holdout_rmse_by_quarter"] = rmse_by_quarter(model, x, y)
+    report["holdout_by_quarter"] = scores_by_quarter(model, x, y)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["machine"] = machine()
