@@ -3,7 +3,8 @@
 The same numbers as ``rockbounce validate --json`` (shipped model on the shipped held-out
 campaigns, pooled), with the issue's targets checked, each held-out campaign's own scores,
 a 95 % Clopper-Pearson interval on every coverage (how far a held-out set of this size pins
-it down), a closed-form leave-one-out check of each GP's variance, the physical noise each GP fitted, and the held-out RMSE of the GP and of the
+it down), a closed-form leave-one-out check of each GP's variance, the held-out runs outside
+the 95 % bands, the physical noise each GP fitted, and the held-out RMSE of the GP and of the
 1-NN lookup per quarter of each input range (does any region of the domain carry the error?).
 
 Run: ``.venv/bin/python benchmarks/validation.py [--model m.nc] [--holdout runs.nc ...] [--output NAME.json]``
@@ -59,6 +60,17 @@ def leave_one_out(model) -> dict:
     return scores
 
 
+def misses(model, x, y) -> dict:
+    """The held-out runs outside the GP's 95 % band, per target output: inputs, value, mean, std."""
+    table = {}
+    for name in TARGET_OUTPUTS:
+        mean, std = model.predict(x, [name])[name]
+        outside = np.flatnonzero(np.abs(y[name] - mean) > COVERAGE_Z * std)
+        table[name] = [{**dict(zip(INPUT_NAMES, map(float, x[i]))), "value": float(y[name][i]),
+                        "mean": float(mean[i]), "std": float(std[i])} for i in outside]
+    return table
+
+
 def coverage_intervals(report: dict, n_holdout: int) -> dict:
     """95 % Clopper-Pearson interval of each held-out coverage95 (a binomial fraction of n_holdout)."""
     intervals = {}
@@ -106,6 +118,7 @@ def main() -> None:
     report["targets"] = targets(report)
     report["coverage95_interval"] = coverage_intervals(report, len(x))
     report["leave_one_out"] = leave_one_out(model)
+    report["holdout_misses"] = misses(model, x, y)
     report["holdout_by_campaign"] = {}
     for path in args.holdout:
         xc, yc, _ = read_campaigns([path])
