@@ -60,21 +60,22 @@ def leave_one_out(model) -> dict:
     return scores
 
 
-def misses(model, x, y) -> dict:
-    """The held-out runs outside the GP's 95 % band, per target output: inputs, value, mean, std."""
+def misses(gp: dict, x, y) -> dict:
+    """The held-out runs outside the GP's 95 % band (``gp``: its predictions at ``x``), per target
+    output: inputs, value, mean, std."""
     table = {}
     for name in TARGET_OUTPUTS:
-        mean, std = model.predict(x, [name])[name]
+        mean, std = gp[name]
         outside = np.flatnonzero(np.abs(y[name] - mean) > COVERAGE_Z * std)
         table[name] = [{**dict(zip(INPUT_NAMES, map(float, x[i]))), "value": float(y[name][i]),
                         "mean": float(mean[i]), "std": float(std[i])} for i in outside]
     return table
 
 
-def coverage_intervals(report: dict, n_holdout: int) -> dict:
-    """95 % Clopper-Pearson interval of each held-out coverage95 (a binomial fraction of n_holdout)."""
+def coverage_intervals(holdout_scores: dict, n_holdout: int) -> dict:
+    """95 % Clopper-Pearson interval of each output's held-out coverage95 (a fraction of n_holdout runs)."""
     intervals = {}
-    for name, scores in report["holdout"].items():
+    for name, scores in holdout_scores.items():
         if np.isfinite(scores["coverage95"]):
             inside = int(round(scores["coverage95"] * n_holdout))
             interval = binomtest(inside, n_holdout).proportion_ci(0.95, method="exact")
@@ -82,11 +83,10 @@ def coverage_intervals(report: dict, n_holdout: int) -> dict:
     return intervals
 
 
-def scores_by_quarter(model, x, y, names=("Rn", "RTE", "vt_out_ratio")) -> dict:
+def scores_by_quarter(gp: dict, nearest: dict, x, y) -> dict:
     """Held-out RMSE of the GP and of the 1-NN lookup, and the GP's 95 % coverage, in each quarter
-    of each input's range."""
-    gp = model.predict(x, names)
-    nearest = NearestNeighbourBaseline(model.inputs, {n: model.training_outputs[n] for n in names}).predict(x)
+    of each input's range (``gp``, ``nearest``: their predictions at ``x``)."""
+    names = TARGET_OUTPUTS
     table = {}
     for column, parameter in enumerate(INPUT_NAMES):
         edges = np.linspace(DOMAIN[parameter].low, DOMAIN[parameter].high, 5)
@@ -116,21 +116,22 @@ def main() -> None:
     x, y, provenance = read_campaigns(args.holdout)
     report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
     report["targets"] = targets(report)
-    report["coverage95_interval"] = coverage_intervals(report, len(x))
+    report["coverage95_interval"] = coverage_intervals(report["holdout"], len(x))
     report["leave_one_out"] = leave_one_out(model)
-    report["holdout_misses"] = misses(model, x, y)
+    gp = model.predict(x, TARGET_OUTPUTS)
+    nearest = NearestNeighbourBaseline(model.inputs, {name: model.training_outputs[name] for name in TARGET_OUTPUTS})
+    report["holdout_misses"] = misses(gp, x, y)
     report["holdout_by_campaign"] = {}
-    for path in args.holdout:
-        xc, yc, _ = read_campaigns([path])
-        yc = {name: yc[name] for name in TARGET_OUTPUTS}
-        own = {"holdout": holdout(model, xc, yc)}
-        nearest = NearestNeighbourBaseline(model.inputs, {name: model.training_outputs[name] for name in yc})
+    ends = np.cumsum([campaign["runs_ok"] for campaign in provenance])
+    for path, rows in zip(args.holdout, np.split(np.arange(len(x)), ends[:-1])):
+        yc = {name: y[name][rows] for name in TARGET_OUTPUTS}
+        scores = holdout(model, x[rows], yc)
         report["holdout_by_campaign"][path.name] = {
-            "n_holdout": len(xc), "holdout": own["holdout"], "coverage95_interval": coverage_intervals(own, len(xc)),
-            "nearest": holdout(nearest, xc, yc)}
+            "n_holdout": len(rows), "holdout": scores, "coverage95_interval": coverage_intervals(scores, len(rows)),
+            "nearest": holdout(nearest, x[rows], yc)}
     report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
                                 for name, process in model.processes.items()}
-    report["holdout_by_quarter"] = scores_by_quarter(model, x, y)
+    report["holdout_by_quarter"] = scores_by_quarter(gp, nearest.predict(x), x, y)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["machine"] = machine()
