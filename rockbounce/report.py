@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -255,17 +255,19 @@ def _load_results(results_dir: Path) -> tuple[dict[str, dict], dict[str, str]]:
     return payloads, missing
 
 
-def _campaign(data_dir: Path, stem: str):
-    """(X, Y of SCORED_OUTPUTS, path) of the ok runs of ``data_dir/stem.nc`` (else ``.h5``), or None."""
-    from .surrogate.training import read_campaign
+def _campaign(data_dir: Path, stems: Iterable[str]):
+    """(X, Y of SCORED_OUTPUTS, paths joined by " + ") of the ok runs of ``data_dir/stem.nc`` (else
+    ``.h5``) pooled over the ``stems`` found, or None."""
+    from .surrogate.training import read_campaigns
 
-    for suffix in (".nc", ".h5"):
-        path = data_dir / f"{stem}{suffix}"
-        if path.is_file():
-            x, y, _ = read_campaign(path)
-            y = {name: y[name] for name in SCORED_OUTPUTS if name in y and np.isfinite(y[name]).any()}
-            return (x, y, path) if len(x) and y else None
-    return None
+    found = [next((path for path in (data_dir / f"{stem}.nc", data_dir / f"{stem}.h5") if path.is_file()), None)
+             for stem in stems]
+    paths = [path for path in found if path is not None]
+    if not paths:
+        return None
+    x, y, _ = read_campaigns(paths)
+    y = {name: y[name] for name in SCORED_OUTPUTS if name in y and np.isfinite(y[name]).any()}
+    return (x, y, " + ".join(map(str, paths))) if len(x) and y else None
 
 
 PROVENANCE_SHOWN = ("campaign", "runs_total", "runs_ok", "fidelity", "yade_versions", "mean_wall_time_ok_s")
@@ -754,7 +756,7 @@ def _model_scores(model, train, holdout) -> tuple[dict, BourrierBaseline | None,
     x, y, _ = train
     bourrier = BourrierBaseline(x, y)
     if holdout is None:
-        notes.append("no held-out runs in data_dir (campaign_holdout.nc or .h5): models not scored")
+        notes.append("no held-out runs in data_dir (campaign_holdout*.nc or .h5): models not scored")
         return {}, bourrier, notes
     xh, yh, _ = holdout
     scores = {"constant": score(ConstantBaseline(x, y), xh, yh), "nearest": score(NearestNeighbourBaseline(x, y), xh, yh),
@@ -994,19 +996,23 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
                  refresh: bool = False) -> Path:
     """Write the figures and ``out_dir/index.md``; return the page's path.
 
-    ``data_dir``: ``campaign_train`` and ``campaign_holdout`` (``.nc``, else the
-    ``.h5`` store) whose ok runs fit and score the baselines; ``model``: a
-    ``Surrogate``, a path to one, or None for the shipped model (if any);
+    ``data_dir``: ``campaign_train`` and the held-out campaigns ``rockbounce validate`` pools
+    (``cli.SHIPPED_HOLDOUTS``; each ``.nc``, else the ``.h5`` store, those found) whose ok runs fit
+    and score the baselines; ``model``: a ``Surrogate``, a path to one, or None for the shipped
+    model (if any);
     ``results_dir``: the benchmarks' JSON; ``refresh``: re-run every benchmark
     script first (``refresh_benchmarks``, hours of YADE) instead of using the cached JSON.
     """
+    from .cli import SHIPPED_HOLDOUTS
+
     out_dir, data_dir, results_dir = Path(out_dir), Path(data_dir), Path(results_dir)
     refresh_codes = refresh_benchmarks(results_dir) if refresh else {}
     out_dir.mkdir(parents=True, exist_ok=True)
     here = machine()
     results, missing = _load_results(results_dir)
     surrogate, model_label = _surrogate(model)
-    train, holdout = _campaign(data_dir, "campaign_train"), _campaign(data_dir, "campaign_holdout")
+    train = _campaign(data_dir, ["campaign_train"])
+    holdout = _campaign(data_dir, [Path(path).stem for path in SHIPPED_HOLDOUTS])
     scores, bourrier, notes = _model_scores(surrogate, train, holdout)
     own = _own_costs(bourrier, scores)
     points, reference_cost = _cost_error_points(results, scores, own)
@@ -1048,7 +1054,7 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
 
 def add_arguments(parser) -> None:
     """The options of ``rockbounce report`` on an argparse (sub)parser."""
-    parser.add_argument("--data", default="data", help="directory of campaign_train/campaign_holdout (.nc or .h5)")
+    parser.add_argument("--data", default="data", help="directory of campaign_train and the held-out campaigns (.nc or .h5)")
     parser.add_argument("--model", help="surrogate file (default: the shipped one, if any)")
     parser.add_argument("--out", default="report", help="output directory of index.md and the figures")
     parser.add_argument("--results", default="benchmarks/results", help="directory of the benchmarks' JSON")

@@ -7,10 +7,12 @@ synthetic data set; the campaign files are real ``Store`` files exported to NetC
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rockbounce.cli import SHIPPED_HOLDOUTS
 from rockbounce.dataset import Store, export_netcdf
 from rockbounce.report import (
     BENCHMARKS,
@@ -18,6 +20,7 @@ from rockbounce.report import (
     RESPONSE_RADII,
     RESPONSE_SWEEPS,
     BourrierBaseline,
+    _campaign,
     bourrier_rebound,
     build_report,
 )
@@ -263,3 +266,15 @@ def test_ladder_error_pairs_each_case_with_the_reference_of_the_same_impact():
     reference = {"cases": [case(0.3, 0.10), case(1.0, 0.20), case(2.0, 0.30)]}
     level = {"cases": [case(2.0, 0.33), case(0.3, 0.14)]}  # no R = 1 m case, reversed order
     assert _ladder_rmse(level, reference) == pytest.approx(np.sqrt((0.03**2 + 0.04**2) / 2))
+
+
+def test_the_report_pools_the_held_out_campaigns_validate_pools(tmp_path):
+    """The report scores on the held-out campaigns ``rockbounce validate`` pools by default, those
+    present in data_dir: here the first alone, then both."""
+    stems = [Path(path).stem for path in SHIPPED_HOLDOUTS]
+    X = LOW + (HIGH - LOW) * np.random.default_rng(5).random((13, 4))
+    data_dir = write_campaign(tmp_path, stems[0], X[:8])
+    assert len(_campaign(data_dir, stems)[0]) == 8
+    write_campaign(tmp_path, stems[1], X[8:])
+    x, y, label = _campaign(data_dir, stems)
+    assert np.array_equal(x, X) and len(y["Rn"]) == 13 and f"{stems[1]}.nc" in label
