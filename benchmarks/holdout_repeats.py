@@ -26,11 +26,12 @@ From the original run and its repeats this script measures
   out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m);
 * the same scatter and errors against the means by band of impact angle (``by_angle``).
 
-Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid]`` (resumes
-interrupted stores: ``data/campaign_holdout_repeats.h5`` for ``angle``,
-``data/campaign_holdout_grid_<k>.h5`` for ``grid``). Writes
-``benchmarks/results/holdout_repeats.json`` (``angle``) or ``holdout_grid_repeats.json``
-(``grid``) and a PNG of the same name.
+Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid] [--holdout
+data/campaign_X.h5]`` (resumes interrupted stores: ``data/campaign_X_repeats.h5`` for
+``angle``, ``data/campaign_X_grid_<k>.h5`` for ``grid``; X = holdout by default). Writes
+``benchmarks/results/X_repeats.json`` (``angle``) or ``X_grid_repeats.json`` (``grid``) and a
+PNG of the same name. Given the training campaign (``--holdout data/campaign_train.h5``) it
+measures the scatter where the model learns; its scores there are then in-sample.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
     """Create (or resume) the stores of the repeats, run what is pending, return their paths."""
     holdout = Store.open(holdout_path)
     if perturb == "angle":
-        path = DATA / "campaign_holdout_repeats.h5"
+        path = DATA / f"{holdout_path.stem}_repeats.h5"
         if not path.exists():
             Store.create(path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
         paths = [path]
@@ -80,7 +81,7 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
         space = space_from_dict(settings["space"])
         paths = []
         for k, (along, across) in enumerate(grid_shifts(repeats), start=1):
-            path = DATA / f"campaign_holdout_grid_{k}.h5"
+            path = DATA / f"{holdout_path.stem}_grid_{k}.h5"
             if not path.exists():
                 overrides = {**(settings.get("fidelity_overrides") or {}),
                              "grid_shift_t": float(along), "grid_shift_b": float(across)}
@@ -224,11 +225,12 @@ def main() -> None:
     print(summary)
     for row in result["by_angle"]:
         print("angle", row["range"], {name: {key: round(value, 4) for key, value in row[name].items()} for name in OUTPUTS})
+    prefix = args.holdout.stem.removeprefix("campaign_")
     if args.perturb == "angle":
-        name, title = "holdout_repeats", f"angle + k x {SHIFT:g} deg"
+        name, title = f"{prefix}_repeats", f"angle + k x {SHIFT:g} deg"
         perturbation = {"angle_shift_deg": SHIFT}
     else:
-        name, title = "holdout_grid_repeats", "grid shifted within a cell"
+        name, title = f"{prefix}_grid_repeats", "grid shifted within a cell"
         perturbation = {"grid_shifts": grid_shifts(args.repeats).tolist(), "grid_seed": GRID_SEED}
     write_json(f"{name}.json", {"machine": machine(), "perturbation": args.perturb, **perturbation,
                                 "repeats": args.repeats, "stores": [path.name for path in paths],
