@@ -173,6 +173,69 @@ def test_degenerate_data_give_finite_predictions():
     np.testing.assert_allclose(constant.predict_mean(queries)["Rn"], 0.7, rtol=1e-9)
 
 
+def _replicated_runs(rng):
+    """12 distinct [0, 1] inputs, four of them run again (one three more times): 18 runs."""
+    x = rng.uniform(size=(12, 4))
+    rows = np.concatenate([np.arange(12), [0, 0, 3, 5, 5, 5]])
+    return x[rows], rng.standard_normal(len(rows)), rng.uniform(0.5, 2.0, len(rows))
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_replicates_condition_the_gp_exactly_as_all_their_runs_do(kernel):
+    """One row per distinct input, yet the likelihood and the posterior of a dense GP on every run."""
+    import jax.numpy as jnp
+
+    from rockbounce.surrogate import gp
+
+    x, z, gradient = _replicated_runs(np.random.default_rng(11))
+    h = gp.Hyperparameters(1.3, np.array([0.4, 0.7, 0.5, 1.1]), 0.05, 0.1)
+    covariance = kernel_matrix(x, x, h.amplitude, h.lengthscales, kernel) + np.diag(h.noise_variance(gradient))
+    factor = np.linalg.cholesky(covariance)
+    w = np.linalg.solve(factor, z)
+    dense_nll = 0.5 * w @ w + np.sum(np.log(np.diag(factor))) + 0.5 * len(z) * np.log(2 * np.pi)
+    nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, gradient),
+                                      kernel=kernel)
+    assert float(nll) == pytest.approx(dense_nll, rel=1e-9)
+
+    process = gp.GaussianProcess(x, z, kernel, h, gradient)
+    assert len(process.x) == 12 and process.replicates.tolist() == [3, 1, 1, 2, 1, 4] + [1] * 6
+    queries = np.random.default_rng(12).uniform(size=(7, 4))
+    cross = kernel_matrix(queries, x, h.amplitude, h.lengthscales, kernel)
+    dense_mean = cross @ np.linalg.solve(covariance, z)
+    dense_std = np.sqrt(h.amplitude**2 + h.noise**2 - np.einsum("ij,ji->i", cross, np.linalg.solve(covariance, cross.T)))
+    mean, std = process.predict(queries)
+    np.testing.assert_allclose(mean, dense_mean, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(std, dense_std, rtol=1e-8)
+
+
+def test_replicates_pin_the_noise_down_and_stay_together_in_subsets_and_folds(monkeypatch):
+    """Ten runs at each of 15 impacts of a constant response: the scatter is all noise, and the fit
+    finds its level; the auxiliary subset and the k-fold folds take an impact's runs together."""
+    rng = np.random.default_rng(13)
+    X = np.repeat(sample_inputs(15, rng), 10, axis=0)
+    noisy = np.exp(12.0 + 0.1 * rng.standard_normal(len(X)))  # log scale: noise std 0.1
+    model = fit(X, {"force_max": noisy}, restarts=2, auxiliary_runs=6)
+    process, transform = model.processes["force_max"], model.transforms["force_max"]
+    assert len(process.x) == 6 and model.trained["force_max"].sum() == 60
+    assert transform.scale * process.hyperparameters.noise == pytest.approx(0.1, rel=0.2)
+
+    from rockbounce.surrogate import validation
+    folds = validation._fold_indices(X, 5, seed=0)
+    assert sorted(np.concatenate(folds).tolist()) == list(range(len(X)))
+    for fold in folds:
+        assert len(fold) == 30 and not set(map(tuple, X[fold])) & set(map(tuple, np.delete(X, fold, axis=0)))
+    with pytest.raises(ValueError, match=r"k=16 is invalid: allowed an integer in \[2, 15\]"):
+        validation._fold_indices(X, 16, seed=0)
+
+
+def test_nearest_neighbour_baseline_averages_an_impacts_replicates():
+    X = sample_inputs(5, np.random.default_rng(14))
+    runs = np.concatenate([X, X[:2]])
+    values = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.3, 0.6])
+    mean, _ = NearestNeighbourBaseline(runs, {"Rn": values}).predict(X)["Rn"]
+    np.testing.assert_allclose(mean, [0.2, 0.4, 0.3, 0.4, 0.5])
+
+
 def test_nan_outputs_drop_runs_for_that_output_only(data):
     X, Y = data
     partial = dict(Y, Rn=np.where(np.arange(len(X)) % 4 == 0, np.nan, Y["Rn"]))
@@ -368,7 +431,7 @@ def test_restarts_are_recorded(model):
 def test_failed_restarts_are_recorded_and_survived(data, monkeypatch, tmp_path):
     from rockbounce.surrogate import gp
 
-    def non_finite(theta, x, z, noise_gradient, mask, kernel):
+    def non_finite(theta, *arguments, kernel):
         return np.nan, np.full(len(theta), np.nan)
 
     monkeypatch.setattr(gp, "_value_and_grad", non_finite)

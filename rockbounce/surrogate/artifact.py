@@ -39,7 +39,7 @@ from scipy.linalg.blas import dtrmm
 import rockbounce
 
 from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
-from .gp import GaussianProcess, Hyperparameters, TrainingReport, train
+from .gp import GaussianProcess, Hyperparameters, TrainingReport, replicate_groups, train
 from .kernels import (DISTANCE_FACTOR, ONE_QUERY_COLUMNS, check_kernel, fast_correlations, fast_means,
                       fast_one_query, packed_upper)
 from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
@@ -389,9 +389,10 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
     X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
     for names in ``transforms.OUTPUT_TRANSFORMS``; NaN entries drop that run for that
     output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
+    Runs at identical inputs are replicates (see ``gp``): each GP keeps one row per distinct input.
     ``auxiliary_runs``: the outputs of ``AUXILIARY_OUTPUTS`` train on a space-filling
-    subset of at most this many of their runs (``space_filling_subset`` on the [0, 1]
-    inputs); None: on all.  ``log_inputs``: the inputs the GPs see on a log scale (they must
+    subset of at most this many of their distinct inputs, with all their replicates
+    (``space_filling_subset`` on the [0, 1] inputs); None: on all.  ``log_inputs``: the inputs the GPs see on a log scale (they must
     be > 0).  ``provenance``: a JSON-serialisable dict stored with the model.
     """
     check_kernel(kernel)
@@ -422,10 +423,12 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         keep = np.isfinite(y)
         if not keep.any():
             raise ValueError(f"Y[{name!r}] has no finite value")
-        if name in AUXILIARY_OUTPUTS and auxiliary_runs is not None and keep.sum() > auxiliary_runs:
+        if name in AUXILIARY_OUTPUTS and auxiliary_runs is not None:
             rows = np.flatnonzero(keep)
-            keep = np.zeros(len(X), dtype=bool)
-            keep[rows[space_filling_subset(x01[rows], auxiliary_runs)]] = True
+            first, group = replicate_groups(x01[rows])
+            if len(first) > auxiliary_runs:  # chosen among the distinct inputs, with all their replicates
+                keep = np.zeros(len(X), dtype=bool)
+                keep[rows[np.isin(group, space_filling_subset(x01[rows[first]], auxiliary_runs))]] = True
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
         processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng,

@@ -4,9 +4,9 @@ Hyperparameters (signal amplitude, one lengthscale per input, noise standard
 deviation, all on the standardised scale; and a physical noise) maximise the log
 marginal likelihood:
 L-BFGS-B over their logarithms within ``LOG_BOUNDS``, with exact JAX gradients
-(jitted), from a default start plus seeded random restarts.  The training set
-is padded to a multiple of 32 rows that do not change the likelihood, so one
-compilation serves cross-validation folds and outputs with dropped runs.
+(jitted), from a default start plus seeded random restarts.  The runs and the
+distinct inputs are padded to multiples of 32 rows that do not change the likelihood,
+so one compilation serves cross-validation folds and outputs with dropped runs.
 
 A diagonal jitter is added to the noise variance so that the Cholesky factor
 always exists (duplicated inputs, constant outputs, a single run): it starts at
@@ -20,6 +20,13 @@ the output's spread over the training runs): the simulator's scatter, which a
 logit or log transform stretches where the output is near its bounds.  Row i
 gets the variance ``noise**2 + physical_noise**2 * g_i**2`` with ``g_i`` its
 ``noise_gradient`` (d z / d (y / spread), see ``transforms.Transform.noise_gradient``).
+
+Runs at identical inputs are replicates (the same impact run again, e.g. with the
+membrane grid shifted): the GP conditions on their precision-weighted mean, whose
+noise variance is ``1 / sum(1 / v_j)``, and the likelihood adds the replicates'
+scatter about that mean.  This is exact (the mean is sufficient for the shared latent
+value), so the replicates pin the noise down while the factorised model keeps one row
+per distinct input, and a query costs no more than without them.
 
 The factorised model predicts in float64 with numpy, BLAS and one compiled kernel pass
 (``_kernels.c``); JAX is only used to train.
@@ -90,22 +97,53 @@ class TrainingReport:
     failed: np.ndarray
 
 
+def replicate_groups(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(index of the first row of each distinct row of ``x``, in order of first appearance;
+    each row's position among those distinct rows)."""
+    _, first, inverse = np.unique(x, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    position = np.empty(len(order), dtype=np.int64)
+    position[order] = np.arange(len(order))
+    return first[order], position[inverse.ravel()]
+
+
+def replicate_means(z: np.ndarray, row_variance: np.ndarray, group: np.ndarray,
+                    groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """Precision-weighted mean of ``z`` per group and the noise variance of that mean."""
+    precision = np.bincount(group, 1.0 / row_variance, minlength=groups)
+    return np.bincount(group, z / row_variance, minlength=groups) / precision, 1.0 / precision
+
+
 class GaussianProcess:
-    """A factorised GP: Cholesky factor of the training covariance and ``alpha = K^-1 z``."""
+    """A factorised GP: Cholesky factor of the training covariance and ``alpha = K^-1 z``.
+
+    ``x`` and ``z`` hold one row per distinct training input (replicates averaged, see the
+    module), ``replicates`` the number of runs behind each.
+    """
 
     def __init__(self, x: np.ndarray, z: np.ndarray, kernel: str, hyperparameters: Hyperparameters,
                  noise_gradient: np.ndarray | None = None, jitter: float | None = None):
-        """Factorise; ``noise_gradient`` per row (default 0: no physical noise); ``jitter``
-        (absolute variance) is where the jitter search starts."""
-        self.x = np.asarray(x, dtype=np.float64)
-        self.z = np.asarray(z, dtype=np.float64)
-        self.noise_gradient = (np.zeros(len(self.x)) if noise_gradient is None
-                               else np.asarray(noise_gradient, dtype=np.float64))
+        """Factorise on runs ``x`` (n, d), ``z`` (n,), rows at identical inputs being replicates;
+        ``noise_gradient`` per run (default 0: no physical noise); ``jitter`` (absolute
+        variance) is where the jitter search starts."""
+        x = np.asarray(x, dtype=np.float64)
+        z = np.asarray(z, dtype=np.float64)
+        noise_gradient = np.zeros(len(x)) if noise_gradient is None else np.asarray(noise_gradient, dtype=np.float64)
         self.kernel = check_kernel(kernel)
         self.hyperparameters = hyperparameters
+        first, group = replicate_groups(x)
+        self.x = x[first]
+        self.replicates = np.bincount(group, minlength=len(first))
+        row_variance = hyperparameters.noise_variance(noise_gradient)
+        if len(first) == len(x):
+            self.z, mean_variance = z, row_variance
+        elif np.all(row_variance > 0.0):
+            self.z, mean_variance = replicate_means(z, row_variance, group, len(first))
+        else:
+            raise ValueError("replicated inputs need a noise variance > 0 (noise or physical_noise)")
         amplitude2 = hyperparameters.amplitude**2
         covariance = kernel_matrix(self.x, self.x, hyperparameters.amplitude, hyperparameters.lengthscales, kernel)
-        covariance[np.diag_indices_from(covariance)] += hyperparameters.noise_variance(self.noise_gradient)
+        covariance[np.diag_indices_from(covariance)] += mean_variance
         jitter = JITTER_START * amplitude2 if jitter is None else jitter
         while True:
             try:
@@ -135,21 +173,49 @@ class GaussianProcess:
         return cross @ self.alpha, np.sqrt(np.maximum(variance, 0.0))
 
 
-def _negative_log_likelihood(theta, x, z, noise_gradient, mask, kernel):
-    """-log p(z | theta); rows where ``mask`` is 0 are padding, decoupled with unit variance and z = 0."""
+def _negative_log_likelihood(theta, x, z, noise_gradient, group, row_mask, mask, kernel):
+    """-log p(runs z | theta), GP on the distinct inputs ``x``, run i at ``x[group[i]]``.
+
+    Rows of ``z`` where ``row_mask`` is 0 and rows of ``x`` where ``mask`` is 0 are padding:
+    padded inputs are decoupled with unit variance and a zero mean.
+    """
     amplitude = jnp.exp(theta[0])
     lengthscales = jnp.exp(theta[1:-2])
-    noise_variance = (jnp.exp(2.0 * theta[-2]) + jnp.exp(2.0 * theta[-1]) * noise_gradient**2
-                      + JITTER_START * amplitude**2)
+    row_variance = jnp.exp(2.0 * theta[-2]) + jnp.exp(2.0 * theta[-1]) * noise_gradient**2
+    precision = jax.ops.segment_sum(row_mask / row_variance, group, num_segments=x.shape[0])
+    mean_variance = 1.0 / jnp.where(mask > 0, precision, 1.0)
+    z_mean = jax.ops.segment_sum(row_mask * z / row_variance, group, num_segments=x.shape[0]) * mean_variance
+    # the replicates' scatter about their mean: 0 when every input is distinct
+    residual = z - z_mean[group]
+    scatter = 0.5 * (jnp.sum(row_mask * (residual**2 / row_variance + jnp.log(row_variance)))
+                     - jnp.sum(mask * jnp.log(mean_variance))
+                     + (jnp.sum(row_mask) - jnp.sum(mask)) * math.log(2.0 * math.pi))
     covariance = kernel_matrix(x, x, amplitude, lengthscales, kernel, xp=jnp) * jnp.outer(mask, mask)
-    covariance = covariance + jnp.diag(noise_variance * mask + (1.0 - mask))
+    covariance = covariance + jnp.diag((mean_variance + JITTER_START * amplitude**2) * mask + (1.0 - mask))
     factor = jnp.linalg.cholesky(covariance)
-    w = jax.scipy.linalg.solve_triangular(factor, z, lower=True)
+    w = jax.scipy.linalg.solve_triangular(factor, z_mean, lower=True)
     n = jnp.sum(mask)
-    return 0.5 * jnp.dot(w, w) + jnp.sum(jnp.log(jnp.diag(factor))) + 0.5 * n * math.log(2.0 * math.pi)
+    return (0.5 * jnp.dot(w, w) + jnp.sum(jnp.log(jnp.diag(factor))) + 0.5 * n * math.log(2.0 * math.pi)
+            + scatter)
 
 
 _value_and_grad = jax.jit(jax.value_and_grad(_negative_log_likelihood), static_argnames="kernel")
+
+
+def _padded(n: int) -> int:
+    return -(-n // _PAD_MULTIPLE) * _PAD_MULTIPLE
+
+
+def _likelihood_arguments(x: np.ndarray, z: np.ndarray, noise_gradient: np.ndarray) -> tuple:
+    """The padded arrays ``_negative_log_likelihood`` takes after ``theta``, for runs ``x``, ``z``."""
+    first, group = replicate_groups(x)
+    distinct, rows = _padded(len(first)), _padded(len(x))
+    return (jnp.asarray(np.concatenate([x[first], np.zeros((distinct - len(first), x.shape[1]))])),
+            jnp.asarray(np.concatenate([z, np.zeros(rows - len(x))])),
+            jnp.asarray(np.concatenate([noise_gradient, np.zeros(rows - len(x))])),
+            jnp.asarray(np.concatenate([group, np.zeros(rows - len(x), dtype=np.int64)])),
+            jnp.asarray(np.arange(rows) < len(x), dtype=jnp.float64),
+            jnp.asarray(np.arange(distinct) < len(first), dtype=jnp.float64))
 
 
 def _bounds(dimensions: int) -> list[tuple[float, float]]:
@@ -172,8 +238,9 @@ def _starts(dimensions: int, restarts: int, rng: np.random.Generator) -> list[np
 
 def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.random.Generator,
           noise_gradient: np.ndarray | None = None) -> tuple[GaussianProcess, TrainingReport]:
-    """Maximum-marginal-likelihood GP on inputs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,),
-    with ``noise_gradient`` (n,) per row (default 0: the physical noise has no effect).
+    """Maximum-marginal-likelihood GP on runs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,),
+    with ``noise_gradient`` (n,) per run (default 0: the physical noise has no effect); runs at
+    identical inputs are replicates.
 
     ``restarts`` optimiser starts: the default one, then ``restarts - 1`` random ones.
     A start fails when its final likelihood is not finite; if all fail the
@@ -185,14 +252,10 @@ def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.rand
     x = np.asarray(x, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
     noise_gradient = np.zeros(len(x)) if noise_gradient is None else np.asarray(noise_gradient, dtype=np.float64)
-    padded = -(-len(x) // _PAD_MULTIPLE) * _PAD_MULTIPLE
-    x_device = jnp.asarray(np.concatenate([x, np.zeros((padded - len(x), x.shape[1]))]))
-    z_device = jnp.asarray(np.concatenate([z, np.zeros(padded - len(x))]))
-    gradient_device = jnp.asarray(np.concatenate([noise_gradient, np.zeros(padded - len(x))]))
-    mask = jnp.asarray(np.arange(padded) < len(x), dtype=jnp.float64)
+    arguments = _likelihood_arguments(x, z, noise_gradient)
 
     def objective(theta):
-        value, gradient = _value_and_grad(jnp.asarray(theta), x_device, z_device, gradient_device, mask, kernel)
+        value, gradient = _value_and_grad(jnp.asarray(theta), *arguments, kernel=kernel)
         value, gradient = float(value), np.asarray(gradient, dtype=np.float64)
         if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
             return _FAILED_OBJECTIVE, np.zeros_like(theta)
@@ -203,7 +266,7 @@ def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.rand
     for start in starts:
         result = scipy.optimize.minimize(objective, start, jac=True, method="L-BFGS-B", bounds=_bounds(x.shape[1]),
                                          options={"maxiter": _MAX_ITERATIONS})
-        value = float(_value_and_grad(jnp.asarray(result.x), x_device, z_device, gradient_device, mask, kernel)[0])
+        value = float(_value_and_grad(jnp.asarray(result.x), *arguments, kernel=kernel)[0])
         finals.append(result.x)
         values.append(value if math.isfinite(value) else math.inf)
     values = np.asarray(values)

@@ -9,9 +9,12 @@ Baselines, fitted on the same training runs:
 * ``ConstantBaseline``: the training mean of each output, as the constant
   restitution coefficients of Rockyfor3D or PlatRock's "Classical" model; its
   std is the training standard deviation.
-* ``NearestNeighbourBaseline``: the output of the nearest training run in the
-  [0, 1]-scaled input space (``scipy.spatial.cKDTree``), as PlatRock's
-  Toe_Tree_2022 table look-up; no std (NaN, so coverage is NaN).
+* ``NearestNeighbourBaseline``: the output of the nearest training impact in the
+  [0, 1]-scaled input space (``scipy.spatial.cKDTree``; the mean of its runs where it
+  was replicated), as PlatRock's Toe_Tree_2022 table look-up; no std (NaN, so coverage
+  is NaN).
+
+k-fold folds partition the distinct inputs: replicates of an impact stay together.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .artifact import Surrogate, domain_bounds, fit
+from .gp import replicate_groups
 
 COVERAGE_Z = 1.959963984540054  # two-sided 95 % normal quantile
 
@@ -57,17 +61,21 @@ def holdout(model, X_test, Y_test: Mapping[str, np.ndarray]) -> dict[str, dict]:
     return _scores(predictions, Y_test, [name for name in Y_test if name in predictions])
 
 
-def _fold_indices(n: int, k: int, seed: int) -> list[np.ndarray]:
-    if not 2 <= k <= n:
-        raise ValueError(f"k={k!r} is invalid: allowed an integer in [2, {n}] (the number of runs)")
-    return np.array_split(np.random.default_rng(seed).permutation(n), k)
+def _fold_indices(X: np.ndarray, k: int, seed: int) -> list[np.ndarray]:
+    """A seeded random partition of the distinct inputs of ``X`` into ``k`` folds, as run indices:
+    replicates stay in one fold, so no fold is scored on an impact it trained on."""
+    first, group = replicate_groups(X)
+    if not 2 <= k <= len(first):
+        raise ValueError(f"k={k!r} is invalid: allowed an integer in [2, {len(first)}] (the number of distinct inputs)")
+    folds = np.array_split(np.random.default_rng(seed).permutation(len(first)), k)
+    return [np.flatnonzero(np.isin(group, fold)) for fold in folds]
 
 
 def _cross_validate(X, Y, k, seed, make_model) -> dict[str, dict]:
     """Pooled out-of-fold metrics of models built by ``make_model(X_train, Y_train)``."""
     X = np.asarray(X, dtype=np.float64)
     Y = {name: np.asarray(y, dtype=np.float64) for name, y in Y.items()}
-    folds = _fold_indices(len(X), k, seed)
+    folds = _fold_indices(X, k, seed)
     pooled = {name: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for name in Y}
     for test in folds:
         train = np.setdiff1d(np.arange(len(X)), test)
@@ -81,7 +89,8 @@ def _cross_validate(X, Y, k, seed, make_model) -> dict[str, dict]:
 def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, **fit_kwargs) -> dict[str, dict]:
     """k-fold cross-validation of ``fit``: metrics over the pooled out-of-fold predictions.
 
-    Folds are a random partition of the runs; ``seed`` seeds it and each fold's ``fit``.
+    Folds are a random partition of the distinct inputs (replicates stay together); ``seed``
+    seeds it and each fold's ``fit``.
     """
     return _cross_validate(X, Y, k, seed, lambda X_train, Y_train: fit(X_train, Y_train, seed=seed, **fit_kwargs))
 
@@ -103,7 +112,8 @@ class ConstantBaseline:
 
 
 class NearestNeighbourBaseline:
-    """The output of the nearest training run (in the [0, 1]-scaled inputs); std NaN."""
+    """The output of the nearest training impact (in the [0, 1]-scaled inputs), the mean of its
+    runs where it was run more than once; std NaN."""
 
     def __init__(self, X_train, Y_train: Mapping[str, np.ndarray]):
         self._low, self._high = domain_bounds()
@@ -112,8 +122,9 @@ class NearestNeighbourBaseline:
         for name, y in Y_train.items():
             y = np.asarray(y, dtype=np.float64)
             keep = np.isfinite(y)
-            self._trees[name] = cKDTree(x01[keep])
-            self._values[name] = y[keep]
+            first, group = replicate_groups(x01[keep])
+            self._trees[name] = cKDTree(x01[keep][first])
+            self._values[name] = np.bincount(group, y[keep]) / np.bincount(group)
 
     def _scale(self, X) -> np.ndarray:
         return (np.atleast_2d(np.asarray(X, dtype=np.float64)) - self._low) / (self._high - self._low)
