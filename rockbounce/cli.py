@@ -82,20 +82,26 @@ DEFAULT_MODEL_HINT = "rockbounce/data/model.nc"
 
 def cmd_train(args) -> int:
     from rockbounce.surrogate import fit
-    from rockbounce.surrogate.training import read_campaign
+    from rockbounce.surrogate.gp import replicate_groups
+    from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
-    x, y, provenance = read_campaign(args.campaign)
+    x, y, provenances = read_campaigns(args.campaign)
+    provenance = merged_provenance(provenances)
     if len(x) == 0:
-        raise ParameterError("campaign", args.campaign, "a campaign with at least one run of status ok")
+        raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
     model = fit(x, y, kernel=args.kernel, restarts=args.restarts, seed=args.seed,
                 auxiliary_runs=args.auxiliary_runs, provenance=provenance)
     model.save(args.output)
-    print(f"trained on {len(x)} ok runs of {provenance['runs_total']} "
+    distinct = len(replicate_groups(x)[0])
+    print(f"trained on {len(x)} ok runs ({distinct} distinct impacts) of {provenance['runs_total']} "
           f"(excluded by status: {provenance['runs_excluded_by_status']}); wrote {args.output}")
     return 0
 
 
-# Two independent hypercubes (seeds 2 and 3), relative to the repository (editable install).
+# The shipped model's training runs: the training campaign and every one of its first 288 impacts
+# run again with the membrane grid shifted (replicates). Relative to the repository (editable install).
+SHIPPED_TRAINING = ("data/campaign_train.nc", "data/campaign_train_grid_1.nc")
+# Two independent hypercubes (seeds 2 and 3), relative to the repository.
 SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc", "data/campaign_holdout_seed3.nc")
 
 
@@ -279,7 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(handler=cmd_export)
 
     train = commands.add_parser("train", help="fit the GP surrogate on a campaign's ok runs")
-    train.add_argument("campaign", help="a campaign store (.h5) or its NetCDF export")
+    train.add_argument("campaign", nargs="+",
+                       help="campaign stores (.h5) or NetCDF exports, pooled; runs at identical inputs are replicates")
     train.add_argument("-o", "--output", default="model.nc", help="the model file to write")
     train.add_argument("--kernel", choices=("matern52", "se"), default="matern52")
     train.add_argument("--restarts", type=_positive_int, default=3, help="optimiser starts per output")

@@ -274,10 +274,19 @@ PROVENANCE_SHOWN = ("campaign", "runs_total", "runs_ok", "fidelity", "yade_versi
 
 
 def _provenance_summary(provenance: Mapping) -> dict:
-    """The PROVENANCE_SHOWN fields; a fidelity recorded as JSON (name and settings) by its name."""
+    """The PROVENANCE_SHOWN fields; a fidelity recorded as JSON (name and settings) by its name
+    (pooled campaigns: their distinct names)."""
     shown = {key: provenance[key] for key in PROVENANCE_SHOWN if key in provenance}
-    if isinstance(shown.get("fidelity"), str) and shown["fidelity"].startswith("{"):
-        shown["fidelity"] = json.loads(shown["fidelity"]).get("name", shown["fidelity"])
+
+    def name(fidelity):
+        return json.loads(fidelity).get("name", fidelity) if isinstance(fidelity, str) and fidelity.startswith("{") \
+            else fidelity
+
+    if isinstance(shown.get("fidelity"), list):
+        names = sorted({str(name(f)) for f in shown["fidelity"]})
+        shown["fidelity"] = names[0] if len(names) == 1 else names
+    elif "fidelity" in shown:
+        shown["fidelity"] = name(shown["fidelity"])
     return shown
 
 
@@ -751,7 +760,7 @@ def _model_scores(model, train, holdout) -> tuple[dict, BourrierBaseline | None,
 
     notes = []
     if train is None:
-        notes.append("no training runs in data_dir (campaign_train.nc or .h5): baselines not fitted")
+        notes.append("no training runs in data_dir (campaign_train*.nc or .h5): baselines not fitted")
         return {}, None, notes
     x, y, _ = train
     bourrier = BourrierBaseline(x, y)
@@ -996,14 +1005,14 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
                  refresh: bool = False) -> Path:
     """Write the figures and ``out_dir/index.md``; return the page's path.
 
-    ``data_dir``: ``campaign_train`` and the held-out campaigns ``rockbounce validate`` pools
-    (``cli.SHIPPED_HOLDOUTS``; each ``.nc``, else the ``.h5`` store, those found) whose ok runs fit
-    and score the baselines; ``model``: a ``Surrogate``, a path to one, or None for the shipped
+    ``data_dir``: the shipped model's training campaigns (``cli.SHIPPED_TRAINING``) and the held-out
+    campaigns ``rockbounce validate`` pools (``cli.SHIPPED_HOLDOUTS``; each ``.nc``, else the ``.h5``
+    store, those found) whose ok runs fit and score the baselines; ``model``: a ``Surrogate``, a path to one, or None for the shipped
     model (if any);
     ``results_dir``: the benchmarks' JSON; ``refresh``: re-run every benchmark
     script first (``refresh_benchmarks``, hours of YADE) instead of using the cached JSON.
     """
-    from .cli import SHIPPED_HOLDOUTS
+    from .cli import SHIPPED_HOLDOUTS, SHIPPED_TRAINING
 
     out_dir, data_dir, results_dir = Path(out_dir), Path(data_dir), Path(results_dir)
     refresh_codes = refresh_benchmarks(results_dir) if refresh else {}
@@ -1011,7 +1020,7 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
     here = machine()
     results, missing = _load_results(results_dir)
     surrogate, model_label = _surrogate(model)
-    train = _campaign(data_dir, ["campaign_train"])
+    train = _campaign(data_dir, [Path(path).stem for path in SHIPPED_TRAINING])
     holdout = _campaign(data_dir, [Path(path).stem for path in SHIPPED_HOLDOUTS])
     scores, bourrier, notes = _model_scores(surrogate, train, holdout)
     own = _own_costs(bourrier, scores)
@@ -1054,7 +1063,7 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
 
 def add_arguments(parser) -> None:
     """The options of ``rockbounce report`` on an argparse (sub)parser."""
-    parser.add_argument("--data", default="data", help="directory of campaign_train and the held-out campaigns (.nc or .h5)")
+    parser.add_argument("--data", default="data", help="directory of the training and held-out campaigns (.nc or .h5)")
     parser.add_argument("--model", help="surrogate file (default: the shipped one, if any)")
     parser.add_argument("--out", default="report", help="output directory of index.md and the figures")
     parser.add_argument("--results", default="benchmarks/results", help="directory of the benchmarks' JSON")

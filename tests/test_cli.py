@@ -57,6 +57,22 @@ def test_train_uses_only_ok_runs(trained):
         "force_max": 16, "penetration_max": 16, "contact_duration": 16}  # --auxiliary-runs 16
 
 
+def test_train_pools_campaigns_and_treats_repeated_impacts_as_replicates(trained, tmp_path, capsys):
+    from rockbounce.surrogate import load
+
+    folder, _, _ = trained
+    train = folder / "train.h5"
+    model = tmp_path / "pooled.nc"
+    assert cli(["train", str(train), str(train), "-o", str(model), "--restarts", "1"]) == 0
+    assert "trained on 44 ok runs (22 distinct impacts) of 48" in capsys.readouterr().out
+    loaded = load(model)
+    assert len(loaded.inputs) == 44 and all(len(p.x) == 22 for p in loaded.processes.values())
+    assert all(p.replicates.tolist() == [2] * 22 for p in loaded.processes.values())
+    assert loaded.provenance["campaign"] == "train.h5 + train.h5" and loaded.provenance["runs_ok"] == 44
+    assert loaded.provenance["runs_excluded_by_status"] == {"unstable": 4}
+    assert [p["runs_ok"] for p in loaded.provenance["campaigns"]] == [22, 22]
+
+
 def test_validate_reports_holdout_and_baselines(trained, capsys):
     _, model, holdout = trained
     assert cli(["validate", str(model), "--holdout", str(holdout), "-k", "3", "--json"]) == 0

@@ -29,7 +29,7 @@ def read_campaign(path) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
             "campaign": path.name,
             "runs_total": int(status.size),
             "runs_ok": int(ok.sum()),
-            "runs_excluded_by_status": {s: int((status == s).sum()) for s in sorted(set(status)) if s != "ok"},
+            "runs_excluded_by_status": {str(s): int((status == s).sum()) for s in sorted(set(status)) if s != "ok"},
             "mean_wall_time_ok_s": float(np.mean(ds["wall_time"].values[ok])) if ok.any() else float("nan"),
             "cpu_time_ok_s": float(np.sum(ds["wall_time"].values[ok])),
             "yade_versions": versions,
@@ -51,3 +51,29 @@ def read_campaigns(paths) -> tuple[np.ndarray, dict[str, np.ndarray], list[dict]
     x = np.concatenate([part[0] for part in parts])
     y = {name: np.concatenate([part[1].get(name, np.full(len(part[0]), np.nan)) for part in parts]) for name in names}
     return x, y, [part[2] for part in parts]
+
+
+def merged_provenance(provenances: list[dict]) -> dict:
+    """One provenance for runs pooled from several campaigns: the counts summed, the versions and
+    fidelities joined, ``campaign`` the names joined by " + ", and each campaign's own in ``campaigns``."""
+    if len(provenances) == 1:
+        return dict(provenances[0])
+    excluded: dict[str, int] = {}
+    for provenance in provenances:
+        for status, count in provenance["runs_excluded_by_status"].items():
+            excluded[status] = excluded.get(status, 0) + count
+    runs_ok = sum(p["runs_ok"] for p in provenances)
+    cpu_time = sum(p["cpu_time_ok_s"] for p in provenances)
+    fidelities = sorted({fidelity for p in provenances
+                         for fidelity in ([p["fidelity"]] if isinstance(p["fidelity"], str) else p["fidelity"])})
+    return {
+        "campaign": " + ".join(p["campaign"] for p in provenances),
+        "runs_total": sum(p["runs_total"] for p in provenances),
+        "runs_ok": runs_ok,
+        "runs_excluded_by_status": excluded,
+        "mean_wall_time_ok_s": cpu_time / runs_ok if runs_ok else float("nan"),
+        "cpu_time_ok_s": cpu_time,
+        "yade_versions": sorted({v for p in provenances for v in p["yade_versions"]}),
+        "fidelity": fidelities[0] if len(fidelities) == 1 else fidelities,
+        "campaigns": [dict(p) for p in provenances],
+    }
