@@ -14,7 +14,7 @@ from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.space import ParameterError
 from rockbounce.surrogate import fit
 from rockbounce.surrogate.artifact import domain_bounds
-from rockbounce.surrogate.training import read_campaign
+from rockbounce.surrogate.training import read_campaign, read_campaigns
 
 LOW, HIGH = domain_bounds()
 
@@ -161,15 +161,28 @@ def test_default_model_is_loaded_once_or_explained(model, tmp_path, monkeypatch)
     assert resolve_model(None) is not first
 
 
-def test_the_shipped_model_is_trained_on_the_shipped_campaign_at_the_default_level():
+def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_default_level():
     """rockbounce/data/model.nc loads (its file format is the current one), holds the runs of
-    data/campaign_train.nc, and those ran at the default level as it is defined today."""
-    shipped = query.default_model_path()
-    X, _, provenance = read_campaign(Path(__file__).resolve().parents[1] / "data" / "campaign_train.nc")
-    model = resolve_model(shipped)
-    assert np.array_equal(model.inputs, X) and model.provenance["runs_ok"] == provenance["runs_ok"] == len(X)
-    fidelity = json.loads(model.provenance["fidelity"])
-    assert fidelity["name"] == DEFAULT_LEVEL and fidelity["settings"] == level_settings(DEFAULT_LEVEL)
+    cli.SHIPPED_TRAINING (the training campaign, then its grid-shifted replicates: each one an
+    impact of the training campaign), and those ran at the default level as it is defined today
+    (the replicates with the grid shifted)."""
+    from rockbounce.cli import SHIPPED_TRAINING
+
+    root = Path(__file__).resolve().parents[1]
+    X, _, provenances = read_campaigns([root / path for path in SHIPPED_TRAINING])
+    model = resolve_model(query.default_model_path())
+    assert np.array_equal(model.inputs, X) and model.provenance["runs_ok"] == len(X)
+    train, replicates = provenances
+    Xt = X[:train["runs_ok"]]
+    assert (X[train["runs_ok"]:, None, :] == Xt[None, :, :]).all(axis=2).any(axis=1).all()
+    assert len(model.processes["Rn"].x) == len(Xt)
+    for campaign, recorded in zip(provenances, model.provenance["campaigns"]):
+        assert recorded["runs_ok"] == campaign["runs_ok"]
+        fidelity = json.loads(campaign["fidelity"])
+        settings = {key: value for key, value in fidelity["settings"].items() if not key.startswith("grid_shift")}
+        default = {key: value for key, value in level_settings(DEFAULT_LEVEL).items() if not key.startswith("grid_shift")}
+        assert fidelity["name"] == DEFAULT_LEVEL and settings == default
+    assert json.loads(train["fidelity"])["settings"] == level_settings(DEFAULT_LEVEL)
     p = predict(1.0, 12.0, 45.0, 0.0, model=model)
     assert 0.0 < p.Rn < 1.0 and 0.0 < p.RTE < 1.0 and p.in_domain
 
