@@ -56,6 +56,7 @@ def main() -> None:
     campaigns = {}
     for coarse_name, fine_name in PAIRS:
         coarse, fine = read(DATA / coarse_name), read(DATA / fine_name)
+        fine = fine.isel(run=slice(0, coarse.sizes["run"]))  # runs added to the campaign since have no pair
         if not all(np.array_equal(coarse[name].values, fine[name].values) for name in INPUT_NAMES):
             raise SystemExit(f"{fine_name} does not repeat the design of {coarse_name}")
         ok = (coarse["status"].values.astype(str) == "ok") & (fine["status"].values.astype(str) == "ok")

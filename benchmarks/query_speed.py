@@ -55,14 +55,16 @@ def per_call_us(call, calls: int = 2000) -> float:
 
 
 def by_training_size(model, x, one, impact) -> list[dict]:
-    """Query cost against the number of training runs, at the learning curve's sizes
+    """Query cost against the number of training impacts, at the learning curve's sizes
     (``surrogate_fit.py``): the shipped model's first n runs refitted (one optimiser start;
-    the cost depends on n, not on the hyperparameters)."""
+    the cost depends on n, not on the hyperparameters), the shipped model itself at its number
+    of distinct impacts (its replicates cost a query nothing)."""
     rows = []
     names = ("Rn", "vt_out_ratio", "omega_out", "RTE")
     _, batch_ends = wall_times_and_batch_ends(TRAINING_CAMPAIGN)
-    for n in learning_curve_sizes(batch_ends, len(model.inputs)):
-        refit = model if n == len(model.inputs) else fit(
+    distinct = len(model.processes[OUTPUT].x)
+    for n in learning_curve_sizes(batch_ends, distinct):
+        refit = model if n == distinct else fit(
             model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
 
         rows.append({
@@ -80,7 +82,8 @@ def by_training_size(model, x, one, impact) -> list[dict]:
 def main() -> None:
     model = resolve_model(None)
     x_all = domain_queries(max(SIZES))
-    results = {"machine": machine(), "model_training_runs": int(len(model.inputs))}
+    results = {"machine": machine(), "model_training_runs": int(len(model.inputs)),
+               "model_distinct_impacts": int(len(model.processes[OUTPUT].x))}
 
     single = x_all[:2000]
     normal = np.array([0.0, 1.0, 0.0])
@@ -108,8 +111,7 @@ def main() -> None:
     batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},
                "sklearn GPR predict (Rn, mean)": {}, "cKDTree 1-NN (Rn)": {}}
     gpr = sklearn_model(model)
-    x01_train = model.scale_inputs(model.inputs)
-    tree = cKDTree(x01_train)
+    tree = cKDTree(model.processes[OUTPUT].x)  # the distinct impacts, on the GP's [0, 1] scale
     for n in SIZES:
         x = x_all[:n]
         repeats = 5 if n <= 1000 else 3
