@@ -1,15 +1,15 @@
 """How many runs the auxiliary outputs need: single-call latency against their held-out accuracy.
 
 ``predict()`` of every output reads one packed covariance triangle per learnt output:
-n (n + 1) / 2 float64 entries, 333 kB each at the shipped campaign's 288 runs, 2.3 MB for
-all seven, more than the 2 MiB L2 cache of a core here. ``force_max``, ``penetration_max``
-and ``contact_duration`` (``AUXILIARY_OUTPUTS``: no rebound needs them) can train on a
-space-filling subset (``fit(auxiliary_runs=N)``). For each N this script fits the shipped
-campaign with the shipped settings (3 restarts, seed 0: the other outputs' GPs are the
-same for every N) and measures, the models taking turns (best of three loops of 2000
+n (n + 1) / 2 float64 entries for n distinct training impacts (333 kB at 288, 453 kB at
+336; seven of them are more than the 2 MiB L2 cache of a core here). ``force_max``,
+``penetration_max`` and ``contact_duration`` (``AUXILIARY_OUTPUTS``: no rebound needs them)
+can train on a space-filling subset of N impacts (``fit(auxiliary_runs=N)``). For each N this
+script fits the shipped model's training runs (``cli.SHIPPED_TRAINING``) with the shipped
+settings (3 restarts, seed 0: the other outputs' GPs are the same for every N) and measures, the models taking turns (best of three loops of 2000
 calls, ``query_speed.per_call_us``), the single-call latency of ``rockbounce.predict`` of
-every output with std, and the held-out scores of the auxiliary outputs on the shipped
-hold-out campaign.
+every output with std, and the held-out scores of the auxiliary outputs on the held-out
+campaigns ``rockbounce validate`` pools.
 
 Run (one core): ``taskset -c 0 .venv/bin/python benchmarks/auxiliary_runs.py``
 Writes ``benchmarks/results/auxiliary_runs.json`` and ``auxiliary_runs.png``.
@@ -24,18 +24,20 @@ from common import DATA, RESULTS, machine, write_json
 from query_speed import per_call_us
 
 import rockbounce
+from rockbounce.cli import SHIPPED_HOLDOUTS, SHIPPED_TRAINING
 from rockbounce.report import domain_queries
 from rockbounce.surrogate import fit, holdout
 from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
-from rockbounce.surrogate.training import read_campaign
+from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
-SUBSET_SIZES = (48, 96, 144, 192, 240, None)  # None: every run
+SUBSET_SIZES = (48, 96, 144, 192, 240, 288, None)  # None: every impact
 ROUNDS = 3
 
 
 def main() -> None:
-    x, y, provenance = read_campaign(DATA / "campaign_train.nc")
-    x_holdout, y_holdout, _ = read_campaign(DATA / "campaign_holdout.nc")
+    x, y, provenances = read_campaigns([DATA.parent / path for path in SHIPPED_TRAINING])
+    provenance = merged_provenance(provenances)
+    x_holdout, y_holdout, _ = read_campaigns([DATA.parent / path for path in SHIPPED_HOLDOUTS])
     single = domain_queries(2000)
     models, rows = {}, []
     for size in SUBSET_SIZES:
@@ -43,7 +45,8 @@ def main() -> None:
         models[size] = fit(x, y, restarts=3, seed=0, auxiliary_runs=size, provenance=provenance)
         fit_seconds = time.perf_counter() - start
         scores = holdout(models[size], x_holdout, {name: y_holdout[name] for name in AUXILIARY_OUTPUTS})
-        rows.append({"auxiliary_runs": size if size is not None else len(x), "all_runs": size is None,
+        distinct = len(models[size].processes[AUXILIARY_OUTPUTS[0]].x)
+        rows.append({"auxiliary_runs": distinct, "all_runs": size is None,
                      "fit_seconds": fit_seconds, "holdout": scores,
                      "triangle_bytes": int(sum(8 * n * (n + 1) // 2 for n in
                                                (len(p.x) for p in models[size].processes.values())))})
@@ -57,6 +60,7 @@ def main() -> None:
         row["predict_all_outputs_single_us"] = latency[size]
         print(row["auxiliary_runs"], "runs:", round(latency[size], 1), "us", flush=True)
     write_json("auxiliary_runs.json", {"machine": machine(), "training_runs": int(len(x)),
+                                       "distinct_impacts": int(len(models[None].processes["Rn"].x)),
                                        "n_holdout": int(len(x_holdout)), "auxiliary_outputs": list(AUXILIARY_OUTPUTS),
                                        "rows": rows})
     chart(rows)
@@ -77,7 +81,8 @@ def chart(rows) -> None:
     axis.axvline(100.0, color="grey", linestyle=":", label="100 µs target")
     axis.set_xlabel("rockbounce.predict, every output with std, one call [µs]")
     axis.set_ylabel("held-out Q²")
-    axis.set_title("auxiliary outputs trained on N of the 288 runs (N under the points)", fontsize=9)
+    axis.set_title(f"auxiliary outputs trained on N of the {rows[-1]['auxiliary_runs']} impacts (N under the points)",
+                   fontsize=9)
     axis.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(RESULTS / "auxiliary_runs.png", dpi=120)

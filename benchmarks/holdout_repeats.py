@@ -48,7 +48,6 @@ from rockbounce.dataset import Store
 from rockbounce.sampler import space_from_dict
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
-from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.validation import COVERAGE_Z
 
 SHIFT = 1e-6  # degrees
@@ -124,9 +123,11 @@ def interval_for_means(model, X: np.ndarray, name: str, runs: np.ndarray) -> tup
     return tuple(transform.from_unbounded(u_mean + k * COVERAGE_Z * transform.scale * z_std) for k in (-1, 1))
 
 
-def analyse(X: np.ndarray, values: dict, train_path: Path) -> dict:
+def analyse(X: np.ndarray, values: dict) -> dict:
+    """The shipped model and the two baselines, fitted on the model's own training runs, against
+    the runs ``values`` (name -> (points, runs)) at ``X``."""
     model = resolve_model(None)
-    X_train, Y_train, _ = read_campaign(train_path)
+    X_train, Y_train = model.inputs, model.training_outputs
     predictors = {"surrogate": model, "constant": ConstantBaseline(X_train, Y_train),
                   "nearest": NearestNeighbourBaseline(X_train, Y_train)}
     predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
@@ -210,14 +211,13 @@ def plot(X: np.ndarray, result: dict, title: str, path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--holdout", type=Path, default=DATA / "campaign_holdout.h5")
-    parser.add_argument("--train", type=Path, default=DATA / "campaign_train.h5")
     parser.add_argument("--perturb", choices=("angle", "grid"), default="angle")
     parser.add_argument("--repeats", type=int, default=4, help="extra runs per held-out impact")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     paths = run_repeats(args.holdout, args.perturb, args.repeats, args.workers)
     X, values = runs_per_point(args.holdout, paths)
-    result = analyse(X, values, args.train)
+    result = analyse(X, values)
     summary = {name: {"scatter": round(result["scatter"][name]["pooled_std"], 4),
                       "rmse_vs_means": round(result["point_means"]["surrogate"][name]["rmse"], 4),
                       "1nn_ratio_vs_means": round(result["point_means"]["rmse_ratio_nearest_to_surrogate"][name], 2)}

@@ -4,7 +4,8 @@ The same numbers as ``rockbounce validate --json`` (shipped model on the shipped
 campaigns, pooled), with the issue's targets checked, each held-out campaign's own scores,
 a 95 % Clopper-Pearson interval on every coverage (how far a held-out set of this size pins
 it down), a closed-form leave-one-out check of each GP's variance, the held-out runs outside
-the 95 % bands, the physical noise each GP fitted, and the held-out RMSE of the GP and of the
+the 95 % bands, the noise each GP fitted (physical, and on the unbounded scale), the distinct
+impacts each GP is conditioned on, and the held-out RMSE of the GP and of the
 1-NN lookup per quarter of each input range (does any region of the domain carry the error?).
 
 Run: ``.venv/bin/python benchmarks/validation.py [--model m.nc] [--holdout runs.nc ...] [--output NAME.json]``
@@ -22,12 +23,13 @@ from common import DATA, machine, write_json
 from scipy.stats import binomtest
 
 from rockbounce.api.query import resolve_model
+from rockbounce.cli import SHIPPED_HOLDOUTS
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import NearestNeighbourBaseline, validate
 from rockbounce.surrogate.validation import COVERAGE_Z, holdout
 from rockbounce.surrogate.training import read_campaigns
 
-HOLDOUTS = (DATA / "campaign_holdout.nc", DATA / "campaign_holdout_seed3.nc")
+HOLDOUTS = tuple(DATA.parent / path for path in SHIPPED_HOLDOUTS)  # what ``rockbounce validate`` pools
 TARGET_OUTPUTS = ("Rn", "RTE", "vt_out_ratio")
 
 
@@ -131,6 +133,9 @@ def main() -> None:
             "nearest": holdout(nearest, x[rows], yc)}
     report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
                                 for name, process in model.processes.items()}
+    report["unbounded_noise"] = {name: process.hyperparameters.noise * model.transforms[name].scale
+                                 for name, process in model.processes.items()}
+    report["distinct_impacts"] = {name: int(len(process.x)) for name, process in model.processes.items()}
     report["holdout_by_quarter"] = scores_by_quarter(gp, nearest.predict(x), x, y)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance

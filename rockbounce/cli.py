@@ -101,8 +101,8 @@ def cmd_train(args) -> int:
 # The shipped model's training runs: the training campaign and every one of its first 288 impacts
 # run again with the membrane grid shifted (replicates). Relative to the repository (editable install).
 SHIPPED_TRAINING = ("data/campaign_train.nc", "data/campaign_train_grid_1.nc")
-# Two independent hypercubes (seeds 2 and 3), relative to the repository.
-SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc", "data/campaign_holdout_seed3.nc")
+# Three independent hypercubes (seeds 2, 3 and 4), relative to the repository.
+SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc", "data/campaign_holdout_seed3.nc", "data/campaign_holdout_seed4.nc")
 
 
 def cmd_validate(args) -> int:
