@@ -1,13 +1,14 @@
 """How many runs the auxiliary outputs need: single-call latency against their held-out accuracy.
 
-``predict()`` of every output reads one packed covariance triangle per learnt output:
+``predict()`` of every output with std reads one packed covariance triangle per learnt output:
 n (n + 1) / 2 float64 entries for n distinct training impacts (333 kB at 288, 453 kB at
-336; seven of them are more than the 2 MiB L2 cache of a core here). ``force_max``,
-``penetration_max`` and ``contact_duration`` (``AUXILIARY_OUTPUTS``: no rebound needs them)
-can train on a space-filling subset of N impacts (``fit(auxiliary_runs=N)``). For each N this
-script fits the shipped model's training runs (``cli.SHIPPED_TRAINING``) with the shipped
-settings (3 restarts, seed 0: the other outputs' GPs are the same for every N) and measures, the models taking turns (best of three loops of 2000
-calls, ``query_speed.per_call_us``), the single-call latency of ``rockbounce.predict`` of
+336; seven of them are more than the 2 MiB L2 cache of a core here). ``omega_out``,
+``force_max``, ``penetration_max`` and ``contact_duration`` (``AUXILIARY_OUTPUTS``: all but the
+restitution coefficients) can train on a space-filling subset of N impacts
+(``fit(auxiliary_runs=N)``). For each N this script fits the shipped model's training runs
+(``cli.SHIPPED_TRAINING``) with the shipped settings (3 restarts, seed 0: the other outputs'
+GPs are the same for every N) and measures, the models taking turns (best of three loops of
+2000 calls, ``query_speed.per_call_us``), the single-call latency of ``rockbounce.predict`` of
 every output with std, and the held-out scores of the auxiliary outputs on the held-out
 campaigns ``rockbounce validate`` pools.
 

@@ -292,8 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--restarts", type=_positive_int, default=3, help="optimiser starts per output")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--auxiliary-runs", type=_positive_int, default=None, metavar="N",
-                       help="train force_max, penetration_max and contact_duration on a space-filling subset "
-                            "of at most N runs (a query of every output then reads less); default: all runs")
+                       help="train omega_out, force_max, penetration_max and contact_duration on a space-filling "
+                            "subset of at most N impacts (a query of every output then reads less); default: all")
     train.set_defaults(handler=cmd_train)
 
     valid = commands.add_parser("validate", help="k-fold and held-out scores against two baselines")

@@ -53,7 +53,7 @@ def test_train_uses_only_ok_runs(trained):
     assert len(loaded.inputs) == 22  # two unstable runs left out
     assert loaded.provenance["runs_excluded_by_status"]["unstable"] == 2
     assert {name: int(mask.sum()) for name, mask in loaded.trained.items()} == {
-        "Rn": 22, "RTE": 22, "vt_out_ratio": 22, "omega_out": 22,
+        "Rn": 22, "RTE": 22, "vt_out_ratio": 22, "omega_out": 16,
         "force_max": 16, "penetration_max": 16, "contact_duration": 16}  # --auxiliary-runs 16
 
 

@@ -49,9 +49,11 @@ FILE_FORMAT_VERSION = 5  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 
 # 4: trained runs per output; 5: log-scaled inputs
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
-# Outputs no rebound needs (the contact's diagnostics): ``fit(auxiliary_runs=N)`` trains them on a
-# space-filling subset of at most N runs, so that a query of every output reads fewer covariance entries.
-AUXILIARY_OUTPUTS = ("force_max", "penetration_max", "contact_duration")
+# Outputs beside the restitution coefficients (the outgoing spin and the contact's diagnostics):
+# ``fit(auxiliary_runs=N)`` trains them on a space-filling subset of at most N impacts, so that a
+# query of every output reads fewer covariance entries (benchmarks/auxiliary_runs.py: with all 336
+# impacts for omega_out the covariance triangles of one query no longer fit a core's L2 cache).
+AUXILIARY_OUTPUTS = ("omega_out", "force_max", "penetration_max", "contact_duration")
 # Inputs the GPs see on a log scale (then scaled to [0, 1] between the log bounds): the marginal
 # likelihood and the k-fold error on the training runs prefer it for six of the seven outputs
 # (benchmarks/input_scaling.py). Radius and speed span factors of 6.7 and 5.
