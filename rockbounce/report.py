@@ -825,6 +825,11 @@ def _section_learning(results, missing) -> str:
     lines.append(f"Measured {_when(fit_json)}.")
     rows = [(e["n_train"], _fmt(e["cpu_hours"]), *(_fmt(e["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS))
             for e in fit_json["learning_curve"]]
+    replicated = fit_json.get("with_replicates")
+    if replicated:
+        rows.append((f"{replicated['distinct_impacts']} impacts, {replicated['runs']} runs (replicates)",
+                     _fmt(replicated["cpu_hours"]),
+                     *(_fmt(replicated["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS)))
     lines += ["", _table(("training runs", "CPU-hours [h]", *(f"held-out RMSE {n}" for n in SCORED_OUTPUTS)), rows)]
     rows = [(e["n"], e["outputs"], _fmt(e["fit_time_s"]), "synthetic" if e["synthetic"] else "campaign")
             for e in fit_json["fit_time"]]
@@ -980,8 +985,11 @@ def _section_timings(results, missing, here, refresh_codes) -> str:
         rows = [(method, *(_fmt(entries.get(size, {}).get("per_second"), ".3g") for size in sizes))
                 for method, entries in speed["batched"].items()]
         single = "; ".join(f"{name} {_fmt(us)} µs" for name, us in speed["single_call_us"].items())
+        impacts = (f" at {speed['model_distinct_impacts']} distinct impacts"
+                   if speed.get("model_distinct_impacts", speed["model_training_runs"]) != speed["model_training_runs"]
+                   else "")
         lines += ["", f"Query throughput [queries/s] on one core, {_when(speed)}; surrogate of "
-                      f"{speed['model_training_runs']} runs; one call in a Python loop: {single}.", "",
+                      f"{speed['model_training_runs']} runs{impacts}; one call in a Python loop: {single}.", "",
                   _table(("method", *(f"{int(s):,} queries" for s in sizes)), rows)]
     scaling = results.get("campaign_scaling")
     if scaling:
