@@ -273,20 +273,21 @@ def _campaign(data_dir: Path, stems: Iterable[str]):
 PROVENANCE_SHOWN = ("campaign", "runs_total", "runs_ok", "fidelity", "yade_versions", "mean_wall_time_ok_s")
 
 
+def _fidelity_name(fidelity):
+    """A fidelity recorded as JSON (name and settings) by its name; anything else as it is."""
+    if isinstance(fidelity, str) and fidelity.startswith("{"):
+        return json.loads(fidelity).get("name", fidelity)
+    return fidelity
+
+
 def _provenance_summary(provenance: Mapping) -> dict:
-    """The PROVENANCE_SHOWN fields; a fidelity recorded as JSON (name and settings) by its name
-    (pooled campaigns: their distinct names)."""
+    """The PROVENANCE_SHOWN fields, the fidelity by its name (pooled campaigns: their distinct names)."""
     shown = {key: provenance[key] for key in PROVENANCE_SHOWN if key in provenance}
-
-    def name(fidelity):
-        return json.loads(fidelity).get("name", fidelity) if isinstance(fidelity, str) and fidelity.startswith("{") \
-            else fidelity
-
     if isinstance(shown.get("fidelity"), list):
-        names = sorted({str(name(f)) for f in shown["fidelity"]})
+        names = sorted({str(_fidelity_name(fidelity)) for fidelity in shown["fidelity"]})
         shown["fidelity"] = names[0] if len(names) == 1 else names
     elif "fidelity" in shown:
-        shown["fidelity"] = name(shown["fidelity"])
+        shown["fidelity"] = _fidelity_name(shown["fidelity"])
     return shown
 
 
@@ -1015,8 +1016,8 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
 
     ``data_dir``: the shipped model's training campaigns (``cli.SHIPPED_TRAINING``) and the held-out
     campaigns ``rockbounce validate`` pools (``cli.SHIPPED_HOLDOUTS``; each ``.nc``, else the ``.h5``
-    store, those found) whose ok runs fit and score the baselines; ``model``: a ``Surrogate``, a path to one, or None for the shipped
-    model (if any);
+    store, those found) whose ok runs fit and score the baselines; ``model``: a ``Surrogate``, a
+    path to one, or None for the shipped model (if any);
     ``results_dir``: the benchmarks' JSON; ``refresh``: re-run every benchmark
     script first (``refresh_benchmarks``, hours of YADE) instead of using the cached JSON.
     """

@@ -394,8 +394,9 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
     Runs at identical inputs are replicates (see ``gp``): each GP keeps one row per distinct input.
     ``auxiliary_runs``: the outputs of ``AUXILIARY_OUTPUTS`` train on a space-filling
     subset of at most this many of their distinct inputs, with all their replicates
-    (``space_filling_subset`` on the [0, 1] inputs); None: on all.  ``log_inputs``: the inputs the GPs see on a log scale (they must
-    be > 0).  ``provenance``: a JSON-serialisable dict stored with the model.
+    (``space_filling_subset`` on the [0, 1] inputs); None: on all.  ``log_inputs``: the
+    inputs the GPs see on a log scale (they must be > 0).  ``provenance``: a
+    JSON-serialisable dict stored with the model.
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
