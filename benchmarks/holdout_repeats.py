@@ -96,10 +96,12 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
 def runs_per_point(holdout_path: Path, store_paths: list[Path]) -> tuple[np.ndarray, dict]:
     """Held-out inputs (N, 4) and, per output, (N, 1 + repeats) values: column 0 the shipped
     held-out run, then the repeats (a store of k x N runs holds k repeats, repeat-major);
-    NaN where a run is not ok."""
+    NaN where a run is not ok. N is at most the smallest store's size: runs added to the
+    campaign after its repeats were made have none."""
     original = Store.open(holdout_path).dataset()
     stores = [Store.open(path).dataset() for path in store_paths]
-    n = original.sizes["run"]
+    n = min([original.sizes["run"]] + [ds.sizes["run"] for ds in stores])
+    original = original.isel(run=slice(0, n))
     for path, ds in zip(store_paths, stores):
         if ds.sizes["run"] % n:
             raise ValueError(f"{path} has {ds.sizes['run']} runs, not a multiple of the {n} held-out runs")
