@@ -208,7 +208,7 @@ def test_replicates_condition_the_gp_exactly_as_all_their_runs_do(kernel):
     np.testing.assert_allclose(std, dense_std, rtol=1e-8)
 
 
-def test_replicates_pin_the_noise_down_and_stay_together_in_subsets_and_folds(monkeypatch):
+def test_replicates_pin_the_noise_down_and_stay_together_in_subsets_and_folds():
     """Ten runs at each of 15 impacts of a constant response: the scatter is all noise, and the fit
     finds its level; the auxiliary subset and the k-fold folds take an impact's runs together."""
     rng = np.random.default_rng(13)
