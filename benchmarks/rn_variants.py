@@ -33,7 +33,8 @@ import numpy as np
 from common import DATA, machine, write_json
 
 from rockbounce.surrogate import metrics  # (importing rockbounce.surrogate switches JAX to float64)
-from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
+from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS
+from rockbounce.surrogate.scaling import InputScaling, domain_bounds
 from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform

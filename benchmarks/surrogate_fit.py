@@ -28,8 +28,9 @@ from common import DATA, RESULTS, learning_curve_sizes, machine, wall_times_and_
 
 from rockbounce.cli import SHIPPED_HOLDOUTS, SHIPPED_TRAINING
 from rockbounce.surrogate import fit, holdout
-from rockbounce.surrogate.gp import replicate_groups
-from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds
+from rockbounce.surrogate.process import replicate_groups
+from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS
+from rockbounce.surrogate.scaling import InputScaling, domain_bounds
 from rockbounce.surrogate.training import read_campaign, read_campaigns
 from rockbounce.surrogate.transforms import fit_transform
 

@@ -7,6 +7,7 @@ import json
 import math
 import sys
 
+from rockbounce.shipped import SHIPPED_HOLDOUTS, SHIPPED_TRAINING  # noqa: F401  (named here since 0.2.0)
 from rockbounce.space import DEFAULT_DENSITY, SUPPORT_LAWS, ParameterError
 
 
@@ -82,7 +83,7 @@ DEFAULT_MODEL_HINT = "rockbounce/data/model.nc"
 
 def cmd_train(args) -> int:
     from rockbounce.surrogate import fit
-    from rockbounce.surrogate.gp import replicate_groups
+    from rockbounce.surrogate.process import replicate_groups
     from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
     x, y, provenances = read_campaigns(args.campaign)
@@ -96,13 +97,6 @@ def cmd_train(args) -> int:
     print(f"trained on {len(x)} ok runs ({distinct} distinct impacts) of {provenance['runs_total']} "
           f"(excluded by status: {provenance['runs_excluded_by_status']}); wrote {args.output}")
     return 0
-
-
-# The shipped model's training runs: the training campaign and every one of its first 288 impacts
-# run again with the membrane grid shifted (replicates). Relative to the repository (editable install).
-SHIPPED_TRAINING = ("data/campaign_train.nc", "data/campaign_train_grid_1.nc")
-# Three independent hypercubes (seeds 2, 3 and 4), relative to the repository.
-SHIPPED_HOLDOUTS = ("data/campaign_holdout.nc", "data/campaign_holdout_seed3.nc", "data/campaign_holdout_seed4.nc")
 
 
 def cmd_validate(args) -> int:

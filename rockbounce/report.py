@@ -650,7 +650,7 @@ def _figure_stability(path: Path, stability: Mapping | None, ladder: Mapping | N
 
     if model is not None:
         names = list(model.learnt_outputs)
-        from .surrogate.gp import JITTER_START
+        from .surrogate.process import JITTER_START
 
         relative = [model.processes[name].jitter / model.processes[name].hyperparameters.amplitude**2
                     for name in names]
@@ -1014,14 +1014,14 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
                  refresh: bool = False) -> Path:
     """Write the figures and ``out_dir/index.md``; return the page's path.
 
-    ``data_dir``: the shipped model's training campaigns (``cli.SHIPPED_TRAINING``) and the held-out
-    campaigns ``rockbounce validate`` pools (``cli.SHIPPED_HOLDOUTS``; each ``.nc``, else the ``.h5``
+    ``data_dir``: the shipped model's training campaigns (``shipped.SHIPPED_TRAINING``) and the held-out
+    campaigns ``rockbounce validate`` pools (``shipped.SHIPPED_HOLDOUTS``; each ``.nc``, else the ``.h5``
     store, those found) whose ok runs fit and score the baselines; ``model``: a ``Surrogate``, a
     path to one, or None for the shipped model (if any);
     ``results_dir``: the benchmarks' JSON; ``refresh``: re-run every benchmark
     script first (``refresh_benchmarks``, hours of YADE) instead of using the cached JSON.
     """
-    from .cli import SHIPPED_HOLDOUTS, SHIPPED_TRAINING
+    from .shipped import SHIPPED_HOLDOUTS, SHIPPED_TRAINING
 
     out_dir, data_dir, results_dir = Path(out_dir), Path(data_dir), Path(results_dir)
     refresh_codes = refresh_benchmarks(results_dir) if refresh else {}

@@ -26,7 +26,7 @@ from rockbounce.report import (
 )
 from rockbounce.space import INPUT_NAMES
 from rockbounce.surrogate import fit
-from rockbounce.surrogate.artifact import domain_bounds
+from rockbounce.surrogate.scaling import domain_bounds
 
 LOW, HIGH = domain_bounds()
 MACHINE = {"date": "2026-01-02T03:04:05+00:00", "host": "fixture-host", "cpus": 2, "processor": "x86_64",

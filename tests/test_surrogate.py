@@ -18,7 +18,9 @@ from rockbounce.surrogate import (
     validate,
 )
 from rockbounce.surrogate import _kernels
-from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS, InputScaling, domain_bounds, space_filling_subset
+from rockbounce.sampler.subset import space_filling_subset
+from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS
+from rockbounce.surrogate.scaling import InputScaling, domain_bounds
 from rockbounce.surrogate.kernels import KERNELS, ONE_QUERY_COLUMNS, kernel_matrix
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 

@@ -1,38 +1,28 @@
 """Gaussian-process surrogate of the impact outputs (JAX training, numpy prediction).
 
-``fit`` trains a ``Surrogate`` on impact runs, ``load`` reads a saved one;
-``validation`` scores it against baselines.  Everything is float64: JAX's
-64-bit mode is switched on here, before any JAX array exists.
+``load`` reads a saved ``Surrogate`` and predicts with numpy, scipy and the compiled
+kernels alone.  ``fit`` (``fitting``) trains one, with JAX in float64 (``gp``; the
+``train`` extra); ``validation`` scores it against baselines.  Both are imported when
+first used, so that querying never loads JAX.
 """
 
-import jax
+from .artifact import AUXILIARY_OUTPUTS, DERIVED_OUTPUTS, RT_MIN_COS, Surrogate, load
+from .kernels import KERNELS
+from .transforms import OUTPUT_TRANSFORMS
 
-jax.config.update("jax_enable_x64", True)
+_TRAINING = {"fit": "fitting", "ConstantBaseline": "validation", "NearestNeighbourBaseline": "validation",
+             "holdout": "validation", "kfold": "validation", "metrics": "validation", "validate": "validation"}
 
-from .artifact import DERIVED_OUTPUTS, RT_MIN_COS, Surrogate, fit, load  # noqa: E402
-from .kernels import KERNELS  # noqa: E402
-from .transforms import OUTPUT_TRANSFORMS  # noqa: E402
-from .validation import (  # noqa: E402
-    ConstantBaseline,
-    NearestNeighbourBaseline,
-    holdout,
-    kfold,
-    metrics,
-    validate,
-)
+__all__ = ["AUXILIARY_OUTPUTS", "DERIVED_OUTPUTS", "KERNELS", "OUTPUT_TRANSFORMS", "RT_MIN_COS", "Surrogate",
+           "load", *_TRAINING]
 
-__all__ = [
-    "DERIVED_OUTPUTS",
-    "KERNELS",
-    "OUTPUT_TRANSFORMS",
-    "RT_MIN_COS",
-    "ConstantBaseline",
-    "NearestNeighbourBaseline",
-    "Surrogate",
-    "fit",
-    "holdout",
-    "kfold",
-    "load",
-    "metrics",
-    "validate",
-]
+
+def __getattr__(name):
+    """``fit`` and the validation names load their module (and JAX) only when first used."""
+    if name in _TRAINING:
+        import importlib
+
+        value = getattr(importlib.import_module(f"{__name__}.{_TRAINING[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

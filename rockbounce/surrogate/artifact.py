@@ -1,12 +1,8 @@
 """The trained surrogate: one GP per learnt output, its transforms, and its file.
 
-``fit`` trains a ``Surrogate`` from impact inputs and outputs; ``Surrogate.save``
-and ``load`` write and read it as one NetCDF-4/HDF5 file (xarray, h5netcdf)
-that holds everything needed to predict: training inputs and outputs (and which
-runs train each output), hyperparameters, transforms, domain bounds and the inputs
-seen on a log scale, the jitter used, the optimiser restarts, the provenance and
-the rockbounce version.  Loading refactorises the covariance with the stored
-jitter, so predictions after a save/load round trip are bit-identical.
+``fitting.fit`` trains a ``Surrogate`` from impact inputs and outputs; ``Surrogate.save``
+and ``load`` write and read it as one NetCDF-4/HDF5 file (``modelfile``).  Predicting
+needs numpy, scipy and the compiled kernels only: no JAX, no xarray.
 
 Outputs (physical units, see ``rockbounce.space.OUTPUTS``):
 
@@ -25,7 +21,6 @@ physical part (see ``gp``) evaluated at the predicted median.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -33,20 +28,16 @@ from typing import Iterable, Mapping
 
 import numpy as np
 import scipy.linalg
-import xarray as xr
 from scipy.linalg.blas import dtrmm
 
-import rockbounce
-
-from ..space import DOMAIN, INPUT_NAMES, OUTPUTS
-from .gp import GaussianProcess, Hyperparameters, TrainingReport, replicate_groups, train
+from ..space import INPUT_NAMES
+from . import modelfile
+from .process import GaussianProcess, TrainingReport
 from .kernels import (DISTANCE_FACTOR, ONE_QUERY_COLUMNS, check_kernel, fast_correlations, fast_means,
                       fast_one_query, packed_upper)
-from .transforms import OUTPUT_TRANSFORMS, Transform, TransformStack, fit_transform
+from .scaling import InputScaling, domain_bounds  # noqa: F401  (domain_bounds: re-exported)
+from .transforms import Transform, TransformStack
 
-FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 5  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
-# 4: trained runs per output; 5: log-scaled inputs
 RT_MIN_COS = 1e-6
 DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
 # Outputs beside the restitution coefficients (the outgoing spin and the contact's diagnostics):
@@ -78,60 +69,6 @@ class _Stack:
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
     one_query_parameters: np.ndarray  # (p, len(ONE_QUERY_COLUMNS)): the scalars above, for fast_one_query
-
-
-def domain_bounds() -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds of ``DOMAIN`` in ``INPUT_NAMES`` order."""
-    return (np.array([DOMAIN[name].low for name in INPUT_NAMES]),
-            np.array([DOMAIN[name].high for name in INPUT_NAMES]))
-
-
-class InputScaling:
-    """Physical inputs -> the GPs' coordinates: the log of ``log_inputs``, then linear, the
-    domain's bounds (on the same scale) at 0 and 1."""
-
-    def __init__(self, low: np.ndarray, high: np.ndarray, log_inputs: Iterable[str]):
-        self.log_inputs = tuple(log_inputs)
-        unknown = sorted(set(self.log_inputs) - set(INPUT_NAMES))
-        if unknown:
-            raise ValueError(f"log_inputs: {unknown[0]!r} is not an input: allowed names among {INPUT_NAMES}")
-        self._columns = [INPUT_NAMES.index(name) for name in self.log_inputs]
-        columns = self._columns
-        adjacent = bool(columns) and columns == list(range(columns[0], columns[-1] + 1))
-        self._span = slice(columns[0], columns[-1] + 1) if adjacent else columns  # a view for radius, speed
-        self.low, self.high = self.warp(low), self.warp(high)  # on the warped scale
-        self.inverse_range = 1.0 / (self.high - self.low)
-
-    def warp(self, x: np.ndarray) -> np.ndarray:
-        """``x`` (..., 4) with the log-scaled inputs replaced by their logarithm (a new array)."""
-        x = np.array(x, dtype=np.float64)
-        if x.shape == (1, len(INPUT_NAMES)):  # one query: fewer numpy calls, the same log
-            return self.warp_one(x[0])[None]
-        for column in self._columns:
-            values = x[..., column]
-            if not np.all(values > 0.0):
-                self._refuse(column, values[~(values > 0.0)].flat[0])
-            x[..., column] = np.log(values)
-        return x
-
-    def warp_one(self, row: np.ndarray) -> np.ndarray:
-        """``warp`` of one query (4,) (a trajectory code's single call), with numpy's ``log`` as
-        ``warp``: ``math.log`` differs from it in the last bit now and then."""
-        for column in self._columns:
-            if not row[column] > 0.0:
-                self._refuse(column, row[column])
-        values = np.array(row, dtype=np.float64)
-        if self._columns:
-            values[self._span] = np.log(values[self._span])
-        return values
-
-    @staticmethod
-    def _refuse(column: int, value: float):
-        raise ValueError(f"{INPUT_NAMES[column]} must be > 0 (the surrogate sees it on a log scale), got {value!r}")
-
-    def unit(self, x: np.ndarray) -> np.ndarray:
-        """Physical inputs (n, 4) -> [0, 1] coordinates (outside for out-of-domain inputs)."""
-        return (self.warp(x) - self.low) * self.inverse_range
 
 
 class Surrogate:
@@ -359,8 +296,9 @@ class Surrogate:
     # -- persistence ----------------------------------------------------------------
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the surrogate to one NetCDF-4/HDF5 file (h5netcdf engine)."""
-        to_dataset(self).to_netcdf(path, engine="h5netcdf")
+        """Write the surrogate to one NetCDF-4/HDF5 file (see ``modelfile``; needs xarray and h5netcdf,
+        the ``train`` extra)."""
+        modelfile.write(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Surrogate:
@@ -372,161 +310,6 @@ class Surrogate:
                 f"outputs={self.learnt_outputs}, version={self.version!r})")
 
 
-def space_filling_subset(x: np.ndarray, size: int) -> np.ndarray:
-    """Indices of ``size`` rows of ``x`` (n, d), in the order chosen: the row nearest the centre of
-    the [0, 1] box, then each time the row farthest from those already chosen (greedy maximin)."""
-    chosen = [int(np.argmin(np.linalg.norm(x - 0.5, axis=1)))]
-    distance = np.linalg.norm(x - x[chosen[0]], axis=1)
-    while len(chosen) < size:
-        chosen.append(int(np.argmax(distance)))
-        np.minimum(distance, np.linalg.norm(x - x[chosen[-1]], axis=1), out=distance)
-    return np.array(chosen)
-
-
-def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
-        auxiliary_runs: int | None = None, log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
-        provenance: Mapping | None = None) -> Surrogate:
-    """Train one GP per output of ``Y`` on inputs ``X``.
-
-    X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
-    for names in ``transforms.OUTPUT_TRANSFORMS``; NaN entries drop that run for that
-    output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
-    Runs at identical inputs are replicates (see ``gp``): each GP keeps one row per distinct input.
-    ``auxiliary_runs``: the outputs of ``AUXILIARY_OUTPUTS`` train on a space-filling
-    subset of at most this many of their distinct inputs, with all their replicates
-    (``space_filling_subset`` on the [0, 1] inputs); None: on all.  ``log_inputs``: the
-    inputs the GPs see on a log scale (they must be > 0).  ``provenance``: a
-    JSON-serialisable dict stored with the model.
-    """
-    check_kernel(kernel)
-    X = np.asarray(X, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] != len(INPUT_NAMES) or len(X) == 0:
-        raise ValueError(f"X must have shape (n >= 1, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {X.shape}")
-    if not np.all(np.isfinite(X)):
-        raise ValueError("X must be finite")
-    if not Y:
-        raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
-    if auxiliary_runs is not None and (isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int)
-                                       or auxiliary_runs < 1):
-        raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
-    provenance = dict(provenance or {})
-    try:
-        json.dumps(provenance)
-    except TypeError as error:
-        raise ValueError(f"provenance must be JSON-serialisable (it is saved as JSON): {error}") from None
-    low, high = domain_bounds()
-    log_inputs = tuple(log_inputs)
-    x01 = InputScaling(low, high, log_inputs).unit(X)
-    rng = np.random.default_rng(seed)
-    training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
-    for name, values in Y.items():
-        y = np.asarray(values, dtype=np.float64)
-        if y.shape != (len(X),):
-            raise ValueError(f"Y[{name!r}] must have shape ({len(X)},), got {y.shape}")
-        keep = np.isfinite(y)
-        if not keep.any():
-            raise ValueError(f"Y[{name!r}] has no finite value")
-        if name in AUXILIARY_OUTPUTS and auxiliary_runs is not None:
-            rows = np.flatnonzero(keep)
-            first, group = replicate_groups(x01[rows])
-            if len(first) > auxiliary_runs:  # chosen among the distinct inputs, with all their replicates
-                keep = np.zeros(len(X), dtype=bool)
-                keep[rows[np.isin(group, space_filling_subset(x01[rows[first]], auxiliary_runs))]] = True
-        transform = fit_transform(name, y[keep])
-        z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng,
-                                               noise_gradient=transform.noise_gradient(y[keep]))
-        training_outputs[name], trained[name], transforms[name] = y, keep, transform
-    return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, trained=trained,
-                     transforms=transforms, processes=processes, reports=reports, domain_low=low,
-                     domain_high=high, log_inputs=log_inputs, provenance=provenance,
-                     version=rockbounce.__version__,
-                     fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs})
-
-
-def to_dataset(model: Surrogate) -> xr.Dataset:
-    """The surrogate as an xarray Dataset (the content of its file)."""
-    names = list(model.learnt_outputs)
-    processes = [model.processes[name] for name in names]
-    transforms = [model.transforms[name] for name in names]
-    reports = [model.reports[name] for name in names]
-    output_units = [OUTPUTS[name].units for name in names]
-    return xr.Dataset(
-        {
-            "inputs": (("run", "input"), model.inputs, {"long_name": "training impact inputs, physical units"}),
-            "training_outputs": (("output", "run"), np.stack([model.training_outputs[n] for n in names]),
-                                 {"long_name": "training outputs, physical units (NaN: run dropped)",
-                                  "units_by_output": output_units}),
-            "trained": (("output", "run"), np.stack([model.trained[n] for n in names]).astype(np.int8),
-                        {"long_name": "1 where the run trains this output's GP"}),
-            "domain_low": (("input",), model.domain_low,
-                           {"long_name": "lower bound of the [0, 1] input scaling, physical units"}),
-            "domain_high": (("input",), model.domain_high,
-                            {"long_name": "upper bound of the [0, 1] input scaling, physical units"}),
-            "transform_kind": (("output",), np.array([t.kind for t in transforms], dtype=object)),
-            "transform_loc": (("output",), np.array([t.loc for t in transforms])),
-            "transform_scale": (("output",), np.array([t.scale for t in transforms])),
-            "transform_eps": (("output",), np.array([t.eps for t in transforms])),
-            "transform_spread": (("output",), np.array([t.spread for t in transforms]),
-                                 {"long_name": "std of the physical training outputs: unit of physical_noise"}),
-            "amplitude": (("output",), np.array([p.hyperparameters.amplitude for p in processes]),
-                          {"long_name": "GP signal std, standardised scale"}),
-            "lengthscale": (("output", "input"), np.stack([p.hyperparameters.lengthscales for p in processes]),
-                            {"long_name": "GP lengthscales on the [0, 1] input scale"}),
-            "noise": (("output",), np.array([p.hyperparameters.noise for p in processes]),
-                      {"long_name": "GP noise std, standardised scale"}),
-            "physical_noise": (("output",), np.array([p.hyperparameters.physical_noise for p in processes]),
-                               {"long_name": "GP noise std constant on the physical scale, in transform_spread"}),
-            "jitter": (("output",), np.array([p.jitter for p in processes]),
-                       {"long_name": "diagonal jitter variance used in the Cholesky factorisation"}),
-            "restart_nll": (("output", "restart"), np.stack([r.negative_log_likelihood for r in reports]),
-                            {"long_name": "final negative log marginal likelihood per optimiser start"}),
-            "restart_failed": (("output", "restart"), np.stack([r.failed for r in reports]).astype(np.int8),
-                               {"long_name": "1 where the optimiser start ended at a non-finite likelihood"}),
-        },
-        coords={"input": list(INPUT_NAMES), "output": names},
-        attrs={
-            "format": FILE_FORMAT,
-            "format_version": FILE_FORMAT_VERSION,
-            "kernel": model.kernel,
-            "log_inputs": json.dumps(list(model.scaling.log_inputs)),
-            "rockbounce_version": model.version,
-            "provenance": json.dumps(model.provenance, sort_keys=True),
-            "fit_restarts": model.fit_settings["restarts"],
-            "fit_seed": model.fit_settings["seed"],
-            "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
-        },
-    )
-
-
 def load(path: str | os.PathLike) -> Surrogate:
-    """Read a surrogate file written by ``Surrogate.save``."""
-    with xr.open_dataset(path, engine="h5netcdf") as opened:
-        ds = opened.load()
-    if ds.attrs.get("format") != FILE_FORMAT or int(ds.attrs.get("format_version", -1)) != FILE_FORMAT_VERSION:
-        raise ValueError(f"{os.fspath(path)!r} is not a {FILE_FORMAT} file of version {FILE_FORMAT_VERSION}")
-    kernel = str(ds.attrs["kernel"])
-    inputs = ds["inputs"].values
-    low, high = ds["domain_low"].values, ds["domain_high"].values
-    log_inputs = json.loads(ds.attrs["log_inputs"])
-    x01 = InputScaling(low, high, log_inputs).unit(inputs)
-    training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
-    for i, name in enumerate(str(n) for n in ds["output"].values):
-        y = ds["training_outputs"].values[i]
-        transform = Transform(str(ds["transform_kind"].values[i]), float(ds["transform_loc"].values[i]),
-                              float(ds["transform_scale"].values[i]), float(ds["transform_eps"].values[i]),
-                              float(ds["transform_spread"].values[i]))
-        keep = ds["trained"].values[i].astype(bool)
-        hyperparameters = Hyperparameters(float(ds["amplitude"].values[i]), ds["lengthscale"].values[i].copy(),
-                                          float(ds["noise"].values[i]), float(ds["physical_noise"].values[i]))
-        z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, transform.noise_gradient(y[keep]),
-                                          jitter=float(ds["jitter"].values[i]))
-        reports[name] = TrainingReport(ds["restart_nll"].values[i].copy(), ds["restart_failed"].values[i].astype(bool))
-        training_outputs[name], trained[name], transforms[name] = y, keep, transform
-    return Surrogate(kernel=kernel, inputs=inputs, training_outputs=training_outputs, trained=trained,
-                     transforms=transforms, processes=processes, reports=reports, domain_low=low,
-                     domain_high=high, log_inputs=log_inputs, provenance=json.loads(ds.attrs["provenance"]),
-                     version=str(ds.attrs["rockbounce_version"]),
-                     fit_settings={"restarts": int(ds.attrs["fit_restarts"]), "seed": int(ds.attrs["fit_seed"]),
-                                   "auxiliary_runs": json.loads(ds.attrs["fit_auxiliary_runs"])})
+    """Read a surrogate file written by ``Surrogate.save`` (see ``modelfile``)."""
+    return Surrogate(**modelfile.read(path))

@@ -24,8 +24,10 @@ from typing import Mapping
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .artifact import Surrogate, domain_bounds, fit
-from .gp import replicate_groups
+from .artifact import Surrogate
+from .fitting import fit
+from .scaling import domain_bounds
+from .process import replicate_groups
 
 COVERAGE_Z = 1.959963984540054  # two-sided 95 % normal quantile
 

@@ -1,0 +1,80 @@
+"""``fit``: train a ``Surrogate`` (one JAX-trained GP per output, see ``gp``) on impact runs."""
+
+from __future__ import annotations
+
+import json
+from typing import Iterable, Mapping
+
+import numpy as np
+
+import rockbounce
+
+from ..sampler.subset import space_filling_subset
+from ..space import INPUT_NAMES
+from .artifact import AUXILIARY_OUTPUTS, LOG_SCALED_INPUTS, Surrogate
+from .scaling import InputScaling, domain_bounds
+from .gp import train
+from .kernels import check_kernel
+from .process import replicate_groups
+from .transforms import OUTPUT_TRANSFORMS, fit_transform
+
+
+def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
+        auxiliary_runs: int | None = None, log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
+        provenance: Mapping | None = None) -> Surrogate:
+    """Train one GP per output of ``Y`` on inputs ``X``.
+
+    X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
+    for names in ``transforms.OUTPUT_TRANSFORMS``; NaN entries drop that run for that
+    output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
+    Runs at identical inputs are replicates (see ``gp``): each GP keeps one row per distinct input.
+    ``auxiliary_runs``: the outputs of ``AUXILIARY_OUTPUTS`` train on a space-filling
+    subset of at most this many of their distinct inputs, with all their replicates
+    (``space_filling_subset`` on the [0, 1] inputs); None: on all.  ``log_inputs``: the
+    inputs the GPs see on a log scale (they must be > 0).  ``provenance``: a
+    JSON-serialisable dict stored with the model.
+    """
+    check_kernel(kernel)
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] != len(INPUT_NAMES) or len(X) == 0:
+        raise ValueError(f"X must have shape (n >= 1, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X must be finite")
+    if not Y:
+        raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
+    if auxiliary_runs is not None and (isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int)
+                                       or auxiliary_runs < 1):
+        raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
+    provenance = dict(provenance or {})
+    try:
+        json.dumps(provenance)
+    except TypeError as error:
+        raise ValueError(f"provenance must be JSON-serialisable (it is saved as JSON): {error}") from None
+    low, high = domain_bounds()
+    log_inputs = tuple(log_inputs)
+    x01 = InputScaling(low, high, log_inputs).unit(X)
+    rng = np.random.default_rng(seed)
+    training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
+    for name, values in Y.items():
+        y = np.asarray(values, dtype=np.float64)
+        if y.shape != (len(X),):
+            raise ValueError(f"Y[{name!r}] must have shape ({len(X)},), got {y.shape}")
+        keep = np.isfinite(y)
+        if not keep.any():
+            raise ValueError(f"Y[{name!r}] has no finite value")
+        if name in AUXILIARY_OUTPUTS and auxiliary_runs is not None:
+            rows = np.flatnonzero(keep)
+            first, group = replicate_groups(x01[rows])
+            if len(first) > auxiliary_runs:  # chosen among the distinct inputs, with all their replicates
+                keep = np.zeros(len(X), dtype=bool)
+                keep[rows[np.isin(group, space_filling_subset(x01[rows[first]], auxiliary_runs))]] = True
+        transform = fit_transform(name, y[keep])
+        z = transform.standardise(transform.to_unbounded(y[keep]))
+        processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng,
+                                               noise_gradient=transform.noise_gradient(y[keep]))
+        training_outputs[name], trained[name], transforms[name] = y, keep, transform
+    return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, trained=trained,
+                     transforms=transforms, processes=processes, reports=reports, domain_low=low,
+                     domain_high=high, log_inputs=log_inputs, provenance=provenance,
+                     version=rockbounce.__version__,
+                     fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs})
