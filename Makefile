@@ -15,14 +15,21 @@ setup: $(STAMP)
 	@yade --version >/dev/null
 
 # The package compiles one C extension (the surrogate's kernels): a C compiler and Python's headers.
+# PlatRock (the [platrock] extra, in the test suite) needs Debian's libgdal-dev and GDAL's Python
+# bindings of the same version, built against the numpy already installed (else 3-D terrains fail
+# on osgeo._gdal_array), and a C++ compiler for them.
 $(STAMP): pyproject.toml setup.py rockbounce/surrogate/_kernels.c
 	@python3 -m venv --help >/dev/null 2>&1 && python3 -c "import ensurepip" 2>/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y python3-venv; }
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
 	@command -v gcc >/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y gcc libc6-dev; }
 	@$(PY) -c "import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))" \
 		|| { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y python3-dev; }
-	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet -e '.[test]'
+	@command -v gdal-config >/dev/null && command -v g++ >/dev/null || { $(SUDO) apt-get update && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y libgdal-dev g++; }
+	$(PIP) install --quiet --upgrade pip setuptools wheel
+	$(PIP) install --quiet -e '.[test,platrock]'
+	@$(PY) -c "from osgeo import gdal_array" 2>/dev/null \
+		|| $(PIP) install --quiet --no-build-isolation --force-reinstall --no-deps "gdal[numpy]==$$(gdal-config --version)"
+	$(PIP) check
 	@touch $(STAMP)
 
 test: setup
