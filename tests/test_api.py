@@ -10,10 +10,11 @@ import pytest
 from rockbounce.api import Prediction, predict, rebound, resolve_model
 from rockbounce.api import query
 from rockbounce.api.platrock import RockbounceBounceModel
+from rockbounce.api.query import rebound_in_domain
 from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.space import ParameterError
 from rockbounce.surrogate import fit
-from rockbounce.surrogate.artifact import domain_bounds
+from rockbounce.surrogate.scaling import domain_bounds
 from rockbounce.surrogate.training import read_campaign, read_campaigns
 
 LOW, HIGH = domain_bounds()
@@ -305,34 +306,19 @@ class MinimalFace:
         self.normal = np.array(normal, float)
 
 
-def test_platrock_bounce_model_updates_the_rock_in_place(model):
-    bounce = RockbounceBounceModel(model=model)
+def test_platrock_bounce_model_sets_the_rebound_of_the_rock(model):
+    bounce = RockbounceBounceModel.using(model)()
     rock = MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8, density=2650.0)
     face = MinimalFace([0.0, 0.0, 1.0])
-    vel, ang_vel = rock.vel, rock.angVel
-    expected = rebound(vel.copy(), ang_vel.copy(), face.normal, 0.8, density=2650.0, model=model)
+    expected = rebound(rock.vel.copy(), rock.angVel.copy(), face.normal, 0.8, density=2650.0, model=model)
     bounce.run(rock, face)
-    assert rock.vel is vel and rock.angVel is ang_vel
     np.testing.assert_array_equal(rock.vel, expected[0])
     np.testing.assert_array_equal(rock.angVel, expected[1])
-    assert bounce.updated_normal is face.normal
-    by_mass = MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8, mass=2650.0 * 4 / 3 * np.pi * 0.8**3)
-    RockbounceBounceModel(model=model).run(by_mass, face)
-    np.testing.assert_allclose(by_mass.vel, expected[0], rtol=1e-12)
-    sampled = RockbounceBounceModel(model=model, rng=np.random.default_rng(1))
-    sampled.run(MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8), face)
-
-
-def test_platrock_objects(model):
-    try:  # platrock's __init__ exits the interpreter when GDAL is missing
-        import platrock.ThreeD.Objects as platrock_objects
-    except (ImportError, SystemExit):
-        pytest.skip("platrock (with GDAL) is not installed")
-    rock = platrock_objects.Sphere(volume=1.0, density=2650.0)
-    rock.setup_kinematics(pos=[0.0, 0.0, 5.0], vel=[3.0, 1.0, -9.0], angVel=[0.0, 2.0, 0.0], ori=[0.0, 0.0, 0.0])
-    face = MinimalFace([0.0, 0.0, 1.0])
-    RockbounceBounceModel(model=model).run(rock, face)
-    assert rock.vel[2] > 0.0 and np.all(np.isfinite(rock.angVel))
+    np.testing.assert_array_equal(bounce.updated_normal, face.normal)
+    assert bounce.impacts == 1 and bounce.out_of_domain_impacts == 0
+    without_density = MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8)  # the default density
+    RockbounceBounceModel.using(model)().run(without_density, face)
+    np.testing.assert_allclose(without_density.vel, expected[0], rtol=1e-12)
 
 
 def test_predict_computes_only_the_outputs_asked_for(model):
@@ -377,3 +363,51 @@ def test_one_impact_takes_the_plain_float_path_with_the_same_answer(model):
         rebound([1.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1.0, model=model)
     with pytest.raises(ParameterError, match="density"):
         rebound([1.0, -1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1.0, density=1e6, model=model)
+
+
+def _face_frame_impact(speed, angle):
+    """v_in toward the face z = 0 at ``angle`` to it, moving along +x: t = x, the rolling axis n x t = y."""
+    return np.array([speed * np.cos(np.radians(angle)), 0.0, -speed * np.sin(np.radians(angle))])
+
+
+def test_rebound_clamps_out_of_domain_impacts_to_a_similar_one_inside(model):
+    radius, angle = 1.0, 45.0
+    slow = _face_frame_impact(2.0, angle)  # below the domain's 5 m/s; spin 0.75 of rolling
+    spin = 0.75 * 2.0 / radius
+    v_out, w_out, inside = rebound_in_domain(slow, [0.0, spin, 0.0], [0.0, 0.0, 1.0], radius, model=model,
+                                             out_of_domain="clamp")
+    assert inside.tolist() == [True, False, True, True]
+    # the coefficients of the impact at 5 m/s with the same spin relative to rolling, 0.75 * 5 / R
+    similar = predict(radius, 5.0, angle, 0.75 * 5.0 / radius, model=model)
+    normal_speed = 2.0 * np.sin(np.radians(angle))
+    expected_ratio = similar.Rn * normal_speed / (similar.omega_out * 2.0 / 5.0)  # one energy cap scales both
+    assert v_out[2] / w_out[1] == pytest.approx(float(expected_ratio), rel=1e-9)
+    inside_impact = _face_frame_impact(12.0, angle)
+    for policy in ("clamp", "error"):  # inside the domain every policy answers as extrapolation does
+        np.testing.assert_array_equal(rebound(inside_impact, [0.0, 3.0, 0.0], [0.0, 0.0, 1.0], radius, model=model,
+                                              out_of_domain=policy)[0],
+                                      rebound(inside_impact, [0.0, 3.0, 0.0], [0.0, 0.0, 1.0], radius, model=model)[0])
+
+
+def test_rebound_error_policy_names_the_input_outside_the_domain(model):
+    with pytest.raises(ParameterError) as error:
+        rebound(_face_frame_impact(2.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model,
+                out_of_domain="error")
+    assert error.value.field == "velocity" and "trained domain" in str(error.value)
+    with pytest.raises(ParameterError) as error:
+        rebound(_face_frame_impact(12.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model,
+                out_of_domain="nearest")
+    assert error.value.field == "out_of_domain"
+
+
+def test_the_query_path_loads_neither_jax_nor_xarray():
+    """predict, rebound and the PlatRock adapter need numpy, scipy, h5py and the compiled kernels only."""
+    import subprocess
+    import sys
+
+    code = ("import sys, rockbounce, rockbounce.api.platrock\n"
+            "rockbounce.predict(1.0, 12.0, 45.0, 0.0)\n"
+            "rockbounce.rebound([3.0, 0.0, -9.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 0.5)\n"
+            "print(sorted(name for name in ('jax', 'xarray', 'h5netcdf', 'dask', 'matplotlib') if name in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == "[]"

@@ -27,7 +27,8 @@ REBOUND_OUTPUTS = ("Rn", "vt_out_ratio", "omega_out")
 UNIT_NORMAL_TOLERANCE = 1e-6
 NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is taken as normal
 NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
-ANGLE = INPUT_NAMES.index("angle")
+RADIUS, VELOCITY, ANGLE, OMEGA = (INPUT_NAMES.index(name) for name in ("radius", "velocity", "angle", "omega"))
+OUT_OF_DOMAIN_POLICIES = ("extrapolate", "clamp", "error")
 
 
 @functools.lru_cache(maxsize=8)
@@ -269,7 +270,8 @@ def _single_impact(v_in, omega_in, normal, radius, density):
     return velocity, spin, n, radius, density
 
 
-def _rebound_one(velocity, spin, n, radius, density, surrogate, rng) -> tuple[np.ndarray, np.ndarray]:
+def _rebound_one(velocity, spin, n, radius, density, surrogate, rng,
+                 out_of_domain: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
     numpy's per-call cost (a trajectory code calls it once per impact)."""
     vn = _dot3(velocity, n)
@@ -288,7 +290,8 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng) -> tuple[np
     rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
     spin_about_axis = _dot3(spin, rolling_axis)
     angle = math.degrees(math.atan2(-vn, vt))
-    outputs = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng)
+    outputs, inside = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng,
+                                       out_of_domain)
     rn, ratio, omega = (float(outputs[name][0]) for name in REBOUND_OUTPUTS)
     v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
@@ -297,11 +300,12 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng) -> tuple[np
     energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
     energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
     factor = math.sqrt(min(1.0, energy_in / energy_out))
-    return np.array(v_out) * factor, np.array(omega_out) * factor
+    return np.array(v_out) * factor, np.array(omega_out) * factor, inside[0]
 
 
 def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
-            rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+            rng: np.random.Generator | None = None,
+            out_of_domain: str = "extrapolate") -> tuple[np.ndarray, np.ndarray]:
     """Velocity (m/s) and angular velocity (rad/s) of a spherical block after it hits a face.
 
     v_in, omega_in, normal: arrays (..., 3) in one frame; ``normal`` is the outward
@@ -315,8 +319,15 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     of omega_in perpendicular to that axis is passed through unchanged.  The
     surrogate gives Rn, vt_out_ratio and omega_out, so that
     v_out = Rn |vn| n + vt_out_ratio |v_in| t (leaving the face) and
-    omega_out = omega_out (n x t) + the unchanged part.  Impacts outside ``DOMAIN``
-    are extrapolated.
+    omega_out = omega_out (n x t) + the unchanged part.
+
+    Impacts outside the surrogate's trained domain (``OUT_OF_DOMAIN_POLICIES``):
+    ``"extrapolate"`` (default) asks the GPs there; ``"clamp"`` answers with the
+    coefficients of the nearest similar impact inside it: radius, speed and angle
+    clipped to the domain, the spin set so that omega R / |v| (the spin relative to
+    rolling) is kept, then clipped; Rn and vt_out_ratio are taken as they are and
+    omega_out scaled back by the ratio of |v| / R (the dimensionless rebound of the
+    clamped impact); ``"error"`` raises ParameterError naming the first input outside.
 
     Energy cap: if the kinetic energy out (translation + rotation, m = density 4/3 pi R^3,
     I = 2/5 m R^2) exceeds the energy in, v_out and omega_out are scaled down by one
@@ -326,11 +337,22 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
 
     With ``rng`` each of Rn, vt_out_ratio, omega_out is drawn from its predictive
     distribution on the GP's unbounded scale (so bounds hold) instead of the median;
-    a seeded generator gives reproducible draws.
+    a seeded generator gives reproducible draws (anything with numpy's ``standard_normal``,
+    e.g. PlatRock's ``RandomState``).
     """
+    v_out, omega_out, _ = rebound_in_domain(v_in, omega_in, normal, radius, density, model, rng, out_of_domain)
+    return v_out, omega_out
+
+
+def rebound_in_domain(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None, rng=None,
+                      out_of_domain: str = "extrapolate") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``rebound``, and where each impact's face-frame inputs lie in the trained domain:
+    a bool array (..., 4), one column per input of ``INPUT_NAMES``."""
+    if out_of_domain not in OUT_OF_DOMAIN_POLICIES:
+        raise ParameterError("out_of_domain", out_of_domain, f"one of {OUT_OF_DOMAIN_POLICIES}")
     single = _single_impact(v_in, omega_in, normal, radius, density)
     if single is not None:
-        return _rebound_one(*single, resolve_model(model), rng)
+        return _rebound_one(*single, resolve_model(model), rng, out_of_domain)
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
@@ -364,7 +386,8 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     spin_kept = spin - spin_about_axis[:, None] * rolling_axis
     angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
 
-    outputs = _rebound_outputs(resolve_model(model), np.stack([radius, speed, angle, spin_about_axis], axis=1), rng)
+    outputs, inside = _rebound_outputs(resolve_model(model), np.stack([radius, speed, angle, spin_about_axis], axis=1),
+                                       rng, out_of_domain)
     v_out = (outputs["Rn"] * -vn)[:, None] * normal + (outputs["vt_out_ratio"] * speed)[:, None] * t
     omega_out = outputs["omega_out"][:, None] * rolling_axis + spin_kept
 
@@ -373,13 +396,37 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     energy_in = _kinetic_energy(velocity, spin, mass, inertia)
     energy_out = _kinetic_energy(v_out, omega_out, mass, inertia)
     factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))[:, None]
-    return (v_out * factor).reshape(shape + (3,)), (omega_out * factor).reshape(shape + (3,))
+    return ((v_out * factor).reshape(shape + (3,)), (omega_out * factor).reshape(shape + (3,)),
+            inside.reshape(shape + (len(INPUT_NAMES),)))
 
 
-def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng: np.random.Generator | None) -> dict[str, np.ndarray]:
+def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str) -> tuple[dict, np.ndarray]:
+    """Rn, vt_out_ratio and omega_out at face-frame inputs ``X`` (n, 4) under the policy
+    ``out_of_domain`` (see ``rebound``), and where ``X`` lies in the trained domain (n, 4)."""
     missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.learnt_outputs))
     if missing:
         raise ValueError(f"rebound needs a surrogate that learnt {REBOUND_OUTPUTS}; this one lacks {missing}")
+    low, high = surrogate.domain_low, surrogate.domain_high
+    inside = (X >= low) & (X <= high)
+    outside = ~inside.all(axis=1)
+    queries, spin_scale = X, None
+    if outside.any() and out_of_domain == "error":
+        row, column = np.argwhere(~inside)[0]
+        raise ParameterError(INPUT_NAMES[column], float(X[row, column]),
+                             f"[{low[column]:g}, {high[column]:g}] {DOMAIN[INPUT_NAMES[column]].units} "
+                             "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)")
+    if outside.any() and out_of_domain == "clamp":
+        queries = X.copy()
+        moved = X[outside]
+        clamped = np.clip(moved, low, high)
+        rolling = moved[:, OMEGA] * moved[:, RADIUS] / moved[:, VELOCITY]  # omega R / |v|, kept
+        clamped[:, OMEGA] = np.clip(rolling * clamped[:, VELOCITY] / clamped[:, RADIUS], low[OMEGA], high[OMEGA])
+        queries[outside] = clamped
+        spin_scale = ((moved[:, VELOCITY] / moved[:, RADIUS]) / (clamped[:, VELOCITY] / clamped[:, RADIUS]))
     if rng is None:
-        return surrogate.predict_mean(X, REBOUND_OUTPUTS)
-    return surrogate.sample(X, REBOUND_OUTPUTS, rng)
+        outputs = surrogate.predict_mean(queries, REBOUND_OUTPUTS)
+    else:
+        outputs = surrogate.sample(queries, REBOUND_OUTPUTS, rng)
+    if spin_scale is not None:
+        outputs["omega_out"][outside] *= spin_scale
+    return outputs, inside
