@@ -270,8 +270,8 @@ def _single_impact(v_in, omega_in, normal, radius, density):
     return velocity, spin, n, radius, density
 
 
-def _rebound_one(velocity, spin, n, radius, density, surrogate, rng,
-                 out_of_domain: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _rebound_one(velocity, spin, n, radius, density, surrogate, rng, out_of_domain: str,
+                 with_inside: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
     numpy's per-call cost (a trajectory code calls it once per impact)."""
     vn = _dot3(velocity, n)
@@ -291,7 +291,7 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng,
     spin_about_axis = _dot3(spin, rolling_axis)
     angle = math.degrees(math.atan2(-vn, vt))
     outputs, inside = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng,
-                                       out_of_domain)
+                                       out_of_domain, with_inside)
     rn, ratio, omega = (float(outputs[name][0]) for name in REBOUND_OUTPUTS)
     v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
@@ -300,7 +300,7 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng,
     energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
     energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
     factor = math.sqrt(min(1.0, energy_in / energy_out))
-    return np.array(v_out) * factor, np.array(omega_out) * factor, inside[0]
+    return np.array(v_out) * factor, np.array(omega_out) * factor, None if inside is None else inside[0]
 
 
 def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
@@ -340,19 +340,23 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     a seeded generator gives reproducible draws (anything with numpy's ``standard_normal``,
     e.g. PlatRock's ``RandomState``).
     """
-    v_out, omega_out, _ = rebound_in_domain(v_in, omega_in, normal, radius, density, model, rng, out_of_domain)
-    return v_out, omega_out
+    return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, with_inside=False)[:2]
 
 
 def rebound_in_domain(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None, rng=None,
                       out_of_domain: str = "extrapolate") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``rebound``, and where each impact's face-frame inputs lie in the trained domain:
     a bool array (..., 4), one column per input of ``INPUT_NAMES``."""
+    return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, with_inside=True)
+
+
+def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain: str, with_inside: bool):
+    """``rebound``'s work: (v_out, omega_out, the in-domain mask or None unless ``with_inside``)."""
     if out_of_domain not in OUT_OF_DOMAIN_POLICIES:
         raise ParameterError("out_of_domain", out_of_domain, f"one of {OUT_OF_DOMAIN_POLICIES}")
     single = _single_impact(v_in, omega_in, normal, radius, density)
     if single is not None:
-        return _rebound_one(*single, resolve_model(model), rng, out_of_domain)
+        return _rebound_one(*single, resolve_model(model), rng, out_of_domain, with_inside)
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
@@ -387,7 +391,7 @@ def rebound_in_domain(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, m
     angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
 
     outputs, inside = _rebound_outputs(resolve_model(model), np.stack([radius, speed, angle, spin_about_axis], axis=1),
-                                       rng, out_of_domain)
+                                       rng, out_of_domain, with_inside)
     v_out = (outputs["Rn"] * -vn)[:, None] * normal + (outputs["vt_out_ratio"] * speed)[:, None] * t
     omega_out = outputs["omega_out"][:, None] * rolling_axis + spin_kept
 
@@ -397,19 +401,23 @@ def rebound_in_domain(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, m
     energy_out = _kinetic_energy(v_out, omega_out, mass, inertia)
     factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))[:, None]
     return ((v_out * factor).reshape(shape + (3,)), (omega_out * factor).reshape(shape + (3,)),
-            inside.reshape(shape + (len(INPUT_NAMES),)))
+            None if inside is None else inside.reshape(shape + (len(INPUT_NAMES),)))
 
 
-def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str) -> tuple[dict, np.ndarray]:
+def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str,
+                     with_inside: bool) -> tuple[dict, np.ndarray | None]:
     """Rn, vt_out_ratio and omega_out at face-frame inputs ``X`` (n, 4) under the policy
-    ``out_of_domain`` (see ``rebound``), and where ``X`` lies in the trained domain (n, 4)."""
+    ``out_of_domain`` (see ``rebound``), and where ``X`` lies in the trained domain (n, 4; None
+    when neither ``with_inside`` nor the policy needs it: extrapolation costs no check)."""
     missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.learnt_outputs))
     if missing:
         raise ValueError(f"rebound needs a surrogate that learnt {REBOUND_OUTPUTS}; this one lacks {missing}")
+    if out_of_domain == "extrapolate" and not with_inside:
+        return _rebound_draw(surrogate, X, rng), None
+    queries, spin_scale = X, None
     low, high = surrogate.domain_low, surrogate.domain_high
     inside = (X >= low) & (X <= high)
     outside = ~inside.all(axis=1)
-    queries, spin_scale = X, None
     if outside.any() and out_of_domain == "error":
         row, column = np.argwhere(~inside)[0]
         raise ParameterError(INPUT_NAMES[column], float(X[row, column]),
@@ -423,10 +431,14 @@ def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: st
         clamped[:, OMEGA] = np.clip(rolling * clamped[:, VELOCITY] / clamped[:, RADIUS], low[OMEGA], high[OMEGA])
         queries[outside] = clamped
         spin_scale = ((moved[:, VELOCITY] / moved[:, RADIUS]) / (clamped[:, VELOCITY] / clamped[:, RADIUS]))
-    if rng is None:
-        outputs = surrogate.predict_mean(queries, REBOUND_OUTPUTS)
-    else:
-        outputs = surrogate.sample(queries, REBOUND_OUTPUTS, rng)
+    outputs = _rebound_draw(surrogate, queries, rng)
     if spin_scale is not None:
         outputs["omega_out"][outside] *= spin_scale
     return outputs, inside
+
+
+def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng) -> dict[str, np.ndarray]:
+    """The medians of ``REBOUND_OUTPUTS`` at ``queries``, or one draw each with ``rng``."""
+    if rng is None:
+        return surrogate.predict_mean(queries, REBOUND_OUTPUTS)
+    return surrogate.sample(queries, REBOUND_OUTPUTS, rng)
