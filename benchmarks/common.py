@@ -48,6 +48,7 @@ def machine() -> dict:
         "cpus": os.cpu_count(),
         "processor": platform.processor() or platform.machine(),
         "python": platform.python_version(),
+        "numpy": np.__version__,
         "yade": yade.splitlines()[-1] if yade else "",
         "load_average_at_start": os.getloadavg(),
         "scene_sha256": scene_fingerprint(),
