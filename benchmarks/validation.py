@@ -2,8 +2,8 @@
 
 The same numbers as ``rockbounce validate --json`` (shipped model on the shipped held-out
 campaigns, pooled), with the issue's targets checked, each held-out campaign's own scores,
-a 95 % Clopper-Pearson interval on every coverage (how far a held-out set of this size pins
-it down), a closed-form leave-one-out check of each GP's variance, the held-out runs outside
+a 95 % Clopper-Pearson interval on every coverage (the model's own 68, 95 and 99 % intervals;
+how far a held-out set of this size pins it down), a closed-form leave-one-out check of each GP's variance, the held-out runs outside
 the 95 % bands, the noise each GP fitted (physical, and on the unbounded scale), the distinct
 impacts each GP is conditioned on, and the held-out RMSE of the GP and of the
 1-NN lookup per quarter of each input range (does any region of the domain carry the error?).
@@ -26,7 +26,7 @@ from rockbounce.api.query import resolve_model
 from rockbounce.cli import SHIPPED_HOLDOUTS
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import NearestNeighbourBaseline, validate
-from rockbounce.surrogate.validation import COVERAGE_Z, holdout
+from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z, holdout
 from rockbounce.surrogate.training import read_campaigns
 
 HOLDOUTS = tuple(DATA.parent / path for path in SHIPPED_HOLDOUTS)  # what ``rockbounce validate`` pools
@@ -34,7 +34,8 @@ TARGET_OUTPUTS = ("Rn", "RTE", "vt_out_ratio")
 
 
 def targets(report: dict) -> dict:
-    """The targets on the held-out runs: Q2/RMSE, 95 % coverage, and 2x better than both baselines."""
+    """The targets on the held-out runs: Q2/RMSE, 95 % coverage (the model's own interval), within
+    0.03 of nominal at 68, 95 and 99 %, and 2x better than both baselines."""
     checks = {}
     for name, q2_min, rmse_max in zip(TARGET_OUTPUTS, (0.9, 0.9, 0.85), (0.03, 0.03, None)):
         scores = report["holdout"][name]
@@ -42,6 +43,8 @@ def targets(report: dict) -> dict:
             "q2_ok": scores["q2"] >= q2_min,
             "rmse_ok": None if rmse_max is None else scores["rmse"] <= rmse_max,
             "coverage95_ok": 0.90 <= scores["coverage95"] <= 0.99,
+            "all_coverages_within_0.03": all(abs(scores[f"coverage{round(100 * level)}"] - level) <= 0.03
+                                             for level in COVERAGE_LEVELS),
             "twice_better_than_constant": 2 * scores["rmse"] <= report["baselines"]["constant"][name]["rmse"],
             "twice_better_than_nearest": 2 * scores["rmse"] <= report["baselines"]["nearest"][name]["rmse"],
         }
@@ -62,32 +65,37 @@ def leave_one_out(model) -> dict:
     return scores
 
 
-def misses(gp: dict, x, y) -> dict:
-    """The held-out runs outside the GP's 95 % band (``gp``: its predictions at ``x``), per target
-    output: inputs, value, mean, std."""
+def misses(gp: dict, bands: dict, x, y) -> dict:
+    """The held-out runs outside the GP's own 95 % interval (``gp``: its predictions at ``x``,
+    ``bands``: its 95 % intervals there), per target output: inputs, value, median, interval."""
     table = {}
     for name in TARGET_OUTPUTS:
-        mean, std = gp[name]
-        outside = np.flatnonzero(np.abs(y[name] - mean) > COVERAGE_Z * std)
+        low, high = bands[name][0.95]
+        outside = np.flatnonzero((y[name] < low) | (y[name] > high))
         table[name] = [{**dict(zip(INPUT_NAMES, map(float, x[i]))), "value": float(y[name][i]),
-                        "mean": float(mean[i]), "std": float(std[i])} for i in outside]
+                        "mean": float(gp[name][0][i]), "low": float(low[i]), "high": float(high[i])}
+                       for i in outside]
     return table
 
 
 def coverage_intervals(holdout_scores: dict, n_holdout: int) -> dict:
-    """95 % Clopper-Pearson interval of each output's held-out coverage95 (a fraction of n_holdout runs)."""
+    """95 % Clopper-Pearson interval of each output's held-out coverage at each level (a fraction of
+    n_holdout runs): ``{name: {"coverage68": [low, high], ...}}``."""
     intervals = {}
     for name, scores in holdout_scores.items():
-        if np.isfinite(scores["coverage95"]):
-            inside = int(round(scores["coverage95"] * n_holdout))
-            interval = binomtest(inside, n_holdout).proportion_ci(0.95, method="exact")
-            intervals[name] = [float(interval.low), float(interval.high)]
+        intervals[name] = {}
+        for key in (f"coverage{round(100 * level)}" for level in COVERAGE_LEVELS):
+            if np.isfinite(scores[key]):
+                inside = int(round(scores[key] * n_holdout))
+                interval = binomtest(inside, n_holdout).proportion_ci(0.95, method="exact")
+                intervals[name][key] = [float(interval.low), float(interval.high)]
     return intervals
 
 
-def scores_by_quarter(gp: dict, nearest: dict, x, y) -> dict:
-    """Held-out RMSE of the GP and of the 1-NN lookup, and the GP's 95 % coverage, in each quarter
-    of each input's range (``gp``, ``nearest``: their predictions at ``x``)."""
+def scores_by_quarter(gp: dict, bands: dict, nearest: dict, x, y) -> dict:
+    """Held-out RMSE of the GP and of the 1-NN lookup, and the coverage of the GP's own 95 %
+    interval, in each quarter of each input's range (``gp``, ``nearest``: their predictions at
+    ``x``; ``bands``: the GP's intervals there)."""
     names = TARGET_OUTPUTS
     table = {}
     for column, parameter in enumerate(INPUT_NAMES):
@@ -101,7 +109,8 @@ def scores_by_quarter(gp: dict, nearest: dict, x, y) -> dict:
                 for label, mean in (("gp", gp[name][0]), ("nearest", nearest[name][0])):
                     error = y[name][rows] - mean[rows]
                     entry[f"{name}_{label}_rmse"] = float(np.sqrt(np.nanmean(error**2))) if rows.any() else None
-                inside = np.abs(y[name][rows] - gp[name][0][rows]) <= COVERAGE_Z * gp[name][1][rows]
+                low, high = (bound[rows] for bound in bands[name][0.95])
+                inside = (low <= y[name][rows]) & (y[name][rows] <= high)
                 entry[f"{name}_gp_coverage95"] = float(np.mean(inside)) if rows.any() else None
             table[parameter].append(entry)
     return table
@@ -118,25 +127,26 @@ def main() -> None:
     x, y, provenance = read_campaigns(args.holdout)
     report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
     report["targets"] = targets(report)
-    report["coverage95_interval"] = coverage_intervals(report["holdout"], len(x))
+    report["coverage_interval"] = coverage_intervals(report["holdout"], len(x))
     report["leave_one_out"] = leave_one_out(model)
     gp = model.predict(x, TARGET_OUTPUTS)
+    bands = model.predict_intervals(x, (0.95,), TARGET_OUTPUTS)
     nearest = NearestNeighbourBaseline(model.inputs, {name: model.training_outputs[name] for name in TARGET_OUTPUTS})
-    report["holdout_misses"] = misses(gp, x, y)
+    report["holdout_misses"] = misses(gp, bands, x, y)
     report["holdout_by_campaign"] = {}
     ends = np.cumsum([campaign["runs_ok"] for campaign in provenance])
     for path, rows in zip(args.holdout, np.split(np.arange(len(x)), ends[:-1])):
         yc = {name: y[name][rows] for name in TARGET_OUTPUTS}
         scores = holdout(model, x[rows], yc)
         report["holdout_by_campaign"][path.name] = {
-            "n_holdout": len(rows), "holdout": scores, "coverage95_interval": coverage_intervals(scores, len(rows)),
+            "n_holdout": len(rows), "holdout": scores, "coverage_interval": coverage_intervals(scores, len(rows)),
             "nearest": holdout(nearest, x[rows], yc)}
     report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
                                 for name, process in model.processes.items()}
     report["unbounded_noise"] = {name: process.hyperparameters.noise * model.transforms[name].scale
                                  for name, process in model.processes.items()}
     report["distinct_impacts"] = {name: int(len(process.x)) for name, process in model.processes.items()}
-    report["holdout_by_quarter"] = scores_by_quarter(gp, nearest.predict(x), x, y)
+    report["holdout_by_quarter"] = scores_by_quarter(gp, bands, nearest.predict(x), x, y)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["machine"] = machine()

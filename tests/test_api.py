@@ -411,3 +411,18 @@ def test_the_query_path_loads_neither_jax_nor_xarray():
             "print(sorted(name for name in ('jax', 'xarray', 'h5netcdf', 'dask', 'matplotlib') if name in sys.modules))")
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert loaded.strip() == "[]"
+
+
+def test_predict_returns_the_models_own_interval(model):
+    p = predict([0.5, 1.5], 12.0, [40.0, 90.0], 5.0, model=model, interval=0.95)
+    bounds = model.predict_intervals(np.array([[0.5, 12.0, 40.0, 5.0], [1.5, 12.0, 90.0, 5.0]]), (0.95,))
+    for name in ("Rn", "RTE", "vt_out_ratio"):
+        np.testing.assert_array_equal(p[f"{name}_lo"], bounds[name][0.95][0])
+        np.testing.assert_array_equal(p[f"{name}_hi"], bounds[name][0.95][1])
+        assert np.all((p[f"{name}_lo"] <= p[name]) & (p[name] <= p[f"{name}_hi"]))
+    assert np.isfinite(p.Rt_lo[0]) and np.isnan(p.Rt_lo[1]) and np.isnan(p.Rt_hi[1])  # normal incidence
+    assert "Rn_lo" not in predict(0.5, 12.0, 40.0, 5.0, model=model)
+    for bad in (0.0, 1.0, 95, "0.95"):
+        with pytest.raises(ParameterError) as error:
+            predict(0.5, 12.0, 40.0, 5.0, model=model, interval=bad)
+        assert error.value.field == "interval"

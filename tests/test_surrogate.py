@@ -456,6 +456,40 @@ def test_metrics_values():
     assert result["max_abs"] == pytest.approx(1.0)
     assert result["coverage95"] == pytest.approx(2.0 / 3.0)
     assert np.isnan(metrics(y, y, np.full(4, np.nan))["coverage95"])
+    # the model's own intervals, where given, decide: the third run is inside only the widest
+    intervals = {0.68: (np.array([0.9, 1.9, 3.5, 0.0]), np.array([1.1, 2.1, 4.5, 0.0])),
+                 0.95: (np.array([0.5, 1.5, 3.2, 0.0]), np.array([1.5, 2.5, 5.0, 0.0])),
+                 0.99: (np.array([0.0, 1.0, 2.9, 0.0]), np.array([2.0, 3.0, 5.0, 0.0]))}
+    own = metrics(y, np.array([1.0, 2.0, 4.0, 0.0]), np.full(4, np.nan), intervals=intervals)
+    assert (own["coverage68"], own["coverage95"], own["coverage99"]) == pytest.approx((2 / 3, 2 / 3, 1.0))
+
+
+def test_the_models_own_intervals_are_its_latent_quantiles_and_cover_as_stated():
+    """Nested, around the median, Gaussian on an identity output, asymmetric on a logit one; and on
+    fresh noisy runs of the training function they cover about their nominal fraction."""
+    rng = np.random.default_rng(5)
+    X = sample_inputs(150, rng)
+    def truth(X):
+        return 3.0 * np.sin(2.0 * X[:, 2] / 90.0) + 0.2 * X[:, 1]
+    noise = 0.3
+    model = fit(X, {"omega_out": truth(X) + noise * rng.standard_normal(len(X)), "Rn": analytic_outputs(X)["Rn"]},
+                restarts=1)
+    X_new = sample_inputs(3000, rng)
+    intervals = model.predict_intervals(X_new, (0.68, 0.95, 0.99))
+    mean, std = model.predict(X_new)["omega_out"]
+    for level in (0.68, 0.95, 0.99):
+        low, high = intervals["omega_out"][level]
+        z = {0.68: 0.994457883209753, 0.95: 1.959963984540054, 0.99: 2.5758293035489}[level]
+        np.testing.assert_allclose(high - mean, z * std, rtol=1e-9)  # identity transform: mean +- z std
+        np.testing.assert_allclose(mean - low, z * std, rtol=1e-9)
+        fresh = truth(X_new) + noise * rng.standard_normal(len(X_new))
+        assert abs(np.mean((low <= fresh) & (fresh <= high)) - level) < 0.03
+    rn_median = model.predict(X_new)["Rn"][0]
+    previous = (rn_median, rn_median)
+    for level in (0.68, 0.95, 0.99):
+        low, high = intervals["Rn"][level]
+        assert np.all((low <= previous[0]) & (previous[1] <= high) & (low > 0.0) & (high < 1.0))
+        previous = (low, high)
 
 
 def test_baselines(data):
@@ -479,7 +513,7 @@ def test_validation_report_shape_and_quality(data):
     assert set(report["holdout"]) == set(report["kfold"]) == {"Rn", "omega_out"}
     assert set(report["baselines"]) == {"constant", "nearest"}
     for scores in (report["holdout"]["Rn"], report["kfold"]["omega_out"], report["baselines"]["nearest"]["Rn"]):
-        assert set(scores) == {"rmse", "q2", "max_abs", "coverage95"}
+        assert set(scores) == {"rmse", "q2", "max_abs", "coverage68", "coverage95", "coverage99"}
     for name in small:
         assert report["holdout"][name]["q2"] > 0.95 and report["kfold"][name]["q2"] > 0.9
         assert report["holdout"][name]["rmse"] < report["baselines"]["nearest"][name]["rmse"]

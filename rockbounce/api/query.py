@@ -70,7 +70,8 @@ class Prediction(Mapping):
     """Predicted outputs as numpy arrays of the broadcast input shape: ``p["Rn"]`` is ``p.Rn``.
 
     Fields: each output of ``PREDICTED_OUTPUTS`` the surrogate provides, its
-    ``<name>_std``, and ``in_domain`` (True where all inputs lie in ``DOMAIN``).
+    ``<name>_std`` (and ``<name>_lo``, ``<name>_hi`` with ``predict(interval=...)``), and
+    ``in_domain`` (True where all inputs lie in ``DOMAIN``).
     """
 
     def __init__(self, fields: dict[str, np.ndarray]):
@@ -163,7 +164,8 @@ def _available_outputs(surrogate_outputs: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(name for name in PREDICTED_OUTPUTS if name in surrogate_outputs)
 
 
-def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None) -> Prediction:
+def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None,
+            interval: float | None = None) -> Prediction:
     """Predicted rebound of a block from its impact parameters.
 
     radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
@@ -175,8 +177,13 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     ``rockbounce.surrogate``).  ``Rt = vt_out_ratio / cos(angle)`` is NaN where
     ``cos(angle) < RT_MIN_COS`` (normal incidence, vt_in ~ 0); ``R_omega`` is NaN
     where ``omega == 0``.  ``outputs``: the names to predict (default: every one of
-    ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.
+    ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.  ``interval``: a
+    probability in (0, 1), e.g. 0.95, adds ``<name>_lo`` and ``<name>_hi``, the model's own central
+    interval of a new run's output (its predictive quantiles, see
+    ``Surrogate.predict_intervals``; not mean +- k std).
     """
+    if interval is not None and not (isinstance(interval, float) and 0.0 < interval < 1.0):
+        raise ParameterError("interval", interval, "None or a probability in (0, 1), e.g. 0.95")
     scalar = _scalar_inputs(radius, velocity, angle, omega)
     inside = scalar is not None and all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar))
     if scalar is None or (strict and not inside):  # the array path raises the errors
@@ -193,14 +200,19 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     answers = surrogate.predict(X, names)
+    if interval is not None:
+        bounds = surrogate.predict_intervals(X, (interval,), names)
+        answers = {name: (*answers[name], *bounds[name][interval]) for name in names}
     if "Rt" in answers:  # cos(angle) < RT_MIN_COS: normal incidence, vt_in ~ 0
         normal_incidence = X[:, ANGLE] > NORMAL_INCIDENCE_ANGLE
         if normal_incidence.any():
             answers["Rt"] = tuple(np.where(normal_incidence, np.nan, value) for value in answers["Rt"])
     fields = {}
-    for name, (mean, std) in answers.items():
+    for name, (mean, std, *bounds) in answers.items():
         fields[name] = mean.reshape(shape)
         fields[name + "_std"] = std.reshape(shape)
+        if bounds:
+            fields[name + "_lo"], fields[name + "_hi"] = (bound.reshape(shape) for bound in bounds)
     fields["in_domain"] = in_domain
     return Prediction(fields)
 

@@ -29,6 +29,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import scipy.linalg
 from scipy.linalg.blas import dtrmm
+from scipy.special import ndtri
 
 from ..space import INPUT_NAMES
 from . import modelfile
@@ -147,6 +148,35 @@ class Surrogate:
         means = {name: medians[k] for k, name in enumerate(learnt)}
         return {name: (means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
                        if name in DERIVED_OUTPUTS else means[name]) for name in names}
+
+    def predict_intervals(self, x, levels: Iterable[float] = (0.95,),
+                          names: Iterable[str] | None = None) -> dict[str, dict[float, tuple[np.ndarray, np.ndarray]]]:
+        """The model's own central intervals of a new run's output: for each ``level`` in (0, 1),
+        the quantiles (1 -+ level) / 2 of the latent Gaussian (noise included) mapped back through
+        the output's monotone transform, so they are exact for this predictive distribution and
+        asymmetric where the transform is.  ``{name: {level: (low, high)}}``, physical units."""
+        x = self._as_queries(x)
+        names = self.outputs if names is None else tuple(names)
+        levels = tuple(float(level) for level in levels)
+        for level in levels:
+            if not 0.0 < level < 1.0:
+                raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
+        learnt = self._learnt_needed(names)
+        u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
+        transforms = self._stack(learnt).transforms
+        result = {name: {} for name in learnt}
+        for level in levels:
+            z = float(ndtri(0.5 + 0.5 * level))
+            lower, upper = transforms.from_unbounded(np.stack([u_mean - z * u_std, u_mean + z * u_std]))
+            for k, name in enumerate(learnt):
+                result[name][level] = (lower[k], upper[k])
+        for name in names:
+            if name in DERIVED_OUTPUTS:
+                divisor = self._derived_divisor(name, x)
+                result[name] = {level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor,
+                                                                                           high / divisor))
+                                for level, (low, high) in result[DERIVED_OUTPUTS[name]].items()}
+        return {name: result[name] for name in names}
 
     def _learnt_needed(self, names: tuple[str, ...]) -> tuple[str, ...]:
         """The learnt outputs that ``names`` (learnt or derived) are computed from, memoised."""

@@ -23,6 +23,7 @@ from typing import Mapping
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.special import ndtri
 
 from .artifact import Surrogate
 from .fitting import fit
@@ -30,37 +31,66 @@ from .scaling import domain_bounds
 from .process import replicate_groups
 
 COVERAGE_Z = 1.959963984540054  # two-sided 95 % normal quantile
+COVERAGE_LEVELS = (0.68, 0.95, 0.99)  # nominal probabilities of the scored central intervals
 
 
-def metrics(y_true, mean, std) -> dict[str, float]:
-    """RMSE, Q2 = 1 - SS_res / SS_tot, max |error|, and the fraction within mean +- 1.96 std.
+def _coverage_key(level: float) -> str:
+    return f"coverage{round(100 * level)}"
 
-    Rows where ``y_true`` is NaN are ignored; Q2 is NaN for a constant ``y_true``,
-    coverage95 is NaN when ``std`` is NaN.
+
+def metrics(y_true, mean, std, intervals: Mapping[float, tuple] | None = None) -> dict[str, float]:
+    """RMSE, Q2 = 1 - SS_res / SS_tot, max |error|, and for each level of ``COVERAGE_LEVELS``
+    the fraction of runs inside the model's central interval (``coverage68``, ``coverage95``,
+    ``coverage99``).
+
+    ``intervals``: the model's own intervals, ``{level: (low, high)}`` (``Surrogate.predict_intervals``);
+    without them a model with a std is taken as Gaussian (mean +- z std), and one without (std
+    NaN) has NaN coverage.  Rows where ``y_true`` is NaN are ignored; Q2 is NaN for a constant
+    ``y_true``.
     """
     y_true, mean, std = (np.asarray(a, dtype=np.float64).ravel() for a in (y_true, mean, std))
     keep = np.isfinite(y_true)
     y_true, mean, std = y_true[keep], mean[keep], std[keep]
+    coverage_keys = [_coverage_key(level) for level in COVERAGE_LEVELS]
     if len(y_true) == 0:
-        return {"rmse": float("nan"), "q2": float("nan"), "max_abs": float("nan"), "coverage95": float("nan")}
+        return {"rmse": float("nan"), "q2": float("nan"), "max_abs": float("nan"),
+                **dict.fromkeys(coverage_keys, float("nan"))}
     error = y_true - mean
     total = float(np.sum((y_true - y_true.mean()) ** 2))
-    return {
+    scores = {
         "rmse": float(np.sqrt(np.mean(error**2))),
         "q2": 1.0 - float(np.sum(error**2)) / total if total > 0.0 else float("nan"),
         "max_abs": float(np.max(np.abs(error))),
-        "coverage95": float(np.mean(np.abs(error) <= COVERAGE_Z * std)) if np.all(np.isfinite(std)) else float("nan"),
     }
+    for level, key in zip(COVERAGE_LEVELS, coverage_keys):
+        if intervals is not None:
+            low, high = (np.asarray(bound, dtype=np.float64).ravel()[keep] for bound in intervals[level])
+            scores[key] = float(np.mean((low <= y_true) & (y_true <= high)))
+        elif np.all(np.isfinite(std)):
+            scores[key] = float(np.mean(np.abs(error) <= float(ndtri(0.5 + 0.5 * level)) * std))
+        else:
+            scores[key] = float("nan")
+    return scores
 
 
-def _scores(predictions: Mapping[str, tuple], Y: Mapping[str, np.ndarray], names) -> dict[str, dict]:
-    return {name: metrics(Y[name], *predictions[name]) for name in names if name in Y}
+def _intervals(model, X) -> dict | None:
+    """The model's own intervals at ``COVERAGE_LEVELS`` where it has them (``predict_intervals``)."""
+    if not hasattr(model, "predict_intervals"):
+        return None
+    return model.predict_intervals(X, COVERAGE_LEVELS, names=getattr(model, "learnt_outputs", None))
+
+
+def _scores(predictions: Mapping[str, tuple], Y: Mapping[str, np.ndarray], names,
+            intervals: Mapping[str, dict] | None = None) -> dict[str, dict]:
+    return {name: metrics(Y[name], *predictions[name], intervals=None if intervals is None else intervals[name])
+            for name in names if name in Y}
 
 
 def holdout(model, X_test, Y_test: Mapping[str, np.ndarray]) -> dict[str, dict]:
     """Metrics of ``model`` (anything with ``predict``) on test runs, per learnt output in ``Y_test``."""
-    predictions = model.predict(np.asarray(X_test, dtype=np.float64))
-    return _scores(predictions, Y_test, [name for name in Y_test if name in predictions])
+    X_test = np.asarray(X_test, dtype=np.float64)
+    predictions = model.predict(X_test)
+    return _scores(predictions, Y_test, [name for name in Y_test if name in predictions], _intervals(model, X_test))
 
 
 def _fold_indices(X: np.ndarray, k: int, seed: int) -> list[np.ndarray]:
@@ -79,13 +109,22 @@ def _cross_validate(X, Y, k, seed, make_model) -> dict[str, dict]:
     Y = {name: np.asarray(y, dtype=np.float64) for name, y in Y.items()}
     folds = _fold_indices(X, k, seed)
     pooled = {name: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for name in Y}
+    bounds = {name: {level: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for level in COVERAGE_LEVELS}
+              for name in Y}
+    with_intervals = True
     for test in folds:
         train = np.setdiff1d(np.arange(len(X)), test)
         model = make_model(X[train], {name: y[train] for name, y in Y.items()})
         for name, (mean, std) in model.predict(X[test]).items():
             if name in pooled:
                 pooled[name][0][test], pooled[name][1][test] = mean, std
-    return _scores(pooled, Y, Y)
+        intervals = _intervals(model, X[test])
+        with_intervals = with_intervals and intervals is not None
+        for name, by_level in (intervals or {}).items():
+            for level, (low, high) in by_level.items():
+                if name in bounds:
+                    bounds[name][level][0][test], bounds[name][level][1][test] = low, high
+    return _scores(pooled, Y, Y, bounds if with_intervals else None)
 
 
 def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, **fit_kwargs) -> dict[str, dict]:
