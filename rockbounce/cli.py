@@ -1,4 +1,4 @@
-"""Command line: ``rockbounce simulate|campaign|export|train|validate|predict|report``."""
+"""Command line: ``rockbounce simulate|campaign|export|train|validate|predict|sensitivity|report``."""
 
 from __future__ import annotations
 
@@ -222,6 +222,28 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def cmd_sensitivity(args) -> int:
+    from rockbounce.api.sensitivity import sobol_indices
+    from rockbounce.sampler import parse_range
+
+    ranges = dict(parse_range(text) for text in args.range)
+    result = sobol_indices(args.model, ranges=ranges, samples=args.samples, seed=args.seed)
+    if args.json:
+        _print_json(result)
+        return 0
+    print("Sobol indices on the surrogate, inputs uniform in " + ", ".join(
+        f"{name} {low:g}..{high:g}" for name, (low, high) in result["ranges"].items())
+        + f" (Rt: angle {result['rt_angle_range'][0]:g}..{result['rt_angle_range'][1]:g});"
+        f" {result['confidence']:.0%} bootstrap intervals")
+    for output, indices in result["indices"].items():
+        print(f"  {output}")
+        for name in indices["S1"]:
+            print(f"    {name:>9}: first order {indices['S1'][name]:6.3f} [{indices['S1_low'][name]:6.3f}, "
+                  f"{indices['S1_high'][name]:6.3f}]   total {indices['ST'][name]:6.3f} "
+                  f"[{indices['ST_low'][name]:6.3f}, {indices['ST_high'][name]:6.3f}]")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from rockbounce.runner import DEFAULT_LEVEL, LEVELS
 
@@ -310,6 +332,15 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--output", help="batch: where to write the predictions (.csv or .nc)")
     pred.add_argument("--json", action="store_true")
     pred.set_defaults(handler=cmd_predict)
+    sens = commands.add_parser("sensitivity", help="first-order and total Sobol indices of Rn, Rt and RTE")
+    sens.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    sens.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
+                      help="narrow an input's range (repeat for several)")
+    sens.add_argument("--samples", type=_positive_int, default=4096,
+                      help="base points, a power of 2 (the surrogate is queried samples x 6 times per output)")
+    sens.add_argument("--seed", type=int, default=0)
+    sens.add_argument("--json", action="store_true")
+    sens.set_defaults(handler=cmd_sensitivity)
     from rockbounce.report import add_arguments as add_report_arguments
 
     report = commands.add_parser("report", help="figures and a Markdown page of the benchmarks and validation")
