@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 DEMO_DIR ?= demo-output
 
-.PHONY: setup test demo clean-demo
+.PHONY: setup test demo docs clean-demo
 
 # Idempotent: installs yade (Debian) when missing, python3-venv when needed, the venv and the package.
 setup: $(STAMP)
@@ -38,6 +38,10 @@ test: setup
 # A small real campaign at the default fidelity, a surrogate trained on it, a prediction.
 demo: setup
 	$(PY) -m rockbounce.demo --out $(DEMO_DIR)
+
+# The research pages of docs/ and the README's tables, from benchmarks/results/*.json.
+docs: setup
+	$(PY) docs/build.py
 
 clean-demo:
 	rm -rf $(DEMO_DIR)

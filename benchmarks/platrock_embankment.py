@@ -1,5 +1,7 @@
-"""Does the embankment's rebound model change the answer?  The same PlatRock scenario, 2-D and 3-D,
-with the embankment's uphill face modelled three ways, each by PlatRock's own engines:
+"""Does the embankment's rebound model change the answer? One PlatRock scenario, three face models.
+
+The same 2-D and 3-D scenario, with the embankment's uphill face modelled three ways, each run by
+PlatRock's own engines:
 
 * ``rockbounce``: the shipped surrogate (``rockbounce.api.platrock.register``), rebounds drawn from
   its predictive distribution with PlatRock's seeded generator, out-of-domain impacts clamped;

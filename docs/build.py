@@ -1,0 +1,413 @@
+"""Build the research pages of ``docs/`` and the README's generated blocks from ``benchmarks/results``.
+
+Every number on these pages is read from a results file here, so none is typed twice: rerun a
+benchmark, then ``make docs`` (``.venv/bin/python docs/build.py``).  ``--check`` builds in memory
+and exits 1 if a committed page or README block differs (the test suite runs it).
+
+Pages: ``validation.md`` (the shipped model's held-out accuracy, its intervals, the learning
+curve), ``performance.md`` (queries, campaigns), ``fidelity.md`` (the levels, the ladder, thesis
+Table 6, slow impacts), ``platrock.md`` (the embankment scenario), ``tried-and-dropped.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import statistics
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+DOCS = ROOT / "docs"
+README = ROOT / "README.md"
+TARGETS = ("Rn", "RTE", "vt_out_ratio")
+LABELS = {"Rn": "Rn", "RTE": "RTE", "vt_out_ratio": "vt_out/\\|v_in\\| (tangential)", "Rt": "Rt"}
+LEVELS = (0.68, 0.95, 0.99)
+
+
+def load(name: str) -> dict | None:
+    path = RESULTS / name
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def number(value, digits: int = 3) -> str:
+    """``value`` to ``digits`` significant figures ('–' for a missing one)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if value == 0:
+        return "0"
+    magnitude = math.floor(math.log10(abs(value)))
+    decimals = max(0, digits - 1 - magnitude)
+    return f"{value:.{decimals}f}"
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def ran(result: dict) -> str:
+    """Where and when a result was measured, as its machine record says."""
+    machine = result.get("machine", {})
+    load = machine.get("load_average_at_start") or [math.nan]
+    return f"{machine.get('date', '?')}, host {machine.get('host', '?')}, load {number(load[0], 2)} at the start"
+
+
+def coverage_cells(scores: dict) -> str:
+    return " / ".join(number(scores.get(f"coverage{round(100 * level)}")) for level in LEVELS)
+
+
+# -- validation ------------------------------------------------------------------------------------
+
+
+def accuracy_table(validation: dict) -> str:
+    """The shipped model on the pooled held-out runs: the README's table and the page's first."""
+    rows = []
+    for name in TARGETS:
+        scores = validation["holdout"][name]
+        constant = validation["baselines"]["constant"][name]["rmse"]
+        nearest = validation["baselines"]["nearest"][name]["rmse"]
+        rows.append([LABELS[name], number(scores["rmse"]), number(scores["q2"]), coverage_cells(scores),
+                     f"{constant / scores['rmse']:.1f}× / {nearest / scores['rmse']:.1f}×"])
+    return table([f"held-out, {validation['n_holdout']} runs pooled", "RMSE", "Q²",
+                  "coverage of its 68 / 95 / 99 % intervals", "RMSE of constant / 1-NN ÷ RMSE"], rows)
+
+
+def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None) -> str:
+    parts = ["# Validation of the shipped surrogate", "",
+             f"`benchmarks/validation.py` (`validation.json`, {ran(validation)}) scores `rockbounce/data/model.nc`, "
+             f"trained on {validation['n_train']} runs, on {validation['n_holdout']} held-out runs of "
+             f"{len(validation['holdout_by_campaign'])} campaigns, each its own Latin hypercube over the domain "
+             "(`rockbounce validate --json` gives the same scores). Coverage is the fraction of held-out runs inside "
+             "the model's own central interval (`Surrogate.predict_intervals`: the latent Gaussian's quantiles mapped "
+             "back through the output's transform).", "", accuracy_table(validation), ""]
+    parts += ["95 % Clopper-Pearson intervals on the coverages (how far this many runs pin them down):", ""]
+    rows = [[LABELS[name]] + [" – ".join(number(v) for v in validation["coverage_interval"][name][f"coverage{round(100 * level)}"])
+                              for level in LEVELS] for name in TARGETS]
+    parts += [table(["output", "68 %", "95 %", "99 %"], rows), ""]
+    parts += ["Each held-out campaign alone:", ""]
+    rows = []
+    for campaign, entry in validation["holdout_by_campaign"].items():
+        rn = entry["holdout"]["Rn"]
+        rows.append([f"`{campaign}`, {entry['n_holdout']} runs", number(rn["rmse"]),
+                     f"{entry['nearest']['Rn']['rmse'] / rn['rmse']:.2f}×", coverage_cells(rn),
+                     coverage_cells(entry["holdout"]["RTE"]), coverage_cells(entry["holdout"]["vt_out_ratio"])])
+    parts += [table(["campaign", "Rn RMSE", "Rn 1-NN ÷ GP", "Rn coverage 68/95/99", "RTE coverage",
+                     "vt_out coverage"], rows), ""]
+    checks = validation["targets"]
+    met = [f"{LABELS[name]}: " + ", ".join(f"{key} {'yes' if value else 'no'}" for key, value in checks[name].items()
+                                         if value is not None) for name in TARGETS]
+    parts += ["Targets on the pooled runs (`targets`):", ""] + [f"- {line}" for line in met] + [""]
+    parts += ["Five-fold cross-validation on the training runs (an impact's replicates stay in one fold):", ""]
+    rows = [[LABELS[name], number(validation["kfold"][name]["rmse"]), number(validation["kfold"][name]["q2"]),
+             coverage_cells(validation["kfold"][name])] for name in TARGETS]
+    parts += [table(["output", "RMSE", "Q²", "coverage 68/95/99"], rows), ""]
+    loo = validation["leave_one_out"]
+    parts += ["Closed-form leave-one-impact-out check of each GP's variance (standardised RMS of the residuals: 1 when "
+              "the fitted amplitude and noise are right on average): " + ", ".join(
+                  f"{LABELS.get(name, name)} {number(loo[name]['variance_scale'])}" for name in TARGETS) + ".", ""]
+    parts += ["Held-out RMSE of the GP and the 1-NN lookup, and the GP's 95 % coverage, by quarter of the angle range "
+              "(`holdout_by_quarter`):", ""]
+    rows = [[f"{number(q['range'][0])}–{number(q['range'][1])}°", q["n"], number(q["Rn_gp_rmse"]),
+             number(q["Rn_nearest_rmse"]), number(q["Rn_gp_coverage95"]), number(q["RTE_gp_coverage95"])]
+            for q in validation["holdout_by_quarter"]["angle"]]
+    parts += [table(["angle", "runs", "Rn GP", "Rn 1-NN", "Rn coverage 95", "RTE coverage 95"], rows), ""]
+    noise = validation["physical_noise"]
+    parts += ["Each GP's fitted noise on the physical scale (the simulator's scatter it learnt from the replicates): "
+              + ", ".join(f"{LABELS.get(name, name)} {number(noise[name])}" for name in TARGETS) + ".", ""]
+    if fit:
+        curve = fit["learning_curve"]
+        parts += ["## Learning curve", "",
+                  f"`benchmarks/surrogate_fit.py` (`surrogate_fit.json`, {ran(fit)}) refits the shipped model's first n "
+                  "impacts and scores the pooled held-out runs (RMSE):", ""]
+        rows = [[point["n_train"], number(point["cpu_hours"], 2)] + [number(point["holdout"][name]["rmse"])
+                                                                      for name in TARGETS] for point in curve]
+        replicated = fit["with_replicates"]
+        rows.append([f"{replicated['distinct_impacts']} + replicates ({replicated['runs']} runs)",
+                     number(replicated["cpu_hours"], 2)]
+                    + [number(replicated["holdout"][name]["rmse"]) for name in TARGETS])
+        parts += [table(["training impacts", "CPU-hours", *(LABELS[name] for name in TARGETS)], rows), "",
+                  "![Learning curve](../benchmarks/results/surrogate_fit.png)", ""]
+        peer = fit["sklearn_comparison"]
+        parts += [f"scikit-learn's GaussianProcessRegressor on the same {peer['n_train']} runs: Rn RMSE "
+                  f"{number(peer['sklearn']['holdout']['Rn']['rmse'])} in {number(peer['sklearn']['fit_time_s'], 2)} s, "
+                  f"against {number(peer['rockbounce']['holdout']['Rn']['rmse'])} in "
+                  f"{number(peer['rockbounce']['fit_time_s'], 2)} s here. Fit time: " + ", ".join(
+                      f"{row['n']} runs × {row['outputs']} outputs {number(row['fit_time_s'], 2)} s"
+                      + (" (synthetic)" if row["synthetic"] else "") for row in fit["fit_time"]) + ".", ""]
+    if auxiliary:
+        parts += ["## How many impacts the auxiliary outputs train on", "",
+                  f"`benchmarks/auxiliary_runs.py` (`auxiliary_runs.json`, {ran(auxiliary)}): ω_out and the contact's "
+                  "outputs train on a space-filling subset, so that one `predict` of every output reads fewer "
+                  "covariance entries:", ""]
+        rows = [[row["auxiliary_runs"], number(row["predict_all_outputs_single_us"], 2),
+                 number(row["holdout"]["omega_out"]["rmse"]), number(row["holdout"]["force_max"]["q2"]),
+                 number(row["holdout"]["contact_duration"]["q2"])] for row in auxiliary["rows"]]
+        parts += [table(["auxiliary impacts", "`predict`, every output, one call [µs]", "ω_out RMSE [rad/s]",
+                         "force_max Q²", "contact_duration Q²"], rows), "",
+                  "![Auxiliary runs](../benchmarks/results/auxiliary_runs.png)", ""]
+    return "\n".join(parts)
+
+
+# -- performance -----------------------------------------------------------------------------------
+
+
+def performance_page(speed: dict | None, scaling: dict | None) -> str:
+    parts = ["# Performance", ""]
+    if speed:
+        single, batched = speed["single_call_us"], speed["batched"]
+        parts += ["## Queries", "",
+                  f"`benchmarks/query_speed.py` (`query_speed.json`, {ran(speed)}, numpy "
+                  f"{speed['machine'].get('numpy', 'as installed then')}), one core, the shipped model "
+                  f"({speed['model_distinct_impacts']} distinct impacts):", ""]
+        rows = [[f"`{name}`", number(value, 2)] for name, value in single.items()]
+        parts += [table(["one call in a Python loop", "µs"], rows), ""]
+        sizes = sorted({size for entries in batched.values() for size in entries}, key=int)
+        rows = [[f"`{name}`"] + [number(entries[size]["per_second"], 2) if size in entries else "–" for size in sizes]
+                for name, entries in batched.items()]
+        parts += [table(["batched, queries per second", *(f"{int(size):,} queries" for size in sizes)], rows), ""]
+        rows = [[row["n_train"], number(row["predict_mean_Rn_per_second"], 2), number(row["rebound_single_us"], 2),
+                 number(row["predict_Rn_Rt_RTE_single_us"], 2)] for row in speed["by_training_size"]]
+        parts += ["Every query sums over all distinct training impacts (replicates cost nothing):", "",
+                  table(["training impacts", "`predict_mean` (Rn) per second", "`rebound` one call [µs]",
+                         "`predict` Rn, Rt, RTE one call [µs]"], rows), "",
+                  f"Means are {number(speed['speedup_vs_sklearn_1e6'], 2)}× scikit-learn's at 10⁶ queries; one "
+                  f"default-fidelity YADE impact ({number(speed['yade_impact_s'])} s) buys "
+                  f"{number(speed['predictions_per_yade_impact'], 2)} mean predictions.", ""]
+    if scaling:
+        overhead = scaling["overhead"]
+        threads = scaling["threads_vs_side_by_side"]
+        parts += ["## Campaigns", "",
+                  f"`benchmarks/campaign_scaling.py` (`campaign_scaling.json`, {ran(scaling)}; "
+                  f"{scaling['one_worker']['runs']} impacts at the `{scaling['fidelity']}` level of then):", "",
+                  table(["", "value"], [
+                      ["runs per hour, 1 worker", number(scaling["one_worker"]["runs_per_hour"])],
+                      ["runs per hour, 2 workers", number(scaling["two_workers"]["runs_per_hour"])],
+                      ["speed-up with 2 workers", f"{number(scaling['speedup_2_workers'])}×"],
+                      ["CPU time per run, 2 side by side ÷ 1", number(scaling["cpu_time_per_run_2_workers_vs_1"])],
+                      ["YADE start-up per run [s]", number(overhead["yade_startup_s"])],
+                      ["scene building per run, median [s]", number(overhead["median_building_s"])],
+                      ["time integration per run, median [s]", number(overhead["median_integration_s"])],
+                      ["one impact on 2 threads, impacts per hour", number(threads["impacts_per_hour_threads"])],
+                      ["two impacts side by side, impacts per hour", number(threads["impacts_per_hour_side_by_side"])],
+                      ["threaded answer identical to single-threaded", "yes" if threads["same_answer"] else "no"]]),
+                  "", "Campaigns therefore run one thread per impact, one impact per core.", ""]
+    return "\n".join(parts)
+
+
+# -- fidelity --------------------------------------------------------------------------------------
+
+
+def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dict | None) -> str:
+    parts = ["# Fidelity: the smallest scene that gives the answer", ""]
+    sys.path.insert(0, str(ROOT))
+    from rockbounce.runner.fidelity import LEVELS as NAMED
+
+    keys = sorted({key for settings in NAMED.values() for key in settings})
+    differing = [key for key in keys if len({json.dumps(settings.get(key)) for settings in NAMED.values()}) > 1]
+    rows = [[f"`{name}`"] + [f"{settings.get(key):g}" if isinstance(settings.get(key), float) else str(settings.get(key))
+                             for key in differing] for name, settings in NAMED.items()]
+    parts += ["The named levels (`rockbounce/runner/fidelity.py`), where they differ:", "",
+              table(["level", *differing], rows), ""]
+    if ladder:
+        reference = {tuple(case[k] for k in ("radius", "velocity", "angle", "omega")): case
+                     for level in ladder["levels"] if level["name"] == "reference" for case in level["cases"]}
+        rows = []
+        for level in ladder["levels"]:
+            if level["name"] == "reference":
+                continue
+            errors, walls = [], []
+            for case in level["cases"]:
+                walls.append(case["wall_time"])
+                ref = reference.get(tuple(case[k] for k in ("radius", "velocity", "angle", "omega")))
+                if ref and not case.get("extrapolated"):
+                    errors += [abs(case[c] - ref[c]) for c in ("Rn", "Rt", "RTE")
+                               if case.get(c) is not None and ref.get(c) is not None]
+            rows.append([level["name"], len(level["cases"]), number(statistics.median(walls), 3),
+                         number(max(errors), 2) if errors else "– (extrapolated)"])
+        summary = ladder["default_summary"]
+        worst = summary["worst_grid_ensemble_mean_difference"]
+        parts += ["## The ladder", "",
+                  f"`benchmarks/fidelity_ladder.py` (`fidelity_ladder.json`, {ran(ladder)}): a panel of "
+                  f"{len(ladder['panel'])} impacts across the domain against the reference (the lean physics on a "
+                  "larger membrane, its step halved until the coefficients move by less than "
+                  f"{ladder['converged_when']}). Single runs:", "",
+                  table(["level or lever", "panel cases", "median wall time [s]", "worst single-run error"], rows), "",
+                  f"Single runs scatter (the outcome is chaotic at the 0.01 level), so the default level is judged by "
+                  f"ensembles of grid landings: its worst ensemble-mean difference from the reference is "
+                  f"{number(worst['value'], 2)} ± {number(worst['standard_error'], 2)} ({worst['coefficient']}, impact "
+                  f"{worst['case']}); it is {number(summary['median_speedup_vs_thesis'], 2)}× faster than the thesis "
+                  "scene (median).", "", "![Fidelity ladder](../benchmarks/results/fidelity_ladder.png)", "",
+                  "![Stability map](../benchmarks/results/stability_map.png)", ""]
+    if table6:
+        rows = []
+        for source, result in table6:
+            for row in result["rows"]:
+                cells = [f"{number(row['velocity'])} m/s", f"`{source}`"]
+                for key, scale in (("penetration_max", 1.0), ("force_max", 1e-6), ("time_to_max_penetration", 1e3)):
+                    cells.append(f"{number(row[key + '_thesis'] * scale)} / {number(row[key] * scale)} "
+                                 f"({100 * row[key + '_relative_error']:+.1f} %)")
+                rows.append(cells)
+        tolerance = table6[0][1]["tolerance"]
+        parts += ["## Thesis Table 6", "",
+                  "The elastic model with PFacets, R = 1 m, normal impacts, against La Porta (2019) Table 6 (targets: "
+                  + ", ".join(f"{key} within {100 * value:g} %" for key, value in tolerance.items()) + "):", "",
+                  table(["speed", "result file", "penetration [m] thesis / here", "force [MN]",
+                         "time to max. penetration [ms]"], rows), ""]
+    if slow:
+        rows = []
+        for case in slow["cases"]:
+            statuses = ", ".join(f"{count} {status}" for status, count in sorted(case["statuses"].items()))
+            rows.append([number(case["radius"]), number(case["velocity"]), number(case["angle"]), statuses]
+                        + [f"{number(case[c]['mean'])} ± {number(case[c]['std'], 2)}" for c in ("Rn", "Rt", "RTE")]
+                        + [number(case["wall_time_median_s"])])
+        parts += ["## Slow impacts", "",
+                  f"`benchmarks/slow_impacts.py` (`slow_impacts.json`, {ran(slow)}): the `{slow['level']}` level below "
+                  f"the campaign domain's 5 m/s, {slow['members']} grid landings each (mean ± std), no spin:", "",
+                  table(["R [m]", "v [m/s]", "angle [°]", "runs", "Rn", "Rt", "RTE", "wall time [s]"], rows), "",
+                  "![Slow impacts](../benchmarks/results/slow_impacts.png)", ""]
+    return "\n".join(parts)
+
+
+# -- PlatRock --------------------------------------------------------------------------------------
+
+
+def platrock_page(scenario: dict | None) -> str:
+    if not scenario:
+        return "# PlatRock\n\nNo `platrock_embankment.json` yet: run `benchmarks/platrock_embankment.py`.\n"
+    fitted = scenario["fitted_to_training_runs"]
+    rows = []
+    for key, models in scenario["scenarios"].items():
+        for name, result in models.items():
+            summary = result.get("rockbounce")
+            heights = result["rebound_height_m"] or {}
+            rows.append([f"{key.upper()}, {result['rocks']} blocks", name, result["face_impacts"],
+                         number(result["face_impact_cost_us_median"]), number(result["passed_crest_fraction"], 2),
+                         f"{number(heights.get('0.5'), 2)} / {number(heights.get('0.9'), 2)}",
+                         "–" if not summary else f"{summary['out_of_domain_impacts']} "
+                         f"({100 * summary['out_of_domain_impacts'] / max(1, result['face_impacts']):.0f} %)"])
+    return "\n".join([
+        "# The embankment in PlatRock", "",
+        f"`benchmarks/platrock_embankment.py` (`platrock_embankment.json`, {ran(scenario)}): one slope and "
+        "embankment (`rockbounce.api.platrock_terrains.Embankment`), run by PlatRock's own 2-D and 3-D engines with "
+        "the uphill face modelled by rockbounce, by Classical with the training runs' mean coefficients "
+        f"(R_n {number(fitted['classical']['R_n'])}, R_t {number(fitted['classical']['R_t'])}) and by Bourrier fitted "
+        f"to them (R_t {number(fitted['bourrier']['R_t'])}, v_half {number(fitted['bourrier']['v_half'])} m/s, "
+        f"phi {number(fitted['bourrier']['phi'])}°), one `random_seed`.", "",
+        table(["scenario", "face model", "face impacts", "cost per impact [µs]", "blocks beyond the crest",
+               "rebound apex median / 90 % [m]", "outside the trained domain"], rows), "",
+        "![PlatRock embankment](../benchmarks/results/platrock_embankment.png)", ""])
+
+
+# -- tried and dropped -----------------------------------------------------------------------------
+
+
+def tried_page(variants: dict | None, scaling: dict | None) -> str:
+    parts = ["# Tried and dropped", "",
+             "What was measured and not kept, with the result that decided it.", ""]
+    if variants:
+        rows = [[name, number(v.get("negative_log_likelihood"), 3), number(v.get("kfold_rmse")),
+                 number(v.get("rmse"))] for name, v in variants["variants"].items()]
+        parts += ["## Other GPs of Rn", "",
+                  f"`benchmarks/rn_variants.py` (`rn_variants.json`, {ran(variants)}), on the {variants['variants'][next(iter(variants['variants']))]['n_train']} "
+                  f"training runs of then and {variants['n_holdout']} held-out runs (the held-out runs scored, never chose):", "",
+                  table(["variant", "−log likelihood", "5-fold RMSE", "held-out RMSE"], rows), "",
+                  "None gained beyond the folds' noise enough to pay for another input warp in the compiled query "
+                  "path; the shipped inputs stayed.", ""]
+    if scaling:
+        rows = [[", ".join(candidate["log_inputs"]) or "none",
+                 number(sum(o["negative_log_likelihood"] for o in candidate["outputs"].values()), 4)]
+                for candidate in scaling["candidates"]]
+        parts += ["## Linear or log-scaled inputs", "",
+                  f"`benchmarks/input_scaling.py` (`input_scaling.json`, {ran(scaling)}): the total −log marginal "
+                  "likelihood over the outputs chose radius and speed on a log scale:", "",
+                  table(["inputs on a log scale", "total −log likelihood"], rows), ""]
+    parts += ["## Also dropped", "",
+              "- SALib for the Sobol indices: its releases that install beside PlatRock's numpy < 2 fail on current "
+              "pandas; `scipy.stats.sobol_indices` computes the same estimators.",
+              "- OpenMP threads inside one impact: slower per impact than two impacts side by side, and the answer "
+              "changes with the summation order (see performance).",
+              "- A fixed angle-dependent noise (sin θ^-p): a better likelihood, a worse 5-fold error (above).", ""]
+    return "\n".join(parts)
+
+
+# -- index -------------------------------------------------------------------------------------
+
+
+def index_page() -> str:
+    """The pages and every benchmark script, with the first line of its docstring."""
+    import ast
+
+    rows = []
+    for script in sorted((ROOT / "benchmarks").glob("*.py")):
+        if script.name == "common.py":
+            continue
+        doc = ast.get_docstring(ast.parse(script.read_text())) or ""
+        rows.append([f"`benchmarks/{script.name}`", doc.split("\n")[0]])
+    return "\n".join([
+        "# rockbounce: the research", "",
+        "Built by `make docs` from `benchmarks/results/*.json`: rerun a benchmark, then rebuild.", "",
+        "- [Validation of the shipped surrogate](validation.md): held-out accuracy, intervals, learning curve",
+        "- [Performance](performance.md): queries and campaigns",
+        "- [Fidelity](fidelity.md): the levels, the ladder, thesis Table 6, slow impacts",
+        "- [The embankment in PlatRock](platrock.md)",
+        "- [Tried and dropped](tried-and-dropped.md)",
+        "- [The report](report/index.md) (`rockbounce report --out docs/report`): cost against error, response surfaces",
+        "", "## Benchmarks", "", "Each prints its figures and writes them, with the machine and date, to "
+        "`benchmarks/results/`; run by hand (`.venv/bin/python benchmarks/NAME.py --help`).", "",
+        table(["script", "what"], rows), ""])
+
+
+# -- assembly --------------------------------------------------------------------------------------
+
+
+def pages() -> dict[Path, str]:
+    validation = load("validation.json")
+    table6 = [(name, result) for name in ("thesis_table6.json", "thesis_table6_default_dt.json")
+              if (result := load(name))]
+    built = {
+        DOCS / "index.md": index_page(),
+        DOCS / "validation.md": validation_page(validation, load("surrogate_fit.json"), load("auxiliary_runs.json")),
+        DOCS / "performance.md": performance_page(load("query_speed.json"), load("campaign_scaling.json")),
+        DOCS / "fidelity.md": fidelity_page(load("fidelity_ladder.json"), table6, load("slow_impacts.json")),
+        DOCS / "platrock.md": platrock_page(load("platrock_embankment.json")),
+        DOCS / "tried-and-dropped.md": tried_page(load("rn_variants.json"), load("input_scaling.json")),
+    }
+    readme = README.read_text()
+    built[README] = replace_block(readme, "accuracy", accuracy_table(validation))
+    return built
+
+
+def replace_block(text: str, name: str, content: str) -> str:
+    """``text`` with what stands between ``<!-- name:start -->`` and ``<!-- name:end -->`` replaced."""
+    pattern = re.compile(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)", re.S)
+    if not pattern.search(text):
+        raise SystemExit(f"README.md has no <!-- {name}:start --> ... <!-- {name}:end --> block")
+    return pattern.sub(lambda match: match.group(1) + content + "\n" + match.group(2), text)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if a committed page differs from a fresh build")
+    args = parser.parse_args()
+    stale = []
+    for path, text in pages().items():
+        text = text.rstrip() + "\n"
+        if args.check:
+            if not path.exists() or path.read_text() != text:
+                stale.append(str(path.relative_to(ROOT)))
+        else:
+            path.write_text(text)
+            print(f"wrote {path.relative_to(ROOT)}")
+    if stale:
+        print("out of date (run `make docs`): " + ", ".join(stale))
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
