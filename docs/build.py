@@ -243,6 +243,29 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
                   f"{worst['case']}); it is {number(summary['median_speedup_vs_thesis'], 2)}× faster than the thesis "
                   "scene (median).", "", "![Fidelity ladder](../benchmarks/results/fidelity_ladder.png)", "",
                   "![Stability map](../benchmarks/results/stability_map.png)", ""]
+        for source in ("fidelity_ladder.json", "fidelity_ladder_50members.json", "fidelity_ladder_100members.json"):
+            ensembles = ladder if source == "fidelity_ladder.json" else load(source)
+            if not ensembles:
+                continue
+            rows = []
+            for entry in ensembles["grid_scatter"]:
+                case = entry["case"] if isinstance(entry["case"], list) else ensembles["panel"][entry["case"]]
+                rows.append([f"{case[0]:g} m, {case[1]:g} m/s, {case[2]:g}°, {case[3]:g} rad/s", entry["ensemble_size"]]
+                            + [f"{number(entry['mean_difference'][c], 2)} ± {number(entry['standard_error'][c], 2)}"
+                               if entry["mean_difference"][c] is not None else "–" for c in ("Rn", "Rt", "RTE")])
+            parts += [f"Grid-landing ensembles (`{source}`): the default level's mean minus the reference's, "
+                      "± its standard error:", "",
+                      table(["panel impact", "landings", "Rn", "Rt", "RTE"], rows), ""]
+    stability = load("stability_map.json")
+    if stability:
+        rows = [[f"{c['impact'][0]:g} m, {c['impact'][1]:g} m/s, {c['impact'][2]:g}°, {c['impact'][3]:g} rad/s",
+                 number(c["guarded_smallest_failing_factor"]), number(c["unguarded_smallest_failing_factor"]),
+                 number(c["default_travel_per_step"], 2)] for c in stability["cases"]]
+        parts += ["## Where the time integration fails", "",
+                  f"`benchmarks/stability_map.py` (`stability_map.json`, {ran(stability)}): the default step times a "
+                  "factor K, with the runner's contact-travel refusal (guarded) and without:", "",
+                  table(["impact", "smallest failing K, guarded", "smallest failing K, unguarded",
+                         "contact travel per step at K = 1 [element radii]"], rows), ""]
     if table6:
         rows = []
         for source, result in table6:
@@ -326,6 +349,15 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
                   f"`benchmarks/input_scaling.py` (`input_scaling.json`, {ran(scaling)}): the total −log marginal "
                   "likelihood over the outputs chose radius and speed on a log scale:", "",
                   table(["inputs on a log scale", "total −log likelihood"], rows), ""]
+    repeats = load("holdout_grid_repeats.json")
+    if repeats:
+        rows = [[LABELS.get(name, name), number(entry["pooled_std"]), number(entry["max_std"]),
+                 number(entry["rmse_floor_point_means"])] for name, entry in repeats["scatter"].items()]
+        parts += ["## The simulator's own scatter", "",
+                  f"`benchmarks/holdout_repeats.py --perturb grid` (`holdout_grid_repeats.json`, {ran(repeats)}): every "
+                  f"impact of a held-out campaign run {repeats['repeats']} more times with the membrane grid shifted "
+                  "within a cell. No predictor of single runs can score below this scatter:", "",
+                  table(["output", "pooled std", "largest std of one impact", "RMSE floor against the means"], rows), ""]
     parts += ["## Also dropped", "",
               "- SALib for the Sobol indices: its releases that install beside PlatRock's numpy < 2 fail on current "
               "pandas; `scipy.stats.sobol_indices` computes the same estimators.",
