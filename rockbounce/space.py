@@ -81,6 +81,63 @@ PHYSICAL_LIMITS: dict[str, Parameter] = {
 }
 
 DEFAULT_DENSITY = 2650.0  # kg/m3, the thesis' block
+
+
+@dataclass(frozen=True)
+class Property(Parameter):
+    """A property of the embankment (or the block) the scene takes as an input: its thesis value
+    (``default``), the range a practitioner would defend for it, and why that range."""
+
+    default: float = math.nan
+    why: str = ""
+
+
+# The embankment's properties (elasto-plastic support law, thesis Table 13 and its scripts).
+# Defaults are the thesis' calibration, so every call without them keeps its
+# meaning; the thesis says the elasto-plastic system is "not calibrated yet with experimental data".
+EMBANKMENT: dict[str, Property] = {
+    "facing_friction": Property(
+        "facing_friction", "degree", "friction angle of the block-facing contact", 15.0, 40.0,
+        default=20.0, why="YADE takes the smaller angle of the two materials: the thesis scene's block (20 deg), "
+                          "not Table 13's 30 deg for the PFacets; facings from wet geotextile to rough soil"),
+    "facing_young": Property(
+        "facing_young", "MPa", "Young's modulus of the facing (PFacets)", 20.0, 80.0,
+        default=40.0, why="Table 13's 40 MPa, uncalibrated: x0.5-x2"),
+    "support_tension_modulus": Property(
+        "support_tension_modulus", "MPa", "tension modulus of the supports", 0.75, 3.0,
+        default=1.5, why="Table 13's 1.5 MPa, uncalibrated: x0.5-x2"),
+    "support_compression_modulus": Property(
+        "support_compression_modulus", "MPa", "compression modulus of the supports", 5.0, 20.0,
+        default=10.0, why="Table 13's 10 MPa, uncalibrated: x0.5-x2"),
+    "support_compression_strength": Property(
+        "support_compression_strength", "MPa", "compression strength of the supports", 17.5, 70.0,
+        default=35.0, why="Table 13's 35 MPa, uncalibrated: x0.5-x2"),
+    "membrane_density": Property(
+        "membrane_density", "kg/m3", "density of the membrane's nodes (its mass)", 2250.0, 9000.0,
+        default=4500.0, why="the scripts' 4500 kg/m3 lumps the facing's mass on the nodes: x0.5-x2"),
+}
+# The block's density is a run input of its own (``density``); its practitioner range:
+BLOCK_DENSITY = Property("density", "kg/m3", "block density", 2000.0, 3000.0, default=DEFAULT_DENSITY,
+                         why="rock from sandstone (about 2000) to basalt (about 3000 kg/m3)")
+
+
+def validate_embankment(values: Mapping[str, object], support: str = "elastoplastic") -> dict[str, float]:
+    """Check embankment properties: known names, finite values in the scene's physical limits
+    (> 0; the friction angle below 90 deg), with the elasto-plastic support law whose
+    calibration (Table 13) they vary.  Returns every property as a float, the defaults filled
+    in; raises ParameterError naming the first bad field."""
+    unknown = sorted(set(values) - set(EMBANKMENT))
+    if unknown:
+        raise ParameterError(unknown[0], values[unknown[0]], f"one of the embankment properties {sorted(EMBANKMENT)}")
+    if support != "elastoplastic" and values:
+        name = next(iter(values))
+        raise ParameterError(name, values[name], "a property of the support='elastoplastic' embankment only")
+    checked = {}
+    for name, prop in EMBANKMENT.items():
+        limits = replace(prop, low=0.0, high=90.0 if prop.units == "degree" else math.inf, low_inclusive=False,
+                         high_inclusive=False)
+        checked[name] = limits.check(values.get(name, prop.default))
+    return checked
 SUPPORT_LAWS = ("elastoplastic", "elastic")
 STATUSES = ("ok", "no_contact", "not_separated", "unstable", "timeout", "crashed")
 

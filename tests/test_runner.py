@@ -187,3 +187,34 @@ def test_membrane_mass_follows_the_node_density(support, node_density, support_d
     assert result.status == "timeout", result.message + result.stderr_tail
     expected = expected_membrane_mass(result, support, node_density, support_density)
     assert result.diagnostics["membrane_mass"] == pytest.approx(expected, rel=1e-9)
+
+
+OBLIQUE = (0.3, 8.0, 40.0, 0.0)
+
+
+def test_embankment_properties_are_run_inputs_and_their_defaults_are_the_thesis_scene():
+    from rockbounce.space import EMBANKMENT
+
+    with ThreadPoolExecutor(2) as pool:
+        plain, defaults, rough = pool.map(lambda e: simulate(*OBLIQUE, **SMOKE, embankment=e),
+                                          [None, {}, {"facing_friction": 35.0, "support_tension_modulus": 3.0}])
+    assert plain.status == defaults.status == rough.status == "ok"
+    for name in ("Rn", "Rt", "RTE"):  # the defaults are what the scene always used: the same run
+        assert defaults.outputs[name] == plain.outputs[name]
+    assert {name: defaults.inputs[name] for name in EMBANKMENT} == {n: p.default for n, p in EMBANKMENT.items()}
+    assert rough.inputs["facing_friction"] == 35.0 and rough.inputs["support_tension_modulus"] == 3.0
+    assert rough.outputs["Rt"] != plain.outputs["Rt"]  # a rougher, stiffer face answers otherwise
+    assert "facing_friction" not in plain.inputs
+
+
+@pytest.mark.parametrize("embankment, support, field", [
+    ({"facing_friction": float("nan")}, "elastoplastic", "facing_friction"),
+    ({"facing_young": -1.0}, "elastoplastic", "facing_young"),
+    ({"facing_friction": 90.0}, "elastoplastic", "facing_friction"),
+    ({"membrane_stiffness": 1.0}, "elastoplastic", "membrane_stiffness"),
+    ({"support_tension_modulus": 2.0}, "elastic", "support_tension_modulus"),
+])
+def test_bad_embankment_properties_are_refused_before_launch(embankment, support, field):
+    with pytest.raises(ParameterError) as error:
+        simulate(*OBLIQUE, **SMOKE, support=support, embankment=embankment)
+    assert error.value.field == field

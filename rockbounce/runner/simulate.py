@@ -28,10 +28,24 @@ from rockbounce.space import (
     STATUSES,
     SUPPORT_LAWS,
     ParameterError,
+    validate_embankment,
     validate_impact,
 )
 
 SCENE = Path(__file__).with_name("scene.py")
+# Each embankment property (``space.EMBANKMENT``) as the scene's material parameters it sets:
+# (element, parameter, factor from the property's unit to the scene's SI units and radians).
+# YADE gives a contact the smaller friction angle of its two materials, so the block-facing
+# friction is set on the block and on every facing element it can touch.
+_DEGREE = math.pi / 180.0
+EMBANKMENT_MATERIALS = {
+    "facing_friction": [(element, "frictionAngle", _DEGREE) for element in ("block", "pfacet", "connection", "node")],
+    "facing_young": [("pfacet", "young", 1e6)],
+    "support_tension_modulus": [("support", "tensionModulus", 1e6)],
+    "support_compression_modulus": [("support", "compressionModulus", 1e6)],
+    "support_compression_strength": [("support", "sigmaCompression", 1e6)],
+    "membrane_density": [("node", "density", 1.0)],
+}
 MATERIAL_ELEMENTS = ("node", "connection", "pfacet", "block", "support")
 STDERR_TAIL = 4000  # characters of YADE's stderr kept on failure
 # A coefficient whose incident component is below this fraction of |v_in| is undefined.
@@ -143,22 +157,41 @@ def yade_executable() -> str:
     return path
 
 
+def embankment_materials(embankment: dict) -> dict:
+    """The scene's material overrides that set the embankment properties ``embankment`` (every
+    property of ``space.EMBANKMENT``, as ``validate_embankment`` returns them)."""
+    materials: dict = {}
+    for name, value in embankment.items():
+        for element, parameter, factor in EMBANKMENT_MATERIALS[name]:
+            materials.setdefault(element, {})[parameter] = value * factor
+    return materials
+
+
 def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *,
              density: float = DEFAULT_DENSITY, support: str = "elastoplastic", pfacets: bool = True,
              fidelity: str = "lean", fidelity_overrides: dict | None = None, dt_factor: float = 1.0,
-             materials: dict | None = None, timeout: float | None = 600.0, threads: int = 1,
-             max_steps: int | None = None) -> ImpactResult:
+             embankment: dict | None = None, materials: dict | None = None, timeout: float | None = 600.0,
+             threads: int = 1, max_steps: int | None = None) -> ImpactResult:
     """Run one block impact in YADE and return its result.
 
     radius [m], velocity |v_in| [m/s], angle [deg] between trajectory and face (90 =
     normal), omega [rad/s] (> 0 rolls toward +t), density [kg/m3]. ``fidelity`` names
     a level of ``rockbounce.runner.fidelity.LEVELS``; ``dt_factor`` scales its time
     step; ``timeout`` [s] is the wall-clock limit of the YADE process; ``threads`` the
-    OpenMP threads inside YADE. Bad input raises ParameterError before anything runs;
-    every failure after launch is a status (see ``rockbounce.space.STATUSES``).
+    OpenMP threads inside YADE. ``embankment``: properties of ``space.EMBANKMENT`` (name ->
+    value in its units; the others keep the thesis' values), recorded with the inputs; they set
+    the scene's materials and may not be combined with ``materials`` (raw scene parameters, for
+    the benchmarks). Bad input raises ParameterError before anything runs; every failure after
+    launch is a status (see ``rockbounce.space.STATUSES``).
     """
     impact = check_request(radius, velocity, angle, omega, density, support, pfacets, materials,
                            dt_factor, timeout, threads)
+    properties = None
+    if embankment is not None:
+        if materials:
+            raise ParameterError("materials", materials, "nothing when embankment properties are given")
+        properties = validate_embankment(embankment, support)
+        materials = embankment_materials({name: properties[name] for name in embankment})
     settings = level_settings(fidelity, **(fidelity_overrides or {}))
     spec = {
         "impact": impact,
@@ -173,7 +206,7 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
         spec["wall_limit"] = 0.9 * timeout  # the scene stops itself cleanly first
     if max_steps is not None:
         spec["max_steps"] = int(max_steps)
-    inputs = dict(impact, support=support, pfacets=pfacets, dt_factor=float(dt_factor))
+    inputs = dict(impact, support=support, pfacets=pfacets, dt_factor=float(dt_factor), **(properties or {}))
     provenance = {
         "fidelity": json.dumps({"name": fidelity, "settings": settings}, sort_keys=True),
         "rockbounce_version": rockbounce.__version__,
