@@ -13,13 +13,22 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from rockbounce.dataset import Store
 from rockbounce.runner import level_settings
 from rockbounce.runner.pool import default_workers, run_impacts
-from rockbounce.sampler import extend_design, latin_hypercube, narrow_space, space_from_dict, space_to_dict
+from rockbounce.sampler import (extend_design, imse_batch, latin_hypercube, narrow_space, space_from_dict, space_to_dict,
+                                uniform_points)
 from rockbounce.space import DEFAULT_DENSITY, INPUT_NAMES, OUTPUTS, SUPPORT_LAWS, ParameterError
 
 PROVENANCE_KEYS = ("yade_version", "rockbounce_version", "fidelity", "host", "start_time")
+# An adaptive batch: the GPs whose integrated variance it reduces, how many candidate points of the
+# extension's space it chooses from, and how many points of the campaign's space integrate it.
+ADAPTIVE_OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
+ADAPTIVE_CANDIDATES = 1024
+ADAPTIVE_INTEGRATION = 512
+ADAPTIVE_MIN_RUNS = 4
 
 
 def record_of(result) -> dict:
@@ -101,11 +110,38 @@ def extension_space(campaign_space: dict, fix: dict | None, ranges: dict | None)
     return space
 
 
+def adaptive_points(store: Store, size: int, space: dict, campaign_space: dict, seed: int) -> np.ndarray:
+    """The ``size`` points of ``space`` that most reduce the integrated predictive variance over
+    ``campaign_space`` of GPs of ``ADAPTIVE_OUTPUTS`` fitted on the store's ok runs (each GP's
+    variance relative to its prior's, summed; ``sampler.imse_batch``), shape ``(size, 4)``."""
+    from rockbounce.surrogate.fitting import fit  # the train extra: JAX
+
+    dataset = store.dataset()
+    ok = dataset["status"].values.astype(str) == "ok"
+    if ok.sum() < ADAPTIVE_MIN_RUNS:
+        raise ParameterError("adaptive", int(ok.sum()), f"a campaign with >= {ADAPTIVE_MIN_RUNS} ok runs to learn from")
+    X = np.column_stack([dataset[name].values[ok] for name in INPUT_NAMES])
+    Y = {name: dataset[name].values[ok] for name in ADAPTIVE_OUTPUTS}
+    model = fit(X, Y, restarts=1, seed=seed)
+    candidates = uniform_points(ADAPTIVE_CANDIDATES, space, seed)
+    integration = uniform_points(ADAPTIVE_INTEGRATION, campaign_space, seed + 1)
+    unit = model.scale_inputs(np.vstack([integration, candidates]))
+    covariance, noise = 0.0, 0.0
+    for name in ADAPTIVE_OUTPUTS:
+        process, transform = model.processes[name], model.transforms[name]
+        prior = process.hyperparameters.amplitude ** 2
+        covariance = covariance + process.posterior_covariance(unit, unit) / prior
+        y = Y[name][model.trained[name]]
+        noise += float(np.mean(process.hyperparameters.noise_variance(transform.noise_gradient(y)))) / prior
+    return candidates[imse_batch(covariance, len(integration), noise / len(ADAPTIVE_OUTPUTS), size)]
+
+
 def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, fix: dict | None = None,
                  ranges: dict | None = None, fidelity: str | None = None, support: str = "elastoplastic",
                  pfacets: bool = True, density: float = DEFAULT_DENSITY, workers: int | None = None,
                  scheduler: str | None = None, retry_failed: bool = False, extend: int | None = None,
-                 timeout: float = 3600.0, progress: bool = True, fidelity_overrides: dict | None = None) -> dict:
+                 timeout: float = 3600.0, progress: bool = True, fidelity_overrides: dict | None = None,
+                 adaptive: bool = False) -> dict:
     """Create or resume the campaign in ``store_path`` and run what is left of it.
 
     A new store needs ``n`` and ``seed``; on an existing store the design and the
@@ -113,10 +149,15 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
     is refused rather than mixed in), and ``extend`` adds that many space-filling points
     first, in the campaign's space narrowed by ``fix``/``ranges`` (``extension_space``).
     ``fidelity_overrides`` change settings of the level for a new campaign (e.g.
-    ``{"dt_safety": 0.0625}``); they are recorded with it.
+    ``{"dt_safety": 0.0625}``); they are recorded with it.  ``adaptive``: the extension is the
+    batch that most reduces the integrated variance of GPs fitted on the store's ok runs
+    (``adaptive_points``; recorded as the batch's ``design_methods`` entry) instead of a
+    space-filling one.
     Returns the store's summary.
     """
     path = Path(store_path)
+    if adaptive and not extend:
+        raise ParameterError("adaptive", adaptive, "only with --extend N (an adaptive batch extends a campaign)")
     if path.exists():
         store = Store.open(path)
         settings = store.settings
@@ -150,7 +191,12 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]
             new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
-            store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed, space=new_space)
+            if adaptive:
+                points = adaptive_points(store, extend, new_space, campaign_space, new_seed)
+                store.extend(points, seed=new_seed, space=new_space, method="adaptive-imse")
+            else:
+                store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed,
+                             space=new_space)
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
         points = ((run, dict(zip(INPUT_NAMES, map(float, design[run])))) for run in todo)

@@ -49,7 +49,8 @@ def cmd_campaign_run(args) -> int:
                            support=args.support, pfacets=not args.no_pfacets, density=args.density,
                            workers=args.workers, scheduler=args.scheduler, retry_failed=args.retry_failed,
                            extend=args.extend, timeout=args.timeout, progress=not args.quiet,
-                           fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety})
+                           fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety},
+                           adaptive=args.adaptive)
     _print_summary(summary)
     return 0
 
@@ -272,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--n", type=_positive_int, help="design size of a new campaign")
     run.add_argument("--seed", type=int, help="seed of the Latin hypercube of a new campaign")
     run.add_argument("--extend", type=_positive_int, help="add N space-filling points to an existing campaign")
+    run.add_argument("--adaptive", action="store_true",
+                     help="with --extend: the N points that most reduce the integrated predictive variance of GPs "
+                          "fitted on the campaign's ok runs (IMSE), instead of space-filling ones")
     run.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE", help="pin a parameter")
     run.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH", help="narrow a range")
     run.add_argument("--fidelity", choices=sorted(LEVELS), help=f"default {DEFAULT_LEVEL} for a new campaign")

@@ -205,3 +205,33 @@ def test_bad_campaign_arguments_are_refused(tmp_path, capsys, argv, field):
     assert code == 2
     assert field in capsys.readouterr().err
     assert not store.exists()  # nothing was created
+
+
+def test_campaigns_run_on_a_dask_cluster_by_default():
+    from distributed.cfexecutor import ClientExecutor
+
+    from rockbounce.runner.pool import impact_executor
+
+    with impact_executor(workers=2) as (executor, slots):
+        assert isinstance(executor, ClientExecutor) and slots == 2
+        assert executor.submit(pow, 2, 5).result() == 32
+
+
+def test_an_adaptive_extension_is_chosen_from_the_campaigns_runs_and_recorded(tmp_path):
+    store = tmp_path / "adaptive.h5"
+    with pytest.raises(ParameterError) as error:
+        run_campaign(store, n=6, seed=4, adaptive=True, **QUICK)
+    assert error.value.field == "adaptive" and not store.exists()
+    run_campaign(store, n=6, seed=4, workers=2, **QUICK)
+    summary = run_campaign(store, extend=2, adaptive=True, workers=2, **QUICK)
+    opened = Store.open(store)
+    assert opened.design_methods == ["lhs", "adaptive-imse"] and len(opened) == 8
+    assert summary["counts"]["pending"] == 0
+    space = narrow_space(None, QUICK["ranges"])
+    for row in opened.design[6:]:
+        for name, value in zip(INPUT_NAMES, row):
+            assert space[name].contains(value)
+    assert not np.any(np.all(opened.design[6] == opened.design[:6], axis=1))  # a new impact
+    # an old store (no design_methods attribute) reads as Latin hypercubes
+    run_campaign(store, extend=1, workers=1, **QUICK)
+    assert Store.open(store).design_methods == ["lhs", "adaptive-imse", "lhs"]

@@ -174,3 +174,21 @@ def test_validate_points_names_column_and_row():
     assert info.value.field == "angle"
     with pytest.raises(ParameterError, match=r"\(n, 4\)"):
         validate_points(X[:, :3], space)
+
+
+def test_imse_batch_fills_the_largest_gap_first_and_never_repeats():
+    from rockbounce.sampler import imse_batch
+    from rockbounce.surrogate.process import GaussianProcess, Hyperparameters
+
+    observed = np.array([[0.0], [0.05], [1.0]])
+    process = GaussianProcess(observed, np.zeros(3), "matern52", Hyperparameters(1.0, np.array([0.15]), 1e-3, 1e-6))
+    integration = np.linspace(0.0, 1.0, 101)[:, None]
+    candidates = np.linspace(0.0, 1.0, 41)[:, None]
+    points = np.vstack([integration, candidates])
+    chosen = imse_batch(process.posterior_covariance(points, points), len(integration), 1e-4, 3)
+    assert len(set(chosen.tolist())) == 3
+    first, *rest = candidates[chosen, 0]
+    assert 0.35 <= first <= 0.65  # the middle of the widest gap, between 0.05 and 1
+    assert all(abs(x - first) > 0.15 for x in rest)  # the update spreads the batch
+    with pytest.raises(ValueError, match="size"):
+        imse_batch(process.posterior_covariance(points, points), len(integration), 1e-4, 42)

@@ -85,6 +85,11 @@ _SETTING_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _RUN_ATTRS = {"units": "1", "long_name": "run index"}
 
 
+# How a design batch was chosen: a Latin hypercube (or its space-filling extension), or the batch
+# that most reduces the current surrogate's integrated predictive variance.
+DESIGN_METHODS = ("lhs", "adaptive-imse")
+
+
 class StoreLockedError(RuntimeError):
     """Another process (or another Store object) is writing this store."""
 
@@ -350,6 +355,7 @@ class Store:
             "references": REFERENCES,
             "design_seeds": _to_json([_check_seed(seed)]),
             "design_spaces": _to_json([batch_space]),
+            "design_methods": _to_json(["lhs"]),
             **_setting_attrs(settings),
         }
         store = cls(path, _new_columns(design, 0), attrs)
@@ -403,6 +409,13 @@ class Store:
         return json.loads(self._attrs["design_seeds"])
 
     @property
+    def design_methods(self) -> list[str]:
+        """How each design batch was chosen, indexed by ``design_index``: ``DESIGN_METHODS``
+        (``"lhs"`` for every batch of a store older than this record)."""
+        known = json.loads(self._attrs.get("design_methods", "[]"))
+        return known + ["lhs"] * (len(self.design_seeds) - len(known))
+
+    @property
     def design_spaces(self) -> list[dict | None]:
         """Space ``{name: [low, high]}`` each design batch was sampled in, indexed by
         ``design_index`` (None if unknown, e.g. every batch of a store older than this record)."""
@@ -435,21 +448,27 @@ class Store:
                 self._columns[name][run] = value
             raise
 
-    def extend(self, points, *, seed: int | None = None, space: Mapping | None = None) -> list[int]:
+    def extend(self, points, *, seed: int | None = None, space: Mapping | None = None,
+               method: str = "lhs") -> list[int]:
         """Append ``points`` ``(m, 4)`` as pending runs of a new design batch; return their run indices.
 
-        ``seed`` and ``space`` (name -> ``Parameter``, every point must lie in it) are
-        recorded as the batch's ``design_seeds`` and ``design_spaces`` entries.
+        ``seed``, ``space`` (name -> ``Parameter``, every point must lie in it) and ``method``
+        (one of ``DESIGN_METHODS``) are recorded as the batch's ``design_seeds``,
+        ``design_spaces`` and ``design_methods`` entries.
         """
         self._require_writer("extend")
+        if method not in DESIGN_METHODS:
+            raise ValueError(f"method={method!r} is invalid: allowed one of {DESIGN_METHODS}")
         points = _check_design(points, "points")
+        methods = self.design_methods + [method]
         spaces = self.design_spaces + [_batch_space(points, space)]
         seeds = self.design_seeds + [_check_seed(seed)]
         added = _new_columns(points, len(seeds) - 1)
         previous = (self._columns, self._attrs)
         start = len(self)
         self._columns = {name: np.concatenate([values, added[name]]) for name, values in self._columns.items()}
-        self._attrs = {**self._attrs, "design_seeds": _to_json(seeds), "design_spaces": _to_json(spaces)}
+        self._attrs = {**self._attrs, "design_seeds": _to_json(seeds), "design_spaces": _to_json(spaces),
+                       "design_methods": _to_json(methods)}
         try:
             self._write()
         except BaseException:

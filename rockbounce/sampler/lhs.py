@@ -133,6 +133,16 @@ def latin_hypercube(n: int, space: Mapping[str, Parameter], seed: int | None) ->
     return _to_physical(unit, low, high)
 
 
+def uniform_points(n: int, space: Mapping[str, Parameter], seed: int | None) -> np.ndarray:
+    """``n`` points of ``space`` from an unoptimised Latin hypercube (fast for the thousands of
+    candidates and integration points of an adaptive design), shape ``(n, 4)``, physical units."""
+    n = _check_count(n, "n", 1)
+    low, high = _bounds(space)
+    d = int(np.count_nonzero(high > low))
+    unit = _lhs(d, n, seed, None) if d else np.empty((n, 0))
+    return _to_physical(unit, low, high)
+
+
 def _as_points(X, field: str) -> np.ndarray:
     X = np.asarray(X, dtype=float)
     if X.ndim != 2 or X.shape[1] != len(INPUT_NAMES):

@@ -140,3 +140,14 @@ class GaussianProcess:
         v = scipy.linalg.solve_triangular(self.cholesky, cross.T, lower=True)
         variance = h.amplitude**2 + h.noise_variance(noise_gradient) - np.einsum("ij,ij->j", v, v)
         return cross @ self.alpha, np.sqrt(np.maximum(variance, 0.0))
+
+    def posterior_covariance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Posterior covariance of the latent function between rows of ``a`` and ``b`` in [0, 1]
+        (standardised scale, noise excluded): k(a, b) - k(a, X) K^-1 k(X, b)."""
+        h = self.hyperparameters
+        a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+        v_a = scipy.linalg.solve_triangular(self.cholesky, kernel_matrix(self.x, a, h.amplitude, h.lengthscales,
+                                                                         self.kernel), lower=True)
+        v_b = v_a if b is a else scipy.linalg.solve_triangular(
+            self.cholesky, kernel_matrix(self.x, b, h.amplitude, h.lengthscales, self.kernel), lower=True)
+        return kernel_matrix(a, b, h.amplitude, h.lengthscales, self.kernel) - v_a.T @ v_b
