@@ -77,7 +77,29 @@ def accuracy_table(validation: dict) -> str:
                   "coverage of its 68 / 95 / 99 % intervals", "RMSE of constant / 1-NN ÷ RMSE"], rows)
 
 
-def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None) -> str:
+def consistency_section(consistency: dict | None) -> list[str]:
+    """What ``predict`` returns: one physical state, against the GPs taken one by one."""
+    if not consistency:
+        return []
+    grid = consistency["grid"]
+    scores = consistency["holdout"]["scores"]
+    rows = [[method, f"{100 * grid[method]['energy_gain_fraction']:.2f} %", number(grid[method]["largest_energy_ratio"], 4),
+             f"{100 * grid[method]['rte_mismatch_over_0.01_fraction']:.1f} %"]
+            + [f"{number(scores[method][name]['rmse'])} ({number(scores[method][name]['coverage95'])})"
+               for name in ("Rn", "vt_out_ratio", "omega_out", "RTE")] for method in grid]
+    any_method = next(iter(grid.values()))
+    return ["## One physical rebound per query", "",
+            f"`benchmarks/consistency.py` (`consistency.json`, {ran(consistency)}): on a grid of {any_method['impacts']:,} "
+            "impacts over the domain, how often the outgoing energy of Rn, vt_out and ω_out exceeds the incoming one, and "
+            "how often it differs from the returned RTE by more than 0.01; on the "
+            f"{consistency['holdout']['n_holdout']} held-out runs, RMSE (and 95 % coverage) of each way of building the "
+            "outgoing state (`rockbounce.surrogate.consistency`; `consistent` is what `predict` and `rebound` return):", "",
+            table(["construction", "energy gained", "largest energy ratio", "RTE mismatch > 0.01", "Rn", "vt_out/\\|v_in\\|",
+                   "ω_out [rad/s]", "RTE"], rows), "",
+            "These held-out runs chose the construction, so for it they are no longer untouched.", ""]
+
+
+def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None, consistency: dict | None) -> str:
     parts = ["# Validation of the shipped surrogate", "",
              f"`benchmarks/validation.py` (`validation.json`, {ran(validation)}) scores `rockbounce/data/model.nc`, "
              f"trained on {validation['n_train']} runs, on {validation['n_holdout']} held-out runs of "
@@ -119,6 +141,7 @@ def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None) 
     noise = validation["physical_noise"]
     parts += ["Each GP's fitted noise on the physical scale (the simulator's scatter it learnt from the replicates): "
               + ", ".join(f"{LABELS.get(name, name)} {number(noise[name])}" for name in TARGETS) + ".", ""]
+    parts += consistency_section(consistency)
     if fit:
         curve = fit["learning_curve"]
         parts += ["## Learning curve", "",
@@ -286,7 +309,8 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
         for case in slow["cases"]:
             statuses = ", ".join(f"{count} {status}" for status, count in sorted(case["statuses"].items()))
             rows.append([number(case["radius"]), number(case["velocity"]), number(case["angle"]), statuses]
-                        + [f"{number(case[c]['mean'])} ± {number(case[c]['std'], 2)}" for c in ("Rn", "Rt", "RTE")]
+                        + [f"{number(case[c]['mean'])} ± {number(case[c]['std'], 2)}" if case[c]["mean"] is not None
+                           else "–" for c in ("Rn", "Rt", "RTE")]
                         + [number(case["wall_time_median_s"])])
         parts += ["## Slow impacts", "",
                   f"`benchmarks/slow_impacts.py` (`slow_impacts.json`, {ran(slow)}): the `{slow['level']}` level below "
@@ -324,6 +348,59 @@ def platrock_page(scenario: dict | None) -> str:
         table(["scenario", "face model", "face impacts", "cost per impact [µs]", "blocks beyond the crest",
                "rebound apex median / 90 % [m]", "outside the trained domain"], rows), "",
         "![PlatRock embankment](../benchmarks/results/platrock_embankment.png)", ""])
+
+
+# -- the embankment's properties and adaptive designs -------------------------------------------------
+
+
+def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
+    sys.path.insert(0, str(ROOT))
+    from rockbounce.space import BLOCK_DENSITY, EMBANKMENT
+
+    rows = [[f"`{name}`", prop.units, number(prop.default), f"{number(prop.low)} – {number(prop.high)}", prop.why]
+            for name, prop in {**EMBANKMENT, "density": BLOCK_DENSITY}.items()]
+    parts = ["# Your embankment: its properties as inputs", "",
+             "The candidate properties of the face and its supports (`rockbounce.space.EMBANKMENT`; the block's "
+             "density is a run input of its own), their defaults — the thesis' calibration — and the ranges screened:",
+             "", table(["property", "unit", "default", "range", "why"], rows), "",
+             "`rockbounce simulate` and `rockbounce.runner.simulate(..., embankment={...})` take them and record them "
+             "with the run.", ""]
+    if screening:
+        coefficients = [c for c in next(iter(screening["effects"].values())) if c != "earns_a_dimension"]
+        rows = [[f"`{name}`"] + [f"{number(entry[c]['mu_star'], 2)} ({number(entry[c]['sigma'], 2)})"
+                                 for c in coefficients] + ["yes" if entry["earns_a_dimension"] else "no"]
+                for name, entry in screening["effects"].items()]
+        floors = ", ".join(f"{LABELS.get(c, c)} {number(screening['floor_multiple'] * screening['noise_floor'][c], 2)}"
+                           for c in coefficients)
+        statuses = ", ".join(f"{count} {status}" for status, count in screening["statuses"].items())
+        parts += ["## Screening", "",
+                  f"`benchmarks/screening.py` (`screening.json`, {ran(screening)}): Morris elementary effects, "
+                  f"{screening['trajectories']} trajectories, {screening['runs']} YADE runs at `{screening['level']}` "
+                  f"({statuses}). mu* (sigma) of each coefficient: its change over the factor's whole range (and the "
+                  "spread of that change). A factor earns a dimension when its mu* exceeds the simulator's own scatter "
+                  f"turned into the same units ({floors}):", "",
+                  table(["factor", *(LABELS.get(c, c) for c in coefficients), "earns a dimension"], rows), "",
+                  "Properties kept: " + (", ".join(f"`{name}`" for name in screening["kept"]) or "none") + ".", "",
+                  "![Screening](../benchmarks/results/screening.png)", ""]
+    if adaptive:
+        rows = []
+        for arm, points in adaptive["curves"].items():
+            for point in points:
+                rows.append([arm, point["runs"], number(point["cpu_hours"], 2)]
+                            + [number(point[name]) for name in ("Rn", "vt_out_ratio", "RTE")])
+        reached = adaptive["reached"]
+        parts += ["## Adaptive against space-filling extension", "",
+                  f"`benchmarks/adaptive_design.py` (`adaptive_design.json`, {ran(adaptive)}): both arms start from "
+                  f"the same {adaptive['base']} impacts and grow by {adaptive['batches']} batches of {adaptive['batch']}; "
+                  f"held-out RMSE on `{adaptive['holdout']}` ({adaptive['n_holdout']} runs, used by neither):", "",
+                  table(["arm", "runs", "CPU-hours", *(LABELS[name] for name in ("Rn", "vt_out_ratio", "RTE"))], rows),
+                  "", "Runs the adaptive arm needed to reach the space-filling arm's final RMSE (target: "
+                  f"≤ {100 * adaptive['target_fraction']:.0f} % of its runs): " + ", ".join(
+                      f"{LABELS[name]} {entry['adaptive_runs_to_reach_it'] or 'not reached'}"
+                      + (f" ({100 * entry['fraction']:.0f} %)" if entry["fraction"] else "")
+                      for name, entry in reached.items()) + ".", "",
+                  "![Adaptive design](../benchmarks/results/adaptive_design.png)", ""]
+    return "\n".join(parts)
 
 
 # -- tried and dropped -----------------------------------------------------------------------------
@@ -387,6 +464,7 @@ def index_page() -> str:
         "- [Performance](performance.md): queries and campaigns",
         "- [Fidelity](fidelity.md): the levels, the ladder, thesis Table 6, slow impacts",
         "- [The embankment in PlatRock](platrock.md)",
+        "- [Your embankment](embankment.md): its properties as inputs, screening, adaptive designs",
         "- [Tried and dropped](tried-and-dropped.md)",
         "- [The report](report/index.md) (`rockbounce report --out docs/report`): cost against error, response surfaces",
         "", "## Benchmarks", "", "Each prints its figures and writes them, with the machine and date, to "
@@ -403,10 +481,12 @@ def pages() -> dict[Path, str]:
               if (result := load(name))]
     built = {
         DOCS / "index.md": index_page(),
-        DOCS / "validation.md": validation_page(validation, load("surrogate_fit.json"), load("auxiliary_runs.json")),
+        DOCS / "validation.md": validation_page(validation, load("surrogate_fit.json"), load("auxiliary_runs.json"),
+                                                load("consistency.json")),
         DOCS / "performance.md": performance_page(load("query_speed.json"), load("campaign_scaling.json")),
         DOCS / "fidelity.md": fidelity_page(load("fidelity_ladder.json"), table6, load("slow_impacts.json")),
         DOCS / "platrock.md": platrock_page(load("platrock_embankment.json")),
+        DOCS / "embankment.md": embankment_page(load("screening.json"), load("adaptive_design.json")),
         DOCS / "tried-and-dropped.md": tried_page(load("rn_variants.json"), load("input_scaling.json")),
     }
     readme = README.read_text()

@@ -23,9 +23,17 @@ def _print_json(payload) -> None:
 def cmd_simulate(args) -> int:
     from rockbounce.runner import LEVELS, simulate
 
+    embankment = {}
+    for text in args.embankment:
+        name, _, value = text.partition("=")
+        try:
+            embankment[name.strip()] = float(value)
+        except ValueError:
+            raise ParameterError(name.strip() or "embankment", value, "NAME=VALUE with a number") from None
     result = simulate(args.radius, args.velocity, args.angle, args.omega, density=args.density,
                       support=args.support, pfacets=not args.no_pfacets, fidelity=args.fidelity,
-                      dt_factor=args.dt_factor, timeout=args.timeout, threads=args.threads)
+                      dt_factor=args.dt_factor, timeout=args.timeout, threads=args.threads,
+                      embankment=embankment or None)
     if args.json:
         _print_json(result.to_dict())
     else:
@@ -260,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
     sim.add_argument("--no-pfacets", action="store_true", help="membrane without PFacets")
     sim.add_argument("--fidelity", choices=sorted(LEVELS), default=DEFAULT_LEVEL)
+    sim.add_argument("--embankment", action="append", default=[], metavar="NAME=VALUE",
+                     help="an embankment property in its units (rockbounce.space.EMBANKMENT), e.g. facing_friction=30")
     sim.add_argument("--dt-factor", type=float, default=1.0, help="scale the level's time step")
     sim.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit [s]")
     sim.add_argument("--threads", type=int, default=1, help="OpenMP threads inside YADE")

@@ -22,14 +22,20 @@ LOW, HIGH = domain_bounds()
 
 
 def plausible_outputs(X):
-    """Smooth stand-ins for the DEM outputs, with realistic ranges and signs."""
+    """Smooth stand-ins for the DEM outputs, with realistic ranges and signs, and physical: RTE is
+    the energy of the outgoing state (Rn, vt_out, omega_out), below the incoming one."""
     radius, speed, angle, omega = X.T
     normal_part = np.sin(np.radians(angle))
+    rn = 1.0 / (1.0 + np.exp(0.8 + 0.04 * speed - 0.3 * radius))
+    vt_ratio = 0.6 * np.cos(np.radians(angle)) + 0.003 * omega * radius
+    omega_out = (0.8 * vt_ratio * speed + 0.1 * omega * radius) / radius  # towards rolling
+    incoming = 1.0 + 0.4 * (omega * radius / speed) ** 2
+    outgoing = (rn * normal_part) ** 2 + vt_ratio**2 + 0.4 * (omega_out * radius / speed) ** 2
     return {
-        "Rn": 1.0 / (1.0 + np.exp(0.8 + 0.04 * speed - 0.3 * radius)),
-        "RTE": 1.0 / (1.0 + np.exp(-0.5 + 1.2 * normal_part + 0.01 * omega)),
-        "vt_out_ratio": 0.7 * np.cos(np.radians(angle)) + 0.004 * omega * radius,
-        "omega_out": 0.6 * omega + 0.5 * speed * np.cos(np.radians(angle)) / radius,
+        "Rn": rn,
+        "RTE": outgoing / incoming,
+        "vt_out_ratio": vt_ratio,
+        "omega_out": omega_out,
         "force_max": 2e5 * radius**2 * speed * normal_part,
         "penetration_max": 0.05 * radius * speed * normal_part,
         "contact_duration": 0.02 * radius**0.5 + 0.001 * speed,
@@ -414,7 +420,7 @@ def test_the_query_path_loads_neither_jax_nor_xarray():
 
 
 def test_predict_returns_the_models_own_interval(model):
-    p = predict([0.5, 1.5], 12.0, [40.0, 90.0], 5.0, model=model, interval=0.95)
+    p = predict([0.5, 1.5], 12.0, [40.0, 90.0], 5.0, model=model, interval=0.95, consistent=False)
     bounds = model.predict_intervals(np.array([[0.5, 12.0, 40.0, 5.0], [1.5, 12.0, 90.0, 5.0]]), (0.95,))
     for name in ("Rn", "RTE", "vt_out_ratio"):
         np.testing.assert_array_equal(p[f"{name}_lo"], bounds[name][0.95][0])
@@ -426,3 +432,27 @@ def test_predict_returns_the_models_own_interval(model):
         with pytest.raises(ParameterError) as error:
             predict(0.5, 12.0, 40.0, 5.0, model=model, interval=bad)
         assert error.value.field == "interval"
+
+
+def test_predict_returns_one_physical_rebound_whose_energy_is_its_rte(model):
+    from rockbounce.surrogate.consistency import component_energy, incoming_energy
+
+    rng = np.random.default_rng(21)
+    X = np.column_stack([rng.uniform(0.1, 3.0, 400), rng.uniform(1.0, 35.0, 400), rng.uniform(5.0, 90.0, 400),
+                         rng.uniform(-60.0, 60.0, 400)])  # inside the domain and beyond it
+    p = predict(*X.T, model=model, interval=0.95)
+    energy = component_energy(X, p.Rn, p.vt_out_ratio, p.omega_out) / incoming_energy(X)
+    np.testing.assert_allclose(p.RTE, energy, rtol=1e-12)
+    assert np.all(p.RTE < 1.0)
+    assert np.all((p.RTE_lo <= p.RTE) & (p.RTE <= p.RTE_hi)) and np.all(p.RTE_std >= 0.0)
+    shipped = predict(*X[p.in_domain].T)  # a model whose RTE and components agree: they rarely meet the bound
+    assert np.mean(shipped.RTE_std > 0.0) > 0.9
+    for name in ("Rn", "vt_out_ratio", "omega_out"):
+        assert np.all((p[f"{name}_lo"] <= p[name]) & (p[name] <= p[f"{name}_hi"]))
+    independent = predict(*X.T, model=model, consistent=False)
+    independent_energy = component_energy(X, independent.Rn, independent.vt_out_ratio,
+                                          independent.omega_out) / incoming_energy(X)
+    assert np.max(np.abs(independent_energy - independent.RTE)) > 0.01  # what the construction fixes
+    single = predict(*X[0], model=model, interval=0.95)  # one query: the same state
+    for name in ("Rn", "RTE", "RTE_lo", "omega_out"):
+        assert float(single[name]) == pytest.approx(float(p[name][0]), rel=1e-9)

@@ -565,3 +565,17 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         read_only = np.empty((1, 3, 5))
         read_only.flags.writeable = False
         _kernels.correlations(0, queries, train, read_only, 1, 3, 5)
+
+
+def test_the_consistent_state_of_one_impact_is_the_batch_one():
+    from rockbounce.surrogate.consistency import bounded_state, bounded_state_one
+
+    rng = np.random.default_rng(9)
+    x = np.column_stack([rng.uniform(0.3, 2, 50), rng.uniform(5, 25, 50), rng.uniform(10, 90, 50), rng.uniform(-30, 30, 50)])
+    rn, vt, omega = rng.uniform(0.05, 0.6, 50), rng.uniform(-0.2, 0.9, 50), rng.uniform(-40, 40, 50)
+    low, high = rng.uniform(0.05, 0.3, 50), rng.uniform(0.3, 0.9, 50)
+    factor, energy = bounded_state(x, rn, vt, omega, low, high)
+    assert np.all((low <= energy) & (energy <= high)) and np.any(factor != 1.0) and np.any(factor == 1.0)
+    for k in range(50):
+        one = bounded_state_one(x[k].tolist(), rn[k], vt[k], omega[k], low[k], high[k])
+        assert one == pytest.approx((factor[k], energy[k]), rel=1e-13)

@@ -20,10 +20,13 @@ import numpy as np
 
 from ..space import DEFAULT_DENSITY, DOMAIN, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
 from ..surrogate import RT_MIN_COS, Surrogate, load
+from ..surrogate.consistency import CONSISTENT_OUTPUTS, ENERGY_BOUND_LEVEL, bounded_state, bounded_state_one
 
 PREDICTED_OUTPUTS = ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega",
                      "force_max", "penetration_max", "contact_duration")
-REBOUND_OUTPUTS = ("Rn", "vt_out_ratio", "omega_out")
+REBOUND_OUTPUTS = CONSISTENT_OUTPUTS[:3]  # Rn, vt_out_ratio, omega_out; RTE, where learnt, bounds their energy
+# What the consistent outgoing state rescales: the three components and the ratios derived from them.
+RESCALED_OUTPUTS = ("Rn", "vt_out_ratio", "Rt", "omega_out", "R_omega")
 UNIT_NORMAL_TOLERANCE = 1e-6
 NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is taken as normal
 NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
@@ -165,7 +168,7 @@ def _available_outputs(surrogate_outputs: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None,
-            interval: float | None = None) -> Prediction:
+            interval: float | None = None, consistent: bool = True) -> Prediction:
     """Predicted rebound of a block from its impact parameters.
 
     radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
@@ -180,7 +183,11 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     ``PREDICTED_OUTPUTS`` the surrogate provides); fewer names cost less.  ``interval``: a
     probability in (0, 1), e.g. 0.95, adds ``<name>_lo`` and ``<name>_hi``, the model's own central
     interval of a new run's output (its predictive quantiles, see
-    ``Surrogate.predict_intervals``; not mean +- k std).
+    ``Surrogate.predict_intervals``; not mean +- k std).  ``consistent`` (default): Rn,
+    vt_out_ratio, Rt, omega_out and R_omega describe one outgoing state and RTE is its energy,
+    never more than the incoming one (``rockbounce.surrogate.consistency``: the components' GPs,
+    scaled together where their energy would leave RTE's 95 % interval; their stds and intervals
+    scale with them, RTE's are its GP's); False: each output's own GP, independent of the others.
     """
     if interval is not None and not (isinstance(interval, float) and 0.0 < interval < 1.0):
         raise ParameterError("interval", interval, "None or a probability in (0, 1), e.g. 0.95")
@@ -199,10 +206,28 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         unknown = [name for name in names if name not in available]
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
-    answers = surrogate.predict(X, names)
-    if interval is not None:
-        bounds = surrogate.predict_intervals(X, (interval,), names)
-        answers = {name: (*answers[name], *bounds[name][interval]) for name in names}
+    rescaled = [name for name in names if name in RESCALED_OUTPUTS]
+    needed = tuple(name for name in CONSISTENT_OUTPUTS if name in surrogate.learnt_outputs)
+    consistent = consistent and bool(rescaled or "RTE" in names) and set(REBOUND_OUTPUTS) <= set(needed)
+    asked = names + tuple(name for name in needed if name not in names) if consistent else names
+    levels = tuple(dict.fromkeys(([interval] if interval is not None else [])
+                                 + ([ENERGY_BOUND_LEVEL] if consistent and "RTE" in needed else [])))
+    interval_names = names if interval is not None else ()
+    full = surrogate.predict_with_intervals(X, asked, levels, interval_names=tuple(interval_names) + ("RTE",))
+    answers = {name: (median, std, *(intervals[interval] if interval is not None else ()))
+               for name, (median, std, intervals) in full.items()}
+    if consistent:
+        medians = [answers[name][0] for name in REBOUND_OUTPUTS]
+        bounds = full["RTE"][2][ENERGY_BOUND_LEVEL] if "RTE" in needed else (0.0, 1.0)
+        if len(X) == 1:
+            factor, energy = (np.array([value]) for value in bounded_state_one(
+                X[0].tolist(), *(float(value[0]) for value in medians), *(float(np.ravel(b)[0]) for b in bounds)))
+        else:
+            factor, energy = bounded_state(X, *medians, *bounds)
+        answers.update({name: tuple(value * factor for value in answers[name]) for name in rescaled})
+        if "RTE" in answers:  # the state's energy; its std and interval stay its GP's
+            answers["RTE"] = (energy, *answers["RTE"][1:])
+    answers = {name: answers[name] for name in names}
     if "Rt" in answers:  # cos(angle) < RT_MIN_COS: normal incidence, vt_in ~ 0
         normal_incidence = X[:, ANGLE] > NORMAL_INCIDENCE_ANGLE
         if normal_incidence.any():
@@ -304,7 +329,7 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng, out_of_doma
     angle = math.degrees(math.atan2(-vn, vt))
     outputs, inside = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng,
                                        out_of_domain, with_inside)
-    rn, ratio, omega = (float(outputs[name][0]) for name in REBOUND_OUTPUTS)
+    rn, ratio, omega = (float(outputs[name][0]) for name in ("Rn", "vt_out_ratio", "omega_out"))
     v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
     mass = density * 4.0 / 3.0 * math.pi * radius**3
@@ -450,7 +475,23 @@ def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: st
 
 
 def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng) -> dict[str, np.ndarray]:
-    """The medians of ``REBOUND_OUTPUTS`` at ``queries``, or one draw each with ``rng``."""
+    """Rn, vt_out_ratio and omega_out of one consistent outgoing state (``surrogate.consistency``:
+    the components, their energy kept inside RTE's interval) from their medians at ``queries``,
+    or from one draw of each with ``rng``."""
+    with_rte = "RTE" in surrogate.learnt_outputs
+    answers = surrogate.predict_with_intervals(queries, REBOUND_OUTPUTS + ("RTE",) * with_rte,
+                                               (ENERGY_BOUND_LEVEL,) if with_rte else (), interval_names=("RTE",))
     if rng is None:
-        return surrogate.predict_mean(queries, REBOUND_OUTPUTS)
-    return surrogate.sample(queries, REBOUND_OUTPUTS, rng)
+        draws = {name: answers[name][0] for name in REBOUND_OUTPUTS}
+    else:
+        draws = surrogate.sample(queries, REBOUND_OUTPUTS, rng)
+    bounds = answers["RTE"][2][ENERGY_BOUND_LEVEL] if with_rte else (0.0, 1.0)
+    components = [draws[name] for name in REBOUND_OUTPUTS]
+    if len(queries) == 1:
+        factor, _ = bounded_state_one(queries[0].tolist(), *(float(value[0]) for value in components),
+                                      *(float(np.ravel(b)[0]) for b in bounds))
+    else:
+        factor, _ = bounded_state(queries, *components, *bounds)
+    return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
+
+

@@ -21,6 +21,7 @@ physical part (see ``gp``) evaluated at the predicted median.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -70,6 +71,12 @@ class _Stack:
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
     one_query_parameters: np.ndarray  # (p, len(ONE_QUERY_COLUMNS)): the scalars above, for fast_one_query
+
+
+@functools.lru_cache(maxsize=16)
+def _normal_quantile(level: float) -> float:
+    """z such that N(0, 1) has probability ``level`` within +-z."""
+    return float(ndtri(0.5 + 0.5 * level))
 
 
 class Surrogate:
@@ -122,20 +129,45 @@ class Surrogate:
     def predict(self, x, names: Iterable[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Mean (median) and std at inputs ``x`` (n, 4) or (4,), physical units, of the
         outputs ``names`` (default: every output; only the learnt ones they need are computed)."""
+        return {name: (median, std) for name, (median, std, _) in self.predict_with_intervals(x, names).items()}
+
+    def predict_with_intervals(self, x, names: Iterable[str] | None = None, levels: Iterable[float] = (),
+                               interval_names: Iterable[str] | None = None
+                               ) -> dict[str, tuple[np.ndarray, np.ndarray, dict[float, tuple[np.ndarray, np.ndarray]]]]:
+        """``{name: (median, std, {level: (low, high)})}`` from one evaluation of the latent
+        predictive: ``predict``'s answer and ``predict_intervals``' intervals at ``levels``, for
+        the names of ``interval_names`` (default: all; the others get ``{}``)."""
         x = self._as_queries(x)
         names = self.outputs if names is None else tuple(names)
+        levels = tuple(float(level) for level in levels)
+        for level in levels:
+            if not 0.0 < level < 1.0:
+                raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
         learnt = self._learnt_needed(names)
         if len(x) == 1:
-            _, _, median, half_width = self._one_query(x, learnt)[:, :, None]
+            u_mean, u_std, median, half_width = self._one_query(x, learnt)[:, :, None]
         else:
             u_mean, u_std, median = self._latent(x, learnt, with_std=True)
             half_width = self._stack(learnt).transforms.half_width(u_mean, u_std)
-        result = {name: (median[k], half_width[k]) for k, name in enumerate(learnt)}
+        wanted = set(names if interval_names is None else interval_names)
+        wanted = {DERIVED_OUTPUTS.get(name, name) for name in wanted}
+        result = {}
+        for k, name in enumerate(learnt):
+            intervals = {}
+            if name in wanted:
+                transform = self.transforms[name]
+                for level in levels:
+                    spread = _normal_quantile(level) * u_std[k]
+                    intervals[level] = tuple(transform.from_unbounded(np.stack([u_mean[k] - spread, u_mean[k] + spread])))
+            result[name] = (median[k], half_width[k], intervals)
         for name in names:
             if name in DERIVED_OUTPUTS:
-                mean, std = result[DERIVED_OUTPUTS[name]]
+                mean, std, intervals = result[DERIVED_OUTPUTS[name]]
                 divisor = self._derived_divisor(name, x)
-                result[name] = (mean / divisor, std / abs(divisor))
+                result[name] = (mean / divisor, std / abs(divisor),
+                                {level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor,
+                                                                                              high / divisor))
+                                 for level, (low, high) in intervals.items()} if name in names else {})
         return {name: result[name] for name in names}
 
     def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
@@ -155,28 +187,7 @@ class Surrogate:
         the quantiles (1 -+ level) / 2 of the latent Gaussian (noise included) mapped back through
         the output's monotone transform, so they are exact for this predictive distribution and
         asymmetric where the transform is.  ``{name: {level: (low, high)}}``, physical units."""
-        x = self._as_queries(x)
-        names = self.outputs if names is None else tuple(names)
-        levels = tuple(float(level) for level in levels)
-        for level in levels:
-            if not 0.0 < level < 1.0:
-                raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
-        learnt = self._learnt_needed(names)
-        u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
-        transforms = self._stack(learnt).transforms
-        result = {name: {} for name in learnt}
-        for level in levels:
-            z = float(ndtri(0.5 + 0.5 * level))
-            lower, upper = transforms.from_unbounded(np.stack([u_mean - z * u_std, u_mean + z * u_std]))
-            for k, name in enumerate(learnt):
-                result[name][level] = (lower[k], upper[k])
-        for name in names:
-            if name in DERIVED_OUTPUTS:
-                divisor = self._derived_divisor(name, x)
-                result[name] = {level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor,
-                                                                                           high / divisor))
-                                for level, (low, high) in result[DERIVED_OUTPUTS[name]].items()}
-        return {name: result[name] for name in names}
+        return {name: intervals for name, (_, _, intervals) in self.predict_with_intervals(x, names, levels).items()}
 
     def _learnt_needed(self, names: tuple[str, ...]) -> tuple[str, ...]:
         """The learnt outputs that ``names`` (learnt or derived) are computed from, memoised."""
