@@ -8,7 +8,7 @@ PlatRock's own engines:
 * ``classical``: PlatRock's Classical with constant R_n, R_t fitted to the shipped training runs
   (their means; Rt where the angle is below 80 deg), no roughness on the face;
 * ``bourrier``: PlatRock's Bourrier with (R_t, v_half, phi) fitted to the same runs by least squares
-  (``report.BourrierBaseline``), no roughness on the face.
+  (``surrogate.baselines.BourrierBaseline``), no roughness on the face.
 
 The slope, toe and ground beyond use PlatRock's Classical (``platrock_terrains.SOIL``) in every
 case; only the face differs.  Per scenario and model: the cost of one face impact (the model's
@@ -33,7 +33,7 @@ import numpy as np
 from common import DATA, machine, write_json
 from rockbounce.api import platrock as adapter
 from rockbounce.api.platrock_terrains import Embankment, write_profile, write_terrain_3d
-from rockbounce.report import BourrierBaseline
+from rockbounce.surrogate.baselines import BourrierBaseline
 from rockbounce.shipped import SHIPPED_TRAINING
 from rockbounce.surrogate.training import read_campaigns
 

@@ -38,7 +38,7 @@ from rockbounce.surrogate.scaling import InputScaling, domain_bounds
 from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.transforms import fit_transform
-from rockbounce.surrogate.validation import _cross_validate
+from rockbounce.surrogate.validation import cross_validate
 
 GRAZING = (10.0, 30.0)
 FOLDS = 5
@@ -105,7 +105,7 @@ def kfold_scores(spec, X, y) -> dict:
     """RMSE and 95 % coverage of the pooled out-of-fold predictions, FOLDS folds (seed 0, the
     partition ``rockbounce validate`` uses): a score on the training runs alone, so a variant can
     be chosen without the held-out runs."""
-    scores = _cross_validate(X, {"Rn": y}, FOLDS, 0, lambda X_train, Y_train: _Variant(spec, X_train, Y_train["Rn"]))
+    scores = cross_validate(X, {"Rn": y}, FOLDS, 0, lambda X_train, Y_train: _Variant(spec, X_train, Y_train["Rn"]))
     return {"kfold_rmse": scores["Rn"]["rmse"], "kfold_coverage95": scores["Rn"]["coverage95"]}
 
 

@@ -19,13 +19,12 @@ from rockbounce.report import (
     FIGURES,
     RESPONSE_RADII,
     RESPONSE_SWEEPS,
-    BourrierBaseline,
     _campaign,
-    bourrier_rebound,
     build_report,
 )
 from rockbounce.space import INPUT_NAMES
 from rockbounce.surrogate import fit
+from rockbounce.surrogate.baselines import BourrierBaseline, bourrier_rebound
 from rockbounce.surrogate.scaling import domain_bounds
 
 LOW, HIGH = domain_bounds()

@@ -4,15 +4,7 @@ Validated outputs are the learnt ones (``Surrogate.learnt_outputs``).  The
 tangential coefficient is validated as ``vt_out_ratio`` = vt_out / |v_in| and
 named so: Rt = vt_out / vt_in is undefined near normal incidence.
 
-Baselines, fitted on the same training runs:
-
-* ``ConstantBaseline``: the training mean of each output, as the constant
-  restitution coefficients of Rockyfor3D or PlatRock's "Classical" model; its
-  std is the training standard deviation.
-* ``NearestNeighbourBaseline``: the output of the nearest training impact in the
-  [0, 1]-scaled input space (``scipy.spatial.cKDTree``; the mean of its runs where it
-  was replicated), as PlatRock's Toe_Tree_2022 table look-up; no std (NaN, so coverage
-  is NaN).
+The baselines it scores against (``baselines``) are fitted on the same training runs.
 
 k-fold folds partition the distinct inputs: replicates of an impact stay together.
 """
@@ -22,12 +14,11 @@ from __future__ import annotations
 from typing import Mapping
 
 import numpy as np
-from scipy.spatial import cKDTree
 from scipy.special import ndtri
 
 from .artifact import Surrogate
+from .baselines import ConstantBaseline, NearestNeighbourBaseline
 from .fitting import fit
-from .scaling import domain_bounds
 from .process import replicate_groups
 
 COVERAGE_Z = 1.959963984540054  # two-sided 95 % normal quantile
@@ -103,8 +94,10 @@ def _fold_indices(X: np.ndarray, k: int, seed: int) -> list[np.ndarray]:
     return [np.flatnonzero(np.isin(group, fold)) for fold in folds]
 
 
-def _cross_validate(X, Y, k, seed, make_model) -> dict[str, dict]:
-    """Pooled out-of-fold metrics of models built by ``make_model(X_train, Y_train)``."""
+def cross_validate(X, Y, k: int, seed: int, make_model) -> dict[str, dict]:
+    """Pooled out-of-fold metrics of any model (``baselines``' interface: ``predict(X)`` -> {name: (mean, std)},
+    optionally ``predict_intervals``) built by ``make_model(X_train, Y_train)``; folds keep an impact's
+    replicates together."""
     X = np.asarray(X, dtype=np.float64)
     Y = {name: np.asarray(y, dtype=np.float64) for name, y in Y.items()}
     folds = _fold_indices(X, k, seed)
@@ -133,50 +126,7 @@ def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, **fit_kwarg
     Folds are a random partition of the distinct inputs (replicates stay together); ``seed``
     seeds it and each fold's ``fit``.
     """
-    return _cross_validate(X, Y, k, seed, lambda X_train, Y_train: fit(X_train, Y_train, seed=seed, **fit_kwargs))
-
-
-class ConstantBaseline:
-    """The training mean of each output everywhere; std = the training standard deviation."""
-
-    def __init__(self, X_train, Y_train: Mapping[str, np.ndarray]):
-        self.means, self.stds = {}, {}
-        for name, y in Y_train.items():
-            y = np.asarray(y, dtype=np.float64)
-            y = y[np.isfinite(y)]
-            self.means[name] = float(np.mean(y))
-            self.stds[name] = float(np.std(y, ddof=1)) if len(y) > 1 else float("nan")
-
-    def predict(self, X) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        n = len(np.atleast_2d(X))
-        return {name: (np.full(n, self.means[name]), np.full(n, self.stds[name])) for name in self.means}
-
-
-class NearestNeighbourBaseline:
-    """The output of the nearest training impact (in the [0, 1]-scaled inputs), the mean of its
-    runs where it was run more than once; std NaN."""
-
-    def __init__(self, X_train, Y_train: Mapping[str, np.ndarray]):
-        self._low, self._high = domain_bounds()
-        x01 = self._scale(X_train)
-        self._trees, self._values = {}, {}
-        for name, y in Y_train.items():
-            y = np.asarray(y, dtype=np.float64)
-            keep = np.isfinite(y)
-            first, group = replicate_groups(x01[keep])
-            self._trees[name] = cKDTree(x01[keep][first])
-            self._values[name] = np.bincount(group, y[keep]) / np.bincount(group)
-
-    def _scale(self, X) -> np.ndarray:
-        return (np.atleast_2d(np.asarray(X, dtype=np.float64)) - self._low) / (self._high - self._low)
-
-    def predict(self, X) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        x01 = self._scale(X)
-        result = {}
-        for name, tree in self._trees.items():
-            _, nearest = tree.query(x01)
-            result[name] = (self._values[name][nearest], np.full(len(x01), np.nan))
-        return result
+    return cross_validate(X, Y, k, seed, lambda X_train, Y_train: fit(X_train, Y_train, seed=seed, **fit_kwargs))
 
 
 def validate(model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_holdout=None, Y_holdout=None,
@@ -201,7 +151,7 @@ def validate(model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_hol
         n_holdout = len(np.atleast_2d(X_holdout))
     else:
         holdout_scores, n_holdout = {}, 0
-        baseline_scores = {key: _cross_validate(X_train, Y_train, k, seed, cls) for key, cls in baselines.items()}
+        baseline_scores = {key: cross_validate(X_train, Y_train, k, seed, cls) for key, cls in baselines.items()}
     return {
         "n_train": len(np.atleast_2d(X_train)),
         "n_holdout": n_holdout,
