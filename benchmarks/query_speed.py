@@ -95,6 +95,10 @@ def main() -> None:
         "rockbounce.predict (all outputs, with std)": lambda i: rockbounce.predict(*single[i], model=model),
         "rockbounce.predict (Rn, Rt, RTE with std)":
             lambda i: rockbounce.predict(*single[i], model=model, outputs=("Rn", "Rt", "RTE")),
+        "rockbounce.predict (all outputs, with std, consistent=False)":
+            lambda i: rockbounce.predict(*single[i], model=model, consistent=False),
+        "rockbounce.predict (Rn, Rt, RTE with std, consistent=False)":
+            lambda i: rockbounce.predict(*single[i], model=model, outputs=("Rn", "Rt", "RTE"), consistent=False),
         "rockbounce.rebound (mean)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal, single[i, 0], model=model),
         "rockbounce.rebound (mean, default model=None)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal,
                                                                                       single[i, 0]),
@@ -108,7 +112,8 @@ def main() -> None:
             results["single_call_us"][name] = min(results["single_call_us"][name], per_call_us(call, len(single)))
     print(results["single_call_us"], flush=True)
 
-    batched = {"rockbounce.predict (mean + std, all outputs)": {}, "Surrogate.predict_mean (Rn)": {},
+    batched = {"rockbounce.predict (mean + std, all outputs)": {},
+               "rockbounce.predict (mean + std, all outputs, consistent=False)": {}, "Surrogate.predict_mean (Rn)": {},
                "sklearn GPR predict (Rn, mean)": {}, "cKDTree 1-NN (Rn)": {}}
     gpr = sklearn_model(model)
     tree = cKDTree(model.processes[OUTPUT].x)  # the distinct impacts, on the GP's [0, 1] scale
@@ -119,6 +124,9 @@ def main() -> None:
         methods = {
             "rockbounce.predict (mean + std, all outputs)":
                 (lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model)) if n <= 100_000 else None,
+            "rockbounce.predict (mean + std, all outputs, consistent=False)":
+                (lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model, consistent=False))
+                if n <= 100_000 else None,
             "Surrogate.predict_mean (Rn)": lambda: model.predict_mean(x, names=[OUTPUT]),
             "sklearn GPR predict (Rn, mean)": lambda: gpr.predict(x01),
             "cKDTree 1-NN (Rn)": lambda: tree.query(x01, k=1),
