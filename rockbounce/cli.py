@@ -119,7 +119,12 @@ def cmd_validate(args) -> int:
     model = load(model_path)
     holdout_paths = args.holdout
     if holdout_paths is None and args.model is None:
+        # the shipped held-out campaigns live in a source checkout's data/, not in an installed package
         holdout_paths = [str(Path(__file__).resolve().parent.parent / path) for path in SHIPPED_HOLDOUTS]
+        missing = [path for path in holdout_paths if not Path(path).exists()]
+        if missing:
+            raise FileNotFoundError(f"the shipped held-out campaigns are in a source checkout's data/ (not found: "
+                                    f"{missing[0]}): pass --holdout CAMPAIGN, or run from the repository")
     xh = yh = None
     if holdout_paths:
         xh, yh, _ = read_campaigns(holdout_paths)
