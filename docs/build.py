@@ -377,8 +377,9 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
                   f"`benchmarks/screening.py` (`screening.json`, {ran(screening)}): Morris elementary effects, "
                   f"{screening['trajectories']} trajectories, {screening['runs']} YADE runs at `{screening['level']}` "
                   f"({statuses}). mu* (sigma) of each coefficient: its change over the factor's whole range (and the "
-                  "spread of that change). A factor earns a dimension when its mu* exceeds the simulator's own scatter "
-                  f"turned into the same units ({floors}):", "",
+                  "spread of that change). A factor earns a dimension when its mu* exceeds "
+                  f"{number(screening['floor_multiple'], 2)} × the mu* that the simulator's own scatter alone would show "
+                  f"({floors}; with {screening['trajectories']} effects a factor the verdicts near it are marginal):", "",
                   table(["factor", *(LABELS.get(c, c) for c in coefficients), "earns a dimension"], rows), "",
                   "Properties kept: " + (", ".join(f"`{name}`" for name in screening["kept"]) or "none") + ".", "",
                   "![Screening](../benchmarks/results/screening.png)", ""]
