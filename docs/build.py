@@ -379,7 +379,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
                   f"({statuses}). mu* (sigma) of each coefficient: its change over the factor's whole range (and the "
                   "spread of that change). A factor earns a dimension when its mu* exceeds "
                   f"{number(screening['floor_multiple'], 2)} × the mu* that the simulator's own scatter alone would show "
-                  f"({floors}; with {screening['trajectories']} effects a factor the verdicts near it are marginal):", "",
+                  f"({floors}; with {screening['trajectories']} effects per factor, verdicts near it are marginal):", "",
                   table(["factor", *(LABELS.get(c, c) for c in coefficients), "earns a dimension"], rows), "",
                   "Properties kept: " + (", ".join(f"`{name}`" for name in screening["kept"]) or "none") + ".", "",
                   "![Screening](../benchmarks/results/screening.png)", ""]
