@@ -17,6 +17,7 @@ from pathlib import Path
 from collections.abc import Iterator, Mapping
 
 import numpy as np
+from scipy.special import ndtri
 
 from ..space import DEFAULT_DENSITY, DOMAIN, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
 from ..surrogate import RT_MIN_COS, Surrogate, load
@@ -32,6 +33,7 @@ NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is
 NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
 RADIUS, VELOCITY, ANGLE, OMEGA = (INPUT_NAMES.index(name) for name in ("radius", "velocity", "angle", "omega"))
 OUT_OF_DOMAIN_POLICIES = ("extrapolate", "clamp", "error")
+ENERGY_BOUND_Z = float(ndtri(0.5 + 0.5 * ENERGY_BOUND_LEVEL))
 
 
 @functools.lru_cache(maxsize=8)
@@ -206,27 +208,25 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         unknown = [name for name in names if name not in available]
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
-    rescaled = [name for name in names if name in RESCALED_OUTPUTS]
-    needed = tuple(name for name in CONSISTENT_OUTPUTS if name in surrogate.learnt_outputs)
-    consistent = consistent and bool(rescaled or "RTE" in names) and set(REBOUND_OUTPUTS) <= set(needed)
-    asked = names + tuple(name for name in needed if name not in names) if consistent else names
-    levels = tuple(dict.fromkeys(([interval] if interval is not None else [])
-                                 + ([ENERGY_BOUND_LEVEL] if consistent and "RTE" in needed else [])))
-    interval_names = names if interval is not None else ()
-    full = surrogate.predict_with_intervals(X, asked, levels, interval_names=tuple(interval_names) + ("RTE",))
+    consistent = consistent and _needs_state(names, surrogate.learnt_outputs)
+    asked = _with_components(names, surrogate.learnt_outputs) if consistent else names
+    full = surrogate.predict_with_intervals(X, asked, () if interval is None else (interval,),
+                                            interval_names=names if interval is not None else ())
     answers = {name: (median, std, *(intervals[interval] if interval is not None else ()))
                for name, (median, std, intervals) in full.items()}
     if consistent:
-        medians = [answers[name][0] for name in REBOUND_OUTPUTS]
-        bounds = full["RTE"][2][ENERGY_BOUND_LEVEL] if "RTE" in needed else (0.0, 1.0)
+        low, high = _energy_bounds(surrogate, X)
+        components = [answers[name][0] for name in REBOUND_OUTPUTS]
         if len(X) == 1:
-            factor, energy = (np.array([value]) for value in bounded_state_one(
-                X[0].tolist(), *(float(value[0]) for value in medians), *(float(np.ravel(b)[0]) for b in bounds)))
+            factor, energy = bounded_state_one(X[0].tolist(), *(float(value[0]) for value in components),
+                                               float(low[0]), float(high[0]))
         else:
-            factor, energy = bounded_state(X, *medians, *bounds)
-        answers.update({name: tuple(value * factor for value in answers[name]) for name in rescaled})
+            factor, energy = bounded_state(X, *components, low, high)
+        for name in names:
+            if name in RESCALED_OUTPUTS:
+                answers[name] = tuple(value * factor for value in answers[name])
         if "RTE" in answers:  # the state's energy; its std and interval stay its GP's
-            answers["RTE"] = (energy, *answers["RTE"][1:])
+            answers["RTE"] = (np.asarray(energy, dtype=np.float64).reshape(-1), *answers["RTE"][1:])
     answers = {name: answers[name] for name in names}
     if "Rt" in answers:  # cos(angle) < RT_MIN_COS: normal incidence, vt_in ~ 0
         normal_incidence = X[:, ANGLE] > NORMAL_INCIDENCE_ANGLE
@@ -240,6 +240,18 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
             fields[name + "_lo"], fields[name + "_hi"] = (bound.reshape(shape) for bound in bounds)
     fields["in_domain"] = in_domain
     return Prediction(fields)
+
+
+@functools.lru_cache(maxsize=64)
+def _needs_state(names: tuple[str, ...], learnt: tuple[str, ...]) -> bool:
+    """Whether ``names`` include an output of the consistent state and the surrogate has its components."""
+    return any(name in RESCALED_OUTPUTS or name == "RTE" for name in names) and set(REBOUND_OUTPUTS) <= set(learnt)
+
+
+@functools.lru_cache(maxsize=64)
+def _with_components(names: tuple[str, ...], learnt: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` and the components of the consistent state they lack."""
+    return names + tuple(name for name in REBOUND_OUTPUTS if name not in names)
 
 
 def _vectors(name: str, value) -> np.ndarray:
@@ -478,20 +490,27 @@ def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng) -> dict[str, n
     """Rn, vt_out_ratio and omega_out of one consistent outgoing state (``surrogate.consistency``:
     the components, their energy kept inside RTE's interval) from their medians at ``queries``,
     or from one draw of each with ``rng``."""
-    with_rte = "RTE" in surrogate.learnt_outputs
-    answers = surrogate.predict_with_intervals(queries, REBOUND_OUTPUTS + ("RTE",) * with_rte,
-                                               (ENERGY_BOUND_LEVEL,) if with_rte else (), interval_names=("RTE",))
     if rng is None:
-        draws = {name: answers[name][0] for name in REBOUND_OUTPUTS}
+        draws = surrogate.predict_mean(queries, REBOUND_OUTPUTS)
     else:
         draws = surrogate.sample(queries, REBOUND_OUTPUTS, rng)
-    bounds = answers["RTE"][2][ENERGY_BOUND_LEVEL] if with_rte else (0.0, 1.0)
+    low, high = _energy_bounds(surrogate, queries)
     components = [draws[name] for name in REBOUND_OUTPUTS]
     if len(queries) == 1:
         factor, _ = bounded_state_one(queries[0].tolist(), *(float(value[0]) for value in components),
-                                      *(float(np.ravel(b)[0]) for b in bounds))
+                                      float(low[0]), float(high[0]))
     else:
-        factor, _ = bounded_state(queries, *components, *bounds)
+        factor, _ = bounded_state(queries, *components, low, high)
     return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
+
+
+def _energy_bounds(surrogate: Surrogate, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """RTE's central ``ENERGY_BOUND_LEVEL`` interval at ``queries`` (its GP's quantiles), or (0, 1)
+    for a surrogate that has not learnt RTE: the energy ratios a consistent state may carry."""
+    if "RTE" not in surrogate.learnt_outputs:
+        return np.zeros(len(queries)), np.ones(len(queries))
+    mean, std = surrogate.predict_latent(queries, ("RTE",))["RTE"]
+    spread = ENERGY_BOUND_Z * std
+    return tuple(surrogate.transforms["RTE"].from_unbounded(np.stack([mean - spread, mean + spread])))
 
 
