@@ -95,26 +95,27 @@ class Property(Parameter):
 # The embankment's properties (elasto-plastic support law, thesis Table 13 and its scripts).
 # Defaults are the thesis' calibration, so every call without them keeps its
 # meaning; the thesis says the elasto-plastic system is "not calibrated yet with experimental data".
+def _uncalibrated(name: str, units: str, long_name: str, default: float, source: str) -> Property:
+    """A property the thesis gives one uncalibrated value for (``source``): screened from half to twice it."""
+    return Property(name, units, long_name, 0.5 * default, 2.0 * default, default=default,
+                    why=f"{source}'s {default:g} {units}, uncalibrated: x0.5-x2")
+
+
 EMBANKMENT: dict[str, Property] = {
     "facing_friction": Property(
         "facing_friction", "degree", "friction angle of the block-facing contact", 15.0, 40.0,
         default=20.0, why="YADE takes the smaller angle of the two materials: the thesis scene's block (20 deg), "
                           "not Table 13's 30 deg for the PFacets; facings from wet geotextile to rough soil"),
-    "facing_young": Property(
-        "facing_young", "MPa", "Young's modulus of the facing (PFacets)", 20.0, 80.0,
-        default=40.0, why="Table 13's 40 MPa, uncalibrated: x0.5-x2"),
-    "support_tension_modulus": Property(
-        "support_tension_modulus", "MPa", "tension modulus of the supports", 0.75, 3.0,
-        default=1.5, why="Table 13's 1.5 MPa, uncalibrated: x0.5-x2"),
-    "support_compression_modulus": Property(
-        "support_compression_modulus", "MPa", "compression modulus of the supports", 5.0, 20.0,
-        default=10.0, why="Table 13's 10 MPa, uncalibrated: x0.5-x2"),
-    "support_compression_strength": Property(
-        "support_compression_strength", "MPa", "compression strength of the supports", 17.5, 70.0,
-        default=35.0, why="Table 13's 35 MPa, uncalibrated: x0.5-x2"),
-    "membrane_density": Property(
-        "membrane_density", "kg/m3", "density of the membrane's nodes (its mass)", 2250.0, 9000.0,
-        default=4500.0, why="the scripts' 4500 kg/m3 lumps the facing's mass on the nodes: x0.5-x2"),
+    "facing_young": _uncalibrated("facing_young", "MPa", "Young's modulus of the facing (PFacets)", 40.0, "Table 13"),
+    "support_tension_modulus": _uncalibrated("support_tension_modulus", "MPa", "tension modulus of the supports",
+                                             1.5, "Table 13"),
+    "support_compression_modulus": _uncalibrated("support_compression_modulus", "MPa",
+                                                 "compression modulus of the supports", 10.0, "Table 13"),
+    "support_compression_strength": _uncalibrated("support_compression_strength", "MPa",
+                                                  "compression strength of the supports", 35.0, "Table 13"),
+    "membrane_density": _uncalibrated("membrane_density", "kg/m3",
+                                      "density of the membrane's nodes (the facing's mass lumped on them)", 4500.0,
+                                      "the scripts"),
 }
 # The block's density is a run input of its own (``density``); its practitioner range:
 BLOCK_DENSITY = Property("density", "kg/m3", "block density", 2000.0, 3000.0, default=DEFAULT_DENSITY,
