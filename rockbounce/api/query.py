@@ -21,11 +21,11 @@ from scipy.special import ndtri
 
 from ..space import DEFAULT_DENSITY, DOMAIN, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
 from ..surrogate import RT_MIN_COS, Surrogate, load
-from ..surrogate.consistency import CONSISTENT_OUTPUTS, ENERGY_BOUND_LEVEL, bounded_state, bounded_state_one
+from ..surrogate.consistency import COMPONENTS, ENERGY_BOUND_LEVEL, bounded_state, bounded_state_one
 
 PREDICTED_OUTPUTS = ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega",
                      "force_max", "penetration_max", "contact_duration")
-REBOUND_OUTPUTS = CONSISTENT_OUTPUTS[:3]  # Rn, vt_out_ratio, omega_out; RTE, where learnt, bounds their energy
+REBOUND_OUTPUTS = COMPONENTS  # Rn, vt_out_ratio, omega_out; RTE, where learnt, bounds their energy
 # What the consistent outgoing state rescales: the three components and the ratios derived from them.
 RESCALED_OUTPUTS = ("Rn", "vt_out_ratio", "Rt", "omega_out", "R_omega")
 UNIT_NORMAL_TOLERANCE = 1e-6

@@ -27,7 +27,6 @@ import numpy as np
 from ..space import INPUT_NAMES
 
 COMPONENTS = ("Rn", "vt_out_ratio", "omega_out")
-CONSISTENT_OUTPUTS = (*COMPONENTS, "RTE")  # what the construction needs from the surrogate
 RADIUS, VELOCITY, ANGLE, OMEGA = (INPUT_NAMES.index(name) for name in ("radius", "velocity", "angle", "omega"))
 INERTIA = 0.4  # I / (m R^2) of a sphere
 
@@ -39,12 +38,9 @@ def incoming_energy(x: np.ndarray) -> np.ndarray:
 
 
 def component_energy(x: np.ndarray, rn, vt_ratio, omega_out) -> np.ndarray:
-    """e_out of the components (see the module), at inputs ``x`` (n, 4); the components are (n,)
-    or (n, draws)."""
-    rn = np.asarray(rn)
-    shape = (-1,) + (1,) * (rn.ndim - 1)
-    normal = rn * np.sin(np.radians(x[:, ANGLE])).reshape(shape)
-    spin = omega_out * (x[:, RADIUS] / x[:, VELOCITY]).reshape(shape)
+    """e_out of the components (n,) (see the module), at inputs ``x`` (n, 4)."""
+    normal = rn * np.sin(np.radians(x[:, ANGLE]))
+    spin = omega_out * x[:, RADIUS] / x[:, VELOCITY]
     return normal**2 + vt_ratio**2 + INERTIA * spin**2
 
 
@@ -62,8 +58,8 @@ def bounded_state(x: np.ndarray, rn, vt_ratio, omega_out, rte_low, rte_high) -> 
 
 def bounded_state_one(x: list[float], rn: float, vt_ratio: float, omega_out: float, rte_low: float,
                       rte_high: float) -> tuple[float, float]:
-    """``bounded_state`` of one impact in plain floats (a trajectory code's single call: numpy's
-    per-call cost would double it); ``x`` the four inputs."""
+    """``bounded_state`` of one impact in plain floats (a trajectory code's single call, where
+    numpy's per-call cost would dominate); ``x`` the four inputs."""
     spin_in = x[OMEGA] * x[RADIUS] / x[VELOCITY]
     normal = rn * math.sin(math.radians(x[ANGLE]))
     spin_out = omega_out * x[RADIUS] / x[VELOCITY]
