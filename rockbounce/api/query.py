@@ -209,19 +209,17 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     consistent = consistent and _needs_state(names, surrogate.learnt_outputs)
-    asked = _with_components(names, surrogate.learnt_outputs) if consistent else names
-    full = surrogate.predict_with_intervals(X, asked, () if interval is None else (interval,),
-                                            interval_names=names if interval is not None else ())
+    asked = _with_components(names) if consistent else names
+    # RTE's bound comes from the same evaluation where RTE is asked for anyway
+    bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
+    levels = tuple(dict.fromkeys(level for level in (interval, bound_level) if level is not None))
+    full = surrogate.predict_with_intervals(X, asked, levels, interval_names=(
+        (names if interval is not None else ()) + (("RTE",) if bound_level is not None else ())))
     answers = {name: (median, std, *(intervals[interval] if interval is not None else ()))
                for name, (median, std, intervals) in full.items()}
     if consistent:
-        low, high = _energy_bounds(surrogate, X)
-        components = [answers[name][0] for name in REBOUND_OUTPUTS]
-        if len(X) == 1:
-            factor, energy = bounded_state_one(X[0].tolist(), *(float(value[0]) for value in components),
-                                               float(low[0]), float(high[0]))
-        else:
-            factor, energy = bounded_state(X, *components, low, high)
+        factor, energy = _consistent_state(surrogate, X, [answers[name][0] for name in REBOUND_OUTPUTS],
+                                           None if bound_level is None else full["RTE"][2][bound_level])
         for name in names:
             if name in RESCALED_OUTPUTS:
                 answers[name] = tuple(value * factor for value in answers[name])
@@ -249,7 +247,7 @@ def _needs_state(names: tuple[str, ...], learnt: tuple[str, ...]) -> bool:
 
 
 @functools.lru_cache(maxsize=64)
-def _with_components(names: tuple[str, ...], learnt: tuple[str, ...]) -> tuple[str, ...]:
+def _with_components(names: tuple[str, ...]) -> tuple[str, ...]:
     """``names`` and the components of the consistent state they lack."""
     return names + tuple(name for name in REBOUND_OUTPUTS if name not in names)
 
@@ -494,14 +492,20 @@ def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng) -> dict[str, n
         draws = surrogate.predict_mean(queries, REBOUND_OUTPUTS)
     else:
         draws = surrogate.sample(queries, REBOUND_OUTPUTS, rng)
-    low, high = _energy_bounds(surrogate, queries)
     components = [draws[name] for name in REBOUND_OUTPUTS]
-    if len(queries) == 1:
-        factor, _ = bounded_state_one(queries[0].tolist(), *(float(value[0]) for value in components),
-                                      float(low[0]), float(high[0]))
-    else:
-        factor, _ = bounded_state(queries, *components, low, high)
+    factor, _ = _consistent_state(surrogate, queries, components)
     return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
+
+
+def _consistent_state(surrogate: Surrogate, queries: np.ndarray, components, bounds=None) -> tuple:
+    """(k, RTE of the state) of the components (n,) each at ``queries`` (``consistency.bounded_state``;
+    one impact in plain floats), within ``bounds``, RTE's interval where already computed, else
+    ``_energy_bounds``."""
+    low, high = _energy_bounds(surrogate, queries) if bounds is None else bounds
+    if len(queries) == 1:
+        return bounded_state_one(queries[0].tolist(), *(float(value[0]) for value in components),
+                                 float(low[0]), float(high[0]))
+    return bounded_state(queries, *components, low, high)
 
 
 def _energy_bounds(surrogate: Surrogate, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
