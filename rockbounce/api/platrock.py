@@ -38,7 +38,7 @@ import os
 import numpy as np
 
 from ..space import DEFAULT_DENSITY, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
-from .query import rebound_in_domain, resolve_model
+from .query import OUT_OF_DOMAIN_POLICIES, rebound_in_domain, resolve_model
 
 DEFAULT_NUMBER = 3  # PlatRock 0.4.6 numbers its own models 0 (Classical), 1 (Pfeiffer) and 2 (Bourrier)
 DEFAULT_OUT_OF_DOMAIN = "clamp"
@@ -97,8 +97,6 @@ class RockbounceBounceModel:
     @classmethod
     def using(cls, model=None, out_of_domain: str = DEFAULT_OUT_OF_DOMAIN, **attributes) -> type:
         """A subclass that answers with ``model`` under the ``out_of_domain`` policy."""
-        from .query import OUT_OF_DOMAIN_POLICIES
-
         if out_of_domain not in OUT_OF_DOMAIN_POLICIES:
             raise ParameterError("out_of_domain", out_of_domain, f"one of {OUT_OF_DOMAIN_POLICIES}")
         number = attributes.get("number")

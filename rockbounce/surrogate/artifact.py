@@ -167,7 +167,7 @@ class Surrogate:
                 result[name] = (mean / divisor, std / abs(divisor),
                                 {level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor,
                                                                                               high / divisor))
-                                 for level, (low, high) in intervals.items()} if name in names else {})
+                                 for level, (low, high) in intervals.items()})
         return {name: result[name] for name in names}
 
     def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
