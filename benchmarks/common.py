@@ -36,6 +36,20 @@ def scene_fingerprint() -> str:
     return hashlib.sha256(SCENE.read_bytes()).hexdigest()[:12]
 
 
+def accepted_scenes() -> set[str]:
+    """Fingerprints of scene scripts whose cached runs stand for the current one: itself, and the
+    scripts ``scene_equivalence.py`` found to give bit-identical runs (it reruns cached rows of
+    levels the edit must not touch and records the old fingerprint only when every one matched)."""
+    current = scene_fingerprint()
+    path = RESULTS / "scene_equivalence.json"
+    accepted = {current}
+    if path.exists():
+        record = json.loads(path.read_text())
+        if record.get("scene_sha256") == current and record.get("identical"):
+            accepted.add(record["equivalent_to"])
+    return accepted
+
+
 def machine() -> dict:
     """Where and when a benchmark ran: every timing is only valid with this."""
     try:

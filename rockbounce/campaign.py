@@ -17,10 +17,11 @@ import numpy as np
 
 from rockbounce.dataset import Store
 from rockbounce.runner import level_settings
+from rockbounce.runner.fidelity import BEFORE_ADDED
 from rockbounce.runner.pool import default_workers, run_impacts
 from rockbounce.sampler import (extend_design, imse_batch, latin_hypercube, narrow_space, space_from_dict, space_to_dict,
                                 uniform_points)
-from rockbounce.space import DEFAULT_DENSITY, INPUT_NAMES, OUTPUTS, SUPPORT_LAWS, ParameterError
+from rockbounce.space import CAMPAIGN_DOMAINS, DEFAULT_DENSITY, DOMAIN, OUTPUTS, SUPPORT_LAWS, ParameterError, domain_of
 
 PROVENANCE_KEYS = ("yade_version", "rockbounce_version", "fidelity", "host", "start_time")
 # An adaptive batch: the GPs whose integrated variance it reduces, how many candidate points of the
@@ -59,11 +60,13 @@ def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float
 def recorded_overrides(settings: dict) -> dict:
     """Overrides that turn the campaign's level, as it is defined today, into the settings the
     campaign recorded: a store resumes with the numerics it started with even after its level
-    changed (``lean`` halved its dt_safety once). Settings added since take their defaults."""
+    changed (``lean`` halved its dt_safety once, then became the graded membrane). A setting
+    added after the store was made takes what it meant before it existed
+    (``fidelity.BEFORE_ADDED``)."""
     current = level_settings(settings["fidelity"])
+    recorded = {**BEFORE_ADDED, **(settings.get("fidelity_settings") or {})}
     overrides = dict(settings.get("fidelity_overrides") or {})
-    overrides.update({key: value for key, value in (settings.get("fidelity_settings") or {}).items()
-                      if key in current and current[key] != value})
+    overrides.update({key: value for key, value in recorded.items() if key in current and current[key] != value})
     return overrides
 
 
@@ -100,7 +103,7 @@ def extension_space(campaign_space: dict, fix: dict | None, ranges: dict | None)
 
     A pinned value or range must lie inside the campaign's own range (ParameterError naming it).
     """
-    narrowed = narrow_space(fix, ranges)
+    narrowed = narrow_space(fix, ranges, domain_of(campaign_space))
     space = dict(campaign_space)
     for name in [*(fix or {}), *(ranges or {})]:
         inner, outer = narrowed[name], campaign_space[name]
@@ -113,14 +116,18 @@ def extension_space(campaign_space: dict, fix: dict | None, ranges: dict | None)
 def adaptive_points(store: Store, size: int, space: dict, campaign_space: dict, seed: int) -> np.ndarray:
     """The ``size`` points of ``space`` that most reduce the integrated predictive variance over
     ``campaign_space`` of GPs of ``ADAPTIVE_OUTPUTS`` fitted on the store's ok runs (each GP's
-    variance relative to its prior's, summed; ``sampler.imse_batch``), shape ``(size, 4)``."""
+    variance relative to its prior's, summed; ``sampler.imse_batch``), shape ``(size, 4)``.
+    The surrogate is the thesis domain's: an embankment campaign extends space-filling only."""
     from rockbounce.surrogate.fitting import fit  # the train extra: JAX
 
+    if store.parameters != tuple(DOMAIN):
+        raise ParameterError("adaptive", True, f"a campaign of the thesis domain {list(DOMAIN)} "
+                             f"(this one varies {list(store.parameters)})")
     dataset = store.dataset()
     ok = dataset["status"].values.astype(str) == "ok"
     if ok.sum() < ADAPTIVE_MIN_RUNS:
         raise ParameterError("adaptive", int(ok.sum()), f"a campaign with >= {ADAPTIVE_MIN_RUNS} ok runs to learn from")
-    X = np.column_stack([dataset[name].values[ok] for name in INPUT_NAMES])
+    X = np.column_stack([dataset[name].values[ok] for name in store.parameters])
     Y = {name: dataset[name].values[ok] for name in ADAPTIVE_OUTPUTS}
     model = fit(X, Y, restarts=1, seed=seed)
     candidates = uniform_points(ADAPTIVE_CANDIDATES, space, seed)
@@ -141,7 +148,7 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
                  pfacets: bool = True, density: float = DEFAULT_DENSITY, workers: int | None = None,
                  scheduler: str | None = None, retry_failed: bool = False, extend: int | None = None,
                  timeout: float = 3600.0, progress: bool = True, fidelity_overrides: dict | None = None,
-                 adaptive: bool = False) -> dict:
+                 adaptive: bool = False, domain: str | None = None) -> dict:
     """Create or resume the campaign in ``store_path`` and run what is left of it.
 
     A new store needs ``n`` and ``seed``; on an existing store the design and the
@@ -152,10 +159,13 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
     ``{"dt_safety": 0.0625}``); they are recorded with it.  ``adaptive``: the extension is the
     batch that most reduces the integrated variance of GPs fitted on the store's ok runs
     (``adaptive_points``; recorded as the batch's ``design_methods`` entry) instead of a
-    space-filling one.
+    space-filling one. ``domain``: the ``space.CAMPAIGN_DOMAINS`` entry a new campaign samples
+    (default ``"thesis"``); an existing store keeps its own.
     Returns the store's summary.
     """
     path = Path(store_path)
+    if domain is not None and domain not in CAMPAIGN_DOMAINS:
+        raise ParameterError("domain", domain, f"one of {list(CAMPAIGN_DOMAINS)}")
     if adaptive and not extend:
         raise ParameterError("adaptive", adaptive, "only with --extend N (an adaptive batch extends a campaign)")
     if path.exists():
@@ -169,24 +179,26 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         if n is not None and n != len(store) and extend is None:
             raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")
         campaign_space = space_from_dict(settings["space"])
+        if domain is not None and tuple(CAMPAIGN_DOMAINS[domain]) != tuple(campaign_space):
+            raise ParameterError("domain", domain, f"the domain of {path} (its parameters: {list(campaign_space)})")
         if extend:
             new_space = extension_space(campaign_space, fix, ranges)
         elif fix or ranges:
-            asked = space_to_dict(narrow_space(fix, ranges))
-            differing = [name for name in INPUT_NAMES if asked[name] != settings["space"][name]]
+            asked = space_to_dict(narrow_space(fix, ranges, domain_of(campaign_space)))
+            differing = [name for name in campaign_space if asked[name] != settings["space"][name]]
             if differing:
                 raise ParameterError(differing[0], asked[differing[0]],
                                      f"{settings['space'][differing[0]]}, the range of {path}, or use --extend")
     else:
         if n is None or seed is None:
             raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
-        space = narrow_space(fix, ranges)
+        space = narrow_space(fix, ranges, CAMPAIGN_DOMAINS[domain or "thesis"])
         settings = campaign_settings(fidelity or "lean", support, pfacets, density, space, fidelity_overrides)
         design = latin_hypercube(n, space, seed)
-        store = Store.create(path, design, settings=settings, seed=seed, space=space)
+        store = Store.create(path, design, settings=settings, seed=seed, space=space, parameters=tuple(space))
     options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],
                    fidelity=settings["fidelity"], fidelity_overrides=recorded_overrides(settings) or None,
-                   timeout=timeout)
+                   timeout=timeout, reuse_process=True)  # one YADE start-up per worker thread, not per impact
     with store.writer():
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]
@@ -199,7 +211,7 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
                              space=new_space)
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
-        points = ((run, dict(zip(INPUT_NAMES, map(float, design[run])))) for run in todo)
+        points = ((run, dict(zip(store.parameters, map(float, design[run])))) for run in todo)
         bar = Progress(len(todo)) if progress else None
         for run, result in run_impacts(points, options, workers=workers, scheduler=scheduler,
                                        on_start=bar.start if bar else None):

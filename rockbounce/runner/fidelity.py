@@ -35,6 +35,12 @@ Settings (lengths relative to the block radius R unless a unit is given):
     initial_gap_ratio     gap between block and membrane at the start, in R
     energy_growth_limit   block kinetic energy / input energy that flags "unstable"
     track_energy          let YADE book energies (costs a little)
+    coarse_cell_max       1: the uniform membrane; 2, 4, ...: the graded one, whose cells grow up to
+                          this many thesis cells away from the fine zone
+    fine_half_extent      graded membrane: half-size of the zone of thesis cells and PFacets
+                          around the landing point (stretched along +t like the membrane), in R
+    verlet_distance       how far a body moves before the collider runs again, in element radii
+                          (None: YADE's default)
 """
 
 from __future__ import annotations
@@ -59,6 +65,9 @@ _COMMON = {
     "track_energy": True,
     "grid_shift_t": 0.0,
     "grid_shift_b": 0.0,
+    "coarse_cell_max": 1,
+    "fine_half_extent": None,
+    "verlet_distance": None,
 }
 
 LEVELS = MappingProxyType({
@@ -75,9 +84,23 @@ LEVELS = MappingProxyType({
         "dt_safety": 1.0,
         "sample_period": 5e-4,
     }),
-    # The default: same physics, block-membrane contacts only, dt from the stability
-    # limit (1/16 of it: at 1/8 the mean Rt of a backspin impact moved by 0.025 over
-    # 50 landings, benchmarks/fidelity_ladder.py), membrane stretched along the slide.
+    # The thesis' physics on a uniform membrane, block-membrane contacts only, dt from the
+    # stability limit (1/16 of it, benchmarks/results/lever_ensembles_50members.json),
+    # membrane stretched along the slide: the default until the graded membrane replaced it.
+    "lean-uniform": MappingProxyType({
+        **_COMMON,
+        "half_extent_t": 12 / 5.2,
+        "half_extent_b": 12 / 5.2,
+        "slide_allowance": 1.0,
+        "contact_time_scale": 0.12,
+        "self_contacts": False,
+        "dt": "stable",
+        "dt_safety": 0.0625,
+        "sample_period": 5e-4,
+    }),
+    # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
+    # one block radius of the landing and the slide, cells up to 4 x coarser farther out
+    # (benchmarks/results/fidelity_ladder.json, level_cost.json).
     "lean": MappingProxyType({
         **_COMMON,
         "half_extent_t": 12 / 5.2,
@@ -88,6 +111,8 @@ LEVELS = MappingProxyType({
         "dt": "stable",
         "dt_safety": 0.0625,
         "sample_period": 5e-4,
+        "coarse_cell_max": 4,
+        "fine_half_extent": 1.0,
     }),
     # Tests only: seconds a run, physics not converged, never used for training.
     "smoke": MappingProxyType({
@@ -108,6 +133,11 @@ LEVELS = MappingProxyType({
 DEFAULT_LEVEL = "lean"
 
 
+# What a setting added after a store was created meant in that store: the value reproducing the
+# scene it ran (``rockbounce.campaign.recorded_overrides``).
+BEFORE_ADDED = MappingProxyType({"coarse_cell_max": 1, "fine_half_extent": None, "verlet_distance": None})
+
+
 def level_settings(name: str, **overrides) -> dict:
     """The settings of level ``name`` with ``overrides`` applied (unknown keys refused)."""
     if name not in LEVELS:
@@ -120,6 +150,14 @@ def level_settings(name: str, **overrides) -> dict:
     safety = settings["dt_safety"]
     if isinstance(safety, bool) or not isinstance(safety, (int, float)) or not 0.0 < safety < math.inf:
         raise ParameterError("dt_safety", safety, "a finite fraction > 0 of the critical time step")
+    cells = settings["coarse_cell_max"]
+    if isinstance(cells, bool) or not isinstance(cells, int) or cells < 1 or cells & (cells - 1):
+        raise ParameterError("coarse_cell_max", cells, "a power of two >= 1 (1: the uniform membrane)")
+    fine = settings["fine_half_extent"]
+    if cells > 1 and (isinstance(fine, bool) or not isinstance(fine, (int, float)) or not 0.0 < fine < math.inf):
+        raise ParameterError("fine_half_extent", fine, "a finite half-size > 0, in block radii, for a graded membrane")
+    if cells > 1 and settings["self_contacts"]:
+        raise ParameterError("self_contacts", True, "false with a graded membrane (coarse_cell_max > 1)")
     for key in ("grid_shift_t", "grid_shift_b"):
         shift = settings[key]
         if isinstance(shift, bool) or not isinstance(shift, (int, float)) or not 0.0 <= shift < 1.0:

@@ -1,6 +1,8 @@
 """One block impact on the embankment-face membrane, run INSIDE YADE.
 
-Usage: ``yade -n -x scene.py INPUT.json OUTPUT.json``
+Usage: ``yade -n -x scene.py INPUT.json OUTPUT.json``, or ``yade -n -x scene.py --serve``: impacts
+one after another, one request ``{"input": PATH, "output": PATH}`` per line on stdin
+(``rockbounce.runner.worker``), every scene built on an empty ``Omega``.
 
 This is the only file of rockbounce that imports yade. It reads one impact and
 its fidelity settings from INPUT.json, builds the "profilometer" membrane of
@@ -63,7 +65,7 @@ from yade.wrapper import (
     WireMat,
 )
 
-PROCESS_START = time.time()  # the wall-clock limit counts YADE's start-up and the building
+PROCESS_START = time.time()  # a single impact's wall-clock limit counts YADE's start-up and the building
 
 # Group masks. Two bodies may touch when their masks share a bit; bodies with the
 # same mask never touch when that mask shares a bit with avoidSelfInteractionMask.
@@ -138,7 +140,11 @@ class Membrane:
         self.wire_pairs = []  # (foot, anchor) of each elastic support: a Wire interaction that can break
         self.pfacet_ids = []
         self._unclumped = []  # (foot, node, edge) awaiting _clump_supports
-        self._build(pfacets)
+        self.coarse_ids = set()  # elements of cells coarser than the thesis' spacing (graded membrane)
+        if fidelity.get("coarse_cell_max", 1) > 1:
+            self._build_graded(pfacets)
+        else:
+            self._build(pfacets)
 
     def broken_wires(self):
         """How many elastic supports have lost their Wire interaction (strained past the last
@@ -152,7 +158,7 @@ class Membrane:
         z = (j + shift - self.cells_z / 2 + self.grid_shift_b) * self.spacing
         return x, z
 
-    def _node(self, x, z, edge):
+    def _node(self, x, z, edge, support_radius=None, support_material="support"):
         thesis_masks = self.fidelity["self_contacts"]
         node = O.bodies.append(gridNode((x, 0.0, z), self.element_radius, wire=False, fixed=False,
                                         material="node", color=(0.9, 0.2, 0.1)))
@@ -161,6 +167,8 @@ class Membrane:
         self.node_ids.append(node)
         foot_y = 2.0 * self.element_radius
         anchor_y = self.fidelity["support_length"]
+        if support_radius is None:
+            support_radius = self.element_radius
         if self.support == "elastic":
             foot = O.bodies.append(utils.sphere((x, foot_y, z), self.element_radius, wire=True,
                                                 fixed=False, material="support", mask=SUPPORT_MASK))
@@ -169,13 +177,13 @@ class Membrane:
             utils.createInteraction(foot, anchor)
             self.wire_pairs.append((foot, anchor))
         else:
-            foot = O.bodies.append(gridNode((x, foot_y, z), self.element_radius, wire=True, fixed=False,
-                                            material="support"))
-            anchor = O.bodies.append(gridNode((x, anchor_y, z), self.element_radius, wire=True, fixed=True,
-                                              material="support"))
+            foot = O.bodies.append(gridNode((x, foot_y, z), support_radius, wire=True, fixed=False,
+                                            material=support_material))
+            anchor = O.bodies.append(gridNode((x, anchor_y, z), support_radius, wire=True, fixed=True,
+                                              material=support_material))
             O.bodies[foot].groupMask = SUPPORT_MASK
             O.bodies[anchor].groupMask = SUPPORT_MASK
-            link = O.bodies.append(gridConnection(foot, anchor, self.element_radius, wire=True,
+            link = O.bodies.append(gridConnection(foot, anchor, support_radius, wire=True,
                                                   material="connection", mask=SUPPORT_MASK))
             O.bodies[link].bounded = False
         for body_id in (foot, anchor):
@@ -245,8 +253,137 @@ class Membrane:
         self.corner = corner
         self.centre = centre
 
+    def _graded_cells(self):
+        """Square cells (i, j, size) in units of the thesis' cell, tiling the membrane: cells of
+        one thesis spacing over the fine zone (where the block can touch: ``fine_half_extent``
+        block radii around the landing point, stretched along +t by the slide allowance, as the
+        membrane is), doubling in size away from it up to ``coarse_cell_max``: a coarser cell lies
+        outside the fine zone and at least its size - 2 cells from it."""
+        largest = self.fidelity["coarse_cell_max"]
+        half = self.fidelity["fine_half_extent"] * self.fidelity["cell_ratio"]
+        centre_i = self.cells_x / 2 - self.grid_shift_t - self.offset_t / self.spacing
+        centre_j = self.cells_z / 2 - self.grid_shift_b
+        zone = (centre_i - half, centre_i + half + 2 * self.offset_t / self.spacing, centre_j - half, centre_j + half)
 
-def build_engines(support, self_contacts):
+        def distance(i, j, size):
+            gap_i = max(zone[0] - (i + size), i - zone[1], 0.0)
+            gap_j = max(zone[2] - (j + size), j - zone[3], 0.0)
+            return max(gap_i, gap_j)
+
+        cells = []
+        pending = [(i, j, largest) for i in range(0, self.cells_x, largest) for j in range(0, self.cells_z, largest)]
+        while pending:
+            i, j, size = pending.pop()
+            gap = distance(i, j, size)
+            if size == 1 or (gap > 0 and gap >= size - 2):
+                cells.append((i, j, size))
+            else:
+                half_size = size // 2
+                pending += [(i + di, j + dj, half_size) for di in (0, half_size) for dj in (0, half_size)]
+        return sorted(cells)
+
+    def _build_graded(self, pfacets):
+        """The graded membrane (a fidelity-ladder lever, see ``rockbounce.runner.fidelity``): the
+        thesis' cells and PFacets where the block can touch, coarser cells of connections only
+        farther out, sized so that every square metre keeps the thesis' membrane stiffness, mass
+        and support stiffness. In YADE a grid connection of radius r and length L has axial
+        stiffness E pi r^2 / L and gives its nodes a mass density pi r^2 L: with r^2 growing as L
+        both stay the same per unit area. A support's stiffness grows as its radius (the
+        InelastCohFrictPhys of two grid nodes), so a node's support radius grows as the area it
+        carries, and the support's density falls as that area so its mass per unit area holds."""
+        largest = self.fidelity["coarse_cell_max"]
+        if largest & (largest - 1):
+            raise ValueError("coarse_cell_max must be a power of two, not %r" % largest)
+        if self.support == "elastic":
+            raise ValueError("the graded membrane is built for the elasto-plastic supports only")
+        if self.fidelity["self_contacts"]:
+            raise ValueError("the graded membrane detects block-membrane contacts only (self_contacts false)")
+        # The membrane padded to whole coarse cells (centred as before: _position centres it).
+        self.cells_x = largest * int(math.ceil(self.cells_x / largest))
+        self.cells_z = largest * int(math.ceil(self.cells_z / largest))
+        nx, nz = self.cells_x, self.cells_z
+        cells = self._graded_cells()
+        # Area each node carries, in thesis cells: half a cell's area to its centre node, an
+        # eighth to each corner (a node inside the thesis' membrane carries 1/2).
+        carried = {}
+        for i, j, size in cells:
+            for corner_key in ((i, j), (i + size, j), (i + size, j + size), (i, j + size)):
+                carried[corner_key] = carried.get(corner_key, 0.0) + size * size / 8.0
+        base = next(material for material in self.materials if material.label == "support")
+        support_materials = {}
+
+        def support_of(area):
+            """(radius, material label) of a support carrying ``area`` thesis cells."""
+            scale = area / 0.5
+            if abs(scale - 1.0) < 1e-12:
+                return self.element_radius, "support"
+            key = round(scale, 9)
+            if key not in support_materials:
+                values = {k: v for k, v in base.dict().items() if k not in ("id", "label")}
+                values["density"] = base.density / scale
+                label = "support x%.9g" % scale
+                O.materials.append(type(base)(label=label, **values))
+                support_materials[key] = label
+            return self.element_radius * scale, support_materials[key]
+
+        corner = {}
+        for key in sorted(carried):
+            x, z = self._position(*key)
+            radius, material = support_of(carried[key])
+            corner[key] = self._node(x, z, edge=key[0] in (0, nx) or key[1] in (0, nz),
+                                     support_radius=radius, support_material=material)
+        centre = {}
+        for i, j, size in cells:
+            x, z = self._position(i + size / 2.0, j + size / 2.0)
+            radius, material = support_of(size * size / 2.0)
+            centre[i, j, size] = self._node(x, z, edge=False, support_radius=radius, support_material=material)
+        r = self.element_radius
+        edges = set()
+        for i, j, size in cells:
+            sides = (((i, j), (1, 0)), ((i, j + size), (1, 0)), ((i, j), (0, 1)), ((i + size, j), (0, 1)))
+            for (si, sj), (di, dj) in sides:
+                on_side = [(si + k * di, sj + k * dj) for k in range(size + 1) if (si + k * di, sj + k * dj) in corner]
+                edges.update(zip(on_side, on_side[1:]))
+        fine_nodes = {key for i, j, size in cells if size == 1
+                      for key in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1))}
+        coarse_nodes = set(corner) - fine_nodes
+        for a, b in sorted(edges):
+            length = abs(b[0] - a[0]) + abs(b[1] - a[1])
+            link = O.bodies.append(gridConnection(corner[a], corner[b], r * math.sqrt(length),
+                                                  material="connection", mask=MEMBRANE_MASK))
+            if length > 1:
+                self.coarse_ids.add(link)
+        for (i, j, size), c in centre.items():
+            for key in ((i, j), (i + size, j), (i + size, j + size), (i, j + size)):
+                link = O.bodies.append(gridConnection(c, corner[key], r * math.sqrt(size), material="connection",
+                                                      mask=MEMBRANE_MASK))
+                if size > 1:
+                    self.coarse_ids.add(link)
+        self._clump_supports()
+        for (i, j, size), c in centre.items():
+            if size > 1:
+                self.coarse_ids.add(c)
+                O.bodies[c].bounded = False  # its connections carry the geometry
+        for key in coarse_nodes:
+            self.coarse_ids.add(corner[key])
+            O.bodies[corner[key]].bounded = False
+        if pfacets:
+            for (i, j, size), c in centre.items():
+                if size > 1:
+                    continue
+                ring = [corner[i, j], corner[i + 1, j], corner[i + 1, j + 1], corner[i, j + 1]]
+                for k in range(4):
+                    facet = O.bodies.append(pfacet(ring[k], ring[(k + 1) % 4], c, wire=False, material="pfacet"))
+                    O.bodies[facet].groupMask = MEMBRANE_MASK
+                    self.pfacet_ids.append(facet)
+        self.corner = corner
+        self.centre = centre
+        self.cells = cells
+
+
+def build_engines(support, self_contacts, verlet_distance=None):
+    """YADE's engines; ``verlet_distance`` [m] enlarges the bounding boxes so that the collider
+    runs only when a body has moved that far (None: YADE's default)."""
     ig2 = [
         Ig2_Sphere_Sphere_ScGeom(),
         Ig2_GridNode_GridNode_GridNodeGeom6D(),
@@ -272,6 +409,8 @@ def build_engines(support, self_contacts):
         law2.append(Law2_ScGeom6D_InelastCohFrictPhys_CohesionMoment())
     collider = InsertionSortCollider([Bo1_PFacet_Aabb(), Bo1_Sphere_Aabb(), Bo1_GridConnection_Aabb()])
     collider.avoidSelfInteractionMask = SUPPORT_MASK if self_contacts else (MEMBRANE_MASK | SUPPORT_MASK)
+    if verlet_distance is not None:
+        collider.verletDist = verlet_distance
     O.engines = [
         ForceResetter(),
         collider,
@@ -280,7 +419,7 @@ def build_engines(support, self_contacts):
     ]
 
 
-def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfacet_young):
+def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfacet_young, coarse_ids=frozenset()):
     """Critical time step of the assembled scene [s].
 
     Gershgorin bound on the largest eigenfrequency of the mass-spring network:
@@ -288,11 +427,15 @@ def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfac
     body i's interactions, plus one block contact (the block against a PFacet or
     connection of radius ``element_radius``) per link of the body, since the block can
     press on every element around a node at once; so dt_crit >= min_i sqrt(2 m_i / K_i).
-    The block itself is checked against the same contact stiffness.
+    The block itself is checked against the same contact stiffness. The nodes of a graded
+    membrane's coarse cells (``coarse_ids``) are left out: the bound would count their supports'
+    unused ``kn`` (which grows as the square of the support's radius), while the stiffness their
+    laws use and their mass grow alike, so they are no more critical than the thesis' nodes.
     """
     k_contact = 2.0 * block_young * block_radius * pfacet_young * element_radius / (
         block_young * block_radius + pfacet_young * element_radius)
     stiffness = {}
+    coarse_owners = set()
     for inter in O.interactions:
         if not inter.isReal:
             continue
@@ -303,12 +446,14 @@ def stable_dt_estimate(block_id, block_radius, block_young, element_radius, pfac
         for body_id in (inter.id1, inter.id2):
             body = O.bodies[body_id]
             owner = body.clumpId if body.isClumpMember else body_id
+            if body_id in coarse_ids:
+                coarse_owners.add(owner)
             links = 1 if body.groupMask == SUPPORT_MASK else 2  # itself + a block contact
             stiffness[owner] = stiffness.get(owner, 0.0) + k + (links - 1) * k_contact
     best = math.inf
     for owner, k in stiffness.items():
         state = O.bodies[owner].state
-        if state.blockedDOFs == "xyzXYZ" or not O.bodies[owner].dynamic:
+        if state.blockedDOFs == "xyzXYZ" or not O.bodies[owner].dynamic or owner in coarse_owners:
             continue
         best = min(best, math.sqrt(2.0 * state.mass / k))
     best = min(best, math.sqrt(2.0 * O.bodies[block_id].state.mass / (4.0 * k_contact)))
@@ -330,13 +475,16 @@ class ImpactMonitor:
     """
 
     def __init__(self, block, mass, inertia, energy_in, approach_time, settings, wall_limit, step_limit,
-                 membrane_nodes):
+                 membrane_nodes, coarse_ids=frozenset(), started=PROCESS_START):
         self.block, self.mass, self.inertia, self.energy_in = block, mass, inertia, energy_in
         self.membrane_nodes = membrane_nodes
+        self.coarse_ids = coarse_ids  # elements of a graded membrane's coarse cells
+        self.coarse_contact_samples = 0  # samples at which the block touched one of them
         self.deflection_max = 0.0  # m, deepest membrane node below the face plane
         self.approach_time = approach_time
         self.settings = settings
         self.wall_limit, self.step_limit = wall_limit, step_limit
+        self.started = started  # time.time() from which wall_limit counts
         self.status, self.message = None, ""
         self.t_first = self.t_last_contact = self.y_first = self.t_y_min = None
         self.y_min = math.inf
@@ -366,6 +514,10 @@ class ImpactMonitor:
             self.force_max = max(self.force_max, averaged)
         self.force_peak_instant = max(self.force_peak_instant, force)
         self.previous = (now, Vector3(vel))
+        if in_contact and self.coarse_ids and any(
+                i.isReal and (i.id2 if i.id1 == self.block else i.id1) in self.coarse_ids
+                for i in O.bodies[self.block].intrs()):
+            self.coarse_contact_samples += 1
         if in_contact:
             if self.t_first is None:
                 self.t_first, self.y_first = now, pos[1]
@@ -393,13 +545,13 @@ class ImpactMonitor:
             if self.separated:
                 return self.stop("ok")
             return self.stop("not_separated", "block still in contact or not moving away at t=%.6g s" % now)
-        if time.time() - PROCESS_START > self.wall_limit:
+        if time.time() - self.started > self.wall_limit:
             return self.stop("timeout", "wall-clock limit of %.6g s reached at t=%.6g s" % (self.wall_limit, now))
         if self.step_limit is not None and O.iter >= self.step_limit:
             return self.stop("timeout", "step limit of %d reached at t=%.6g s" % (self.step_limit, now))
 
 
-def run(spec):
+def run(spec, started=PROCESS_START):
     impact = spec["impact"]
     fid = spec["fidelity"]
     settings = fid["settings"]
@@ -416,7 +568,8 @@ def run(spec):
         params["support"]["diameter"] = 2.0 * element_radius  # wire diameter 2 r (Appendix C)
     O.reset()
     add_materials(params, support, density)
-    build_engines(support, settings["self_contacts"])
+    verlet = settings.get("verlet_distance")
+    build_engines(support, settings["self_contacts"], None if verlet is None else verlet * element_radius)
     membrane = Membrane(radius, support, use_pfacets, settings, O.materials)
     # Block: starts just clear of the membrane, aimed at the central node.
     gap = settings["initial_gap_ratio"] * radius
@@ -438,7 +591,7 @@ def run(spec):
     O.step()
     dt_mode = settings["dt"]
     dt_estimate = stable_dt_estimate(block, radius, params["block"]["young"], element_radius,
-                                     params["pfacet"]["young"])
+                                     params["pfacet"]["young"], membrane.coarse_ids)
     if dt_mode == "stable":
         # A fraction of the critical step; optionally also short enough for the contact point
         # to move at most contact_travel_per_step element radii a step (a fidelity-ladder lever).
@@ -461,7 +614,7 @@ def run(spec):
 
     monitor = ImpactMonitor(block, mass, inertia, energy_in, gap / max(abs(vn_in), 1e-9), settings,
                             wall_limit=spec.get("wall_limit", math.inf), step_limit=spec.get("max_steps"),
-                            membrane_nodes=membrane.node_ids)
+                            membrane_nodes=membrane.node_ids, coarse_ids=membrane.coarse_ids, started=started)
     period = max(1, int(round(settings["sample_period"] / dt)))
     if spec.get("max_steps"):
         period = min(period, int(spec["max_steps"]))
@@ -503,6 +656,7 @@ def run(spec):
         "membrane_cells": [membrane.cells_x, membrane.cells_z],
         "supports_broken": membrane.broken_wires(),
         "membrane_mass": membrane.mass(),
+        "coarse_contact_samples": monitor.coarse_contact_samples,
     }
     energy_out = 0.5 * mass * state.vel.squaredNorm() + 0.5 * inertia * state.angVel.squaredNorm()
     result["energy_out"] = energy_out
@@ -527,12 +681,12 @@ def add_materials(params, support, block_density):
         O.materials.append(InelastCohFrictMat(label="support", **params["support"]))
 
 
-def main(argv):
-    input_path, output_path = argv[1], argv[2]
+def execute(input_path, output_path, started):
+    """Run the impact of INPUT.json and write OUTPUT.json (atomically: it appears complete)."""
     with open(input_path) as handle:
         spec = json.load(handle)
     try:
-        result = run(spec)
+        result = run(spec, started)
     except Exception as error:  # reported as a crashed run, with the reason
         import traceback
         result = {"status": "crashed", "message": "%s: %s" % (type(error).__name__, error),
@@ -540,6 +694,15 @@ def main(argv):
     with open(output_path + ".tmp", "w") as handle:
         json.dump(result, handle, allow_nan=True)
     os.replace(output_path + ".tmp", output_path)
+
+
+def main(argv):
+    if argv[1] == "--serve":
+        for line in sys.stdin:  # until the host closes stdin
+            request = json.loads(line)
+            execute(request["input"], request["output"], time.time())
+    else:
+        execute(argv[1], argv[2], PROCESS_START)
 
 
 main(sys.argv)

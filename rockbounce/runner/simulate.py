@@ -22,6 +22,7 @@ from pathlib import Path
 
 import rockbounce
 from rockbounce.runner.fidelity import level_settings, scene_settings
+from rockbounce.runner.worker import thread_worker
 from rockbounce.space import (
     DEFAULT_DENSITY,
     OUTPUTS,
@@ -105,7 +106,7 @@ def restitution(raw: dict) -> dict:
 
 # Scene outputs kept as diagnostics (not campaign variables).
 DIAGNOSTICS = ("dt_estimate", "membrane_cells", "membrane_mass", "energy_terms", "mass", "force_peak_instant",
-               "supports_broken")
+               "supports_broken", "coarse_contact_samples")
 
 
 def _check_curve(points, support) -> None:
@@ -171,7 +172,7 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
              density: float = DEFAULT_DENSITY, support: str = "elastoplastic", pfacets: bool = True,
              fidelity: str = "lean", fidelity_overrides: dict | None = None, dt_factor: float = 1.0,
              embankment: dict | None = None, materials: dict | None = None, timeout: float | None = 600.0,
-             threads: int = 1, max_steps: int | None = None) -> ImpactResult:
+             threads: int = 1, max_steps: int | None = None, reuse_process: bool = False) -> ImpactResult:
     """Run one block impact in YADE and return its result.
 
     radius [m], velocity |v_in| [m/s], angle [deg] between trajectory and face (90 =
@@ -181,8 +182,10 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
     OpenMP threads inside YADE. ``embankment``: properties of ``space.EMBANKMENT`` (name ->
     value in its units; the others keep the thesis' values), recorded with the inputs; they set
     the scene's materials and may not be combined with ``materials`` (raw scene parameters, for
-    the benchmarks). Bad input raises ParameterError before anything runs; every failure after
-    launch is a status (see ``rockbounce.space.STATUSES``).
+    the benchmarks). ``reuse_process``: run in this thread's persistent YADE process
+    (``rockbounce.runner.worker``; same answer, no start-up) instead of a new one. Bad input raises
+    ParameterError before anything runs; every failure after launch is a status (see
+    ``rockbounce.space.STATUSES``).
     """
     impact = check_request(radius, velocity, angle, omega, density, support, pfacets, materials,
                            dt_factor, timeout, threads)
@@ -193,6 +196,9 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
         properties = validate_embankment(embankment, support)
         materials = embankment_materials({name: properties[name] for name in embankment})
     settings = level_settings(fidelity, **(fidelity_overrides or {}))
+    if support == "elastic" and settings["coarse_cell_max"] > 1:
+        raise ParameterError("support", support, "'elastoplastic' with a graded membrane (coarse_cell_max > 1); "
+                             "the elastic supports run on 'lean-uniform'")
     spec = {
         "impact": impact,
         "support": support,
@@ -213,7 +219,12 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
         "host": socket.gethostname(),
         "start_time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
-    raw, stderr, elapsed = _launch(spec, timeout, threads)
+    if not isinstance(reuse_process, bool):
+        raise ParameterError("reuse_process", reuse_process, "true or false")
+    if reuse_process:
+        raw, stderr, elapsed = thread_worker(yade_executable(), SCENE, threads).run(spec, timeout)
+    else:
+        raw, stderr, elapsed = _launch(spec, timeout, threads)
     provenance["yade_version"] = raw.get("yade_version", "")
     status = raw.get("status", "crashed")
     if status not in STATUSES:

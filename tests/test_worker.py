@@ -1,0 +1,99 @@
+"""The persistent YADE process and the graded membrane, on tiny real scenes."""
+
+import threading
+
+import pytest
+
+from rockbounce.campaign import recorded_overrides
+from rockbounce.runner import level_settings, simulate
+from rockbounce.runner.simulate import SCENE, yade_executable
+from rockbounce.runner.worker import thread_worker
+from rockbounce.space import ParameterError
+
+pytestmark = pytest.mark.yade
+SMOKE = dict(fidelity="smoke", timeout=300)
+# smoke's small membrane graded: thesis cells within 1 R of the landing (lean's), up to 2 x coarser
+# beyond; within 0.6 R, smaller than the footprint of the block
+GRADED = {"coarse_cell_max": 2, "fine_half_extent": 1.0}
+GRADED_TOO_FINE = {"coarse_cell_max": 2, "fine_half_extent": 0.6}
+
+
+def same_answer(a, b) -> bool:
+    keys = set(a.outputs) - {"wall_time"}
+    return keys == set(b.outputs) - {"wall_time"} and all(
+        a.outputs[k] == b.outputs[k] or (a.outputs[k] != a.outputs[k] and b.outputs[k] != b.outputs[k]) for k in keys)
+
+
+def test_an_impact_after_another_in_one_process_gives_the_fresh_process_answer():
+    first = simulate(0.5, 10.0, 45.0, 5.0, reuse_process=True, **SMOKE)
+    after = simulate(1.0, 12.0, 60.0, -3.0, reuse_process=True, **SMOKE)
+    fresh = simulate(1.0, 12.0, 60.0, -3.0, **SMOKE)
+    assert first.status == after.status == fresh.status == "ok", after.message + after.stderr_tail
+    assert same_answer(after, fresh)
+    assert not same_answer(first, fresh)  # the comparison can fail
+
+
+def test_a_killed_process_is_that_impact_crash_and_the_next_impact_runs():
+    worker = thread_worker(yade_executable(), SCENE, 1)
+    assert simulate(0.5, 10.0, 45.0, 0.0, reuse_process=True, **SMOKE).status == "ok"
+    process = worker.process
+    killer = threading.Timer(0.5, process.kill)
+    killer.start()
+    crashed = simulate(1.0, 12.0, 45.0, 0.0, reuse_process=True, fidelity="lean", timeout=300)
+    killer.join()
+    assert crashed.status == "crashed" and "wrote no result" in crashed.message
+    following = simulate(0.5, 10.0, 45.0, 0.0, reuse_process=True, **SMOKE)
+    assert following.status == "ok"
+    assert worker.process is not process
+
+
+def test_a_timed_out_impact_leaves_the_process_to_the_next_one():
+    timed_out = simulate(1.0, 10.0, 70.0, 0.0, fidelity="lean", timeout=0.5, reuse_process=True)
+    assert timed_out.status == "timeout"
+    assert simulate(0.5, 10.0, 45.0, 0.0, reuse_process=True, **SMOKE).status == "ok"
+
+
+def test_the_graded_membrane_keeps_the_mass_per_area_with_fewer_bodies():
+    uniform = simulate(1.0, 10.0, 60.0, 0.0, max_steps=1, **SMOKE)
+    graded = simulate(1.0, 10.0, 60.0, 0.0, max_steps=1, fidelity_overrides=GRADED_TOO_FINE, **SMOKE)
+    assert graded.outputs["n_bodies"] < 0.8 * uniform.outputs["n_bodies"]
+
+    def mass_per_cell(result):
+        cells_x, cells_z = result.diagnostics["membrane_cells"]
+        return result.diagnostics["membrane_mass"] / (cells_x * cells_z)
+
+    assert mass_per_cell(graded) == pytest.approx(mass_per_cell(uniform), rel=0.05)
+
+
+def test_a_graded_impact_runs_inside_its_fine_zone_and_says_when_it_does_not():
+    inside = simulate(1.0, 10.0, 60.0, 0.0, fidelity_overrides=GRADED, **SMOKE)
+    assert inside.status == "ok", inside.message + inside.stderr_tail
+    assert inside.diagnostics["coarse_contact_samples"] == 0
+    assert 0 < inside.Rn < 1 and 0 < inside.RTE < 1
+    too_fine = simulate(1.0, 10.0, 60.0, 0.0, fidelity_overrides=GRADED_TOO_FINE, **SMOKE)
+    assert too_fine.diagnostics["coarse_contact_samples"] > 0
+
+
+@pytest.mark.parametrize("overrides, field", [
+    ({"coarse_cell_max": 3}, "coarse_cell_max"),
+    ({"coarse_cell_max": 0}, "coarse_cell_max"),
+    ({"coarse_cell_max": 2, "fine_half_extent": None}, "fine_half_extent"),
+    ({"coarse_cell_max": 2, "fine_half_extent": 0.0}, "fine_half_extent"),
+    ({"coarse_cell_max": 2, "fine_half_extent": 1.0, "self_contacts": True}, "self_contacts"),
+])
+def test_bad_graded_settings_are_refused_naming_the_field(overrides, field):
+    with pytest.raises(ParameterError, match=field):
+        level_settings("lean-uniform", **overrides)
+
+
+def test_the_elastic_supports_are_refused_on_the_graded_membrane():
+    with pytest.raises(ParameterError, match="support"):
+        simulate(1.0, 10.0, 60.0, 0.0, support="elastic", fidelity="lean")
+
+
+def test_a_store_made_before_the_graded_membrane_resumes_uniform():
+    recorded = dict(level_settings("lean-uniform"))
+    for key in ("coarse_cell_max", "fine_half_extent", "verlet_distance"):
+        del recorded[key]  # what a store recorded before these settings existed
+    overrides = recorded_overrides({"fidelity": "lean", "fidelity_settings": recorded})
+    assert level_settings("lean", **overrides) == level_settings("lean-uniform")
