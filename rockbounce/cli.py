@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 from rockbounce.shipped import SHIPPED_HOLDOUTS, SHIPPED_TRAINING  # noqa: F401  (named here since 0.2.0)
@@ -49,16 +50,24 @@ def cmd_simulate(args) -> int:
 
 def cmd_campaign_run(args) -> int:
     from rockbounce.campaign import run_campaign
+    from rockbounce.dataset import Store
     from rockbounce.sampler import parse_fix, parse_range
+    from rockbounce.space import CAMPAIGN_DOMAINS, domain_of
 
-    fix = dict(parse_fix(text) for text in args.fix)
-    ranges = dict(parse_range(text) for text in args.range)
+    if args.domain is not None:
+        domain = CAMPAIGN_DOMAINS[args.domain]
+    elif os.path.exists(args.store):
+        domain = domain_of(Store.open(args.store).parameters)
+    else:
+        domain = CAMPAIGN_DOMAINS["thesis"]
+    fix = dict(parse_fix(text, domain) for text in args.fix)
+    ranges = dict(parse_range(text, domain) for text in args.range)
     summary = run_campaign(args.store, n=args.n, seed=args.seed, fix=fix, ranges=ranges, fidelity=args.fidelity,
                            support=args.support, pfacets=not args.no_pfacets, density=args.density,
                            workers=args.workers, scheduler=args.scheduler, retry_failed=args.retry_failed,
                            extend=args.extend, timeout=args.timeout, progress=not args.quiet,
                            fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety},
-                           adaptive=args.adaptive)
+                           adaptive=args.adaptive, domain=args.domain)
     _print_summary(summary)
     return 0
 
@@ -291,6 +300,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--adaptive", action="store_true",
                      help="with --extend: the N points that most reduce the integrated predictive variance of GPs "
                           "fitted on the campaign's ok runs (IMSE), instead of space-filling ones")
+    run.add_argument("--domain", choices=("thesis", "embankment"),
+                     help="parameters a new campaign varies: the thesis' impact box (default) or the impacts "
+                          "trajectory codes send with the embankment's properties (rockbounce.space.EMBANKMENT_DOMAIN)")
     run.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE", help="pin a parameter")
     run.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH", help="narrow a range")
     run.add_argument("--fidelity", choices=sorted(LEVELS), help=f"default {DEFAULT_LEVEL} for a new campaign")

@@ -133,12 +133,64 @@ def validate_embankment(values: Mapping[str, object], support: str = "elastoplas
     if support != "elastoplastic" and values:
         name = next(iter(values))
         raise ParameterError(name, values[name], "a property of the support='elastoplastic' embankment only")
-    checked = {}
-    for name, prop in EMBANKMENT.items():
-        limits = replace(prop, low=0.0, high=90.0 if prop.units == "degree" else math.inf, low_inclusive=False,
-                         high_inclusive=False)
-        checked[name] = limits.check(values.get(name, prop.default))
-    return checked
+    return {name: _physical_limits(prop).check(values.get(name, prop.default)) for name, prop in EMBANKMENT.items()}
+
+
+def _physical_limits(prop: Property) -> Property:
+    """What the scene accepts for an embankment property: > 0, an angle below 90 deg."""
+    return replace(prop, low=0.0, high=90.0 if prop.units == "degree" else math.inf, low_inclusive=False,
+                   high_inclusive=False)
+
+
+# The impacts trajectory codes send, and the embankment properties that matter: the domain of
+# the embankment campaigns. Spin is bounded relative to rolling (a 0.3 m block rolling at 20 m/s
+# spins at 67 rad/s) and becomes omega [rad/s] only when a run starts (``run_arguments``).
+SPIN_RATIO = Parameter("spin_ratio", "1", "incident spin relative to rolling, omega R / |v_in| "
+                       "(1: rolling toward +t without slip, < 0: backspin)", -1.5, 1.5)
+# The properties whose effect on the rebound exceeds the simulator's own scatter
+# (benchmarks/results/screening.json); the others stay at their defaults.
+KEPT_PROPERTIES = ("facing_friction", "facing_young", "support_tension_modulus")
+EMBANKMENT_DOMAIN: dict[str, Parameter] = {
+    "radius": DOMAIN["radius"],
+    "velocity": replace(DOMAIN["velocity"], low=1.0, high=30.0),
+    "angle": replace(DOMAIN["angle"], low=5.0),
+    "spin_ratio": SPIN_RATIO,
+    **{name: EMBANKMENT[name] for name in KEPT_PROPERTIES},
+}
+# Every parameter a campaign design may vary, with the limits a run accepts (wider than any domain).
+DESIGN_LIMITS: dict[str, Parameter] = {
+    **{name: PHYSICAL_LIMITS[name] for name in INPUT_NAMES},
+    "spin_ratio": replace(SPIN_RATIO, low=-10.0, high=10.0),
+    **{name: _physical_limits(prop) for name, prop in EMBANKMENT.items()},
+}
+# Campaign domains by name: a design varies the parameters of one of them.
+CAMPAIGN_DOMAINS: dict[str, dict[str, Parameter]] = {"thesis": DOMAIN, "embankment": EMBANKMENT_DOMAIN}
+
+
+def domain_of(names) -> dict[str, Parameter]:
+    """The campaign domain whose parameters are ``names`` (in any order), or ParameterError."""
+    for domain in CAMPAIGN_DOMAINS.values():
+        if sorted(names) == sorted(domain):
+            return domain
+    raise ParameterError("space", list(names), " or ".join(f"the parameters {list(domain)}"
+                                                          for domain in CAMPAIGN_DOMAINS.values()))
+
+
+def run_arguments(point: Mapping[str, float]) -> dict:
+    """``simulate`` keywords of a design point of either campaign domain: radius, velocity, angle,
+    omega [rad/s] (from ``spin_ratio`` where the domain has it) and, where it has them, the
+    ``embankment`` properties."""
+    arguments = {name: float(point[name]) for name in ("radius", "velocity", "angle")}
+    if "spin_ratio" in point:
+        arguments["omega"] = float(point["spin_ratio"]) * arguments["velocity"] / arguments["radius"]
+    else:
+        arguments["omega"] = float(point["omega"])
+    properties = {name: float(point[name]) for name in EMBANKMENT if name in point}
+    if properties:
+        arguments["embankment"] = properties
+    return arguments
+
+
 SUPPORT_LAWS = ("elastoplastic", "elastic")
 STATUSES = ("ok", "no_contact", "not_separated", "unstable", "timeout", "crashed")
 

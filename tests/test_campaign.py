@@ -16,7 +16,8 @@ from rockbounce.campaign import campaign_settings, extension_space, run_campaign
 from rockbounce.cli import main as cli
 from rockbounce.dataset import Store
 from rockbounce.sampler import latin_hypercube, narrow_space, space_to_dict
-from rockbounce.space import INPUT_NAMES, ParameterError
+from rockbounce.runner import simulate
+from rockbounce.space import EMBANKMENT_DOMAIN, INPUT_NAMES, ParameterError, run_arguments
 
 pytestmark = pytest.mark.yade
 QUICK = dict(fidelity="smoke", ranges={"radius": (0.3, 0.4), "velocity": (5.0, 8.0), "angle": (60.0, 90.0)},
@@ -235,3 +236,40 @@ def test_an_adaptive_extension_is_chosen_from_the_campaigns_runs_and_recorded(tm
     # an old store (no design_methods attribute) reads as Latin hypercubes
     run_campaign(store, extend=1, workers=1, **QUICK)
     assert Store.open(store).design_methods == ["lhs", "adaptive-imse", "lhs"]
+
+
+def test_an_embankment_campaign_records_its_properties_and_runs_them(tmp_path):
+    """The embankment domain end to end: the design varies spin relative to rolling and the
+    facing's properties, the store keeps them, and every run is the impact they describe."""
+    store_path = tmp_path / "embankment.h5"
+    ranges = {"radius": (0.5, 1.0), "velocity": (8.0, 12.0), "angle": (50.0, 80.0), "spin_ratio": (-0.5, 0.5)}
+    summary = run_campaign(store_path, n=2, seed=5, domain="embankment", ranges=ranges, fidelity="smoke",
+                           workers=2, progress=False, timeout=300)
+    assert summary["counts"]["ok"] == 2
+    store = Store.open(store_path)
+    assert store.parameters == tuple(EMBANKMENT_DOMAIN)
+    with xr.open_dataset(store_path, engine="h5netcdf") as ds:
+        assert ds["spin_ratio"].attrs["units"] == "1" and ds["facing_young"].attrs["units"] == "MPa"
+        assert "omega" not in ds
+        np.testing.assert_allclose(ds["omega_in"].values, ds["spin_ratio"].values * ds["velocity"].values
+                                   / ds["radius"].values)
+        point = {name: float(ds[name].values[0]) for name in store.parameters}
+        assert len({float(v) for v in ds["facing_friction"].values}) == 2  # the property was varied
+        recorded = {name: float(ds[name].values[0]) for name in ("Rn", "vt_out_ratio", "RTE")}
+    alone = simulate(**run_arguments(point), fidelity="smoke", timeout=300)
+    assert {name: alone.outputs[name] for name in recorded} == recorded
+    default_facing = simulate(**{**run_arguments(point), "embankment": {}}, fidelity="smoke", timeout=300)
+    assert default_facing.outputs["Rn"] != recorded["Rn"]  # the properties reached the scene
+
+
+def test_an_embankment_campaign_refuses_a_thesis_parameter_and_an_adaptive_batch(tmp_path):
+    with pytest.raises(ParameterError, match="omega"):
+        run_campaign(tmp_path / "a.h5", n=2, seed=1, domain="embankment", fix={"omega": 0.0}, progress=False)
+    store_path = tmp_path / "b.h5"
+    space = narrow_space(None, None, EMBANKMENT_DOMAIN)
+    Store.create(store_path, latin_hypercube(2, space, 1), seed=1, space=space, parameters=tuple(space),
+                 settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space))
+    with pytest.raises(ParameterError, match="adaptive"):
+        run_campaign(store_path, extend=2, adaptive=True, progress=False)
+    with pytest.raises(ParameterError, match="domain"):
+        run_campaign(store_path, domain="thesis", progress=False)

@@ -3,8 +3,10 @@
 Layout (``xarray.open_dataset(path, engine="h5netcdf")`` opens it):
 
 * coordinate ``run`` (0 .. n-1), the key of every run;
-* inputs ``radius``, ``velocity``, ``angle``, ``omega`` and every ``space.OUTPUTS``
-  variable (float64, NaN until recorded), each with CF ``units``/``long_name``;
+* the design parameters (the global attribute ``design_parameters``, JSON: ``radius``,
+  ``velocity``, ``angle``, ``omega`` when absent, or those of another of
+  ``space.CAMPAIGN_DOMAINS``) and every ``space.OUTPUTS`` variable (float64, NaN until
+  recorded), each with CF ``units``/``long_name``;
 * ``status`` ("pending" or one of ``space.STATUSES``), ``message`` and the
   provenance strings ``yade_version``, ``rockbounce_version``, ``fidelity``
   (JSON), ``host``, ``start_time`` (ISO 8601 UTC), ``stderr_tail`` ("" until
@@ -52,7 +54,7 @@ import numpy as np
 
 from rockbounce import __version__
 from rockbounce.sampler import space_to_dict, validate_points
-from rockbounce.space import DOMAIN, INPUT_NAMES, OUTPUTS, PHYSICAL_LIMITS, STATUSES
+from rockbounce.space import DESIGN_LIMITS, INPUT_NAMES, OUTPUTS, STATUSES, domain_of
 
 if TYPE_CHECKING:
     import xarray
@@ -79,7 +81,8 @@ STRINGS: dict[str, str] = {
 }
 RESULT_KEYS = frozenset(OUTPUTS) | frozenset(STRINGS)
 _RESERVED_ATTRS = frozenset(
-    {MARKER, "rockbounce_settings", "design_seeds", "design_spaces", "Conventions", "title", "history", "source", "references", "institution"}
+    {MARKER, "rockbounce_settings", "design_seeds", "design_spaces", "design_parameters", "Conventions", "title",
+     "history", "source", "references", "institution"}
 )
 _SETTING_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _RUN_ATTRS = {"units": "1", "long_name": "run index"}
@@ -109,15 +112,19 @@ class NotAStoreError(ValueError):
         super().__init__(f"{path!r} is not a rockbounce store (campaign file): {reason}")
 
 
-def _variable_attrs() -> dict[str, dict[str, str]]:
-    attrs = {name: {"units": p.units, "long_name": p.long_name} for name, p in DOMAIN.items()}
+def variable_attrs(parameters=INPUT_NAMES) -> dict[str, dict[str, str]]:
+    """CF attributes of every variable of a store whose design varies ``parameters``."""
+    attrs = {name: {"units": DESIGN_LIMITS[name].units, "long_name": DESIGN_LIMITS[name].long_name}
+             for name in parameters}
     attrs.update({name: {"units": o.units, "long_name": o.long_name} for name, o in OUTPUTS.items()})
     attrs.update({name: {"long_name": long_name} for name, long_name in STRINGS.items()})
     attrs["design_index"] = {"units": "1", "long_name": "design batch of the run (0 = initial design, k = k-th extension)"}
     return attrs
 
 
-VARIABLE_ATTRS = _variable_attrs()
+def _parameters(attrs: Mapping) -> tuple[str, ...]:
+    """The design parameters of a store from its attributes (the thesis' four before the record existed)."""
+    return tuple(json.loads(attrs["design_parameters"])) if "design_parameters" in attrs else INPUT_NAMES
 
 
 def _utc_now() -> str:
@@ -214,9 +221,9 @@ def _parse_result(result: Mapping) -> dict:
     return values
 
 
-def _new_columns(points: np.ndarray, batch: int) -> dict[str, np.ndarray]:
+def _new_columns(points: np.ndarray, batch: int, parameters) -> dict[str, np.ndarray]:
     n = len(points)
-    columns = {name: points[:, i].copy() for i, name in enumerate(INPUT_NAMES)}
+    columns = {name: points[:, i].copy() for i, name in enumerate(parameters)}
     columns.update({name: np.full(n, math.nan) for name in OUTPUTS})
     columns.update({name: np.full(n, "", dtype=object) for name in STRINGS})
     columns["status"][:] = PENDING
@@ -224,8 +231,8 @@ def _new_columns(points: np.ndarray, batch: int) -> dict[str, np.ndarray]:
     return columns
 
 
-def _check_design(points, field: str) -> np.ndarray:
-    points = validate_points(points, {name: PHYSICAL_LIMITS[name] for name in INPUT_NAMES})
+def _check_design(points, field: str, parameters) -> np.ndarray:
+    points = validate_points(points, {name: DESIGN_LIMITS[name] for name in parameters})
     if len(points) == 0:
         raise ValueError(f"{field} has no points")
     return points
@@ -273,12 +280,16 @@ def _read(path: str) -> tuple[dict[str, np.ndarray], dict]:
             if attrs[MARKER] != FORMAT_VERSION:
                 raise NotAStoreError(path, f"unsupported store format {MARKER}={attrs[MARKER]!r} (this rockbounce reads {FORMAT_VERSION!r})")
             names = set(f) - {"run"}
-            missing = sorted(set(VARIABLE_ATTRS) - names - set(OUTPUTS))
-            unknown = sorted(names - set(VARIABLE_ATTRS))
+            try:
+                expected = variable_attrs(_parameters(attrs))
+            except (KeyError, ValueError) as error:
+                raise NotAStoreError(path, f"bad design_parameters {attrs.get('design_parameters')!r} ({error})") from None
+            missing = sorted(set(expected) - names - set(OUTPUTS))
+            unknown = sorted(names - set(expected))
             n = len(f["run"]) if "run" in f else -1
             if missing or unknown or n < 0 or not np.array_equal(f["run"][()], np.arange(n)):
                 raise NotAStoreError(path, f"unexpected layout (missing {missing}, unknown {unknown}, or a bad 'run' coordinate)")
-            changed = sorted(name for name in names if _plain(f[name].attrs.get("units")) != VARIABLE_ATTRS[name].get("units"))
+            changed = sorted(name for name in names if _plain(f[name].attrs.get("units")) != expected[name].get("units"))
             if changed:
                 raise NotAStoreError(path, f"units of {changed} differ from rockbounce.space")
             columns = {}
@@ -306,7 +317,7 @@ def _write_netcdf4(path: str, columns: Mapping[str, np.ndarray], attrs: Mapping)
         run.make_scale("run")
         run.attrs["_Netcdf4Dimid"] = np.int32(0)
         run.attrs.update(_RUN_ATTRS)
-        for name, variable_attrs in VARIABLE_ATTRS.items():
+        for name, attributes in variable_attrs(_parameters(attrs)).items():
             values = columns[name]
             if name in STRINGS:
                 data = f.create_dataset(name, data=values, dtype=h5py.string_dtype("utf-8"))
@@ -315,7 +326,7 @@ def _write_netcdf4(path: str, columns: Mapping[str, np.ndarray], attrs: Mapping)
                 data.attrs["_FillValue"] = np.float64(np.nan)
             else:
                 data = f.create_dataset(name, data=values)
-            data.attrs.update(variable_attrs)
+            data.attrs.update(attributes)
             data.dims[0].attach_scale(run)
 
 
@@ -334,17 +345,19 @@ class Store:
         self._lock_fd: int | None = None
 
     @classmethod
-    def create(cls, path, design, *, settings: Mapping, seed: int | None, space: Mapping | None = None) -> "Store":
+    def create(cls, path, design, *, settings: Mapping, seed: int | None, space: Mapping | None = None,
+               parameters=INPUT_NAMES) -> "Store":
         """Write a new store with every design point ``pending``; never overwrites (FileExistsError).
 
-        ``design`` is ``(n, 4)`` in ``INPUT_NAMES`` order and physical units, within
-        ``space.PHYSICAL_LIMITS``; ``settings`` are the campaign's fixed settings
+        ``design`` is ``(n, d)``: the ``parameters`` (those of one of ``space.CAMPAIGN_DOMAINS``) in
+        physical units, within ``space.DESIGN_LIMITS``; ``settings`` are the campaign's fixed settings
         (density, support law, fidelity, pfacets, narrowed space...); ``seed`` is
         the design's seed, kept in ``design_seeds``; ``space`` (name -> ``Parameter``)
         the space it was sampled in, kept in ``design_spaces`` (every point must lie in it).
         """
         path = os.fspath(path)
-        design = _check_design(design, "design")
+        parameters = tuple(domain_of(parameters))
+        design = _check_design(design, "design", parameters)
         batch_space = _batch_space(design, space)
         attrs = {
             MARKER: FORMAT_VERSION,
@@ -358,7 +371,9 @@ class Store:
             "design_methods": _to_json(["lhs"]),
             **_setting_attrs(settings),
         }
-        store = cls(path, _new_columns(design, 0), attrs)
+        if parameters != INPUT_NAMES:  # a thesis-domain store keeps the layout it always had
+            attrs["design_parameters"] = _to_json(list(parameters))
+        store = cls(path, _new_columns(design, 0, parameters), attrs)
         if os.path.lexists(path):  # checked before locking too, so no .lock appears next to someone else's file
             raise FileExistsError(f"refusing to overwrite the existing file {path!r}")
         fd = _lock(path)
@@ -394,9 +409,14 @@ class Store:
         return len(self._columns["status"])
 
     @property
+    def parameters(self) -> tuple[str, ...]:
+        """The design's parameters, the columns of ``design``."""
+        return _parameters(self._attrs)
+
+    @property
     def design(self) -> np.ndarray:
-        """The ``(n, 4)`` inputs of every run, ``INPUT_NAMES`` order, physical units."""
-        return np.column_stack([self._columns[name] for name in INPUT_NAMES])
+        """The ``(n, d)`` design of every run, ``parameters`` order, physical units."""
+        return np.column_stack([self._columns[name] for name in self.parameters])
 
     @property
     def settings(self) -> dict:
@@ -450,7 +470,7 @@ class Store:
 
     def extend(self, points, *, seed: int | None = None, space: Mapping | None = None,
                method: str = "lhs") -> list[int]:
-        """Append ``points`` ``(m, 4)`` as pending runs of a new design batch; return their run indices.
+        """Append ``points`` ``(m, d)`` as pending runs of a new design batch; return their run indices.
 
         ``seed``, ``space`` (name -> ``Parameter``, every point must lie in it) and ``method``
         (one of ``DESIGN_METHODS``) are recorded as the batch's ``design_seeds``,
@@ -459,11 +479,11 @@ class Store:
         self._require_writer("extend")
         if method not in DESIGN_METHODS:
             raise ValueError(f"method={method!r} is invalid: allowed one of {DESIGN_METHODS}")
-        points = _check_design(points, "points")
+        points = _check_design(points, "points", self.parameters)
         methods = self.design_methods + [method]
         spaces = self.design_spaces + [_batch_space(points, space)]
         seeds = self.design_seeds + [_check_seed(seed)]
-        added = _new_columns(points, len(seeds) - 1)
+        added = _new_columns(points, len(seeds) - 1, self.parameters)
         previous = (self._columns, self._attrs)
         start = len(self)
         self._columns = {name: np.concatenate([values, added[name]]) for name, values in self._columns.items()}
@@ -480,7 +500,8 @@ class Store:
         """The whole store as an in-memory ``xarray.Dataset`` (a copy)."""
         import xarray as xr  # imported here: recording runs and summaries need no xarray/pandas (~0.4 s import)
 
-        data_vars = {name: ("run", self._columns[name].copy(), dict(attrs)) for name, attrs in VARIABLE_ATTRS.items()}
+        data_vars = {name: ("run", self._columns[name].copy(), dict(attrs))
+                     for name, attrs in variable_attrs(self.parameters).items()}
         coords = {"run": ("run", np.arange(len(self), dtype=np.int64), dict(_RUN_ATTRS))}
         return xr.Dataset(data_vars, coords=coords, attrs=dict(self._attrs))
 

@@ -15,13 +15,14 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ThreadPoolExecutor, wa
 from typing import Callable, Iterable, Iterator
 
 from rockbounce.runner.simulate import ImpactResult, simulate
-from rockbounce.space import INPUT_NAMES, ParameterError
+from rockbounce.space import ParameterError, run_arguments
 
 
 def simulate_point(point: dict, options: dict) -> ImpactResult:
-    """Run one design point; any exception becomes a ``crashed`` result, never lost."""
+    """Run one design point (of any campaign domain, ``space.run_arguments``); any exception
+    becomes a ``crashed`` result, never lost."""
     try:
-        return simulate(**{name: point[name] for name in INPUT_NAMES}, **options)
+        return simulate(**run_arguments(point), **options)
     except Exception as error:  # noqa: BLE001 - the campaign records it and goes on
         return ImpactResult(inputs=dict(point), status="crashed", message=f"{type(error).__name__}: {error}")
 

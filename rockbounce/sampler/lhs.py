@@ -1,9 +1,10 @@
 """Space-filling designs of impact parameters in the (possibly narrowed) campaign domain.
 
-A *space* is a ``dict[str, Parameter]`` keyed by ``space.INPUT_NAMES``; a fixed
-parameter has ``low == high``. Designs are ``(n, 4)`` float arrays in the
-physical units of ``space.DOMAIN``, columns in ``INPUT_NAMES`` order. Distances and
-discrepancies are measured in the unit cube of the free (non-fixed) parameters.
+A *space* is a ``dict[str, Parameter]`` with the parameters of one of
+``space.CAMPAIGN_DOMAINS`` (the thesis' ``DOMAIN`` by default, or the embankment campaigns'),
+in its order; a fixed parameter has ``low == high``. Designs are ``(n, d)`` float arrays in the
+parameters' physical units, columns in the space's order. Distances and discrepancies are
+measured in the unit cube of the free (non-fixed) parameters.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from rockbounce.space import DOMAIN, INPUT_NAMES, Parameter, ParameterError
+from rockbounce.space import DOMAIN, Parameter, ParameterError, domain_of
 
 # extend_design: candidate batches drawn, Morris-Mitchell exponent, exchange proposals per point and free dimension.
 _CANDIDATES = 16
@@ -27,81 +28,85 @@ _MIN_DISTANCE = 1e-9  # floor on unit-cube distances so d**-p stays finite
 def narrow_space(
     fix: Mapping[str, float] | None = None,
     ranges: Mapping[str, tuple[float, float]] | None = None,
+    domain: Mapping[str, Parameter] = DOMAIN,
 ) -> dict[str, Parameter]:
-    """Return ``DOMAIN`` with parameters pinned (``fix``) or narrowed (``ranges``).
+    """Return ``domain`` (a campaign domain) with parameters pinned (``fix``) or narrowed (``ranges``).
 
-    Values and ranges are in the parameter's units and must lie inside ``DOMAIN``;
+    Values and ranges are in the parameter's units and must lie inside ``domain``;
     a range needs ``low < high``. Raises ParameterError naming the field.
     """
     fix = dict(fix or {})
     ranges = dict(ranges or {})
-    space = dict(DOMAIN)
+    domain = domain_of(domain)
+    space = dict(domain)
     for name in [*fix, *ranges]:
-        if name not in DOMAIN:
-            raise ParameterError(name, fix.get(name, ranges.get(name)), f"a parameter name, one of {', '.join(INPUT_NAMES)}")
+        if name not in domain:
+            raise ParameterError(name, fix.get(name, ranges.get(name)), f"a parameter name, one of {', '.join(domain)}")
     both = sorted(set(fix) & set(ranges))
     if both:
         raise ParameterError(both[0], (fix[both[0]], ranges[both[0]]), "either a fixed value or a range, not both")
     for name, value in fix.items():
-        number = DOMAIN[name].check(value)
-        space[name] = replace(DOMAIN[name], low=number, high=number)
+        number = domain[name].check(value)
+        space[name] = replace(domain[name], low=number, high=number)
     for name, bounds in ranges.items():
         try:
             low, high = bounds
         except (TypeError, ValueError):
-            raise ParameterError(name, bounds, f"a (low, high) pair inside {DOMAIN[name].describe()}") from None
-        low, high = DOMAIN[name].check(low), DOMAIN[name].check(high)
+            raise ParameterError(name, bounds, f"a (low, high) pair inside {domain[name].describe()}") from None
+        low, high = domain[name].check(low), domain[name].check(high)
         if not low < high:
-            raise ParameterError(name, (low, high), f"low < high inside {DOMAIN[name].describe()}")
-        space[name] = replace(DOMAIN[name], low=low, high=high)
+            raise ParameterError(name, (low, high), f"low < high inside {domain[name].describe()}")
+        space[name] = replace(domain[name], low=low, high=high)
     return space
 
 
-def _split_assignment(text: str, option: str, form: str) -> tuple[str, str]:
+def _split_assignment(text: str, option: str, form: str, domain: Mapping[str, Parameter]) -> tuple[str, str]:
     name, sep, value = str(text).partition("=")
     name, value = name.strip(), value.strip()
-    if not sep or not value or name not in DOMAIN:
-        raise ParameterError(option, text, f"{form} with NAME one of {', '.join(INPUT_NAMES)}")
+    if not sep or not value or name not in domain:
+        raise ParameterError(option, text, f"{form} with NAME one of {', '.join(domain)}")
     return name, value
 
 
-def parse_fix(text: str) -> tuple[str, float]:
-    """Parse a ``--fix NAME=VALUE`` string, e.g. ``"omega=0"`` -> ``("omega", 0.0)``."""
-    name, value = _split_assignment(text, "--fix", "NAME=VALUE (e.g. omega=0)")
-    return name, DOMAIN[name].check(value)
+def parse_fix(text: str, domain: Mapping[str, Parameter] = DOMAIN) -> tuple[str, float]:
+    """Parse a ``--fix NAME=VALUE`` string of ``domain``, e.g. ``"omega=0"`` -> ``("omega", 0.0)``."""
+    name, value = _split_assignment(text, "--fix", "NAME=VALUE (e.g. omega=0)", domain)
+    return name, domain[name].check(value)
 
 
-def parse_range(text: str) -> tuple[str, tuple[float, float]]:
-    """Parse a ``--range NAME=LOW:HIGH`` string, e.g. ``"radius=0.3:1"`` -> ``("radius", (0.3, 1.0))``."""
+def parse_range(text: str, domain: Mapping[str, Parameter] = DOMAIN) -> tuple[str, tuple[float, float]]:
+    """Parse a ``--range NAME=LOW:HIGH`` string of ``domain``, e.g. ``"radius=0.3:1"`` -> ``("radius", (0.3, 1.0))``."""
     form = "NAME=LOW:HIGH (e.g. radius=0.3:1)"
-    name, value = _split_assignment(text, "--range", form)
+    name, value = _split_assignment(text, "--range", form, domain)
     parts = value.split(":")
     if len(parts) != 2 or not all(part.strip() for part in parts):
-        raise ParameterError("--range", text, f"{form} with LOW < HIGH inside {DOMAIN[name].describe()}")
-    low, high = (DOMAIN[name].check(part.strip()) for part in parts)
+        raise ParameterError("--range", text, f"{form} with LOW < HIGH inside {domain[name].describe()}")
+    low, high = (domain[name].check(part.strip()) for part in parts)
     if not low < high:
-        raise ParameterError(name, (low, high), f"low < high inside {DOMAIN[name].describe()}")
+        raise ParameterError(name, (low, high), f"low < high inside {domain[name].describe()}")
     return name, (low, high)
 
 
 def space_to_dict(space: Mapping[str, Parameter]) -> dict[str, list[float]]:
     """JSON-friendly ``{name: [low, high]}`` of a space (``low == high`` for a fixed parameter)."""
     low, high = _bounds(space)
-    return {name: [float(lo), float(hi)] for name, lo, hi in zip(INPUT_NAMES, low, high)}
+    return {name: [float(lo), float(hi)] for name, lo, hi in zip(space, low, high)}
 
 
 def space_from_dict(bounds: Mapping[str, tuple[float, float]]) -> dict[str, Parameter]:
-    """Inverse of :func:`space_to_dict`; validated through :func:`narrow_space`."""
+    """Inverse of :func:`space_to_dict`; validated through :func:`narrow_space` in the campaign
+    domain of its parameters."""
     fix = {name: b[0] for name, b in bounds.items() if len(b) == 2 and b[0] == b[1]}
     ranges = {name: tuple(b) for name, b in bounds.items() if name not in fix}
-    return narrow_space(fix, ranges)
+    return narrow_space(fix, ranges, domain_of(bounds))
 
 
 def _bounds(space: Mapping[str, Parameter]) -> tuple[np.ndarray, np.ndarray]:
-    if set(space) != set(INPUT_NAMES):
-        raise ParameterError("space", sorted(space), f"a mapping with exactly the parameters {', '.join(INPUT_NAMES)}")
-    low = np.array([space[name].low for name in INPUT_NAMES], dtype=float)
-    high = np.array([space[name].high for name in INPUT_NAMES], dtype=float)
+    domain = domain_of(space)
+    if tuple(space) != tuple(domain):
+        raise ParameterError("space", list(space), f"the parameters in the order {list(domain)}")
+    low = np.array([parameter.low for parameter in space.values()], dtype=float)
+    high = np.array([parameter.high for parameter in space.values()], dtype=float)
     return low, high
 
 
@@ -120,7 +125,7 @@ def _to_physical(unit: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndar
 
 
 def latin_hypercube(n: int, space: Mapping[str, Parameter], seed: int | None) -> np.ndarray:
-    """``n`` Latin-hypercube points of ``space``, shape ``(n, 4)``, physical units.
+    """``n`` Latin-hypercube points of ``space``, shape ``(n, d)``, physical units.
 
     Uses ``scipy.stats.qmc.LatinHypercube`` over the free parameters with the
     ``random-cd`` optimisation (centred-discrepancy-reducing column exchanges);
@@ -135,7 +140,7 @@ def latin_hypercube(n: int, space: Mapping[str, Parameter], seed: int | None) ->
 
 def uniform_points(n: int, space: Mapping[str, Parameter], seed: int | None) -> np.ndarray:
     """``n`` points of ``space`` from an unoptimised Latin hypercube (fast for the thousands of
-    candidates and integration points of an adaptive design), shape ``(n, 4)``, physical units."""
+    candidates and integration points of an adaptive design), shape ``(n, d)``, physical units."""
     n = _check_count(n, "n", 1)
     low, high = _bounds(space)
     d = int(np.count_nonzero(high > low))
@@ -143,22 +148,21 @@ def uniform_points(n: int, space: Mapping[str, Parameter], seed: int | None) -> 
     return _to_physical(unit, low, high)
 
 
-def _as_points(X, field: str) -> np.ndarray:
+def _as_points(X, field: str, names) -> np.ndarray:
     X = np.asarray(X, dtype=float)
-    if X.ndim != 2 or X.shape[1] != len(INPUT_NAMES):
-        raise ParameterError(field, f"array of shape {X.shape}", f"an array of shape (n, {len(INPUT_NAMES)}), columns {', '.join(INPUT_NAMES)}")
+    if X.ndim != 2 or X.shape[1] != len(names):
+        raise ParameterError(field, f"array of shape {X.shape}", f"an array of shape (n, {len(names)}), columns {', '.join(names)}")
     return X
 
 
 def validate_points(X, space: Mapping[str, Parameter]) -> np.ndarray:
-    """Return ``X`` as a float ``(n, 4)`` array or raise ParameterError.
+    """Return ``X`` as a float ``(n, d)`` array, columns in the space's order, or raise ParameterError.
 
     The error's ``field`` is the offending column name, its ``row`` attribute and
     message give the row of the first NaN or out-of-space value.
     """
-    X = _as_points(X, "points")
-    _bounds(space)
-    for column, name in enumerate(INPUT_NAMES):
+    X = _as_points(X, "points", tuple(space))
+    for column, name in enumerate(space):
         parameter = space[name]
         values = X[:, column]
         above = values >= parameter.low if parameter.low_inclusive else values > parameter.low
@@ -205,10 +209,10 @@ def extend_design(existing, n_new: int, space: Mapping[str, Parameter], seed: in
     point (a smooth surrogate of maximising the minimum distance), then improve it
     by random column exchanges between new points, accepted only when they lower
     that criterion. Exchanges keep the new batch a Latin hypercube in its own
-    right. Returns an ``(n_new, 4)`` array in physical units.
+    right. Returns an ``(n_new, d)`` array in physical units.
     """
     n_new = _check_count(n_new, "n_new", 1)
-    existing = _as_points(existing, "existing")
+    existing = _as_points(existing, "existing", tuple(space))
     if not np.isfinite(existing).all():
         raise ParameterError("existing", "NaN or infinite values", "finite points")
     low, high = _bounds(space)
