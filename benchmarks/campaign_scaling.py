@@ -1,8 +1,9 @@
 """Campaign throughput: runs/hour with 1 and 2 workers, per-run overhead, threads vs side by side.
 
 The same design points (default fidelity) run once with one worker and once with
-two; the per-run overhead is split into YADE start-up (an empty script), scene
-building and time integration; one impact runs with 2 OpenMP threads against two
+two, as campaigns run them (one persistent YADE process per worker); the per-run overhead is
+split into scene building and time integration, and YADE's start-up (an empty script, paid
+once per worker) is reported beside it; one impact runs with 2 OpenMP threads against two
 impacts side by side with 1 thread each.  Finally the machine's own ceiling: the
 throughput ratio of 2 processes to 1 for a loop that stays in cache and for one that
 streams memory (64 MB arrays), to tell YADE's scaling from the machine's.
@@ -70,7 +71,8 @@ def machine_ceiling() -> dict:
 
 def campaign(points, workers: int, fidelity: str) -> dict:
     start = time.perf_counter()
-    results = list(run_impacts(enumerate(points), {"fidelity": fidelity, "timeout": 3600}, workers=workers))
+    options = {"fidelity": fidelity, "timeout": 3600, "reuse_process": True}
+    results = list(run_impacts(enumerate(points), options, workers=workers))
     elapsed = time.perf_counter() - start
     rows = [r for _, r in results]
     return {"workers": workers, "runs": len(rows), "elapsed": elapsed, "runs_per_hour": 3600 * len(rows) / elapsed,
@@ -95,7 +97,7 @@ def main() -> None:
     overhead = {
         "yade_startup_s": startup,
         "median_wall_time_s": float(np.median(walls)),
-        "median_building_s": float(np.median(walls - integration - startup)),
+        "median_building_s": float(np.median(walls - integration)),
         "median_integration_s": float(np.median(integration)),
         "overhead_fraction": float(np.median((walls - integration) / walls)),
     }

@@ -33,7 +33,8 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from common import COEFFICIENT_TARGET, GRID_SEED, RESULTS, grid_shifts, machine, scene_fingerprint, write_json
+from common import (COEFFICIENT_TARGET, GRID_SEED, RESULTS, accepted_scenes, grid_shifts, machine, scene_fingerprint,
+                    write_json)
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
@@ -54,7 +55,8 @@ CONVERGED = 0.005
 EXTRAPOLATION_STEPS = (100, 300)
 THESIS_EXTENT = 12 / 5.2
 
-LEAN = level_settings(DEFAULT_LEVEL)
+UNIFORM = "lean-uniform"  # the default until the graded membrane: the reference is its physics
+LEAN = level_settings(UNIFORM)
 # The reference's first step, fixed in numbers so that its cached rows keep their meaning
 # when the default level changes: half of lean's first dt_safety (1/8), now lean's own.
 REFERENCE_START_SAFETY = 0.0625
@@ -64,11 +66,13 @@ REFERENCE_OVERRIDES = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFER
 MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
 # lean's first dt_safety: the single-lever variants below were measured at it.
 COARSE = {"dt_safety": 0.125}
-COARSE_NAME = "lean with dt × 2"
+COARSE_NAME = "lean-uniform with dt × 2"
 # name -> (base level, overrides, mode). The named levels run on the whole panel; the
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
-LEVELS_RUN = ("thesis", "lean", "smoke")
+LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
+# Levels judged by grid-landing ensembles on every panel case.
+ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL)
 # A candidate default before the step was halved: dt also capped by the contact travel a step,
 # at the reference's travel on the fastest cases (ensembles on every case, like lean).
 CANDIDATE_TRAVEL = 0.06
@@ -81,23 +85,24 @@ VARIANTS = {
     "thesis": ("thesis", {}, "extrapolate"),
     "thesis + stable dt": ("thesis", {"dt": "stable", **COARSE}, "full"),
     "thesis + block-membrane contacts only": ("thesis", {"self_contacts": False}, "extrapolate"),
-    f"{COARSE_NAME} without early stop": ("lean", {**COARSE, "stop_on_separation": False}, "full"),
-    f"{COARSE_NAME} on the thesis membrane extent": ("lean", {**COARSE, "slide_allowance": 0.0,
+    f"{COARSE_NAME} without early stop": (UNIFORM, {**COARSE, "stop_on_separation": False}, "full"),
+    f"{COARSE_NAME} on the thesis membrane extent": (UNIFORM, {**COARSE, "slide_allowance": 0.0,
                                                               "half_extent_t": THESIS_EXTENT,
                                                               "half_extent_b": THESIS_EXTENT}, "full"),
+    UNIFORM: (UNIFORM, {}, "full"),
     "lean": ("lean", {}, "full"),
     "smoke": ("smoke", {}, "full"),
-    COARSE_NAME: ("lean", COARSE, "full"),
-    "lean with dt / 2": ("lean", {"dt_safety": LEAN["dt_safety"] / 2}, "full"),
-    f"{COARSE_NAME} on the reference extent": ("lean", {**COARSE, "half_extent_t": REFERENCE_EXTENT,
+    COARSE_NAME: (UNIFORM, COARSE, "full"),
+    "lean-uniform with dt / 2": (UNIFORM, {"dt_safety": LEAN["dt_safety"] / 2}, "full"),
+    f"{COARSE_NAME} on the reference extent": (UNIFORM, {**COARSE, "half_extent_t": REFERENCE_EXTENT,
                                                         "half_extent_b": REFERENCE_EXTENT}, "full"),
-    CANDIDATE: ("lean", {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
+    CANDIDATE: (UNIFORM, {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
     # Is the reference converged in its step? Its ensembles at half its final step.
-    "reference with dt / 2": ("lean", {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
+    "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {COARSE_NAME: ALL_CASES, CANDIDATE: ALL_CASES,
-                 "lean with dt / 2": CONVERGENCE_CASES,
+                 "lean-uniform with dt / 2": CONVERGENCE_CASES,
                  f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
                  "reference with dt / 2": (5, 6)}
 ENSEMBLE_SIZE = 5
@@ -180,7 +185,7 @@ def reference(case) -> dict:
     history = []
     previous = None
     for halving in range(MAX_HALVINGS + 1):
-        result = run_case(case, "lean", REFERENCE_OVERRIDES, dt_factor=0.5 ** halving)
+        result = run_case(case, UNIFORM, REFERENCE_OVERRIDES, dt_factor=0.5 ** halving)
         row = row_of(case, result)
         history.append(row)
         print("  reference", case, halving, result.status, {k: row[k] for k in COEFFICIENTS}, flush=True)
@@ -230,36 +235,30 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
     return row
 
 
-def plot_scatter(ax, scatter, grid_scatter) -> None:
-    """Ensemble mean minus that of the reference, +- one standard error, per case and coefficient:
-    lean (filled circles), the dt x 2 candidate (hollow, where measured), lean with grid-shift
-    ensembles (squares, where measured)."""
+def plot_scatter(ax, grid_scatter) -> None:
+    """Grid-landing ensemble mean minus the reference's, +- one standard error, per case and
+    coefficient, for every ENSEMBLE_LEVELS level (one marker each)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
-    labels = []
-    grid_by_case = {tuple(entry["case"]): entry for entry in grid_scatter}
-    for row, entry in enumerate(scatter):
-        sources = (("lean", entry, -0.25, "o", True), ("candidate", entry.get("candidate"), 0.0, "o", False),
-                   ("lean, grid shifts", grid_by_case.get(tuple(entry["case"])), 0.25, "s", True))
-        for level, source, offset, marker, fill in sources:
-            if source is None:
-                continue
-            for step, name in zip((-0.07, 0.0, 0.07), COEFFICIENTS):
-                difference, error = source["mean_difference"][name], source["standard_error"][name]
-                if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
-                    label = f"{name}, {source['name'] if level == 'candidate' else level}"
-                    ax.errorbar([difference], [row + offset + step], xerr=[error], fmt=marker, color=colours[name],
-                                markerfacecolor=colours[name] if fill else "white", capsize=3,
-                                label=label if label not in ax.get_legend_handles_labels()[1] else None)
-        labels.append("R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*entry["case"]))
+    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D")))
+    cases = sorted({tuple(entry["case"]) for entry in grid_scatter}, key=PANEL.index)
+    for entry in grid_scatter:
+        row = cases.index(tuple(entry["case"]))
+        offset = 0.3 * (ENSEMBLE_LEVELS.index(entry["level"]) - 0.5)
+        for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
+            difference, error = entry["mean_difference"][name], entry["standard_error"][name]
+            if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
+                label = f"{name}, {entry['level']}"
+                filled = entry["level"] == DEFAULT_LEVEL
+                ax.errorbar([difference], [row + offset + step], xerr=[error], fmt=markers[entry["level"]],
+                            color=colours[name], markerfacecolor=colours[name] if filled else "white", capsize=3,
+                            label=label if label not in ax.get_legend_handles_labels()[1] else None)
     ax.axvspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15,
                label=f"target |Δ| ≤ {COEFFICIENT_TARGET:g}")
     ax.axvline(0.0, color="grey", linewidth=0.8)
-    ax.set_yticks(range(len(labels)), labels, fontsize=7)
+    ax.set_yticks(range(len(cases)), ["R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*c) for c in cases], fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel("ensemble mean − reference's, ± one standard error [-]")
-    grid_size = f"{grid_scatter[0]['ensemble_size']}, grid shifted in a cell" if grid_scatter else "none"
-    ax.set_title(f"Ensembles — circles: {scatter[0]['ensemble_size']} impacts, angle − "
-                 f"k·{scatter[0]['angle_shift_deg']:g}°; squares: {grid_size}", fontsize=9)
+    ax.set_title(f"Ensembles of {grid_scatter[0]['ensemble_size']} landings, the grid shifted in a cell", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=7)
 
@@ -270,10 +269,10 @@ def plot(payload, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scatter = payload.get("scatter") or []
-    if scatter:
+    grid_scatter = payload.get("grid_scatter") or []
+    if grid_scatter:
         fig, (ax, spread_ax) = plt.subplots(1, 2, figsize=(17, 8), gridspec_kw={"width_ratios": [11, 6]})
-        plot_scatter(spread_ax, scatter, payload.get("grid_scatter") or [])
+        plot_scatter(spread_ax, grid_scatter)
     else:
         fig, ax = plt.subplots(figsize=(11, 8))
     top = 0.0
@@ -300,12 +299,15 @@ def plot(payload, path) -> None:
             ax.scatter([median_wall], [y], marker="^", s=70,
                        label=f"{level['name']} (extrapolated, error not measured)")
             ax.annotate(level["name"], (median_wall, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
-    worst_mean = (payload.get("default_summary") or {}).get("worst_grid_ensemble_mean_difference")
-    if worst_mean:  # the default's answer as the ensembles measure it, not one draw
-        ax.errorbar([payload["default_summary"]["median_wall_time"]], [worst_mean["value"]],
-                    yerr=[worst_mean["standard_error"]], fmt="D", color="black", capsize=3,
-                    label=f"{payload['default']}: worst |Δ| of a grid-ensemble mean "
-                          f"({payload['grid_scatter'][0]['ensemble_size']} landings), ± s.e.")
+    for key, marker in (("uniform_summary", "s"), ("default_summary", "D")):
+        summary = payload.get(key) or {}
+        worst_mean = summary.get("worst_grid_ensemble_mean_difference")
+        if worst_mean:  # the level's answer as the ensembles measure it, not one draw
+            name = UNIFORM if key == "uniform_summary" else payload["default"]
+            ax.errorbar([summary["median_wall_time"]], [worst_mean["value"]], yerr=[worst_mean["standard_error"]],
+                        fmt=marker, color="black", capsize=3,
+                        label=f"{name}: worst |Δ| of a grid-ensemble mean "
+                              f"({payload['grid_scatter'][0]['ensemble_size']} landings), ± s.e.")
     ax.axhline(COEFFICIENT_TARGET, color="grey", linestyle="--", linewidth=1,
                label=f"target |Δ| = {COEFFICIENT_TARGET:g}")
     ax.set_xscale("log")
@@ -337,10 +339,15 @@ def main() -> None:
 
     scene = scene_fingerprint()
 
+    accepted = accepted_scenes()
+
     def read_cache() -> dict:
-        """The cached rows of this scene script (rows of another scene are never reused)."""
+        """The cached rows of this scene script or of one it was found equivalent to (rows of
+        another scene are never reused)."""
         stored = json.loads(cache_path.read_text()) if cache_path.exists() else {}
-        return stored if stored.get("scene_sha256") == scene else {"scene_sha256": scene}
+        if stored.get("scene_sha256") not in accepted:
+            return {"scene_sha256": scene}
+        return {**stored, "scene_sha256": scene}
 
     def cached(key, compute):
         """Rows already measured are reused, so an interrupted ladder resumes; ladders
@@ -400,49 +407,54 @@ def main() -> None:
         return {"status": result.status, "angle": impact[2], **shift, "wall_time": result.outputs.get("wall_time"),
                 **coefficients(result)}
 
-    def scatter(case, ref, lean_row, candidate_row, kind):
-        """Ensembles of lean, of the reference and (angle kind) of the candidate; member 0: the rows
-        already run."""
-        levels = [("lean", lean_row, "lean", {}, 1.0),
-                  ("reference", ref, "lean", REFERENCE_OVERRIDES, 0.5 ** ref["halvings"])]
-        if kind == "angle":
-            levels.append((CANDIDATE, candidate_row, *VARIANTS[CANDIDATE][:2], 1.0))
+    def ensemble(case, name, first, base, overrides, dt_factor, kind):
+        """The summary of ``name``'s ensemble of ``kind`` on ``case``; member 0: its row already run
+        (None while members are missing with --cached-only)."""
         size, label = (ENSEMBLE_SIZE, "ensemble") if kind == "angle" else (args.grid_members, "grid ensemble")
-        summaries = {}
-        for name, first, base, overrides, dt_factor in levels:
-            members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
-                        **{k: first[k] for k in COEFFICIENTS}}]
-            members += [cached(f"{name} {label} member {k} {case}",
-                               lambda k=k: member(case, k, name, base, overrides, dt_factor, kind))
-                        for k in range(1, size)]
-            if any(m is None for m in members):
-                return None
-            summaries[name] = ensemble_summary(members)
-        reference = summaries["reference"]
+        members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
+                    **{k: first[k] for k in COEFFICIENTS}}]
+        members += [cached(f"{name} {label} member {k} {case}",
+                           lambda k=k: member(case, k, name, base, overrides, dt_factor, kind))
+                    for k in range(1, size)]
+        return None if any(m is None for m in members) else ensemble_summary(members)
 
-        entry = {"case": list(case), "ensemble_size": size, "lean": summaries["lean"],
-                 "reference": reference, **ensemble_difference(summaries["lean"], reference, size)}
-        if kind == "angle":
-            entry["angle_shift_deg"] = ENSEMBLE_SHIFT
-            entry["candidate"] = {"name": CANDIDATE, **summaries[CANDIDATE],
-                                  **ensemble_difference(summaries[CANDIDATE], reference, size)}
-        else:
-            entry["grid_shifts"] = shifts.tolist()
-        return entry
+    def scatter(case, ref, rows, kind):
+        """Ensembles against the reference's: (angle kind) of lean-uniform and the dt x 2 candidate,
+        (grid kind) of every ENSEMBLE_LEVELS level, one entry per level."""
+        size = ENSEMBLE_SIZE if kind == "angle" else args.grid_members
+        reference = ensemble(case, "reference", ref, UNIFORM, REFERENCE_OVERRIDES, 0.5 ** ref["halvings"], kind)
+        if reference is None:
+            return []
+        names = (UNIFORM, CANDIDATE) if kind == "angle" else ENSEMBLE_LEVELS
+        entries = []
+        for name in names:
+            if name not in rows:
+                continue
+            summary = ensemble(case, name, rows[name], *VARIANTS[name][:2], 1.0, kind)
+            if summary is None:
+                continue
+            entry = {"case": list(case), "level": name, "ensemble_size": size, "ensemble": summary,
+                     "reference": reference, **ensemble_difference(summary, reference, size)}
+            if kind == "angle":
+                entry["angle_shift_deg"] = ENSEMBLE_SHIFT
+            else:
+                entry["grid_shifts"] = shifts.tolist()
+            entries.append(entry)
+        return entries
 
     def run_with_scatter(case):
         ref, rows = run_all(case)
         spreads = {}
-        if ref is not None and "lean" in rows and CANDIDATE in rows:
-            spreads = {kind: scatter(case, ref, rows["lean"], rows[CANDIDATE], kind) for kind in ("angle", "grid")}
+        if ref is not None:
+            spreads = {kind: scatter(case, ref, rows, kind) for kind in ("angle", "grid")}
         return ref, rows, spreads
 
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
         results = list(pool.map(run_with_scatter, cases))
     outcomes = [(ref, rows) for ref, rows, _ in results if ref is not None]
-    scatters = [spreads["angle"] for _, _, spreads in results if spreads.get("angle")]
-    grid_scatters = [spreads["grid"] for _, _, spreads in results if spreads.get("grid")]
-    levels = [{"name": "reference", "settings": level_settings("lean", **REFERENCE_OVERRIDES),
+    scatters = [entry for _, _, spreads in results for entry in spreads.get("angle", [])]
+    grid_scatters = [entry for _, _, spreads in results for entry in spreads.get("grid", [])]
+    levels = [{"name": "reference", "settings": level_settings(UNIFORM, **REFERENCE_OVERRIDES),
                "dt_halving": f"until the coefficients move < {CONVERGED}, at most {MAX_HALVINGS} times",
                "cases": [ref for ref, _ in outcomes]}]
     for name in names:
@@ -454,16 +466,18 @@ def main() -> None:
                "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
                "levels": levels, "scatter": scatters, "grid_scatter": grid_scatters}
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
-    # coarse_summary: the cost of lean at dt x 2 (its first step), whose grid ensembles
+    # coarse_summary: the cost of lean-uniform at dt x 2 (its first step), whose grid ensembles
     # lever_ensembles.py compares
-    for key, name, ensembles in (("default_summary", DEFAULT_LEVEL, scatters),
-                                 ("candidate_summary", CANDIDATE, [spread["candidate"] for spread in scatters]),
-                                 ("coarse_summary", COARSE_NAME, [])):
+    for key, name in (("default_summary", DEFAULT_LEVEL), ("uniform_summary", UNIFORM),
+                      ("candidate_summary", CANDIDATE), ("coarse_summary", COARSE_NAME)):
         level = next((level for level in levels if level["name"] == name), None)
-        if level:
-            payload[key] = level_summary(level, ensembles, [spread["case"] for spread in scatters], thesis)
-    if grid_scatters and "default_summary" in payload:
-        payload["default_summary"]["worst_grid_ensemble_mean_difference"] = worst_mean_difference(grid_scatters)
+        if not level or not level["cases"]:
+            continue
+        angle = [entry for entry in scatters if entry["level"] == name]
+        payload[key] = level_summary(level, angle, [entry["case"] for entry in angle], thesis)
+        grid = [entry for entry in grid_scatters if entry["level"] == name]
+        if grid:
+            payload[key]["worst_grid_ensemble_mean_difference"] = worst_mean_difference(grid)
     write_json(f"{args.output}.json", payload)
     plot(payload, RESULTS / f"{args.output}.png")
 

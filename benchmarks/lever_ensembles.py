@@ -1,16 +1,16 @@
-"""Which lever moves lean's mean answer on one panel impact: dt or the membrane's extent?
+"""Which lever moves lean-uniform's mean answer on one panel impact: dt or the membrane's extent?
 
-Where the fidelity ladder's grid-shift ensembles show lean's mean off the reference's by
+Where the fidelity ladder's grid-shift ensembles show lean-uniform's mean off the reference's by
 more than the target (``fidelity_ladder.py --grid-members N``), lean differs from the
 reference in two settings: a larger dt and a smaller membrane. This script runs the same
 grid-shift ensembles (the ladder's shifts, member 0 unshifted) for single-lever variants of
-lean — by default ``lean with dt / 2`` (the reference's dt after its halving) and
-``lean with dt × 2`` (lean's first step, 1/8 of the critical one) — and compares each
-ensemble mean with lean's and the reference's, read from the ladder's cache at the end (the
+lean — by default ``lean-uniform with dt / 2`` (the reference's dt after its halving) and
+``lean-uniform with dt × 2`` (lean-uniform's first step, 1/8 of the critical one) — and compares each
+ensemble mean with lean-uniform's and the reference's, read from the ladder's cache at the end (the
 ladder's members must be there by then; nothing of it is re-run).
 
 Run: ``.venv/bin/python benchmarks/lever_ensembles.py --case 5 [--members 25]
-[--variants "lean with dt / 2,lean with dt × 2"] [--workers 2] [--output NAME.json]``
+[--variants "lean-uniform with dt / 2,lean-uniform with dt × 2"] [--workers 2] [--output NAME.json]``
 Writes ``benchmarks/results/lever_ensembles.json`` (or ``--output``; cases and variants of one
 ensemble size merge) and caches every member in ``lever_ensembles_cache.json`` (keyed on the
 scene script, so an interrupted run resumes).
@@ -24,11 +24,11 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-from common import COEFFICIENT_TARGET, RESULTS, machine, scene_fingerprint, write_json
-from fidelity_ladder import (COEFFICIENTS, PANEL, VARIANTS, coefficients, ensemble_difference, ensemble_summary,
+from common import COEFFICIENT_TARGET, RESULTS, accepted_scenes, machine, scene_fingerprint, write_json
+from fidelity_ladder import (COEFFICIENTS, PANEL, UNIFORM, VARIANTS, coefficients, ensemble_difference, ensemble_summary,
                              grid_member_shifts, run_case)
 
-DEFAULT_VARIANTS = ("lean with dt / 2", "lean with dt × 2")
+DEFAULT_VARIANTS = ("lean-uniform with dt / 2", "lean-uniform with dt × 2")
 LADDER_CACHE = RESULTS / "fidelity_ladder_cache.json"
 CACHE = RESULTS / "lever_ensembles_cache.json"
 OUTPUT = "lever_ensembles.json"
@@ -63,11 +63,11 @@ def main() -> None:
     case = PANEL[args.case]
     scene = scene_fingerprint()
     ladder = json.loads(LADDER_CACHE.read_text())
-    if ladder.get("scene_sha256") != scene:
+    accepted = accepted_scenes()
+    if ladder.get("scene_sha256") not in accepted:
         raise SystemExit("the ladder's cache is of another scene script: rerun the ladder")
     cache = json.loads(CACHE.read_text()) if CACHE.exists() else {}
-    if cache.get("scene_sha256") != scene:
-        cache = {"scene_sha256": scene}
+    cache = {**cache, "scene_sha256": scene} if cache.get("scene_sha256") in accepted else {"scene_sha256": scene}
     shifts = grid_member_shifts(args.members)
     lock = threading.Lock()
 
@@ -93,7 +93,7 @@ def main() -> None:
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
         rows = list(pool.map(lambda job: member(*job), jobs))
     ladder = json.loads(LADDER_CACHE.read_text())  # the ladder may have run on meanwhile
-    lean = ensemble_summary(ladder_members(ladder, "lean", case, args.members))
+    lean = ensemble_summary(ladder_members(ladder, UNIFORM, case, args.members))
     reference = ensemble_summary(ladder_members(ladder, "reference", case, args.members))
     entries = {}
     for name in names:
