@@ -21,7 +21,8 @@ from rockbounce.surrogate import _kernels
 from rockbounce.sampler.subset import space_filling_subset
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS
 from rockbounce.surrogate.scaling import InputScaling, domain_bounds
-from rockbounce.surrogate.kernels import KERNELS, ONE_QUERY_COLUMNS, kernel_matrix
+from rockbounce.surrogate.kernels import (DISTANCE_FACTOR, KERNELS, fast_correlations, fast_means, kernel_matrix,
+                                         one_query_columns)
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 
 LOW, HIGH = domain_bounds()
@@ -543,28 +544,28 @@ def test_no_queries_give_empty_answers(model):
 def test_compiled_kernels_refuse_mismatched_buffers():
     queries, train = np.zeros((1, 3, 4)), np.zeros((1, 4, 5))
     with pytest.raises(ValueError, match="buffer sizes"):
-        _kernels.correlations(0, queries, train, np.empty((1, 3, 4)), 1, 3, 5)
+        _kernels.correlations(0, queries, train, np.empty((1, 3, 4)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="buffer sizes"):
-        _kernels.means(0, queries, train, np.zeros((1, 4)), np.empty((1, 3)), 1, 3, 5)
+        _kernels.means(0, queries, train, np.zeros((1, 4)), np.empty((1, 3)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="kind=7"):
-        _kernels.correlations(7, queries, train, np.empty((1, 3, 5)), 1, 3, 5)
+        _kernels.correlations(7, queries, train, np.empty((1, 3, 5)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="train must be a C-contiguous float64"):  # refused, not misread
-        _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5)
+        _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="queries must be a C-contiguous float64"):  # int64: same size, not read
-        _kernels.means(0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.empty((1, 3)), 1, 3, 5)
-    query, parameters, train3, weights = np.zeros(4), np.zeros((1, len(ONE_QUERY_COLUMNS))), np.zeros((1, 4, 3)), np.zeros((1, 3))
+        _kernels.means(0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.empty((1, 3)), 1, 3, 5, 4)
+    query, parameters, train3, weights = np.zeros(4), np.zeros((1, len(one_query_columns(4)))), np.zeros((1, 4, 3)), np.zeros((1, 3))
     packed, sizes = np.zeros(6), np.array([3])
     with pytest.raises(ValueError, match="offsets must be a C-contiguous int64"):
-        _kernels.one_query(0, query, parameters, train3, weights, packed, np.zeros(1), sizes, np.empty((4, 1)), 1, 3)
+        _kernels.one_query(0, query, parameters, train3, weights, packed, np.zeros(1), sizes, np.empty((4, 1)), 1, 3, 4)
     with pytest.raises(ValueError, match="outside packed"):  # a triangle of order 3 from entry 1 of 6
-        _kernels.one_query(0, query, parameters, train3, weights, packed, np.array([1]), sizes, np.empty((4, 1)), 1, 3)
+        _kernels.one_query(0, query, parameters, train3, weights, packed, np.array([1]), sizes, np.empty((4, 1)), 1, 3, 4)
     with pytest.raises(ValueError, match="buffer sizes"):  # one parameter column short
         _kernels.one_query(0, query, parameters[:, 1:].copy(), train3, weights, packed, np.array([0]), sizes,
-                           np.empty((4, 1)), 1, 3)
+                           np.empty((4, 1)), 1, 3, 4)
     with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
         read_only = np.empty((1, 3, 5))
         read_only.flags.writeable = False
-        _kernels.correlations(0, queries, train, read_only, 1, 3, 5)
+        _kernels.correlations(0, queries, train, read_only, 1, 3, 5, 4)
 
 
 def test_the_consistent_state_of_one_impact_is_the_batch_one():
@@ -579,3 +580,24 @@ def test_the_consistent_state_of_one_impact_is_the_batch_one():
     for k in range(50):
         one = bounded_state_one(x[k].tolist(), rn[k], vt[k], omega[k], low[k], high[k])
         assert one == pytest.approx((factor[k], energy[k]), rel=1e-13)
+
+
+@pytest.mark.parametrize("dimensions", [1, 7])
+def test_compiled_kernels_in_any_dimension_match_numpy(dimensions):
+    """The embankment domain's seven inputs (and one) through the same compiled passes."""
+    rng = np.random.default_rng(dimensions)
+    queries, train, weights = rng.random((2, 3, dimensions)), rng.random((2, dimensions, 6)), rng.random((2, 6))
+    for kernel in KERNELS:
+        expected = np.stack([kernel_matrix(queries[k], train[k].T, 1.0, np.full(dimensions, 1.0), kernel)
+                             / 1.0 for k in range(2)])
+        factor = DISTANCE_FACTOR[kernel]
+        correlations = fast_correlations(kernel, np.ascontiguousarray(queries * factor),
+                                         np.ascontiguousarray(train * factor))
+        np.testing.assert_allclose(correlations, expected, rtol=1e-12)
+        means = fast_means(kernel, np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor), weights)
+        np.testing.assert_allclose(means, np.einsum("kmn,kn->km", expected, weights), rtol=1e-12)
+
+
+def test_compiled_kernels_refuse_a_dimension_out_of_range():
+    with pytest.raises(ValueError, match="d must be"):
+        _kernels.correlations(0, np.zeros((1, 1, 17)), np.zeros((1, 17, 1)), np.empty((1, 1, 1)), 1, 1, 1, 17)

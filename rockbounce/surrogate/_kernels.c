@@ -1,6 +1,6 @@
 /* Fused kernel evaluation for the surrogate's prediction path.
  *
- * For p stacked outputs, m queries and n training points in 4-D, all in kernel units
+ * For p stacked outputs, m queries and n training points in d dimensions, all in kernel units
  * (see kernels.py: the correlation is a function of the squared distance q alone):
  *   matern52 (kind 0): (1 + s + q / 3) exp(-s), s = sqrt(q);
  *   se       (kind 1): exp(-q).
@@ -9,10 +9,10 @@
  * libmvec where available), then for a mean the dot product of that row, still in L1,
  * with the weights: numpy needs seven passes over an (m, n) array for this.
  *
- * correlations(kind, queries, train, out, p, m, n): out[k, i, j] = corr(queries[k, i], train[k, :, j])
- * means(kind, queries, train, weights, out, p, m, n): out[k, i] = sum_j weights[k, j] corr(...)
+ * correlations(kind, queries, train, out, p, m, n, d): out[k, i, j] = corr(queries[k, i], train[k, :, j])
+ * means(kind, queries, train, weights, out, p, m, n, d): out[k, i] = sum_j weights[k, j] corr(...)
  * one_query(...): everything one query's prediction needs, transforms included (see below).
- * queries (p, m, 4), train (p, 4, n) (transposed: one row per input), weights (p, n), out:
+ * queries (p, m, d), train (p, d, n) (transposed: one row per input), weights (p, n), out:
  * C-contiguous float64 buffers (anything else is refused); the GIL is released while they run.
  */
 #define PY_SSIZE_T_CLEAN
@@ -25,36 +25,65 @@
 #endif
 extern double exp(double);
 
-#define DIMENSIONS 4
+#define MAX_DIMENSIONS 16
 
-static inline double correlation(int kind, const double *a, const double *b, Py_ssize_t n, Py_ssize_t j)
+static inline double from_squared_distance(int kind, double q)
 {
-    double t0 = a[0] - b[j], t1 = a[1] - b[n + j], t2 = a[2] - b[2 * n + j], t3 = a[3] - b[3 * n + j];
-    double q = t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3;
     if (kind == 1)
         return exp(-q);
     double s = sqrt(q);
     return (1.0 + s + q * (1.0 / 3.0)) * exp(-s);
 }
 
-static void correlation_row(int kind, const double *a, const double *b, Py_ssize_t n, double *out)
+/* The thesis domain's four inputs, unrolled (the shipped model's query path). */
+static inline double correlation4(int kind, const double *a, const double *b, Py_ssize_t n, Py_ssize_t j)
 {
+    double t0 = a[0] - b[j], t1 = a[1] - b[n + j], t2 = a[2] - b[2 * n + j], t3 = a[3] - b[3 * n + j];
+    return from_squared_distance(kind, t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3);
+}
+
+static void correlation_row(int kind, const double *a, const double *b, Py_ssize_t n, Py_ssize_t d, double *out)
+{
+    if (d == 4) {
+        if (kind == 0) {
+#pragma omp simd
+            for (Py_ssize_t j = 0; j < n; j++)
+                out[j] = correlation4(0, a, b, n, j);
+        } else {
+#pragma omp simd
+            for (Py_ssize_t j = 0; j < n; j++)
+                out[j] = correlation4(1, a, b, n, j);
+        }
+        return;
+    }
+    /* any d: the squared distances summed one input (one row of b) at a time, in input order */
+    for (Py_ssize_t j = 0; j < n; j++)
+        out[j] = 0.0;
+    for (Py_ssize_t i = 0; i < d; i++) {
+        const double *row = b + i * n, ai = a[i];
+#pragma omp simd
+        for (Py_ssize_t j = 0; j < n; j++) {
+            double t = ai - row[j];
+            out[j] += t * t;
+        }
+    }
     if (kind == 0) {
 #pragma omp simd
         for (Py_ssize_t j = 0; j < n; j++)
-            out[j] = correlation(0, a, b, n, j);
+            out[j] = from_squared_distance(0, out[j]);
     } else {
 #pragma omp simd
         for (Py_ssize_t j = 0; j < n; j++)
-            out[j] = correlation(1, a, b, n, j);
+            out[j] = from_squared_distance(1, out[j]);
     }
 }
 
 /* sum_j w[j] corr(a, b_j), the correlations left in c (n doubles): the one sum both the batch
  * means and one_query form, so that one query's mean is a batch's, bit for bit. */
-static double weighted_sum(int kind, const double *a, const double *b, const double *w, Py_ssize_t n, double *c)
+static double weighted_sum(int kind, const double *a, const double *b, const double *w, Py_ssize_t n, Py_ssize_t d,
+                           double *c)
 {
-    correlation_row(kind, a, b, n, c);
+    correlation_row(kind, a, b, n, d, c);
     double sum = 0.0;
 #pragma omp simd reduction(+ : sum)
     for (Py_ssize_t j = 0; j < n; j++)
@@ -132,16 +161,25 @@ static double *scratch(Py_ssize_t n)
 }
 
 /* 0 if every buffer has the size its shape needs, else -1 with ValueError set. */
-static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, const Py_buffer *queries,
+static int check_dimensions(Py_ssize_t d)
+{
+    if (d < 1 || d > MAX_DIMENSIONS) {
+        PyErr_SetString(PyExc_ValueError, "d must be 1 .. 16 inputs");
+        return -1;
+    }
+    return 0;
+}
+
+static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, Py_ssize_t d, const Py_buffer *queries,
                        const Py_buffer *train, const Py_buffer *weights, const Py_buffer *out, Py_ssize_t out_items)
 {
-    if (check_kind(kind) < 0)
+    if (check_kind(kind) < 0 || check_dimensions(d) < 0)
         return -1;
-    if (p < 0 || m < 0 || n < 0 || queries->len != (Py_ssize_t)sizeof(double) * p * m * DIMENSIONS
-        || train->len != (Py_ssize_t)sizeof(double) * p * DIMENSIONS * n
+    if (p < 0 || m < 0 || n < 0 || queries->len != (Py_ssize_t)sizeof(double) * p * m * d
+        || train->len != (Py_ssize_t)sizeof(double) * p * d * n
         || (weights && weights->len != (Py_ssize_t)sizeof(double) * p * n)
         || out->len != (Py_ssize_t)sizeof(double) * out_items) {
-        PyErr_SetString(PyExc_ValueError, "buffer sizes do not match the shapes (p, m, 4), (p, 4, n), (p, n)");
+        PyErr_SetString(PyExc_ValueError, "buffer sizes do not match the shapes (p, m, d), (p, d, n), (p, n)");
         return -1;
     }
     return 0;
@@ -153,18 +191,18 @@ static PyObject *correlations(PyObject *self, PyObject *args)
     PyObject *objects[3];
     Py_buffer views[3];
     int kind;
-    Py_ssize_t p, m, n;
-    if (!PyArg_ParseTuple(args, "iOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &p, &m, &n)
+    Py_ssize_t p, m, n, d;
+    if (!PyArg_ParseTuple(args, "iOOOnnnn", &kind, &objects[0], &objects[1], &objects[2], &p, &m, &n, &d)
         || get_buffers(objects, views, specs, 3) < 0)
         return NULL;
-    int ok = check_sizes(kind, p, m, n, &views[0], &views[1], NULL, &views[2], p * m * n) == 0;
+    int ok = check_sizes(kind, p, m, n, d, &views[0], &views[1], NULL, &views[2], p * m * n) == 0;
     if (ok) {
         const double *a = views[0].buf, *b = views[1].buf;
         double *c = views[2].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
-                correlation_row(kind, a + (k * m + i) * DIMENSIONS, b + k * DIMENSIONS * n, n, c + (k * m + i) * n);
+                correlation_row(kind, a + (k * m + i) * d, b + k * d * n, n, d, c + (k * m + i) * n);
         Py_END_ALLOW_THREADS
     }
     release_buffers(views, 3);
@@ -179,11 +217,12 @@ static PyObject *means(PyObject *self, PyObject *args)
     PyObject *objects[4];
     Py_buffer views[4];
     int kind;
-    Py_ssize_t p, m, n;
-    if (!PyArg_ParseTuple(args, "iOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3], &p, &m, &n)
+    Py_ssize_t p, m, n, d;
+    if (!PyArg_ParseTuple(args, "iOOOOnnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3], &p, &m, &n,
+                          &d)
         || get_buffers(objects, views, specs, 4) < 0)
         return NULL;
-    int ok = check_sizes(kind, p, m, n, &views[0], &views[1], &views[2], &views[3], p * m) == 0;
+    int ok = check_sizes(kind, p, m, n, d, &views[0], &views[1], &views[2], &views[3], p * m) == 0;
     double *c = ok ? scratch(n) : NULL; /* one row of correlations */
     ok = ok && c;
     if (ok) {
@@ -192,7 +231,7 @@ static PyObject *means(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
-                y[k * m + i] = weighted_sum(kind, a + (k * m + i) * DIMENSIONS, b + k * DIMENSIONS * n, w + k * n, n, c);
+                y[k * m + i] = weighted_sum(kind, a + (k * m + i) * d, b + k * d * n, w + k * n, n, d, c);
         Py_END_ALLOW_THREADS
     }
     PyMem_RawFree(c);
@@ -202,20 +241,20 @@ static PyObject *means(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* Columns of one_query's per-output parameters (p, PARAMETERS), named in kernels.py. */
-#define QUERY_SCALE 0   /* 4 columns: kernel units per physical input unit */
-#define QUERY_OFFSET 4  /* 4 columns: a = x * scale - offset */
-#define LOC 8           /* transform loc: u = mean + loc */
-#define SCALE 9         /* transform scale: u_std = scale * standardised std */
-#define PRIOR 10        /* amplitude^2 + noise^2 (standardised) */
-#define PHYSICAL 11     /* physical noise variance, in units of the transform's spread */
-#define KIND 12         /* transform: 0 logistic, 1 log, 2 identity */
-#define GAIN 13         /* logistic: y = gain * clip(expit(u), low, high) + offset */
-#define OFFSET 14
-#define LOW 15
-#define HIGH 16
-#define NOISE_UNIT 17   /* spread / scale */
-#define PARAMETERS 18
+/* Columns of one_query's per-output parameters (p, 2 d + TRANSFORM_COLUMNS), named in kernels.py:
+ * d columns of kernel units per physical input unit, d offsets (a = x * scale - offset), then the
+ * transform's, indexed from q + 2 d below. */
+#define LOC 0           /* transform loc: u = mean + loc */
+#define SCALE 1         /* transform scale: u_std = scale * standardised std */
+#define PRIOR 2         /* amplitude^2 + noise^2 (standardised) */
+#define PHYSICAL 3      /* physical noise variance, in units of the transform's spread */
+#define KIND 4          /* transform: 0 logistic, 1 log, 2 identity */
+#define GAIN 5          /* logistic: y = gain * clip(expit(u), low, high) + offset */
+#define OFFSET 6
+#define LOW 7
+#define HIGH 8
+#define NOISE_UNIT 9    /* spread / scale */
+#define TRANSFORM_COLUMNS 10
 
 static double logistic(const double *q, double u)
 {
@@ -284,8 +323,8 @@ static double squared_norm(const double *column, const double *c, Py_ssize_t ord
     return squares;
 }
 
-/* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n):
- * the whole prediction of one physical query (4,) for p outputs, as Surrogate._latent and
+/* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n, d):
+ * the whole prediction of one physical query (d,) for p outputs, as Surrogate._latent and
  * TransformStack.half_width compute it for a batch: out (4, p) = unbounded mean, unbounded
  * std, median, 68.3 % half-width.  The std's triangle W_k (upper, order sizes[k]) is packed by
  * columns (column j: its j + 1 upper entries) from packed[offsets[k]]. */
@@ -297,18 +336,18 @@ static PyObject *one_query(PyObject *self, PyObject *args)
     PyObject *objects[8];
     Py_buffer views[8];
     int kind;
-    Py_ssize_t p, n;
-    if (!PyArg_ParseTuple(args, "iOOOOOOOOnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
-                          &objects[4], &objects[5], &objects[6], &objects[7], &p, &n)
+    Py_ssize_t p, n, dimensions;
+    if (!PyArg_ParseTuple(args, "iOOOOOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
+                          &objects[4], &objects[5], &objects[6], &objects[7], &p, &n, &dimensions)
         || get_buffers(objects, views, specs, 8) < 0)
         return NULL;
     const long *offsets = views[5].buf, *sizes = views[6].buf;
-    const Py_ssize_t d = sizeof(double);
+    const Py_ssize_t d = sizeof(double), columns = 2 * dimensions + TRANSFORM_COLUMNS;
     int ok = 1;
-    if (check_kind(kind) < 0) {
+    if (check_kind(kind) < 0 || check_dimensions(dimensions) < 0) {
         ok = 0;
-    } else if (p < 0 || n < 0 || views[0].len != d * DIMENSIONS || views[1].len != d * p * PARAMETERS
-               || views[2].len != d * p * DIMENSIONS * n || views[3].len != d * p * n
+    } else if (p < 0 || n < 0 || views[0].len != d * dimensions || views[1].len != d * p * columns
+               || views[2].len != d * p * dimensions * n || views[3].len != d * p * n
                || views[5].len != (Py_ssize_t)sizeof(long) * p || views[6].len != views[5].len
                || views[7].len != d * 4 * p) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
@@ -328,11 +367,12 @@ static PyObject *one_query(PyObject *self, PyObject *args)
         double *out = views[7].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++) {
-            const double *q = parameters + k * PARAMETERS, *b = train + k * DIMENSIONS * n, *w = weights + k * n;
-            double a[DIMENSIONS];
-            for (int i = 0; i < DIMENSIONS; i++)
-                a[i] = x[i] * q[QUERY_SCALE + i] - q[QUERY_OFFSET + i];
-            double mean = weighted_sum(kind, a, b, w, n, c);
+            const double *scale = parameters + k * columns, *offset = scale + dimensions, *q = offset + dimensions;
+            const double *b = train + k * dimensions * n, *w = weights + k * n;
+            double a[MAX_DIMENSIONS];
+            for (Py_ssize_t i = 0; i < dimensions; i++)
+                a[i] = x[i] * scale[i] - offset[i];
+            double mean = weighted_sum(kind, a, b, w, n, dimensions, c);
             double u = mean + q[LOC], variance = q[PRIOR] - squared_norm(packed + offsets[k], c, sizes[k]);
             double gradient = noise_gradient(q, u);
             variance = (variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient;
@@ -353,11 +393,11 @@ static PyObject *one_query(PyObject *self, PyObject *args)
 
 static PyMethodDef methods[] = {
     {"correlations", correlations, METH_VARARGS,
-     "correlations(kind, queries, train, out, p, m, n): kernel correlations into out (p, m, n)"},
+     "correlations(kind, queries, train, out, p, m, n, d): kernel correlations into out (p, m, n)"},
     {"means", means, METH_VARARGS,
-     "means(kind, queries, train, weights, out, p, m, n): weighted sums of the correlations into out (p, m)"},
+     "means(kind, queries, train, weights, out, p, m, n, d): weighted sums of the correlations into out (p, m)"},
     {"one_query", one_query, METH_VARARGS,
-     "one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n): "
+     "one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n, d): "
      "unbounded mean and std, median and half-width (4, p) of one query"},
     {NULL, NULL, 0, NULL},
 };

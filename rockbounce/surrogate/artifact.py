@@ -35,8 +35,8 @@ from scipy.special import ndtri
 from ..space import INPUT_NAMES
 from . import modelfile
 from .process import GaussianProcess, TrainingReport
-from .kernels import (DISTANCE_FACTOR, ONE_QUERY_COLUMNS, check_kernel, fast_correlations, fast_means,
-                      fast_one_query, packed_upper)
+from .kernels import (DISTANCE_FACTOR, check_kernel, fast_correlations, fast_means,
+                      fast_one_query, one_query_columns, packed_upper)
 from .scaling import InputScaling, domain_bounds  # noqa: F401  (domain_bounds: re-exported)
 from .transforms import Transform, TransformStack
 
@@ -70,7 +70,7 @@ class _Stack:
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2, C-contiguous
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
-    one_query_parameters: np.ndarray  # (p, len(ONE_QUERY_COLUMNS)): the scalars above, for fast_one_query
+    one_query_parameters: np.ndarray  # (p, len(one_query_columns(d))): the scalars above, for fast_one_query
 
 
 @functools.lru_cache(maxsize=16)
@@ -281,7 +281,7 @@ class Surrogate:
                        np.concatenate([packed_upper(w) for w in whitening]),
                        np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
                        np.array([len(w) for w in whitening], dtype=np.int64), prior_variance, physical_variance,
-                       transforms, np.column_stack([columns[name] for name in ONE_QUERY_COLUMNS]))
+                       transforms, np.column_stack([columns[name] for name in one_query_columns(dims)]))
         self._stacks[names] = stack
         return stack
 

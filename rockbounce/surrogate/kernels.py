@@ -64,21 +64,21 @@ KERNEL_CODES: dict[str, int] = {"matern52": 0, "se": 1}  # the kinds of ``_kerne
 
 
 def fast_correlations(kernel: str, queries: np.ndarray, train: np.ndarray) -> np.ndarray:
-    """Correlations (p, m, n) between queries (p, m, 4) and training points given as (p, 4, n),
+    """Correlations (p, m, n) between queries (p, m, d) and training points given as (p, d, n),
     both in kernel units (the compiled, fused pass of ``_kernels.c``).  Arrays must be
     C-contiguous float64 (the prediction path's are; anything else is refused, not misread)."""
-    (p, m, _), n = queries.shape, train.shape[2]
+    (p, m, d), n = queries.shape, train.shape[2]
     out = np.empty((p, m, n))
-    _kernels.correlations(KERNEL_CODES[kernel], queries, train, out, p, m, n)
+    _kernels.correlations(KERNEL_CODES[kernel], queries, train, out, p, m, n, d)
     return out
 
 
 def fast_means(kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """``sum_j weights[k, j] * correlation`` (p, m) for queries (p, m, 4), training points
-    (p, 4, n) in kernel units and weights (p, n), C-contiguous float64: no (m, n) array is formed."""
-    p, m, _ = queries.shape
+    """``sum_j weights[k, j] * correlation`` (p, m) for queries (p, m, d), training points
+    (p, d, n) in kernel units and weights (p, n), C-contiguous float64: no (m, n) array is formed."""
+    p, m, d = queries.shape
     out = np.empty((p, m))
-    _kernels.means(KERNEL_CODES[kernel], queries, train, weights, out, p, m, train.shape[2])
+    _kernels.means(KERNEL_CODES[kernel], queries, train, weights, out, p, m, train.shape[2], d)
     return out
 
 
@@ -88,24 +88,30 @@ def packed_upper(matrix: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(matrix.T[np.tril_indices(len(matrix))], dtype=np.float64)
 
 
-# The per-output columns of ``fast_one_query``'s parameters, in the order ``_kernels.c`` reads them.
-ONE_QUERY_COLUMNS: tuple[str, ...] = (
-    "query_scale_0", "query_scale_1", "query_scale_2", "query_scale_3",
-    "query_offset_0", "query_offset_1", "query_offset_2", "query_offset_3",
+# The per-output transform columns of ``fast_one_query``'s parameters, after the inputs' scales and
+# offsets (``one_query_columns``), in the order ``_kernels.c`` reads them.
+TRANSFORM_COLUMNS: tuple[str, ...] = (
     "loc", "scale", "prior_variance", "physical_variance", "kind", "gain", "offset", "low", "high", "noise_unit")
+
+
+def one_query_columns(dimensions: int) -> tuple[str, ...]:
+    """The per-output columns of ``fast_one_query``'s parameters for ``dimensions`` inputs."""
+    return (*(f"query_scale_{i}" for i in range(dimensions)), *(f"query_offset_{i}" for i in range(dimensions)),
+            *TRANSFORM_COLUMNS)
 
 
 def fast_one_query(kernel: str, query: np.ndarray, parameters: np.ndarray, train: np.ndarray, weights: np.ndarray,
                    packed: np.ndarray, offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     """Unbounded mean, unbounded std, median and 68.3 % half-width, (4, p), of one physical
-    query (4,) in one compiled call: ``Surrogate._latent`` and ``TransformStack.half_width``
+    query (d,) in one compiled call: ``Surrogate._latent`` and ``TransformStack.half_width``
     for a single query, without their numpy calls on (p, 1) arrays.
 
-    parameters (p, len(ONE_QUERY_COLUMNS)); train (p, 4, n) and weights (p, n) as for
+    parameters (p, len(one_query_columns(d))); train (p, d, n) and weights (p, n) as for
     ``fast_means``; the std's triangles ``W_k`` (upper, order ``sizes[k]``) packed
     (``packed_upper``) from ``packed[offsets[k]]``.  offsets, sizes int64, the rest
     C-contiguous float64."""
     p, n = weights.shape
     out = np.empty((4, p))
-    _kernels.one_query(KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, out, p, n)
+    _kernels.one_query(KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, out, p, n,
+                       len(query))
     return out

@@ -135,7 +135,7 @@ class TransformStack:
         self._kind_codes = column([COMPILED_KIND_CODES[kind] for kind in kinds])
 
     def compiled_parameters(self) -> dict[str, np.ndarray]:
-        """The rows' parameters by the names of ``kernels.ONE_QUERY_COLUMNS``, each (p,): what the
+        """The rows' parameters by the names of ``kernels.TRANSFORM_COLUMNS``, each (p,): what the
         compiled one-query path needs to apply these transforms."""
         columns = {"loc": self.loc, "scale": self.scale, "kind": self._kind_codes, "gain": self._gain,
                    "offset": self._offset, "low": self._low, "high": self._high, "noise_unit": self._noise_unit}
