@@ -109,7 +109,7 @@ def cmd_train(args) -> int:
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
     model = fit(x, y, kernel=args.kernel, restarts=args.restarts, seed=args.seed,
-                auxiliary_runs=args.auxiliary_runs, provenance=provenance)
+                auxiliary_runs=args.auxiliary_runs, provenance=provenance, input_names=provenance["input_names"])
     model.save(args.output)
     distinct = len(replicate_groups(x)[0])
     print(f"trained on {len(x)} ok runs ({distinct} distinct impacts) of {provenance['runs_total']} "

@@ -11,7 +11,7 @@ from rockbounce.api import Prediction, predict, rebound, resolve_model
 from rockbounce.api import query
 from rockbounce.api.platrock import RockbounceBounceModel
 from rockbounce.api.query import rebound_in_domain
-from rockbounce.runner import DEFAULT_LEVEL, level_settings
+from rockbounce.runner import level_settings
 from rockbounce.space import ParameterError
 from rockbounce.surrogate import fit
 from rockbounce.surrogate.scaling import domain_bounds
@@ -168,11 +168,13 @@ def test_default_model_is_loaded_once_or_explained(model, tmp_path, monkeypatch)
     assert resolve_model(None) is not first
 
 
-def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_default_level():
+def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_uniform_level():
     """rockbounce/data/model.nc loads (its file format is the current one), holds the runs of
     cli.SHIPPED_TRAINING (the training campaign, then its grid-shifted replicates: each one an
-    impact of the training campaign), and those ran at the default level as it is defined today
-    (the replicates with the grid shifted)."""
+    impact of the training campaign), and those ran at lean-uniform, the default when they ran
+    (recorded as "lean", before the graded membrane; the replicates with the grid shifted)."""
+    from rockbounce.runner.fidelity import BEFORE_ADDED
+
     from rockbounce.cli import SHIPPED_TRAINING
 
     root = Path(__file__).resolve().parents[1]
@@ -186,10 +188,11 @@ def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_default_le
     for campaign, recorded in zip(provenances, model.provenance["campaigns"]):
         assert recorded["runs_ok"] == campaign["runs_ok"]
         fidelity = json.loads(campaign["fidelity"])
-        settings = {key: value for key, value in fidelity["settings"].items() if not key.startswith("grid_shift")}
-        default = {key: value for key, value in level_settings(DEFAULT_LEVEL).items() if not key.startswith("grid_shift")}
-        assert fidelity["name"] == DEFAULT_LEVEL and settings == default
-    assert json.loads(train["fidelity"])["settings"] == level_settings(DEFAULT_LEVEL)
+        settings = {key: value for key, value in {**BEFORE_ADDED, **fidelity["settings"]}.items()
+                    if not key.startswith("grid_shift")}
+        uniform = {key: value for key, value in level_settings("lean-uniform").items() if not key.startswith("grid_shift")}
+        assert fidelity["name"] == "lean" and settings == uniform
+    assert {**BEFORE_ADDED, **json.loads(train["fidelity"])["settings"]} == level_settings("lean-uniform")
     p = predict(1.0, 12.0, 45.0, 0.0, model=model)
     assert 0.0 < p.Rn < 1.0 and 0.0 < p.RTE < 1.0 and p.in_domain
 

@@ -601,3 +601,34 @@ def test_compiled_kernels_in_any_dimension_match_numpy(dimensions):
 def test_compiled_kernels_refuse_a_dimension_out_of_range():
     with pytest.raises(ValueError, match="d must be"):
         _kernels.correlations(0, np.zeros((1, 1, 17)), np.zeros((1, 17, 1)), np.empty((1, 1, 1)), 1, 1, 1, 17)
+
+
+def test_a_surrogate_of_the_embankment_domain_predicts_saves_and_loads(tmp_path):
+    """Seven inputs (spin relative to rolling, three facing properties): fitted, one query through
+    the compiled path equal to the batch, R_omega divided by the spin the ratio describes, and
+    the input names kept by the model file."""
+    from rockbounce.space import EMBANKMENT_DOMAIN
+
+    names = tuple(EMBANKMENT_DOMAIN)
+    low, high = domain_bounds(names)
+    rng = np.random.default_rng(3)
+    X = low + rng.random((30, len(names))) * (high - low)
+    u = (X - low) / (high - low)
+    Y = {"Rn": 0.2 + 0.5 * u[:, 0] * u[:, 4], "vt_out_ratio": 0.6 * np.cos(np.radians(X[:, 2])) - 0.1 * u[:, 5],
+         "omega_out": 5.0 * u[:, 3] - 2.0 * u[:, 6]}
+    model = fit(X, Y, restarts=1, seed=0, input_names=names)
+    assert model.input_names == names
+    batch = model.predict(X[:3])
+    for row in range(3):
+        one = model.predict(X[row])
+        for name, (median, std) in one.items():
+            np.testing.assert_allclose(median, batch[name][0][row], rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(std, batch[name][1][row], rtol=1e-9, atol=1e-8)  # at a training point
+    omega_in = X[:3, 3] * X[:3, 1] / X[:3, 0]
+    np.testing.assert_allclose(batch["R_omega"][0], batch["omega_out"][0] / omega_in, rtol=1e-12)
+    with pytest.raises(ValueError, match="shape"):
+        model.predict(X[:2, :4])
+    model.save(tmp_path / "embankment.nc")
+    loaded = load(tmp_path / "embankment.nc")
+    assert loaded.input_names == names
+    np.testing.assert_array_equal(loaded.predict(X[:3])["Rn"][0], batch["Rn"][0])

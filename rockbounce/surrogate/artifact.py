@@ -51,7 +51,6 @@ AUXILIARY_OUTPUTS = ("omega_out", "force_max", "penetration_max", "contact_durat
 # likelihood and the k-fold error on the training runs prefer it for six of the seven outputs
 # (benchmarks/input_scaling.py). Radius and speed span factors of 6.7 and 5.
 LOG_SCALED_INPUTS = ("radius", "velocity")
-ANGLE, OMEGA = INPUT_NAMES.index("angle"), INPUT_NAMES.index("omega")
 _CHUNK_ELEMENTS = 1 << 16  # bound on the (outputs x queries x training runs) correlations: they stay in L2
 
 
@@ -88,14 +87,15 @@ class Surrogate:
     ``processes`` (name -> ``GaussianProcess``), ``reports``
     (name -> ``TrainingReport``), ``domain_low``/``domain_high``, ``scaling`` (``InputScaling``:
     the log-scaled inputs and the map to [0, 1]), ``provenance``,
-    ``version``, ``fit_settings``.
+    ``version``, ``fit_settings``, ``input_names`` (the columns of ``inputs`` and of every query:
+    the thesis' four, or the embankment domain's with the spin relative to rolling).
     """
 
     def __init__(self, *, kernel: str, inputs: np.ndarray, training_outputs: Mapping[str, np.ndarray],
                  trained: Mapping[str, np.ndarray], transforms: Mapping[str, Transform],
                  processes: Mapping[str, GaussianProcess], reports: Mapping[str, TrainingReport],
                  domain_low: np.ndarray, domain_high: np.ndarray, log_inputs: Iterable[str],
-                 provenance: Mapping, version: str, fit_settings: Mapping):
+                 provenance: Mapping, version: str, fit_settings: Mapping, input_names=INPUT_NAMES):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
         self.training_outputs = {name: np.asarray(y, dtype=np.float64) for name, y in training_outputs.items()}
@@ -110,7 +110,11 @@ class Surrogate:
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
         self.derived_outputs = tuple(name for name, base in DERIVED_OUTPUTS.items() if base in self.processes)
-        self.scaling = InputScaling(self.domain_low, self.domain_high, log_inputs)
+        self.input_names = tuple(input_names)
+        self._angle = self.input_names.index("angle")
+        self._spin = self.input_names.index("omega" if "omega" in self.input_names else "spin_ratio")
+        self._velocity, self._radius = self.input_names.index("velocity"), self.input_names.index("radius")
+        self.scaling = InputScaling(self.domain_low, self.domain_high, log_inputs, self.input_names)
         self._stacks: dict[tuple[str, ...], _Stack] = {}
         self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._stack(self.learnt_outputs)
@@ -225,21 +229,28 @@ class Surrogate:
         x = np.asarray(x, dtype=np.float64)
         if x.ndim == 1:
             x = x[None, :]
-        if x.ndim != 2 or x.shape[1] != len(INPUT_NAMES):
-            raise ValueError(f"inputs must have shape (n, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {x.shape}")
+        if x.ndim != 2 or x.shape[1] != len(self.input_names):
+            raise ValueError(f"inputs must have shape (n, {len(self.input_names)}) in order {self.input_names}, "
+                             f"got {x.shape}")
         return x
 
     def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
         """What the learnt output is divided by: (m,), or a float for one query (no numpy calls)."""
         if len(x) == 1:
             if name == "Rt":
-                return max(math.cos(math.radians(x[0, ANGLE])), RT_MIN_COS)
-            omega_in = float(x[0, OMEGA])
+                return max(math.cos(math.radians(x[0, self._angle])), RT_MIN_COS)
+            omega_in = float(self.incident_spin(x)[0])
             return omega_in if omega_in != 0.0 else math.nan
         if name == "Rt":
-            return np.maximum(np.cos(np.radians(x[:, ANGLE])), RT_MIN_COS)
-        omega_in = x[:, OMEGA]
+            return np.maximum(np.cos(np.radians(x[:, self._angle])), RT_MIN_COS)
+        omega_in = self.incident_spin(x)
         return np.where(omega_in != 0.0, omega_in, np.nan)
+
+    def incident_spin(self, x: np.ndarray) -> np.ndarray:
+        """omega_in [rad/s] of queries (m, d): a column, or the spin ratio times |v_in| / R."""
+        if self.input_names[self._spin] == "omega":
+            return x[:, self._spin]
+        return x[:, self._spin] * x[:, self._velocity] / x[:, self._radius]
 
     def _stack(self, names: tuple[str, ...]) -> _Stack:
         """Padded arrays for learnt outputs ``names``, built once per tuple of names.
@@ -252,7 +263,7 @@ class Surrogate:
         if names in self._stacks:
             return self._stacks[names]
         n_max = max(len(self.processes[name].x) for name in names)
-        dims = len(INPUT_NAMES)
+        dims = len(self.input_names)
         scales = np.empty((len(names), 1, dims))  # kernel units per [0, 1] input
         train = np.empty((len(names), dims, n_max))
         weights = np.zeros((len(names), n_max))

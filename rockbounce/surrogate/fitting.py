@@ -10,7 +10,7 @@ import numpy as np
 import rockbounce
 
 from ..sampler.subset import space_filling_subset
-from ..space import INPUT_NAMES
+from ..space import INPUT_NAMES, domain_of
 from .artifact import AUXILIARY_OUTPUTS, LOG_SCALED_INPUTS, Surrogate
 from .scaling import InputScaling, domain_bounds
 from .gp import train
@@ -21,10 +21,11 @@ from .transforms import OUTPUT_TRANSFORMS, fit_transform
 
 def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
         auxiliary_runs: int | None = None, log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
-        provenance: Mapping | None = None) -> Surrogate:
+        provenance: Mapping | None = None, input_names=INPUT_NAMES) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
-    X: (n, 4) physical inputs in ``INPUT_NAMES`` order.  Y: output name -> (n,) values
+    X: (n, d) physical inputs, columns ``input_names`` (the parameters of one of
+    ``space.CAMPAIGN_DOMAINS``: the thesis' four by default), scaled to [0, 1] over that domain.  Y: output name -> (n,) values
     for names in ``transforms.OUTPUT_TRANSFORMS``; NaN entries drop that run for that
     output only.  ``restarts`` optimiser starts per output (seeded by ``seed``).
     Runs at identical inputs are replicates (see ``gp``): each GP keeps one row per distinct input.
@@ -36,8 +37,10 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] != len(INPUT_NAMES) or len(X) == 0:
-        raise ValueError(f"X must have shape (n >= 1, {len(INPUT_NAMES)}) in order {INPUT_NAMES}, got {X.shape}")
+    input_names = tuple(input_names)
+    domain_of(input_names)
+    if X.ndim != 2 or X.shape[1] != len(input_names) or len(X) == 0:
+        raise ValueError(f"X must have shape (n >= 1, {len(input_names)}) in order {input_names}, got {X.shape}")
     if not np.all(np.isfinite(X)):
         raise ValueError("X must be finite")
     if not Y:
@@ -50,9 +53,9 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         json.dumps(provenance)
     except TypeError as error:
         raise ValueError(f"provenance must be JSON-serialisable (it is saved as JSON): {error}") from None
-    low, high = domain_bounds()
+    low, high = domain_bounds(input_names)
     log_inputs = tuple(log_inputs)
-    x01 = InputScaling(low, high, log_inputs).unit(X)
+    x01 = InputScaling(low, high, log_inputs, input_names).unit(X)
     rng = np.random.default_rng(seed)
     training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for name, values in Y.items():
@@ -75,6 +78,6 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, trained=trained,
                      transforms=transforms, processes=processes, reports=reports, domain_low=low,
-                     domain_high=high, log_inputs=log_inputs, provenance=provenance,
+                     domain_high=high, log_inputs=log_inputs, input_names=input_names, provenance=provenance,
                      version=rockbounce.__version__,
                      fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs})

@@ -70,7 +70,7 @@ def write(model, path: str | os.PathLike) -> None:
             "restart_failed": (("output", "restart"), np.stack([r.failed for r in reports]).astype(np.int8),
                                {"long_name": "1 where the optimiser start ended at a non-finite likelihood"}),
         },
-        coords={"input": list(INPUT_NAMES), "output": names},
+        coords={"input": list(model.input_names), "output": names},
         attrs={
             "format": FILE_FORMAT,
             "format_version": FILE_FORMAT_VERSION,
@@ -108,7 +108,8 @@ def read(path: str | os.PathLike) -> dict:
     inputs = np.asarray(data["inputs"], dtype=np.float64)
     low, high = data["domain_low"], data["domain_high"]
     log_inputs = json.loads(_text(attrs["log_inputs"]))
-    x01 = InputScaling(low, high, log_inputs).unit(inputs)
+    input_names = tuple(_text(name) for name in data["input"]) if "input" in data else INPUT_NAMES
+    x01 = InputScaling(low, high, log_inputs, input_names).unit(inputs)
     training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for i, name in enumerate(_text(n) for n in data["output"]):
         y = data["training_outputs"][i]
@@ -125,7 +126,7 @@ def read(path: str | os.PathLike) -> dict:
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return dict(kernel=kernel, inputs=inputs, training_outputs=training_outputs, trained=trained,
                 transforms=transforms, processes=processes, reports=reports, domain_low=low, domain_high=high,
-                log_inputs=log_inputs, provenance=json.loads(_text(attrs["provenance"])),
+                log_inputs=log_inputs, input_names=input_names, provenance=json.loads(_text(attrs["provenance"])),
                 version=_text(attrs["rockbounce_version"]),
                 fit_settings={"restarts": int(_scalar(attrs["fit_restarts"])), "seed": int(_scalar(attrs["fit_seed"])),
                               "auxiliary_runs": json.loads(_text(attrs["fit_auxiliary_runs"]))})

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import json
+
 import numpy as np
 import xarray as xr
 
@@ -12,7 +14,9 @@ from .transforms import OUTPUT_TRANSFORMS
 
 
 def read_campaign(path) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
-    """(X (n, 4) in INPUT_NAMES order, outputs name -> (n,), provenance) of the ok runs of ``path``.
+    """(X (n, d), outputs name -> (n,), provenance) of the ok runs of ``path``; X's columns are the
+    campaign's design parameters, ``provenance["input_names"]`` (the thesis' four for a store of
+    the thesis domain).
 
     Runs with any other status (pending, unstable, not_separated, ...) never train
     a model; the provenance counts them.
@@ -21,12 +25,14 @@ def read_campaign(path) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         status = ds["status"].values.astype(str)
         ok = status == "ok"
-        x = np.column_stack([ds[name].values.astype(float)[ok] for name in INPUT_NAMES])
+        names = tuple(json.loads(ds.attrs["design_parameters"])) if "design_parameters" in ds.attrs else INPUT_NAMES
+        x = np.column_stack([ds[name].values.astype(float)[ok] for name in names])
         y = {name: ds[name].values.astype(float)[ok] for name in OUTPUT_TRANSFORMS if name in ds}
         versions = sorted(set(ds["yade_version"].values.astype(str)[ok])) if "yade_version" in ds else []
         fidelities = sorted(set(ds["fidelity"].values.astype(str)[ok])) if "fidelity" in ds else []
         provenance = {
             "campaign": path.name,
+            "input_names": list(names),
             "runs_total": int(status.size),
             "runs_ok": int(ok.sum()),
             "runs_excluded_by_status": {str(s): int((status == s).sum()) for s in sorted(set(status)) if s != "ok"},
@@ -47,6 +53,9 @@ def read_campaigns(paths) -> tuple[np.ndarray, dict[str, np.ndarray], list[dict]
     parts = [read_campaign(path) for path in paths]
     if not parts:
         raise ValueError("read_campaigns needs at least one campaign file")
+    names = {tuple(part[2]["input_names"]) for part in parts}
+    if len(names) > 1:
+        raise ValueError(f"the campaigns vary different parameters {sorted(names)}: they cannot be pooled")
     names = sorted({name for _, y, _ in parts for name in y})
     x = np.concatenate([part[0] for part in parts])
     y = {name: np.concatenate([part[1].get(name, np.full(len(part[0]), np.nan)) for part in parts]) for name in names}
@@ -68,6 +77,7 @@ def merged_provenance(provenances: list[dict]) -> dict:
                          for fidelity in ([p["fidelity"]] if isinstance(p["fidelity"], str) else p["fidelity"])})
     return {
         "campaign": " + ".join(p["campaign"] for p in provenances),
+        "input_names": provenances[0]["input_names"],
         "runs_total": sum(p["runs_total"] for p in provenances),
         "runs_ok": runs_ok,
         "runs_excluded_by_status": excluded,
