@@ -206,7 +206,7 @@ def cmd_predict(args) -> int:
             raise ParameterError("output", None, "an output file (.csv or .nc) with --input")
         columns = _read_impacts(args.input)
         prediction = rockbounce.predict(columns["radius"], columns["velocity"], columns["angle"], columns["omega"],
-                                        model=args.model, strict=args.strict)
+                                        model=args.model, strict=args.strict, **_properties(args))
         _write_predictions(args.output, columns, prediction)
         print(f"wrote {len(columns['radius'])} predictions to {args.output} "
               f"({int((~prediction['in_domain']).sum())} outside the training domain)")
@@ -215,7 +215,7 @@ def cmd_predict(args) -> int:
         if getattr(args, name) is None:
             raise ParameterError(name, None, "a number (or give --input FILE)")
     prediction = rockbounce.predict(args.radius, args.velocity, args.angle, args.omega, model=args.model,
-                                    strict=args.strict)
+                                    strict=args.strict, **_properties(args))
     values = {name: float(prediction[name]) if name != "in_domain" else bool(prediction[name])
               for name in prediction}
     if args.json:
@@ -227,6 +227,13 @@ def cmd_predict(args) -> int:
                 print(f"  {name:>18} = {values[name]:.4g} ± {values.get(name + '_std', float('nan')):.2g}")
         print(f"  {'in_domain':>18} = {values['in_domain']}")
     return 0
+
+
+def _properties(args) -> dict:
+    """The embankment properties given on the command line (None: the thesis' calibration)."""
+    from rockbounce.space import KEPT_PROPERTIES
+
+    return {name: getattr(args, name) for name in KEPT_PROPERTIES}
 
 
 def cmd_report(args) -> int:
@@ -269,6 +276,7 @@ def cmd_sensitivity(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from rockbounce.runner import DEFAULT_LEVEL, LEVELS
+    from rockbounce.space import EMBANKMENT, KEPT_PROPERTIES
 
     parser = argparse.ArgumentParser(prog="rockbounce", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -358,6 +366,10 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--angle", type=float, help="angle between trajectory and face [deg], 90 = normal")
     pred.add_argument("--omega", type=float, default=0.0, help="incident spin [rad/s]")
     pred.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    for name in KEPT_PROPERTIES:
+        pred.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float,
+                          help=f"{EMBANKMENT[name].long_name} [{EMBANKMENT[name].units}] (default: the thesis' "
+                               f"{EMBANKMENT[name].default:g}; a model of the embankment domain takes others)")
     pred.add_argument("--strict", action="store_true", help="refuse impacts outside the training domain")
     pred.add_argument("--input", help="batch: a .csv (header radius,velocity,angle,omega) or .nc file")
     pred.add_argument("--output", help="batch: where to write the predictions (.csv or .nc)")

@@ -459,3 +459,90 @@ def test_predict_returns_one_physical_rebound_whose_energy_is_its_rte(model):
     single = predict(*X[0], model=model, interval=0.95)  # one query: the same state
     for name in ("Rn", "RTE", "RTE_lo", "omega_out"):
         assert float(single[name]) == pytest.approx(float(p[name][0]), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def embankment_model():
+    """A model of the embankment domain: the outputs above, Rn lowered by the facing's friction."""
+    from rockbounce.space import EMBANKMENT_DOMAIN
+
+    names = tuple(EMBANKMENT_DOMAIN)
+    low, high = domain_bounds(names)
+    E = low + (high - low) * np.random.default_rng(12).random((40, len(names)))
+    impact = np.column_stack([E[:, 0], E[:, 1], E[:, 2], E[:, 3] * E[:, 1] / E[:, 0]])
+    outputs = plausible_outputs(impact)
+    outputs["Rn"] = outputs["Rn"] * (1.2 - 0.01 * E[:, 4])
+    keep = {name: outputs[name] for name in ("Rn", "vt_out_ratio", "omega_out")}
+    return fit(E, keep, restarts=1, seed=0, input_names=names)
+
+
+def test_a_model_of_the_embankment_domain_takes_the_properties_as_keywords(embankment_model):
+    m = embankment_model
+    impact = dict(radius=1.0, velocity=np.array([5.0, 12.0]), angle=45.0, omega=3.0)
+    p = predict(**impact, model=m, facing_friction=np.array([[18.0], [35.0]]), consistent=False)
+    assert p.Rn.shape == (2, 2) and p.in_domain.all()
+    queries = np.array([[1.0, v, 45.0, 3.0 / v, friction, 40.0, 1.5] for friction in (18.0, 35.0) for v in (5.0, 12.0)])
+    np.testing.assert_allclose(p.Rn.ravel(), m.predict(queries, ["Rn"])["Rn"][0], rtol=1e-12)
+    assert (p.Rn[0] != p.Rn[1]).all()  # the friction reached the model
+    defaults = predict(**impact, model=m, consistent=False)
+    np.testing.assert_array_equal(defaults.Rn, predict(**impact, model=m, facing_friction=20.0, facing_young=40.0,
+                                                       support_tension_modulus=1.5, consistent=False).Rn)
+    slow = predict(1.0, 1.0, 45.0, 0.0, model=m)  # inside the embankment domain, outside the thesis'
+    assert bool(slow.in_domain)
+
+
+def test_embankment_properties_out_of_range_are_flagged_or_refused(embankment_model):
+    m = embankment_model
+    outside = predict(1.0, 12.0, 45.0, 0.0, model=m, facing_friction=np.array([30.0, 50.0]))
+    assert outside.in_domain.tolist() == [True, False]
+    with pytest.raises(ParameterError, match="facing_friction"):
+        predict(1.0, 12.0, 45.0, 0.0, model=m, facing_friction=50.0, strict=True)
+    with pytest.raises(ParameterError, match="spin_ratio"):  # 1.6 x rolling
+        predict(1.0, 10.0, 45.0, 16.0, model=m, strict=True)
+    with pytest.raises(ParameterError, match="facing_young"):
+        predict(1.0, 12.0, 45.0, 0.0, model=m, facing_young=float("nan"))
+
+
+def test_a_model_of_the_thesis_embankment_refuses_another_facing(model):
+    assert predict(1.0, 12.0, 45.0, 0.0, model=model, facing_friction=20.0).Rn == predict(1.0, 12.0, 45.0, 0.0,
+                                                                                           model=model).Rn
+    with pytest.raises(ParameterError, match="facing_friction"):
+        predict(1.0, 12.0, 45.0, 0.0, model=model, facing_friction=30.0)
+
+
+def test_rebound_on_an_embankment_model_matches_predict_and_takes_the_properties(embankment_model):
+    m = embankment_model
+    angle = np.radians(35.0)
+    speed, spin = 15.0, 8.0
+    v_in = speed * np.array([np.cos(angle), 0.0, -np.sin(angle)])  # t = +x, n = +z, n x t = +y
+    for friction in (18.0, 35.0):
+        v_out, omega_out = rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=friction)
+        p = predict(1.2, speed, 35.0, spin, model=m, facing_friction=friction)
+        assert v_out[2] / v_out[0] == pytest.approx(p.Rn * np.sin(angle) / p.vt_out_ratio, rel=1e-9)
+    frictions = np.array([18.0, 35.0, 50.0])
+    v_out, _, inside = rebound_in_domain(np.tile(v_in, (3, 1)), [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m,
+                                         facing_friction=frictions)
+    assert inside.shape == (3, len(m.input_names))
+    assert inside[:, m.input_names.index("facing_friction")].tolist() == [True, True, False]
+    clamped, _ = rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=50.0,
+                         out_of_domain="clamp")
+    at_edge, _ = rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=40.0)
+    np.testing.assert_allclose(clamped, at_edge, rtol=1e-12)
+    with pytest.raises(ParameterError, match="facing_friction"):
+        rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=50.0, out_of_domain="error")
+    with pytest.raises(ParameterError, match="facing_stiffness"):
+        rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_stiffness=1.0)
+
+
+def test_platrock_elements_carry_the_embankment_properties(model, embankment_model):
+    rock = MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8, density=2650.0)
+    face = MinimalFace([0.0, 0.0, 1.0])
+    face.facing_friction = 32.0
+    bounce = RockbounceBounceModel.using(embankment_model)()
+    expected = rebound(rock.vel.copy(), rock.angVel.copy(), face.normal, 0.8, model=embankment_model,
+                       facing_friction=32.0)
+    bounce.run(rock, face)
+    np.testing.assert_array_equal(rock.vel, expected[0])
+    assert set(bounce.summary()["out_of_domain_by_input"]) == set(embankment_model.input_names)
+    with pytest.raises(ParameterError, match="facing_friction"):  # the thesis model knows one facing
+        RockbounceBounceModel.using(model)().run(MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8), face)

@@ -136,3 +136,8 @@ def test_simulate_takes_embankment_properties_and_refuses_bad_ones(capsys):
     assert cli(["simulate", "--radius", "0.3", "--velocity", "8", "--angle", "40", "--fidelity", "smoke",
                 "--embankment", "facing_young=-5"]) == 2
     assert "facing_young" in capsys.readouterr().err
+
+
+def test_predict_refuses_another_facing_for_the_thesis_model(capsys):
+    assert cli(["predict", "--radius", "1", "--velocity", "12", "--angle", "45", "--facing-friction", "30"]) != 0
+    assert "facing_friction" in capsys.readouterr().err

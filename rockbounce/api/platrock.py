@@ -37,7 +37,7 @@ import os
 
 import numpy as np
 
-from ..space import DEFAULT_DENSITY, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
+from ..space import DEFAULT_DENSITY, EMBANKMENT, KEPT_PROPERTIES, PHYSICAL_LIMITS, ParameterError
 from .query import OUT_OF_DOMAIN_POLICIES, rebound_in_domain, resolve_model
 
 DEFAULT_NUMBER = 3  # PlatRock 0.4.6 numbers its own models 0 (Classical), 1 (Pfeiffer) and 2 (Bourrier)
@@ -110,7 +110,7 @@ class RockbounceBounceModel:
         self.updated_normal = None
         self.impacts = 0
         self.out_of_domain_impacts = 0
-        self.out_of_domain_by_input = dict.fromkeys(INPUT_NAMES, 0)
+        self.out_of_domain_by_input = dict.fromkeys(self.surrogate.input_names, 0)
         self.not_approaching = 0
 
     def _generator(self, element):
@@ -143,12 +143,13 @@ class RockbounceBounceModel:
         if not float(velocity3 @ normal3) < 0.0:  # leaving or sliding along the element: no impact
             self.not_approaching += 1
             return
+        properties = {name: getattr(element, name, None) for name in KEPT_PROPERTIES}
         v_out, omega_out, inside = rebound_in_domain(velocity3, spin, normal3, radius, density, self.surrogate,
-                                                     self._generator(element), self.out_of_domain)
+                                                     self._generator(element), self.out_of_domain, **properties)
         self.impacts += 1
         if not inside.all():
             self.out_of_domain_impacts += 1
-            for name, ok in zip(INPUT_NAMES, inside):
+            for name, ok in zip(self.surrogate.input_names, inside):
                 self.out_of_domain_by_input[name] += int(not ok)
         if planar:
             rock.vel, rock.angVel = _like(rock.vel, [v_out[0], v_out[2]]), _like(rock.angVel, [-omega_out[1]])
@@ -167,8 +168,11 @@ def register(number: int = DEFAULT_NUMBER, model=None, out_of_domain: str = DEFA
 
     Segments (2-D) and faces (3-D) with ``bounce_model_number = number`` then rebound through
     the surrogate ``model`` (a path, a ``Surrogate`` or None for the shipped one).  The model's
-    parameters (``bounce_model_number``, ``mu_r``, ``rockbounce_draw``) join PlatRock's terrain
-    parameters, so terrain files may carry them and PlatRock checks them before a run.  Call it
+    parameters (``bounce_model_number``, ``mu_r``, ``rockbounce_draw`` and the embankment's
+    ``facing_friction``, ``facing_young``, ``support_tension_modulus``, the thesis' values by
+    default) join PlatRock's terrain parameters, so terrain files may carry them per segment or
+    face and PlatRock checks them before a run; a model of the thesis' one embankment refuses
+    other values of the properties.  Call it
     before building the terrain.  ``number`` may not replace one of PlatRock's own models.
     Outside PlatRock's launcher (a plain Python script) it also sets ``platrock.SICONOS_FOUND``
     to False where PlatRock left it unset, which 2-D runs need when a block leaves the terrain.
@@ -192,6 +196,8 @@ def register(number: int = DEFAULT_NUMBER, model=None, out_of_domain: str = DEFA
         [["bounce_model_number", "bounce_mod"], "bounce_model_number", "Rebound model", int, 0, number, 0],
         ["mu_r", "mu_r", "μ<sub>r</sub>", float, 0, 100, 0.2],
         ["rockbounce_draw", "rockbounce_draw", "rockbounce: draw rebounds (1) or take the median (0)", int, 0, 1, 1],
+        *([name, name, f"rockbounce: {EMBANKMENT[name].long_name} [{EMBANKMENT[name].units}]", float,
+           0, 90 if EMBANKMENT[name].units == "degree" else 1e6, EMBANKMENT[name].default] for name in KEPT_PROPERTIES),
     ])
     cls = RockbounceBounceModel.using(model, out_of_domain, number=number, valid_input_attrs=parameters)
     BounceModels.number_to_model_correspondance[number] = cls

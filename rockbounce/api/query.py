@@ -19,7 +19,8 @@ from collections.abc import Iterator, Mapping
 import numpy as np
 from scipy.special import ndtri
 
-from ..space import DEFAULT_DENSITY, DOMAIN, INPUT_NAMES, PHYSICAL_LIMITS, ParameterError
+from ..space import (DEFAULT_DENSITY, DOMAIN, EMBANKMENT, INPUT_NAMES, KEPT_PROPERTIES, PHYSICAL_LIMITS, ParameterError,
+                     domain_of)
 from ..surrogate import RT_MIN_COS, Surrogate, load
 from ..surrogate.consistency import COMPONENTS, ENERGY_BOUND_LEVEL, bounded_state, bounded_state_one
 
@@ -163,6 +164,47 @@ def _array_inputs(radius, velocity, angle, omega, strict: bool) -> tuple[np.ndar
     return X, broadcast[0].shape, np.logical_and.reduce([inside[name] for name in INPUT_NAMES])
 
 
+def _thesis_properties(properties: Mapping) -> None:
+    """A model of the thesis domain knows one embankment: any other property value is refused."""
+    for name, value in properties.items():
+        values = _as_float_array(name, value)
+        default = EMBANKMENT[name].default
+        _require(name, values, values == default,
+                 f"{default:g} {EMBANKMENT[name].units} (the thesis' calibration): this model was trained on "
+                 "that one embankment; a model of the embankment domain takes other values")
+
+
+def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, properties: Mapping, strict: bool):
+    """For a model of the embankment domain: (the impacts (n, 4), the broadcast shape, the
+    in-domain mask, the model's own inputs (n, d): the spin as omega R / velocity and the
+    embankment's properties, their thesis values where not given)."""
+    values = {}
+    for name in KEPT_PROPERTIES:
+        given = _as_float_array(name, properties.get(name, EMBANKMENT[name].default))
+        _require(name, given, np.isfinite(given), f"a finite value in {EMBANKMENT[name].units}")
+        values[name] = given
+    impact = [_as_float_array(name, value) for name, value in zip(INPUT_NAMES, (radius, velocity, angle, omega))]
+    try:
+        shape = np.broadcast_shapes(*(value.shape for value in impact), *(value.shape for value in values.values()))
+    except ValueError:
+        shapes = {name: value.shape for name, value in zip(INPUT_NAMES + tuple(values), impact + list(values.values()))}
+        raise ValueError(f"the impact and the embankment properties do not broadcast together: shapes {shapes}") from None
+    X, _, _ = _array_inputs(*(np.broadcast_to(value, shape) for value in impact), strict=False)
+    columns = {"radius": X[:, RADIUS], "velocity": X[:, VELOCITY], "angle": X[:, ANGLE],
+               "spin_ratio": X[:, OMEGA] * X[:, RADIUS] / X[:, VELOCITY],
+               **{name: np.broadcast_to(value, shape).ravel() for name, value in values.items()}}
+    domain = domain_of(surrogate.input_names)
+    queries = np.stack([columns[name] for name in surrogate.input_names], axis=1)
+    inside = np.stack([_inside(domain[name], columns[name]) for name in surrogate.input_names], axis=1)
+    if strict and not inside.all():
+        row, column = np.argwhere(~inside)[0]
+        name = surrogate.input_names[column]
+        raise ParameterError(name, float(queries[row, column]),
+                             f"{domain[name].describe()} (the trained domain"
+                             + ("; the spin ratio is omega * radius / velocity)" if name == "spin_ratio" else ")"))
+    return X, shape, inside.all(axis=1).reshape(shape), queries
+
+
 @functools.lru_cache(maxsize=32)
 def _available_outputs(surrogate_outputs: tuple[str, ...]) -> tuple[str, ...]:
     """The names of ``PREDICTED_OUTPUTS`` a surrogate with these outputs provides, in that order."""
@@ -170,7 +212,8 @@ def _available_outputs(surrogate_outputs: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None,
-            interval: float | None = None, consistent: bool = True) -> Prediction:
+            interval: float | None = None, consistent: bool = True, *, facing_friction=None, facing_young=None,
+            support_tension_modulus=None) -> Prediction:
     """Predicted rebound of a block from its impact parameters.
 
     radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
@@ -190,16 +233,31 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     never more than the incoming one (``rockbounce.surrogate.consistency``: the components' GPs,
     scaled together where their energy would leave RTE's 95 % interval; their stds and intervals
     scale with them, RTE's are its GP's); False: each output's own GP, independent of the others.
+
+    ``facing_friction`` (degree), ``facing_young`` (MPa), ``support_tension_modulus`` (MPa): the
+    embankment's properties (``space.EMBANKMENT``; None: the thesis' calibration), scalars or
+    arrays broadcast with the impact. A model of the embankment domain takes them as inputs (and
+    the spin as omega R / velocity); a model of the thesis' one embankment refuses any other value.
+    Non-finite values are refused naming the field; values outside the trained ranges are
+    flagged (``in_domain``) or, with ``strict``, refused.
     """
     if interval is not None and not (isinstance(interval, float) and 0.0 < interval < 1.0):
         raise ParameterError("interval", interval, "None or a probability in (0, 1), e.g. 0.95")
-    scalar = _scalar_inputs(radius, velocity, angle, omega)
-    inside = scalar is not None and all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar))
-    if scalar is None or (strict and not inside):  # the array path raises the errors
-        X, shape, in_domain = _array_inputs(radius, velocity, angle, omega, strict)
-    else:
-        X, shape, in_domain = np.array([scalar]), (), np.bool_(inside)
+    properties = {name: value for name, value in (("facing_friction", facing_friction), ("facing_young", facing_young),
+                                                  ("support_tension_modulus", support_tension_modulus))
+                  if value is not None}
     surrogate = resolve_model(model)
+    if surrogate.input_names != INPUT_NAMES:
+        X, shape, in_domain, queries = _embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
+    else:
+        _thesis_properties(properties)
+        scalar = _scalar_inputs(radius, velocity, angle, omega)
+        inside = scalar is not None and all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar))
+        if scalar is None or (strict and not inside):  # the array path raises the errors
+            X, shape, in_domain = _array_inputs(radius, velocity, angle, omega, strict)
+        else:
+            X, shape, in_domain = np.array([scalar]), (), np.bool_(inside)
+        queries = X
     available = _available_outputs(surrogate.outputs)
     if outputs is None:
         names = available
@@ -213,13 +271,13 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
     levels = tuple(dict.fromkeys(level for level in (interval, bound_level) if level is not None))
-    full = surrogate.predict_with_intervals(X, asked, levels, interval_names=(
+    full = surrogate.predict_with_intervals(queries, asked, levels, interval_names=(
         (names if interval is not None else ()) + (("RTE",) if bound_level is not None else ())))
     answers = {name: (median, std, *(intervals[interval] if interval is not None else ()))
                for name, (median, std, intervals) in full.items()}
     if consistent:
         factor, energy = _consistent_state(surrogate, X, [answers[name][0] for name in REBOUND_OUTPUTS],
-                                           None if bound_level is None else full["RTE"][2][bound_level])
+                                           None if bound_level is None else full["RTE"][2][bound_level], queries)
         for name in names:
             if name in RESCALED_OUTPUTS:
                 answers[name] = tuple(value * factor for value in answers[name])
@@ -352,7 +410,7 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng, out_of_doma
 
 def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
             rng: np.random.Generator | None = None,
-            out_of_domain: str = "extrapolate") -> tuple[np.ndarray, np.ndarray]:
+            out_of_domain: str = "extrapolate", **properties) -> tuple[np.ndarray, np.ndarray]:
     """Velocity (m/s) and angular velocity (rad/s) of a spherical block after it hits a face.
 
     v_in, omega_in, normal: arrays (..., 3) in one frame; ``normal`` is the outward
@@ -386,35 +444,56 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     distribution on the GP's unbounded scale (so bounds hold) instead of the median;
     a seeded generator gives reproducible draws (anything with numpy's ``standard_normal``,
     e.g. PlatRock's ``RandomState``).
+
+    ``properties``: the embankment's ``facing_friction``, ``facing_young``,
+    ``support_tension_modulus`` as in ``predict`` (scalars or arrays (...)); a model of the
+    embankment domain takes them as inputs, with the spin relative to rolling, and its domain
+    (``out_of_domain``) includes them.
     """
-    return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, with_inside=False)[:2]
+    return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, False, properties)[:2]
 
 
 def rebound_in_domain(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None, rng=None,
-                      out_of_domain: str = "extrapolate") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``rebound``, and where each impact's face-frame inputs lie in the trained domain:
-    a bool array (..., 4), one column per input of ``INPUT_NAMES``."""
-    return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, with_inside=True)
+                      out_of_domain: str = "extrapolate", **properties) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``rebound``, and where each impact's inputs lie in the trained domain: a bool array
+    (..., d), one column per input of the model (``Surrogate.input_names``)."""
+    return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, True, properties)
 
 
-def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain: str, with_inside: bool):
+def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain: str, with_inside: bool,
+             properties: Mapping):
     """``rebound``'s work: (v_out, omega_out, the in-domain mask or None unless ``with_inside``)."""
     if out_of_domain not in OUT_OF_DOMAIN_POLICIES:
         raise ParameterError("out_of_domain", out_of_domain, f"one of {OUT_OF_DOMAIN_POLICIES}")
-    single = _single_impact(v_in, omega_in, normal, radius, density)
+    if properties:
+        unknown = sorted(set(properties) - set(KEPT_PROPERTIES))
+        if unknown:
+            raise ParameterError(unknown[0], properties[unknown[0]], f"a keyword among {list(KEPT_PROPERTIES)}")
+        properties = {name: value for name, value in properties.items() if value is not None}
+    surrogate = resolve_model(model)
+    embankment = surrogate.input_names != INPUT_NAMES
+    if properties and not embankment:
+        _thesis_properties(properties)
+    single = None if embankment else _single_impact(v_in, omega_in, normal, radius, density)
     if single is not None:
-        return _rebound_one(*single, resolve_model(model), rng, out_of_domain, with_inside)
+        return _rebound_one(*single, surrogate, rng, out_of_domain, with_inside)
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
     _require("density", density, _inside(PHYSICAL_LIMITS["density"], density), PHYSICAL_LIMITS["density"].describe())
+    facing = {}
+    if embankment:
+        for name in KEPT_PROPERTIES:
+            facing[name] = _as_float_array(name, properties.get(name, EMBANKMENT[name].default))
+            _require(name, facing[name], np.isfinite(facing[name]), f"a finite value in {EMBANKMENT[name].units}")
     shapes = {"v_in": velocity.shape, "omega_in": spin.shape, "normal": normal.shape,
-              "radius": radius.shape, "density": density.shape}
+              "radius": radius.shape, "density": density.shape, **{name: a.shape for name, a in facing.items()}}
     try:
         shape = np.broadcast_shapes(velocity.shape[:-1], spin.shape[:-1], normal.shape[:-1],
-                                    radius.shape, density.shape)
+                                    radius.shape, density.shape, *(a.shape for a in facing.values()))
     except ValueError:
-        raise ValueError(f"v_in, omega_in, normal, radius and density do not broadcast: shapes {shapes}") from None
+        raise ValueError(f"v_in, omega_in, normal, radius, density (and the embankment's properties) do not "
+                         f"broadcast: shapes {shapes}") from None
     velocity, spin, normal = (a.reshape(-1, 3) if a.shape[:-1] == shape else
                               np.broadcast_to(a, shape + (3,)).reshape(-1, 3) for a in (velocity, spin, normal))
     radius, density = (a.ravel() if a.shape == shape else np.broadcast_to(a, shape).ravel()
@@ -437,8 +516,13 @@ def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain:
     spin_kept = spin - spin_about_axis[:, None] * rolling_axis
     angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
 
-    outputs, inside = _rebound_outputs(resolve_model(model), np.stack([radius, speed, angle, spin_about_axis], axis=1),
-                                       rng, out_of_domain, with_inside)
+    impacts = np.stack([radius, speed, angle, spin_about_axis], axis=1)
+    if embankment:
+        facing = {name: np.broadcast_to(a, shape).ravel() for name, a in facing.items()}
+        outputs, inside = _embankment_rebound_outputs(surrogate, impacts, facing, rng, out_of_domain)
+        inside = inside if with_inside else None
+    else:
+        outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
     v_out = (outputs["Rn"] * -vn)[:, None] * normal + (outputs["vt_out_ratio"] * speed)[:, None] * t
     omega_out = outputs["omega_out"][:, None] * rolling_axis + spin_kept
 
@@ -448,7 +532,7 @@ def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain:
     energy_out = _kinetic_energy(v_out, omega_out, mass, inertia)
     factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))[:, None]
     return ((v_out * factor).reshape(shape + (3,)), (omega_out * factor).reshape(shape + (3,)),
-            None if inside is None else inside.reshape(shape + (len(INPUT_NAMES),)))
+            None if inside is None else inside.reshape(shape + (inside.shape[1],)))
 
 
 def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str,
@@ -484,24 +568,65 @@ def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: st
     return outputs, inside
 
 
-def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng) -> dict[str, np.ndarray]:
+def _embankment_rebound_outputs(surrogate: Surrogate, impacts: np.ndarray, facing: Mapping, rng,
+                                out_of_domain: str) -> tuple[dict, np.ndarray]:
+    """``_rebound_outputs`` for a model of the embankment domain: its inputs are the impact with the
+    spin relative to rolling, and the embankment's properties; clamping clips them all (the spin
+    ratio kept, then clipped) and scales omega_out back by the ratio of |v| / R."""
+    columns = {"radius": impacts[:, RADIUS], "velocity": impacts[:, VELOCITY], "angle": impacts[:, ANGLE],
+               "spin_ratio": impacts[:, OMEGA] * impacts[:, RADIUS] / impacts[:, VELOCITY], **facing}
+    names = surrogate.input_names
+    queries = np.stack([columns[name] for name in names], axis=1)
+    low, high = surrogate.domain_low, surrogate.domain_high
+    inside = (queries >= low) & (queries <= high)
+    outside = ~inside.all(axis=1)
+    spin_scale = None
+    if outside.any() and out_of_domain == "error":
+        row, column = np.argwhere(~inside)[0]
+        raise ParameterError(names[column], float(queries[row, column]),
+                             f"[{low[column]:g}, {high[column]:g}] {domain_of(names)[names[column]].units} "
+                             "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)")
+    if outside.any() and out_of_domain == "clamp":
+        moved = queries[outside]
+        clamped = np.clip(moved, low, high)
+        queries = queries.copy()
+        queries[outside] = clamped
+        velocity, radius = names.index("velocity"), names.index("radius")
+        spin_scale = (moved[:, velocity] / moved[:, radius]) / (clamped[:, velocity] / clamped[:, radius])
+    model_impacts = np.stack([queries[:, names.index("radius")], queries[:, names.index("velocity")],
+                              queries[:, names.index("angle")], surrogate.incident_spin(queries)], axis=1)
+    outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
+    if spin_scale is not None:
+        outputs["omega_out"][outside] *= spin_scale
+    return outputs, inside
+
+
+def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng,
+                  model_queries: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Rn, vt_out_ratio and omega_out of one consistent outgoing state (``surrogate.consistency``:
-    the components, their energy kept inside RTE's interval) from their medians at ``queries``,
-    or from one draw of each with ``rng``."""
+    the components, their energy kept inside RTE's interval) from their medians at the impacts
+    ``queries`` (n, 4), or from one draw of each with ``rng``; ``model_queries``: the model's own
+    inputs of those impacts (default: ``queries``, a model of the thesis domain)."""
+    inputs = queries if model_queries is None else model_queries
     if rng is None:
-        draws = surrogate.predict_mean(queries, REBOUND_OUTPUTS)
+        draws = surrogate.predict_mean(inputs, REBOUND_OUTPUTS)
     else:
-        draws = surrogate.sample(queries, REBOUND_OUTPUTS, rng)
+        draws = surrogate.sample(inputs, REBOUND_OUTPUTS, rng)
     components = [draws[name] for name in REBOUND_OUTPUTS]
-    factor, _ = _consistent_state(surrogate, queries, components)
+    factor, _ = _consistent_state(surrogate, queries, components, None, model_queries)
     return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
 
 
-def _consistent_state(surrogate: Surrogate, queries: np.ndarray, components, bounds=None) -> tuple:
-    """(k, RTE of the state) of the components (n,) each at ``queries`` (``consistency.bounded_state``;
-    one impact in plain floats), within ``bounds``, RTE's interval where already computed, else
-    ``_energy_bounds``."""
-    low, high = _energy_bounds(surrogate, queries) if bounds is None else bounds
+def _consistent_state(surrogate: Surrogate, queries: np.ndarray, components, bounds=None,
+                      model_queries: np.ndarray | None = None) -> tuple:
+    """(k, RTE of the state) of the components (n,) each at the impacts ``queries`` (n, 4)
+    (``consistency.bounded_state``; one impact in plain floats), within ``bounds``, RTE's interval
+    where already computed, else ``_energy_bounds`` at ``model_queries`` (the surrogate's own
+    inputs of those impacts; default: ``queries``, a model of the thesis domain)."""
+    if bounds is None:
+        low, high = _energy_bounds(surrogate, queries if model_queries is None else model_queries)
+    else:
+        low, high = bounds
     if len(queries) == 1:
         return bounded_state_one(queries[0].tolist(), *(float(value[0]) for value in components),
                                  float(low[0]), float(high[0]))
