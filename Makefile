@@ -34,6 +34,7 @@ $(STAMP): pyproject.toml setup.py rockbounce/surrogate/_kernels.c
 
 test: setup
 	$(VENV)/bin/ruff check rockbounce tests benchmarks docs
+	$(VENV)/bin/ruff format --check rockbounce tests benchmarks docs
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 # A small real campaign at the default fidelity, a surrogate trained on it, a prediction.

@@ -37,8 +37,11 @@ def score(path, x_holdout, y_holdout) -> dict:
     X, Y, provenance = read_campaign(path)
     model = fit(X, {name: Y[name] for name in OUTPUTS}, restarts=2, seed=0)
     scores = holdout(model, x_holdout, {name: y_holdout[name] for name in OUTPUTS})
-    return {"runs": int(len(X)), "cpu_hours": provenance["cpu_time_ok_s"] / 3600.0,
-            **{name: scores[name]["rmse"] for name in OUTPUTS}}
+    return {
+        "runs": int(len(X)),
+        "cpu_hours": provenance["cpu_time_ok_s"] / 3600.0,
+        **{name: scores[name]["rmse"] for name in OUTPUTS},
+    }
 
 
 def main() -> None:
@@ -70,13 +73,26 @@ def main() -> None:
     reached = {}
     for name in OUTPUTS:
         hit = next((p["runs"] for p in curves["adaptive-imse"] if p[name] <= final[name]), None)
-        reached[name] = {"lhs_final_rmse": final[name], "lhs_final_runs": final["runs"],
-                         "adaptive_runs_to_reach_it": hit,
-                         "fraction": None if hit is None else hit / final["runs"],
-                         "target_met": hit is not None and hit / final["runs"] <= TARGET_FRACTION}
-    payload = {"machine": machine(), "holdout": HOLDOUT.name, "n_holdout": int(len(x_holdout)), "base": args.base,
-               "batch": args.batch, "batches": args.batches, "seed": SEED, "stores": {a: p.name for a, p in stores.items()},
-               "curves": curves, "reached": reached, "target_fraction": TARGET_FRACTION}
+        reached[name] = {
+            "lhs_final_rmse": final[name],
+            "lhs_final_runs": final["runs"],
+            "adaptive_runs_to_reach_it": hit,
+            "fraction": None if hit is None else hit / final["runs"],
+            "target_met": hit is not None and hit / final["runs"] <= TARGET_FRACTION,
+        }
+    payload = {
+        "machine": machine(),
+        "holdout": HOLDOUT.name,
+        "n_holdout": int(len(x_holdout)),
+        "base": args.base,
+        "batch": args.batch,
+        "batches": args.batches,
+        "seed": SEED,
+        "stores": {a: p.name for a, p in stores.items()},
+        "curves": curves,
+        "reached": reached,
+        "target_fraction": TARGET_FRACTION,
+    }
     for name, entry in reached.items():
         print(name, entry)
     path = write_json("adaptive_design.json", payload)

@@ -47,28 +47,44 @@ def main() -> None:
         fit_seconds = time.perf_counter() - start
         scores = holdout(models[size], x_holdout, {name: y_holdout[name] for name in AUXILIARY_OUTPUTS})
         distinct = len(models[size].processes[AUXILIARY_OUTPUTS[0]].x)
-        rows.append({"auxiliary_runs": distinct, "all_runs": size is None,
-                     "fit_seconds": fit_seconds, "holdout": scores,
-                     "triangle_bytes": int(sum(8 * n * (n + 1) // 2 for n in
-                                               (len(p.x) for p in models[size].processes.values())))})
+        rows.append(
+            {
+                "auxiliary_runs": distinct,
+                "all_runs": size is None,
+                "fit_seconds": fit_seconds,
+                "holdout": scores,
+                "triangle_bytes": int(
+                    sum(8 * n * (n + 1) // 2 for n in (len(p.x) for p in models[size].processes.values()))
+                ),
+            }
+        )
         print(rows[-1], flush=True)
     latency = dict.fromkeys(SUBSET_SIZES, math.inf)
     for _ in range(ROUNDS):  # round robin: a slow spell of the shared machine hits every model
         for size, model in models.items():
-            latency[size] = min(latency[size], per_call_us(lambda i: rockbounce.predict(*single[i], model=model),
-                                                           len(single)))
+            latency[size] = min(
+                latency[size], per_call_us(lambda i: rockbounce.predict(*single[i], model=model), len(single))
+            )
     for row, size in zip(rows, SUBSET_SIZES):
         row["predict_all_outputs_single_us"] = latency[size]
         print(row["auxiliary_runs"], "runs:", round(latency[size], 1), "us", flush=True)
-    write_json("auxiliary_runs.json", {"machine": machine(), "training_runs": int(len(x)),
-                                       "distinct_impacts": int(len(models[None].processes["Rn"].x)),
-                                       "n_holdout": int(len(x_holdout)), "auxiliary_outputs": list(AUXILIARY_OUTPUTS),
-                                       "rows": rows})
+    write_json(
+        "auxiliary_runs.json",
+        {
+            "machine": machine(),
+            "training_runs": int(len(x)),
+            "distinct_impacts": int(len(models[None].processes["Rn"].x)),
+            "n_holdout": int(len(x_holdout)),
+            "auxiliary_outputs": list(AUXILIARY_OUTPUTS),
+            "rows": rows,
+        },
+    )
     chart(rows)
 
 
 def chart(rows) -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -77,13 +93,20 @@ def chart(rows) -> None:
     for name, marker in zip(AUXILIARY_OUTPUTS, "osd"):
         axis.plot(latency, [row["holdout"][name]["q2"] for row in rows], marker=marker, label=name)
     for row, x in zip(rows, latency):
-        axis.annotate(str(row["auxiliary_runs"]), (x, row["holdout"][AUXILIARY_OUTPUTS[-1]]["q2"]),
-                      textcoords="offset points", xytext=(0, -12), ha="center", fontsize=8)
+        axis.annotate(
+            str(row["auxiliary_runs"]),
+            (x, row["holdout"][AUXILIARY_OUTPUTS[-1]]["q2"]),
+            textcoords="offset points",
+            xytext=(0, -12),
+            ha="center",
+            fontsize=8,
+        )
     axis.axvline(100.0, color="grey", linestyle=":", label="100 µs target")
     axis.set_xlabel("rockbounce.predict, every output with std, one call [µs]")
     axis.set_ylabel("held-out Q²")
-    axis.set_title(f"auxiliary outputs trained on N of the {rows[-1]['auxiliary_runs']} impacts (N under the points)",
-                   fontsize=9)
+    axis.set_title(
+        f"auxiliary outputs trained on N of the {rows[-1]['auxiliary_runs']} impacts (N under the points)", fontsize=9
+    )
     axis.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(RESULTS / "auxiliary_runs.png", dpi=120)

@@ -75,10 +75,15 @@ def campaign(points, workers: int, fidelity: str) -> dict:
     results = list(run_impacts(enumerate(points), options, workers=workers))
     elapsed = time.perf_counter() - start
     rows = [r for _, r in results]
-    return {"workers": workers, "runs": len(rows), "elapsed": elapsed, "runs_per_hour": 3600 * len(rows) / elapsed,
-            "statuses": [r.status for r in rows],
-            "wall_time": [r.outputs.get("wall_time") for r in rows],
-            "integration_time": [r.diagnostics.get("integration_time") for r in rows]}
+    return {
+        "workers": workers,
+        "runs": len(rows),
+        "elapsed": elapsed,
+        "runs_per_hour": 3600 * len(rows) / elapsed,
+        "statuses": [r.status for r in rows],
+        "wall_time": [r.outputs.get("wall_time") for r in rows],
+        "integration_time": [r.diagnostics.get("integration_time") for r in rows],
+    }
 
 
 def main() -> None:
@@ -114,13 +119,26 @@ def main() -> None:
         "impacts_per_hour_side_by_side": 3600 * 2 / side_by_side,
         "same_answer": abs(threaded.outputs["Rn"] - pair[0].outputs["Rn"]) < 1e-9,
     }
-    payload = {"fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity), "machine": started, "one_worker": one, "two_workers": two,
-               "speedup_2_workers": two["runs_per_hour"] / one["runs_per_hour"],
-               "cpu_time_per_run_2_workers_vs_1": sum(two["wall_time"]) / sum(one["wall_time"]),
-               "overhead": overhead, "threads_vs_side_by_side": threads,
-               "machine_ceiling_2_processes": machine_ceiling()}
-    print({k: payload[k] for k in ("speedup_2_workers", "cpu_time_per_run_2_workers_vs_1",
-                                   "machine_ceiling_2_processes")}, overhead, threads)
+    payload = {
+        "fidelity": args.fidelity,
+        "fidelity_settings": level_settings(args.fidelity),
+        "machine": started,
+        "one_worker": one,
+        "two_workers": two,
+        "speedup_2_workers": two["runs_per_hour"] / one["runs_per_hour"],
+        "cpu_time_per_run_2_workers_vs_1": sum(two["wall_time"]) / sum(one["wall_time"]),
+        "overhead": overhead,
+        "threads_vs_side_by_side": threads,
+        "machine_ceiling_2_processes": machine_ceiling(),
+    }
+    print(
+        {
+            k: payload[k]
+            for k in ("speedup_2_workers", "cpu_time_per_run_2_workers_vs_1", "machine_ceiling_2_processes")
+        },
+        overhead,
+        threads,
+    )
     write_json("campaign_scaling.json", payload)
 
 

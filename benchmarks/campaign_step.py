@@ -46,9 +46,12 @@ def differences(coarse: xr.Dataset, fine: xr.Dataset, rows: np.ndarray) -> dict:
         keep = rows & (coarse["angle"].values < RT_MAX_ANGLE) if name == "Rt" else rows
         delta = fine[name].values[keep] - coarse[name].values[keep]
         delta = delta[np.isfinite(delta)]
-        result[name] = {"n": int(delta.size), "mean": float(np.mean(delta)),
-                        "standard_error": float(np.std(delta, ddof=1) / np.sqrt(delta.size)),
-                        "rms": float(np.sqrt(np.mean(delta**2)))}
+        result[name] = {
+            "n": int(delta.size),
+            "mean": float(np.mean(delta)),
+            "standard_error": float(np.std(delta, ddof=1) / np.sqrt(delta.size)),
+            "rms": float(np.sqrt(np.mean(delta**2))),
+        }
     return result
 
 
@@ -62,16 +65,27 @@ def main() -> None:
         ok = (coarse["status"].values.astype(str) == "ok") & (fine["status"].values.astype(str) == "ok")
         angle = coarse["angle"].values
         campaigns[fine_name] = {
-            "runs": int(len(ok)), "both_ok": int(ok.sum()),
-            "mean_wall_time_s": {"dt_safety_1/8": float(np.mean(coarse["wall_time"].values[ok])),
-                                 "dt_safety_1/16": float(np.mean(fine["wall_time"].values[ok]))},
+            "runs": int(len(ok)),
+            "both_ok": int(ok.sum()),
+            "mean_wall_time_s": {
+                "dt_safety_1/8": float(np.mean(coarse["wall_time"].values[ok])),
+                "dt_safety_1/16": float(np.mean(fine["wall_time"].values[ok])),
+            },
             "all": differences(coarse, fine, ok),
-            "by_angle": [{"range": list(band), **differences(coarse, fine, ok & in_band(angle, band))}
-                         for band in BANDS],
+            "by_angle": [
+                {"range": list(band), **differences(coarse, fine, ok & in_band(angle, band))} for band in BANDS
+            ],
         }
         summary = campaigns[fine_name]["all"]
-        print(fine_name, {name: f"{summary[name]['mean']:+.4f} ± {summary[name]['standard_error']:.4f} "
-                                f"(rms {summary[name]['rms']:.3f})" for name in OUTPUTS}, flush=True)
+        print(
+            fine_name,
+            {
+                name: f"{summary[name]['mean']:+.4f} ± {summary[name]['standard_error']:.4f} "
+                f"(rms {summary[name]['rms']:.3f})"
+                for name in OUTPUTS
+            },
+            flush=True,
+        )
     write_json("campaign_step.json", {"machine": machine(), "campaigns": campaigns})
 
 

@@ -47,16 +47,24 @@ def states(X: np.ndarray, interval: float | None = None) -> dict[str, dict[str, 
     ratio = energy / incoming_energy(X)
     factor = np.sqrt(np.minimum(1.0, 1.0 / ratio))
     suffixes = ("", "_lo", "_hi") if interval is not None else ("",)
-    capped = {base + suffix: independent[base + suffix] * factor
-              for base in ("Rn", "vt_out_ratio", "omega_out") for suffix in suffixes}
+    capped = {
+        base + suffix: independent[base + suffix] * factor
+        for base in ("Rn", "vt_out_ratio", "omega_out")
+        for suffix in suffixes
+    }
     capped["RTE"] = np.minimum(ratio, 1.0)
     if interval is not None:
         capped["RTE_lo"], capped["RTE_hi"] = independent["RTE_lo"], independent["RTE_hi"]  # no own interval
     result["components, capped"] = capped
     magnitude = np.sqrt(independent["RTE"] / ratio)
-    result["RTE as magnitude"] = {**{base + suffix: independent[base + suffix] * magnitude
-                                     for base in ("Rn", "vt_out_ratio", "omega_out") for suffix in suffixes},
-                                  **{key: independent[key] for key in ("RTE", "RTE_lo", "RTE_hi") if key in independent}}
+    result["RTE as magnitude"] = {
+        **{
+            base + suffix: independent[base + suffix] * magnitude
+            for base in ("Rn", "vt_out_ratio", "omega_out")
+            for suffix in suffixes
+        },
+        **{key: independent[key] for key in ("RTE", "RTE_lo", "RTE_hi") if key in independent},
+    }
     return result
 
 
@@ -70,10 +78,13 @@ def grid_check(size: int) -> dict:
     for method, out in states(X).items():
         energy = component_energy(X, out["Rn"], out["vt_out_ratio"], out["omega_out"]) / incoming_energy(X)
         mismatch = np.abs(energy - out["RTE"])
-        report[method] = {"impacts": int(len(X)), "energy_gain_fraction": float(np.mean(energy > 1.0 + VIOLATION)),
-                          "largest_energy_ratio": float(energy.max()),
-                          "rte_mismatch_over_0.01_fraction": float(np.mean(mismatch > 0.01)),
-                          "largest_rte_mismatch": float(mismatch.max())}
+        report[method] = {
+            "impacts": int(len(X)),
+            "energy_gain_fraction": float(np.mean(energy > 1.0 + VIOLATION)),
+            "largest_energy_ratio": float(energy.max()),
+            "rte_mismatch_over_0.01_fraction": float(np.mean(mismatch > 0.01)),
+            "largest_rte_mismatch": float(mismatch.max()),
+        }
     return report
 
 

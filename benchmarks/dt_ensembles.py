@@ -45,14 +45,26 @@ def plot(payload, path) -> None:
         rows = [row for row in case["factors"] if row["n_ok"]]
         for shift, (name, marker) in zip((0.94, 1.0, 1.06), zip(OUTPUTS, "osd")):
             shown = [row for row in rows if row["its_standard_error"][name] is not None]
-            ax.errorbar([row["dt_factor"] * shift for row in shown], [row["mean_minus_finest"][name] for row in shown],
-                        yerr=[row["its_standard_error"][name] for row in shown], marker=marker, capsize=3,
-                        color=colours[name], label=f"{name}")
+            ax.errorbar(
+                [row["dt_factor"] * shift for row in shown],
+                [row["mean_minus_finest"][name] for row in shown],
+                yerr=[row["its_standard_error"][name] for row in shown],
+                marker=marker,
+                capsize=3,
+                color=colours[name],
+                label=f"{name}",
+            )
         for row in case["factors"]:
             if row["n_ok"] < len(row["statuses"]):
-                ax.annotate(f"{len(row['statuses']) - row['n_ok']} of {len(row['statuses'])}\nnot ok",
-                            (row["dt_factor"], 0.0), textcoords="offset points", xytext=(0, 30), ha="center",
-                            fontsize=7, color="tab:orange")
+                ax.annotate(
+                    f"{len(row['statuses']) - row['n_ok']} of {len(row['statuses'])}\nnot ok",
+                    (row["dt_factor"], 0.0),
+                    textcoords="offset points",
+                    xytext=(0, 30),
+                    ha="center",
+                    fontsize=7,
+                    color="tab:orange",
+                )
         ax.axhspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15)
         ax.axhline(0.0, color="grey", linewidth=0.8)
         ax.axvline(1.0, color="grey", linestyle=":")
@@ -64,8 +76,11 @@ def plot(payload, path) -> None:
     first = np.atleast_1d(axes)[0]
     first.set_ylabel(f"ensemble mean at K minus at K = {FACTORS[0]:g}, ± s.e. [-]")
     first.legend(fontsize=7, title=f"grey: ±{COEFFICIENT_TARGET:g}", title_fontsize=7)
-    fig.suptitle(f"Does dt move the mean answer? {payload['repeats']} impacts per K (angle − k·{SHIFT:g}°), "
-                 "contact-travel refusal off", fontsize=10)
+    fig.suptitle(
+        f"Does dt move the mean answer? {payload['repeats']} impacts per K (angle − k·{SHIFT:g}°), "
+        "contact-travel refusal off",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     print(f"wrote {path}")
@@ -76,8 +91,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=4)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    points = [{"radius": r, "velocity": v, "angle": a - k * SHIFT, "omega": w}
-              for r, v, a, w in CASES for k in range(args.repeats)]
+    points = [
+        {"radius": r, "velocity": v, "angle": a - k * SHIFT, "omega": w}
+        for r, v, a, w in CASES
+        for k in range(args.repeats)
+    ]
     results = {}
     for factor in FACTORS:
         options = {"fidelity": DEFAULT_LEVEL, "fidelity_overrides": GUARD_OFF, "timeout": 3600, "dt_factor": factor}
@@ -91,25 +109,42 @@ def main() -> None:
             runs = [results[factor, c * args.repeats + k] for k in range(args.repeats)]
             ok = [r for r in runs if r.status == "ok"]
             values = {name: [r.outputs[name] for r in ok] for name in OUTPUTS}
-            rows.append({"dt_factor": factor, "statuses": [r.status for r in runs], "n_ok": len(ok),
-                         "dt": ok[0].outputs.get("dt") if ok else None,
-                         "wall_time_median": float(np.median([r.outputs["wall_time"] for r in ok])) if ok else None,
-                         "values": values,
-                         "mean": {k: float(np.mean(v)) if v else None for k, v in values.items()},
-                         "sem": {k: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None
-                                 for k, v in values.items()}})
+            rows.append(
+                {
+                    "dt_factor": factor,
+                    "statuses": [r.status for r in runs],
+                    "n_ok": len(ok),
+                    "dt": ok[0].outputs.get("dt") if ok else None,
+                    "wall_time_median": float(np.median([r.outputs["wall_time"] for r in ok])) if ok else None,
+                    "values": values,
+                    "mean": {k: float(np.mean(v)) if v else None for k, v in values.items()},
+                    "sem": {
+                        k: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None for k, v in values.items()
+                    },
+                }
+            )
         finest = rows[0]
         for row in rows:
             row["mean_minus_finest"] = {
                 name: (row["mean"][name] - finest["mean"][name]) if row["n_ok"] and finest["n_ok"] else None
-                for name in OUTPUTS}
+                for name in OUTPUTS
+            }
             row["its_standard_error"] = {
                 name: float(np.hypot(row["sem"][name], finest["sem"][name]))
-                if row["sem"][name] is not None and finest["sem"][name] is not None else None for name in OUTPUTS}
+                if row["sem"][name] is not None and finest["sem"][name] is not None
+                else None
+                for name in OUTPUTS
+            }
         cases.append({"impact": list(impact), "factors": rows})
         print(impact, [(r["dt_factor"], r["mean_minus_finest"]) for r in rows], flush=True)
-    payload = {"level": DEFAULT_LEVEL, "settings": level_settings(DEFAULT_LEVEL, **GUARD_OFF), "angle_shift_deg": SHIFT,
-               "repeats": args.repeats, "machine": machine(), "cases": cases}
+    payload = {
+        "level": DEFAULT_LEVEL,
+        "settings": level_settings(DEFAULT_LEVEL, **GUARD_OFF),
+        "angle_shift_deg": SHIFT,
+        "repeats": args.repeats,
+        "machine": machine(),
+        "cases": cases,
+    }
     write_json("dt_ensembles.json", payload)
     plot(payload, RESULTS / "dt_ensembles.png")
 

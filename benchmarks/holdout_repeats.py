@@ -82,11 +82,25 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
         for k, (along, across) in enumerate(grid_shifts(repeats), start=1):
             path = DATA / f"{holdout_path.stem}_grid_{k}.h5"
             if not path.exists():
-                overrides = {**(settings.get("fidelity_overrides") or {}),
-                             "grid_shift_t": float(along), "grid_shift_b": float(across)}
-                Store.create(path, holdout.design, seed=None, space=space, settings=campaign_settings(
-                    settings["fidelity"], settings["support"], settings["pfacets"], settings["density"], space,
-                    overrides))
+                overrides = {
+                    **(settings.get("fidelity_overrides") or {}),
+                    "grid_shift_t": float(along),
+                    "grid_shift_b": float(across),
+                }
+                Store.create(
+                    path,
+                    holdout.design,
+                    seed=None,
+                    space=space,
+                    settings=campaign_settings(
+                        settings["fidelity"],
+                        settings["support"],
+                        settings["pfacets"],
+                        settings["density"],
+                        space,
+                        overrides,
+                    ),
+                )
             paths.append(path)
     for path in paths:
         run_campaign(path, workers=workers)
@@ -108,8 +122,9 @@ def runs_per_point(holdout_path: Path, store_paths: list[Path]) -> tuple[np.ndar
     X = np.column_stack([original[name].values for name in INPUT_NAMES])
     values = {}
     for name in OUTPUTS:
-        columns = [np.where(ds["status"].values.astype(str) == "ok", ds[name].values, np.nan)
-                   for ds in [original] + stores]
+        columns = [
+            np.where(ds["status"].values.astype(str) == "ok", ds[name].values, np.nan) for ds in [original] + stores
+        ]
         values[name] = np.column_stack([columns[0]] + [c.reshape(-1, n).T for c in columns[1:]])
     return X, values
 
@@ -130,8 +145,11 @@ def analyse(X: np.ndarray, values: dict) -> dict:
     the runs ``values`` (name -> (points, runs)) at ``X``."""
     model = resolve_model(None)
     X_train, Y_train = model.inputs, model.training_outputs
-    predictors = {"surrogate": model, "constant": ConstantBaseline(X_train, Y_train),
-                  "nearest": NearestNeighbourBaseline(X_train, Y_train)}
+    predictors = {
+        "surrogate": model,
+        "constant": ConstantBaseline(X_train, Y_train),
+        "nearest": NearestNeighbourBaseline(X_train, Y_train),
+    }
     predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
     result = {"scatter": {}, "first_run": {}, "single_runs": {}, "point_means": {}, "coverage95_of_means": {}}
     for name in OUTPUTS:
@@ -147,7 +165,8 @@ def analyse(X: np.ndarray, values: dict) -> dict:
             "max_std": float(np.nanmax(std)),
             "rmse_floor_point_means": float(np.sqrt(np.nanmean(std**2 / np.maximum(count, 1)))),
             "q2_ceiling_single_runs": float(1.0 - variance / np.nanvar(runs)),
-            "per_point_std": std.tolist(), "per_point_runs": count.tolist(),
+            "per_point_std": std.tolist(),
+            "per_point_runs": count.tolist(),
         }
         for key, predicted in predictions.items():
             mean, sd = predicted[name]
@@ -158,10 +177,14 @@ def analyse(X: np.ndarray, values: dict) -> dict:
         low, high = interval_for_means(model, X, name, np.maximum(count, 1))
         inside = (means >= low) & (means <= high)
         result["coverage95_of_means"][name] = float(np.mean(inside[np.isfinite(means)]))
-        result["point_means"]["surrogate"][name]["abs_error"] = np.abs(means - predictions["surrogate"][name][0]).tolist()
+        result["point_means"]["surrogate"][name]["abs_error"] = np.abs(
+            means - predictions["surrogate"][name][0]
+        ).tolist()
     for target in ("first_run", "single_runs", "point_means"):
         result[target]["rmse_ratio_nearest_to_surrogate"] = {
-            name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"] for name in OUTPUTS}
+            name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"]
+            for name in OUTPUTS
+        }
     result["by_angle"] = by_angle(X, values, predictions)
     return result
 
@@ -181,9 +204,13 @@ def by_angle(X: np.ndarray, values: dict, predictions: dict, bands: int = 4) -> 
             count = np.isfinite(runs).sum(axis=1)
             means = np.where(count >= 2, np.nanmean(runs, axis=1), np.nan)
             std = np.where(count >= 2, np.nanstd(runs, axis=1, ddof=1), np.nan)
-            row[name] = {"pooled_std": float(np.sqrt(np.nanmean(std**2))),
-                         **{f"{key}_rmse_vs_means": float(np.sqrt(np.nanmean((predictions[key][name][0][inside] - means)
-                                                                             ** 2))) for key in ("surrogate", "nearest")}}
+            row[name] = {
+                "pooled_std": float(np.sqrt(np.nanmean(std**2))),
+                **{
+                    f"{key}_rmse_vs_means": float(np.sqrt(np.nanmean((predictions[key][name][0][inside] - means) ** 2)))
+                    for key in ("surrogate", "nearest")
+                },
+            }
         rows.append(row)
     return rows
 
@@ -198,8 +225,9 @@ def plot(X: np.ndarray, result: dict, title: str, path: Path) -> None:
     fig, axes = plt.subplots(1, len(OUTPUTS), figsize=(13, 4), sharex=True)
     for ax, name in zip(axes, OUTPUTS):
         ax.plot(angle, result["scatter"][name]["per_point_std"], "o", label="simulator scatter (std of the runs)")
-        ax.plot(angle, result["point_means"]["surrogate"][name]["abs_error"], "x",
-                label="|surrogate - mean of the runs|")
+        ax.plot(
+            angle, result["point_means"]["surrogate"][name]["abs_error"], "x", label="|surrogate - mean of the runs|"
+        )
         ax.set_xlabel("impact angle [deg]")
         ax.set_title(name)
     axes[0].set_ylabel("per held-out impact")
@@ -220,13 +248,21 @@ def main() -> None:
     paths = run_repeats(args.holdout, args.perturb, args.repeats, args.workers)
     X, values = runs_per_point(args.holdout, paths)
     result = analyse(X, values)
-    summary = {name: {"scatter": round(result["scatter"][name]["pooled_std"], 4),
-                      "rmse_vs_means": round(result["point_means"]["surrogate"][name]["rmse"], 4),
-                      "1nn_ratio_vs_means": round(result["point_means"]["rmse_ratio_nearest_to_surrogate"][name], 2)}
-               for name in OUTPUTS}
+    summary = {
+        name: {
+            "scatter": round(result["scatter"][name]["pooled_std"], 4),
+            "rmse_vs_means": round(result["point_means"]["surrogate"][name]["rmse"], 4),
+            "1nn_ratio_vs_means": round(result["point_means"]["rmse_ratio_nearest_to_surrogate"][name], 2),
+        }
+        for name in OUTPUTS
+    }
     print(summary)
     for row in result["by_angle"]:
-        print("angle", row["range"], {name: {key: round(value, 4) for key, value in row[name].items()} for name in OUTPUTS})
+        print(
+            "angle",
+            row["range"],
+            {name: {key: round(value, 4) for key, value in row[name].items()} for name in OUTPUTS},
+        )
     prefix = args.holdout.stem.removeprefix("campaign_")
     if args.perturb == "angle":
         name, title = f"{prefix}_repeats", f"angle + k x {SHIFT:g} deg"
@@ -234,9 +270,18 @@ def main() -> None:
     else:
         name, title = f"{prefix}_grid_repeats", "grid shifted within a cell"
         perturbation = {"grid_shifts": grid_shifts(args.repeats).tolist(), "grid_seed": GRID_SEED}
-    write_json(f"{name}.json", {"machine": machine(), "perturbation": args.perturb, **perturbation,
-                                "repeats": args.repeats, "stores": [path.name for path in paths],
-                                "n_points": len(X), **result})
+    write_json(
+        f"{name}.json",
+        {
+            "machine": machine(),
+            "perturbation": args.perturb,
+            **perturbation,
+            "repeats": args.repeats,
+            "stores": [path.name for path in paths],
+            "n_points": len(X),
+            **result,
+        },
+    )
     plot(X, result, title, RESULTS / f"{name}.png")
 
 

@@ -34,19 +34,37 @@ def main() -> None:
         model = fit(x, y, **settings)
         folds = kfold(x, y, k=5, **settings)
         held_out = holdout(model, x_holdout, {name: y_holdout[name] for name in model.learnt_outputs})
-        outputs = {name: {"negative_log_likelihood": float(np.min(model.reports[name].negative_log_likelihood)),
-                          "kfold_relative_rmse": folds[name]["rmse"] / float(np.std(y[name])),
-                          "holdout_relative_rmse": held_out[name]["rmse"] / float(np.std(y_holdout[name])),
-                          "holdout_rmse": held_out[name]["rmse"]}
-                   for name in model.learnt_outputs}
-        rows.append({"log_inputs": list(log_inputs), "outputs": outputs,
-                     "total_negative_log_likelihood": sum(o["negative_log_likelihood"] for o in outputs.values())})
-        print(list(log_inputs), {name: {k: round(v, 4) for k, v in o.items()} for name, o in outputs.items()},
-              flush=True)
+        outputs = {
+            name: {
+                "negative_log_likelihood": float(np.min(model.reports[name].negative_log_likelihood)),
+                "kfold_relative_rmse": folds[name]["rmse"] / float(np.std(y[name])),
+                "holdout_relative_rmse": held_out[name]["rmse"] / float(np.std(y_holdout[name])),
+                "holdout_rmse": held_out[name]["rmse"],
+            }
+            for name in model.learnt_outputs
+        }
+        rows.append(
+            {
+                "log_inputs": list(log_inputs),
+                "outputs": outputs,
+                "total_negative_log_likelihood": sum(o["negative_log_likelihood"] for o in outputs.values()),
+            }
+        )
+        print(
+            list(log_inputs), {name: {k: round(v, 4) for k, v in o.items()} for name, o in outputs.items()}, flush=True
+        )
     best = min(rows, key=lambda row: row["total_negative_log_likelihood"])
-    write_json("input_scaling.json", {"machine": machine(), "n_train": int(len(x)), "n_holdout": int(len(x_holdout)),
-                                      "candidates": rows, "best_by_likelihood": best["log_inputs"],
-                                      "shipped": list(LOG_SCALED_INPUTS)})
+    write_json(
+        "input_scaling.json",
+        {
+            "machine": machine(),
+            "n_train": int(len(x)),
+            "n_holdout": int(len(x_holdout)),
+            "candidates": rows,
+            "best_by_likelihood": best["log_inputs"],
+            "shipped": list(LOG_SCALED_INPUTS),
+        },
+    )
 
 
 if __name__ == "__main__":

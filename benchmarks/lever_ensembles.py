@@ -25,8 +25,17 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 
 from common import COEFFICIENT_TARGET, RESULTS, accepted_scenes, machine, scene_fingerprint, write_json
-from fidelity_ladder import (COEFFICIENTS, PANEL, UNIFORM, VARIANTS, coefficients, ensemble_difference, ensemble_summary,
-                             grid_member_shifts, run_case)
+from fidelity_ladder import (
+    COEFFICIENTS,
+    PANEL,
+    UNIFORM,
+    VARIANTS,
+    coefficients,
+    ensemble_difference,
+    ensemble_summary,
+    grid_member_shifts,
+    run_case,
+)
 
 DEFAULT_VARIANTS = ("lean-uniform with dt / 2", "lean-uniform with dt × 2")
 LADDER_CACHE = RESULTS / "fidelity_ladder_cache.json"
@@ -82,8 +91,12 @@ def main() -> None:
             result = run_case(case, base, {**overrides, **shift})
             print(name, k, result.status, coefficients(result), flush=True)
             with lock:
-                cache[key] = {"status": result.status, **shift, "wall_time": result.outputs.get("wall_time"),
-                              **coefficients(result)}
+                cache[key] = {
+                    "status": result.status,
+                    **shift,
+                    "wall_time": result.outputs.get("wall_time"),
+                    **coefficients(result),
+                }
                 partial = CACHE.with_suffix(".json.tmp")  # a kill mid-write must not lose the cache
                 partial.write_text(json.dumps(cache))
                 os.replace(partial, CACHE)
@@ -98,17 +111,31 @@ def main() -> None:
     entries = {}
     for name in names:
         summary = ensemble_summary([row for (variant, _), row in zip(jobs, rows) if variant == name])
-        entries[name] = {**summary, "against_reference": ensemble_difference(summary, reference, args.members),
-                         "against_lean": ensemble_difference(summary, lean, args.members)}
-        print(name, {k: f"{entries[name]['against_reference']['mean_difference'][k]:+.3f} ± "
-                        f"{entries[name]['against_reference']['standard_error'][k]:.3f}" for k in COEFFICIENTS})
+        entries[name] = {
+            **summary,
+            "against_reference": ensemble_difference(summary, reference, args.members),
+            "against_lean": ensemble_difference(summary, lean, args.members),
+        }
+        print(
+            name,
+            {
+                k: f"{entries[name]['against_reference']['mean_difference'][k]:+.3f} ± "
+                f"{entries[name]['against_reference']['standard_error'][k]:.3f}"
+                for k in COEFFICIENTS
+            },
+        )
     path = RESULTS / args.output
     results = json.loads(path.read_text()) if path.exists() else {}
     cases = {tuple(entry["case"]): entry for entry in results.get("cases", [])}
     kept = cases.get(case, {}).get("variants", {}) if cases.get(case, {}).get("ensemble_size") == args.members else {}
-    cases[case] = {"case": list(case), "ensemble_size": args.members, "lean": lean, "reference": reference,
-                   "lean_against_reference": ensemble_difference(lean, reference, args.members),
-                   "variants": {**kept, **entries}}
+    cases[case] = {
+        "case": list(case),
+        "ensemble_size": args.members,
+        "lean": lean,
+        "reference": reference,
+        "lean_against_reference": ensemble_difference(lean, reference, args.members),
+        "variants": {**kept, **entries},
+    }
     write_json(args.output, {"machine": machine(), "target": COEFFICIENT_TARGET, "cases": list(cases.values())})
 
 

@@ -51,10 +51,11 @@ def fitted_parameters() -> dict:
     rt = Y["vt_out_ratio"] / np.cos(np.radians(angle))
     constant = {"R_n": float(np.nanmean(Y["Rn"])), "R_t": float(np.nanmean(rt[angle < RT_MAX_ANGLE]))}
     bourrier = BourrierBaseline(X, Y).parameters
-    return {"classical": {**constant, "roughness": 0.0},
-            "bourrier": {"R_t": bourrier["R_t"], "v_half": bourrier["v_half"], "phi": bourrier["phi"],
-                         "roughness": 0.0},
-            "runs": int(len(X))}
+    return {
+        "classical": {**constant, "roughness": 0.0},
+        "bourrier": {"R_t": bourrier["R_t"], "v_half": bourrier["v_half"], "phi": bourrier["phi"], "roughness": 0.0},
+        "runs": int(len(X)),
+    }
 
 
 def probe(base: type, face: tuple[float, float]) -> type:
@@ -89,22 +90,43 @@ def run_scenario(dimension: int, name: str, parameters: dict, rocks: int, direct
             import platrock.TwoD.Objects as objects
             import platrock.TwoD.Simulations as simulations
 
-            terrain = objects.Terrain(write_profile(directory / f"{name}.csv", EMBANKMENT, bounce_model_number=number,
-                                                   face_soil=face_soil))
+            terrain = objects.Terrain(
+                write_profile(directory / f"{name}.csv", EMBANKMENT, bounce_model_number=number, face_soil=face_soil)
+            )
             simulation = simulations.Simulation(
-                terrain=terrain, random_seed=SEED, enable_forest=False, name=f"2d-{name}",
-                rocks_start_params={"nb_rocks": rocks, "rocks_min_vol": 0.05, "rocks_max_vol": 4.0,
-                                    "rocks_min_x": 2.0, "rocks_max_x": 20.0, "rocks_min_z": 1.0, "rocks_max_z": 5.0,
-                                    "rocks_vx": 1.0, "rocks_vz": 0.0, "rocks_angVel": 0.0, "rocks_density": 2650.0})
+                terrain=terrain,
+                random_seed=SEED,
+                enable_forest=False,
+                name=f"2d-{name}",
+                rocks_start_params={
+                    "nb_rocks": rocks,
+                    "rocks_min_vol": 0.05,
+                    "rocks_max_vol": 4.0,
+                    "rocks_min_x": 2.0,
+                    "rocks_max_x": 20.0,
+                    "rocks_min_z": 1.0,
+                    "rocks_max_z": 5.0,
+                    "rocks_vx": 1.0,
+                    "rocks_vz": 0.0,
+                    "rocks_angVel": 0.0,
+                    "rocks_density": 2650.0,
+                },
+            )
         else:
             import platrock.ThreeD.Objects as objects
             import platrock.ThreeD.Simulations as simulations
 
-            paths = write_terrain_3d(directory / f"3d-{name}", EMBANKMENT, bounce_model_number=number,
-                                     face_soil=face_soil, rocks=rocks)
+            paths = write_terrain_3d(
+                directory / f"3d-{name}", EMBANKMENT, bounce_model_number=number, face_soil=face_soil, rocks=rocks
+            )
             terrain = objects.Terrain(DEM_asc=paths["dem"], soil_params_geojson=paths["soil"])
-            simulation = simulations.Simulation(terrain=terrain, random_seed=SEED, enable_forest=False,
-                                                rocks_start_params_geojson=paths["rocks"], name=f"3d-{name}")
+            simulation = simulations.Simulation(
+                terrain=terrain,
+                random_seed=SEED,
+                enable_forest=False,
+                rocks_start_params_geojson=paths["rocks"],
+                name=f"3d-{name}",
+            )
         report = simulation.get_parameters_verification_report()
         errors = [text for kind, text in report.messages if kind == "E"]
         if errors:
@@ -122,11 +144,14 @@ def run_scenario(dimension: int, name: str, parameters: dict, rocks: int, direct
     vertical = np.array([vel[-1] for _, vel in probed.records])
     heights = np.maximum(vertical, 0.0) ** 2 / (2.0 * GRAVITY)
     result = {
-        "rocks": int(len(final_x)), "wall_time_s": wall, "face_impacts": int(len(costs)),
+        "rocks": int(len(final_x)),
+        "wall_time_s": wall,
+        "face_impacts": int(len(costs)),
         "face_impact_cost_us_median": float(np.median(costs) * 1e6) if len(costs) else None,
         "passed_crest_fraction": float(np.mean(final_x > EMBANKMENT.crest_end)),
         "rebound_height_m": {q: float(np.quantile(heights, float(q))) for q in ("0.5", "0.9", "0.99")}
-        if len(heights) else None,
+        if len(heights)
+        else None,
         "rebound_heights_m": heights.tolist(),
     }
     if name == "rockbounce":
@@ -149,8 +174,14 @@ def chart(payload: dict, path: Path) -> None:
         bins = np.linspace(0.0, top, 30)
         for name in MODELS:
             r = scenario[name]
-            axes[0, column].hist(r["rebound_heights_m"], bins=bins, histtype="step", color=colours[name], lw=1.8,
-                                 label=f"{name}: {r['face_impacts']} face impacts")
+            axes[0, column].hist(
+                r["rebound_heights_m"],
+                bins=bins,
+                histtype="step",
+                color=colours[name],
+                lw=1.8,
+                label=f"{name}: {r['face_impacts']} face impacts",
+            )
         axes[0, column].set_xlabel("rebound apex above the impact point [m]")
         axes[0, column].set_ylabel("face impacts")
         axes[0, column].set_title(f"PlatRock {key.upper()}: rebound heights off the uphill face")
@@ -159,9 +190,12 @@ def chart(payload: dict, path: Path) -> None:
         bars = axes[1, column].bar(MODELS, fractions, color=[colours[name] for name in MODELS])
         for bar, name in zip(bars, MODELS):
             cost = scenario[name]["face_impact_cost_us_median"]
-            axes[1, column].annotate(f"{cost:.0f} µs / impact" if cost else "no impact",
-                                     (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                                     ha="center", va="bottom")
+            axes[1, column].annotate(
+                f"{cost:.0f} µs / impact" if cost else "no impact",
+                (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                ha="center",
+                va="bottom",
+            )
         axes[1, column].set_ylim(0.0, 1.0)
         axes[1, column].set_ylabel("fraction of blocks beyond the crest")
         axes[1, column].set_title(f"{scenario['rockbounce']['rocks']} blocks, random_seed {SEED}")
@@ -175,8 +209,13 @@ def main() -> None:
     parser.add_argument("--rocks-3d", type=int, default=60)
     args = parser.parse_args()
     parameters = fitted_parameters()
-    payload = {"machine": machine(), "seed": SEED, "embankment": EMBANKMENT.__dict__, "fitted_to_training_runs": parameters,
-               "scenarios": {}}
+    payload = {
+        "machine": machine(),
+        "seed": SEED,
+        "embankment": EMBANKMENT.__dict__,
+        "fitted_to_training_runs": parameters,
+        "scenarios": {},
+    }
     with tempfile.TemporaryDirectory() as folder:
         directory = Path(folder)
         adapter.offline_forest_table(directory / "platrock_data")
@@ -184,15 +223,18 @@ def main() -> None:
 
         os.chdir(directory)  # PlatRock writes a log beside each simulation
         for key, dimension, rocks in (("2d", 2, args.rocks_2d), ("3d", 3, args.rocks_3d)):
-            payload["scenarios"][key] = {name: run_scenario(dimension, name, parameters, rocks, directory)
-                                         for name in MODELS}
+            payload["scenarios"][key] = {
+                name: run_scenario(dimension, name, parameters, rocks, directory) for name in MODELS
+            }
     for key, scenario in payload["scenarios"].items():
         for name, r in scenario.items():
             extra = f", out of domain {r['rockbounce']['out_of_domain_impacts']}" if "rockbounce" in r else ""
-            print(f"{key} {name:>10}: {r['face_impacts']} face impacts, "
-                  f"{r['face_impact_cost_us_median'] or float('nan'):.0f} us each, "
-                  f"beyond the crest {r['passed_crest_fraction']:.3f}, rebound apex median "
-                  f"{(r['rebound_height_m'] or {}).get('0.5', float('nan')):.2f} m{extra}")
+            print(
+                f"{key} {name:>10}: {r['face_impacts']} face impacts, "
+                f"{r['face_impact_cost_us_median'] or float('nan'):.0f} us each, "
+                f"beyond the crest {r['passed_crest_fraction']:.3f}, rebound apex median "
+                f"{(r['rebound_height_m'] or {}).get('0.5', float('nan')):.2f} m{extra}"
+            )
     path = write_json("platrock_embankment.json", payload)
     chart(payload, path.with_suffix(".png"))
     print(f"wrote {path.with_suffix('.png')}")

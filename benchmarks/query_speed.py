@@ -40,8 +40,8 @@ def sklearn_model(model):
 
     process = model.processes[OUTPUT]
     hyper = process.hyperparameters
-    kernel = ConstantKernel(hyper.amplitude ** 2, "fixed") * Matern(hyper.lengthscales, "fixed", nu=2.5)
-    gpr = GaussianProcessRegressor(kernel, alpha=hyper.noise ** 2 + process.jitter, optimizer=None)
+    kernel = ConstantKernel(hyper.amplitude**2, "fixed") * Matern(hyper.lengthscales, "fixed", nu=2.5)
+    gpr = GaussianProcessRegressor(kernel, alpha=hyper.noise**2 + process.jitter, optimizer=None)
     gpr.fit(process.x, process.z)
     return gpr
 
@@ -64,17 +64,25 @@ def by_training_size(model, x, one, impact) -> list[dict]:
     _, batch_ends = wall_times_and_batch_ends(TRAINING_CAMPAIGN)
     distinct = len(model.processes[OUTPUT].x)
     for n in learning_curve_sizes(batch_ends, distinct):
-        refit = model if n == distinct else fit(
-            model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
+        refit = (
+            model
+            if n == distinct
+            else fit(model.inputs[:n], {k: model.training_outputs[k][:n] for k in names}, restarts=1, seed=0)
+        )
 
-        rows.append({
-            "n_train": n,
-            "predict_mean_Rn_per_second": len(x) / best_of(lambda: refit.predict_mean(x, names=[OUTPUT]), 3),
-            "rebound_single_us": min(per_call_us(lambda _: rockbounce.rebound(*impact, one[0], model=refit))
-                                     for _ in range(3)),
-            "predict_Rn_Rt_RTE_single_us": min(per_call_us(lambda _: rockbounce.predict(
-                *one, model=refit, outputs=("Rn", "Rt", "RTE"))) for _ in range(3)),
-        })
+        rows.append(
+            {
+                "n_train": n,
+                "predict_mean_Rn_per_second": len(x) / best_of(lambda: refit.predict_mean(x, names=[OUTPUT]), 3),
+                "rebound_single_us": min(
+                    per_call_us(lambda _: rockbounce.rebound(*impact, one[0], model=refit)) for _ in range(3)
+                ),
+                "predict_Rn_Rt_RTE_single_us": min(
+                    per_call_us(lambda _: rockbounce.predict(*one, model=refit, outputs=("Rn", "Rt", "RTE")))
+                    for _ in range(3)
+                ),
+            }
+        )
         print(rows[-1], flush=True)
     return rows
 
@@ -82,8 +90,11 @@ def by_training_size(model, x, one, impact) -> list[dict]:
 def main() -> None:
     model = resolve_model(None)
     x_all = domain_queries(max(SIZES))
-    results = {"machine": machine(), "model_training_runs": int(len(model.inputs)),
-               "model_distinct_impacts": int(len(model.processes[OUTPUT].x))}
+    results = {
+        "machine": machine(),
+        "model_training_runs": int(len(model.inputs)),
+        "model_distinct_impacts": int(len(model.processes[OUTPUT].x)),
+    }
 
     single = x_all[:2000]
     normal = np.array([0.0, 1.0, 0.0])
@@ -93,17 +104,22 @@ def main() -> None:
     spin = np.stack([np.zeros_like(angles), np.zeros_like(angles), -single[:, 3]], axis=1)
     calls = {
         "rockbounce.predict (all outputs, with std)": lambda i: rockbounce.predict(*single[i], model=model),
-        "rockbounce.predict (Rn, Rt, RTE with std)":
-            lambda i: rockbounce.predict(*single[i], model=model, outputs=("Rn", "Rt", "RTE")),
-        "rockbounce.predict (all outputs, with std, consistent=False)":
-            lambda i: rockbounce.predict(*single[i], model=model, consistent=False),
-        "rockbounce.predict (Rn, Rt, RTE with std, consistent=False)":
-            lambda i: rockbounce.predict(*single[i], model=model, outputs=("Rn", "Rt", "RTE"), consistent=False),
+        "rockbounce.predict (Rn, Rt, RTE with std)": lambda i: rockbounce.predict(
+            *single[i], model=model, outputs=("Rn", "Rt", "RTE")
+        ),
+        "rockbounce.predict (all outputs, with std, consistent=False)": lambda i: rockbounce.predict(
+            *single[i], model=model, consistent=False
+        ),
+        "rockbounce.predict (Rn, Rt, RTE with std, consistent=False)": lambda i: rockbounce.predict(
+            *single[i], model=model, outputs=("Rn", "Rt", "RTE"), consistent=False
+        ),
         "rockbounce.rebound (mean)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal, single[i, 0], model=model),
-        "rockbounce.rebound (mean, default model=None)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal,
-                                                                                      single[i, 0]),
-        "rockbounce.rebound (seeded draw, rng=...)": lambda i: rockbounce.rebound(v_in[i], spin[i], normal,
-                                                                                  single[i, 0], model=model, rng=rng),
+        "rockbounce.rebound (mean, default model=None)": lambda i: rockbounce.rebound(
+            v_in[i], spin[i], normal, single[i, 0]
+        ),
+        "rockbounce.rebound (seeded draw, rng=...)": lambda i: rockbounce.rebound(
+            v_in[i], spin[i], normal, single[i, 0], model=model, rng=rng
+        ),
         "Surrogate.predict_mean (Rn)": lambda i: model.predict_mean(single[i], names=[OUTPUT]),
     }
     results["single_call_us"] = dict.fromkeys(calls, math.inf)
@@ -112,9 +128,13 @@ def main() -> None:
             results["single_call_us"][name] = min(results["single_call_us"][name], per_call_us(call, len(single)))
     print(results["single_call_us"], flush=True)
 
-    batched = {"rockbounce.predict (mean + std, all outputs)": {},
-               "rockbounce.predict (mean + std, all outputs, consistent=False)": {}, "Surrogate.predict_mean (Rn)": {},
-               "sklearn GPR predict (Rn, mean)": {}, "cKDTree 1-NN (Rn)": {}}
+    batched = {
+        "rockbounce.predict (mean + std, all outputs)": {},
+        "rockbounce.predict (mean + std, all outputs, consistent=False)": {},
+        "Surrogate.predict_mean (Rn)": {},
+        "sklearn GPR predict (Rn, mean)": {},
+        "cKDTree 1-NN (Rn)": {},
+    }
     gpr = sklearn_model(model)
     tree = cKDTree(model.processes[OUTPUT].x)  # the distinct impacts, on the GP's [0, 1] scale
     for n in SIZES:
@@ -122,11 +142,16 @@ def main() -> None:
         repeats = 5 if n <= 1000 else 3
         x01 = model.scale_inputs(x)
         methods = {
-            "rockbounce.predict (mean + std, all outputs)":
-                (lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model)) if n <= 100_000 else None,
-            "rockbounce.predict (mean + std, all outputs, consistent=False)":
-                (lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model, consistent=False))
-                if n <= 100_000 else None,
+            "rockbounce.predict (mean + std, all outputs)": (
+                lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model)
+            )
+            if n <= 100_000
+            else None,
+            "rockbounce.predict (mean + std, all outputs, consistent=False)": (
+                lambda: rockbounce.predict(x[:, 0], x[:, 1], x[:, 2], x[:, 3], model=model, consistent=False)
+            )
+            if n <= 100_000
+            else None,
             "Surrogate.predict_mean (Rn)": lambda: model.predict_mean(x, names=[OUTPUT]),
             "sklearn GPR predict (Rn, mean)": lambda: gpr.predict(x01),
             "cKDTree 1-NN (Rn)": lambda: tree.query(x01, k=1),

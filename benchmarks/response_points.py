@@ -44,24 +44,40 @@ def main() -> None:
     args = parser.parse_args()
     points = design()
     started = machine()
-    results = run_impacts(enumerate(point for _, point in points), {"fidelity": args.fidelity, "timeout": args.timeout},
-                          workers=args.workers)
+    results = run_impacts(
+        enumerate(point for _, point in points),
+        {"fidelity": args.fidelity, "timeout": args.timeout},
+        workers=args.workers,
+    )
     runs = [None] * len(points)
     for index, result in results:
         key, point = points[index]
-        runs[index] = {"sweep": key, **point, "status": result.status, "message": result.message,
-                       "wall_time": result.outputs.get("wall_time"),
-                       **{name: result.outputs.get(name, math.nan) for name in COEFFICIENTS}}
-        print(key, point, result.status, {name: runs[index][name] for name in ("Rn", "vt_out_ratio", "RTE")},
-              flush=True)
-    write_json("response_points.json", {
-        "description": "direct YADE runs along the response-surface sweeps of rockbounce.report",
-        "fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity), "machine": started,
-        "radii": list(RESPONSE_RADII),
-        "sweeps": {s.key: {"variable": s.variable, "points": list(s.points), "fixed": dict(s.fixed)}
-                   for s in RESPONSE_SWEEPS},
-        "runs": runs,
-    })
+        runs[index] = {
+            "sweep": key,
+            **point,
+            "status": result.status,
+            "message": result.message,
+            "wall_time": result.outputs.get("wall_time"),
+            **{name: result.outputs.get(name, math.nan) for name in COEFFICIENTS},
+        }
+        print(
+            key, point, result.status, {name: runs[index][name] for name in ("Rn", "vt_out_ratio", "RTE")}, flush=True
+        )
+    write_json(
+        "response_points.json",
+        {
+            "description": "direct YADE runs along the response-surface sweeps of rockbounce.report",
+            "fidelity": args.fidelity,
+            "fidelity_settings": level_settings(args.fidelity),
+            "machine": started,
+            "radii": list(RESPONSE_RADII),
+            "sweeps": {
+                s.key: {"variable": s.variable, "points": list(s.points), "fixed": dict(s.fixed)}
+                for s in RESPONSE_SWEEPS
+            },
+            "runs": runs,
+        },
+    )
 
 
 if __name__ == "__main__":

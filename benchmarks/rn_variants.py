@@ -47,15 +47,27 @@ FOLDS = 5
 VARIANTS = {
     "shipped (log R, log v, angle, omega)": {},
     "features (R, v, angle, omega)": {"features": lambda X: X},
-    "features (log R, v sin, v cos, omega)": {"features": lambda X: np.column_stack(
-        [np.log(X[:, 0]), X[:, 1] * np.sin(np.radians(X[:, 2])), X[:, 1] * np.cos(np.radians(X[:, 2])), X[:, 3]])},
-    "features (log R, log v sin, log(1 + v cos), omega)": {"features": lambda X: np.column_stack(
-        [np.log(X[:, 0]), np.log(X[:, 1] * np.sin(np.radians(X[:, 2]))),
-         np.log(X[:, 1] * np.cos(np.radians(X[:, 2])) + 1.0), X[:, 3]])},
-    "features (log R, log v, log angle, omega)": {"features": lambda X: np.column_stack(
-        [np.log(X[:, 0]), np.log(X[:, 1]), np.log(X[:, 2]), X[:, 3]])},
-    "features (log R, log v, sqrt angle, omega)": {"features": lambda X: np.column_stack(
-        [np.log(X[:, 0]), np.log(X[:, 1]), np.sqrt(X[:, 2]), X[:, 3]])},
+    "features (log R, v sin, v cos, omega)": {
+        "features": lambda X: np.column_stack(
+            [np.log(X[:, 0]), X[:, 1] * np.sin(np.radians(X[:, 2])), X[:, 1] * np.cos(np.radians(X[:, 2])), X[:, 3]]
+        )
+    },
+    "features (log R, log v sin, log(1 + v cos), omega)": {
+        "features": lambda X: np.column_stack(
+            [
+                np.log(X[:, 0]),
+                np.log(X[:, 1] * np.sin(np.radians(X[:, 2]))),
+                np.log(X[:, 1] * np.cos(np.radians(X[:, 2])) + 1.0),
+                X[:, 3],
+            ]
+        )
+    },
+    "features (log R, log v, log angle, omega)": {
+        "features": lambda X: np.column_stack([np.log(X[:, 0]), np.log(X[:, 1]), np.log(X[:, 2]), X[:, 3]])
+    },
+    "features (log R, log v, sqrt angle, omega)": {
+        "features": lambda X: np.column_stack([np.log(X[:, 0]), np.log(X[:, 1]), np.sqrt(X[:, 2]), X[:, 3]])
+    },
     "offset logit(Rn) + log sin(angle)": {"offset": lambda X: np.log(np.sin(np.radians(X[:, 2])))},
     "noise x sin(angle)^-0.5": {"noise": lambda X: np.sin(np.radians(X[:, 2])) ** -0.5},
     "noise x sin(angle)^-1": {"noise": lambda X: np.sin(np.radians(X[:, 2])) ** -1.0},
@@ -78,8 +90,9 @@ def fit_predict(spec, X, y, Xq):
     else:
         F, Fq, to_unit = X, Xq, InputScaling(*domain_bounds(), LOG_SCALED_INPUTS).unit
     gradient = transform.noise_gradient(y) * transform.scale / scale * noise(X)
-    process, report = train(to_unit(F), (u - loc) / scale, "matern52", 3, np.random.default_rng(0),
-                            noise_gradient=gradient)
+    process, report = train(
+        to_unit(F), (u - loc) / scale, "matern52", 3, np.random.default_rng(0), noise_gradient=gradient
+    )
     mean, _ = process.predict(to_unit(Fq), 0.0)
     physical = lambda z: transform.from_unbounded(z * scale + loc - offset(Xq))  # noqa: E731
     median = physical(mean)
@@ -115,14 +128,20 @@ def score(spec, X, y, Xh, yh, mean5):
     X, y = X[rows], y[rows]
     median, half_width, process, report = fit_predict(spec, X, y, Xh)
     grazing = (Xh[:, 2] >= GRAZING[0]) & (Xh[:, 2] <= GRAZING[1])
-    result = {"n_train": int(len(X)),
-              "rmse_grazing": rmse(median[grazing] - yh[grazing]),
-              "rmse_grazing_vs_five_run_means": rmse(median[grazing] - mean5[grazing]),
-              "lengthscales": process.hyperparameters.lengthscales.tolist(),
-              "negative_log_likelihood": float(np.min(report.negative_log_likelihood))}
+    result = {
+        "n_train": int(len(X)),
+        "rmse_grazing": rmse(median[grazing] - yh[grazing]),
+        "rmse_grazing_vs_five_run_means": rmse(median[grazing] - mean5[grazing]),
+        "lengthscales": process.hyperparameters.lengthscales.tolist(),
+        "negative_log_likelihood": float(np.min(report.negative_log_likelihood)),
+    }
     if "train_below" not in spec:  # a local model answers only at grazing incidence
-        result.update(rmse=rmse(median - yh), rmse_vs_five_run_means=rmse(median - mean5),
-                      coverage95=metrics(yh, median, half_width)["coverage95"], **kfold_scores(spec, X, y))
+        result.update(
+            rmse=rmse(median - yh),
+            rmse_vs_five_run_means=rmse(median - mean5),
+            coverage95=metrics(yh, median, half_width)["coverage95"],
+            **kfold_scores(spec, X, y),
+        )
     return result
 
 
@@ -135,8 +154,10 @@ def main() -> None:
     for name, spec in VARIANTS.items():
         results[name] = score(spec, X, Y["Rn"], Xh, Yh["Rn"], mean5)
         print(name, {k: round(v, 4) for k, v in results[name].items() if isinstance(v, float)}, flush=True)
-    write_json("rn_variants.json", {"machine": machine(), "n_holdout": int(len(Xh)), "grazing_deg": list(GRAZING),
-                                    "variants": results})
+    write_json(
+        "rn_variants.json",
+        {"machine": machine(), "n_holdout": int(len(Xh)), "grazing_deg": list(GRAZING), "variants": results},
+    )
 
 
 if __name__ == "__main__":

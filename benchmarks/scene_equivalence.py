@@ -39,10 +39,11 @@ def main() -> None:
     args = parser.parse_args()
     cache = json.loads((RESULTS / "fidelity_ladder_cache.json").read_text())
     cached_scene = cache["scene_sha256"]
-    references = sorted(PANEL, key=lambda case: cache[f"reference {case}"]["wall_time"])[:args.references]
+    references = sorted(PANEL, key=lambda case: cache[f"reference {case}"]["wall_time"])[: args.references]
     jobs = [(UNIFORM, case, {}, 1.0) for case in PANEL]
-    jobs += [("reference", case, REFERENCE_OVERRIDES, 0.5 ** cache[f"reference {case}"]["halvings"])
-             for case in references]
+    jobs += [
+        ("reference", case, REFERENCE_OVERRIDES, 0.5 ** cache[f"reference {case}"]["halvings"]) for case in references
+    ]
 
     def rerun(job):
         name, case, overrides, dt_factor = job
@@ -50,14 +51,23 @@ def main() -> None:
         old = cache[f"{name} {case}"]
         differing = [key for key in COMPARED if not same(row[key], old[key])]
         print(name, case, "identical" if not differing else f"differs in {differing}", flush=True)
-        return {"name": name, "case": list(case), "differing": differing,
-                "rerun": {key: row[key] for key in COMPARED}, "cached": {key: old[key] for key in COMPARED}}
+        return {
+            "name": name,
+            "case": list(case),
+            "differing": differing,
+            "rerun": {key: row[key] for key in COMPARED},
+            "cached": {key: old[key] for key in COMPARED},
+        }
 
     with ThreadPoolExecutor(args.workers) as pool:
         compared = list(pool.map(rerun, jobs))
-    payload = {"scene_sha256": scene_fingerprint(), "equivalent_to": cached_scene,
-               "identical": all(not entry["differing"] for entry in compared), "compared": compared,
-               "machine": machine()}
+    payload = {
+        "scene_sha256": scene_fingerprint(),
+        "equivalent_to": cached_scene,
+        "identical": all(not entry["differing"] for entry in compared),
+        "compared": compared,
+        "machine": machine(),
+    }
     write_json("scene_equivalence.json", payload)
     print("identical" if payload["identical"] else "NOT identical: the caches stay unused")
 

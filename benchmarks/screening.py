@@ -87,10 +87,17 @@ def main() -> None:
             if key in cache:
                 return cache[key]
         impact = {name: point[name] for name in INPUT_NAMES}
-        result = simulate(**impact, density=point["density"], fidelity=DEFAULT_LEVEL,
-                          embankment={name: point[name] for name in EMBANKMENT})
-        row = {"status": result.status, "wall_time": result.outputs.get("wall_time"),
-               **{name: result.outputs.get(name) for name in COEFFICIENTS}}
+        result = simulate(
+            **impact,
+            density=point["density"],
+            fidelity=DEFAULT_LEVEL,
+            embankment={name: point[name] for name in EMBANKMENT},
+        )
+        row = {
+            "status": result.status,
+            "wall_time": result.outputs.get("wall_time"),
+            **{name: result.outputs.get(name) for name in COEFFICIENTS},
+        }
         with lock:
             cache[key] = row
             CACHE.write_text(json.dumps(cache, indent=1, sort_keys=True))
@@ -105,8 +112,13 @@ def main() -> None:
             factor = list(FACTORS)[int(np.argmax(np.abs(after - before)))]
             step = float(np.sum(after - before))  # +Delta or -Delta
             for c in COEFFICIENTS:
-                if a["status"] == b["status"] == "ok" and a[c] is not None and b[c] is not None \
-                        and math.isfinite(a[c]) and math.isfinite(b[c]):
+                if (
+                    a["status"] == b["status"] == "ok"
+                    and a[c] is not None
+                    and b[c] is not None
+                    and math.isfinite(a[c])
+                    and math.isfinite(b[c])
+                ):
                     effects[factor][c].append((b[c] - a[c]) / step)
     scatter_file = json.loads((RESULTS / "holdout_grid_repeats.json").read_text())["scatter"]
     scatter = {c: scatter_file[c]["pooled_std"] for c in COEFFICIENTS}
@@ -116,25 +128,47 @@ def main() -> None:
         table[name] = {}
         for c, values in by_coefficient.items():
             values = np.asarray(values)
-            table[name][c] = {"mu_star": float(np.mean(np.abs(values))) if len(values) else None,
-                              "sigma": float(np.std(values, ddof=1)) if len(values) > 1 else None,
-                              "effects": len(values)}
+            table[name][c] = {
+                "mu_star": float(np.mean(np.abs(values))) if len(values) else None,
+                "sigma": float(np.std(values, ddof=1)) if len(values) > 1 else None,
+                "effects": len(values),
+            }
         table[name]["earns_a_dimension"] = any(
             table[name][c]["mu_star"] is not None and table[name][c]["mu_star"] > FLOOR_MULTIPLE * floors[c]
-            for c in COEFFICIENTS)
+            for c in COEFFICIENTS
+        )
     statuses = [row["status"] for results in rows for row in results]
-    payload = {"machine": machine(), "level": DEFAULT_LEVEL, "trajectories": args.trajectories, "levels": LEVELS,
-               "delta": DELTA, "seed": SEED, "runs": len(statuses),
-               "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
-               "factors": {name: {"units": p.units, "range": [p.low, p.high],
-                                  "default": getattr(p, "default", None), "why": getattr(p, "why", "")}
-                           for name, p in FACTORS.items()},
-               "scatter": scatter, "noise_floor": floors, "floor_multiple": FLOOR_MULTIPLE, "effects": table,
-               "kept": [name for name in EMBANKMENT if table[name]["earns_a_dimension"]]
-               + (["density"] if table["density"]["earns_a_dimension"] else [])}
+    payload = {
+        "machine": machine(),
+        "level": DEFAULT_LEVEL,
+        "trajectories": args.trajectories,
+        "levels": LEVELS,
+        "delta": DELTA,
+        "seed": SEED,
+        "runs": len(statuses),
+        "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
+        "factors": {
+            name: {
+                "units": p.units,
+                "range": [p.low, p.high],
+                "default": getattr(p, "default", None),
+                "why": getattr(p, "why", ""),
+            }
+            for name, p in FACTORS.items()
+        },
+        "scatter": scatter,
+        "noise_floor": floors,
+        "floor_multiple": FLOOR_MULTIPLE,
+        "effects": table,
+        "kept": [name for name in EMBANKMENT if table[name]["earns_a_dimension"]]
+        + (["density"] if table["density"]["earns_a_dimension"] else []),
+    }
     for name, entry in table.items():
-        print(f"{name:>30}: " + "  ".join(f"{c} mu* {number(entry[c]['mu_star'])}" for c in COEFFICIENTS)
-              + ("  <- earns a dimension" if entry["earns_a_dimension"] else ""))
+        print(
+            f"{name:>30}: "
+            + "  ".join(f"{c} mu* {number(entry[c]['mu_star'])}" for c in COEFFICIENTS)
+            + ("  <- earns a dimension" if entry["earns_a_dimension"] else "")
+        )
     path = write_json("screening.json", payload)
     plot(payload, path.with_suffix(".png"))
 
@@ -159,14 +193,20 @@ def plot(payload, path) -> None:
             ax.scatter(mu, sigma, marker="o" if impact else "s", color="tab:blue" if impact else "tab:red")
             ax.annotate(name, (mu, sigma), fontsize=7, xytext=(3, 3), textcoords="offset points")
         floor = payload["floor_multiple"] * payload["noise_floor"][c]
-        ax.axvline(floor, color="grey", linestyle=":",
-                   label=f"{payload['floor_multiple']:g} x the noise floor of the simulator's scatter")
+        ax.axvline(
+            floor,
+            color="grey",
+            linestyle=":",
+            label=f"{payload['floor_multiple']:g} x the noise floor of the simulator's scatter",
+        )
         ax.set_xlabel(f"mu* of {c} (change over the factor's range)")
         ax.set_ylabel("sigma")
         ax.set_title(c)
     axes[0].legend(fontsize=8)
-    figure.suptitle(f"Morris screening, {payload['trajectories']} trajectories, {payload['runs']} YADE runs at "
-                    f"{payload['level']} (circles: impact inputs, squares: properties)")
+    figure.suptitle(
+        f"Morris screening, {payload['trajectories']} trajectories, {payload['runs']} YADE runs at "
+        f"{payload['level']} (circles: impact inputs, squares: properties)"
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     print(f"wrote {path}")

@@ -49,9 +49,13 @@ def main() -> None:
                 return cache[key]
         overrides = {} if k == 0 else {"grid_shift_t": float(shifts[k][0]), "grid_shift_b": float(shifts[k][1])}
         result = simulate(radius, speed, angle, 0.0, fidelity=DEFAULT_LEVEL, fidelity_overrides=overrides)
-        row = {"status": result.status, "message": result.message, "wall_time": result.outputs.get("wall_time"),
-               "contact_duration": result.outputs.get("contact_duration"),
-               **{name: result.outputs.get(name) for name in COEFFICIENTS}}
+        row = {
+            "status": result.status,
+            "message": result.message,
+            "wall_time": result.outputs.get("wall_time"),
+            "contact_duration": result.outputs.get("contact_duration"),
+            **{name: result.outputs.get(name) for name in COEFFICIENTS},
+        }
         with lock:
             cache[key] = row
             CACHE.write_text(json.dumps(cache, indent=1, sort_keys=True))
@@ -64,16 +68,22 @@ def main() -> None:
     cases = []
     for index in range(0, len(jobs), args.members):
         radius, speed, angle, _ = jobs[index]
-        members = rows[index:index + args.members]
+        members = rows[index : index + args.members]
         ok = [m for m in members if m["status"] == "ok"]
-        summary = {"radius": radius, "velocity": speed, "angle": angle,
-                   "statuses": {s: sum(m["status"] == s for m in members) for s in {m["status"] for m in members}},
-                   "wall_time_median_s": statistics.median(m["wall_time"] for m in members if m["wall_time"]),
-                   "members": members}
+        summary = {
+            "radius": radius,
+            "velocity": speed,
+            "angle": angle,
+            "statuses": {s: sum(m["status"] == s for m in members) for s in {m["status"] for m in members}},
+            "wall_time_median_s": statistics.median(m["wall_time"] for m in members if m["wall_time"]),
+            "members": members,
+        }
         for name in COEFFICIENTS:
             values = [m[name] for m in ok if m[name] is not None and math.isfinite(m[name])]
-            summary[name] = {"mean": statistics.fmean(values) if values else None,
-                             "std": statistics.stdev(values) if len(values) > 1 else None}
+            summary[name] = {
+                "mean": statistics.fmean(values) if values else None,
+                "std": statistics.stdev(values) if len(values) > 1 else None,
+            }
         durations = [m["contact_duration"] for m in ok if m["contact_duration"] is not None]
         summary["contact_duration_mean_s"] = statistics.fmean(durations) if durations else None
         cases.append(summary)
@@ -94,11 +104,19 @@ def plot(payload, path) -> None:
             for angle, style in zip(ANGLES, ("-o", "--s")):
                 if name == "Rt" and angle == 90.0:
                     continue  # undefined at normal incidence
-                rows = [c for c in payload["cases"] if c["radius"] == radius and c["angle"] == angle
-                        and c[name]["mean"] is not None]
-                ax.errorbar([c["velocity"] for c in rows], [c[name]["mean"] for c in rows],
-                            yerr=[c[name]["std"] or 0.0 for c in rows], fmt=style, capsize=3,
-                            label=f"R = {radius} m, {angle:g}°")
+                rows = [
+                    c
+                    for c in payload["cases"]
+                    if c["radius"] == radius and c["angle"] == angle and c[name]["mean"] is not None
+                ]
+                ax.errorbar(
+                    [c["velocity"] for c in rows],
+                    [c[name]["mean"] for c in rows],
+                    yerr=[c[name]["std"] or 0.0 for c in rows],
+                    fmt=style,
+                    capsize=3,
+                    label=f"R = {radius} m, {angle:g}°",
+                )
         ax.axvline(5.0, color="grey", linestyle=":", label="campaign domain's lower bound")
         ax.set_xlabel("incident speed [m/s]")
         ax.set_ylabel(f"{name}: mean ± std over {payload['members']} grid landings")

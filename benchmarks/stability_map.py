@@ -43,8 +43,10 @@ def travel_per_step(impact, dt) -> float:
 def first_failure(runs) -> tuple[float | None, float | None]:
     """(largest ok K below the first failing one, smallest failing K); None where there is none."""
     failing = min((r["dt_factor"] for r in runs if r["status"] != "ok"), default=None)
-    stable = max((r["dt_factor"] for r in runs
-                  if r["status"] == "ok" and (failing is None or r["dt_factor"] < failing)), default=None)
+    stable = max(
+        (r["dt_factor"] for r in runs if r["status"] == "ok" and (failing is None or r["dt_factor"] < failing)),
+        default=None,
+    )
     return stable, failing
 
 
@@ -54,35 +56,51 @@ def plot(payload, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"ok": "tab:green", "unstable": "tab:red", "not_separated": "tab:orange",
-               "no_contact": "tab:grey", "timeout": "tab:purple", "crashed": "black"}
+    colours = {
+        "ok": "tab:green",
+        "unstable": "tab:red",
+        "not_separated": "tab:orange",
+        "no_contact": "tab:grey",
+        "timeout": "tab:purple",
+        "crashed": "black",
+    }
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(12, 8.5), sharex=True)
     labels = []
     for case in payload["cases"]:
         for sweep, marker in (("guarded", "o"), ("unguarded", "D")):
             for run in case[f"{sweep}_runs"]:
-                top.scatter(run["dt_factor"], len(labels), color=colours.get(run["status"], "black"), marker=marker,
-                            s=70)
+                top.scatter(
+                    run["dt_factor"], len(labels), color=colours.get(run["status"], "black"), marker=marker, s=70
+                )
             labels.append("R={0}, v={1}, {2}°, ω={3}: {4}".format(*case["impact"], sweep))
         label = "R={0} m, v={1} m/s, {2}°, ω={3} rad/s".format(*case["impact"])
         ok = [r for r in case["unguarded_runs"] if r["status"] == "ok"]
         for name, style in (("Rn", "o-"), ("RTE", "s--")):
-            line, = bottom.plot([r["dt_factor"] for r in ok], [min(r[name], TOP) for r in ok], style,
-                                label=f"{name}, {label}")
+            (line,) = bottom.plot(
+                [r["dt_factor"] for r in ok], [min(r[name], TOP) for r in ok], style, label=f"{name}, {label}"
+            )
             for r in ok:
                 if r[name] > TOP:  # off the chart: an undetected failure
-                    bottom.annotate(f"{name} = {r[name]:.2f}\n(not detected)", (r["dt_factor"], TOP),
-                                    textcoords="offset points", xytext=(-70, -30), fontsize=7, color=line.get_color(),
-                                    arrowprops={"arrowstyle": "->", "color": line.get_color()})
+                    bottom.annotate(
+                        f"{name} = {r[name]:.2f}\n(not detected)",
+                        (r["dt_factor"], TOP),
+                        textcoords="offset points",
+                        xytext=(-70, -30),
+                        fontsize=7,
+                        color=line.get_color(),
+                        arrowprops={"arrowstyle": "->", "color": line.get_color()},
+                    )
     top.set_yticks(range(len(labels)))
     top.set_yticklabels(labels, fontsize=7)
     for status, colour in colours.items():
         top.scatter([], [], color=colour, label=status)
     top.axvline(1.0, color="grey", linestyle=":", label="default (K = 1)")
     top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    top.set_title("status (circles: guarded, a contact travel over "
-                  f"{payload['settings']['max_travel_per_step']} element radii a step refused; diamonds: unguarded)",
-                  fontsize=9)
+    top.set_title(
+        "status (circles: guarded, a contact travel over "
+        f"{payload['settings']['max_travel_per_step']} element radii a step refused; diamonds: unguarded)",
+        fontsize=9,
+    )
     bottom.set_xscale("log")
     bottom.set_ylim(0.0, TOP)
     bottom.set_xlabel("dt factor K [-] (log)")
@@ -102,13 +120,20 @@ def main() -> None:
         for sweep, (overrides, factors) in SWEEPS.items():
             runs = []
             for factor in factors:
-                result = simulate(*impact, fidelity=DEFAULT_LEVEL, fidelity_overrides=overrides, dt_factor=factor,
-                                  timeout=3600)
+                result = simulate(
+                    *impact, fidelity=DEFAULT_LEVEL, fidelity_overrides=overrides, dt_factor=factor, timeout=3600
+                )
                 dt = result.outputs.get("dt", math.nan)
-                run = {"dt_factor": factor, "status": result.status, "message": result.message, "dt": dt,
-                       "travel_per_step": travel_per_step(impact, dt), "steps": result.outputs.get("steps"),
-                       "wall_time": result.outputs.get("wall_time"),
-                       **{k: result.outputs.get(k, math.nan) for k in COEFFICIENTS}}
+                run = {
+                    "dt_factor": factor,
+                    "status": result.status,
+                    "message": result.message,
+                    "dt": dt,
+                    "travel_per_step": travel_per_step(impact, dt),
+                    "steps": result.outputs.get("steps"),
+                    "wall_time": result.outputs.get("wall_time"),
+                    **{k: result.outputs.get(k, math.nan) for k in COEFFICIENTS},
+                }
                 runs.append(run)
                 print(impact, sweep, factor, result.status, result.message, run["Rn"], flush=True)
             stable, failing = first_failure(runs)
@@ -119,8 +144,14 @@ def main() -> None:
         case["default_travel_per_step"] = default["travel_per_step"]
         case["guard_margin"] = level_settings(DEFAULT_LEVEL)["max_travel_per_step"] / default["travel_per_step"]
         cases.append(case)
-    payload = {"level": DEFAULT_LEVEL, "settings": level_settings(DEFAULT_LEVEL), "machine": machine(),
-               "factors": FACTORS, "unguarded_factors": UNGUARDED_FACTORS, "cases": cases}
+    payload = {
+        "level": DEFAULT_LEVEL,
+        "settings": level_settings(DEFAULT_LEVEL),
+        "machine": machine(),
+        "factors": FACTORS,
+        "unguarded_factors": UNGUARDED_FACTORS,
+        "cases": cases,
+    }
     write_json("stability_map.json", payload)
     plot(payload, RESULTS / "stability_map.png")
 

@@ -43,8 +43,11 @@ def synthetic(n: int, seed: int) -> tuple[np.ndarray, dict]:
     x = low + (high - low) * rng.random((n, 4))
     u = (x - low) / (high - low)
     rn = 0.1 + 0.3 * u[:, 0] * (1 - u[:, 1]) + 0.05 * np.sin(3 * u[:, 2])
-    return x, {"Rn": rn, "vt_out_ratio": 0.6 * np.cos(np.radians(x[:, 2])) + 0.01 * u[:, 3],
-               "RTE": np.clip(rn ** 2 + 0.3 * (1 - u[:, 2]), 0.01, 0.99)}
+    return x, {
+        "Rn": rn,
+        "vt_out_ratio": 0.6 * np.cos(np.radians(x[:, 2])) + 0.01 * u[:, 3],
+        "RTE": np.clip(rn**2 + 0.3 * (1 - u[:, 2]), 0.01, 0.99),
+    }
 
 
 def sklearn_peer(x_train, y_train, x_test, y_test) -> dict:
@@ -73,8 +76,12 @@ def sklearn_peer(x_train, y_train, x_test, y_test) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--train", nargs="+", default=[str(DATA.parent / path) for path in SHIPPED_TRAINING],
-                        help="the learning curve's campaign, then campaigns of its replicates (pooled at the end)")
+    parser.add_argument(
+        "--train",
+        nargs="+",
+        default=[str(DATA.parent / path) for path in SHIPPED_TRAINING],
+        help="the learning curve's campaign, then campaigns of its replicates (pooled at the end)",
+    )
     parser.add_argument("--holdout", nargs="+", default=[str(DATA.parent / path) for path in SHIPPED_HOLDOUTS])
     args = parser.parse_args()
     x, y, _ = read_campaign(args.train[0])
@@ -87,8 +94,9 @@ def main() -> None:
         xs, ys = synthetic(n, n) if is_synthetic else (x[:n], {k: v[:n] for k, v in y.items()})
         start = time.perf_counter()
         fit(xs, ys, restarts=3, seed=0)
-        timing.append({"n": n, "outputs": len(ys), "fit_time_s": time.perf_counter() - start,
-                       "synthetic": is_synthetic})
+        timing.append(
+            {"n": n, "outputs": len(ys), "fit_time_s": time.perf_counter() - start, "synthetic": is_synthetic}
+        )
         print(timing[-1], flush=True)
 
     curve = []
@@ -96,8 +104,13 @@ def main() -> None:
     for n in sizes:
         model = fit(x[:n], {k: v[:n] for k, v in y.items()}, restarts=3, seed=0)
         scores = holdout(model, xh, yh)
-        curve.append({"n_train": n, "cpu_hours": float(cpu[:n].sum() / 3600),
-                      "holdout": {k: scores[k] for k in TARGETS if k in scores}})
+        curve.append(
+            {
+                "n_train": n,
+                "cpu_hours": float(cpu[:n].sum() / 3600),
+                "holdout": {k: scores[k] for k in TARGETS if k in scores},
+            }
+        )
         print(n, {k: round(v["rmse"], 4) for k, v in curve[-1]["holdout"].items()}, flush=True)
 
     replicated = len(args.train) > 1
@@ -107,19 +120,34 @@ def main() -> None:
     model = fit(x, {k: y[k] for k in TARGETS}, restarts=3, seed=0)
     ours_time = time.perf_counter() - start
     ours = holdout(model, xh, yh)
-    with_replicates = None if not replicated else {
-        "runs": len(x), "distinct_impacts": int(len(replicate_groups(x)[0])),
-        "cpu_hours": sum(float(wall_times_and_batch_ends(path)[0].sum()) for path in args.train) / 3600,
-        "holdout": {k: ours[k] for k in TARGETS}}
+    with_replicates = (
+        None
+        if not replicated
+        else {
+            "runs": len(x),
+            "distinct_impacts": int(len(replicate_groups(x)[0])),
+            "cpu_hours": sum(float(wall_times_and_batch_ends(path)[0].sum()) for path in args.train) / 3600,
+            "holdout": {k: ours[k] for k in TARGETS},
+        }
+    )
     print("with replicates", with_replicates, flush=True)
     peer = sklearn_peer(x, y, xh, yh)
-    comparison = {"n_train": len(x), "n_holdout": len(xh),
-                  "rockbounce": {"fit_time_s": ours_time, "holdout": {k: {"rmse": ours[k]["rmse"]} for k in TARGETS}},
-                  "sklearn": peer}
+    comparison = {
+        "n_train": len(x),
+        "n_holdout": len(xh),
+        "rockbounce": {"fit_time_s": ours_time, "holdout": {k: {"rmse": ours[k]["rmse"]} for k in TARGETS}},
+        "sklearn": peer,
+    }
     print(comparison, flush=True)
-    payload = {"machine": machine(), "training_campaigns": [Path(path).name for path in args.train],
-               "holdout_campaigns": [Path(path).name for path in args.holdout], "fit_time": timing,
-               "learning_curve": curve, "with_replicates": with_replicates, "sklearn_comparison": comparison}
+    payload = {
+        "machine": machine(),
+        "training_campaigns": [Path(path).name for path in args.train],
+        "holdout_campaigns": [Path(path).name for path in args.holdout],
+        "fit_time": timing,
+        "learning_curve": curve,
+        "with_replicates": with_replicates,
+        "sklearn_comparison": comparison,
+    }
     write_json("surrogate_fit.json", payload)
 
     import matplotlib
@@ -130,7 +158,7 @@ def main() -> None:
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
     for name in TARGETS:
         rmse = [c["holdout"][name]["rmse"] for c in curve]
-        line, = left.plot([c["n_train"] for c in curve], rmse, "o-", label=name)
+        (line,) = left.plot([c["n_train"] for c in curve], rmse, "o-", label=name)
         right.plot([c["cpu_hours"] for c in curve], rmse, "o-", label=name)
         if with_replicates is not None:
             replicated = with_replicates["holdout"][name]["rmse"]

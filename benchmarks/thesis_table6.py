@@ -41,10 +41,18 @@ def main() -> None:
     parser.add_argument("--fidelity", default="lean")
     parser.add_argument("--dt-factor", type=float, default=1.0)
     parser.add_argument("--output", default="thesis_table6.json", help="file name under benchmarks/results")
-    parser.add_argument("--unbreakable-wires", action="store_true",
-                        help="extend the wire curve to strain 1 along its last slope (an experiment)")
-    parser.add_argument("--material", action="append", default=[], metavar="ELEMENT.KEY=VALUE",
-                        help="override one material number, e.g. support.young=2e7 (repeatable; an experiment)")
+    parser.add_argument(
+        "--unbreakable-wires",
+        action="store_true",
+        help="extend the wire curve to strain 1 along its last slope (an experiment)",
+    )
+    parser.add_argument(
+        "--material",
+        action="append",
+        default=[],
+        metavar="ELEMENT.KEY=VALUE",
+        help="override one material number, e.g. support.young=2e7 (repeatable; an experiment)",
+    )
     args = parser.parse_args()
     materials = {}
     for item in args.material:
@@ -56,14 +64,31 @@ def main() -> None:
     materials = materials or None
     rows = []
     for velocity, thesis in THESIS.items():
-        result = simulate(1.0, velocity, 90.0, 0.0, density=2650.0, support="elastic", pfacets=True,
-                          fidelity=args.fidelity, dt_factor=args.dt_factor, materials=materials, timeout=3600)
-        row = {"velocity": velocity, "status": result.status, "message": result.message,
-               "mass": result.diagnostics.get("mass"), "wall_time": result.outputs.get("wall_time"),
-               "dt": result.outputs.get("dt"), "steps": result.outputs.get("steps"),
-               "force_peak_instant": result.diagnostics.get("force_peak_instant"),
-               "membrane_deflection_max": result.outputs.get("membrane_deflection_max"),
-               "supports_broken": result.diagnostics.get("supports_broken")}
+        result = simulate(
+            1.0,
+            velocity,
+            90.0,
+            0.0,
+            density=2650.0,
+            support="elastic",
+            pfacets=True,
+            fidelity=args.fidelity,
+            dt_factor=args.dt_factor,
+            materials=materials,
+            timeout=3600,
+        )
+        row = {
+            "velocity": velocity,
+            "status": result.status,
+            "message": result.message,
+            "mass": result.diagnostics.get("mass"),
+            "wall_time": result.outputs.get("wall_time"),
+            "dt": result.outputs.get("dt"),
+            "steps": result.outputs.get("steps"),
+            "force_peak_instant": result.diagnostics.get("force_peak_instant"),
+            "membrane_deflection_max": result.outputs.get("membrane_deflection_max"),
+            "supports_broken": result.diagnostics.get("supports_broken"),
+        }
         for name, expected in thesis.items():
             value = result.outputs.get(name, float("nan"))
             row[name] = value
@@ -72,12 +97,19 @@ def main() -> None:
             row[f"{name}_within_target"] = abs(value - expected) <= TOLERANCE[name] * expected
         rows.append(row)
         print({k: row[k] for k in ("velocity", "status", "penetration_max", "force_max", "time_to_max_penetration")})
-    write_json(args.output, {
-        "description": "elastic model with PFacets, R = 1 m, m = 11 100 kg, normal impact, vs thesis Table 6",
-        "fidelity": args.fidelity, "fidelity_settings": level_settings(args.fidelity),
-        "dt_factor": args.dt_factor, "materials": materials, "tolerance": TOLERANCE, "machine": machine(),
-        "rows": rows,
-    })
+    write_json(
+        args.output,
+        {
+            "description": "elastic model with PFacets, R = 1 m, m = 11 100 kg, normal impact, vs thesis Table 6",
+            "fidelity": args.fidelity,
+            "fidelity_settings": level_settings(args.fidelity),
+            "dt_factor": args.dt_factor,
+            "materials": materials,
+            "tolerance": TOLERANCE,
+            "machine": machine(),
+            "rows": rows,
+        },
+    )
 
 
 if __name__ == "__main__":

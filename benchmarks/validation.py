@@ -43,8 +43,9 @@ def targets(report: dict) -> dict:
             "q2_ok": scores["q2"] >= q2_min,
             "rmse_ok": None if rmse_max is None else scores["rmse"] <= rmse_max,
             "coverage95_ok": 0.90 <= scores["coverage95"] <= 0.99,
-            "all_coverages_within_0.03": all(abs(scores[f"coverage{round(100 * level)}"] - level) <= 0.03
-                                             for level in COVERAGE_LEVELS),
+            "all_coverages_within_0.03": all(
+                abs(scores[f"coverage{round(100 * level)}"] - level) <= 0.03 for level in COVERAGE_LEVELS
+            ),
             "twice_better_than_constant": 2 * scores["rmse"] <= report["baselines"]["constant"][name]["rmse"],
             "twice_better_than_nearest": 2 * scores["rmse"] <= report["baselines"]["nearest"][name]["rmse"],
         }
@@ -60,8 +61,10 @@ def leave_one_out(model) -> dict:
     for name, process in model.processes.items():
         precision = scipy.linalg.cho_solve((process.cholesky, True), np.eye(len(process.x)))
         standardised = process.alpha / np.sqrt(np.diag(precision))  # LOO residual / LOO std
-        scores[name] = {"variance_scale": float(np.sqrt(np.mean(standardised**2))),
-                        "coverage95": float(np.mean(np.abs(standardised) <= COVERAGE_Z))}
+        scores[name] = {
+            "variance_scale": float(np.sqrt(np.mean(standardised**2))),
+            "coverage95": float(np.mean(np.abs(standardised) <= COVERAGE_Z)),
+        }
     return scores
 
 
@@ -72,9 +75,16 @@ def misses(gp: dict, bands: dict, x, y) -> dict:
     for name in TARGET_OUTPUTS:
         low, high = bands[name][0.95]
         outside = np.flatnonzero((y[name] < low) | (y[name] > high))
-        table[name] = [{**dict(zip(INPUT_NAMES, map(float, x[i]))), "value": float(y[name][i]),
-                        "mean": float(gp[name][0][i]), "low": float(low[i]), "high": float(high[i])}
-                       for i in outside]
+        table[name] = [
+            {
+                **dict(zip(INPUT_NAMES, map(float, x[i]))),
+                "value": float(y[name][i]),
+                "mean": float(gp[name][0][i]),
+                "low": float(low[i]),
+                "high": float(high[i]),
+            }
+            for i in outside
+        ]
     return table
 
 
@@ -119,8 +129,13 @@ def scores_by_quarter(gp: dict, bands: dict, nearest: dict, x, y) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", type=Path, help="a model file (default: the shipped model)")
-    parser.add_argument("--holdout", type=Path, nargs="+", default=HOLDOUTS,
-                        help="held-out campaigns (stores or NetCDF), scored pooled and one by one")
+    parser.add_argument(
+        "--holdout",
+        type=Path,
+        nargs="+",
+        default=HOLDOUTS,
+        help="held-out campaigns (stores or NetCDF), scored pooled and one by one",
+    )
     parser.add_argument("--output", default="validation.json", help="results file under benchmarks/results")
     args = parser.parse_args()
     model = resolve_model(args.model)
@@ -139,12 +154,18 @@ def main() -> None:
         yc = {name: y[name][rows] for name in TARGET_OUTPUTS}
         scores = holdout(model, x[rows], yc)
         report["holdout_by_campaign"][path.name] = {
-            "n_holdout": len(rows), "holdout": scores, "coverage_interval": coverage_intervals(scores, len(rows)),
-            "nearest": holdout(nearest, x[rows], yc)}
-    report["physical_noise"] = {name: process.hyperparameters.physical_noise * model.transforms[name].spread
-                                for name, process in model.processes.items()}
-    report["unbounded_noise"] = {name: process.hyperparameters.noise * model.transforms[name].scale
-                                 for name, process in model.processes.items()}
+            "n_holdout": len(rows),
+            "holdout": scores,
+            "coverage_interval": coverage_intervals(scores, len(rows)),
+            "nearest": holdout(nearest, x[rows], yc),
+        }
+    report["physical_noise"] = {
+        name: process.hyperparameters.physical_noise * model.transforms[name].spread
+        for name, process in model.processes.items()
+    }
+    report["unbounded_noise"] = {
+        name: process.hyperparameters.noise * model.transforms[name].scale for name, process in model.processes.items()
+    }
     report["distinct_impacts"] = {name: int(len(process.x)) for name, process in model.processes.items()}
     report["holdout_by_quarter"] = scores_by_quarter(gp, bands, nearest.predict(x), x, y)
     report["holdout_provenance"] = provenance

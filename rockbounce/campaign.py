@@ -19,8 +19,15 @@ from rockbounce.dataset import Store
 from rockbounce.runner import level_settings
 from rockbounce.runner.fidelity import BEFORE_ADDED
 from rockbounce.runner.pool import default_workers, run_impacts
-from rockbounce.sampler import (extend_design, imse_batch, latin_hypercube, narrow_space, space_from_dict, space_to_dict,
-                                uniform_points)
+from rockbounce.sampler import (
+    extend_design,
+    imse_batch,
+    latin_hypercube,
+    narrow_space,
+    space_from_dict,
+    space_to_dict,
+    uniform_points,
+)
 from rockbounce.space import CAMPAIGN_DOMAINS, DEFAULT_DENSITY, DOMAIN, OUTPUTS, SUPPORT_LAWS, ParameterError, domain_of
 
 PROVENANCE_KEYS = ("yade_version", "rockbounce_version", "fidelity", "host", "start_time")
@@ -40,8 +47,9 @@ def record_of(result) -> dict:
     return record
 
 
-def campaign_settings(fidelity: str, support: str, pfacets: bool, density: float, space: dict,
-                      overrides: dict | None = None) -> dict:
+def campaign_settings(
+    fidelity: str, support: str, pfacets: bool, density: float, space: dict, overrides: dict | None = None
+) -> dict:
     """The fixed settings recorded with a campaign (all runs share them); ``overrides``
     change settings of the fidelity level (``simulate``'s ``fidelity_overrides``)."""
     if support not in SUPPORT_LAWS:
@@ -93,8 +101,9 @@ class Progress:
         elapsed = time.monotonic() - self.started
         eta = elapsed / finished * (self.total - finished) if finished else math.nan
         eta_text = "--" if math.isnan(eta) else time.strftime("%H:%M:%S", time.gmtime(eta))
-        self.stream.write(f"\r[{finished}/{self.total}] ok {self.done}  failed {self.failed}  "
-                          f"running {self.running}  ETA {eta_text} ")
+        self.stream.write(
+            f"\r[{finished}/{self.total}] ok {self.done}  failed {self.failed}  running {self.running}  ETA {eta_text} "
+        )
         self.stream.flush()
 
 
@@ -121,8 +130,11 @@ def adaptive_points(store: Store, size: int, space: dict, campaign_space: dict, 
     from rockbounce.surrogate.fitting import fit  # the train extra: JAX
 
     if store.parameters != tuple(DOMAIN):
-        raise ParameterError("adaptive", True, f"a campaign of the thesis domain {list(DOMAIN)} "
-                             f"(this one varies {list(store.parameters)})")
+        raise ParameterError(
+            "adaptive",
+            True,
+            f"a campaign of the thesis domain {list(DOMAIN)} (this one varies {list(store.parameters)})",
+        )
     dataset = store.dataset()
     ok = dataset["status"].values.astype(str) == "ok"
     if ok.sum() < ADAPTIVE_MIN_RUNS:
@@ -136,19 +148,34 @@ def adaptive_points(store: Store, size: int, space: dict, campaign_space: dict, 
     covariance, noise = 0.0, 0.0
     for name in ADAPTIVE_OUTPUTS:
         process, transform = model.processes[name], model.transforms[name]
-        prior = process.hyperparameters.amplitude ** 2
+        prior = process.hyperparameters.amplitude**2
         covariance = covariance + process.posterior_covariance(unit, unit) / prior
         y = Y[name][model.trained[name]]
         noise += float(np.mean(process.hyperparameters.noise_variance(transform.noise_gradient(y)))) / prior
     return candidates[imse_batch(covariance, len(integration), noise / len(ADAPTIVE_OUTPUTS), size)]
 
 
-def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, fix: dict | None = None,
-                 ranges: dict | None = None, fidelity: str | None = None, support: str = "elastoplastic",
-                 pfacets: bool = True, density: float = DEFAULT_DENSITY, workers: int | None = None,
-                 scheduler: str | None = None, retry_failed: bool = False, extend: int | None = None,
-                 timeout: float = 3600.0, progress: bool = True, fidelity_overrides: dict | None = None,
-                 adaptive: bool = False, domain: str | None = None) -> dict:
+def run_campaign(
+    store_path,
+    *,
+    n: int | None = None,
+    seed: int | None = None,
+    fix: dict | None = None,
+    ranges: dict | None = None,
+    fidelity: str | None = None,
+    support: str = "elastoplastic",
+    pfacets: bool = True,
+    density: float = DEFAULT_DENSITY,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retry_failed: bool = False,
+    extend: int | None = None,
+    timeout: float = 3600.0,
+    progress: bool = True,
+    fidelity_overrides: dict | None = None,
+    adaptive: bool = False,
+    domain: str | None = None,
+) -> dict:
     """Create or resume the campaign in ``store_path`` and run what is left of it.
 
     A new store needs ``n`` and ``seed``; on an existing store the design and the
@@ -187,8 +214,11 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
             asked = space_to_dict(narrow_space(fix, ranges, domain_of(campaign_space)))
             differing = [name for name in campaign_space if asked[name] != settings["space"][name]]
             if differing:
-                raise ParameterError(differing[0], asked[differing[0]],
-                                     f"{settings['space'][differing[0]]}, the range of {path}, or use --extend")
+                raise ParameterError(
+                    differing[0],
+                    asked[differing[0]],
+                    f"{settings['space'][differing[0]]}, the range of {path}, or use --extend",
+                )
     else:
         if n is None or seed is None:
             raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
@@ -196,9 +226,15 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
         settings = campaign_settings(fidelity or "lean", support, pfacets, density, space, fidelity_overrides)
         design = latin_hypercube(n, space, seed)
         store = Store.create(path, design, settings=settings, seed=seed, space=space, parameters=tuple(space))
-    options = dict(density=settings["density"], support=settings["support"], pfacets=settings["pfacets"],
-                   fidelity=settings["fidelity"], fidelity_overrides=recorded_overrides(settings) or None,
-                   timeout=timeout, reuse_process=True)  # one YADE start-up per worker thread, not per impact
+    options = dict(
+        density=settings["density"],
+        support=settings["support"],
+        pfacets=settings["pfacets"],
+        fidelity=settings["fidelity"],
+        fidelity_overrides=recorded_overrides(settings) or None,
+        timeout=timeout,
+        reuse_process=True,
+    )  # one YADE start-up per worker thread, not per impact
     with store.writer():
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]
@@ -207,14 +243,14 @@ def run_campaign(store_path, *, n: int | None = None, seed: int | None = None, f
                 points = adaptive_points(store, extend, new_space, campaign_space, new_seed)
                 store.extend(points, seed=new_seed, space=new_space, method="adaptive-imse")
             else:
-                store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed,
-                             space=new_space)
+                store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed, space=new_space)
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
         points = ((run, dict(zip(store.parameters, map(float, design[run])))) for run in todo)
         bar = Progress(len(todo)) if progress else None
-        for run, result in run_impacts(points, options, workers=workers, scheduler=scheduler,
-                                       on_start=bar.start if bar else None):
+        for run, result in run_impacts(
+            points, options, workers=workers, scheduler=scheduler, on_start=bar.start if bar else None
+        ):
             store.record(run, record_of(result))
             if bar:
                 bar.finish(result.status == "ok")

@@ -31,17 +31,40 @@ def cmd_simulate(args) -> int:
             embankment[name.strip()] = float(value)
         except ValueError:
             raise ParameterError(name.strip() or "embankment", value, "NAME=VALUE with a number") from None
-    result = simulate(args.radius, args.velocity, args.angle, args.omega, density=args.density,
-                      support=args.support, pfacets=not args.no_pfacets, fidelity=args.fidelity,
-                      dt_factor=args.dt_factor, timeout=args.timeout, threads=args.threads,
-                      embankment=embankment or None)
+    result = simulate(
+        args.radius,
+        args.velocity,
+        args.angle,
+        args.omega,
+        density=args.density,
+        support=args.support,
+        pfacets=not args.no_pfacets,
+        fidelity=args.fidelity,
+        dt_factor=args.dt_factor,
+        timeout=args.timeout,
+        threads=args.threads,
+        embankment=embankment or None,
+    )
     if args.json:
         _print_json(result.to_dict())
     else:
         out = result.outputs
         print(f"status: {result.status}" + (f" ({result.message})" if result.message else ""))
-        for name in ("Rn", "Rt", "RTE", "R_omega", "vn_out_ratio", "vt_out_ratio", "force_max",
-                     "penetration_max", "contact_duration", "time_to_max_penetration", "wall_time", "steps", "dt"):
+        for name in (
+            "Rn",
+            "Rt",
+            "RTE",
+            "R_omega",
+            "vn_out_ratio",
+            "vt_out_ratio",
+            "force_max",
+            "penetration_max",
+            "contact_duration",
+            "time_to_max_penetration",
+            "wall_time",
+            "steps",
+            "dt",
+        ):
             if name in out:
                 print(f"  {name:>24} = {out[name]:.6g}")
         print(f"  fidelity {args.fidelity}: {dict(LEVELS[args.fidelity])}")
@@ -62,12 +85,26 @@ def cmd_campaign_run(args) -> int:
         domain = CAMPAIGN_DOMAINS["thesis"]
     fix = dict(parse_fix(text, domain) for text in args.fix)
     ranges = dict(parse_range(text, domain) for text in args.range)
-    summary = run_campaign(args.store, n=args.n, seed=args.seed, fix=fix, ranges=ranges, fidelity=args.fidelity,
-                           support=args.support, pfacets=not args.no_pfacets, density=args.density,
-                           workers=args.workers, scheduler=args.scheduler, retry_failed=args.retry_failed,
-                           extend=args.extend, timeout=args.timeout, progress=not args.quiet,
-                           fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety},
-                           adaptive=args.adaptive, domain=args.domain)
+    summary = run_campaign(
+        args.store,
+        n=args.n,
+        seed=args.seed,
+        fix=fix,
+        ranges=ranges,
+        fidelity=args.fidelity,
+        support=args.support,
+        pfacets=not args.no_pfacets,
+        density=args.density,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        retry_failed=args.retry_failed,
+        extend=args.extend,
+        timeout=args.timeout,
+        progress=not args.quiet,
+        fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety},
+        adaptive=args.adaptive,
+        domain=args.domain,
+    )
     _print_summary(summary)
     return 0
 
@@ -108,12 +145,22 @@ def cmd_train(args) -> int:
     provenance = merged_provenance(provenances)
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
-    model = fit(x, y, kernel=args.kernel, restarts=args.restarts, seed=args.seed,
-                auxiliary_runs=args.auxiliary_runs, provenance=provenance, input_names=provenance["input_names"])
+    model = fit(
+        x,
+        y,
+        kernel=args.kernel,
+        restarts=args.restarts,
+        seed=args.seed,
+        auxiliary_runs=args.auxiliary_runs,
+        provenance=provenance,
+        input_names=provenance["input_names"],
+    )
     model.save(args.output)
     distinct = len(replicate_groups(x)[0])
-    print(f"trained on {len(x)} ok runs ({distinct} distinct impacts) of {provenance['runs_total']} "
-          f"(excluded by status: {provenance['runs_excluded_by_status']}); wrote {args.output}")
+    print(
+        f"trained on {len(x)} ok runs ({distinct} distinct impacts) of {provenance['runs_total']} "
+        f"(excluded by status: {provenance['runs_excluded_by_status']}); wrote {args.output}"
+    )
     return 0
 
 
@@ -132,8 +179,10 @@ def cmd_validate(args) -> int:
         holdout_paths = [str(Path(__file__).resolve().parent.parent / path) for path in SHIPPED_HOLDOUTS]
         missing = [path for path in holdout_paths if not Path(path).exists()]
         if missing:
-            raise FileNotFoundError(f"the shipped held-out campaigns are in a source checkout's data/ (not found: "
-                                    f"{missing[0]}): pass --holdout CAMPAIGN, or run from the repository")
+            raise FileNotFoundError(
+                f"the shipped held-out campaigns are in a source checkout's data/ (not found: "
+                f"{missing[0]}): pass --holdout CAMPAIGN, or run from the repository"
+            )
     xh = yh = None
     if holdout_paths:
         xh, yh, _ = read_campaigns(holdout_paths)
@@ -189,7 +238,9 @@ def _write_predictions(path: str, columns: dict, prediction) -> None:
             meta = DOMAIN.get(base) or OUTPUTS.get(base)
             if meta is not None and name != "in_domain":
                 ds[name].attrs["units"] = meta.units
-                ds[name].attrs["long_name"] = meta.long_name + (" (standard deviation)" if name.endswith("_std") else "")
+                ds[name].attrs["long_name"] = meta.long_name + (
+                    " (standard deviation)" if name.endswith("_std") else ""
+                )
         ds.attrs["Conventions"] = "CF-1.8"
         ds.to_netcdf(path, engine="h5netcdf")
     else:
@@ -205,24 +256,42 @@ def cmd_predict(args) -> int:
         if not args.output:
             raise ParameterError("output", None, "an output file (.csv or .nc) with --input")
         columns = _read_impacts(args.input)
-        prediction = rockbounce.predict(columns["radius"], columns["velocity"], columns["angle"], columns["omega"],
-                                        model=args.model, strict=args.strict, **_properties(args))
+        prediction = rockbounce.predict(
+            columns["radius"],
+            columns["velocity"],
+            columns["angle"],
+            columns["omega"],
+            model=args.model,
+            strict=args.strict,
+            **_properties(args),
+        )
         _write_predictions(args.output, columns, prediction)
-        print(f"wrote {len(columns['radius'])} predictions to {args.output} "
-              f"({int((~prediction['in_domain']).sum())} outside the training domain)")
+        print(
+            f"wrote {len(columns['radius'])} predictions to {args.output} "
+            f"({int((~prediction['in_domain']).sum())} outside the training domain)"
+        )
         return 0
     for name in ("radius", "velocity", "angle"):
         if getattr(args, name) is None:
             raise ParameterError(name, None, "a number (or give --input FILE)")
-    prediction = rockbounce.predict(args.radius, args.velocity, args.angle, args.omega, model=args.model,
-                                    strict=args.strict, **_properties(args))
-    values = {name: float(prediction[name]) if name != "in_domain" else bool(prediction[name])
-              for name in prediction}
+    prediction = rockbounce.predict(
+        args.radius, args.velocity, args.angle, args.omega, model=args.model, strict=args.strict, **_properties(args)
+    )
+    values = {name: float(prediction[name]) if name != "in_domain" else bool(prediction[name]) for name in prediction}
     if args.json:
         _print_json(values)
     else:
-        for name in ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega", "force_max", "penetration_max",
-                     "contact_duration"):
+        for name in (
+            "Rn",
+            "Rt",
+            "RTE",
+            "vt_out_ratio",
+            "omega_out",
+            "R_omega",
+            "force_max",
+            "penetration_max",
+            "contact_duration",
+        ):
             if name in values:
                 print(f"  {name:>18} = {values[name]:.4g} ± {values.get(name + '_std', float('nan')):.2g}")
         print(f"  {'in_domain':>18} = {values['in_domain']}")
@@ -261,16 +330,20 @@ def cmd_sensitivity(args) -> int:
     if args.json:
         _print_json(result)
         return 0
-    print("Sobol indices on the surrogate, inputs uniform in " + ", ".join(
-        f"{name} {low:g}..{high:g}" for name, (low, high) in result["ranges"].items())
+    print(
+        "Sobol indices on the surrogate, inputs uniform in "
+        + ", ".join(f"{name} {low:g}..{high:g}" for name, (low, high) in result["ranges"].items())
         + f" (Rt: angle {result['rt_angle_range'][0]:g}..{result['rt_angle_range'][1]:g});"
-        f" {result['confidence']:.0%} bootstrap intervals")
+        f" {result['confidence']:.0%} bootstrap intervals"
+    )
     for output, indices in result["indices"].items():
         print(f"  {output}")
         for name in indices["S1"]:
-            print(f"    {name:>9}: first order {indices['S1'][name]:6.3f} [{indices['S1_low'][name]:6.3f}, "
-                  f"{indices['S1_high'][name]:6.3f}]   total {indices['ST'][name]:6.3f} "
-                  f"[{indices['ST_low'][name]:6.3f}, {indices['ST_high'][name]:6.3f}]")
+            print(
+                f"    {name:>9}: first order {indices['S1'][name]:6.3f} [{indices['S1_low'][name]:6.3f}, "
+                f"{indices['S1_high'][name]:6.3f}]   total {indices['ST'][name]:6.3f} "
+                f"[{indices['ST_low'][name]:6.3f}, {indices['ST_high'][name]:6.3f}]"
+            )
     return 0
 
 
@@ -290,8 +363,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
     sim.add_argument("--no-pfacets", action="store_true", help="membrane without PFacets")
     sim.add_argument("--fidelity", choices=sorted(LEVELS), default=DEFAULT_LEVEL)
-    sim.add_argument("--embankment", action="append", default=[], metavar="NAME=VALUE",
-                     help="an embankment property in its units (rockbounce.space.EMBANKMENT), e.g. facing_friction=30")
+    sim.add_argument(
+        "--embankment",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an embankment property in its units (rockbounce.space.EMBANKMENT), e.g. facing_friction=30",
+    )
     sim.add_argument("--dt-factor", type=float, default=1.0, help="scale the level's time step")
     sim.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit [s]")
     sim.add_argument("--threads", type=int, default=1, help="OpenMP threads inside YADE")
@@ -305,19 +383,29 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--n", type=_positive_int, help="design size of a new campaign")
     run.add_argument("--seed", type=int, help="seed of the Latin hypercube of a new campaign")
     run.add_argument("--extend", type=_positive_int, help="add N space-filling points to an existing campaign")
-    run.add_argument("--adaptive", action="store_true",
-                     help="with --extend: the N points that most reduce the integrated predictive variance of GPs "
-                          "fitted on the campaign's ok runs (IMSE), instead of space-filling ones")
-    run.add_argument("--domain", choices=("thesis", "embankment"),
-                     help="parameters a new campaign varies: the thesis' impact box (default) or the impacts "
-                          "trajectory codes send with the embankment's properties (rockbounce.space.EMBANKMENT_DOMAIN)")
+    run.add_argument(
+        "--adaptive",
+        action="store_true",
+        help="with --extend: the N points that most reduce the integrated predictive variance of GPs "
+        "fitted on the campaign's ok runs (IMSE), instead of space-filling ones",
+    )
+    run.add_argument(
+        "--domain",
+        choices=("thesis", "embankment"),
+        help="parameters a new campaign varies: the thesis' impact box (default) or the impacts "
+        "trajectory codes send with the embankment's properties (rockbounce.space.EMBANKMENT_DOMAIN)",
+    )
     run.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE", help="pin a parameter")
     run.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH", help="narrow a range")
     run.add_argument("--fidelity", choices=sorted(LEVELS), help=f"default {DEFAULT_LEVEL} for a new campaign")
-    run.add_argument("--dt-safety", type=float, metavar="F",
-                     help=f"fraction of the critical time step instead of the level's "
-                          f"({DEFAULT_LEVEL}: {LEVELS[DEFAULT_LEVEL]['dt_safety']:g}); recorded "
-                          "with a new campaign, and must match on an existing one")
+    run.add_argument(
+        "--dt-safety",
+        type=float,
+        metavar="F",
+        help=f"fraction of the critical time step instead of the level's "
+        f"({DEFAULT_LEVEL}: {LEVELS[DEFAULT_LEVEL]['dt_safety']:g}); recorded "
+        "with a new campaign, and must match on an existing one",
+    )
     run.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
     run.add_argument("--no-pfacets", action="store_true")
     run.add_argument("--density", type=float, default=DEFAULT_DENSITY, help="block density [kg/m3]")
@@ -340,22 +428,34 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(handler=cmd_export)
 
     train = commands.add_parser("train", help="fit the GP surrogate on a campaign's ok runs")
-    train.add_argument("campaign", nargs="+",
-                       help="campaign stores (.h5) or NetCDF exports, pooled; runs at identical inputs are replicates")
+    train.add_argument(
+        "campaign",
+        nargs="+",
+        help="campaign stores (.h5) or NetCDF exports, pooled; runs at identical inputs are replicates",
+    )
     train.add_argument("-o", "--output", default="model.nc", help="the model file to write")
     train.add_argument("--kernel", choices=("matern52", "se"), default="matern52")
     train.add_argument("--restarts", type=_positive_int, default=3, help="optimiser starts per output")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--auxiliary-runs", type=_positive_int, default=None, metavar="N",
-                       help="train omega_out, force_max, penetration_max and contact_duration on a space-filling "
-                            "subset of at most N impacts (a query of every output then reads less); default: all")
+    train.add_argument(
+        "--auxiliary-runs",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="train omega_out, force_max, penetration_max and contact_duration on a space-filling "
+        "subset of at most N impacts (a query of every output then reads less); default: all",
+    )
     train.set_defaults(handler=cmd_train)
 
     valid = commands.add_parser("validate", help="k-fold and held-out scores against two baselines")
     valid.add_argument("model", nargs="?", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
-    valid.add_argument("--holdout", action="append", metavar="CAMPAIGN",
-                       help="held-out campaign; repeat to pool several (default with the shipped model: "
-                            f"{' and '.join(SHIPPED_HOLDOUTS)})")
+    valid.add_argument(
+        "--holdout",
+        action="append",
+        metavar="CAMPAIGN",
+        help="held-out campaign; repeat to pool several (default with the shipped model: "
+        f"{' and '.join(SHIPPED_HOLDOUTS)})",
+    )
     valid.add_argument("-k", type=_positive_int, default=5, help="folds")
     valid.add_argument("--json", action="store_true")
     valid.set_defaults(handler=cmd_validate)
@@ -367,9 +467,13 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--omega", type=float, default=0.0, help="incident spin [rad/s]")
     pred.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
     for name in KEPT_PROPERTIES:
-        pred.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float,
-                          help=f"{EMBANKMENT[name].long_name} [{EMBANKMENT[name].units}] (default: the thesis' "
-                               f"{EMBANKMENT[name].default:g}; a model of the embankment domain takes others)")
+        pred.add_argument(
+            f"--{name.replace('_', '-')}",
+            dest=name,
+            type=float,
+            help=f"{EMBANKMENT[name].long_name} [{EMBANKMENT[name].units}] (default: the thesis' "
+            f"{EMBANKMENT[name].default:g}; a model of the embankment domain takes others)",
+        )
     pred.add_argument("--strict", action="store_true", help="refuse impacts outside the training domain")
     pred.add_argument("--input", help="batch: a .csv (header radius,velocity,angle,omega) or .nc file")
     pred.add_argument("--output", help="batch: where to write the predictions (.csv or .nc)")
@@ -377,10 +481,19 @@ def build_parser() -> argparse.ArgumentParser:
     pred.set_defaults(handler=cmd_predict)
     sens = commands.add_parser("sensitivity", help="first-order and total Sobol indices of Rn, Rt and RTE")
     sens.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
-    sens.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
-                      help="narrow an input's range (repeat for several)")
-    sens.add_argument("--samples", type=_positive_int, default=4096,
-                      help="base points, a power of 2 (the surrogate is queried samples x 6 times per output)")
+    sens.add_argument(
+        "--range",
+        action="append",
+        default=[],
+        metavar="NAME=LOW:HIGH",
+        help="narrow an input's range (repeat for several)",
+    )
+    sens.add_argument(
+        "--samples",
+        type=_positive_int,
+        default=4096,
+        help="base points, a power of 2 (the surrogate is queried samples x 6 times per output)",
+    )
     sens.add_argument("--seed", type=int, default=0)
     sens.add_argument("--json", action="store_true")
     sens.set_defaults(handler=cmd_sensitivity)

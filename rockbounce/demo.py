@@ -43,15 +43,18 @@ def main(argv=None) -> int:
         if name in scores:
             print(f"    {name:>12}: k-fold RMSE {scores[name]['rmse']:.3f}  Q2 {scores[name]['q2']:.2f}")
 
-    print("4/4 predictions of the demo model (Rt is undefined at normal incidence; "
-          "`rockbounce predict` uses the shipped model)")
+    print(
+        "4/4 predictions of the demo model (Rt is undefined at normal incidence; "
+        "`rockbounce predict` uses the shipped model)"
+    )
     import rockbounce
 
     queries = np.array([[0.5, 10.0, 90.0, 0.0], [1.0, 12.0, 45.0, 0.0], [1.5, 20.0, 30.0, 15.0]])
     predicted = rockbounce.predict(*queries.T, model=model)
     for row, query in enumerate(queries):
-        text = "  ".join(f"{name} {predicted[name][row]:.3f} ± {predicted[name + '_std'][row]:.3f}"
-                         for name in ("Rn", "Rt", "RTE"))
+        text = "  ".join(
+            f"{name} {predicted[name][row]:.3f} ± {predicted[name + '_std'][row]:.3f}" for name in ("Rn", "Rt", "RTE")
+        )
         print(f"    R={query[0]} m, v={query[1]} m/s, angle={query[2]}°, ω={query[3]} rad/s:  {text}")
     return 0
 

@@ -42,8 +42,15 @@ import rockbounce
 from .space import DOMAIN, INPUT_NAMES
 from .surrogate.baselines import BourrierBaseline
 
-BENCHMARKS = ("fidelity_ladder", "stability_map", "thesis_table6", "surrogate_fit", "query_speed",
-              "campaign_scaling", "response_points")
+BENCHMARKS = (
+    "fidelity_ladder",
+    "stability_map",
+    "thesis_table6",
+    "surrogate_fit",
+    "query_speed",
+    "campaign_scaling",
+    "response_points",
+)
 FIGURES = {
     "cost_vs_error": "Rebound models: cost against error",
     "learning_curve": "Learning curve of the GP surrogate",
@@ -58,9 +65,14 @@ RESPONSE_RADII = (0.3, 1.0)  # m
 RT_MAX_ANGLE = 80.0  # degree: Rt = vt_out / vt_in is drawn below this only (vt_in -> 0 at 90)
 CURVE_POINTS = 121
 TIMING_QUERIES = 100_000
-STATUS_COLOURS = {"ok": "tab:green", "unstable": "tab:red", "not_separated": "tab:orange",
-                  "no_contact": "tab:grey", "timeout": "tab:purple", "crashed": "black"}
-
+STATUS_COLOURS = {
+    "ok": "tab:green",
+    "unstable": "tab:red",
+    "not_separated": "tab:orange",
+    "no_contact": "tab:grey",
+    "timeout": "tab:purple",
+    "crashed": "black",
+}
 
 
 def _unit(name: str) -> str:
@@ -99,8 +111,9 @@ class Sweep:
         values = np.asarray(values, dtype=np.float64)
         columns = dict(self.fixed, radius=radius)
         columns[self.variable] = values
-        return np.column_stack([np.broadcast_to(np.asarray(columns[name], dtype=np.float64), values.shape)
-                                for name in INPUT_NAMES])
+        return np.column_stack(
+            [np.broadcast_to(np.asarray(columns[name], dtype=np.float64), values.shape) for name in INPUT_NAMES]
+        )
 
 
 # The thesis' Figs 40-44: against angle at 12 m/s, against velocity at 70°, against spin at 10 and 25 m/s
@@ -115,9 +128,13 @@ RESPONSE_SWEEPS = (
 
 def machine() -> dict:
     """Where and when the report's own timings ran: date (ISO 8601 UTC), host, cpus, processor, python."""
-    return {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "host": socket.gethostname(),
-            "cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-            "python": platform.python_version()}
+    return {
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "host": socket.gethostname(),
+        "cpus": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+    }
 
 
 # -- inputs of the report -----------------------------------------------------------------------
@@ -165,8 +182,10 @@ def _campaign(data_dir: Path, stems: Iterable[str]):
     ``.h5``) pooled over the ``stems`` found, or None."""
     from .surrogate.training import read_campaigns
 
-    found = [next((path for path in (data_dir / f"{stem}.nc", data_dir / f"{stem}.h5") if path.is_file()), None)
-             for stem in stems]
+    found = [
+        next((path for path in (data_dir / f"{stem}.nc", data_dir / f"{stem}.h5") if path.is_file()), None)
+        for stem in stems
+    ]
     paths = [path for path in found if path is not None]
     if not paths:
         return None
@@ -268,8 +287,18 @@ def _figure(nrows: int = 1, ncols: int = 1, size=(8.0, 5.5)):
 
 def _message(ax, text: str) -> None:
     """Draw ``text`` (a missing input) across ``ax``."""
-    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", wrap=True, fontsize=10,
-            color="tab:red", bbox={"facecolor": "white", "edgecolor": "tab:red"})
+    ax.text(
+        0.5,
+        0.5,
+        text,
+        transform=ax.transAxes,
+        ha="center",
+        va="center",
+        wrap=True,
+        fontsize=10,
+        color="tab:red",
+        bbox={"facecolor": "white", "edgecolor": "tab:red"},
+    )
 
 
 def _save(fig, path: Path) -> Path:
@@ -288,8 +317,11 @@ def _ladder_rmse(level: Mapping, reference: Mapping) -> float:
     pairs = [(case, references[impact(case)]) for case in level["cases"] if impact(case) in references]
     rmses = []
     for name in ERROR_OUTPUTS:
-        deltas = [_f(case.get(name)) - _f(ref.get(name)) for case, ref in pairs
-                  if case["status"] == "ok" and ref["status"] == "ok"]
+        deltas = [
+            _f(case.get(name)) - _f(ref.get(name))
+            for case, ref in pairs
+            if case["status"] == "ok" and ref["status"] == "ok"
+        ]
         deltas = [d for d in deltas if math.isfinite(d)]
         if deltas:
             rmses.append(math.sqrt(sum(d * d for d in deltas) / len(deltas)))
@@ -327,11 +359,19 @@ def _cost_error_points(results: Mapping, scores: Mapping, own_costs: Mapping) ->
             if level is reference or level["name"] not in COST_LEVELS:
                 continue  # single-lever variants are on the ladder figure
             extrapolated = any(case.get("extrapolated") for case in level["cases"])
-            points.append({"family": "YADE", "label": level["name"], "cost": _median_wall(level),
-                           "error": _ladder_rmse(level, reference), "worst": _worst_delta(level),
-                           "extrapolated": extrapolated,
-                           "note": "extrapolated wall time, error not measured" if extrapolated
-                           else f"RMSE to the reference over the {len(level['cases'])}-case panel"})
+            points.append(
+                {
+                    "family": "YADE",
+                    "label": level["name"],
+                    "cost": _median_wall(level),
+                    "error": _ladder_rmse(level, reference),
+                    "worst": _worst_delta(level),
+                    "extrapolated": extrapolated,
+                    "note": "extrapolated wall time, error not measured"
+                    if extrapolated
+                    else f"RMSE to the reference over the {len(level['cases'])}-case panel",
+                }
+            )
     speed = results.get("query_speed")
     gp_cost = nn_cost = math.nan
     gp_note = "held-out split of surrogate_fit"
@@ -342,32 +382,59 @@ def _cost_error_points(results: Mapping, scores: Mapping, own_costs: Mapping) ->
     fit_json = results.get("surrogate_fit")
     if fit_json:
         curve = fit_json["learning_curve"]
-        by_size = {row["n_train"]: 1.0 / row["predict_mean_Rn_per_second"]
-                   for row in (speed or {}).get("by_training_size", [])}
+        by_size = {
+            row["n_train"]: 1.0 / row["predict_mean_Rn_per_second"] for row in (speed or {}).get("by_training_size", [])
+        }
         for entry in curve:
             labelled = entry is curve[0]  # the others crowd the model's own star
             n = entry["n_train"]
-            cost, note = ((by_size[n], "held-out split of surrogate_fit; cost of a model refitted on these "
-                           f"{n} runs (query_speed by_training_size)") if n in by_size else (gp_cost, gp_note))
-            points.append({"family": "GP", "label": f"n={n}" if labelled else "", "cost": cost,
-                           "error": _worst_rmse(entry["holdout"]), "note": note})
-    labels = {"gp": ("GP (this model)", gp_cost), "nearest": ("1-NN look-up", nn_cost),
-              "constant": ("constant coefficients", own_costs.get("constant", math.nan)),
-              "bourrier": ("PlatRock Bourrier (fitted)", own_costs.get("bourrier", math.nan))}
+            cost, note = (
+                (
+                    by_size[n],
+                    "held-out split of surrogate_fit; cost of a model refitted on these "
+                    f"{n} runs (query_speed by_training_size)",
+                )
+                if n in by_size
+                else (gp_cost, gp_note)
+            )
+            points.append(
+                {
+                    "family": "GP",
+                    "label": f"n={n}" if labelled else "",
+                    "cost": cost,
+                    "error": _worst_rmse(entry["holdout"]),
+                    "note": note,
+                }
+            )
+    labels = {
+        "gp": ("GP (this model)", gp_cost),
+        "nearest": ("1-NN look-up", nn_cost),
+        "constant": ("constant coefficients", own_costs.get("constant", math.nan)),
+        "bourrier": ("PlatRock Bourrier (fitted)", own_costs.get("bourrier", math.nan)),
+    }
     for key, (label, cost) in labels.items():
         if key in scores:
-            points.append({"family": key, "label": label, "cost": cost, "error": _worst_rmse(scores[key]),
-                           "note": "held-out runs of data_dir"})
+            points.append(
+                {
+                    "family": key,
+                    "label": label,
+                    "cost": cost,
+                    "error": _worst_rmse(scores[key]),
+                    "note": "held-out runs of data_dir",
+                }
+            )
     return points, reference_cost
 
 
 COST_LEVELS = ("thesis", "lean", "smoke")  # the named fidelity levels of rockbounce.runner
-FAMILY_STYLE = {"YADE": ("o", "tab:blue", "YADE fidelity level: RMSE to the reference over the panel"),
-                "GP": ("s", "tab:orange", "GP, learning curve (surrogate_fit): held-out RMSE to lean YADE"),
-                "gp": ("*", "tab:orange", "GP, this model: held-out RMSE to lean YADE"),
-                "nearest": ("D", "tab:green", "1-NN look-up (cKDTree), held-out"),
-                "constant": ("P", "tab:grey", "constant coefficients (training mean), held-out"),
-                "bourrier": ("X", "tab:red", "PlatRock Bourrier, fitted, held-out")}
+FAMILY_STYLE = {
+    "YADE": ("o", "tab:blue", "YADE fidelity level: RMSE to the reference over the panel"),
+    "GP": ("s", "tab:orange", "GP, learning curve (surrogate_fit): held-out RMSE to lean YADE"),
+    "gp": ("*", "tab:orange", "GP, this model: held-out RMSE to lean YADE"),
+    "nearest": ("D", "tab:green", "1-NN look-up (cKDTree), held-out"),
+    "constant": ("P", "tab:grey", "constant coefficients (training mean), held-out"),
+    "bourrier": ("X", "tab:red", "PlatRock Bourrier, fitted, held-out"),
+}
 
 
 def _figure_cost_vs_error(path: Path, points: list[dict], reference_cost: float, missing: list[str]) -> Path:
@@ -380,16 +447,31 @@ def _figure_cost_vs_error(path: Path, points: list[dict], reference_cost: float,
         members = [p for p in points if p["family"] == family and math.isfinite(p["cost"])]
         measured = [p for p in members if math.isfinite(p["error"]) and p["error"] > 0]
         if measured:
-            ax.scatter([p["cost"] for p in measured], [p["error"] for p in measured], marker=marker, color=colour,
-                       s=90 if marker == "*" else 50, label=label, zorder=3)
+            ax.scatter(
+                [p["cost"] for p in measured],
+                [p["error"] for p in measured],
+                marker=marker,
+                color=colour,
+                s=90 if marker == "*" else 50,
+                label=label,
+                zorder=3,
+            )
             for p in measured:
                 ax.annotate(p["label"], (p["cost"], p["error"]), textcoords="offset points", xytext=(5, 4), fontsize=7)
                 if math.isfinite(p.get("worst", math.nan)):
                     ax.plot([p["cost"]] * 2, [p["error"], p["worst"]], color=colour, linewidth=0.8, alpha=0.6)
         unmeasured = [p for p in members if p.get("extrapolated")]
         if unmeasured:
-            ax.scatter([p["cost"] for p in unmeasured], [top] * len(unmeasured), marker="^", edgecolors=colour,
-                       facecolors="none", s=60, label="YADE level, extrapolated time (error not measured)", zorder=3)
+            ax.scatter(
+                [p["cost"] for p in unmeasured],
+                [top] * len(unmeasured),
+                marker="^",
+                edgecolors=colour,
+                facecolors="none",
+                s=60,
+                label="YADE level, extrapolated time (error not measured)",
+                zorder=3,
+            )
             for p in unmeasured:
                 ax.annotate(p["label"], (p["cost"], top), textcoords="offset points", xytext=(5, -10), fontsize=7)
         drawn += len(measured) + len(unmeasured)
@@ -429,8 +511,10 @@ def _figure_learning_curve(path: Path, fit_json: Mapping | None) -> Path:
             ax.set_yscale("log")
             ax.grid(alpha=0.3)
             ax.legend(title="held-out output")
-        fig.suptitle(f"{FIGURES['learning_curve']} ({fit_json['sklearn_comparison']['n_holdout']} held-out runs, "
-                     f"{fit_json['machine']['date'][:10]})")
+        fig.suptitle(
+            f"{FIGURES['learning_curve']} ({fit_json['sklearn_comparison']['n_holdout']} held-out runs, "
+            f"{fit_json['machine']['date'][:10]})"
+        )
     else:
         for ax in (left, right):
             _message(ax, hint("surrogate_fit"))
@@ -464,8 +548,9 @@ def _figure_fidelity_ladder(path: Path, ladder: Mapping | None) -> Path:
                 ax.scatter([wall], [worst[name]], s=60, label=f"{name}", zorder=3)
                 ax.annotate(name, (wall, worst[name]), textcoords="offset points", xytext=(5, 4), fontsize=7)
             else:
-                ax.scatter([wall], [top], marker="^", s=70, label=f"{name} (extrapolated time, error not measured)",
-                           zorder=3)
+                ax.scatter(
+                    [wall], [top], marker="^", s=70, label=f"{name} (extrapolated time, error not measured)", zorder=3
+                )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.legend(fontsize=7, loc="best")
@@ -502,8 +587,13 @@ def _symmetry_points(ladder: Mapping | None, stability: Mapping | None) -> list[
             for sweep in STABILITY_SWEEPS:
                 for run in case[f"{sweep}_runs"]:
                     if run["status"] == "ok" and math.isfinite(_f(run.get("vt_out_ratio"))):
-                        points.append((f"stability, {sweep}: K={run['dt_factor']:g}", _impact_label(*case["impact"]),
-                                       abs(_f(run["vt_out_ratio"]))))
+                        points.append(
+                            (
+                                f"stability, {sweep}: K={run['dt_factor']:g}",
+                                _impact_label(*case["impact"]),
+                                abs(_f(run["vt_out_ratio"])),
+                            )
+                        )
     return points
 
 
@@ -516,13 +606,19 @@ def _figure_stability(path: Path, stability: Mapping | None, ladder: Mapping | N
         for case in stability["cases"]:
             for sweep, marker in zip(STABILITY_SWEEPS, "oD"):
                 for run in case[f"{sweep}_runs"]:
-                    status_ax.scatter(run["dt_factor"], len(labels), color=STATUS_COLOURS.get(run["status"], "black"),
-                                      marker=marker, s=60)
+                    status_ax.scatter(
+                        run["dt_factor"],
+                        len(labels),
+                        color=STATUS_COLOURS.get(run["status"], "black"),
+                        marker=marker,
+                        s=60,
+                    )
                 labels.append(f"{_impact_label(*case['impact'])}: {sweep}")
         status_ax.set_yticks(range(len(labels)))
         status_ax.set_yticklabels(labels, fontsize=6)
-        seen = {run["status"] for case in stability["cases"] for sweep in STABILITY_SWEEPS
-                for run in case[f"{sweep}_runs"]}
+        seen = {
+            run["status"] for case in stability["cases"] for sweep in STABILITY_SWEEPS for run in case[f"{sweep}_runs"]
+        }
         for status in sorted(seen):
             status_ax.scatter([], [], color=STATUS_COLOURS.get(status, "black"), label=status)
         status_ax.axvline(1.0, color="grey", linestyle=":", label="default dt (K = 1)")
@@ -557,8 +653,9 @@ def _figure_stability(path: Path, stability: Mapping | None, ladder: Mapping | N
         names = list(model.learnt_outputs)
         from .surrogate.process import JITTER_START
 
-        relative = [model.processes[name].jitter / model.processes[name].hyperparameters.amplitude**2
-                    for name in names]
+        relative = [
+            model.processes[name].jitter / model.processes[name].hyperparameters.amplitude ** 2 for name in names
+        ]
         starts = [len(model.reports[name].failed) for name in names]
         failed = [int(np.sum(model.reports[name].failed)) for name in names]
         jitter_ax.scatter(names, relative, s=60, color="tab:blue", label="jitter used in the Cholesky factor", zorder=3)
@@ -626,13 +723,27 @@ def _figure_response_surfaces(path: Path, model, points: Mapping | None) -> Path
                 if curve is not None:
                     x, median, low, high = curve
                     ax.plot(x, median, color=colour, label=f"surrogate median, R = {radius:g} m")
-                    ax.fill_between(x, low, high, color=colour, alpha=0.2, label=f"surrogate 95 % band, R = {radius:g} m")
-                mine = [run for run in runs if run["sweep"] == sweep.key and run["radius"] == radius
-                        and math.isfinite(_f(run.get(name)))
-                        and not (name == "Rt" and run["angle"] > RT_MAX_ANGLE)]
+                    ax.fill_between(
+                        x, low, high, color=colour, alpha=0.2, label=f"surrogate 95 % band, R = {radius:g} m"
+                    )
+                mine = [
+                    run
+                    for run in runs
+                    if run["sweep"] == sweep.key
+                    and run["radius"] == radius
+                    and math.isfinite(_f(run.get(name)))
+                    and not (name == "Rt" and run["angle"] > RT_MAX_ANGLE)
+                ]
                 if mine:
-                    ax.scatter([run[sweep.variable] for run in mine], [_f(run[name]) for run in mine], color=colour,
-                               edgecolors="black", zorder=3, s=35, label=f"YADE, R = {radius:g} m")
+                    ax.scatter(
+                        [run[sweep.variable] for run in mine],
+                        [_f(run[name]) for run in mine],
+                        color=colour,
+                        edgecolors="black",
+                        zorder=3,
+                        s=35,
+                        label=f"YADE, R = {radius:g} m",
+                    )
             if model is None and row == 1:
                 _message(ax, "no surrogate: pass --model model.nc")
             unit = "°" if sweep.variable == "angle" else DOMAIN[sweep.variable].units
@@ -648,8 +759,16 @@ def _figure_response_surfaces(path: Path, model, points: Mapping | None) -> Path
     title = FIGURES["response_surfaces"]
     if points is None:
         title += f" — YADE points {hint('response_points')}"
-        fig.text(0.5, 0.5, hint("response_points"), ha="center", color="tab:red", fontsize=14, alpha=0.8,
-                 bbox={"facecolor": "white", "edgecolor": "tab:red"})
+        fig.text(
+            0.5,
+            0.5,
+            hint("response_points"),
+            ha="center",
+            color="tab:red",
+            fontsize=14,
+            alpha=0.8,
+            bbox={"facecolor": "white", "edgecolor": "tab:red"},
+        )
     fig.suptitle(title)
     return _save(fig, path)
 
@@ -674,8 +793,11 @@ def _model_scores(model, train, holdout) -> tuple[dict, BourrierBaseline | None,
         notes.append("no held-out runs in data_dir (campaign_holdout*.nc or .h5): models not scored")
         return {}, bourrier, notes
     xh, yh, _ = holdout
-    scores = {"constant": score(ConstantBaseline(x, y), xh, yh), "nearest": score(NearestNeighbourBaseline(x, y), xh, yh),
-              "bourrier": score(bourrier, xh, yh)}
+    scores = {
+        "constant": score(ConstantBaseline(x, y), xh, yh),
+        "nearest": score(NearestNeighbourBaseline(x, y), xh, yh),
+        "bourrier": score(bourrier, xh, yh),
+    }
     if model is not None:
         scores["gp"] = score(model, xh, {name: v for name, v in yh.items() if name in model.learnt_outputs})
     return scores, bourrier, notes
@@ -694,32 +816,57 @@ def _own_costs(bourrier: BourrierBaseline | None, scores: Mapping) -> dict[str, 
 
 
 def _section_cost(points, scores, bourrier, own, here, results, missing) -> str:
-    lines = [f"## 1. {FIGURES['cost_vs_error']}", "", f"![{FIGURES['cost_vs_error']}](cost_vs_error.png)", "",
-             "Error = the worst of the held-out RMSE of Rn and of RTE (dimensionless) for the models fitted on "
-             "runs (GP, 1-NN, constant, Bourrier: held-out runs of data_dir; learning curve: surrogate_fit's "
-             "split). For YADE levels it is the same quantity against the reference level over the fidelity "
-             "ladder's panel, with a bar up to the worst |Δ| of Rn, Rt, RTE there (its numerical error, which "
-             "the training runs carry too). Cost = seconds per rebound: median YADE wall time per impact; GP "
-             "and 1-NN = batched Rn query time of query_speed.json (one core); constant coefficients = a numpy "
-             "broadcast and Bourrier = its vectorised formula, both timed by this report "
-             f"({here['date']} on {here['host']}, {here['cpus']} CPUs, {TIMING_QUERIES} queries)."]
+    lines = [
+        f"## 1. {FIGURES['cost_vs_error']}",
+        "",
+        f"![{FIGURES['cost_vs_error']}](cost_vs_error.png)",
+        "",
+        "Error = the worst of the held-out RMSE of Rn and of RTE (dimensionless) for the models fitted on "
+        "runs (GP, 1-NN, constant, Bourrier: held-out runs of data_dir; learning curve: surrogate_fit's "
+        "split). For YADE levels it is the same quantity against the reference level over the fidelity "
+        "ladder's panel, with a bar up to the worst |Δ| of Rn, Rt, RTE there (its numerical error, which "
+        "the training runs carry too). Cost = seconds per rebound: median YADE wall time per impact; GP "
+        "and 1-NN = batched Rn query time of query_speed.json (one core); constant coefficients = a numpy "
+        "broadcast and Bourrier = its vectorised formula, both timed by this report "
+        f"({here['date']} on {here['host']}, {here['cpus']} CPUs, {TIMING_QUERIES} queries).",
+    ]
     for name in ("fidelity_ladder", "query_speed", "surrogate_fit"):
-        lines.append(f"- {name}: " + (f"measured {_when(results[name])}" if name in results else f"**{missing[name]}**"))
-    rows = [(FAMILY_STYLE[p["family"]][2], p["label"], _fmt(p["cost"]), _fmt(p["error"]),
-             _fmt(p.get("worst", math.nan)), p["note"]) for p in points]
+        lines.append(
+            f"- {name}: " + (f"measured {_when(results[name])}" if name in results else f"**{missing[name]}**")
+        )
+    rows = [
+        (
+            FAMILY_STYLE[p["family"]][2],
+            p["label"],
+            _fmt(p["cost"]),
+            _fmt(p["error"]),
+            _fmt(p.get("worst", math.nan)),
+            p["note"],
+        )
+        for p in points
+    ]
     lines += ["", _table(("model", "variant", "cost per rebound [s]", "error [-]", "worst abs Δ [-]", "note"), rows)]
     if scores:
-        rows = [(label, *(_fmt(scores[key].get(name, {}).get("rmse")) for name in SCORED_OUTPUTS),
-                 *(_fmt(scores[key].get(name, {}).get("q2")) for name in SCORED_OUTPUTS))
-                for key, (_, _, label) in FAMILY_STYLE.items() if key in scores]
+        rows = [
+            (
+                label,
+                *(_fmt(scores[key].get(name, {}).get("rmse")) for name in SCORED_OUTPUTS),
+                *(_fmt(scores[key].get(name, {}).get("q2")) for name in SCORED_OUTPUTS),
+            )
+            for key, (_, _, label) in FAMILY_STYLE.items()
+            if key in scores
+        ]
         headers = ("model", *(f"RMSE {n}" for n in SCORED_OUTPUTS), *(f"Q2 {n}" for n in SCORED_OUTPUTS))
         lines += ["", "Held-out scores on data_dir's runs:", "", _table(headers, rows)]
     if bourrier is not None:
         p = bourrier.parameters
-        lines += ["", f"PlatRock Bourrier model fitted by least squares on the training runs: R_t = {p['R_t']:.3f}, "
-                      f"v_half = {p['v_half']:.3f} m/s, phi = {p['phi']:g}° (adhesion bounce on "
-                      f"{100 * bourrier.adhesion_fraction:.0f} % of the training runs); "
-                      f"{own['bourrier']:.3g} s per rebound."]
+        lines += [
+            "",
+            f"PlatRock Bourrier model fitted by least squares on the training runs: R_t = {p['R_t']:.3f}, "
+            f"v_half = {p['v_half']:.3f} m/s, phi = {p['phi']:g}° (adhesion bounce on "
+            f"{100 * bourrier.adhesion_fraction:.0f} % of the training runs); "
+            f"{own['bourrier']:.3g} s per rebound.",
+        ]
     return "\n".join(lines)
 
 
@@ -729,25 +876,41 @@ def _section_learning(results, missing) -> str:
     if not fit_json:
         return "\n".join(lines + [f"**{missing['surrogate_fit']}**"])
     lines.append(f"Measured {_when(fit_json)}.")
-    rows = [(e["n_train"], _fmt(e["cpu_hours"]), *(_fmt(e["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS))
-            for e in fit_json["learning_curve"]]
+    rows = [
+        (e["n_train"], _fmt(e["cpu_hours"]), *(_fmt(e["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS))
+        for e in fit_json["learning_curve"]
+    ]
     replicated = fit_json.get("with_replicates")
     if replicated:
-        rows.append((f"{replicated['distinct_impacts']} impacts, {replicated['runs']} runs (replicates)",
-                     _fmt(replicated["cpu_hours"]),
-                     *(_fmt(replicated["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS)))
+        rows.append(
+            (
+                f"{replicated['distinct_impacts']} impacts, {replicated['runs']} runs (replicates)",
+                _fmt(replicated["cpu_hours"]),
+                *(_fmt(replicated["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS),
+            )
+        )
     lines += ["", _table(("training runs", "CPU-hours [h]", *(f"held-out RMSE {n}" for n in SCORED_OUTPUTS)), rows)]
-    rows = [(e["n"], e["outputs"], _fmt(e["fit_time_s"]), "synthetic" if e["synthetic"] else "campaign")
-            for e in fit_json["fit_time"]]
-    lines += ["", "Fit time (3 restarts per output):", "",
-              _table(("runs", "outputs", "fit time [s]", "data"), rows)]
+    rows = [
+        (e["n"], e["outputs"], _fmt(e["fit_time_s"]), "synthetic" if e["synthetic"] else "campaign")
+        for e in fit_json["fit_time"]
+    ]
+    lines += ["", "Fit time (3 restarts per output):", "", _table(("runs", "outputs", "fit time [s]", "data"), rows)]
     comparison = fit_json["sklearn_comparison"]
-    rows = [(key, _fmt(comparison[key]["fit_time_s"]),
-             *(_fmt(comparison[key]["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS))
-            for key in ("rockbounce", "sklearn")]
-    lines += ["", f"Against scikit-learn's GaussianProcessRegressor ({comparison['n_train']} training, "
-                  f"{comparison['n_holdout']} held-out runs):", "",
-              _table(("GP", "fit time [s]", *(f"RMSE {n}" for n in SCORED_OUTPUTS)), rows)]
+    rows = [
+        (
+            key,
+            _fmt(comparison[key]["fit_time_s"]),
+            *(_fmt(comparison[key]["holdout"].get(n, {}).get("rmse")) for n in SCORED_OUTPUTS),
+        )
+        for key in ("rockbounce", "sklearn")
+    ]
+    lines += [
+        "",
+        f"Against scikit-learn's GaussianProcessRegressor ({comparison['n_train']} training, "
+        f"{comparison['n_holdout']} held-out runs):",
+        "",
+        _table(("GP", "fit time [s]", *(f"RMSE {n}" for n in SCORED_OUTPUTS)), rows),
+    ]
     return "\n".join(lines)
 
 
@@ -760,16 +923,36 @@ def _section_ladder(results, missing) -> str:
     rows = []
     for level in ladder["levels"]:
         ok = sum(case["status"] == "ok" for case in level["cases"])
-        rows.append((level["name"], _fmt(_median_wall(level)), _fmt(_worst_delta(level)),
-                     _fmt(_ladder_rmse(level, reference)),
-                     f"{ok}/{len(level['cases'])}", "yes" if any(c.get("extrapolated") for c in level["cases"]) else ""))
-    lines += [f"Measured {_when(ladder)}; default level `{ladder['default']}`; reference: lean physics on a larger "
-              f"membrane, dt halved until the coefficients move < {ladder['converged_when']}.", "",
-              _table(("level", "median wall time [s]", "worst abs Δ of Rn, Rt, RTE [-]", "worst RMSE(Rn, RTE) [-]",
-                      "ok runs",
-                      "extrapolated"), rows)]
-    for key, perturbation in (("scatter", "with the angle lowered by k × {angle_shift_deg:g}°"),
-                              ("grid_scatter", "with the membrane grid shifted within a cell")):
+        rows.append(
+            (
+                level["name"],
+                _fmt(_median_wall(level)),
+                _fmt(_worst_delta(level)),
+                _fmt(_ladder_rmse(level, reference)),
+                f"{ok}/{len(level['cases'])}",
+                "yes" if any(c.get("extrapolated") for c in level["cases"]) else "",
+            )
+        )
+    lines += [
+        f"Measured {_when(ladder)}; default level `{ladder['default']}`; reference: lean physics on a larger "
+        f"membrane, dt halved until the coefficients move < {ladder['converged_when']}.",
+        "",
+        _table(
+            (
+                "level",
+                "median wall time [s]",
+                "worst abs Δ of Rn, Rt, RTE [-]",
+                "worst RMSE(Rn, RTE) [-]",
+                "ok runs",
+                "extrapolated",
+            ),
+            rows,
+        ),
+    ]
+    for key, perturbation in (
+        ("scatter", "with the angle lowered by k × {angle_shift_deg:g}°"),
+        ("grid_scatter", "with the membrane grid shifted within a cell"),
+    ):
         scatter = ladder.get(key) or []
         if not scatter:
             continue
@@ -777,13 +960,22 @@ def _section_ladder(results, missing) -> str:
         for entry in scatter:
             for name in ERROR_OUTPUTS_WITH_RT:
                 lean, ref = entry["lean"], entry["reference"]
-                rows.append((", ".join(_fmt(v) for v in entry["case"]), name,
-                             f"{_fmt(lean['mean'][name])} ± {_fmt(lean['std'][name])}",
-                             f"{_fmt(ref['mean'][name])} ± {_fmt(ref['std'][name])}",
-                             f"{_fmt(entry['mean_difference'][name])} ± {_fmt(entry['standard_error'][name])}"))
-        lines += ["", f"Scatter: {scatter[0]['ensemble_size']} impacts per level {perturbation.format(**scatter[0])} "
-                  "(mean ± sample std; difference ± its standard error).", "",
-                  _table(("impact (R, v, angle, ω)", "coefficient", "lean", "reference", "lean − reference"), rows)]
+                rows.append(
+                    (
+                        ", ".join(_fmt(v) for v in entry["case"]),
+                        name,
+                        f"{_fmt(lean['mean'][name])} ± {_fmt(lean['std'][name])}",
+                        f"{_fmt(ref['mean'][name])} ± {_fmt(ref['std'][name])}",
+                        f"{_fmt(entry['mean_difference'][name])} ± {_fmt(entry['standard_error'][name])}",
+                    )
+                )
+        lines += [
+            "",
+            f"Scatter: {scatter[0]['ensemble_size']} impacts per level {perturbation.format(**scatter[0])} "
+            "(mean ± sample std; difference ± its standard error).",
+            "",
+            _table(("impact (R, v, angle, ω)", "coefficient", "lean", "reference", "lean − reference"), rows),
+        ]
     return "\n".join(lines)
 
 
@@ -791,53 +983,106 @@ def _section_stability(results, missing, model) -> str:
     lines = [f"## 4. {FIGURES['stability']}", "", f"![{FIGURES['stability']}](stability.png)", ""]
     stability = results.get("stability_map")
     if stability:
-        rows = [(_impact_label(*c["impact"]), _fmt(c["default_travel_per_step"]), _fmt(c["guard_margin"]),
-                 *(_fmt(c[f"{sweep}_{key}"]) for sweep in STABILITY_SWEEPS
-                   for key in ("largest_ok_factor_below_first_failure", "smallest_failing_factor")))
-                for c in stability["cases"]]
-        lines += [f"Stability map measured {_when(stability)}. Guarded: the level as a campaign runs it (a dt at "
-                  "which the contact point moves more than its travel limit a step is refused); unguarded: that "
-                  "refusal off, failures are the integration's own (NaN, energy growth, block through the membrane).",
-                  "", _table(("impact", "contact travel a step at K = 1 [element radii]", "travel limit / travel",
-                              "guarded: largest ok K", "guarded: first failing K",
-                              "unguarded: largest ok K", "unguarded: first failing K"), rows)]
+        rows = [
+            (
+                _impact_label(*c["impact"]),
+                _fmt(c["default_travel_per_step"]),
+                _fmt(c["guard_margin"]),
+                *(
+                    _fmt(c[f"{sweep}_{key}"])
+                    for sweep in STABILITY_SWEEPS
+                    for key in ("largest_ok_factor_below_first_failure", "smallest_failing_factor")
+                ),
+            )
+            for c in stability["cases"]
+        ]
+        lines += [
+            f"Stability map measured {_when(stability)}. Guarded: the level as a campaign runs it (a dt at "
+            "which the contact point moves more than its travel limit a step is refused); unguarded: that "
+            "refusal off, failures are the integration's own (NaN, energy growth, block through the membrane).",
+            "",
+            _table(
+                (
+                    "impact",
+                    "contact travel a step at K = 1 [element radii]",
+                    "travel limit / travel",
+                    "guarded: largest ok K",
+                    "guarded: first failing K",
+                    "unguarded: largest ok K",
+                    "unguarded: first failing K",
+                ),
+                rows,
+            ),
+        ]
     else:
         lines.append(f"**{missing['stability_map']}**")
     points = _symmetry_points(results.get("fidelity_ladder"), stability)
     if points:
-        lines += ["", "PFacet symmetry, |vt_out / |v_in|| of the normal impacts (0 for a symmetric membrane):", "",
-                  _table(("run", "impact", "abs vt_out_ratio [-]"), [(s, i, _fmt(v)) for s, i, v in points])]
+        lines += [
+            "",
+            "PFacet symmetry, |vt_out / |v_in|| of the normal impacts (0 for a symmetric membrane):",
+            "",
+            _table(("run", "impact", "abs vt_out_ratio [-]"), [(s, i, _fmt(v)) for s, i, v in points]),
+        ]
     if model is not None:
-        rows = [(name, _fmt(model.processes[name].jitter),
-                 _fmt(model.processes[name].jitter / model.processes[name].hyperparameters.amplitude**2),
-                 len(model.reports[name].failed), int(np.sum(model.reports[name].failed)),
-                 _fmt(np.nanmin(model.reports[name].negative_log_likelihood), ".5g")) for name in model.learnt_outputs]
-        lines += ["", "GP conditioning of the surrogate:", "",
-                  _table(("output", "jitter [-]", "jitter / amplitude²", "starts", "failed starts", "best NLL"), rows)]
+        rows = [
+            (
+                name,
+                _fmt(model.processes[name].jitter),
+                _fmt(model.processes[name].jitter / model.processes[name].hyperparameters.amplitude ** 2),
+                len(model.reports[name].failed),
+                int(np.sum(model.reports[name].failed)),
+                _fmt(np.nanmin(model.reports[name].negative_log_likelihood), ".5g"),
+            )
+            for name in model.learnt_outputs
+        ]
+        lines += [
+            "",
+            "GP conditioning of the surrogate:",
+            "",
+            _table(("output", "jitter [-]", "jitter / amplitude²", "starts", "failed starts", "best NLL"), rows),
+        ]
     return "\n".join(lines)
 
 
 def _section_response(results, missing, model) -> str:
-    lines = [f"## 5. {FIGURES['response_surfaces']}", "", f"![{FIGURES['response_surfaces']}](response_surfaces.png)",
-             "", "Like the thesis' Figs 40–44, for R = " + " and ".join(f"{r:g} m" for r in RESPONSE_RADII) + ": "
-             + "; ".join(f"against {s.variable} at {s.describe()}" for s in RESPONSE_SWEEPS) + ".",
-             "Surrogate: median and 95 % band = the 2.5 % and 97.5 % quantiles of its Gaussian predictive on the "
-             "transformed scale mapped back through the output transform (exact for these monotone transforms, "
-             "so the band stays in the physical range; the std the surrogate reports is a 68.3 % half-width). "
-             f"Rt = vt_out_ratio / cos(angle) is drawn up to {RT_MAX_ANGLE:g}°; at normal incidence Rt is "
-             "undefined and vt_out / |v_in| is drawn instead."]
+    lines = [
+        f"## 5. {FIGURES['response_surfaces']}",
+        "",
+        f"![{FIGURES['response_surfaces']}](response_surfaces.png)",
+        "",
+        "Like the thesis' Figs 40–44, for R = "
+        + " and ".join(f"{r:g} m" for r in RESPONSE_RADII)
+        + ": "
+        + "; ".join(f"against {s.variable} at {s.describe()}" for s in RESPONSE_SWEEPS)
+        + ".",
+        "Surrogate: median and 95 % band = the 2.5 % and 97.5 % quantiles of its Gaussian predictive on the "
+        "transformed scale mapped back through the output transform (exact for these monotone transforms, "
+        "so the band stays in the physical range; the std the surrogate reports is a 68.3 % half-width). "
+        f"Rt = vt_out_ratio / cos(angle) is drawn up to {RT_MAX_ANGLE:g}°; at normal incidence Rt is "
+        "undefined and vt_out / |v_in| is drawn instead.",
+    ]
     if model is None:
         lines.append("**No surrogate: pass --model model.nc.**")
     points = results.get("response_points")
     if points:
         runs = points["runs"]
         bad = [run for run in runs if run["status"] != "ok"]
-        lines.append(f"YADE points: fidelity `{points['fidelity']}`, {len(runs) - len(bad)} of {len(runs)} runs ok, "
-                     f"measured {_when(points)}.")
+        lines.append(
+            f"YADE points: fidelity `{points['fidelity']}`, {len(runs) - len(bad)} of {len(runs)} runs ok, "
+            f"measured {_when(points)}."
+        )
         if bad:
-            lines += ["", _table(("impact", "status", "message"),
-                                 [(_impact_label(r["radius"], r["velocity"], r["angle"], r["omega"]), r["status"],
-                                   r["message"]) for r in bad])]
+            lines += [
+                "",
+                _table(
+                    ("impact", "status", "message"),
+                    [
+                        (_impact_label(r["radius"], r["velocity"], r["angle"], r["omega"]), r["status"], r["message"])
+                        for r in bad
+                    ],
+                ),
+            ]
     else:
         lines.append(f"**YADE points {missing['response_points']}**")
     return "\n".join(lines)
@@ -848,20 +1093,44 @@ def _section_table6(results, missing) -> str:
     table6 = results.get("thesis_table6")
     if not table6:
         return "\n".join(lines + [f"**{missing['thesis_table6']}**"])
-    quantities = {"penetration_max": ("maximum penetration", "m", 1.0),
-                  "force_max": ("peak contact force", "MN", 1e-6),
-                  "time_to_max_penetration": ("time to maximum penetration", "ms", 1e3)}
+    quantities = {
+        "penetration_max": ("maximum penetration", "m", 1.0),
+        "force_max": ("peak contact force", "MN", 1e-6),
+        "time_to_max_penetration": ("time to maximum penetration", "ms", 1e3),
+    }
     rows = []
     for row in table6["rows"]:
         for key, (label, unit, scale) in quantities.items():
-            rows.append((_fmt(row["velocity"], "g"), f"{label} [{unit}]", _fmt(_f(row[key]) * scale),
-                         _fmt(_f(row[f"{key}_thesis"]) * scale), _fmt(100 * _f(row[f"{key}_relative_error"]), "+.1f"),
-                         f"±{100 * table6['tolerance'][key]:g} %", "yes" if row[f"{key}_within_target"] else "**no**",
-                         row["status"] + (f" ({row['message']})" if row.get("message") else "")))
-    lines += [f"{table6['description']}; fidelity `{table6['fidelity']}`, dt factor {table6['dt_factor']:g}; "
-              f"measured {_when(table6)}.", "",
-              _table(("v_in [m/s]", "quantity", "backend", "thesis (system with PFacets)", "error [%]", "target",
-                      "within target", "status"), rows)]
+            rows.append(
+                (
+                    _fmt(row["velocity"], "g"),
+                    f"{label} [{unit}]",
+                    _fmt(_f(row[key]) * scale),
+                    _fmt(_f(row[f"{key}_thesis"]) * scale),
+                    _fmt(100 * _f(row[f"{key}_relative_error"]), "+.1f"),
+                    f"±{100 * table6['tolerance'][key]:g} %",
+                    "yes" if row[f"{key}_within_target"] else "**no**",
+                    row["status"] + (f" ({row['message']})" if row.get("message") else ""),
+                )
+            )
+    lines += [
+        f"{table6['description']}; fidelity `{table6['fidelity']}`, dt factor {table6['dt_factor']:g}; "
+        f"measured {_when(table6)}.",
+        "",
+        _table(
+            (
+                "v_in [m/s]",
+                "quantity",
+                "backend",
+                "thesis (system with PFacets)",
+                "error [%]",
+                "target",
+                "within target",
+                "status",
+            ),
+            rows,
+        ),
+    ]
     return "\n".join(lines)
 
 
@@ -870,53 +1139,91 @@ def _section_timings(results, missing, here, refresh_codes) -> str:
     for name in BENCHMARKS:
         if name in results:
             m = results[name]["machine"]
-            rows.append((f"benchmarks/{name}.py", m.get("date", "?"), m.get("host", "?"), m.get("cpus", "?"),
-                         _fmt(m.get("load_average_at_start", [math.nan])[0], ".2f"),
-                         f"`{m['scene_sha256']}`" if "scene_sha256" in m else "not recorded (before 0.2.0)"))
+            rows.append(
+                (
+                    f"benchmarks/{name}.py",
+                    m.get("date", "?"),
+                    m.get("host", "?"),
+                    m.get("cpus", "?"),
+                    _fmt(m.get("load_average_at_start", [math.nan])[0], ".2f"),
+                    f"`{m['scene_sha256']}`" if "scene_sha256" in m else "not recorded (before 0.2.0)",
+                )
+            )
         else:
             rows.append((f"benchmarks/{name}.py", f"**{missing[name]}**", "", "", "", ""))
-    rows.append(("this report (constant, Bourrier costs)", here["date"], here["host"], here["cpus"],
-                 _fmt(os.getloadavg()[0], ".2f"), ""))
-    lines = ["## Where and when every timing was measured", "",
-             "The scene column is the SHA-256 (first 12 digits) of the YADE scene script the benchmark ran; "
-             "results written before rockbounce 0.2.0 come from the scene whose membrane lacked its nodes' mass.",
-             "", _table(("timing", "date (UTC)", "host", "CPUs", "load average at start", "scene"), rows)]
+    rows.append(
+        (
+            "this report (constant, Bourrier costs)",
+            here["date"],
+            here["host"],
+            here["cpus"],
+            _fmt(os.getloadavg()[0], ".2f"),
+            "",
+        )
+    )
+    lines = [
+        "## Where and when every timing was measured",
+        "",
+        "The scene column is the SHA-256 (first 12 digits) of the YADE scene script the benchmark ran; "
+        "results written before rockbounce 0.2.0 come from the scene whose membrane lacked its nodes' mass.",
+        "",
+        _table(("timing", "date (UTC)", "host", "CPUs", "load average at start", "scene"), rows),
+    ]
     failed = {name: code for name, code in refresh_codes.items() if code != 0}
     if failed:
-        lines += ["", "**--refresh: " + ", ".join(f"benchmarks/{n}.py exited with {c}" for n, c in failed.items())
-                  + "; their JSON (if any) is from an earlier run.**"]
+        lines += [
+            "",
+            "**--refresh: "
+            + ", ".join(f"benchmarks/{n}.py exited with {c}" for n, c in failed.items())
+            + "; their JSON (if any) is from an earlier run.**",
+        ]
     speed = results.get("query_speed")
     if speed:
         sizes = sorted({size for entries in speed["batched"].values() for size in entries}, key=int)
-        rows = [(method, *(_fmt(entries.get(size, {}).get("per_second"), ".3g") for size in sizes))
-                for method, entries in speed["batched"].items()]
+        rows = [
+            (method, *(_fmt(entries.get(size, {}).get("per_second"), ".3g") for size in sizes))
+            for method, entries in speed["batched"].items()
+        ]
         single = "; ".join(f"{name} {_fmt(us)} µs" for name, us in speed["single_call_us"].items())
-        impacts = (f" at {speed['model_distinct_impacts']} distinct impacts"
-                   if speed.get("model_distinct_impacts", speed["model_training_runs"]) != speed["model_training_runs"]
-                   else "")
-        lines += ["", f"Query throughput [queries/s] on one core, {_when(speed)}; surrogate of "
-                      f"{speed['model_training_runs']} runs{impacts}; one call in a Python loop: {single}.", "",
-                  _table(("method", *(f"{int(s):,} queries" for s in sizes)), rows)]
+        impacts = (
+            f" at {speed['model_distinct_impacts']} distinct impacts"
+            if speed.get("model_distinct_impacts", speed["model_training_runs"]) != speed["model_training_runs"]
+            else ""
+        )
+        lines += [
+            "",
+            f"Query throughput [queries/s] on one core, {_when(speed)}; surrogate of "
+            f"{speed['model_training_runs']} runs{impacts}; one call in a Python loop: {single}.",
+            "",
+            _table(("method", *(f"{int(s):,} queries" for s in sizes)), rows),
+        ]
     scaling = results.get("campaign_scaling")
     if scaling:
         overhead, threads = scaling["overhead"], scaling["threads_vs_side_by_side"]
-        rows = [("runs per hour, 1 worker", _fmt(scaling["one_worker"]["runs_per_hour"])),
-                ("runs per hour, 2 workers", _fmt(scaling["two_workers"]["runs_per_hour"])),
-                ("speed-up with 2 workers", _fmt(scaling["speedup_2_workers"])),
-                ("YADE start-up [s]", _fmt(overhead["yade_startup_s"])),
-                ("median scene building [s]", _fmt(overhead["median_building_s"])),
-                ("median time integration [s]", _fmt(overhead["median_integration_s"])),
-                ("impacts per hour, 1 impact on 2 threads", _fmt(threads["impacts_per_hour_threads"])),
-                ("impacts per hour, 2 impacts side by side", _fmt(threads["impacts_per_hour_side_by_side"]))]
+        rows = [
+            ("runs per hour, 1 worker", _fmt(scaling["one_worker"]["runs_per_hour"])),
+            ("runs per hour, 2 workers", _fmt(scaling["two_workers"]["runs_per_hour"])),
+            ("speed-up with 2 workers", _fmt(scaling["speedup_2_workers"])),
+            ("YADE start-up [s]", _fmt(overhead["yade_startup_s"])),
+            ("median scene building [s]", _fmt(overhead["median_building_s"])),
+            ("median time integration [s]", _fmt(overhead["median_integration_s"])),
+            ("impacts per hour, 1 impact on 2 threads", _fmt(threads["impacts_per_hour_threads"])),
+            ("impacts per hour, 2 impacts side by side", _fmt(threads["impacts_per_hour_side_by_side"])),
+        ]
         for name, ratio in scaling.get("machine_ceiling_2_processes", {}).items():
             rows.append((f"machine ceiling: 2 processes / 1, {name.replace('_', '-')} loop", _fmt(ratio)))
-        lines += ["", f"Campaign throughput, fidelity `{scaling['fidelity']}`, {_when(scaling)}:", "",
-                  _table(("quantity", "value"), rows)]
+        lines += [
+            "",
+            f"Campaign throughput, fidelity `{scaling['fidelity']}`, {_when(scaling)}:",
+            "",
+            _table(("quantity", "value"), rows),
+        ]
     return "\n".join(lines)
 
 
-def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmarks/results",
-                 refresh: bool = False) -> Path:
+def build_report(
+    out_dir, *, data_dir="data", model=None, results_dir="benchmarks/results", refresh: bool = False
+) -> Path:
     """Write the figures and ``out_dir/index.md``; return the page's path.
 
     ``data_dir``: the shipped model's training campaigns (``shipped.SHIPPED_TRAINING``) and the held-out
@@ -944,28 +1251,50 @@ def build_report(out_dir, *, data_dir="data", model=None, results_dir="benchmark
     _figure_cost_vs_error(out_dir / "cost_vs_error.png", points, reference_cost, figure_missing + notes)
     _figure_learning_curve(out_dir / "learning_curve.png", results.get("surrogate_fit"))
     _figure_fidelity_ladder(out_dir / "fidelity_ladder.png", results.get("fidelity_ladder"))
-    _figure_stability(out_dir / "stability.png", results.get("stability_map"), results.get("fidelity_ladder"),
-                      surrogate)
+    _figure_stability(
+        out_dir / "stability.png", results.get("stability_map"), results.get("fidelity_ladder"), surrogate
+    )
     _figure_response_surfaces(out_dir / "response_surfaces.png", surrogate, results.get("response_points"))
 
-    data_lines = [f"- {role} runs: " + (f"`{found[2]}` ({len(found[0])} ok runs)" if found else "none found")
-                  for role, found in (("training", train), ("held-out", holdout))]
+    data_lines = [
+        f"- {role} runs: " + (f"`{found[2]}` ({len(found[0])} ok runs)" if found else "none found")
+        for role, found in (("training", train), ("held-out", holdout))
+    ]
     provenance = json.dumps(_provenance_summary(surrogate.provenance)) if surrogate is not None else ""
     sections = [
-        "# rockbounce: rebound models, benchmarks and validation", "",
+        "# rockbounce: rebound models, benchmarks and validation",
+        "",
         f"Built {here['date']} on {here['host']} ({here['cpus']} CPUs) by rockbounce {rockbounce.__version__} "
-        f"from `{results_dir}`.", "",
-        f"- surrogate: {model_label}" + (f"; provenance `{provenance}`" if provenance else ""), *data_lines,
+        f"from `{results_dir}`.",
+        "",
+        f"- surrogate: {model_label}" + (f"; provenance `{provenance}`" if provenance else ""),
+        *data_lines,
         *(f"- {note}" for note in notes),
-        *(["", "**Not yet measured:** " + "; ".join(f"`benchmarks/{name}.py`" for name in missing)
-           + " (run `.venv/bin/python benchmarks/NAME.py`, or `rockbounce report --refresh`)."] if missing else []),
-        "", _section_timings(results, missing, here, refresh_codes),
-        "", _section_cost(points, scores, bourrier, own, here, results, missing),
-        "", _section_learning(results, missing),
-        "", _section_ladder(results, missing),
-        "", _section_stability(results, missing, surrogate),
-        "", _section_response(results, missing, surrogate),
-        "", _section_table6(results, missing), "",
+        *(
+            [
+                "",
+                "**Not yet measured:** "
+                + "; ".join(f"`benchmarks/{name}.py`" for name in missing)
+                + " (run `.venv/bin/python benchmarks/NAME.py`, or `rockbounce report --refresh`).",
+            ]
+            if missing
+            else []
+        ),
+        "",
+        _section_timings(results, missing, here, refresh_codes),
+        "",
+        _section_cost(points, scores, bourrier, own, here, results, missing),
+        "",
+        _section_learning(results, missing),
+        "",
+        _section_ladder(results, missing),
+        "",
+        _section_stability(results, missing, surrogate),
+        "",
+        _section_response(results, missing, surrogate),
+        "",
+        _section_table6(results, missing),
+        "",
     ]
     page = out_dir / "index.md"
     page.write_text("\n".join(sections))
@@ -981,13 +1310,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--model", help="surrogate file (default: the shipped one, if any)")
     parser.add_argument("--out", default="report", help="output directory of index.md and the figures")
     parser.add_argument("--results", default="benchmarks/results", help="directory of the benchmarks' JSON")
-    parser.add_argument("--refresh", action="store_true",
-                        help="re-run the benchmark scripts first (hours of YADE) instead of using their JSON")
+    parser.add_argument(
+        "--refresh",
+        action="store_true",
+        help="re-run the benchmark scripts first (hours of YADE) instead of using their JSON",
+    )
 
 
 def run(args) -> int:
     """Build the report from parsed ``add_arguments`` options; print the page's path."""
-    page = build_report(args.out, data_dir=args.data, model=args.model, results_dir=args.results,
-                        refresh=args.refresh)
+    page = build_report(args.out, data_dir=args.data, model=args.model, results_dir=args.results, refresh=args.refresh)
     print(f"wrote {page}")
     return 0

@@ -97,29 +97,56 @@ class Property(Parameter):
 # meaning; the thesis says the elasto-plastic system is "not calibrated yet with experimental data".
 def _uncalibrated(name: str, units: str, long_name: str, default: float, source: str) -> Property:
     """A property the thesis gives one uncalibrated value for (``source``): screened from half to twice it."""
-    return Property(name, units, long_name, 0.5 * default, 2.0 * default, default=default,
-                    why=f"{source}'s {default:g} {units}, uncalibrated: x0.5-x2")
+    return Property(
+        name,
+        units,
+        long_name,
+        0.5 * default,
+        2.0 * default,
+        default=default,
+        why=f"{source}'s {default:g} {units}, uncalibrated: x0.5-x2",
+    )
 
 
 EMBANKMENT: dict[str, Property] = {
     "facing_friction": Property(
-        "facing_friction", "degree", "friction angle of the block-facing contact", 15.0, 40.0,
-        default=20.0, why="YADE takes the smaller angle of the two materials: the thesis scene's block (20 deg), "
-                          "not Table 13's 30 deg for the PFacets; facings from wet geotextile to rough soil"),
+        "facing_friction",
+        "degree",
+        "friction angle of the block-facing contact",
+        15.0,
+        40.0,
+        default=20.0,
+        why="YADE takes the smaller angle of the two materials: the thesis scene's block (20 deg), "
+        "not Table 13's 30 deg for the PFacets; facings from wet geotextile to rough soil",
+    ),
     "facing_young": _uncalibrated("facing_young", "MPa", "Young's modulus of the facing (PFacets)", 40.0, "Table 13"),
-    "support_tension_modulus": _uncalibrated("support_tension_modulus", "MPa", "tension modulus of the supports",
-                                             1.5, "Table 13"),
-    "support_compression_modulus": _uncalibrated("support_compression_modulus", "MPa",
-                                                 "compression modulus of the supports", 10.0, "Table 13"),
-    "support_compression_strength": _uncalibrated("support_compression_strength", "MPa",
-                                                  "compression strength of the supports", 35.0, "Table 13"),
-    "membrane_density": _uncalibrated("membrane_density", "kg/m3",
-                                      "density of the membrane's nodes (the facing's mass lumped on them)", 4500.0,
-                                      "the scripts"),
+    "support_tension_modulus": _uncalibrated(
+        "support_tension_modulus", "MPa", "tension modulus of the supports", 1.5, "Table 13"
+    ),
+    "support_compression_modulus": _uncalibrated(
+        "support_compression_modulus", "MPa", "compression modulus of the supports", 10.0, "Table 13"
+    ),
+    "support_compression_strength": _uncalibrated(
+        "support_compression_strength", "MPa", "compression strength of the supports", 35.0, "Table 13"
+    ),
+    "membrane_density": _uncalibrated(
+        "membrane_density",
+        "kg/m3",
+        "density of the membrane's nodes (the facing's mass lumped on them)",
+        4500.0,
+        "the scripts",
+    ),
 }
 # The block's density is a run input of its own (``density``); its practitioner range:
-BLOCK_DENSITY = Property("density", "kg/m3", "block density", 2000.0, 3000.0, default=DEFAULT_DENSITY,
-                         why="rock from sandstone (about 2000) to basalt (about 3000 kg/m3)")
+BLOCK_DENSITY = Property(
+    "density",
+    "kg/m3",
+    "block density",
+    2000.0,
+    3000.0,
+    default=DEFAULT_DENSITY,
+    why="rock from sandstone (about 2000) to basalt (about 3000 kg/m3)",
+)
 
 
 def validate_embankment(values: Mapping[str, object], support: str = "elastoplastic") -> dict[str, float]:
@@ -138,15 +165,21 @@ def validate_embankment(values: Mapping[str, object], support: str = "elastoplas
 
 def _physical_limits(prop: Property) -> Property:
     """What the scene accepts for an embankment property: > 0, an angle below 90 deg."""
-    return replace(prop, low=0.0, high=90.0 if prop.units == "degree" else math.inf, low_inclusive=False,
-                   high_inclusive=False)
+    return replace(
+        prop, low=0.0, high=90.0 if prop.units == "degree" else math.inf, low_inclusive=False, high_inclusive=False
+    )
 
 
 # The impacts trajectory codes send, and the embankment properties that matter: the domain of
 # the embankment campaigns. Spin is bounded relative to rolling (a 0.3 m block rolling at 20 m/s
 # spins at 67 rad/s) and becomes omega [rad/s] only when a run starts (``run_arguments``).
-SPIN_RATIO = Parameter("spin_ratio", "1", "incident spin relative to rolling, omega R / |v_in| "
-                       "(1: rolling toward +t without slip, < 0: backspin)", -1.5, 1.5)
+SPIN_RATIO = Parameter(
+    "spin_ratio",
+    "1",
+    "incident spin relative to rolling, omega R / |v_in| (1: rolling toward +t without slip, < 0: backspin)",
+    -1.5,
+    1.5,
+)
 # The properties whose effect on the rebound exceeds the simulator's own scatter
 # (benchmarks/results/screening.json); the others stay at their defaults.
 KEPT_PROPERTIES = ("facing_friction", "facing_young", "support_tension_modulus")
@@ -172,8 +205,9 @@ def domain_of(names) -> dict[str, Parameter]:
     for domain in CAMPAIGN_DOMAINS.values():
         if sorted(names) == sorted(domain):
             return domain
-    raise ParameterError("space", list(names), " or ".join(f"the parameters {list(domain)}"
-                                                          for domain in CAMPAIGN_DOMAINS.values()))
+    raise ParameterError(
+        "space", list(names), " or ".join(f"the parameters {list(domain)}" for domain in CAMPAIGN_DOMAINS.values())
+    )
 
 
 def run_arguments(point: Mapping[str, float]) -> dict:
@@ -195,7 +229,9 @@ SUPPORT_LAWS = ("elastoplastic", "elastic")
 STATUSES = ("ok", "no_contact", "not_separated", "unstable", "timeout", "crashed")
 
 
-def validate_impact(values: Mapping[str, object], limits: Mapping[str, Parameter] = PHYSICAL_LIMITS) -> dict[str, float]:
+def validate_impact(
+    values: Mapping[str, object], limits: Mapping[str, Parameter] = PHYSICAL_LIMITS
+) -> dict[str, float]:
     """Check an impact's inputs against ``limits``; unknown names are refused.
 
     Returns a new dict of floats; raises ParameterError naming the first bad field.

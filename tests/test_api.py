@@ -20,7 +20,6 @@ from rockbounce.surrogate.training import read_campaign, read_campaigns
 LOW, HIGH = domain_bounds()
 
 
-
 def plausible_outputs(X):
     """Smooth stand-ins for the DEM outputs, with realistic ranges and signs, and physical: RTE is
     the energy of the outgoing state (Rn, vt_out, omega_out), below the incoming one."""
@@ -82,7 +81,12 @@ def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
     """predict() of four real scalars skips the array validation; every field must equal the (1,)
     array call's, out of the domain, at normal incidence and with numpy scalars too, and
     invalid or (strict) out-of-domain scalars get the array path's errors."""
-    cases = [(1.0, 10.0, 30.0, 5.0), (0.3, 25, 90, 0), (2.5, 30.0, 5.0, -40.0), (np.float64(1.2), np.int64(8), 60.0, 1.0)]
+    cases = [
+        (1.0, 10.0, 30.0, 5.0),
+        (0.3, 25, 90, 0),
+        (2.5, 30.0, 5.0, -40.0),
+        (np.float64(1.2), np.int64(8), 60.0, 1.0),
+    ]
     for case in cases:
         one = predict(*case, model=model)
         batch = predict(*(np.array([value]) for value in case), model=model)
@@ -93,8 +97,12 @@ def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
     assert not predict(2.5, 30.0, 5.0, -40.0, model=model).in_domain
     with pytest.raises(ParameterError, match="radius"):
         predict(2.5, 30.0, 45.0, 0.0, model=model, strict=True)
-    for bad, field in (((-1.0, 10.0, 30.0, 0.0), "radius"), ((1.0, float("nan"), 30.0, 0.0), "velocity"),
-                       ((1.0, 10.0, 0.0, 0.0), "angle"), ((1.0, 10.0, 30.0, float("inf")), "omega")):
+    for bad, field in (
+        ((-1.0, 10.0, 30.0, 0.0), "radius"),
+        ((1.0, float("nan"), 30.0, 0.0), "velocity"),
+        ((1.0, 10.0, 0.0, 0.0), "angle"),
+        ((1.0, 10.0, 30.0, float("inf")), "omega"),
+    ):
         with pytest.raises(ParameterError, match=field):
             predict(*bad, model=model)
 
@@ -136,16 +144,19 @@ def test_out_of_domain_rows_are_flagged_or_refused(model):
     assert predict(1.0, 10.0, 45.0, 30.0, model=model, strict=True).in_domain
 
 
-@pytest.mark.parametrize("field, arguments", [
-    ("radius", (np.nan, 10.0, 45.0, 0.0)),
-    ("radius", (-1.0, 10.0, 45.0, 0.0)),
-    ("velocity", (1.0, [10.0, 0.0], 45.0, 0.0)),
-    ("angle", (1.0, 10.0, 0.0, 0.0)),
-    ("angle", (1.0, 10.0, 95.0, 0.0)),
-    ("angle", (1.0, 10.0, np.nan, 0.0)),
-    ("omega", (1.0, 10.0, 45.0, np.inf)),
-    ("radius", ("big", 10.0, 45.0, 0.0)),
-])
+@pytest.mark.parametrize(
+    "field, arguments",
+    [
+        ("radius", (np.nan, 10.0, 45.0, 0.0)),
+        ("radius", (-1.0, 10.0, 45.0, 0.0)),
+        ("velocity", (1.0, [10.0, 0.0], 45.0, 0.0)),
+        ("angle", (1.0, 10.0, 0.0, 0.0)),
+        ("angle", (1.0, 10.0, 95.0, 0.0)),
+        ("angle", (1.0, 10.0, np.nan, 0.0)),
+        ("omega", (1.0, 10.0, 45.0, np.inf)),
+        ("radius", ("big", 10.0, 45.0, 0.0)),
+    ],
+)
 def test_invalid_inputs_raise_naming_the_field(model, field, arguments):
     with pytest.raises(ParameterError) as error:
         predict(*arguments, model=model)
@@ -182,15 +193,20 @@ def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_uniform_le
     model = resolve_model(query.default_model_path())
     assert np.array_equal(model.inputs, X) and model.provenance["runs_ok"] == len(X)
     train, replicates = provenances
-    Xt = X[:train["runs_ok"]]
-    assert (X[train["runs_ok"]:, None, :] == Xt[None, :, :]).all(axis=2).any(axis=1).all()
+    Xt = X[: train["runs_ok"]]
+    assert (X[train["runs_ok"] :, None, :] == Xt[None, :, :]).all(axis=2).any(axis=1).all()
     assert len(model.processes["Rn"].x) == len(Xt)
     for campaign, recorded in zip(provenances, model.provenance["campaigns"]):
         assert recorded["runs_ok"] == campaign["runs_ok"]
         fidelity = json.loads(campaign["fidelity"])
-        settings = {key: value for key, value in {**BEFORE_ADDED, **fidelity["settings"]}.items()
-                    if not key.startswith("grid_shift")}
-        uniform = {key: value for key, value in level_settings("lean-uniform").items() if not key.startswith("grid_shift")}
+        settings = {
+            key: value
+            for key, value in {**BEFORE_ADDED, **fidelity["settings"]}.items()
+            if not key.startswith("grid_shift")
+        }
+        uniform = {
+            key: value for key, value in level_settings("lean-uniform").items() if not key.startswith("grid_shift")
+        }
         assert fidelity["name"] == "lean" and settings == uniform
     assert {**BEFORE_ADDED, **json.loads(train["fidelity"])["settings"]} == level_settings("lean-uniform")
     p = predict(1.0, 12.0, 45.0, 0.0, model=model)
@@ -251,8 +267,11 @@ def test_rebound_never_gains_energy_and_leaves_the_face(model):
 def test_energy_cap_scales_down_a_too_bouncy_surrogate():
     X = LOW + (HIGH - LOW) * np.random.default_rng(14).random((30, 4))
     u = (X - LOW) / (HIGH - LOW)
-    bouncy = fit(X, {"Rn": 0.9 + 0.05 * u[:, 0], "vt_out_ratio": 0.8 + 0.1 * u[:, 1],
-                     "omega_out": 3.0 * X[:, 3] + 20.0}, restarts=1)
+    bouncy = fit(
+        X,
+        {"Rn": 0.9 + 0.05 * u[:, 0], "vt_out_ratio": 0.8 + 0.1 * u[:, 1], "omega_out": 3.0 * X[:, 3] + 20.0},
+        restarts=1,
+    )
     v_in, omega_in, normal, radius, density = random_impacts(2000, np.random.default_rng(15))
     v_out, omega_out = rebound(v_in, omega_in, normal, radius, density, model=bouncy)
     ratio = kinetic_energy(v_out, omega_out, radius, density) / kinetic_energy(v_in, omega_in, radius, density)
@@ -277,17 +296,20 @@ def test_rebound_broadcasts_shared_normal_and_radius(model):
     assert v_out.shape == omega_out.shape == (2, 3, 3)
 
 
-@pytest.mark.parametrize("field, arguments", [
-    ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.1], 1.0)),
-    ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0)),
-    ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 1.0], 1.0)),
-    ("v_in", ([0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
-    ("v_in", ([1.0, 0.0, 10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
-    ("v_in", ([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
-    ("v_in", ([np.nan, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
-    ("omega_in", ([0.0, 0.0, -10.0], 5.0, [0.0, 0.0, 1.0], 1.0)),
-    ("radius", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], -1.0)),
-])
+@pytest.mark.parametrize(
+    "field, arguments",
+    [
+        ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.1], 1.0)),
+        ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0)),
+        ("normal", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 1.0], 1.0)),
+        ("v_in", ([0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+        ("v_in", ([1.0, 0.0, 10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+        ("v_in", ([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+        ("v_in", ([np.nan, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0)),
+        ("omega_in", ([0.0, 0.0, -10.0], 5.0, [0.0, 0.0, 1.0], 1.0)),
+        ("radius", ([0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], -1.0)),
+    ],
+)
 def test_rebound_refuses_bad_vectors(model, field, arguments):
     with pytest.raises(ParameterError) as error:
         rebound(*arguments, model=model)
@@ -349,23 +371,32 @@ def test_one_impact_takes_the_plain_float_path_with_the_same_answer(model):
     rng = np.random.default_rng(5)
     normal = np.array([0.3, 0.9, -0.1])
     normal /= np.linalg.norm(normal)
-    cases = [(np.array([4.0, -11.0, 2.0]), np.array([0.5, -3.0, 7.0]), normal, 0.8),
-             (-9.0 * normal, np.zeros(3), normal, 1.5),  # exactly normal
-             ([8.0, -9.0, 0.0], (0.0, 0.0, 12.0), [0.0, 1.0, 0.0], 1)]  # lists, tuples, an int radius
+    cases = [
+        (np.array([4.0, -11.0, 2.0]), np.array([0.5, -3.0, 7.0]), normal, 0.8),
+        (-9.0 * normal, np.zeros(3), normal, 1.5),  # exactly normal
+        ([8.0, -9.0, 0.0], (0.0, 0.0, 12.0), [0.0, 1.0, 0.0], 1),
+    ]  # lists, tuples, an int radius
     for _ in range(20):
         v = rng.normal(size=3) * 10.0
         v -= (max(v @ normal, 0.0) + 1.0) * normal  # toward the face
         cases.append((v, rng.normal(size=3) * 10.0, normal, float(rng.uniform(0.3, 2.0))))
     for v_in, omega_in, n, radius in cases:
         v_one, w_one = rebound(v_in, omega_in, n, radius, model=model)
-        v_batch, w_batch = rebound(np.atleast_2d(v_in), np.atleast_2d(omega_in), np.atleast_2d(n), [radius],
-                                   model=model)
+        v_batch, w_batch = rebound(
+            np.atleast_2d(v_in), np.atleast_2d(omega_in), np.atleast_2d(n), [radius], model=model
+        )
         assert v_one.shape == w_one.shape == (3,)
         np.testing.assert_allclose(v_one, v_batch[0], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(w_one, w_batch[0], rtol=1e-10, atol=1e-10)
         v_one, w_one = rebound(v_in, omega_in, n, radius, model=model, rng=np.random.default_rng(3))
-        v_batch, w_batch = rebound(np.atleast_2d(v_in), np.atleast_2d(omega_in), np.atleast_2d(n), [radius],
-                                   model=model, rng=np.random.default_rng(3))  # the same seeded draws
+        v_batch, w_batch = rebound(
+            np.atleast_2d(v_in),
+            np.atleast_2d(omega_in),
+            np.atleast_2d(n),
+            [radius],
+            model=model,
+            rng=np.random.default_rng(3),
+        )  # the same seeded draws
         np.testing.assert_allclose(v_one, v_batch[0], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(w_one, w_batch[0], rtol=1e-10, atol=1e-10)
     with pytest.raises(ParameterError, match="v_in"):  # invalid single impacts get the array path's errors
@@ -383,8 +414,9 @@ def test_rebound_clamps_out_of_domain_impacts_to_a_similar_one_inside(model):
     radius, angle = 1.0, 45.0
     slow = _face_frame_impact(2.0, angle)  # below the domain's 5 m/s; spin 0.75 of rolling
     spin = 0.75 * 2.0 / radius
-    v_out, w_out, inside = rebound_in_domain(slow, [0.0, spin, 0.0], [0.0, 0.0, 1.0], radius, model=model,
-                                             out_of_domain="clamp")
+    v_out, w_out, inside = rebound_in_domain(
+        slow, [0.0, spin, 0.0], [0.0, 0.0, 1.0], radius, model=model, out_of_domain="clamp"
+    )
     assert inside.tolist() == [True, False, True, True]
     # the coefficients of the impact at 5 m/s with the same spin relative to rolling, 0.75 * 5 / R
     similar = predict(radius, 5.0, angle, 0.75 * 5.0 / radius, model=model)
@@ -393,19 +425,22 @@ def test_rebound_clamps_out_of_domain_impacts_to_a_similar_one_inside(model):
     assert v_out[2] / w_out[1] == pytest.approx(float(expected_ratio), rel=1e-9)
     inside_impact = _face_frame_impact(12.0, angle)
     for policy in ("clamp", "error"):  # inside the domain every policy answers as extrapolation does
-        np.testing.assert_array_equal(rebound(inside_impact, [0.0, 3.0, 0.0], [0.0, 0.0, 1.0], radius, model=model,
-                                              out_of_domain=policy)[0],
-                                      rebound(inside_impact, [0.0, 3.0, 0.0], [0.0, 0.0, 1.0], radius, model=model)[0])
+        np.testing.assert_array_equal(
+            rebound(inside_impact, [0.0, 3.0, 0.0], [0.0, 0.0, 1.0], radius, model=model, out_of_domain=policy)[0],
+            rebound(inside_impact, [0.0, 3.0, 0.0], [0.0, 0.0, 1.0], radius, model=model)[0],
+        )
 
 
 def test_rebound_error_policy_names_the_input_outside_the_domain(model):
     with pytest.raises(ParameterError) as error:
-        rebound(_face_frame_impact(2.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model,
-                out_of_domain="error")
+        rebound(
+            _face_frame_impact(2.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model, out_of_domain="error"
+        )
     assert error.value.field == "velocity" and "trained domain" in str(error.value)
     with pytest.raises(ParameterError) as error:
-        rebound(_face_frame_impact(12.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model,
-                out_of_domain="nearest")
+        rebound(
+            _face_frame_impact(12.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model, out_of_domain="nearest"
+        )
     assert error.value.field == "out_of_domain"
 
 
@@ -414,10 +449,12 @@ def test_the_query_path_loads_neither_jax_nor_xarray():
     import subprocess
     import sys
 
-    code = ("import sys, rockbounce, rockbounce.api.platrock\n"
-            "rockbounce.predict(1.0, 12.0, 45.0, 0.0)\n"
-            "rockbounce.rebound([3.0, 0.0, -9.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 0.5)\n"
-            "print(sorted(name for name in ('jax', 'xarray', 'h5netcdf', 'dask', 'matplotlib') if name in sys.modules))")
+    code = (
+        "import sys, rockbounce, rockbounce.api.platrock\n"
+        "rockbounce.predict(1.0, 12.0, 45.0, 0.0)\n"
+        "rockbounce.rebound([3.0, 0.0, -9.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 0.5)\n"
+        "print(sorted(name for name in ('jax', 'xarray', 'h5netcdf', 'dask', 'matplotlib') if name in sys.modules))"
+    )
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert loaded.strip() == "[]"
 
@@ -441,8 +478,14 @@ def test_predict_returns_one_physical_rebound_whose_energy_is_its_rte(model):
     from rockbounce.surrogate.consistency import component_energy, incoming_energy
 
     rng = np.random.default_rng(21)
-    X = np.column_stack([rng.uniform(0.1, 3.0, 400), rng.uniform(1.0, 35.0, 400), rng.uniform(5.0, 90.0, 400),
-                         rng.uniform(-60.0, 60.0, 400)])  # inside the domain and beyond it
+    X = np.column_stack(
+        [
+            rng.uniform(0.1, 3.0, 400),
+            rng.uniform(1.0, 35.0, 400),
+            rng.uniform(5.0, 90.0, 400),
+            rng.uniform(-60.0, 60.0, 400),
+        ]
+    )  # inside the domain and beyond it
     p = predict(*X.T, model=model, interval=0.95)
     energy = component_energy(X, p.Rn, p.vt_out_ratio, p.omega_out) / incoming_energy(X)
     np.testing.assert_allclose(p.RTE, energy, rtol=1e-12)
@@ -453,8 +496,9 @@ def test_predict_returns_one_physical_rebound_whose_energy_is_its_rte(model):
     for name in ("Rn", "vt_out_ratio", "omega_out"):
         assert np.all((p[f"{name}_lo"] <= p[name]) & (p[name] <= p[f"{name}_hi"]))
     independent = predict(*X.T, model=model, consistent=False)
-    independent_energy = component_energy(X, independent.Rn, independent.vt_out_ratio,
-                                          independent.omega_out) / incoming_energy(X)
+    independent_energy = component_energy(
+        X, independent.Rn, independent.vt_out_ratio, independent.omega_out
+    ) / incoming_energy(X)
     assert np.max(np.abs(independent_energy - independent.RTE)) > 0.01  # what the construction fixes
     single = predict(*X[0], model=model, interval=0.95)  # one query: the same state
     for name in ("Rn", "RTE", "RTE_lo", "omega_out"):
@@ -485,8 +529,12 @@ def test_a_model_of_the_embankment_domain_takes_the_properties_as_keywords(emban
     np.testing.assert_allclose(p.Rn.ravel(), m.predict(queries, ["Rn"])["Rn"][0], rtol=1e-12)
     assert (p.Rn[0] != p.Rn[1]).all()  # the friction reached the model
     defaults = predict(**impact, model=m, consistent=False)
-    np.testing.assert_array_equal(defaults.Rn, predict(**impact, model=m, facing_friction=20.0, facing_young=40.0,
-                                                       support_tension_modulus=1.5, consistent=False).Rn)
+    np.testing.assert_array_equal(
+        defaults.Rn,
+        predict(
+            **impact, model=m, facing_friction=20.0, facing_young=40.0, support_tension_modulus=1.5, consistent=False
+        ).Rn,
+    )
     slow = predict(1.0, 1.0, 45.0, 0.0, model=m)  # inside the embankment domain, outside the thesis'
     assert bool(slow.in_domain)
 
@@ -504,8 +552,10 @@ def test_embankment_properties_out_of_range_are_flagged_or_refused(embankment_mo
 
 
 def test_a_model_of_the_thesis_embankment_refuses_another_facing(model):
-    assert predict(1.0, 12.0, 45.0, 0.0, model=model, facing_friction=20.0).Rn == predict(1.0, 12.0, 45.0, 0.0,
-                                                                                           model=model).Rn
+    assert (
+        predict(1.0, 12.0, 45.0, 0.0, model=model, facing_friction=20.0).Rn
+        == predict(1.0, 12.0, 45.0, 0.0, model=model).Rn
+    )
     with pytest.raises(ParameterError, match="facing_friction"):
         predict(1.0, 12.0, 45.0, 0.0, model=model, facing_friction=30.0)
 
@@ -520,12 +570,14 @@ def test_rebound_on_an_embankment_model_matches_predict_and_takes_the_properties
         p = predict(1.2, speed, 35.0, spin, model=m, facing_friction=friction)
         assert v_out[2] / v_out[0] == pytest.approx(p.Rn * np.sin(angle) / p.vt_out_ratio, rel=1e-9)
     frictions = np.array([18.0, 35.0, 50.0])
-    v_out, _, inside = rebound_in_domain(np.tile(v_in, (3, 1)), [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m,
-                                         facing_friction=frictions)
+    v_out, _, inside = rebound_in_domain(
+        np.tile(v_in, (3, 1)), [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=frictions
+    )
     assert inside.shape == (3, len(m.input_names))
     assert inside[:, m.input_names.index("facing_friction")].tolist() == [True, True, False]
-    clamped, _ = rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=50.0,
-                         out_of_domain="clamp")
+    clamped, _ = rebound(
+        v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=50.0, out_of_domain="clamp"
+    )
     at_edge, _ = rebound(v_in, [0.0, spin, 0.0], [0.0, 0.0, 1.0], 1.2, model=m, facing_friction=40.0)
     np.testing.assert_allclose(clamped, at_edge, rtol=1e-12)
     with pytest.raises(ParameterError, match="facing_friction"):
@@ -539,8 +591,9 @@ def test_platrock_elements_carry_the_embankment_properties(model, embankment_mod
     face = MinimalFace([0.0, 0.0, 1.0])
     face.facing_friction = 32.0
     bounce = RockbounceBounceModel.using(embankment_model)()
-    expected = rebound(rock.vel.copy(), rock.angVel.copy(), face.normal, 0.8, model=embankment_model,
-                       facing_friction=32.0)
+    expected = rebound(
+        rock.vel.copy(), rock.angVel.copy(), face.normal, 0.8, model=embankment_model, facing_friction=32.0
+    )
     bounce.run(rock, face)
     np.testing.assert_array_equal(rock.vel, expected[0])
     assert set(bounce.summary()["out_of_domain_by_input"]) == set(embankment_model.input_names)

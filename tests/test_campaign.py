@@ -20,10 +20,23 @@ from rockbounce.runner import simulate
 from rockbounce.space import EMBANKMENT_DOMAIN, INPUT_NAMES, ParameterError, run_arguments
 
 pytestmark = pytest.mark.yade
-QUICK = dict(fidelity="smoke", ranges={"radius": (0.3, 0.4), "velocity": (5.0, 8.0), "angle": (60.0, 90.0)},
-             progress=False, timeout=300)
-QUICK_ARGS = ["--fidelity", "smoke", "--range", "radius=0.3:0.4", "--range", "velocity=5:8",
-              "--range", "angle=60:90", "--quiet"]
+QUICK = dict(
+    fidelity="smoke",
+    ranges={"radius": (0.3, 0.4), "velocity": (5.0, 8.0), "angle": (60.0, 90.0)},
+    progress=False,
+    timeout=300,
+)
+QUICK_ARGS = [
+    "--fidelity",
+    "smoke",
+    "--range",
+    "radius=0.3:0.4",
+    "--range",
+    "velocity=5:8",
+    "--range",
+    "angle=60:90",
+    "--quiet",
+]
 
 
 def finished_runs(path):
@@ -55,8 +68,13 @@ def test_a_campaign_runs_with_its_recorded_fidelity_overrides(tmp_path):
     store = tmp_path / "shifted.h5"
     space = narrow_space(None, QUICK["ranges"])
     overrides = {"grid_shift_t": 0.25, "grid_shift_b": 0.5}
-    Store.create(store, latin_hypercube(2, space, 3), seed=3, space=space,
-                 settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space, overrides))
+    Store.create(
+        store,
+        latin_hypercube(2, space, 3),
+        seed=3,
+        space=space,
+        settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space, overrides),
+    )
     run_campaign(store, progress=False, timeout=300, workers=2)
     with xr.open_dataset(store, engine="h5netcdf") as ds:
         used = [json.loads(text)["settings"] for text in ds["fidelity"].values.astype(str)]
@@ -78,8 +96,10 @@ def test_a_campaign_resumes_with_the_settings_it_recorded_after_its_level_change
 
 def test_a_new_campaign_records_its_dt_safety_and_keeps_it(tmp_path, capsys):
     store = tmp_path / "fine.h5"
-    assert cli(["campaign", "run", "--store", str(store), "--n", "1", "--seed", "3", "--dt-safety", "0.25",
-                *QUICK_ARGS]) == 0
+    assert (
+        cli(["campaign", "run", "--store", str(store), "--n", "1", "--seed", "3", "--dt-safety", "0.25", *QUICK_ARGS])
+        == 0
+    )
     with xr.open_dataset(store, engine="h5netcdf") as ds:
         used = json.loads(ds["fidelity"].values.astype(str)[0])["settings"]
     assert used["dt_safety"] == 0.25 and Store.open(store).settings["fidelity_overrides"] == {"dt_safety": 0.25}
@@ -104,11 +124,16 @@ def dask_cluster():
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     dask = os.path.join(os.path.dirname(sys.executable), "dask")
-    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                  "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    workers = subprocess.Popen([dask, "worker", address, "--nworkers", "2", "--nthreads", "1",
-                                "--no-dashboard", "--host", "127.0.0.1"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scheduler = subprocess.Popen(
+        [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    workers = subprocess.Popen(
+        [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     from distributed import Client
 
     try:
@@ -132,9 +157,27 @@ def test_campaign_through_a_dask_scheduler(tmp_path, dask_cluster):
 
 def test_kill_minus_nine_then_resume_runs_each_point_exactly_once(tmp_path):
     store = tmp_path / "killed.h5"
-    launcher = subprocess.Popen([sys.executable, "-m", "rockbounce.cli", "campaign", "run", "--store", str(store),
-                                 "--n", "5", "--seed", "3", "--workers", "1", *QUICK_ARGS],
-                                start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    launcher = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rockbounce.cli",
+            "campaign",
+            "run",
+            "--store",
+            str(store),
+            "--n",
+            "5",
+            "--seed",
+            "3",
+            "--workers",
+            "1",
+            *QUICK_ARGS,
+        ],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:
         if store.exists() and len(finished_runs(store)) >= 2:
@@ -171,16 +214,22 @@ def test_an_extension_samples_the_asked_range_inside_the_campaign_and_nothing_el
     assert narrowed["omega"].low == narrowed["omega"].high == 0.0
     assert narrowed["radius"] == space["radius"] and narrowed["velocity"] == space["velocity"]
     store = tmp_path / "runs.h5"
-    Store.create(store, latin_hypercube(2, space, 1), settings=campaign_settings("smoke", "elastoplastic", True,
-                                                                                  2650.0, space), seed=1, space=space)
+    Store.create(
+        store,
+        latin_hypercube(2, space, 1),
+        settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space),
+        seed=1,
+        space=space,
+    )
     before = store.read_bytes()
     with pytest.raises(ParameterError, match="angle.*campaign's range"):  # outside the campaign's own range
         run_campaign(store, extend=3, ranges={"angle": (10.0, 30.0)}, progress=False)
     with pytest.raises(ParameterError, match="angle.*or use --extend"):  # a different range only with --extend
         run_campaign(store, ranges={**QUICK["ranges"], "angle": (70.0, 80.0)}, progress=False)
     assert store.read_bytes() == before  # nothing stored was touched
-    run_campaign(store, extend=1, fix={"omega": 0.0}, ranges={"angle": (70.0, 80.0)}, workers=2, progress=False,
-                 timeout=300)
+    run_campaign(
+        store, extend=1, fix={"omega": 0.0}, ranges={"angle": (70.0, 80.0)}, workers=2, progress=False, timeout=300
+    )
     extended = Store.open(store)
     assert extended.design_seeds == [1, 2]
     assert extended.design_spaces == [space_to_dict(space), space_to_dict(narrowed)]  # the batch's own space
@@ -189,14 +238,17 @@ def test_an_extension_samples_the_asked_range_inside_the_campaign_and_nothing_el
     assert extended.summary()["counts"]["pending"] == 0
 
 
-@pytest.mark.parametrize("argv, field", [
-    (["--n", "0", "--seed", "1"], "--n"),
-    (["--n", "-3", "--seed", "1"], "--n"),
-    (["--n", "4", "--seed", "1", "--range", "radius=3:5"], "radius"),
-    (["--n", "4", "--seed", "1", "--range", "radius=1"], "radius"),
-    (["--n", "4", "--seed", "1", "--fix", "spin=0"], "spin"),
-    (["--n", "4", "--seed", "1", "--fix", "omega=99"], "omega"),
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--n", "0", "--seed", "1"], "--n"),
+        (["--n", "-3", "--seed", "1"], "--n"),
+        (["--n", "4", "--seed", "1", "--range", "radius=3:5"], "radius"),
+        (["--n", "4", "--seed", "1", "--range", "radius=1"], "radius"),
+        (["--n", "4", "--seed", "1", "--fix", "spin=0"], "spin"),
+        (["--n", "4", "--seed", "1", "--fix", "omega=99"], "omega"),
+    ],
+)
 def test_bad_campaign_arguments_are_refused(tmp_path, capsys, argv, field):
     store = tmp_path / "bad.h5"
     try:
@@ -243,16 +295,26 @@ def test_an_embankment_campaign_records_its_properties_and_runs_them(tmp_path):
     facing's properties, the store keeps them, and every run is the impact they describe."""
     store_path = tmp_path / "embankment.h5"
     ranges = {"radius": (0.5, 1.0), "velocity": (8.0, 12.0), "angle": (50.0, 80.0), "spin_ratio": (-0.5, 0.5)}
-    summary = run_campaign(store_path, n=2, seed=5, domain="embankment", ranges=ranges, fidelity="smoke",
-                           workers=2, progress=False, timeout=300)
+    summary = run_campaign(
+        store_path,
+        n=2,
+        seed=5,
+        domain="embankment",
+        ranges=ranges,
+        fidelity="smoke",
+        workers=2,
+        progress=False,
+        timeout=300,
+    )
     assert summary["counts"]["ok"] == 2
     store = Store.open(store_path)
     assert store.parameters == tuple(EMBANKMENT_DOMAIN)
     with xr.open_dataset(store_path, engine="h5netcdf") as ds:
         assert ds["spin_ratio"].attrs["units"] == "1" and ds["facing_young"].attrs["units"] == "MPa"
         assert "omega" not in ds
-        np.testing.assert_allclose(ds["omega_in"].values, ds["spin_ratio"].values * ds["velocity"].values
-                                   / ds["radius"].values)
+        np.testing.assert_allclose(
+            ds["omega_in"].values, ds["spin_ratio"].values * ds["velocity"].values / ds["radius"].values
+        )
         point = {name: float(ds[name].values[0]) for name in store.parameters}
         assert len({float(v) for v in ds["facing_friction"].values}) == 2  # the property was varied
         recorded = {name: float(ds[name].values[0]) for name in ("Rn", "vt_out_ratio", "RTE")}
@@ -267,8 +329,14 @@ def test_an_embankment_campaign_refuses_a_thesis_parameter_and_an_adaptive_batch
         run_campaign(tmp_path / "a.h5", n=2, seed=1, domain="embankment", fix={"omega": 0.0}, progress=False)
     store_path = tmp_path / "b.h5"
     space = narrow_space(None, None, EMBANKMENT_DOMAIN)
-    Store.create(store_path, latin_hypercube(2, space, 1), seed=1, space=space, parameters=tuple(space),
-                 settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space))
+    Store.create(
+        store_path,
+        latin_hypercube(2, space, 1),
+        seed=1,
+        space=space,
+        parameters=tuple(space),
+        settings=campaign_settings("smoke", "elastoplastic", True, 2650.0, space),
+    )
     with pytest.raises(ParameterError, match="adaptive"):
         run_campaign(store_path, extend=2, adaptive=True, progress=False)
     with pytest.raises(ParameterError, match="domain"):

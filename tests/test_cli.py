@@ -15,11 +15,15 @@ def synthetic_outputs(x):
     """Plausible smooth outputs of (radius, velocity, angle, omega): a stand-in for YADE runs."""
     u = (x - [0.3, 5, 10, -30]) / [1.7, 20, 80, 60]
     rn = 0.1 + 0.25 * u[:, 0] * (1 - 0.5 * u[:, 1]) + 0.05 * u[:, 2]
-    return {"Rn": rn, "RTE": np.clip(rn ** 2 + 0.3 * (1 - u[:, 2]), 0.02, 0.98),
-            "vt_out_ratio": 0.6 * np.cos(np.radians(x[:, 2])) + 0.02 * u[:, 3],
-            "omega_out": 10 * np.cos(np.radians(x[:, 2])) * x[:, 1] / x[:, 0] / 20,
-            "force_max": 1e6 * x[:, 0] ** 2 * x[:, 1] / 10, "penetration_max": 0.05 + 0.3 * u[:, 0] * u[:, 1],
-            "contact_duration": 0.03 + 0.05 * u[:, 0]}
+    return {
+        "Rn": rn,
+        "RTE": np.clip(rn**2 + 0.3 * (1 - u[:, 2]), 0.02, 0.98),
+        "vt_out_ratio": 0.6 * np.cos(np.radians(x[:, 2])) + 0.02 * u[:, 3],
+        "omega_out": 10 * np.cos(np.radians(x[:, 2])) * x[:, 1] / x[:, 0] / 20,
+        "force_max": 1e6 * x[:, 0] ** 2 * x[:, 1] / 10,
+        "penetration_max": 0.05 + 0.3 * u[:, 0] * u[:, 1],
+        "contact_duration": 0.03 + 0.05 * u[:, 0],
+    }
 
 
 def make_campaign(path, n, seed, failed=()):
@@ -53,8 +57,14 @@ def test_train_uses_only_ok_runs(trained):
     assert len(loaded.inputs) == 22  # two unstable runs left out
     assert loaded.provenance["runs_excluded_by_status"]["unstable"] == 2
     assert {name: int(mask.sum()) for name, mask in loaded.trained.items()} == {
-        "Rn": 22, "RTE": 22, "vt_out_ratio": 22, "omega_out": 16,
-        "force_max": 16, "penetration_max": 16, "contact_duration": 16}  # --auxiliary-runs 16
+        "Rn": 22,
+        "RTE": 22,
+        "vt_out_ratio": 22,
+        "omega_out": 16,
+        "force_max": 16,
+        "penetration_max": 16,
+        "contact_duration": 16,
+    }  # --auxiliary-runs 16
 
 
 def test_train_pools_campaigns_and_treats_repeated_impacts_as_replicates(trained, tmp_path, capsys):
@@ -97,8 +107,25 @@ def test_validate_pools_repeated_holdouts(trained, capsys):
 
 def test_predict_one_impact(trained, capsys):
     _, model, _ = trained
-    assert cli(["predict", "--radius", "1", "--velocity", "12", "--angle", "45", "--omega", "0",
-                "--model", str(model), "--json"]) == 0
+    assert (
+        cli(
+            [
+                "predict",
+                "--radius",
+                "1",
+                "--velocity",
+                "12",
+                "--angle",
+                "45",
+                "--omega",
+                "0",
+                "--model",
+                str(model),
+                "--json",
+            ]
+        )
+        == 0
+    )
     values = json.loads(capsys.readouterr().out)
     assert 0 < values["Rn"] < 1 and 0 < values["RTE"] < 1 and values["in_domain"] is True
 
@@ -129,12 +156,45 @@ def test_predict_refuses_bad_input(trained, capsys):
 
 
 def test_simulate_takes_embankment_properties_and_refuses_bad_ones(capsys):
-    assert cli(["simulate", "--radius", "0.3", "--velocity", "8", "--angle", "40", "--fidelity", "smoke",
-                "--embankment", "facing_friction=30", "--json"]) == 0
+    assert (
+        cli(
+            [
+                "simulate",
+                "--radius",
+                "0.3",
+                "--velocity",
+                "8",
+                "--angle",
+                "40",
+                "--fidelity",
+                "smoke",
+                "--embankment",
+                "facing_friction=30",
+                "--json",
+            ]
+        )
+        == 0
+    )
     result = json.loads(capsys.readouterr().out)
     assert result["facing_friction"] == 30.0 and result["support_tension_modulus"] == 1.5
-    assert cli(["simulate", "--radius", "0.3", "--velocity", "8", "--angle", "40", "--fidelity", "smoke",
-                "--embankment", "facing_young=-5"]) == 2
+    assert (
+        cli(
+            [
+                "simulate",
+                "--radius",
+                "0.3",
+                "--velocity",
+                "8",
+                "--angle",
+                "40",
+                "--fidelity",
+                "smoke",
+                "--embankment",
+                "facing_young=-5",
+            ]
+        )
+        == 2
+    )
     assert "facing_young" in capsys.readouterr().err
 
 

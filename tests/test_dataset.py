@@ -207,7 +207,15 @@ def test_summary(store):
         store.record(3, {"status": "crashed"})
     summary = store.summary(workers=2)
     assert summary["runs"] == 6
-    assert summary["counts"] == {PENDING: 2, "ok": 2, "no_contact": 0, "not_separated": 0, "unstable": 0, "timeout": 1, "crashed": 1}
+    assert summary["counts"] == {
+        PENDING: 2,
+        "ok": 2,
+        "no_contact": 0,
+        "not_separated": 0,
+        "unstable": 0,
+        "timeout": 1,
+        "crashed": 1,
+    }
     assert summary["cpu_time_s"] == 130.0
     assert summary["mean_wall_time_ok_s"] == 15.0
     assert summary["eta_s"] == 15.0 and summary["eta_workers"] == 2
@@ -319,7 +327,9 @@ def test_sigkill_at_random_moments_keeps_every_reported_run(tmp_path):
     rng = np.random.default_rng(20240501)
     printed, in_flight = set(), set()
     for _ in range(3):
-        child = subprocess.Popen([sys.executable, "-c", WRITER, path], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        child = subprocess.Popen(
+            [sys.executable, "-c", WRITER, path], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         wanted, lines = 3 + int(rng.integers(3)), []
         while len(lines) < wanted:
             line = child.stdout.readline()
@@ -356,7 +366,9 @@ def test_export_is_cf_netcdf4_readable_by_netcdf4(tmp_path, store):
         store.record(0, full_result(0))
         store.record(1, {"status": "no_contact", "yade_version": "2024.01", "message": "missed"})
     nc_path = tmp_path / "campaign.nc"
-    assert export_netcdf(store.path, nc_path, command="rockbounce export campaign.h5", institution="Politecnico di Torino") == str(nc_path)
+    assert export_netcdf(
+        store.path, nc_path, command="rockbounce export campaign.h5", institution="Politecnico di Torino"
+    ) == str(nc_path)
     with netCDF4.Dataset(nc_path) as nc:
         assert nc.data_model == "NETCDF4"
         assert nc.Conventions == "CF-1.8"

@@ -8,8 +8,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_docs_are_built_from_the_committed_results():
-    check = subprocess.run([sys.executable, str(ROOT / "docs" / "build.py"), "--check"], capture_output=True,
-                           text=True)
+    check = subprocess.run([sys.executable, str(ROOT / "docs" / "build.py"), "--check"], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout + check.stderr
 
 

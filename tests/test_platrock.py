@@ -39,9 +39,17 @@ class Recording:
         impacts = self.impacts
         super().run(rock, element, *arguments)
         if self.impacts > impacts:
-            type(self).calls.append({"vel_in": before[0], "spin_in": before[1], "vel_out": np.array(rock.vel, float),
-                                     "spin_out": np.array(rock.angVel, float),
-                                     "normal": np.array(element.normal, float), "mass": rock.mass, "I": rock.I})
+            type(self).calls.append(
+                {
+                    "vel_in": before[0],
+                    "spin_in": before[1],
+                    "vel_out": np.array(rock.vel, float),
+                    "spin_out": np.array(rock.angVel, float),
+                    "normal": np.array(element.normal, float),
+                    "mass": rock.mass,
+                    "I": rock.I,
+                }
+            )
 
 
 def _recording() -> type:
@@ -73,10 +81,24 @@ def _run_2d(tmp_path, seed, rocks=12):
     spy = _recording()
     terrain = objects.Terrain(write_profile(tmp_path / "profile.csv", EMBANKMENT, NUMBER))
     simulation = simulations.Simulation(
-        terrain=terrain, random_seed=seed, enable_forest=False, name=f"rockbounce-2d-{seed}",
-        rocks_start_params={"nb_rocks": rocks, "rocks_min_vol": 0.05, "rocks_max_vol": 4.0, "rocks_min_x": 2.0,
-                            "rocks_max_x": 15.0, "rocks_min_z": 1.0, "rocks_max_z": 4.0, "rocks_vx": 1.0,
-                            "rocks_vz": 0.0, "rocks_angVel": 0.0, "rocks_density": 2650.0})
+        terrain=terrain,
+        random_seed=seed,
+        enable_forest=False,
+        name=f"rockbounce-2d-{seed}",
+        rocks_start_params={
+            "nb_rocks": rocks,
+            "rocks_min_vol": 0.05,
+            "rocks_max_vol": 4.0,
+            "rocks_min_x": 2.0,
+            "rocks_max_x": 15.0,
+            "rocks_min_z": 1.0,
+            "rocks_max_z": 4.0,
+            "rocks_vx": 1.0,
+            "rocks_vz": 0.0,
+            "rocks_angVel": 0.0,
+            "rocks_density": 2650.0,
+        },
+    )
     report = simulation.get_parameters_verification_report()
     assert report.nb_of_errors == 0, report.messages
     simulation.run()
@@ -103,8 +125,9 @@ def test_platrock_2d_embankment_impacts_go_through_rockbounce(tmp_path, monkeypa
 
 def test_platrock_2d_random_seed_reproduces_a_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    first, again, other = (np.concatenate([call["vel_out"] for call in _run_2d(tmp_path, seed)[1].calls])
-                           for seed in (3, 3, 4))
+    first, again, other = (
+        np.concatenate([call["vel_out"] for call in _run_2d(tmp_path, seed)[1].calls]) for seed in (3, 3, 4)
+    )
     np.testing.assert_array_equal(first, again)
     assert first.shape != other.shape or not np.array_equal(first, other)
 
@@ -119,8 +142,13 @@ def test_platrock_3d_embankment_impacts_go_through_rockbounce(tmp_path, monkeypa
         spy = _recording()
         paths = write_terrain_3d(tmp_path / "terrain", EMBANKMENT, width=12.0, rocks=4)
         terrain = objects.Terrain(DEM_asc=paths["dem"], soil_params_geojson=paths["soil"])
-        simulation = simulations.Simulation(terrain=terrain, random_seed=seed, enable_forest=False,
-                                            rocks_start_params_geojson=paths["rocks"], name="rockbounce-3d")
+        simulation = simulations.Simulation(
+            terrain=terrain,
+            random_seed=seed,
+            enable_forest=False,
+            rocks_start_params_geojson=paths["rocks"],
+            name="rockbounce-3d",
+        )
         report = simulation.get_parameters_verification_report()
         assert report.nb_of_errors == 0, report.messages
         simulation.run()
@@ -161,15 +189,21 @@ def test_2d_spin_is_counter_clockwise_in_x_z():
     assert not np.allclose(rock.vel, [backspin[0], backspin[2]])
 
 
-@pytest.mark.parametrize("field, change", [
-    ("rock.vel", lambda rock, face: setattr(rock, "vel", Vector3([np.nan, 0.0, -5.0]))),
-    ("rock.angVel", lambda rock, face: setattr(rock, "angVel", Vector3([0.0, np.inf, 0.0]))),
-    ("face.normal", lambda rock, face: setattr(face, "normal", Vector3([0.0, 0.0, 0.0]))),
-    ("rock.radius", lambda rock, face: setattr(rock, "radius", -1.0)),
-])
+@pytest.mark.parametrize(
+    "field, change",
+    [
+        ("rock.vel", lambda rock, face: setattr(rock, "vel", Vector3([np.nan, 0.0, -5.0]))),
+        ("rock.angVel", lambda rock, face: setattr(rock, "angVel", Vector3([0.0, np.inf, 0.0]))),
+        ("face.normal", lambda rock, face: setattr(face, "normal", Vector3([0.0, 0.0, 0.0]))),
+        ("rock.radius", lambda rock, face: setattr(rock, "radius", -1.0)),
+    ],
+)
 def test_bad_input_through_the_adapter_names_the_field(field, change):
-    rock = type("Rock", (), {"vel": Vector3([3.0, 0.0, -9.0]), "angVel": Vector3([0.0, 1.0, 0.0]),
-                             "radius": 0.5, "density": 2650.0})()
+    rock = type(
+        "Rock",
+        (),
+        {"vel": Vector3([3.0, 0.0, -9.0]), "angVel": Vector3([0.0, 1.0, 0.0]), "radius": 0.5, "density": 2650.0},
+    )()
     face = type("Face", (), {"normal": Vector3([0.0, 0.0, 1.0])})()
     change(rock, face)
     with pytest.raises(ParameterError) as error:
@@ -185,8 +219,11 @@ def test_register_refuses_platrocks_own_numbers_and_unknown_policies():
 
 
 def test_a_block_leaving_the_face_is_left_alone():
-    rock = type("Rock", (), {"vel": Vector3([3.0, 0.0, 2.0]), "angVel": Vector3([0.0, 1.0, 0.0]),
-                             "radius": 0.5, "density": 2650.0})()
+    rock = type(
+        "Rock",
+        (),
+        {"vel": Vector3([3.0, 0.0, 2.0]), "angVel": Vector3([0.0, 1.0, 0.0]), "radius": 0.5, "density": 2650.0},
+    )()
     face = type("Face", (), {"normal": Vector3([0.0, 0.0, 1.0])})()
     bounce = adapter.RockbounceBounceModel.using()()
     bounce.run(rock, face)

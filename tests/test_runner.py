@@ -34,8 +34,22 @@ def test_result_schema_is_complete(normal_impact):
     flat = normal_impact.to_dict()
     for name in OUTPUTS:
         assert name in flat, name
-    for name in ("status", "message", "radius", "velocity", "angle", "omega", "density", "support",
-                 "pfacets", "fidelity", "yade_version", "rockbounce_version", "host", "start_time"):
+    for name in (
+        "status",
+        "message",
+        "radius",
+        "velocity",
+        "angle",
+        "omega",
+        "density",
+        "support",
+        "pfacets",
+        "fidelity",
+        "yade_version",
+        "rockbounce_version",
+        "host",
+        "start_time",
+    ):
         assert name in flat, name
     assert flat["yade_version"].startswith("20")
     assert flat["steps"] > 10 and flat["dt"] > 0 and flat["n_bodies"] > 100
@@ -43,10 +57,13 @@ def test_result_schema_is_complete(normal_impact):
     assert 0 < flat["time_to_max_penetration"] < flat["contact_duration"]
 
 
-@pytest.mark.parametrize("overrides, cause", [
-    ({}, "too large: the contact point moves"),  # refused before the first step
-    ({"max_travel_per_step": None}, "kinetic energy grew"),  # refusal off: the integration blows up
-])
+@pytest.mark.parametrize(
+    "overrides, cause",
+    [
+        ({}, "too large: the contact point moves"),  # refused before the first step
+        ({"max_travel_per_step": None}, "kinetic energy grew"),  # refusal off: the integration blows up
+    ],
+)
 def test_absurd_time_step_is_reported_unstable(overrides, cause):
     result = simulate(0.3, 8.0, 90.0, 0.0, dt_factor=40.0, fidelity_overrides=overrides, **SMOKE)
     assert result.status == "unstable", (result.status, result.message)
@@ -75,23 +92,33 @@ def test_too_short_timeout_is_reported():
     assert "wall-clock limit" in result.message and result.outputs["wall_time"] < 30.0
 
 
-@pytest.mark.parametrize("field, kwargs", [
-    ("radius", dict(radius=-1.0)),
-    ("radius", dict(radius=float("nan"))),
-    ("angle", dict(angle=0.0)),
-    ("angle", dict(angle=95.0)),
-    ("velocity", dict(velocity=float("inf"))),
-    ("density", dict(density=0.0)),
-    ("support", dict(support="rubber")),
-    ("fidelity", dict(fidelity="ultra")),
-    ("dt_factor", dict(dt_factor=0.0)),
-    ("materials.block.young", dict(materials={"block": {"young": float("nan")}})),
-    ("materials.support.strainStressValues",  # strain not increasing
-     dict(support="elastic", materials={"support": {"strainStressValues": [(0.2, 1e6), (0.1, 2e6)]}})),
-    ("materials.support.strainStressValues",  # a curve for the elasto-plastic supports
-     dict(materials={"support": {"strainStressValues": [(0.1, 1e6), (0.2, 2e6)]}})),
-    ("materials.support.strainStressValues", dict(support="elastic", materials={"support": {"strainStressValues": 3}})),
-])
+@pytest.mark.parametrize(
+    "field, kwargs",
+    [
+        ("radius", dict(radius=-1.0)),
+        ("radius", dict(radius=float("nan"))),
+        ("angle", dict(angle=0.0)),
+        ("angle", dict(angle=95.0)),
+        ("velocity", dict(velocity=float("inf"))),
+        ("density", dict(density=0.0)),
+        ("support", dict(support="rubber")),
+        ("fidelity", dict(fidelity="ultra")),
+        ("dt_factor", dict(dt_factor=0.0)),
+        ("materials.block.young", dict(materials={"block": {"young": float("nan")}})),
+        (
+            "materials.support.strainStressValues",  # strain not increasing
+            dict(support="elastic", materials={"support": {"strainStressValues": [(0.2, 1e6), (0.1, 2e6)]}}),
+        ),
+        (
+            "materials.support.strainStressValues",  # a curve for the elasto-plastic supports
+            dict(materials={"support": {"strainStressValues": [(0.1, 1e6), (0.2, 2e6)]}}),
+        ),
+        (
+            "materials.support.strainStressValues",
+            dict(support="elastic", materials={"support": {"strainStressValues": 3}}),
+        ),
+    ],
+)
 def test_bad_input_is_refused_before_launch(monkeypatch, field, kwargs):
     monkeypatch.setenv("ROCKBOUNCE_YADE", "/nonexistent/yade")  # a launch would fail differently
     args = dict(radius=0.3, velocity=8.0, angle=90.0, omega=0.0) | kwargs
@@ -129,8 +156,9 @@ def test_two_concurrent_runs_succeed():
 
 
 def test_restitution_at_normal_incidence_is_nan_free_where_defined():
-    raw = dict(vn_in=-10.0, vt_in=0.0, vn_out=2.0, vt_out=0.1, omega_in=0.0, omega_out=1.0,
-               energy_in=100.0, energy_out=5.0)
+    raw = dict(
+        vn_in=-10.0, vt_in=0.0, vn_out=2.0, vt_out=0.1, omega_in=0.0, omega_out=1.0, energy_in=100.0, energy_out=5.0
+    )
     coefficients = restitution(raw)
     assert coefficients["Rn"] == pytest.approx(0.2)
     assert math.isnan(coefficients["Rt"]) and math.isnan(coefficients["R_omega"])
@@ -176,14 +204,21 @@ def expected_membrane_mass(result, support, node_density, support_density):
     return membrane + nodes * foot
 
 
-@pytest.mark.parametrize("support, node_density, support_density", [
-    ("elastic", 3500.0, 3500.0), ("elastic", 7000.0, 3500.0),
-    ("elastoplastic", 4500.0, 4500.0), ("elastoplastic", 9000.0, 4500.0)])
+@pytest.mark.parametrize(
+    "support, node_density, support_density",
+    [
+        ("elastic", 3500.0, 3500.0),
+        ("elastic", 7000.0, 3500.0),
+        ("elastoplastic", 4500.0, 4500.0),
+        ("elastoplastic", 9000.0, 4500.0),
+    ],
+)
 def test_membrane_mass_follows_the_node_density(support, node_density, support_density):
     """YADE fixes a clump's mass when the clump is made; the nodes must already carry their
     connections' mass then (thesis Appendix C clumps last), or the membrane weighs nothing."""
-    result = simulate(0.3, 8.0, 90.0, 0.0, support=support, materials={"node": {"density": node_density}},
-                      max_steps=2, **SMOKE)
+    result = simulate(
+        0.3, 8.0, 90.0, 0.0, support=support, materials={"node": {"density": node_density}}, max_steps=2, **SMOKE
+    )
     assert result.status == "timeout", result.message + result.stderr_tail
     expected = expected_membrane_mass(result, support, node_density, support_density)
     assert result.diagnostics["membrane_mass"] == pytest.approx(expected, rel=1e-9)
@@ -196,8 +231,10 @@ def test_embankment_properties_are_run_inputs_and_their_defaults_are_the_thesis_
     from rockbounce.space import EMBANKMENT
 
     with ThreadPoolExecutor(2) as pool:
-        plain, defaults, rough = pool.map(lambda e: simulate(*OBLIQUE, **SMOKE, embankment=e),
-                                          [None, {}, {"facing_friction": 35.0, "support_tension_modulus": 3.0}])
+        plain, defaults, rough = pool.map(
+            lambda e: simulate(*OBLIQUE, **SMOKE, embankment=e),
+            [None, {}, {"facing_friction": 35.0, "support_tension_modulus": 3.0}],
+        )
     assert plain.status == defaults.status == rough.status == "ok"
     for name in ("Rn", "Rt", "RTE"):  # the defaults are what the scene always used: the same run
         assert defaults.outputs[name] == plain.outputs[name]
@@ -207,13 +244,16 @@ def test_embankment_properties_are_run_inputs_and_their_defaults_are_the_thesis_
     assert "facing_friction" not in plain.inputs
 
 
-@pytest.mark.parametrize("embankment, support, field", [
-    ({"facing_friction": float("nan")}, "elastoplastic", "facing_friction"),
-    ({"facing_young": -1.0}, "elastoplastic", "facing_young"),
-    ({"facing_friction": 90.0}, "elastoplastic", "facing_friction"),
-    ({"membrane_stiffness": 1.0}, "elastoplastic", "membrane_stiffness"),
-    ({"support_tension_modulus": 2.0}, "elastic", "support_tension_modulus"),
-])
+@pytest.mark.parametrize(
+    "embankment, support, field",
+    [
+        ({"facing_friction": float("nan")}, "elastoplastic", "facing_friction"),
+        ({"facing_young": -1.0}, "elastoplastic", "facing_young"),
+        ({"facing_friction": 90.0}, "elastoplastic", "facing_friction"),
+        ({"membrane_stiffness": 1.0}, "elastoplastic", "membrane_stiffness"),
+        ({"support_tension_modulus": 2.0}, "elastic", "support_tension_modulus"),
+    ],
+)
 def test_bad_embankment_properties_are_refused_before_launch(embankment, support, field):
     with pytest.raises(ParameterError) as error:
         simulate(*OBLIQUE, **SMOKE, support=support, embankment=embankment)

@@ -73,13 +73,18 @@ def test_parse_fix_malformed(text):
         parse_fix(text)
 
 
-@pytest.mark.parametrize("text", ["radius=0.3", "radius=0.3-1", "radius=0.3:", "radius=:1", "radius=0.3:0.5:1", "mass=1:2"])
+@pytest.mark.parametrize(
+    "text", ["radius=0.3", "radius=0.3-1", "radius=0.3:", "radius=:1", "radius=0.3:0.5:1", "mass=1:2"]
+)
 def test_parse_range_malformed(text):
     with pytest.raises(ParameterError, match="NAME=LOW:HIGH"):
         parse_range(text)
 
 
-@pytest.mark.parametrize("text, field", [("radius=a:1", "radius"), ("radius=1:0.5", "radius"), ("radius=0.1:1", "radius"), ("omega=x", "omega")])
+@pytest.mark.parametrize(
+    "text, field",
+    [("radius=a:1", "radius"), ("radius=1:0.5", "radius"), ("radius=0.1:1", "radius"), ("omega=x", "omega")],
+)
 def test_parse_bad_values_name_the_parameter(text, field):
     parse = parse_range if ":" in text else parse_fix
     with pytest.raises(ParameterError) as info:
@@ -150,7 +155,10 @@ def test_extend_design_keeps_new_batch_a_latin_hypercube_and_is_reproducible():
     assert extend_design(np.empty((0, 4)), 1, DOMAIN, seed=2).shape == (1, 4)
 
 
-@pytest.mark.parametrize("existing, n_new, field", [(np.zeros((3, 3)), 2, "existing"), (np.full((2, 4), np.nan), 2, "existing"), (np.ones((2, 4)), 0, "n_new")])
+@pytest.mark.parametrize(
+    "existing, n_new, field",
+    [(np.zeros((3, 3)), 2, "existing"), (np.full((2, 4), np.nan), 2, "existing"), (np.ones((2, 4)), 0, "n_new")],
+)
 def test_extend_design_rejects_bad_input(existing, n_new, field):
     with pytest.raises(ParameterError) as info:
         extend_design(existing, n_new, DOMAIN, seed=0)

@@ -21,12 +21,17 @@ from rockbounce.surrogate import _kernels
 from rockbounce.sampler.subset import space_filling_subset
 from rockbounce.surrogate.artifact import LOG_SCALED_INPUTS
 from rockbounce.surrogate.scaling import InputScaling, domain_bounds
-from rockbounce.surrogate.kernels import (DISTANCE_FACTOR, KERNELS, fast_correlations, fast_means, kernel_matrix,
-                                         one_query_columns)
+from rockbounce.surrogate.kernels import (
+    DISTANCE_FACTOR,
+    KERNELS,
+    fast_correlations,
+    fast_means,
+    kernel_matrix,
+    one_query_columns,
+)
 from rockbounce.surrogate.transforms import TANGENTIAL_BOUND, Transform, TransformStack
 
 LOW, HIGH = domain_bounds()
-
 
 
 def sample_inputs(n, rng, low=0.0, high=1.0):
@@ -115,13 +120,13 @@ def test_one_compiled_query_agrees_with_the_batch_path(model, se_model, kernel):
     x = np.concatenate([sample_inputs(20, np.random.default_rng(3)), sample_inputs(5, np.random.default_rng(4), -3, 4)])
     batch, latent = model.predict(x), model.predict_latent(x)
     for i in range(len(x)):
-        one, one_latent = model.predict(x[i]), model.predict_latent(x[i:i + 1])
+        one, one_latent = model.predict(x[i]), model.predict_latent(x[i : i + 1])
         for name in batch:
-            np.testing.assert_allclose(one[name][0], batch[name][0][i:i + 1], rtol=1e-14, atol=1e-15)
-            np.testing.assert_allclose(one[name][1], batch[name][1][i:i + 1], rtol=1e-6, atol=1e-9)
+            np.testing.assert_allclose(one[name][0], batch[name][0][i : i + 1], rtol=1e-14, atol=1e-15)
+            np.testing.assert_allclose(one[name][1], batch[name][1][i : i + 1], rtol=1e-6, atol=1e-9)
         for name in latent:
-            np.testing.assert_array_equal(one_latent[name][0], latent[name][0][i:i + 1])
-            np.testing.assert_allclose(one_latent[name][1], latent[name][1][i:i + 1], rtol=1e-6, atol=1e-9)
+            np.testing.assert_array_equal(one_latent[name][0], latent[name][0][i : i + 1])
+            np.testing.assert_allclose(one_latent[name][1], latent[name][1][i : i + 1], rtol=1e-6, atol=1e-9)
 
 
 def test_physical_noise_is_recovered_and_widens_the_logit_intervals_near_the_bound():
@@ -196,8 +201,7 @@ def test_replicates_condition_the_gp_exactly_as_all_their_runs_do(kernel):
     factor = np.linalg.cholesky(covariance)
     w = np.linalg.solve(factor, z)
     dense_nll = 0.5 * w @ w + np.sum(np.log(np.diag(factor))) + 0.5 * len(z) * np.log(2 * np.pi)
-    nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, gradient),
-                                      kernel=kernel)
+    nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, gradient), kernel=kernel)
     assert float(nll) == pytest.approx(dense_nll, rel=1e-9)
 
     process = gp.GaussianProcess(x, z, kernel, h, gradient)
@@ -205,7 +209,9 @@ def test_replicates_condition_the_gp_exactly_as_all_their_runs_do(kernel):
     queries = np.random.default_rng(12).uniform(size=(7, 4))
     cross = kernel_matrix(queries, x, h.amplitude, h.lengthscales, kernel)
     dense_mean = cross @ np.linalg.solve(covariance, z)
-    dense_std = np.sqrt(h.amplitude**2 + h.noise**2 - np.einsum("ij,ji->i", cross, np.linalg.solve(covariance, cross.T)))
+    dense_std = np.sqrt(
+        h.amplitude**2 + h.noise**2 - np.einsum("ij,ji->i", cross, np.linalg.solve(covariance, cross.T))
+    )
     mean, std = process.predict(queries)
     np.testing.assert_allclose(mean, dense_mean, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(std, dense_std, rtol=1e-8)
@@ -223,6 +229,7 @@ def test_replicates_pin_the_noise_down_and_stay_together_in_subsets_and_folds():
     assert transform.scale * process.hyperparameters.noise == pytest.approx(0.1, rel=0.2)
 
     from rockbounce.surrogate import validation
+
     folds = validation._fold_indices(X, 5, seed=0)
     assert sorted(np.concatenate(folds).tolist()) == list(range(len(X)))
     for fold in folds:
@@ -280,6 +287,7 @@ def test_auxiliary_outputs_train_on_a_subset_that_survives_save_load_and_kfold(d
         assert np.array_equal(mean, loaded.predict(x)[name][0]) and np.array_equal(std, loaded.predict(x)[name][1])
 
     from rockbounce.surrogate import validation
+
     seen = []
     monkeypatch.setattr(validation, "fit", lambda *args, **kwargs: seen.append(kwargs) or fit(*args, **kwargs))
     validate(loaded, loaded.inputs, loaded.training_outputs, k=2)
@@ -339,12 +347,14 @@ def test_saved_file_is_self_describing(model, tmp_path):
 
 
 def test_bounded_outputs_stay_in_range_for_extreme_inputs(model):
-    extreme = np.array([
-        [1e-3, 1e3, 1e-3, -1e4],
-        [1e3, 1e-3, 179.0, 1e4],  # radius and speed > 0: the GPs see their logarithms
-        [0.3, 5.0, 90.0, 0.0],
-        [50.0, 1e4, 45.0, 300.0],
-    ])
+    extreme = np.array(
+        [
+            [1e-3, 1e3, 1e-3, -1e4],
+            [1e3, 1e-3, 179.0, 1e4],  # radius and speed > 0: the GPs see their logarithms
+            [0.3, 5.0, 90.0, 0.0],
+            [50.0, 1e4, 45.0, 300.0],
+        ]
+    )
     prediction = model.predict(extreme)
     means = model.predict_mean(extreme)
     rn, rn_std = prediction["Rn"]
@@ -366,8 +376,9 @@ def test_transforms_round_trip():
     for kind, values in (("logit", y), ("scaled_logit", 2 * y - 1), ("identity", 10 * y), ("log", 1e5 * y)):
         transform = Transform(kind, loc=0.3, scale=2.0)
         u = transform.to_unbounded(values)
-        np.testing.assert_allclose(transform.from_unbounded(transform.unstandardise(transform.standardise(u))),
-                                   values, rtol=1e-12)
+        np.testing.assert_allclose(
+            transform.from_unbounded(transform.unstandardise(transform.standardise(u))), values, rtol=1e-12
+        )
     with pytest.raises(ValueError, match="force_max"):
         fit(sample_inputs(3, np.random.default_rng(0)), {"force_max": np.array([1.0, 0.0, 2.0])})
     with pytest.raises(ValueError, match="cannot be learnt"):
@@ -376,8 +387,12 @@ def test_transforms_round_trip():
 
 def test_stacked_transforms_agree_with_each_transform():
     """TransformStack (the prediction path) maps every row as its own Transform does, far tails included."""
-    transforms = [Transform("logit", 0.1, 2.0, spread=0.2), Transform("scaled_logit", -0.3, 1.5, spread=0.4),
-                  Transform("identity", 3.0, 7.0, spread=6.0), Transform("log", 12.0, 0.8, spread=1e5)]
+    transforms = [
+        Transform("logit", 0.1, 2.0, spread=0.2),
+        Transform("scaled_logit", -0.3, 1.5, spread=0.4),
+        Transform("identity", 3.0, 7.0, spread=6.0),
+        Transform("log", 12.0, 0.8, spread=1e5),
+    ]
     u = np.random.default_rng(2).normal(0.0, 3.0, (len(transforms), 200))
     u[:, :3] = [-60.0, 0.0, 60.0]  # far tails: bounded kinds clip, exp stays finite here
     u_std = np.abs(u[::-1]) / 3.0 + 0.01
@@ -390,8 +405,13 @@ def test_stacked_transforms_agree_with_each_transform():
         np.testing.assert_array_equal(median[k], y[k])
         np.testing.assert_allclose(gradient[k], transform.noise_gradient(y[k]), rtol=1e-12, err_msg=transform.kind)
         expected = 0.5 * (transform.from_unbounded(u[k] + u_std[k]) - transform.from_unbounded(u[k] - u_std[k]))
-        np.testing.assert_allclose(half_width[k], u_std[k] if transform.kind == "identity" else expected,
-                                   rtol=1e-12, atol=1e-300, err_msg=transform.kind)
+        np.testing.assert_allclose(
+            half_width[k],
+            u_std[k] if transform.kind == "identity" else expected,
+            rtol=1e-12,
+            atol=1e-300,
+            err_msg=transform.kind,
+        )
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
@@ -458,9 +478,11 @@ def test_metrics_values():
     assert result["coverage95"] == pytest.approx(2.0 / 3.0)
     assert np.isnan(metrics(y, y, np.full(4, np.nan))["coverage95"])
     # the model's own intervals, where given, decide: the third run is inside only the widest
-    intervals = {0.68: (np.array([0.9, 1.9, 3.5, 0.0]), np.array([1.1, 2.1, 4.5, 0.0])),
-                 0.95: (np.array([0.5, 1.5, 3.2, 0.0]), np.array([1.5, 2.5, 5.0, 0.0])),
-                 0.99: (np.array([0.0, 1.0, 2.9, 0.0]), np.array([2.0, 3.0, 5.0, 0.0]))}
+    intervals = {
+        0.68: (np.array([0.9, 1.9, 3.5, 0.0]), np.array([1.1, 2.1, 4.5, 0.0])),
+        0.95: (np.array([0.5, 1.5, 3.2, 0.0]), np.array([1.5, 2.5, 5.0, 0.0])),
+        0.99: (np.array([0.0, 1.0, 2.9, 0.0]), np.array([2.0, 3.0, 5.0, 0.0])),
+    }
     own = metrics(y, np.array([1.0, 2.0, 4.0, 0.0]), np.full(4, np.nan), intervals=intervals)
     assert (own["coverage68"], own["coverage95"], own["coverage99"]) == pytest.approx((2 / 3, 2 / 3, 1.0))
 
@@ -470,11 +492,14 @@ def test_the_models_own_intervals_are_its_latent_quantiles_and_cover_as_stated()
     fresh noisy runs of the training function they cover about their nominal fraction."""
     rng = np.random.default_rng(5)
     X = sample_inputs(150, rng)
+
     def truth(X):
         return 3.0 * np.sin(2.0 * X[:, 2] / 90.0) + 0.2 * X[:, 1]
+
     noise = 0.3
-    model = fit(X, {"omega_out": truth(X) + noise * rng.standard_normal(len(X)), "Rn": analytic_outputs(X)["Rn"]},
-                restarts=1)
+    model = fit(
+        X, {"omega_out": truth(X) + noise * rng.standard_normal(len(X)), "Rn": analytic_outputs(X)["Rn"]}, restarts=1
+    )
     X_new = sample_inputs(3000, rng)
     intervals = model.predict_intervals(X_new, (0.68, 0.95, 0.99))
     mean, std = model.predict(X_new)["omega_out"]
@@ -553,15 +578,23 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="queries must be a C-contiguous float64"):  # int64: same size, not read
         _kernels.means(0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.empty((1, 3)), 1, 3, 5, 4)
-    query, parameters, train3, weights = np.zeros(4), np.zeros((1, len(one_query_columns(4)))), np.zeros((1, 4, 3)), np.zeros((1, 3))
+    query, parameters, train3, weights = (
+        np.zeros(4),
+        np.zeros((1, len(one_query_columns(4)))),
+        np.zeros((1, 4, 3)),
+        np.zeros((1, 3)),
+    )
     packed, sizes = np.zeros(6), np.array([3])
     with pytest.raises(ValueError, match="offsets must be a C-contiguous int64"):
         _kernels.one_query(0, query, parameters, train3, weights, packed, np.zeros(1), sizes, np.empty((4, 1)), 1, 3, 4)
     with pytest.raises(ValueError, match="outside packed"):  # a triangle of order 3 from entry 1 of 6
-        _kernels.one_query(0, query, parameters, train3, weights, packed, np.array([1]), sizes, np.empty((4, 1)), 1, 3, 4)
+        _kernels.one_query(
+            0, query, parameters, train3, weights, packed, np.array([1]), sizes, np.empty((4, 1)), 1, 3, 4
+        )
     with pytest.raises(ValueError, match="buffer sizes"):  # one parameter column short
-        _kernels.one_query(0, query, parameters[:, 1:].copy(), train3, weights, packed, np.array([0]), sizes,
-                           np.empty((4, 1)), 1, 3, 4)
+        _kernels.one_query(
+            0, query, parameters[:, 1:].copy(), train3, weights, packed, np.array([0]), sizes, np.empty((4, 1)), 1, 3, 4
+        )
     with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
         read_only = np.empty((1, 3, 5))
         read_only.flags.writeable = False
@@ -572,7 +605,9 @@ def test_the_consistent_state_of_one_impact_is_the_batch_one():
     from rockbounce.surrogate.consistency import bounded_state, bounded_state_one
 
     rng = np.random.default_rng(9)
-    x = np.column_stack([rng.uniform(0.3, 2, 50), rng.uniform(5, 25, 50), rng.uniform(10, 90, 50), rng.uniform(-30, 30, 50)])
+    x = np.column_stack(
+        [rng.uniform(0.3, 2, 50), rng.uniform(5, 25, 50), rng.uniform(10, 90, 50), rng.uniform(-30, 30, 50)]
+    )
     rn, vt, omega = rng.uniform(0.05, 0.6, 50), rng.uniform(-0.2, 0.9, 50), rng.uniform(-40, 40, 50)
     low, high = rng.uniform(0.05, 0.3, 50), rng.uniform(0.3, 0.9, 50)
     factor, energy = bounded_state(x, rn, vt, omega, low, high)
@@ -588,13 +623,17 @@ def test_compiled_kernels_in_any_dimension_match_numpy(dimensions):
     rng = np.random.default_rng(dimensions)
     queries, train, weights = rng.random((2, 3, dimensions)), rng.random((2, dimensions, 6)), rng.random((2, 6))
     for kernel in KERNELS:
-        expected = np.stack([kernel_matrix(queries[k], train[k].T, 1.0, np.full(dimensions, 1.0), kernel)
-                             / 1.0 for k in range(2)])
+        expected = np.stack(
+            [kernel_matrix(queries[k], train[k].T, 1.0, np.full(dimensions, 1.0), kernel) / 1.0 for k in range(2)]
+        )
         factor = DISTANCE_FACTOR[kernel]
-        correlations = fast_correlations(kernel, np.ascontiguousarray(queries * factor),
-                                         np.ascontiguousarray(train * factor))
+        correlations = fast_correlations(
+            kernel, np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor)
+        )
         np.testing.assert_allclose(correlations, expected, rtol=1e-12)
-        means = fast_means(kernel, np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor), weights)
+        means = fast_means(
+            kernel, np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor), weights
+        )
         np.testing.assert_allclose(means, np.einsum("kmn,kn->km", expected, weights), rtol=1e-12)
 
 
@@ -614,8 +653,11 @@ def test_a_surrogate_of_the_embankment_domain_predicts_saves_and_loads(tmp_path)
     rng = np.random.default_rng(3)
     X = low + rng.random((30, len(names))) * (high - low)
     u = (X - low) / (high - low)
-    Y = {"Rn": 0.2 + 0.5 * u[:, 0] * u[:, 4], "vt_out_ratio": 0.6 * np.cos(np.radians(X[:, 2])) - 0.1 * u[:, 5],
-         "omega_out": 5.0 * u[:, 3] - 2.0 * u[:, 6]}
+    Y = {
+        "Rn": 0.2 + 0.5 * u[:, 0] * u[:, 4],
+        "vt_out_ratio": 0.6 * np.cos(np.radians(X[:, 2])) - 0.1 * u[:, 5],
+        "omega_out": 5.0 * u[:, 3] - 2.0 * u[:, 6],
+    }
     model = fit(X, Y, restarts=1, seed=0, input_names=names)
     assert model.input_names == names
     batch = model.predict(X[:3])

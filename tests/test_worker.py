@@ -21,7 +21,8 @@ GRADED_TOO_FINE = {"coarse_cell_max": 2, "fine_half_extent": 0.6}
 def same_answer(a, b) -> bool:
     keys = set(a.outputs) - {"wall_time"}
     return keys == set(b.outputs) - {"wall_time"} and all(
-        a.outputs[k] == b.outputs[k] or (a.outputs[k] != a.outputs[k] and b.outputs[k] != b.outputs[k]) for k in keys)
+        a.outputs[k] == b.outputs[k] or (a.outputs[k] != a.outputs[k] and b.outputs[k] != b.outputs[k]) for k in keys
+    )
 
 
 def test_an_impact_after_another_in_one_process_gives_the_fresh_process_answer():
@@ -74,13 +75,16 @@ def test_a_graded_impact_runs_inside_its_fine_zone_and_says_when_it_does_not():
     assert too_fine.diagnostics["coarse_contact_samples"] > 0
 
 
-@pytest.mark.parametrize("overrides, field", [
-    ({"coarse_cell_max": 3}, "coarse_cell_max"),
-    ({"coarse_cell_max": 0}, "coarse_cell_max"),
-    ({"coarse_cell_max": 2, "fine_half_extent": None}, "fine_half_extent"),
-    ({"coarse_cell_max": 2, "fine_half_extent": 0.0}, "fine_half_extent"),
-    ({"coarse_cell_max": 2, "fine_half_extent": 1.0, "self_contacts": True}, "self_contacts"),
-])
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        ({"coarse_cell_max": 3}, "coarse_cell_max"),
+        ({"coarse_cell_max": 0}, "coarse_cell_max"),
+        ({"coarse_cell_max": 2, "fine_half_extent": None}, "fine_half_extent"),
+        ({"coarse_cell_max": 2, "fine_half_extent": 0.0}, "fine_half_extent"),
+        ({"coarse_cell_max": 2, "fine_half_extent": 1.0, "self_contacts": True}, "self_contacts"),
+    ],
+)
 def test_bad_graded_settings_are_refused_naming_the_field(overrides, field):
     with pytest.raises(ParameterError, match=field):
         level_settings("lean-uniform", **overrides)

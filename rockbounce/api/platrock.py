@@ -101,8 +101,9 @@ class RockbounceBounceModel:
             raise ParameterError("out_of_domain", out_of_domain, f"one of {OUT_OF_DOMAIN_POLICIES}")
         number = attributes.get("number")
         name = cls.__name__ if number is None else f"RockbounceBounceModel{number}"
-        return type(name, (cls,), {"model": model, "out_of_domain": out_of_domain, "__module__": __name__,
-                                   **attributes})
+        return type(
+            name, (cls,), {"model": model, "out_of_domain": out_of_domain, "__module__": __name__, **attributes}
+        )
 
     def __init__(self, simulation=None):
         self.simulation = simulation
@@ -144,8 +145,17 @@ class RockbounceBounceModel:
             self.not_approaching += 1
             return
         properties = {name: getattr(element, name, None) for name in KEPT_PROPERTIES}
-        v_out, omega_out, inside = rebound_in_domain(velocity3, spin, normal3, radius, density, self.surrogate,
-                                                     self._generator(element), self.out_of_domain, **properties)
+        v_out, omega_out, inside = rebound_in_domain(
+            velocity3,
+            spin,
+            normal3,
+            radius,
+            density,
+            self.surrogate,
+            self._generator(element),
+            self.out_of_domain,
+            **properties,
+        )
         self.impacts += 1
         if not inside.all():
             self.out_of_domain_impacts += 1
@@ -158,9 +168,13 @@ class RockbounceBounceModel:
 
     def summary(self) -> dict:
         """What this instance answered: impacts, out-of-domain impacts (and by input), not approaching."""
-        return {"impacts": self.impacts, "out_of_domain_impacts": self.out_of_domain_impacts,
-                "out_of_domain_by_input": dict(self.out_of_domain_by_input),
-                "not_approaching": self.not_approaching, "out_of_domain_policy": self.out_of_domain}
+        return {
+            "impacts": self.impacts,
+            "out_of_domain_impacts": self.out_of_domain_impacts,
+            "out_of_domain_by_input": dict(self.out_of_domain_by_input),
+            "not_approaching": self.not_approaching,
+            "out_of_domain_policy": self.out_of_domain,
+        }
 
 
 def register(number: int = DEFAULT_NUMBER, model=None, out_of_domain: str = DEFAULT_OUT_OF_DOMAIN) -> type:
@@ -192,13 +206,33 @@ def register(number: int = DEFAULT_NUMBER, model=None, out_of_domain: str = DEFA
     existing = BounceModels.number_to_model_correspondance.get(number)
     if existing is not None and not issubclass(existing, RockbounceBounceModel):
         raise ParameterError("number", number, f"a number PlatRock does not use already (it is {existing.__name__})")
-    parameters = ParametersDescriptorsSet([
-        [["bounce_model_number", "bounce_mod"], "bounce_model_number", "Rebound model", int, 0, number, 0],
-        ["mu_r", "mu_r", "μ<sub>r</sub>", float, 0, 100, 0.2],
-        ["rockbounce_draw", "rockbounce_draw", "rockbounce: draw rebounds (1) or take the median (0)", int, 0, 1, 1],
-        *([name, name, f"rockbounce: {EMBANKMENT[name].long_name} [{EMBANKMENT[name].units}]", float,
-           0, 90 if EMBANKMENT[name].units == "degree" else 1e6, EMBANKMENT[name].default] for name in KEPT_PROPERTIES),
-    ])
+    parameters = ParametersDescriptorsSet(
+        [
+            [["bounce_model_number", "bounce_mod"], "bounce_model_number", "Rebound model", int, 0, number, 0],
+            ["mu_r", "mu_r", "μ<sub>r</sub>", float, 0, 100, 0.2],
+            [
+                "rockbounce_draw",
+                "rockbounce_draw",
+                "rockbounce: draw rebounds (1) or take the median (0)",
+                int,
+                0,
+                1,
+                1,
+            ],
+            *(
+                [
+                    name,
+                    name,
+                    f"rockbounce: {EMBANKMENT[name].long_name} [{EMBANKMENT[name].units}]",
+                    float,
+                    0,
+                    90 if EMBANKMENT[name].units == "degree" else 1e6,
+                    EMBANKMENT[name].default,
+                ]
+                for name in KEPT_PROPERTIES
+            ),
+        ]
+    )
     cls = RockbounceBounceModel.using(model, out_of_domain, number=number, valid_input_attrs=parameters)
     BounceModels.number_to_model_correspondance[number] = cls
     for terrain_parameters in (Segment.valid_input_attrs, Terrain3D.valid_input_soil_geojson_attrs):

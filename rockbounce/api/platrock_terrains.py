@@ -73,8 +73,14 @@ def _face_soil(soil: dict, face_soil: dict | None) -> dict:
     return {**soil, **(face_soil or {})}
 
 
-def write_profile(path: str | os.PathLike, embankment: Embankment = Embankment(), bounce_model_number: int = 3,
-                  draw: int = 1, soil: dict = SOIL, face_soil: dict | None = None) -> str:
+def write_profile(
+    path: str | os.PathLike,
+    embankment: Embankment = Embankment(),
+    bounce_model_number: int = 3,
+    draw: int = 1,
+    soil: dict = SOIL,
+    face_soil: dict | None = None,
+) -> str:
     """Write the 2-D profile as PlatRock's terrain CSV (``platrock.TwoD.Objects.Terrain(path)``).
 
     Each line holds a point and the parameters of the segment that starts there; ``draw`` is the
@@ -95,10 +101,20 @@ def _strip(x0: float, x1: float, y0: float, y1: float) -> dict:
     return {"type": "Polygon", "coordinates": [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]}
 
 
-def write_terrain_3d(directory: str | os.PathLike, embankment: Embankment = Embankment(), width: float = 20.0,
-                     cell: float = 1.0, bounce_model_number: int = 3, draw: int = 1, soil: dict = SOIL,
-                     face_soil: dict | None = None, rocks: int = 10, volumes: tuple[float, float] = (0.1, 3.0), drop_height: float = 3.0,
-                     density: float = 2650.0) -> dict[str, str]:
+def write_terrain_3d(
+    directory: str | os.PathLike,
+    embankment: Embankment = Embankment(),
+    width: float = 20.0,
+    cell: float = 1.0,
+    bounce_model_number: int = 3,
+    draw: int = 1,
+    soil: dict = SOIL,
+    face_soil: dict | None = None,
+    rocks: int = 10,
+    volumes: tuple[float, float] = (0.1, 3.0),
+    drop_height: float = 3.0,
+    density: float = 2650.0,
+) -> dict[str, str]:
     """Write the 3-D terrain: the profile extruded over ``width`` along y on a grid of ``cell``,
     its soil polygons (``face_soil`` as in ``write_profile``), and a start zone of ``rocks`` blocks
     near the top of the slope.
@@ -106,8 +122,10 @@ def write_terrain_3d(directory: str | os.PathLike, embankment: Embankment = Emba
     Returns the paths: ``dem`` (``DEM_asc``), ``soil`` (``soil_params_geojson``) and ``rocks``
     (``rocks_start_params_geojson``)."""
     os.makedirs(directory, exist_ok=True)
-    paths = {name: os.path.join(os.fspath(directory), f"{name}.{suffix}")
-             for name, suffix in (("dem", "asc"), ("soil", "geojson"), ("rocks", "geojson"))}
+    paths = {
+        name: os.path.join(os.fspath(directory), f"{name}.{suffix}")
+        for name, suffix in (("dem", "asc"), ("soil", "geojson"), ("rocks", "geojson"))
+    }
     length = embankment.points[-1][0]
     nx, ny = int(round(length / cell)) + 1, int(round(width / cell)) + 1
     row = " ".join(f"{embankment.z(i * cell):.6f}" for i in range(nx))
@@ -117,15 +135,29 @@ def write_terrain_3d(directory: str | os.PathLike, embankment: Embankment = Emba
     foot, top = embankment.face
     face = _face_soil(soil, face_soil)
     features = [(0.0 - cell, foot, 0, soil), (foot, top, bounce_model_number, face), (top, length + cell, 0, soil)]
-    soil_features = [{"type": "Feature", "geometry": _strip(x0, x1, -cell, width + cell),
-                      "properties": {"bounce_model_number": number, **parameters, "rockbounce_draw": draw}}
-                     for x0, x1, number, parameters in features]
+    soil_features = [
+        {
+            "type": "Feature",
+            "geometry": _strip(x0, x1, -cell, width + cell),
+            "properties": {"bounce_model_number": number, **parameters, "rockbounce_draw": draw},
+        }
+        for x0, x1, number, parameters in features
+    ]
     with open(paths["soil"], "w") as file:
         json.dump({"type": "FeatureCollection", "features": soil_features}, file)
     slope_run = embankment.points[1][0]  # the start zone: 10-25 % of the way down the slope, mid-width
-    start = {"type": "Feature", "geometry": _strip(0.1 * slope_run, 0.25 * slope_run, 0.25 * width, 0.75 * width),
-             "properties": {"number": rocks, "z": drop_height, "rocks_min_vol": volumes[0],
-                            "rocks_max_vol": volumes[1], "density": density, "vz": -2.0}}
+    start = {
+        "type": "Feature",
+        "geometry": _strip(0.1 * slope_run, 0.25 * slope_run, 0.25 * width, 0.75 * width),
+        "properties": {
+            "number": rocks,
+            "z": drop_height,
+            "rocks_min_vol": volumes[0],
+            "rocks_max_vol": volumes[1],
+            "density": density,
+            "vz": -2.0,
+        },
+    }
     with open(paths["rocks"], "w") as file:
         json.dump({"type": "FeatureCollection", "features": [start]}, file)
     return paths

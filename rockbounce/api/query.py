@@ -19,13 +19,30 @@ from collections.abc import Iterator, Mapping
 import numpy as np
 from scipy.special import ndtri
 
-from ..space import (DEFAULT_DENSITY, DOMAIN, EMBANKMENT, INPUT_NAMES, KEPT_PROPERTIES, PHYSICAL_LIMITS, ParameterError,
-                     domain_of)
+from ..space import (
+    DEFAULT_DENSITY,
+    DOMAIN,
+    EMBANKMENT,
+    INPUT_NAMES,
+    KEPT_PROPERTIES,
+    PHYSICAL_LIMITS,
+    ParameterError,
+    domain_of,
+)
 from ..surrogate import RT_MIN_COS, Surrogate, load
 from ..surrogate.consistency import COMPONENTS, ENERGY_BOUND_LEVEL, bounded_state, bounded_state_one
 
-PREDICTED_OUTPUTS = ("Rn", "Rt", "RTE", "vt_out_ratio", "omega_out", "R_omega",
-                     "force_max", "penetration_max", "contact_duration")
+PREDICTED_OUTPUTS = (
+    "Rn",
+    "Rt",
+    "RTE",
+    "vt_out_ratio",
+    "omega_out",
+    "R_omega",
+    "force_max",
+    "penetration_max",
+    "contact_duration",
+)
 REBOUND_OUTPUTS = COMPONENTS  # Rn, vt_out_ratio, omega_out; RTE, where learnt, bounds their energy
 # What the consistent outgoing state rescales: the three components and the ratios derived from them.
 RESCALED_OUTPUTS = ("Rn", "vt_out_ratio", "Rt", "omega_out", "R_omega")
@@ -67,7 +84,8 @@ def resolve_model(model: Surrogate | str | os.PathLike | None) -> Surrogate:
         if model is None:
             raise FileNotFoundError(
                 f"no default surrogate at {path}: train one with `rockbounce train runs.h5 -o model.nc` "
-                "and pass model='model.nc', or ship it there")
+                "and pass model='model.nc', or ship it there"
+            )
         raise FileNotFoundError(f"no surrogate file at {path}")
     return _load_cached(os.fspath(path), status.st_mtime_ns)
 
@@ -132,12 +150,20 @@ def _positive(name: str, value) -> np.ndarray:
 def _scalar_inputs(radius, velocity, angle, omega) -> list[float] | None:
     """The four inputs as floats if they are real scalars that ``predict`` accepts, else None
     (then the array path decides, and raises its errors)."""
-    if not all(isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
-               for value in (radius, velocity, angle, omega)):
+    if not all(
+        isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+        for value in (radius, velocity, angle, omega)
+    ):
         return None
     values = [float(radius), float(velocity), float(angle), float(omega)]
-    if not (values[0] > 0.0 and values[1] > 0.0 and math.isfinite(values[0]) and math.isfinite(values[1])
-            and PHYSICAL_LIMITS["angle"].contains(values[2]) and math.isfinite(values[3])):
+    if not (
+        values[0] > 0.0
+        and values[1] > 0.0
+        and math.isfinite(values[0])
+        and math.isfinite(values[1])
+        and PHYSICAL_LIMITS["angle"].contains(values[2])
+        and math.isfinite(values[3])
+    ):
         return None
     return values
 
@@ -146,8 +172,12 @@ def _array_inputs(radius, velocity, angle, omega, strict: bool) -> tuple[np.ndar
     """Validated, broadcast inputs as a (n, 4) array, the broadcast shape and the in-domain mask."""
     inputs = {"radius": _positive("radius", radius), "velocity": _positive("velocity", velocity)}
     inputs["angle"] = _as_float_array("angle", angle)
-    _require("angle", inputs["angle"], _inside(PHYSICAL_LIMITS["angle"], inputs["angle"]),
-             PHYSICAL_LIMITS["angle"].describe())
+    _require(
+        "angle",
+        inputs["angle"],
+        _inside(PHYSICAL_LIMITS["angle"], inputs["angle"]),
+        PHYSICAL_LIMITS["angle"].describe(),
+    )
     inputs["omega"] = _as_float_array("omega", omega)
     _require("omega", inputs["omega"], np.isfinite(inputs["omega"]), f"a finite value in {DOMAIN['omega'].units}")
     try:
@@ -169,9 +199,13 @@ def _thesis_properties(properties: Mapping) -> None:
     for name, value in properties.items():
         values = _as_float_array(name, value)
         default = EMBANKMENT[name].default
-        _require(name, values, values == default,
-                 f"{default:g} {EMBANKMENT[name].units} (the thesis' calibration): this model was trained on "
-                 "that one embankment; a model of the embankment domain takes other values")
+        _require(
+            name,
+            values,
+            values == default,
+            f"{default:g} {EMBANKMENT[name].units} (the thesis' calibration): this model was trained on "
+            "that one embankment; a model of the embankment domain takes other values",
+        )
 
 
 def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, properties: Mapping, strict: bool):
@@ -188,20 +222,29 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
         shape = np.broadcast_shapes(*(value.shape for value in impact), *(value.shape for value in values.values()))
     except ValueError:
         shapes = {name: value.shape for name, value in zip(INPUT_NAMES + tuple(values), impact + list(values.values()))}
-        raise ValueError(f"the impact and the embankment properties do not broadcast together: shapes {shapes}") from None
+        raise ValueError(
+            f"the impact and the embankment properties do not broadcast together: shapes {shapes}"
+        ) from None
     X, _, _ = _array_inputs(*(np.broadcast_to(value, shape) for value in impact), strict=False)
-    columns = {"radius": X[:, RADIUS], "velocity": X[:, VELOCITY], "angle": X[:, ANGLE],
-               "spin_ratio": X[:, OMEGA] * X[:, RADIUS] / X[:, VELOCITY],
-               **{name: np.broadcast_to(value, shape).ravel() for name, value in values.items()}}
+    columns = {
+        "radius": X[:, RADIUS],
+        "velocity": X[:, VELOCITY],
+        "angle": X[:, ANGLE],
+        "spin_ratio": X[:, OMEGA] * X[:, RADIUS] / X[:, VELOCITY],
+        **{name: np.broadcast_to(value, shape).ravel() for name, value in values.items()},
+    }
     domain = domain_of(surrogate.input_names)
     queries = np.stack([columns[name] for name in surrogate.input_names], axis=1)
     inside = np.stack([_inside(domain[name], columns[name]) for name in surrogate.input_names], axis=1)
     if strict and not inside.all():
         row, column = np.argwhere(~inside)[0]
         name = surrogate.input_names[column]
-        raise ParameterError(name, float(queries[row, column]),
-                             f"{domain[name].describe()} (the trained domain"
-                             + ("; the spin ratio is omega * radius / velocity)" if name == "spin_ratio" else ")"))
+        raise ParameterError(
+            name,
+            float(queries[row, column]),
+            f"{domain[name].describe()} (the trained domain"
+            + ("; the spin ratio is omega * radius / velocity)" if name == "spin_ratio" else ")"),
+        )
     return X, shape, inside.all(axis=1).reshape(shape), queries
 
 
@@ -211,9 +254,21 @@ def _available_outputs(surrogate_outputs: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(name for name in PREDICTED_OUTPUTS if name in surrogate_outputs)
 
 
-def predict(radius, velocity, angle, omega, model=None, strict: bool = False, outputs=None,
-            interval: float | None = None, consistent: bool = True, *, facing_friction=None, facing_young=None,
-            support_tension_modulus=None) -> Prediction:
+def predict(
+    radius,
+    velocity,
+    angle,
+    omega,
+    model=None,
+    strict: bool = False,
+    outputs=None,
+    interval: float | None = None,
+    consistent: bool = True,
+    *,
+    facing_friction=None,
+    facing_young=None,
+    support_tension_modulus=None,
+) -> Prediction:
     """Predicted rebound of a block from its impact parameters.
 
     radius (m), velocity = speed |v_in| (m/s), angle between trajectory and face
@@ -243,9 +298,15 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     """
     if interval is not None and not (isinstance(interval, float) and 0.0 < interval < 1.0):
         raise ParameterError("interval", interval, "None or a probability in (0, 1), e.g. 0.95")
-    properties = {name: value for name, value in (("facing_friction", facing_friction), ("facing_young", facing_young),
-                                                  ("support_tension_modulus", support_tension_modulus))
-                  if value is not None}
+    properties = {
+        name: value
+        for name, value in (
+            ("facing_friction", facing_friction),
+            ("facing_young", facing_young),
+            ("support_tension_modulus", support_tension_modulus),
+        )
+        if value is not None
+    }
     surrogate = resolve_model(model)
     if surrogate.input_names != INPUT_NAMES:
         X, shape, in_domain, queries = _embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
@@ -271,13 +332,24 @@ def predict(radius, velocity, angle, omega, model=None, strict: bool = False, ou
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
     levels = tuple(dict.fromkeys(level for level in (interval, bound_level) if level is not None))
-    full = surrogate.predict_with_intervals(queries, asked, levels, interval_names=(
-        (names if interval is not None else ()) + (("RTE",) if bound_level is not None else ())))
-    answers = {name: (median, std, *(intervals[interval] if interval is not None else ()))
-               for name, (median, std, intervals) in full.items()}
+    full = surrogate.predict_with_intervals(
+        queries,
+        asked,
+        levels,
+        interval_names=((names if interval is not None else ()) + (("RTE",) if bound_level is not None else ())),
+    )
+    answers = {
+        name: (median, std, *(intervals[interval] if interval is not None else ()))
+        for name, (median, std, intervals) in full.items()
+    }
     if consistent:
-        factor, energy = _consistent_state(surrogate, X, [answers[name][0] for name in REBOUND_OUTPUTS],
-                                           None if bound_level is None else full["RTE"][2][bound_level], queries)
+        factor, energy = _consistent_state(
+            surrogate,
+            X,
+            [answers[name][0] for name in REBOUND_OUTPUTS],
+            None if bound_level is None else full["RTE"][2][bound_level],
+            queries,
+        )
         for name in names:
             if name in RESCALED_OUTPUTS:
                 answers[name] = tuple(value * factor for value in answers[name])
@@ -359,8 +431,11 @@ def _as_three_floats(value) -> list[float] | None:
 def _single_impact(v_in, omega_in, normal, radius, density):
     """The arguments of one valid impact as plain floats, or None (then the array path decides,
     and raises its errors)."""
-    if isinstance(radius, bool) or isinstance(density, bool) or not (
-            isinstance(radius, (int, float)) and isinstance(density, (int, float))):
+    if (
+        isinstance(radius, bool)
+        or isinstance(density, bool)
+        or not (isinstance(radius, (int, float)) and isinstance(density, (int, float)))
+    ):
         return None
     velocity, spin, n = _as_three_floats(v_in), _as_three_floats(omega_in), _as_three_floats(normal)
     if velocity is None or spin is None or n is None:
@@ -375,8 +450,9 @@ def _single_impact(v_in, omega_in, normal, radius, density):
     return velocity, spin, n, radius, density
 
 
-def _rebound_one(velocity, spin, n, radius, density, surrogate, rng, out_of_domain: str,
-                 with_inside: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def _rebound_one(
+    velocity, spin, n, radius, density, surrogate, rng, out_of_domain: str, with_inside: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
     numpy's per-call cost (a trajectory code calls it once per impact)."""
     vn = _dot3(velocity, n)
@@ -395,8 +471,9 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng, out_of_doma
     rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
     spin_about_axis = _dot3(spin, rolling_axis)
     angle = math.degrees(math.atan2(-vn, vt))
-    outputs, inside = _rebound_outputs(surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng,
-                                       out_of_domain, with_inside)
+    outputs, inside = _rebound_outputs(
+        surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng, out_of_domain, with_inside
+    )
     rn, ratio, omega = (float(outputs[name][0]) for name in ("Rn", "vt_out_ratio", "omega_out"))
     v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
@@ -408,9 +485,17 @@ def _rebound_one(velocity, spin, n, radius, density, surrogate, rng, out_of_doma
     return np.array(v_out) * factor, np.array(omega_out) * factor, None if inside is None else inside[0]
 
 
-def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
-            rng: np.random.Generator | None = None,
-            out_of_domain: str = "extrapolate", **properties) -> tuple[np.ndarray, np.ndarray]:
+def rebound(
+    v_in,
+    omega_in,
+    normal,
+    radius,
+    density=DEFAULT_DENSITY,
+    model=None,
+    rng: np.random.Generator | None = None,
+    out_of_domain: str = "extrapolate",
+    **properties,
+) -> tuple[np.ndarray, np.ndarray]:
     """Velocity (m/s) and angular velocity (rad/s) of a spherical block after it hits a face.
 
     v_in, omega_in, normal: arrays (..., 3) in one frame; ``normal`` is the outward
@@ -453,15 +538,25 @@ def rebound(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None,
     return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, False, properties)[:2]
 
 
-def rebound_in_domain(v_in, omega_in, normal, radius, density=DEFAULT_DENSITY, model=None, rng=None,
-                      out_of_domain: str = "extrapolate", **properties) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def rebound_in_domain(
+    v_in,
+    omega_in,
+    normal,
+    radius,
+    density=DEFAULT_DENSITY,
+    model=None,
+    rng=None,
+    out_of_domain: str = "extrapolate",
+    **properties,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``rebound``, and where each impact's inputs lie in the trained domain: a bool array
     (..., d), one column per input of the model (``Surrogate.input_names``)."""
     return _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain, True, properties)
 
 
-def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain: str, with_inside: bool,
-             properties: Mapping):
+def _rebound(
+    v_in, omega_in, normal, radius, density, model, rng, out_of_domain: str, with_inside: bool, properties: Mapping
+):
     """``rebound``'s work: (v_out, omega_out, the in-domain mask or None unless ``with_inside``)."""
     if out_of_domain not in OUT_OF_DOMAIN_POLICIES:
         raise ParameterError("out_of_domain", out_of_domain, f"one of {OUT_OF_DOMAIN_POLICIES}")
@@ -486,18 +581,33 @@ def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain:
         for name in KEPT_PROPERTIES:
             facing[name] = _as_float_array(name, properties.get(name, EMBANKMENT[name].default))
             _require(name, facing[name], np.isfinite(facing[name]), f"a finite value in {EMBANKMENT[name].units}")
-    shapes = {"v_in": velocity.shape, "omega_in": spin.shape, "normal": normal.shape,
-              "radius": radius.shape, "density": density.shape, **{name: a.shape for name, a in facing.items()}}
+    shapes = {
+        "v_in": velocity.shape,
+        "omega_in": spin.shape,
+        "normal": normal.shape,
+        "radius": radius.shape,
+        "density": density.shape,
+        **{name: a.shape for name, a in facing.items()},
+    }
     try:
-        shape = np.broadcast_shapes(velocity.shape[:-1], spin.shape[:-1], normal.shape[:-1],
-                                    radius.shape, density.shape, *(a.shape for a in facing.values()))
+        shape = np.broadcast_shapes(
+            velocity.shape[:-1],
+            spin.shape[:-1],
+            normal.shape[:-1],
+            radius.shape,
+            density.shape,
+            *(a.shape for a in facing.values()),
+        )
     except ValueError:
-        raise ValueError(f"v_in, omega_in, normal, radius, density (and the embankment's properties) do not "
-                         f"broadcast: shapes {shapes}") from None
-    velocity, spin, normal = (a.reshape(-1, 3) if a.shape[:-1] == shape else
-                              np.broadcast_to(a, shape + (3,)).reshape(-1, 3) for a in (velocity, spin, normal))
-    radius, density = (a.ravel() if a.shape == shape else np.broadcast_to(a, shape).ravel()
-                       for a in (radius, density))
+        raise ValueError(
+            f"v_in, omega_in, normal, radius, density (and the embankment's properties) do not "
+            f"broadcast: shapes {shapes}"
+        ) from None
+    velocity, spin, normal = (
+        a.reshape(-1, 3) if a.shape[:-1] == shape else np.broadcast_to(a, shape + (3,)).reshape(-1, 3)
+        for a in (velocity, spin, normal)
+    )
+    radius, density = (a.ravel() if a.shape == shape else np.broadcast_to(a, shape).ravel() for a in (radius, density))
 
     normal_length = np.sqrt(_dot(normal, normal))
     unit = np.abs(normal_length - 1.0) <= UNIT_NORMAL_TOLERANCE
@@ -531,12 +641,16 @@ def _rebound(v_in, omega_in, normal, radius, density, model, rng, out_of_domain:
     energy_in = _kinetic_energy(velocity, spin, mass, inertia)
     energy_out = _kinetic_energy(v_out, omega_out, mass, inertia)
     factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))[:, None]
-    return ((v_out * factor).reshape(shape + (3,)), (omega_out * factor).reshape(shape + (3,)),
-            None if inside is None else inside.reshape(shape + (inside.shape[1],)))
+    return (
+        (v_out * factor).reshape(shape + (3,)),
+        (omega_out * factor).reshape(shape + (3,)),
+        None if inside is None else inside.reshape(shape + (inside.shape[1],)),
+    )
 
 
-def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str,
-                     with_inside: bool) -> tuple[dict, np.ndarray | None]:
+def _rebound_outputs(
+    surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str, with_inside: bool
+) -> tuple[dict, np.ndarray | None]:
     """Rn, vt_out_ratio and omega_out at face-frame inputs ``X`` (n, 4) under the policy
     ``out_of_domain`` (see ``rebound``), and where ``X`` lies in the trained domain (n, 4; None
     when neither ``with_inside`` nor the policy needs it: extrapolation costs no check)."""
@@ -551,9 +665,12 @@ def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: st
     outside = ~inside.all(axis=1)
     if outside.any() and out_of_domain == "error":
         row, column = np.argwhere(~inside)[0]
-        raise ParameterError(INPUT_NAMES[column], float(X[row, column]),
-                             f"[{low[column]:g}, {high[column]:g}] {DOMAIN[INPUT_NAMES[column]].units} "
-                             "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)")
+        raise ParameterError(
+            INPUT_NAMES[column],
+            float(X[row, column]),
+            f"[{low[column]:g}, {high[column]:g}] {DOMAIN[INPUT_NAMES[column]].units} "
+            "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)",
+        )
     if outside.any() and out_of_domain == "clamp":
         queries = X.copy()
         moved = X[outside]
@@ -561,20 +678,26 @@ def _rebound_outputs(surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: st
         rolling = moved[:, OMEGA] * moved[:, RADIUS] / moved[:, VELOCITY]  # omega R / |v|, kept
         clamped[:, OMEGA] = np.clip(rolling * clamped[:, VELOCITY] / clamped[:, RADIUS], low[OMEGA], high[OMEGA])
         queries[outside] = clamped
-        spin_scale = ((moved[:, VELOCITY] / moved[:, RADIUS]) / (clamped[:, VELOCITY] / clamped[:, RADIUS]))
+        spin_scale = (moved[:, VELOCITY] / moved[:, RADIUS]) / (clamped[:, VELOCITY] / clamped[:, RADIUS])
     outputs = _rebound_draw(surrogate, queries, rng)
     if spin_scale is not None:
         outputs["omega_out"][outside] *= spin_scale
     return outputs, inside
 
 
-def _embankment_rebound_outputs(surrogate: Surrogate, impacts: np.ndarray, facing: Mapping, rng,
-                                out_of_domain: str) -> tuple[dict, np.ndarray]:
+def _embankment_rebound_outputs(
+    surrogate: Surrogate, impacts: np.ndarray, facing: Mapping, rng, out_of_domain: str
+) -> tuple[dict, np.ndarray]:
     """``_rebound_outputs`` for a model of the embankment domain: its inputs are the impact with the
     spin relative to rolling, and the embankment's properties; clamping clips them all (the spin
     ratio kept, then clipped) and scales omega_out back by the ratio of |v| / R."""
-    columns = {"radius": impacts[:, RADIUS], "velocity": impacts[:, VELOCITY], "angle": impacts[:, ANGLE],
-               "spin_ratio": impacts[:, OMEGA] * impacts[:, RADIUS] / impacts[:, VELOCITY], **facing}
+    columns = {
+        "radius": impacts[:, RADIUS],
+        "velocity": impacts[:, VELOCITY],
+        "angle": impacts[:, ANGLE],
+        "spin_ratio": impacts[:, OMEGA] * impacts[:, RADIUS] / impacts[:, VELOCITY],
+        **facing,
+    }
     names = surrogate.input_names
     queries = np.stack([columns[name] for name in names], axis=1)
     low, high = surrogate.domain_low, surrogate.domain_high
@@ -583,9 +706,12 @@ def _embankment_rebound_outputs(surrogate: Surrogate, impacts: np.ndarray, facin
     spin_scale = None
     if outside.any() and out_of_domain == "error":
         row, column = np.argwhere(~inside)[0]
-        raise ParameterError(names[column], float(queries[row, column]),
-                             f"[{low[column]:g}, {high[column]:g}] {domain_of(names)[names[column]].units} "
-                             "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)")
+        raise ParameterError(
+            names[column],
+            float(queries[row, column]),
+            f"[{low[column]:g}, {high[column]:g}] {domain_of(names)[names[column]].units} "
+            "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)",
+        )
     if outside.any() and out_of_domain == "clamp":
         moved = queries[outside]
         clamped = np.clip(moved, low, high)
@@ -593,16 +719,24 @@ def _embankment_rebound_outputs(surrogate: Surrogate, impacts: np.ndarray, facin
         queries[outside] = clamped
         velocity, radius = names.index("velocity"), names.index("radius")
         spin_scale = (moved[:, velocity] / moved[:, radius]) / (clamped[:, velocity] / clamped[:, radius])
-    model_impacts = np.stack([queries[:, names.index("radius")], queries[:, names.index("velocity")],
-                              queries[:, names.index("angle")], surrogate.incident_spin(queries)], axis=1)
+    model_impacts = np.stack(
+        [
+            queries[:, names.index("radius")],
+            queries[:, names.index("velocity")],
+            queries[:, names.index("angle")],
+            surrogate.incident_spin(queries),
+        ],
+        axis=1,
+    )
     outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
     if spin_scale is not None:
         outputs["omega_out"][outside] *= spin_scale
     return outputs, inside
 
 
-def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng,
-                  model_queries: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def _rebound_draw(
+    surrogate: Surrogate, queries: np.ndarray, rng, model_queries: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Rn, vt_out_ratio and omega_out of one consistent outgoing state (``surrogate.consistency``:
     the components, their energy kept inside RTE's interval) from their medians at the impacts
     ``queries`` (n, 4), or from one draw of each with ``rng``; ``model_queries``: the model's own
@@ -617,8 +751,9 @@ def _rebound_draw(surrogate: Surrogate, queries: np.ndarray, rng,
     return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
 
 
-def _consistent_state(surrogate: Surrogate, queries: np.ndarray, components, bounds=None,
-                      model_queries: np.ndarray | None = None) -> tuple:
+def _consistent_state(
+    surrogate: Surrogate, queries: np.ndarray, components, bounds=None, model_queries: np.ndarray | None = None
+) -> tuple:
     """(k, RTE of the state) of the components (n,) each at the impacts ``queries`` (n, 4)
     (``consistency.bounded_state``; one impact in plain floats), within ``bounds``, RTE's interval
     where already computed, else ``_energy_bounds`` at ``model_queries`` (the surrogate's own
@@ -628,8 +763,9 @@ def _consistent_state(surrogate: Surrogate, queries: np.ndarray, components, bou
     else:
         low, high = bounds
     if len(queries) == 1:
-        return bounded_state_one(queries[0].tolist(), *(float(value[0]) for value in components),
-                                 float(low[0]), float(high[0]))
+        return bounded_state_one(
+            queries[0].tolist(), *(float(value[0]) for value in components), float(low[0]), float(high[0])
+        )
     return bounded_state(queries, *components, low, high)
 
 
@@ -641,5 +777,3 @@ def _energy_bounds(surrogate: Surrogate, queries: np.ndarray) -> tuple[np.ndarra
     mean, std = surrogate.predict_latent(queries, ("RTE",))["RTE"]
     spread = ENERGY_BOUND_Z * std
     return tuple(surrogate.transforms["RTE"].from_unbounded(np.stack([mean - spread, mean + spread])))
-
-

@@ -23,8 +23,12 @@ RT_MAX_ANGLE = 80.0  # degree: above it vt_in ~ 0 and Rt's variance is that of a
 CONFIDENCE = 0.95
 
 
-def sobol_indices_of(function: Callable[[np.ndarray], Mapping[str, np.ndarray]], bounds: Mapping[str, tuple],
-                     samples: int = 4096, seed: int = 0) -> dict[str, dict]:
+def sobol_indices_of(
+    function: Callable[[np.ndarray], Mapping[str, np.ndarray]],
+    bounds: Mapping[str, tuple],
+    samples: int = 4096,
+    seed: int = 0,
+) -> dict[str, dict]:
     """Sobol indices of each output of ``function`` ((n, d) inputs -> {name: (n,)}) with inputs
     uniform within ``bounds`` ({input: (low, high)}, in order): ``{output: {"S1", "S1_low",
     "S1_high", "ST", "ST_low", "ST_high"}: {input: value}}``, ``*_low``/``*_high`` the
@@ -42,15 +46,19 @@ def sobol_indices_of(function: Callable[[np.ndarray], Mapping[str, np.ndarray]],
         outputs[:] = list(values)
         return np.stack([np.asarray(values[name], dtype=np.float64) for name in outputs])
 
-    dists = [stats.uniform(loc=float(bounds[name][0]), scale=float(bounds[name][1]) - float(bounds[name][0]))
-             for name in names]
+    dists = [
+        stats.uniform(loc=float(bounds[name][0]), scale=float(bounds[name][1]) - float(bounds[name][0]))
+        for name in names
+    ]
     result = stats.sobol_indices(func=vectorised, n=samples, dists=dists, rng=np.random.default_rng(seed))
     interval = result.bootstrap(confidence_level=CONFIDENCE, n_resamples=200)
     answer = {}
     for k, output in enumerate(outputs):
         entry = {}
-        for key, values, bootstrap in (("S1", result.first_order, interval.first_order),
-                                       ("ST", result.total_order, interval.total_order)):
+        for key, values, bootstrap in (
+            ("S1", result.first_order, interval.first_order),
+            ("ST", result.total_order, interval.total_order),
+        ):
             low, high = bootstrap.confidence_interval
             for suffix, array in (("", values), ("_low", low), ("_high", high)):
                 # scipy drops the output axis when there is one output
@@ -59,8 +67,7 @@ def sobol_indices_of(function: Callable[[np.ndarray], Mapping[str, np.ndarray]],
     return answer
 
 
-def sobol_indices(model=None, ranges: Mapping[str, tuple] | None = None, samples: int = 4096,
-                  seed: int = 0) -> dict:
+def sobol_indices(model=None, ranges: Mapping[str, tuple] | None = None, samples: int = 4096, seed: int = 0) -> dict:
     """Sobol indices of the surrogate's Rn, Rt and RTE (see the module) over the campaign domain,
     each input's range narrowed by ``ranges`` ({input: (low, high)}, inside ``DOMAIN``).
 
@@ -83,6 +90,10 @@ def sobol_indices(model=None, ranges: Mapping[str, tuple] | None = None, samples
     if rt_bounds["angle"][0] < rt_bounds["angle"][1]:
         indices.update(sobol_indices_of(medians(("Rt",)), rt_bounds, samples, seed))
     ordered = {name: indices[name] for name in SENSITIVITY_OUTPUTS if name in indices}
-    return {"ranges": {name: list(bounds[name]) for name in INPUT_NAMES},
-            "rt_angle_range": list(rt_bounds["angle"]), "samples": samples, "confidence": CONFIDENCE,
-            "indices": ordered}
+    return {
+        "ranges": {name: list(bounds[name]) for name in INPUT_NAMES},
+        "rt_angle_range": list(rt_bounds["angle"]),
+        "samples": samples,
+        "confidence": CONFIDENCE,
+        "indices": ordered,
+    }

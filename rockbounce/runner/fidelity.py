@@ -70,66 +70,76 @@ _COMMON = {
     "verlet_distance": None,
 }
 
-LEVELS = MappingProxyType({
-    # The published configuration: 25 x 25 corner nodes (24 x 24 cells of R/5.2),
-    # dt = 1e-7 s, contacts detected between all membrane elements.
-    "thesis": MappingProxyType({
-        **_COMMON,
-        "half_extent_t": 12 / 5.2,
-        "half_extent_b": 12 / 5.2,
-        "slide_allowance": 0.0,
-        "contact_time_scale": 0.12,
-        "self_contacts": True,
-        "dt": 1e-7,
-        "dt_safety": 1.0,
-        "sample_period": 5e-4,
-    }),
-    # The thesis' physics on a uniform membrane, block-membrane contacts only, dt from the
-    # stability limit (1/16 of it, benchmarks/results/lever_ensembles_50members.json),
-    # membrane stretched along the slide: the default until the graded membrane replaced it.
-    "lean-uniform": MappingProxyType({
-        **_COMMON,
-        "half_extent_t": 12 / 5.2,
-        "half_extent_b": 12 / 5.2,
-        "slide_allowance": 1.0,
-        "contact_time_scale": 0.12,
-        "self_contacts": False,
-        "dt": "stable",
-        "dt_safety": 0.0625,
-        "sample_period": 5e-4,
-    }),
-    # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
-    # one block radius of the landing and the slide, cells up to 4 x coarser farther out
-    # (benchmarks/results/fidelity_ladder.json, level_cost.json).
-    "lean": MappingProxyType({
-        **_COMMON,
-        "half_extent_t": 12 / 5.2,
-        "half_extent_b": 12 / 5.2,
-        "slide_allowance": 1.0,
-        "contact_time_scale": 0.12,
-        "self_contacts": False,
-        "dt": "stable",
-        "dt_safety": 0.0625,
-        "sample_period": 5e-4,
-        "coarse_cell_max": 4,
-        "fine_half_extent": 1.0,
-    }),
-    # Tests only: seconds a run, physics not converged, never used for training.
-    "smoke": MappingProxyType({
-        **_COMMON,
-        "half_extent_t": 1.2,
-        "half_extent_b": 1.2,
-        "slide_allowance": 0.0,
-        "contact_time_scale": 0.12,
-        "self_contacts": False,
-        "dt": "stable",
-        "dt_safety": 0.5,
-        "sample_period": 5e-4,
-        "max_time": 0.3,
-        "track_energy": False,
-        "max_travel_per_step": 0.6,  # not converged anyway: only blow-ups are refused
-    }),
-})
+LEVELS = MappingProxyType(
+    {
+        # The published configuration: 25 x 25 corner nodes (24 x 24 cells of R/5.2),
+        # dt = 1e-7 s, contacts detected between all membrane elements.
+        "thesis": MappingProxyType(
+            {
+                **_COMMON,
+                "half_extent_t": 12 / 5.2,
+                "half_extent_b": 12 / 5.2,
+                "slide_allowance": 0.0,
+                "contact_time_scale": 0.12,
+                "self_contacts": True,
+                "dt": 1e-7,
+                "dt_safety": 1.0,
+                "sample_period": 5e-4,
+            }
+        ),
+        # The thesis' physics on a uniform membrane, block-membrane contacts only, dt from the
+        # stability limit (1/16 of it, benchmarks/results/lever_ensembles_50members.json),
+        # membrane stretched along the slide: the default until the graded membrane replaced it.
+        "lean-uniform": MappingProxyType(
+            {
+                **_COMMON,
+                "half_extent_t": 12 / 5.2,
+                "half_extent_b": 12 / 5.2,
+                "slide_allowance": 1.0,
+                "contact_time_scale": 0.12,
+                "self_contacts": False,
+                "dt": "stable",
+                "dt_safety": 0.0625,
+                "sample_period": 5e-4,
+            }
+        ),
+        # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
+        # one block radius of the landing and the slide, cells up to 4 x coarser farther out
+        # (benchmarks/results/fidelity_ladder.json, level_cost.json).
+        "lean": MappingProxyType(
+            {
+                **_COMMON,
+                "half_extent_t": 12 / 5.2,
+                "half_extent_b": 12 / 5.2,
+                "slide_allowance": 1.0,
+                "contact_time_scale": 0.12,
+                "self_contacts": False,
+                "dt": "stable",
+                "dt_safety": 0.0625,
+                "sample_period": 5e-4,
+                "coarse_cell_max": 4,
+                "fine_half_extent": 1.0,
+            }
+        ),
+        # Tests only: seconds a run, physics not converged, never used for training.
+        "smoke": MappingProxyType(
+            {
+                **_COMMON,
+                "half_extent_t": 1.2,
+                "half_extent_b": 1.2,
+                "slide_allowance": 0.0,
+                "contact_time_scale": 0.12,
+                "self_contacts": False,
+                "dt": "stable",
+                "dt_safety": 0.5,
+                "sample_period": 5e-4,
+                "max_time": 0.3,
+                "track_energy": False,
+                "max_travel_per_step": 0.6,  # not converged anyway: only blow-ups are refused
+            }
+        ),
+    }
+)
 DEFAULT_LEVEL = "lean"
 
 

@@ -49,8 +49,9 @@ def impact_executor(workers: int | None = None, scheduler: str | None = None) ->
     with contextlib.ExitStack() as stack:
         if scheduler is None:
             slots = workers or default_workers()
-            cluster = stack.enter_context(LocalCluster(n_workers=1, threads_per_worker=slots, processes=False,
-                                                       dashboard_address=None))
+            cluster = stack.enter_context(
+                LocalCluster(n_workers=1, threads_per_worker=slots, processes=False, dashboard_address=None)
+            )
             client = stack.enter_context(Client(cluster))
         else:
             client = stack.enter_context(Client(scheduler, timeout="30s"))
@@ -62,9 +63,14 @@ def impact_executor(workers: int | None = None, scheduler: str | None = None) ->
             executor.shutdown(wait=False)
 
 
-def run_impacts(points: Iterable[tuple[int, dict]], options: dict, *, workers: int | None = None,
-                scheduler: str | None = None,
-                on_start: Callable[[int], None] | None = None) -> Iterator[tuple[int, ImpactResult]]:
+def run_impacts(
+    points: Iterable[tuple[int, dict]],
+    options: dict,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    on_start: Callable[[int], None] | None = None,
+) -> Iterator[tuple[int, ImpactResult]]:
     """Yield ``(run, result)`` for every ``(run, point)`` as the runs finish.
 
     ``options`` are keyword arguments of ``simulate`` shared by all runs. At most ``workers``

@@ -105,8 +105,16 @@ def restitution(raw: dict) -> dict:
 
 
 # Scene outputs kept as diagnostics (not campaign variables).
-DIAGNOSTICS = ("dt_estimate", "membrane_cells", "membrane_mass", "energy_terms", "mass", "force_peak_instant",
-               "supports_broken", "coarse_contact_samples")
+DIAGNOSTICS = (
+    "dt_estimate",
+    "membrane_cells",
+    "membrane_mass",
+    "energy_terms",
+    "mass",
+    "force_peak_instant",
+    "supports_broken",
+    "coarse_contact_samples",
+)
 
 
 def _check_curve(points, support) -> None:
@@ -120,13 +128,17 @@ def _check_curve(points, support) -> None:
         pairs = [(float(strain), float(stress)) for strain, stress in points]
     except (TypeError, ValueError):
         raise ParameterError(field, points, allowed) from None
-    if (len(pairs) < 2 or not all(math.isfinite(x) and x >= 0 for pair in pairs for x in pair)
-            or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:]))):
+    if (
+        len(pairs) < 2
+        or not all(math.isfinite(x) and x >= 0 for pair in pairs for x in pair)
+        or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:]))
+    ):
         raise ParameterError(field, points, allowed)
 
 
-def check_request(radius, velocity, angle, omega, density, support, pfacets, materials, dt_factor,
-                  timeout, threads) -> dict:
+def check_request(
+    radius, velocity, angle, omega, density, support, pfacets, materials, dt_factor, timeout, threads
+) -> dict:
     """Validate everything before launch; returns the impact as floats."""
     impact = validate_impact(dict(radius=radius, velocity=velocity, angle=angle, omega=omega, density=density))
     if support not in SUPPORT_LAWS:
@@ -153,8 +165,10 @@ def check_request(radius, velocity, angle, omega, density, support, pfacets, mat
 def yade_executable() -> str:
     path = shutil.which(os.environ.get("ROCKBOUNCE_YADE", "yade"))
     if path is None:
-        raise YadeNotFoundError("the yade executable was not found: `make setup` installs it "
-                                "(Debian: apt-get install -y yade), or set ROCKBOUNCE_YADE")
+        raise YadeNotFoundError(
+            "the yade executable was not found: `make setup` installs it "
+            "(Debian: apt-get install -y yade), or set ROCKBOUNCE_YADE"
+        )
     return path
 
 
@@ -168,11 +182,25 @@ def embankment_materials(embankment: dict) -> dict:
     return materials
 
 
-def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *,
-             density: float = DEFAULT_DENSITY, support: str = "elastoplastic", pfacets: bool = True,
-             fidelity: str = "lean", fidelity_overrides: dict | None = None, dt_factor: float = 1.0,
-             embankment: dict | None = None, materials: dict | None = None, timeout: float | None = 600.0,
-             threads: int = 1, max_steps: int | None = None, reuse_process: bool = False) -> ImpactResult:
+def simulate(
+    radius: float,
+    velocity: float,
+    angle: float,
+    omega: float = 0.0,
+    *,
+    density: float = DEFAULT_DENSITY,
+    support: str = "elastoplastic",
+    pfacets: bool = True,
+    fidelity: str = "lean",
+    fidelity_overrides: dict | None = None,
+    dt_factor: float = 1.0,
+    embankment: dict | None = None,
+    materials: dict | None = None,
+    timeout: float | None = 600.0,
+    threads: int = 1,
+    max_steps: int | None = None,
+    reuse_process: bool = False,
+) -> ImpactResult:
     """Run one block impact in YADE and return its result.
 
     radius [m], velocity |v_in| [m/s], angle [deg] between trajectory and face (90 =
@@ -187,8 +215,9 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
     ParameterError before anything runs; every failure after launch is a status (see
     ``rockbounce.space.STATUSES``).
     """
-    impact = check_request(radius, velocity, angle, omega, density, support, pfacets, materials,
-                           dt_factor, timeout, threads)
+    impact = check_request(
+        radius, velocity, angle, omega, density, support, pfacets, materials, dt_factor, timeout, threads
+    )
     properties = None
     if embankment is not None:
         if materials:
@@ -197,15 +226,20 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
         materials = embankment_materials({name: properties[name] for name in embankment})
     settings = level_settings(fidelity, **(fidelity_overrides or {}))
     if support == "elastic" and settings["coarse_cell_max"] > 1:
-        raise ParameterError("support", support, "'elastoplastic' with a graded membrane (coarse_cell_max > 1); "
-                             "the elastic supports run on 'lean-uniform'")
+        raise ParameterError(
+            "support",
+            support,
+            "'elastoplastic' with a graded membrane (coarse_cell_max > 1); the elastic supports run on 'lean-uniform'",
+        )
     spec = {
         "impact": impact,
         "support": support,
         "pfacets": pfacets,
         "materials": materials or {},
-        "fidelity": {"name": fidelity,
-                     "settings": scene_settings(settings, impact["radius"], impact["velocity"], impact["angle"])},
+        "fidelity": {
+            "name": fidelity,
+            "settings": scene_settings(settings, impact["radius"], impact["velocity"], impact["angle"]),
+        },
         "dt_factor": float(dt_factor),
     }
     if timeout is not None:
@@ -233,8 +267,9 @@ def simulate(radius: float, velocity: float, angle: float, omega: float = 0.0, *
     outputs["wall_time"] = elapsed
     if status == "ok":
         outputs.update(restitution(raw))
-    result = ImpactResult(inputs=inputs, status=status, message=raw.get("message", ""),
-                          outputs=outputs, provenance=provenance)
+    result = ImpactResult(
+        inputs=inputs, status=status, message=raw.get("message", ""), outputs=outputs, provenance=provenance
+    )
     if status != "ok":
         result.stderr_tail = (raw.get("traceback", "") + stderr)[-STDERR_TAIL:]
     result.diagnostics = {k: raw[k] for k in DIAGNOSTICS if k in raw}
@@ -253,9 +288,16 @@ def _launch(spec: dict, timeout: float | None, threads: int) -> tuple[dict, str,
         env.pop("DISPLAY", None)
         command = [executable, "-n", "-x", "-j", str(threads), str(SCENE), "input.json", "output.json"]
         started = time.monotonic()
-        process = subprocess.Popen(command, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                   start_new_session=True)
+        process = subprocess.Popen(
+            command,
+            cwd=workdir,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
         hard_limit = None if timeout is None else timeout + 30.0  # scene start-up and tear-down
         try:
             stdout, stderr = process.communicate(timeout=hard_limit)
@@ -263,12 +305,17 @@ def _launch(spec: dict, timeout: float | None, threads: int) -> tuple[dict, str,
             os.killpg(process.pid, signal.SIGKILL)
             stdout, stderr = process.communicate()
             elapsed = time.monotonic() - started
-            return ({"status": "timeout", "message": f"killed after {elapsed:.1f} s (limit {timeout} s)"},
-                    stdout + stderr, elapsed)
+            return (
+                {"status": "timeout", "message": f"killed after {elapsed:.1f} s (limit {timeout} s)"},
+                stdout + stderr,
+                elapsed,
+            )
         elapsed = time.monotonic() - started
         output = work / "output.json"
         if not output.exists():
-            return ({"status": "crashed",
-                     "message": f"yade exited with code {process.returncode} and wrote no result"},
-                    stdout + stderr, elapsed)
+            return (
+                {"status": "crashed", "message": f"yade exited with code {process.returncode} and wrote no result"},
+                stdout + stderr,
+                elapsed,
+            )
         return json.loads(output.read_text()), stdout + stderr, elapsed

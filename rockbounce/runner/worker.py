@@ -49,8 +49,14 @@ class SceneWorker:
         with open(self.log, "ab") as log:
             self.process = subprocess.Popen(
                 [self.executable, "-n", "-x", "-j", str(self.threads), str(self.scene), "--serve"],
-                cwd=self.work, env=env, stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
-                text=True, start_new_session=True)
+                cwd=self.work,
+                env=env,
+                stdin=subprocess.PIPE,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                text=True,
+                start_new_session=True,
+            )
         self.impacts = 0
         self._finalizer.detach()
         self._finalizer = weakref.finalize(self, SceneWorker._stop, self.process, self._directory)
@@ -100,8 +106,10 @@ class SceneWorker:
             if output.exists():
                 raw = json.loads(output.read_text())
             elif self.process.poll() is not None:
-                raw = {"status": "crashed",
-                       "message": f"yade exited with code {self.process.returncode} and wrote no result"}
+                raw = {
+                    "status": "crashed",
+                    "message": f"yade exited with code {self.process.returncode} and wrote no result",
+                }
                 self.process = None
             elif hard_limit is not None and time.monotonic() - started > hard_limit:
                 elapsed = time.monotonic() - started

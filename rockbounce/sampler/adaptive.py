@@ -22,8 +22,10 @@ def imse_batch(covariance: np.ndarray, integration: int, noise: float, size: int
     covariance = np.array(covariance, dtype=np.float64)
     total = len(covariance)
     if covariance.shape != (total, total) or not 0 < integration < total:
-        raise ValueError(f"covariance must be square over integration points then candidates, got "
-                         f"{covariance.shape} with {integration} integration points")
+        raise ValueError(
+            f"covariance must be square over integration points then candidates, got "
+            f"{covariance.shape} with {integration} integration points"
+        )
     if not noise > 0.0:
         raise ValueError(f"noise={noise!r} is invalid: allowed a variance > 0")
     candidates = total - integration

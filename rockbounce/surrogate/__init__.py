@@ -10,12 +10,28 @@ from .artifact import AUXILIARY_OUTPUTS, DERIVED_OUTPUTS, RT_MIN_COS, Surrogate,
 from .kernels import KERNELS
 from .transforms import OUTPUT_TRANSFORMS
 
-_TRAINING = {"fit": "fitting", "ConstantBaseline": "baselines", "NearestNeighbourBaseline": "baselines",
-             "BourrierBaseline": "baselines", "cross_validate": "validation", "holdout": "validation",
-             "kfold": "validation", "metrics": "validation", "validate": "validation"}
+_TRAINING = {
+    "fit": "fitting",
+    "ConstantBaseline": "baselines",
+    "NearestNeighbourBaseline": "baselines",
+    "BourrierBaseline": "baselines",
+    "cross_validate": "validation",
+    "holdout": "validation",
+    "kfold": "validation",
+    "metrics": "validation",
+    "validate": "validation",
+}
 
-__all__ = ["AUXILIARY_OUTPUTS", "DERIVED_OUTPUTS", "KERNELS", "OUTPUT_TRANSFORMS", "RT_MIN_COS", "Surrogate",
-           "load", *_TRAINING]
+__all__ = [
+    "AUXILIARY_OUTPUTS",
+    "DERIVED_OUTPUTS",
+    "KERNELS",
+    "OUTPUT_TRANSFORMS",
+    "RT_MIN_COS",
+    "Surrogate",
+    "load",
+    *_TRAINING,
+]
 
 
 def __getattr__(name):

@@ -35,8 +35,15 @@ from scipy.special import ndtri
 from ..space import INPUT_NAMES
 from . import modelfile
 from .process import GaussianProcess, TrainingReport
-from .kernels import (DISTANCE_FACTOR, check_kernel, fast_correlations, fast_means,
-                      fast_one_query, one_query_columns, packed_upper)
+from .kernels import (
+    DISTANCE_FACTOR,
+    check_kernel,
+    fast_correlations,
+    fast_means,
+    fast_one_query,
+    one_query_columns,
+    packed_upper,
+)
 from .scaling import InputScaling, domain_bounds  # noqa: F401  (domain_bounds: re-exported)
 from .transforms import Transform, TransformStack
 
@@ -91,11 +98,24 @@ class Surrogate:
     the thesis' four, or the embankment domain's with the spin relative to rolling).
     """
 
-    def __init__(self, *, kernel: str, inputs: np.ndarray, training_outputs: Mapping[str, np.ndarray],
-                 trained: Mapping[str, np.ndarray], transforms: Mapping[str, Transform],
-                 processes: Mapping[str, GaussianProcess], reports: Mapping[str, TrainingReport],
-                 domain_low: np.ndarray, domain_high: np.ndarray, log_inputs: Iterable[str],
-                 provenance: Mapping, version: str, fit_settings: Mapping, input_names=INPUT_NAMES):
+    def __init__(
+        self,
+        *,
+        kernel: str,
+        inputs: np.ndarray,
+        training_outputs: Mapping[str, np.ndarray],
+        trained: Mapping[str, np.ndarray],
+        transforms: Mapping[str, Transform],
+        processes: Mapping[str, GaussianProcess],
+        reports: Mapping[str, TrainingReport],
+        domain_low: np.ndarray,
+        domain_high: np.ndarray,
+        log_inputs: Iterable[str],
+        provenance: Mapping,
+        version: str,
+        fit_settings: Mapping,
+        input_names=INPUT_NAMES,
+    ):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
         self.training_outputs = {name: np.asarray(y, dtype=np.float64) for name, y in training_outputs.items()}
@@ -135,9 +155,13 @@ class Surrogate:
         outputs ``names`` (default: every output; only the learnt ones they need are computed)."""
         return {name: (median, std) for name, (median, std, _) in self.predict_with_intervals(x, names).items()}
 
-    def predict_with_intervals(self, x, names: Iterable[str] | None = None, levels: Iterable[float] = (),
-                               interval_names: Iterable[str] | None = None
-                               ) -> dict[str, tuple[np.ndarray, np.ndarray, dict[float, tuple[np.ndarray, np.ndarray]]]]:
+    def predict_with_intervals(
+        self,
+        x,
+        names: Iterable[str] | None = None,
+        levels: Iterable[float] = (),
+        interval_names: Iterable[str] | None = None,
+    ) -> dict[str, tuple[np.ndarray, np.ndarray, dict[float, tuple[np.ndarray, np.ndarray]]]]:
         """``{name: (median, std, {level: (low, high)})}`` from one evaluation of the latent
         predictive: ``predict``'s answer and ``predict_intervals``' intervals at ``levels``, for
         the names of ``interval_names`` (default: all; the others get ``{}``)."""
@@ -162,16 +186,22 @@ class Surrogate:
                 transform = self.transforms[name]
                 for level in levels:
                     spread = _normal_quantile(level) * u_std[k]
-                    intervals[level] = tuple(transform.from_unbounded(np.stack([u_mean[k] - spread, u_mean[k] + spread])))
+                    intervals[level] = tuple(
+                        transform.from_unbounded(np.stack([u_mean[k] - spread, u_mean[k] + spread]))
+                    )
             result[name] = (median[k], half_width[k], intervals)
         for name in names:
             if name in DERIVED_OUTPUTS:
                 mean, std, intervals = result[DERIVED_OUTPUTS[name]]
                 divisor = self._derived_divisor(name, x)
-                result[name] = (mean / divisor, std / abs(divisor),
-                                {level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor,
-                                                                                              high / divisor))
-                                 for level, (low, high) in intervals.items()})
+                result[name] = (
+                    mean / divisor,
+                    std / abs(divisor),
+                    {
+                        level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor, high / divisor))
+                        for level, (low, high) in intervals.items()
+                    },
+                )
         return {name: result[name] for name in names}
 
     def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
@@ -182,11 +212,18 @@ class Surrogate:
         u_mean, _, _ = self._latent(x, learnt, with_std=False)
         medians = self._stack(learnt).transforms.from_unbounded(u_mean)
         means = {name: medians[k] for k, name in enumerate(learnt)}
-        return {name: (means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
-                       if name in DERIVED_OUTPUTS else means[name]) for name in names}
+        return {
+            name: (
+                means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
+                if name in DERIVED_OUTPUTS
+                else means[name]
+            )
+            for name in names
+        }
 
-    def predict_intervals(self, x, levels: Iterable[float] = (0.95,),
-                          names: Iterable[str] | None = None) -> dict[str, dict[float, tuple[np.ndarray, np.ndarray]]]:
+    def predict_intervals(
+        self, x, levels: Iterable[float] = (0.95,), names: Iterable[str] | None = None
+    ) -> dict[str, dict[float, tuple[np.ndarray, np.ndarray]]]:
         """The model's own central intervals of a new run's output: for each ``level`` in (0, 1),
         the quantiles (1 -+ level) / 2 of the latent Gaussian (noise included) mapped back through
         the output's monotone transform, so they are exact for this predictive distribution and
@@ -230,8 +267,9 @@ class Surrogate:
         if x.ndim == 1:
             x = x[None, :]
         if x.ndim != 2 or x.shape[1] != len(self.input_names):
-            raise ValueError(f"inputs must have shape (n, {len(self.input_names)}) in order {self.input_names}, "
-                             f"got {x.shape}")
+            raise ValueError(
+                f"inputs must have shape (n, {len(self.input_names)}) in order {self.input_names}, got {x.shape}"
+            )
         return x
 
     def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
@@ -284,20 +322,33 @@ class Surrogate:
         inverse_range = self.scaling.inverse_range
         query_scale, query_offset = inverse_range * scales, (self.scaling.low * inverse_range + 0.5) * scales
         transforms = TransformStack([self.transforms[name] for name in names])
-        columns = {**{f"query_scale_{d}": query_scale[:, 0, d] for d in range(dims)},
-                   **{f"query_offset_{d}": query_offset[:, 0, d] for d in range(dims)},
-                   "prior_variance": prior_variance[:, 0], "physical_variance": physical_variance[:, 0],
-                   **transforms.compiled_parameters()}
-        stack = _Stack(query_scale, query_offset, train, weights, tuple(whitening),
-                       np.concatenate([packed_upper(w) for w in whitening]),
-                       np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
-                       np.array([len(w) for w in whitening], dtype=np.int64), prior_variance, physical_variance,
-                       transforms, np.column_stack([columns[name] for name in one_query_columns(dims)]))
+        columns = {
+            **{f"query_scale_{d}": query_scale[:, 0, d] for d in range(dims)},
+            **{f"query_offset_{d}": query_offset[:, 0, d] for d in range(dims)},
+            "prior_variance": prior_variance[:, 0],
+            "physical_variance": physical_variance[:, 0],
+            **transforms.compiled_parameters(),
+        }
+        stack = _Stack(
+            query_scale,
+            query_offset,
+            train,
+            weights,
+            tuple(whitening),
+            np.concatenate([packed_upper(w) for w in whitening]),
+            np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
+            np.array([len(w) for w in whitening], dtype=np.int64),
+            prior_variance,
+            physical_variance,
+            transforms,
+            np.column_stack([columns[name] for name in one_query_columns(dims)]),
+        )
         self._stacks[names] = stack
         return stack
 
-    def _latent(self, x: np.ndarray, names: tuple[str, ...],
-                with_std: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    def _latent(
+        self, x: np.ndarray, names: tuple[str, ...], with_std: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Unbounded-scale mean, std and the physical median, each (len(names), n), at physical ``x``
         (std and median None unless ``with_std``).  ``stack.query_scale``/``query_offset`` map the
         warped inputs (``InputScaling.warp``) to kernel units.
@@ -320,8 +371,13 @@ class Surrogate:
         if len(x) <= chunk:
             variance = self._latent_variance(stack, queries)
         else:  # a slice along queries is not C-contiguous when p > 1
-            variance = np.concatenate([self._latent_variance(stack, np.ascontiguousarray(queries[:, i:i + chunk]))
-                                       for i in range(0, len(x), chunk)], axis=1)
+            variance = np.concatenate(
+                [
+                    self._latent_variance(stack, np.ascontiguousarray(queries[:, i : i + chunk]))
+                    for i in range(0, len(x), chunk)
+                ],
+                axis=1,
+            )
         median, gradient = stack.transforms.median_and_noise_gradient(u_mean)
         np.maximum(variance, 0.0, out=variance)
         variance += stack.physical_variance * np.square(gradient)
@@ -333,7 +389,7 @@ class Surrogate:
         correlation = fast_correlations(self.kernel, queries, stack.train)
         variance = np.empty(queries.shape[:2])
         for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular (BLAS-3)
-            v = dtrmm(1.0, whitening, correlation[k, :, :len(whitening)].T, trans_a=1)
+            v = dtrmm(1.0, whitening, correlation[k, :, : len(whitening)].T, trans_a=1)
             variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
         return variance
 
@@ -342,8 +398,16 @@ class Surrogate:
         physical query ``x`` (1, 4): ``_latent`` and the half-width in one compiled call
         (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads)."""
         stack = self._stack(names)
-        return fast_one_query(self.kernel, self.scaling.warp_one(x[0]), stack.one_query_parameters, stack.train,
-                              stack.weights, stack.packed_whitening, stack.packed_offsets, stack.packed_sizes)
+        return fast_one_query(
+            self.kernel,
+            self.scaling.warp_one(x[0]),
+            stack.one_query_parameters,
+            stack.train,
+            stack.weights,
+            stack.packed_whitening,
+            stack.packed_offsets,
+            stack.packed_sizes,
+        )
 
     # -- persistence ----------------------------------------------------------------
 
@@ -358,8 +422,10 @@ class Surrogate:
         return load(path)
 
     def __repr__(self) -> str:
-        return (f"Surrogate(kernel={self.kernel!r}, n_train={len(self.inputs)}, "
-                f"outputs={self.learnt_outputs}, version={self.version!r})")
+        return (
+            f"Surrogate(kernel={self.kernel!r}, n_train={len(self.inputs)}, "
+            f"outputs={self.learnt_outputs}, version={self.version!r})"
+        )
 
 
 def load(path: str | os.PathLike) -> Surrogate:

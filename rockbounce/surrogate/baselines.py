@@ -102,8 +102,9 @@ def bourrier_rebound(radius, velocity, angle, omega, R_t: float, v_half: float, 
     (rockbounce's sign: > 0 rolls toward +t), ``RTE`` (rotation included) and
     ``adhesion`` (bool).
     """
-    radius, velocity, angle, omega = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
-                                                           for a in (radius, velocity, angle, omega)))
+    radius, velocity, angle, omega = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (radius, velocity, angle, omega))
+    )
     vn = velocity * np.sin(np.radians(angle))
     vt = velocity * np.cos(np.radians(angle))
     spin = np.abs(omega)

@@ -19,9 +19,18 @@ from .process import replicate_groups
 from .transforms import OUTPUT_TRANSFORMS, fit_transform
 
 
-def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: int = 3, seed: int = 0,
-        auxiliary_runs: int | None = None, log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
-        provenance: Mapping | None = None, input_names=INPUT_NAMES) -> Surrogate:
+def fit(
+    X,
+    Y: Mapping[str, np.ndarray],
+    *,
+    kernel: str = "matern52",
+    restarts: int = 3,
+    seed: int = 0,
+    auxiliary_runs: int | None = None,
+    log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
+    provenance: Mapping | None = None,
+    input_names=INPUT_NAMES,
+) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
     X: (n, d) physical inputs, columns ``input_names`` (the parameters of one of
@@ -45,8 +54,9 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
         raise ValueError("X must be finite")
     if not Y:
         raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
-    if auxiliary_runs is not None and (isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int)
-                                       or auxiliary_runs < 1):
+    if auxiliary_runs is not None and (
+        isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int) or auxiliary_runs < 1
+    ):
         raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
     provenance = dict(provenance or {})
     try:
@@ -73,11 +83,23 @@ def fit(X, Y: Mapping[str, np.ndarray], *, kernel: str = "matern52", restarts: i
                 keep[rows[np.isin(group, space_filling_subset(x01[rows[first]], auxiliary_runs))]] = True
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name], reports[name] = train(x01[keep], z, kernel, restarts, rng,
-                                               noise_gradient=transform.noise_gradient(y[keep]))
+        processes[name], reports[name] = train(
+            x01[keep], z, kernel, restarts, rng, noise_gradient=transform.noise_gradient(y[keep])
+        )
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
-    return Surrogate(kernel=kernel, inputs=X, training_outputs=training_outputs, trained=trained,
-                     transforms=transforms, processes=processes, reports=reports, domain_low=low,
-                     domain_high=high, log_inputs=log_inputs, input_names=input_names, provenance=provenance,
-                     version=rockbounce.__version__,
-                     fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs})
+    return Surrogate(
+        kernel=kernel,
+        inputs=X,
+        training_outputs=training_outputs,
+        trained=trained,
+        transforms=transforms,
+        processes=processes,
+        reports=reports,
+        domain_low=low,
+        domain_high=high,
+        log_inputs=log_inputs,
+        input_names=input_names,
+        provenance=provenance,
+        version=rockbounce.__version__,
+        fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs},
+    )

@@ -59,16 +59,17 @@ def _negative_log_likelihood(theta, x, z, noise_gradient, group, row_mask, mask,
     z_mean = jax.ops.segment_sum(row_mask * z / row_variance, group, num_segments=x.shape[0]) * mean_variance
     # the replicates' scatter about their mean: 0 when every input is distinct
     residual = z - z_mean[group]
-    scatter = 0.5 * (jnp.sum(row_mask * (residual**2 / row_variance + jnp.log(row_variance)))
-                     - jnp.sum(mask * jnp.log(mean_variance))
-                     + (jnp.sum(row_mask) - jnp.sum(mask)) * math.log(2.0 * math.pi))
+    scatter = 0.5 * (
+        jnp.sum(row_mask * (residual**2 / row_variance + jnp.log(row_variance)))
+        - jnp.sum(mask * jnp.log(mean_variance))
+        + (jnp.sum(row_mask) - jnp.sum(mask)) * math.log(2.0 * math.pi)
+    )
     covariance = kernel_matrix(x, x, amplitude, lengthscales, kernel, xp=jnp) * jnp.outer(mask, mask)
     covariance = covariance + jnp.diag((mean_variance + JITTER_START * amplitude**2) * mask + (1.0 - mask))
     factor = jnp.linalg.cholesky(covariance)
     w = jax.scipy.linalg.solve_triangular(factor, z_mean, lower=True)
     n = jnp.sum(mask)
-    return (0.5 * jnp.dot(w, w) + jnp.sum(jnp.log(jnp.diag(factor))) + 0.5 * n * math.log(2.0 * math.pi)
-            + scatter)
+    return 0.5 * jnp.dot(w, w) + jnp.sum(jnp.log(jnp.diag(factor))) + 0.5 * n * math.log(2.0 * math.pi) + scatter
 
 
 _value_and_grad = jax.jit(jax.value_and_grad(_negative_log_likelihood), static_argnames="kernel")
@@ -84,34 +85,53 @@ def _likelihood_arguments(x: np.ndarray, z: np.ndarray, noise_gradient: np.ndarr
     jax.config.update("jax_enable_x64", True)
     first, group = replicate_groups(x)
     distinct, rows = _padded(len(first)), _padded(len(x))
-    return (jnp.asarray(np.concatenate([x[first], np.zeros((distinct - len(first), x.shape[1]))])),
-            jnp.asarray(np.concatenate([z, np.zeros(rows - len(x))])),
-            jnp.asarray(np.concatenate([noise_gradient, np.zeros(rows - len(x))])),
-            jnp.asarray(np.concatenate([group, np.zeros(rows - len(x), dtype=np.int64)])),
-            jnp.asarray(np.arange(rows) < len(x), dtype=jnp.float64),
-            jnp.asarray(np.arange(distinct) < len(first), dtype=jnp.float64))
+    return (
+        jnp.asarray(np.concatenate([x[first], np.zeros((distinct - len(first), x.shape[1]))])),
+        jnp.asarray(np.concatenate([z, np.zeros(rows - len(x))])),
+        jnp.asarray(np.concatenate([noise_gradient, np.zeros(rows - len(x))])),
+        jnp.asarray(np.concatenate([group, np.zeros(rows - len(x), dtype=np.int64)])),
+        jnp.asarray(np.arange(rows) < len(x), dtype=jnp.float64),
+        jnp.asarray(np.arange(distinct) < len(first), dtype=jnp.float64),
+    )
 
 
 def _bounds(dimensions: int) -> list[tuple[float, float]]:
-    return ([LOG_BOUNDS["amplitude"]] + [LOG_BOUNDS["lengthscale"]] * dimensions
-            + [LOG_BOUNDS["noise"], LOG_BOUNDS["physical_noise"]])
+    return (
+        [LOG_BOUNDS["amplitude"]]
+        + [LOG_BOUNDS["lengthscale"]] * dimensions
+        + [LOG_BOUNDS["noise"], LOG_BOUNDS["physical_noise"]]
+    )
 
 
 def _starts(dimensions: int, restarts: int, rng: np.random.Generator) -> list[np.ndarray]:
-    default = Hyperparameters(_DEFAULT_START["amplitude"], np.full(dimensions, _DEFAULT_START["lengthscale"]),
-                              _DEFAULT_START["noise"], _DEFAULT_START["physical_noise"]).to_log()
+    default = Hyperparameters(
+        _DEFAULT_START["amplitude"],
+        np.full(dimensions, _DEFAULT_START["lengthscale"]),
+        _DEFAULT_START["noise"],
+        _DEFAULT_START["physical_noise"],
+    ).to_log()
     starts = [default]
     for _ in range(restarts - 1):
-        starts.append(np.concatenate([
-            [rng.uniform(*_RESTART_RANGE["amplitude"])],
-            rng.uniform(*_RESTART_RANGE["lengthscale"], size=dimensions),
-            [rng.uniform(*_RESTART_RANGE["noise"]), rng.uniform(*_RESTART_RANGE["physical_noise"])],
-        ]))
+        starts.append(
+            np.concatenate(
+                [
+                    [rng.uniform(*_RESTART_RANGE["amplitude"])],
+                    rng.uniform(*_RESTART_RANGE["lengthscale"], size=dimensions),
+                    [rng.uniform(*_RESTART_RANGE["noise"]), rng.uniform(*_RESTART_RANGE["physical_noise"])],
+                ]
+            )
+        )
     return starts
 
 
-def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.random.Generator,
-          noise_gradient: np.ndarray | None = None) -> tuple[GaussianProcess, TrainingReport]:
+def train(
+    x: np.ndarray,
+    z: np.ndarray,
+    kernel: str,
+    restarts: int,
+    rng: np.random.Generator,
+    noise_gradient: np.ndarray | None = None,
+) -> tuple[GaussianProcess, TrainingReport]:
     """Maximum-marginal-likelihood GP on runs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,),
     with ``noise_gradient`` (n,) per run (default 0: the physical noise has no effect); runs at
     identical inputs are replicates.
@@ -138,8 +158,14 @@ def train(x: np.ndarray, z: np.ndarray, kernel: str, restarts: int, rng: np.rand
     starts = _starts(x.shape[1], restarts, rng)
     finals, values = [], []
     for start in starts:
-        result = scipy.optimize.minimize(objective, start, jac=True, method="L-BFGS-B", bounds=_bounds(x.shape[1]),
-                                         options={"maxiter": _MAX_ITERATIONS})
+        result = scipy.optimize.minimize(
+            objective,
+            start,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=_bounds(x.shape[1]),
+            options={"maxiter": _MAX_ITERATIONS},
+        )
         value = float(_value_and_grad(jnp.asarray(result.x), *arguments, kernel=kernel)[0])
         finals.append(result.x)
         values.append(value if math.isfinite(value) else math.inf)

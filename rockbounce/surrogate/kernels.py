@@ -91,17 +91,38 @@ def packed_upper(matrix: np.ndarray) -> np.ndarray:
 # The per-output transform columns of ``fast_one_query``'s parameters, after the inputs' scales and
 # offsets (``one_query_columns``), in the order ``_kernels.c`` reads them.
 TRANSFORM_COLUMNS: tuple[str, ...] = (
-    "loc", "scale", "prior_variance", "physical_variance", "kind", "gain", "offset", "low", "high", "noise_unit")
+    "loc",
+    "scale",
+    "prior_variance",
+    "physical_variance",
+    "kind",
+    "gain",
+    "offset",
+    "low",
+    "high",
+    "noise_unit",
+)
 
 
 def one_query_columns(dimensions: int) -> tuple[str, ...]:
     """The per-output columns of ``fast_one_query``'s parameters for ``dimensions`` inputs."""
-    return (*(f"query_scale_{i}" for i in range(dimensions)), *(f"query_offset_{i}" for i in range(dimensions)),
-            *TRANSFORM_COLUMNS)
+    return (
+        *(f"query_scale_{i}" for i in range(dimensions)),
+        *(f"query_offset_{i}" for i in range(dimensions)),
+        *TRANSFORM_COLUMNS,
+    )
 
 
-def fast_one_query(kernel: str, query: np.ndarray, parameters: np.ndarray, train: np.ndarray, weights: np.ndarray,
-                   packed: np.ndarray, offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+def fast_one_query(
+    kernel: str,
+    query: np.ndarray,
+    parameters: np.ndarray,
+    train: np.ndarray,
+    weights: np.ndarray,
+    packed: np.ndarray,
+    offsets: np.ndarray,
+    sizes: np.ndarray,
+) -> np.ndarray:
     """Unbounded mean, unbounded std, median and 68.3 % half-width, (4, p), of one physical
     query (d,) in one compiled call: ``Surrogate._latent`` and ``TransformStack.half_width``
     for a single query, without their numpy calls on (p, 1) arrays.
@@ -112,6 +133,7 @@ def fast_one_query(kernel: str, query: np.ndarray, parameters: np.ndarray, train
     C-contiguous float64."""
     p, n = weights.shape
     out = np.empty((4, p))
-    _kernels.one_query(KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, out, p, n,
-                       len(query))
+    _kernels.one_query(
+        KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, out, p, n, len(query)
+    )
     return out

@@ -40,35 +40,70 @@ def write(model, path: str | os.PathLike) -> None:
     dataset = xr.Dataset(
         {
             "inputs": (("run", "input"), model.inputs, {"long_name": "training impact inputs, physical units"}),
-            "training_outputs": (("output", "run"), np.stack([model.training_outputs[n] for n in names]),
-                                 {"long_name": "training outputs, physical units (NaN: run dropped)",
-                                  "units_by_output": output_units}),
-            "trained": (("output", "run"), np.stack([model.trained[n] for n in names]).astype(np.int8),
-                        {"long_name": "1 where the run trains this output's GP"}),
-            "domain_low": (("input",), model.domain_low,
-                           {"long_name": "lower bound of the [0, 1] input scaling, physical units"}),
-            "domain_high": (("input",), model.domain_high,
-                            {"long_name": "upper bound of the [0, 1] input scaling, physical units"}),
+            "training_outputs": (
+                ("output", "run"),
+                np.stack([model.training_outputs[n] for n in names]),
+                {"long_name": "training outputs, physical units (NaN: run dropped)", "units_by_output": output_units},
+            ),
+            "trained": (
+                ("output", "run"),
+                np.stack([model.trained[n] for n in names]).astype(np.int8),
+                {"long_name": "1 where the run trains this output's GP"},
+            ),
+            "domain_low": (
+                ("input",),
+                model.domain_low,
+                {"long_name": "lower bound of the [0, 1] input scaling, physical units"},
+            ),
+            "domain_high": (
+                ("input",),
+                model.domain_high,
+                {"long_name": "upper bound of the [0, 1] input scaling, physical units"},
+            ),
             "transform_kind": (("output",), np.array([t.kind for t in transforms], dtype=object)),
             "transform_loc": (("output",), np.array([t.loc for t in transforms])),
             "transform_scale": (("output",), np.array([t.scale for t in transforms])),
             "transform_eps": (("output",), np.array([t.eps for t in transforms])),
-            "transform_spread": (("output",), np.array([t.spread for t in transforms]),
-                                 {"long_name": "std of the physical training outputs: unit of physical_noise"}),
-            "amplitude": (("output",), np.array([p.hyperparameters.amplitude for p in processes]),
-                          {"long_name": "GP signal std, standardised scale"}),
-            "lengthscale": (("output", "input"), np.stack([p.hyperparameters.lengthscales for p in processes]),
-                            {"long_name": "GP lengthscales on the [0, 1] input scale"}),
-            "noise": (("output",), np.array([p.hyperparameters.noise for p in processes]),
-                      {"long_name": "GP noise std, standardised scale"}),
-            "physical_noise": (("output",), np.array([p.hyperparameters.physical_noise for p in processes]),
-                               {"long_name": "GP noise std constant on the physical scale, in transform_spread"}),
-            "jitter": (("output",), np.array([p.jitter for p in processes]),
-                       {"long_name": "diagonal jitter variance used in the Cholesky factorisation"}),
-            "restart_nll": (("output", "restart"), np.stack([r.negative_log_likelihood for r in reports]),
-                            {"long_name": "final negative log marginal likelihood per optimiser start"}),
-            "restart_failed": (("output", "restart"), np.stack([r.failed for r in reports]).astype(np.int8),
-                               {"long_name": "1 where the optimiser start ended at a non-finite likelihood"}),
+            "transform_spread": (
+                ("output",),
+                np.array([t.spread for t in transforms]),
+                {"long_name": "std of the physical training outputs: unit of physical_noise"},
+            ),
+            "amplitude": (
+                ("output",),
+                np.array([p.hyperparameters.amplitude for p in processes]),
+                {"long_name": "GP signal std, standardised scale"},
+            ),
+            "lengthscale": (
+                ("output", "input"),
+                np.stack([p.hyperparameters.lengthscales for p in processes]),
+                {"long_name": "GP lengthscales on the [0, 1] input scale"},
+            ),
+            "noise": (
+                ("output",),
+                np.array([p.hyperparameters.noise for p in processes]),
+                {"long_name": "GP noise std, standardised scale"},
+            ),
+            "physical_noise": (
+                ("output",),
+                np.array([p.hyperparameters.physical_noise for p in processes]),
+                {"long_name": "GP noise std constant on the physical scale, in transform_spread"},
+            ),
+            "jitter": (
+                ("output",),
+                np.array([p.jitter for p in processes]),
+                {"long_name": "diagonal jitter variance used in the Cholesky factorisation"},
+            ),
+            "restart_nll": (
+                ("output", "restart"),
+                np.stack([r.negative_log_likelihood for r in reports]),
+                {"long_name": "final negative log marginal likelihood per optimiser start"},
+            ),
+            "restart_failed": (
+                ("output", "restart"),
+                np.stack([r.failed for r in reports]).astype(np.int8),
+                {"long_name": "1 where the optimiser start ended at a non-finite likelihood"},
+            ),
         },
         coords={"input": list(model.input_names), "output": names},
         attrs={
@@ -100,8 +135,10 @@ def read(path: str | os.PathLike) -> dict:
     """The ``Surrogate`` constructor's keyword arguments, from a file written by ``write``."""
     with h5py.File(path, "r") as file:
         attrs = {name: file.attrs[name] for name in file.attrs}
-        if (_text(attrs.get("format", "")) != FILE_FORMAT
-                or int(_scalar(attrs.get("format_version", -1))) != FILE_FORMAT_VERSION):
+        if (
+            _text(attrs.get("format", "")) != FILE_FORMAT
+            or int(_scalar(attrs.get("format_version", -1))) != FILE_FORMAT_VERSION
+        ):
             raise ValueError(f"{os.fspath(path)!r} is not a {FILE_FORMAT} file of version {FILE_FORMAT_VERSION}")
         data = {name: file[name][()] for name in file if isinstance(file[name], h5py.Dataset)}
     kernel = _text(attrs["kernel"])
@@ -113,20 +150,43 @@ def read(path: str | os.PathLike) -> dict:
     training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
     for i, name in enumerate(_text(n) for n in data["output"]):
         y = data["training_outputs"][i]
-        transform = Transform(_text(data["transform_kind"][i]), float(data["transform_loc"][i]),
-                              float(data["transform_scale"][i]), float(data["transform_eps"][i]),
-                              float(data["transform_spread"][i]))
+        transform = Transform(
+            _text(data["transform_kind"][i]),
+            float(data["transform_loc"][i]),
+            float(data["transform_scale"][i]),
+            float(data["transform_eps"][i]),
+            float(data["transform_spread"][i]),
+        )
         keep = data["trained"][i].astype(bool)
-        hyperparameters = Hyperparameters(float(data["amplitude"][i]), data["lengthscale"][i].copy(),
-                                          float(data["noise"][i]), float(data["physical_noise"][i]))
+        hyperparameters = Hyperparameters(
+            float(data["amplitude"][i]),
+            data["lengthscale"][i].copy(),
+            float(data["noise"][i]),
+            float(data["physical_noise"][i]),
+        )
         z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, transform.noise_gradient(y[keep]),
-                                          jitter=float(data["jitter"][i]))
+        processes[name] = GaussianProcess(
+            x01[keep], z, kernel, hyperparameters, transform.noise_gradient(y[keep]), jitter=float(data["jitter"][i])
+        )
         reports[name] = TrainingReport(data["restart_nll"][i].copy(), data["restart_failed"][i].astype(bool))
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
-    return dict(kernel=kernel, inputs=inputs, training_outputs=training_outputs, trained=trained,
-                transforms=transforms, processes=processes, reports=reports, domain_low=low, domain_high=high,
-                log_inputs=log_inputs, input_names=input_names, provenance=json.loads(_text(attrs["provenance"])),
-                version=_text(attrs["rockbounce_version"]),
-                fit_settings={"restarts": int(_scalar(attrs["fit_restarts"])), "seed": int(_scalar(attrs["fit_seed"])),
-                              "auxiliary_runs": json.loads(_text(attrs["fit_auxiliary_runs"]))})
+    return dict(
+        kernel=kernel,
+        inputs=inputs,
+        training_outputs=training_outputs,
+        trained=trained,
+        transforms=transforms,
+        processes=processes,
+        reports=reports,
+        domain_low=low,
+        domain_high=high,
+        log_inputs=log_inputs,
+        input_names=input_names,
+        provenance=json.loads(_text(attrs["provenance"])),
+        version=_text(attrs["rockbounce_version"]),
+        fit_settings={
+            "restarts": int(_scalar(attrs["fit_restarts"])),
+            "seed": int(_scalar(attrs["fit_seed"])),
+            "auxiliary_runs": json.loads(_text(attrs["fit_auxiliary_runs"])),
+        },
+    )

@@ -50,8 +50,13 @@ class Hyperparameters:
         return cls(float(np.exp(theta[0])), np.exp(theta[1:-2]), float(np.exp(theta[-2])), float(np.exp(theta[-1])))
 
     def to_log(self) -> np.ndarray:
-        return np.concatenate([[math.log(self.amplitude)], np.log(self.lengthscales),
-                               [math.log(self.noise), math.log(self.physical_noise)]])
+        return np.concatenate(
+            [
+                [math.log(self.amplitude)],
+                np.log(self.lengthscales),
+                [math.log(self.noise), math.log(self.physical_noise)],
+            ]
+        )
 
     def noise_variance(self, noise_gradient: np.ndarray) -> np.ndarray:
         """Noise variance (standardised scale) of observations with these ``noise_gradient`` values."""
@@ -76,8 +81,9 @@ def replicate_groups(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first[order], position[inverse.ravel()]
 
 
-def replicate_means(z: np.ndarray, row_variance: np.ndarray, group: np.ndarray,
-                    groups: int) -> tuple[np.ndarray, np.ndarray]:
+def replicate_means(
+    z: np.ndarray, row_variance: np.ndarray, group: np.ndarray, groups: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Precision-weighted mean of ``z`` per group and the noise variance of that mean."""
     precision = np.bincount(group, 1.0 / row_variance, minlength=groups)
     return np.bincount(group, z / row_variance, minlength=groups) / precision, 1.0 / precision
@@ -90,8 +96,15 @@ class GaussianProcess:
     module), ``replicates`` the number of runs behind each.
     """
 
-    def __init__(self, x: np.ndarray, z: np.ndarray, kernel: str, hyperparameters: Hyperparameters,
-                 noise_gradient: np.ndarray | None = None, jitter: float | None = None):
+    def __init__(
+        self,
+        x: np.ndarray,
+        z: np.ndarray,
+        kernel: str,
+        hyperparameters: Hyperparameters,
+        noise_gradient: np.ndarray | None = None,
+        jitter: float | None = None,
+    ):
         """Factorise on runs ``x`` (n, d), ``z`` (n,), rows at identical inputs being replicates;
         ``noise_gradient`` per run (default 0: no physical noise); ``jitter`` (absolute
         variance) is where the jitter search starts."""
@@ -146,8 +159,14 @@ class GaussianProcess:
         (standardised scale, noise excluded): k(a, b) - k(a, X) K^-1 k(X, b)."""
         h = self.hyperparameters
         a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-        v_a = scipy.linalg.solve_triangular(self.cholesky, kernel_matrix(self.x, a, h.amplitude, h.lengthscales,
-                                                                         self.kernel), lower=True)
-        v_b = v_a if b is a else scipy.linalg.solve_triangular(
-            self.cholesky, kernel_matrix(self.x, b, h.amplitude, h.lengthscales, self.kernel), lower=True)
+        v_a = scipy.linalg.solve_triangular(
+            self.cholesky, kernel_matrix(self.x, a, h.amplitude, h.lengthscales, self.kernel), lower=True
+        )
+        v_b = (
+            v_a
+            if b is a
+            else scipy.linalg.solve_triangular(
+                self.cholesky, kernel_matrix(self.x, b, h.amplitude, h.lengthscales, self.kernel), lower=True
+            )
+        )
         return kernel_matrix(a, b, h.amplitude, h.lengthscales, self.kernel) - v_a.T @ v_b

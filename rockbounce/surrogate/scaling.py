@@ -13,8 +13,7 @@ def domain_bounds(names=INPUT_NAMES) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds, in ``names`` order, of the campaign domain of the inputs ``names``
     (the thesis' ``DOMAIN`` by default)."""
     domain = domain_of(names)
-    return (np.array([domain[name].low for name in names]),
-            np.array([domain[name].high for name in names]))
+    return (np.array([domain[name].low for name in names]), np.array([domain[name].high for name in names]))
 
 
 class InputScaling:

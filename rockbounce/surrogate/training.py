@@ -73,8 +73,13 @@ def merged_provenance(provenances: list[dict]) -> dict:
             excluded[status] = excluded.get(status, 0) + count
     runs_ok = sum(p["runs_ok"] for p in provenances)
     cpu_time = sum(p["cpu_time_ok_s"] for p in provenances)
-    fidelities = sorted({fidelity for p in provenances
-                         for fidelity in ([p["fidelity"]] if isinstance(p["fidelity"], str) else p["fidelity"])})
+    fidelities = sorted(
+        {
+            fidelity
+            for p in provenances
+            for fidelity in ([p["fidelity"]] if isinstance(p["fidelity"], str) else p["fidelity"])
+        }
+    )
     return {
         "campaign": " + ".join(p["campaign"] for p in provenances),
         "input_names": provenances[0]["input_names"],

@@ -137,8 +137,16 @@ class TransformStack:
     def compiled_parameters(self) -> dict[str, np.ndarray]:
         """The rows' parameters by the names of ``kernels.TRANSFORM_COLUMNS``, each (p,): what the
         compiled one-query path needs to apply these transforms."""
-        columns = {"loc": self.loc, "scale": self.scale, "kind": self._kind_codes, "gain": self._gain,
-                   "offset": self._offset, "low": self._low, "high": self._high, "noise_unit": self._noise_unit}
+        columns = {
+            "loc": self.loc,
+            "scale": self.scale,
+            "kind": self._kind_codes,
+            "gain": self._gain,
+            "offset": self._offset,
+            "low": self._low,
+            "high": self._high,
+            "noise_unit": self._noise_unit,
+        }
         return {name: values[:, 0] for name, values in columns.items()}
 
     def _probability(self, u: np.ndarray) -> np.ndarray:
@@ -192,5 +200,9 @@ def fit_transform(name: str, y: np.ndarray) -> Transform:
         raise ValueError(f"output {name!r} is log-transformed and must be > 0; mark bad runs as NaN to drop them")
     u = Transform(kind).to_unbounded(y)
     scale, spread = float(np.std(u)), float(np.std(y))
-    return Transform(kind, loc=float(np.mean(u)), scale=scale if scale > 0.0 and np.isfinite(scale) else 1.0,
-                     spread=spread if spread > 0.0 and np.isfinite(spread) else 1.0)
+    return Transform(
+        kind,
+        loc=float(np.mean(u)),
+        scale=scale if scale > 0.0 and np.isfinite(scale) else 1.0,
+        spread=spread if spread > 0.0 and np.isfinite(spread) else 1.0,
+    )

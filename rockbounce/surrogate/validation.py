@@ -44,8 +44,12 @@ def metrics(y_true, mean, std, intervals: Mapping[float, tuple] | None = None) -
     y_true, mean, std = y_true[keep], mean[keep], std[keep]
     coverage_keys = [_coverage_key(level) for level in COVERAGE_LEVELS]
     if len(y_true) == 0:
-        return {"rmse": float("nan"), "q2": float("nan"), "max_abs": float("nan"),
-                **dict.fromkeys(coverage_keys, float("nan"))}
+        return {
+            "rmse": float("nan"),
+            "q2": float("nan"),
+            "max_abs": float("nan"),
+            **dict.fromkeys(coverage_keys, float("nan")),
+        }
     error = y_true - mean
     total = float(np.sum((y_true - y_true.mean()) ** 2))
     scores = {
@@ -71,10 +75,14 @@ def _intervals(model, X) -> dict | None:
     return model.predict_intervals(X, COVERAGE_LEVELS, names=getattr(model, "learnt_outputs", None))
 
 
-def _scores(predictions: Mapping[str, tuple], Y: Mapping[str, np.ndarray], names,
-            intervals: Mapping[str, dict] | None = None) -> dict[str, dict]:
-    return {name: metrics(Y[name], *predictions[name], intervals=None if intervals is None else intervals[name])
-            for name in names if name in Y}
+def _scores(
+    predictions: Mapping[str, tuple], Y: Mapping[str, np.ndarray], names, intervals: Mapping[str, dict] | None = None
+) -> dict[str, dict]:
+    return {
+        name: metrics(Y[name], *predictions[name], intervals=None if intervals is None else intervals[name])
+        for name in names
+        if name in Y
+    }
 
 
 def holdout(model, X_test, Y_test: Mapping[str, np.ndarray]) -> dict[str, dict]:
@@ -102,8 +110,9 @@ def cross_validate(X, Y, k: int, seed: int, make_model) -> dict[str, dict]:
     Y = {name: np.asarray(y, dtype=np.float64) for name, y in Y.items()}
     folds = _fold_indices(X, k, seed)
     pooled = {name: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for name in Y}
-    bounds = {name: {level: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for level in COVERAGE_LEVELS}
-              for name in Y}
+    bounds = {
+        name: {level: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for level in COVERAGE_LEVELS} for name in Y
+    }
     with_intervals = True
     for test in folds:
         train = np.setdiff1d(np.arange(len(X)), test)
@@ -129,8 +138,9 @@ def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, **fit_kwarg
     return cross_validate(X, Y, k, seed, lambda X_train, Y_train: fit(X_train, Y_train, seed=seed, **fit_kwargs))
 
 
-def validate(model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_holdout=None, Y_holdout=None,
-             k: int = 5) -> dict:
+def validate(
+    model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_holdout=None, Y_holdout=None, k: int = 5
+) -> dict:
     """The validation report of ``model`` trained on ``(X_train, Y_train)``, JSON-serialisable.
 
     ``{"n_train", "n_holdout", "holdout": {output: metrics} ({} without hold-out runs), "kfold": {output: metrics},
@@ -140,8 +150,12 @@ def validate(model: Surrogate, X_train, Y_train: Mapping[str, np.ndarray], X_hol
     when given, otherwise by the same k-fold partition as the surrogate.
     """
     Y_train = {name: np.asarray(Y_train[name], dtype=np.float64) for name in model.learnt_outputs if name in Y_train}
-    settings = {"kernel": model.kernel, "restarts": model.fit_settings["restarts"],
-                "auxiliary_runs": model.fit_settings["auxiliary_runs"], "log_inputs": model.scaling.log_inputs}
+    settings = {
+        "kernel": model.kernel,
+        "restarts": model.fit_settings["restarts"],
+        "auxiliary_runs": model.fit_settings["auxiliary_runs"],
+        "log_inputs": model.scaling.log_inputs,
+    }
     seed = model.fit_settings["seed"]
     baselines = {"constant": ConstantBaseline, "nearest": NearestNeighbourBaseline}
     if X_holdout is not None:
