@@ -21,12 +21,11 @@ from __future__ import annotations
 import math
 import time
 
-from common import DATA, RESULTS, machine, write_json
+from common import DATA, RESULTS, domain_queries, machine, write_json
 from query_speed import per_call_us
 
 import rockbounce
 from rockbounce.cli import SHIPPED_HOLDOUTS, SHIPPED_TRAINING
-from rockbounce.report import domain_queries
 from rockbounce.surrogate import fit, holdout
 from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
 from rockbounce.surrogate.training import merged_provenance, read_campaigns

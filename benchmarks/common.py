@@ -36,6 +36,27 @@ def scene_fingerprint() -> str:
     return hashlib.sha256(SCENE.read_bytes()).hexdigest()[:12]
 
 
+def best_of(function, repeats: int = 3) -> float:
+    """Shortest wall time [s] of ``repeats`` calls of ``function``."""
+    import time
+
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def domain_queries(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` uniform random impacts (n, 4) inside the thesis' ``DOMAIN``, physical units."""
+    from rockbounce.space import DOMAIN, INPUT_NAMES
+
+    low = np.array([DOMAIN[name].low for name in INPUT_NAMES])
+    high = np.array([DOMAIN[name].high for name in INPUT_NAMES])
+    return low + (high - low) * np.random.default_rng(seed).random((n, len(INPUT_NAMES)))
+
+
 def accepted_scenes() -> set[str]:
     """Fingerprints of scene scripts whose cached runs stand for the current one: itself, and the
     scripts ``scene_equivalence.py`` found to give bit-identical runs (it reruns cached rows of

@@ -20,13 +20,12 @@ import math
 import time
 
 import numpy as np
-from common import DATA, learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
+from common import DATA, best_of, domain_queries, learning_curve_sizes, machine, wall_times_and_batch_ends, write_json
 from scipy.spatial import cKDTree
 
 import rockbounce
 from rockbounce.api.query import resolve_model
 from rockbounce.surrogate import fit
-from rockbounce.report import best_of, domain_queries
 
 SIZES = (1, 1_000, 100_000, 1_000_000)
 TRAINING_CAMPAIGN = DATA / "campaign_train.nc"

@@ -1,6 +1,6 @@
-"""Direct YADE points of the response surfaces (the thesis' Figs 40-44) drawn by ``rockbounce report``.
+"""Direct YADE points of the response surfaces (the thesis' Figs 40-44).
 
-The sweeps are ``rockbounce.report.RESPONSE_SWEEPS``: angles 10, 30, 50, 70, 90°
+The sweeps are ``RESPONSE_SWEEPS``: angles 10, 30, 50, 70, 90°
 at 12 m/s; velocities 6, 12, 18, 24 m/s at 70°; spins -30, -15, 0, 15, 30 rad/s
 at 10 and 25 m/s at normal incidence (all others at omega = 0), each for
 R = 0.3 and 1 m (``RESPONSE_RADII``): 38 impacts, one YADE process each, at the
@@ -15,12 +15,45 @@ from __future__ import annotations
 import argparse
 import math
 
+from dataclasses import dataclass
+
+import numpy as np
 from common import machine, write_json
 
-from rockbounce.report import RESPONSE_RADII, RESPONSE_SWEEPS
 from rockbounce.runner import DEFAULT_LEVEL, LEVELS, level_settings
 from rockbounce.runner.pool import run_impacts
 from rockbounce.space import INPUT_NAMES
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A response-surface sweep: ``variable`` over ``points`` with the other inputs ``fixed``
+    (units of ``rockbounce.space.DOMAIN``; the radius is given per curve)."""
+
+    key: str
+    variable: str
+    points: tuple[float, ...]
+    fixed: tuple[tuple[str, float], ...]
+
+    def inputs(self, radius: float, values) -> np.ndarray:
+        """Physical inputs (n, 4) in ``INPUT_NAMES`` order along the sweep at ``values``."""
+        values = np.asarray(values, dtype=np.float64)
+        columns = dict(self.fixed, radius=radius)
+        columns[self.variable] = values
+        return np.column_stack(
+            [np.broadcast_to(np.asarray(columns[name], dtype=np.float64), values.shape) for name in INPUT_NAMES]
+        )
+
+
+RESPONSE_RADII = (0.3, 1.0)  # m
+# The thesis' Figs 40-44: against angle at 12 m/s, against velocity at 70°, against spin at 10 and 25 m/s
+# (normal impact), each for RESPONSE_RADII.
+RESPONSE_SWEEPS = (
+    Sweep("angle", "angle", (10.0, 30.0, 50.0, 70.0, 90.0), (("velocity", 12.0), ("omega", 0.0))),
+    Sweep("velocity", "velocity", (6.0, 12.0, 18.0, 24.0), (("angle", 70.0), ("omega", 0.0))),
+    Sweep("omega_v10", "omega", (-30.0, -15.0, 0.0, 15.0, 30.0), (("velocity", 10.0), ("angle", 90.0))),
+    Sweep("omega_v25", "omega", (-30.0, -15.0, 0.0, 15.0, 30.0), (("velocity", 25.0), ("angle", 90.0))),
+)
 
 COEFFICIENTS = ("Rn", "Rt", "RTE", "vt_out_ratio", "R_omega", "omega_out")
 
@@ -66,7 +99,7 @@ def main() -> None:
     write_json(
         "response_points.json",
         {
-            "description": "direct YADE runs along the response-surface sweeps of rockbounce.report",
+            "description": "direct YADE runs along the response-surface sweeps of the thesis' Figs 40-44",
             "fidelity": args.fidelity,
             "fidelity_settings": level_settings(args.fidelity),
             "machine": started,

@@ -155,6 +155,17 @@ def adaptive_points(store: Store, size: int, space: dict, campaign_space: dict, 
     return candidates[imse_batch(covariance, len(integration), noise / len(ADAPTIVE_OUTPUTS), size)]
 
 
+def space_filling_points(store: Store, size: int, space: dict, campaign_space: dict, seed: int) -> np.ndarray:
+    """The ``size`` points of ``space`` that extend the store's design space-fillingly
+    (``sampler.extend_design``); ``campaign_space`` is the adaptive proposal's, unused here."""
+    return extend_design(store.design, size, space, seed)
+
+
+# How an extension proposes its points, by the method the store records for the batch
+# (``dataset.store.DESIGN_METHODS``): each takes (store, size, space, campaign_space, seed).
+PROPOSALS = {"lhs": space_filling_points, "adaptive-imse": adaptive_points}
+
+
 def run_campaign(
     store_path,
     *,
@@ -239,11 +250,9 @@ def run_campaign(
         if extend:
             existing_seeds = [s for s in store.design_seeds if s is not None]
             new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
-            if adaptive:
-                points = adaptive_points(store, extend, new_space, campaign_space, new_seed)
-                store.extend(points, seed=new_seed, space=new_space, method="adaptive-imse")
-            else:
-                store.extend(extend_design(store.design, extend, new_space, new_seed), seed=new_seed, space=new_space)
+            method = "adaptive-imse" if adaptive else "lhs"
+            points = PROPOSALS[method](store, extend, new_space, campaign_space, new_seed)
+            store.extend(points, seed=new_seed, space=new_space, method=method)
         todo = store.pending(retry_failed=retry_failed)
         design = store.design
         points = ((run, dict(zip(store.parameters, map(float, design[run])))) for run in todo)

@@ -341,3 +341,42 @@ def test_an_embankment_campaign_refuses_a_thesis_parameter_and_an_adaptive_batch
         run_campaign(store_path, extend=2, adaptive=True, progress=False)
     with pytest.raises(ParameterError, match="domain"):
         run_campaign(store_path, domain="thesis", progress=False)
+
+
+def test_an_embankment_campaign_trains_a_model_that_answers_for_other_facings(tmp_path):
+    """Store -> train -> predict end to end on a tiny real campaign whose facing friction varies."""
+    from rockbounce.api import predict
+    from rockbounce.surrogate import fit, load
+    from rockbounce.surrogate.training import merged_provenance, read_campaigns
+
+    store_path = tmp_path / "facing.h5"
+    ranges = {"radius": (0.5, 1.0), "velocity": (8.0, 12.0), "angle": (50.0, 80.0), "spin_ratio": (-0.3, 0.3)}
+    run_campaign(
+        store_path,
+        n=6,
+        seed=7,
+        domain="embankment",
+        ranges=ranges,
+        fidelity="smoke",
+        workers=2,
+        progress=False,
+        timeout=300,
+    )
+    X, Y, provenances = read_campaigns([store_path])
+    provenance = merged_provenance(provenances)
+    assert provenance["input_names"] == list(EMBANKMENT_DOMAIN) and len(X) >= 5
+    model = fit(
+        X,
+        {name: Y[name] for name in ("Rn", "vt_out_ratio", "omega_out", "RTE")},
+        restarts=1,
+        seed=0,
+        input_names=provenance["input_names"],
+        provenance=provenance,
+    )
+    model.save(tmp_path / "facing.nc")
+    loaded = load(tmp_path / "facing.nc")
+    p = predict(0.8, 10.0, 65.0, 0.0, model=loaded, facing_friction=[20.0, 35.0], facing_young=50.0)
+    assert p.Rn.shape == (2,) and np.isfinite(p.Rn).all() and p.in_domain.all()
+    assert (p.RTE <= 1.0).all()
+    with pytest.raises(ParameterError, match="facing_friction"):
+        predict(0.8, 10.0, 65.0, 0.0, model=loaded, facing_friction=45.0, strict=True)
