@@ -65,7 +65,7 @@ def main() -> None:
             "steps": outputs.get("steps"),
             "n_bodies": outputs.get("n_bodies"),
             "integration_time": result.diagnostics.get("integration_time"),
-            "coarse_contact_samples": result.diagnostics.get("coarse_contact_samples"),
+            "coarse_contact_samples": outputs.get("coarse_contact_samples"),
         }
         print(name, case, landing, result.status, round(row["wall_time"], 2), row["steps"], row["n_bodies"], flush=True)
         return row

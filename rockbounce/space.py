@@ -278,5 +278,10 @@ _OUTPUT_TABLE = [
     ("dt", "s", "time step"),
     ("n_bodies", "1", "bodies in the scene"),
     ("n_interactions", "1", "interactions at the end of the run"),
+    (
+        "coarse_contact_samples",
+        "1",
+        "samples at which the block touched a graded membrane's coarse cells (0: only the thesis' cells)",
+    ),
 ]
 OUTPUTS: dict[str, Output] = {name: Output(name, units, long) for name, units, long in _OUTPUT_TABLE}

@@ -69,10 +69,10 @@ def test_the_graded_membrane_keeps_the_mass_per_area_with_fewer_bodies():
 def test_a_graded_impact_runs_inside_its_fine_zone_and_says_when_it_does_not():
     inside = simulate(1.0, 10.0, 60.0, 0.0, fidelity_overrides=GRADED, **SMOKE)
     assert inside.status == "ok", inside.message + inside.stderr_tail
-    assert inside.diagnostics["coarse_contact_samples"] == 0
+    assert inside.outputs["coarse_contact_samples"] == 0
     assert 0 < inside.Rn < 1 and 0 < inside.RTE < 1
     too_fine = simulate(1.0, 10.0, 60.0, 0.0, fidelity_overrides=GRADED_TOO_FINE, **SMOKE)
-    assert too_fine.diagnostics["coarse_contact_samples"] > 0
+    assert too_fine.outputs["coarse_contact_samples"] > 0
 
 
 @pytest.mark.parametrize(
@@ -90,9 +90,17 @@ def test_bad_graded_settings_are_refused_naming_the_field(overrides, field):
         level_settings("lean-uniform", **overrides)
 
 
-def test_the_elastic_supports_are_refused_on_the_graded_membrane():
-    with pytest.raises(ParameterError, match="support"):
-        simulate(1.0, 10.0, 60.0, 0.0, support="elastic", fidelity="lean")
+def test_the_graded_membrane_keeps_the_elastic_supports_mass_per_area():
+    uniform = simulate(1.0, 10.0, 90.0, 0.0, support="elastic", max_steps=1, **SMOKE)
+    graded = simulate(1.0, 10.0, 90.0, 0.0, support="elastic", max_steps=1, fidelity_overrides=GRADED_TOO_FINE, **SMOKE)
+    assert graded.outputs["n_bodies"] < 0.8 * uniform.outputs["n_bodies"]
+
+    def mass_per_cell(result):
+        cells_x, cells_z = result.diagnostics["membrane_cells"]
+        return result.diagnostics["membrane_mass"] / (cells_x * cells_z)
+
+    assert mass_per_cell(graded) == pytest.approx(mass_per_cell(uniform), rel=0.05)
+    assert simulate(1.0, 10.0, 90.0, 0.0, support="elastic", fidelity_overrides=GRADED, **SMOKE).status == "ok"
 
 
 def test_a_store_made_before_the_graded_membrane_resumes_uniform():
@@ -101,3 +109,38 @@ def test_a_store_made_before_the_graded_membrane_resumes_uniform():
         del recorded[key]  # what a store recorded before these settings existed
     overrides = recorded_overrides({"fidelity": "lean", "fidelity_settings": recorded})
     assert level_settings("lean", **overrides) == level_settings("lean-uniform")
+
+
+def test_a_worker_whose_host_dies_stops_within_its_impact(tmp_path):
+    """A host killed mid-impact (kill -9: no clean-up) leaves no YADE process running: the worker
+    stops within 3 s, long before that impact would have ended."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "host.py"
+    script.write_text(
+        "from rockbounce.runner import simulate\n"
+        "from rockbounce.runner.simulate import SCENE, yade_executable\n"
+        "from rockbounce.runner.worker import thread_worker\n"
+        "worker = thread_worker(yade_executable(), SCENE, 1)\n"
+        "simulate(0.5, 10.0, 45.0, 0.0, fidelity='smoke', reuse_process=True)\n"
+        "print(worker.process.pid, flush=True)\n"
+        "simulate(1.0, 12.0, 45.0, 0.0, fidelity='lean', reuse_process=True)\n"
+    )
+    host = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    worker_pid = int(host.stdout.readline())
+    time.sleep(1.0)  # the lean impact has started
+    host.send_signal(signal.SIGKILL)
+    host.wait()
+    for _ in range(30):
+        try:
+            os.kill(worker_pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(worker_pid, signal.SIGKILL)
+        raise AssertionError("the worker outlived its host by 3 s")

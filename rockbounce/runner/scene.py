@@ -66,6 +66,7 @@ from yade.wrapper import (
 )
 
 PROCESS_START = time.time()  # a single impact's wall-clock limit counts YADE's start-up and the building
+HOST = {"pid": None}  # --serve: the host's process id; an impact stops when the host is gone
 
 # Group masks. Two bodies may touch when their masks share a bit; bodies with the
 # same mask never touch when that mask shares a bit with avoidSelfInteractionMask.
@@ -171,9 +172,9 @@ class Membrane:
             support_radius = self.element_radius
         if self.support == "elastic":
             foot = O.bodies.append(utils.sphere((x, foot_y, z), self.element_radius, wire=True,
-                                                fixed=False, material="support", mask=SUPPORT_MASK))
+                                                fixed=False, material=support_material, mask=SUPPORT_MASK))
             anchor = O.bodies.append(utils.sphere((x, anchor_y, z), self.element_radius, wire=True,
-                                                  fixed=True, material="support", mask=SUPPORT_MASK))
+                                                  fixed=True, material=support_material, mask=SUPPORT_MASK))
             utils.createInteraction(foot, anchor)
             self.wire_pairs.append((foot, anchor))
         else:
@@ -290,12 +291,12 @@ class Membrane:
         stiffness E pi r^2 / L and gives its nodes a mass density pi r^2 L: with r^2 growing as L
         both stay the same per unit area. A support's stiffness grows as its radius (the
         InelastCohFrictPhys of two grid nodes), so a node's support radius grows as the area it
-        carries, and the support's density falls as that area so its mass per unit area holds."""
+        carries, and the support's density falls as that area so its mass per unit area holds. An
+        elastic support (a wire) pulls with its stress times its cross-section: its diameter grows as
+        the square root of the area, and its foot's density as the area (the foot keeps its radius)."""
         largest = self.fidelity["coarse_cell_max"]
         if largest & (largest - 1):
             raise ValueError("coarse_cell_max must be a power of two, not %r" % largest)
-        if self.support == "elastic":
-            raise ValueError("the graded membrane is built for the elasto-plastic supports only")
         if self.fidelity["self_contacts"]:
             raise ValueError("the graded membrane detects block-membrane contacts only (self_contacts false)")
         # The membrane padded to whole coarse cells (centred as before: _position centres it).
@@ -320,11 +321,16 @@ class Membrane:
             key = round(scale, 9)
             if key not in support_materials:
                 values = {k: v for k, v in base.dict().items() if k not in ("id", "label")}
-                values["density"] = base.density / scale
+                if self.support == "elastic":
+                    values["diameter"] = base.diameter * math.sqrt(scale)
+                    values["density"] = base.density * scale
+                else:
+                    values["density"] = base.density / scale
                 label = "support x%.9g" % scale
                 O.materials.append(type(base)(label=label, **values))
                 support_materials[key] = label
-            return self.element_radius * scale, support_materials[key]
+            radius = self.element_radius if self.support == "elastic" else self.element_radius * scale
+            return radius, support_materials[key]
 
         corner = {}
         for key in sorted(carried):
@@ -545,6 +551,8 @@ class ImpactMonitor:
             if self.separated:
                 return self.stop("ok")
             return self.stop("not_separated", "block still in contact or not moving away at t=%.6g s" % now)
+        if HOST["pid"] is not None and os.getppid() != HOST["pid"]:
+            return self.stop("crashed", "the host process is gone")
         if time.time() - self.started > self.wall_limit:
             return self.stop("timeout", "wall-clock limit of %.6g s reached at t=%.6g s" % (self.wall_limit, now))
         if self.step_limit is not None and O.iter >= self.step_limit:
@@ -698,9 +706,12 @@ def execute(input_path, output_path, started):
 
 def main(argv):
     if argv[1] == "--serve":
+        HOST["pid"] = os.getppid()
         for line in sys.stdin:  # until the host closes stdin
             request = json.loads(line)
             execute(request["input"], request["output"], time.time())
+            if os.getppid() != HOST["pid"]:
+                break
     else:
         execute(argv[1], argv[2], PROCESS_START)
 

@@ -113,7 +113,6 @@ DIAGNOSTICS = (
     "mass",
     "force_peak_instant",
     "supports_broken",
-    "coarse_contact_samples",
 )
 
 
@@ -225,12 +224,6 @@ def simulate(
         properties = validate_embankment(embankment, support)
         materials = embankment_materials({name: properties[name] for name in embankment})
     settings = level_settings(fidelity, **(fidelity_overrides or {}))
-    if support == "elastic" and settings["coarse_cell_max"] > 1:
-        raise ParameterError(
-            "support",
-            support,
-            "'elastoplastic' with a graded membrane (coarse_cell_max > 1); the elastic supports run on 'lean-uniform'",
-        )
     spec = {
         "impact": impact,
         "support": support,
