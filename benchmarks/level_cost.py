@@ -8,7 +8,8 @@ all variants alike:
 - ``lean-uniform, reused process``: the same scenes in one persistent YADE process per thread;
 - ``lean, new process``: the graded membrane, one process per impact;
 - ``lean``: the graded membrane in a persistent process (the new default as campaigns run it);
-- ``lean, Verlet distance 1``, ``lean without energy tracking``: YADE's own engine settings.
+- ``lean, Verlet distance 1``, ``lean with energy tracking``: YADE's own engine settings (the default
+  tracks no energy).
 
 Reports per variant the median wall time per impact, the median of its ratio to
 ``lean-uniform`` on the same landing, the median time per step and the bodies. Accuracy is not
@@ -36,7 +37,7 @@ VARIANTS = {
     f"{DEFAULT_LEVEL}, new process": (DEFAULT_LEVEL, {}, False),
     DEFAULT_LEVEL: (DEFAULT_LEVEL, {}, True),
     f"{DEFAULT_LEVEL}, Verlet distance 1": (DEFAULT_LEVEL, {"verlet_distance": 1.0}, True),
-    f"{DEFAULT_LEVEL} without energy tracking": (DEFAULT_LEVEL, {"track_energy": False}, True),
+    f"{DEFAULT_LEVEL} with energy tracking": (DEFAULT_LEVEL, {"track_energy": True}, True),
 }
 
 

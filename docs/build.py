@@ -71,10 +71,25 @@ def accuracy_table(validation: dict) -> str:
         scores = validation["holdout"][name]
         constant = validation["baselines"]["constant"][name]["rmse"]
         nearest = validation["baselines"]["nearest"][name]["rmse"]
-        rows.append([LABELS[name], number(scores["rmse"]), number(scores["q2"]), coverage_cells(scores),
-                     f"{constant / scores['rmse']:.1f}× / {nearest / scores['rmse']:.1f}×"])
-    return table([f"held-out, {validation['n_holdout']} runs pooled", "RMSE", "Q²",
-                  "coverage of its 68 / 95 / 99 % intervals", "RMSE of constant / 1-NN ÷ RMSE"], rows)
+        rows.append(
+            [
+                LABELS[name],
+                number(scores["rmse"]),
+                number(scores["q2"]),
+                coverage_cells(scores),
+                f"{constant / scores['rmse']:.1f}× / {nearest / scores['rmse']:.1f}×",
+            ]
+        )
+    return table(
+        [
+            f"held-out, {validation['n_holdout']} runs pooled",
+            "RMSE",
+            "Q²",
+            "coverage of its 68 / 95 / 99 % intervals",
+            "RMSE of constant / 1-NN ÷ RMSE",
+        ],
+        rows,
+    )
 
 
 def consistency_section(consistency: dict | None) -> list[str]:
@@ -83,96 +98,217 @@ def consistency_section(consistency: dict | None) -> list[str]:
         return []
     grid = consistency["grid"]
     scores = consistency["holdout"]["scores"]
-    rows = [[method, f"{100 * grid[method]['energy_gain_fraction']:.2f} %", number(grid[method]["largest_energy_ratio"], 4),
-             f"{100 * grid[method]['rte_mismatch_over_0.01_fraction']:.1f} %"]
-            + [f"{number(scores[method][name]['rmse'])} ({number(scores[method][name]['coverage95'])})"
-               for name in ("Rn", "vt_out_ratio", "omega_out", "RTE")] for method in grid]
+    rows = [
+        [
+            method,
+            f"{100 * grid[method]['energy_gain_fraction']:.2f} %",
+            number(grid[method]["largest_energy_ratio"], 4),
+            f"{100 * grid[method]['rte_mismatch_over_0.01_fraction']:.1f} %",
+        ]
+        + [
+            f"{number(scores[method][name]['rmse'])} ({number(scores[method][name]['coverage95'])})"
+            for name in ("Rn", "vt_out_ratio", "omega_out", "RTE")
+        ]
+        for method in grid
+    ]
     any_method = next(iter(grid.values()))
-    return ["## One physical rebound per query", "",
-            f"`benchmarks/consistency.py` (`consistency.json`, {ran(consistency)}): on a grid of {any_method['impacts']:,} "
-            "impacts over the domain, how often the outgoing energy of Rn, vt_out and ω_out exceeds the incoming one, and "
-            "how often it differs from the returned RTE by more than 0.01; on the "
-            f"{consistency['holdout']['n_holdout']} held-out runs, RMSE (and 95 % coverage) of each way of building the "
-            "outgoing state (`rockbounce.surrogate.consistency`; `consistent` is what `predict` and `rebound` return):", "",
-            table(["construction", "energy gained", "largest energy ratio", "RTE mismatch > 0.01", "Rn", "vt_out/\\|v_in\\|",
-                   "ω_out [rad/s]", "RTE"], rows), "",
-            "These held-out runs chose the construction, so for it they are no longer untouched.", ""]
+    return [
+        "## One physical rebound per query",
+        "",
+        f"`benchmarks/consistency.py` (`consistency.json`, {ran(consistency)}): on a grid of {any_method['impacts']:,} "
+        "impacts over the domain, how often the outgoing energy of Rn, vt_out and ω_out exceeds the incoming one, and "
+        "how often it differs from the returned RTE by more than 0.01; on the "
+        f"{consistency['holdout']['n_holdout']} held-out runs, RMSE (and 95 % coverage) of each way of building the "
+        "outgoing state (`rockbounce.surrogate.consistency`; `consistent` is what `predict` and `rebound` return):",
+        "",
+        table(
+            [
+                "construction",
+                "energy gained",
+                "largest energy ratio",
+                "RTE mismatch > 0.01",
+                "Rn",
+                "vt_out/\\|v_in\\|",
+                "ω_out [rad/s]",
+                "RTE",
+            ],
+            rows,
+        ),
+        "",
+        "These held-out runs chose the construction, so for it they are no longer untouched.",
+        "",
+    ]
 
 
 def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None, consistency: dict | None) -> str:
-    parts = ["# Validation of the shipped surrogate", "",
-             f"`benchmarks/validation.py` (`validation.json`, {ran(validation)}) scores `rockbounce/data/model.nc`, "
-             f"trained on {validation['n_train']} runs, on {validation['n_holdout']} held-out runs of "
-             f"{len(validation['holdout_by_campaign'])} campaigns, each its own Latin hypercube over the domain "
-             "(`rockbounce validate --json` gives the same scores). Coverage is the fraction of held-out runs inside "
-             "the model's own central interval (`Surrogate.predict_intervals`: the latent Gaussian's quantiles mapped "
-             "back through the output's transform).", "", accuracy_table(validation), ""]
+    parts = [
+        "# Validation of the shipped surrogate",
+        "",
+        f"`benchmarks/validation.py` (`validation.json`, {ran(validation)}) scores `rockbounce/data/model.nc`, "
+        f"trained on {validation['n_train']} runs, on {validation['n_holdout']} held-out runs of "
+        f"{len(validation['holdout_by_campaign'])} campaigns, each its own Latin hypercube over the domain "
+        "(`rockbounce validate --json` gives the same scores). Coverage is the fraction of held-out runs inside "
+        "the model's own central interval (`Surrogate.predict_intervals`: the latent Gaussian's quantiles mapped "
+        "back through the output's transform).",
+        "",
+        accuracy_table(validation),
+        "",
+    ]
     parts += ["95 % Clopper-Pearson intervals on the coverages (how far this many runs pin them down):", ""]
-    rows = [[LABELS[name]] + [" – ".join(number(v) for v in validation["coverage_interval"][name][f"coverage{round(100 * level)}"])
-                              for level in LEVELS] for name in TARGETS]
+    rows = [
+        [LABELS[name]]
+        + [
+            " – ".join(number(v) for v in validation["coverage_interval"][name][f"coverage{round(100 * level)}"])
+            for level in LEVELS
+        ]
+        for name in TARGETS
+    ]
     parts += [table(["output", "68 %", "95 %", "99 %"], rows), ""]
     parts += ["Each held-out campaign alone:", ""]
     rows = []
     for campaign, entry in validation["holdout_by_campaign"].items():
         rn = entry["holdout"]["Rn"]
-        rows.append([f"`{campaign}`, {entry['n_holdout']} runs", number(rn["rmse"]),
-                     f"{entry['nearest']['Rn']['rmse'] / rn['rmse']:.2f}×", coverage_cells(rn),
-                     coverage_cells(entry["holdout"]["RTE"]), coverage_cells(entry["holdout"]["vt_out_ratio"])])
-    parts += [table(["campaign", "Rn RMSE", "Rn 1-NN ÷ GP", "Rn coverage 68/95/99", "RTE coverage",
-                     "vt_out coverage"], rows), ""]
+        rows.append(
+            [
+                f"`{campaign}`, {entry['n_holdout']} runs",
+                number(rn["rmse"]),
+                f"{entry['nearest']['Rn']['rmse'] / rn['rmse']:.2f}×",
+                coverage_cells(rn),
+                coverage_cells(entry["holdout"]["RTE"]),
+                coverage_cells(entry["holdout"]["vt_out_ratio"]),
+            ]
+        )
+    parts += [
+        table(["campaign", "Rn RMSE", "Rn 1-NN ÷ GP", "Rn coverage 68/95/99", "RTE coverage", "vt_out coverage"], rows),
+        "",
+    ]
     checks = validation["targets"]
-    met = [f"{LABELS[name]}: " + ", ".join(f"{key} {'yes' if value else 'no'}" for key, value in checks[name].items()
-                                         if value is not None) for name in TARGETS]
+    met = [
+        f"{LABELS[name]}: "
+        + ", ".join(f"{key} {'yes' if value else 'no'}" for key, value in checks[name].items() if value is not None)
+        for name in TARGETS
+    ]
     parts += ["Targets on the pooled runs (`targets`):", ""] + [f"- {line}" for line in met] + [""]
     parts += ["Five-fold cross-validation on the training runs (an impact's replicates stay in one fold):", ""]
-    rows = [[LABELS[name], number(validation["kfold"][name]["rmse"]), number(validation["kfold"][name]["q2"]),
-             coverage_cells(validation["kfold"][name])] for name in TARGETS]
+    rows = [
+        [
+            LABELS[name],
+            number(validation["kfold"][name]["rmse"]),
+            number(validation["kfold"][name]["q2"]),
+            coverage_cells(validation["kfold"][name]),
+        ]
+        for name in TARGETS
+    ]
     parts += [table(["output", "RMSE", "Q²", "coverage 68/95/99"], rows), ""]
     loo = validation["leave_one_out"]
-    parts += ["Closed-form leave-one-impact-out check of each GP's variance (standardised RMS of the residuals: 1 when "
-              "the fitted amplitude and noise are right on average): " + ", ".join(
-                  f"{LABELS.get(name, name)} {number(loo[name]['variance_scale'])}" for name in TARGETS) + ".", ""]
-    parts += ["Held-out RMSE of the GP and the 1-NN lookup, and the GP's 95 % coverage, by quarter of the angle range "
-              "(`holdout_by_quarter`):", ""]
-    rows = [[f"{number(q['range'][0])}–{number(q['range'][1])}°", q["n"], number(q["Rn_gp_rmse"]),
-             number(q["Rn_nearest_rmse"]), number(q["Rn_gp_coverage95"]), number(q["RTE_gp_coverage95"])]
-            for q in validation["holdout_by_quarter"]["angle"]]
+    parts += [
+        "Closed-form leave-one-impact-out check of each GP's variance (standardised RMS of the residuals: 1 when "
+        "the fitted amplitude and noise are right on average): "
+        + ", ".join(f"{LABELS.get(name, name)} {number(loo[name]['variance_scale'])}" for name in TARGETS)
+        + ".",
+        "",
+    ]
+    parts += [
+        "Held-out RMSE of the GP and the 1-NN lookup, and the GP's 95 % coverage, by quarter of the angle range "
+        "(`holdout_by_quarter`):",
+        "",
+    ]
+    rows = [
+        [
+            f"{number(q['range'][0])}–{number(q['range'][1])}°",
+            q["n"],
+            number(q["Rn_gp_rmse"]),
+            number(q["Rn_nearest_rmse"]),
+            number(q["Rn_gp_coverage95"]),
+            number(q["RTE_gp_coverage95"]),
+        ]
+        for q in validation["holdout_by_quarter"]["angle"]
+    ]
     parts += [table(["angle", "runs", "Rn GP", "Rn 1-NN", "Rn coverage 95", "RTE coverage 95"], rows), ""]
     noise = validation["physical_noise"]
-    parts += ["Each GP's fitted noise on the physical scale (the simulator's scatter it learnt from the replicates): "
-              + ", ".join(f"{LABELS.get(name, name)} {number(noise[name])}" for name in TARGETS) + ".", ""]
+    parts += [
+        "Each GP's fitted noise on the physical scale (the simulator's scatter it learnt from the replicates): "
+        + ", ".join(f"{LABELS.get(name, name)} {number(noise[name])}" for name in TARGETS)
+        + ".",
+        "",
+    ]
     parts += consistency_section(consistency)
     if fit:
         curve = fit["learning_curve"]
-        parts += ["## Learning curve", "",
-                  f"`benchmarks/surrogate_fit.py` (`surrogate_fit.json`, {ran(fit)}) refits the shipped model's first n "
-                  "impacts and scores the pooled held-out runs (RMSE):", ""]
-        rows = [[point["n_train"], number(point["cpu_hours"], 2)] + [number(point["holdout"][name]["rmse"])
-                                                                      for name in TARGETS] for point in curve]
+        parts += [
+            "## Learning curve",
+            "",
+            f"`benchmarks/surrogate_fit.py` (`surrogate_fit.json`, {ran(fit)}) refits the shipped model's first n "
+            "impacts and scores the pooled held-out runs (RMSE):",
+            "",
+        ]
+        rows = [
+            [point["n_train"], number(point["cpu_hours"], 2)]
+            + [number(point["holdout"][name]["rmse"]) for name in TARGETS]
+            for point in curve
+        ]
         replicated = fit["with_replicates"]
-        rows.append([f"{replicated['distinct_impacts']} + replicates ({replicated['runs']} runs)",
-                     number(replicated["cpu_hours"], 2)]
-                    + [number(replicated["holdout"][name]["rmse"]) for name in TARGETS])
-        parts += [table(["training impacts", "CPU-hours", *(LABELS[name] for name in TARGETS)], rows), "",
-                  "![Learning curve](../benchmarks/results/surrogate_fit.png)", ""]
+        rows.append(
+            [
+                f"{replicated['distinct_impacts']} + replicates ({replicated['runs']} runs)",
+                number(replicated["cpu_hours"], 2),
+            ]
+            + [number(replicated["holdout"][name]["rmse"]) for name in TARGETS]
+        )
+        parts += [
+            table(["training impacts", "CPU-hours", *(LABELS[name] for name in TARGETS)], rows),
+            "",
+            "![Learning curve](../benchmarks/results/surrogate_fit.png)",
+            "",
+        ]
         peer = fit["sklearn_comparison"]
-        parts += [f"scikit-learn's GaussianProcessRegressor on the same {peer['n_train']} runs: Rn RMSE "
-                  f"{number(peer['sklearn']['holdout']['Rn']['rmse'])} in {number(peer['sklearn']['fit_time_s'], 2)} s, "
-                  f"against {number(peer['rockbounce']['holdout']['Rn']['rmse'])} in "
-                  f"{number(peer['rockbounce']['fit_time_s'], 2)} s here. Fit time: " + ", ".join(
-                      f"{row['n']} runs × {row['outputs']} outputs {number(row['fit_time_s'], 2)} s"
-                      + (" (synthetic)" if row["synthetic"] else "") for row in fit["fit_time"]) + ".", ""]
+        parts += [
+            f"scikit-learn's GaussianProcessRegressor on the same {peer['n_train']} runs: Rn RMSE "
+            f"{number(peer['sklearn']['holdout']['Rn']['rmse'])} in {number(peer['sklearn']['fit_time_s'], 2)} s, "
+            f"against {number(peer['rockbounce']['holdout']['Rn']['rmse'])} in "
+            f"{number(peer['rockbounce']['fit_time_s'], 2)} s here. Fit time: "
+            + ", ".join(
+                f"{row['n']} runs × {row['outputs']} outputs {number(row['fit_time_s'], 2)} s"
+                + (" (synthetic)" if row["synthetic"] else "")
+                for row in fit["fit_time"]
+            )
+            + ".",
+            "",
+        ]
     if auxiliary:
-        parts += ["## How many impacts the auxiliary outputs train on", "",
-                  f"`benchmarks/auxiliary_runs.py` (`auxiliary_runs.json`, {ran(auxiliary)}): ω_out and the contact's "
-                  "outputs train on a space-filling subset, so that one `predict` of every output reads fewer "
-                  "covariance entries:", ""]
-        rows = [[row["auxiliary_runs"], number(row["predict_all_outputs_single_us"], 2),
-                 number(row["holdout"]["omega_out"]["rmse"]), number(row["holdout"]["force_max"]["q2"]),
-                 number(row["holdout"]["contact_duration"]["q2"])] for row in auxiliary["rows"]]
-        parts += [table(["auxiliary impacts", "`predict`, every output, one call [µs]", "ω_out RMSE [rad/s]",
-                         "force_max Q²", "contact_duration Q²"], rows), "",
-                  "![Auxiliary runs](../benchmarks/results/auxiliary_runs.png)", ""]
+        parts += [
+            "## How many impacts the auxiliary outputs train on",
+            "",
+            f"`benchmarks/auxiliary_runs.py` (`auxiliary_runs.json`, {ran(auxiliary)}): ω_out and the contact's "
+            "outputs train on a space-filling subset, so that one `predict` of every output reads fewer "
+            "covariance entries:",
+            "",
+        ]
+        rows = [
+            [
+                row["auxiliary_runs"],
+                number(row["predict_all_outputs_single_us"], 2),
+                number(row["holdout"]["omega_out"]["rmse"]),
+                number(row["holdout"]["force_max"]["q2"]),
+                number(row["holdout"]["contact_duration"]["q2"]),
+            ]
+            for row in auxiliary["rows"]
+        ]
+        parts += [
+            table(
+                [
+                    "auxiliary impacts",
+                    "`predict`, every output, one call [µs]",
+                    "ω_out RMSE [rad/s]",
+                    "force_max Q²",
+                    "contact_duration Q²",
+                ],
+                rows,
+            ),
+            "",
+            "![Auxiliary runs](../benchmarks/results/auxiliary_runs.png)",
+            "",
+        ]
     return "\n".join(parts)
 
 
@@ -181,44 +317,98 @@ def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None, 
 
 def performance_page(speed: dict | None, scaling: dict | None) -> str:
     parts = ["# Performance", ""]
+    cost = load("cost_vs_error.json")
+    if cost:
+        rows = [
+            [point["family"], point["label"], number(point["cost"], 3), number(point["error"], 3)]
+            for point in cost["points"]
+        ]
+        parts += [
+            "## Every rebound model: cost against error",
+            "",
+            f"`benchmarks/cost_vs_error.py` (`cost_vs_error.json`, {ran(cost)}): error = the worst held-out "
+            f"RMSE of {' and '.join(cost['error_outputs'])} ({cost['holdout_runs']} held-out runs; for a YADE "
+            "level, its RMSE to the fidelity ladder's reference over the panel, single runs); cost = seconds "
+            "per rebound.",
+            "",
+            table(["model", "variant", "cost per rebound [s]", "error [-]"], rows),
+            "",
+            "![Cost against error](../benchmarks/results/cost_vs_error.png)",
+            "",
+        ]
     if speed:
         single, batched = speed["single_call_us"], speed["batched"]
-        parts += ["## Queries", "",
-                  f"`benchmarks/query_speed.py` (`query_speed.json`, {ran(speed)}, numpy "
-                  f"{speed['machine'].get('numpy', 'as installed then')}), one core, the shipped model "
-                  f"({speed['model_distinct_impacts']} distinct impacts):", ""]
+        parts += [
+            "## Queries",
+            "",
+            f"`benchmarks/query_speed.py` (`query_speed.json`, {ran(speed)}, numpy "
+            f"{speed['machine'].get('numpy', 'as installed then')}), one core, the shipped model "
+            f"({speed['model_distinct_impacts']} distinct impacts):",
+            "",
+        ]
         rows = [[f"`{name}`", number(value, 2)] for name, value in single.items()]
         parts += [table(["one call in a Python loop", "µs"], rows), ""]
         sizes = sorted({size for entries in batched.values() for size in entries}, key=int)
-        rows = [[f"`{name}`"] + [number(entries[size]["per_second"], 2) if size in entries else "–" for size in sizes]
-                for name, entries in batched.items()]
+        rows = [
+            [f"`{name}`"] + [number(entries[size]["per_second"], 2) if size in entries else "–" for size in sizes]
+            for name, entries in batched.items()
+        ]
         parts += [table(["batched, queries per second", *(f"{int(size):,} queries" for size in sizes)], rows), ""]
-        rows = [[row["n_train"], number(row["predict_mean_Rn_per_second"], 2), number(row["rebound_single_us"], 2),
-                 number(row["predict_Rn_Rt_RTE_single_us"], 2)] for row in speed["by_training_size"]]
-        parts += ["Every query sums over all distinct training impacts (replicates cost nothing):", "",
-                  table(["training impacts", "`predict_mean` (Rn) per second", "`rebound` one call [µs]",
-                         "`predict` Rn, Rt, RTE one call [µs]"], rows), "",
-                  f"Means are {number(speed['speedup_vs_sklearn_1e6'], 2)}× scikit-learn's at 10⁶ queries; one "
-                  f"default-fidelity YADE impact ({number(speed['yade_impact_s'])} s) buys "
-                  f"{number(speed['predictions_per_yade_impact'], 2)} mean predictions.", ""]
+        rows = [
+            [
+                row["n_train"],
+                number(row["predict_mean_Rn_per_second"], 2),
+                number(row["rebound_single_us"], 2),
+                number(row["predict_Rn_Rt_RTE_single_us"], 2),
+            ]
+            for row in speed["by_training_size"]
+        ]
+        parts += [
+            "Every query sums over all distinct training impacts (replicates cost nothing):",
+            "",
+            table(
+                [
+                    "training impacts",
+                    "`predict_mean` (Rn) per second",
+                    "`rebound` one call [µs]",
+                    "`predict` Rn, Rt, RTE one call [µs]",
+                ],
+                rows,
+            ),
+            "",
+            f"Means are {number(speed['speedup_vs_sklearn_1e6'], 2)}× scikit-learn's at 10⁶ queries; one "
+            f"default-fidelity YADE impact ({number(speed['yade_impact_s'])} s) buys "
+            f"{number(speed['predictions_per_yade_impact'], 2)} mean predictions.",
+            "",
+        ]
     if scaling:
         overhead = scaling["overhead"]
         threads = scaling["threads_vs_side_by_side"]
-        parts += ["## Campaigns", "",
-                  f"`benchmarks/campaign_scaling.py` (`campaign_scaling.json`, {ran(scaling)}; "
-                  f"{scaling['one_worker']['runs']} impacts at the `{scaling['fidelity']}` level of then):", "",
-                  table(["", "value"], [
-                      ["runs per hour, 1 worker", number(scaling["one_worker"]["runs_per_hour"])],
-                      ["runs per hour, 2 workers", number(scaling["two_workers"]["runs_per_hour"])],
-                      ["speed-up with 2 workers", f"{number(scaling['speedup_2_workers'])}×"],
-                      ["CPU time per run, 2 side by side ÷ 1", number(scaling["cpu_time_per_run_2_workers_vs_1"])],
-                      ["YADE start-up per run [s]", number(overhead["yade_startup_s"])],
-                      ["scene building per run, median [s]", number(overhead["median_building_s"])],
-                      ["time integration per run, median [s]", number(overhead["median_integration_s"])],
-                      ["one impact on 2 threads, impacts per hour", number(threads["impacts_per_hour_threads"])],
-                      ["two impacts side by side, impacts per hour", number(threads["impacts_per_hour_side_by_side"])],
-                      ["threaded answer identical to single-threaded", "yes" if threads["same_answer"] else "no"]]),
-                  "", "Campaigns therefore run one thread per impact, one impact per core.", ""]
+        parts += [
+            "## Campaigns",
+            "",
+            f"`benchmarks/campaign_scaling.py` (`campaign_scaling.json`, {ran(scaling)}; "
+            f"{scaling['one_worker']['runs']} impacts at the `{scaling['fidelity']}` level of then):",
+            "",
+            table(
+                ["", "value"],
+                [
+                    ["runs per hour, 1 worker", number(scaling["one_worker"]["runs_per_hour"])],
+                    ["runs per hour, 2 workers", number(scaling["two_workers"]["runs_per_hour"])],
+                    ["speed-up with 2 workers", f"{number(scaling['speedup_2_workers'])}×"],
+                    ["CPU time per run, 2 side by side ÷ 1", number(scaling["cpu_time_per_run_2_workers_vs_1"])],
+                    ["YADE start-up per run [s]", number(overhead["yade_startup_s"])],
+                    ["scene building per run, median [s]", number(overhead["median_building_s"])],
+                    ["time integration per run, median [s]", number(overhead["median_integration_s"])],
+                    ["one impact on 2 threads, impacts per hour", number(threads["impacts_per_hour_threads"])],
+                    ["two impacts side by side, impacts per hour", number(threads["impacts_per_hour_side_by_side"])],
+                    ["threaded answer identical to single-threaded", "yes" if threads["same_answer"] else "no"],
+                ],
+            ),
+            "",
+            "Campaigns therefore run one thread per impact, one impact per core.",
+            "",
+        ]
     return "\n".join(parts)
 
 
@@ -232,13 +422,27 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
 
     keys = sorted({key for settings in NAMED.values() for key in settings})
     differing = [key for key in keys if len({json.dumps(settings.get(key)) for settings in NAMED.values()}) > 1]
-    rows = [[f"`{name}`"] + [f"{settings.get(key):g}" if isinstance(settings.get(key), float) else str(settings.get(key))
-                             for key in differing] for name, settings in NAMED.items()]
-    parts += ["The named levels (`rockbounce/runner/fidelity.py`), where they differ:", "",
-              table(["level", *differing], rows), ""]
+    rows = [
+        [f"`{name}`"]
+        + [
+            f"{settings.get(key):g}" if isinstance(settings.get(key), float) else str(settings.get(key))
+            for key in differing
+        ]
+        for name, settings in NAMED.items()
+    ]
+    parts += [
+        "The named levels (`rockbounce/runner/fidelity.py`), where they differ:",
+        "",
+        table(["level", *differing], rows),
+        "",
+    ]
     if ladder:
-        reference = {tuple(case[k] for k in ("radius", "velocity", "angle", "omega")): case
-                     for level in ladder["levels"] if level["name"] == "reference" for case in level["cases"]}
+        reference = {
+            tuple(case[k] for k in ("radius", "velocity", "angle", "omega")): case
+            for level in ladder["levels"]
+            if level["name"] == "reference"
+            for case in level["cases"]
+        }
         rows = []
         for level in ladder["levels"]:
             if level["name"] == "reference":
@@ -248,75 +452,213 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
                 walls.append(case["wall_time"])
                 ref = reference.get(tuple(case[k] for k in ("radius", "velocity", "angle", "omega")))
                 if ref and not case.get("extrapolated"):
-                    errors += [abs(case[c] - ref[c]) for c in ("Rn", "Rt", "RTE")
-                               if case.get(c) is not None and ref.get(c) is not None]
-            rows.append([level["name"], len(level["cases"]), number(statistics.median(walls), 3),
-                         number(max(errors), 2) if errors else "– (extrapolated)"])
-        summary = ladder["default_summary"]
-        worst = summary["worst_grid_ensemble_mean_difference"]
-        parts += ["## The ladder", "",
-                  f"`benchmarks/fidelity_ladder.py` (`fidelity_ladder.json`, {ran(ladder)}): a panel of "
-                  f"{len(ladder['panel'])} impacts across the domain against the reference (the lean physics on a "
-                  "larger membrane, its step halved until the coefficients move by less than "
-                  f"{ladder['converged_when']}). Single runs:", "",
-                  table(["level or lever", "panel cases", "median wall time [s]", "worst single-run error"], rows), "",
-                  f"Single runs scatter (the outcome is chaotic at the 0.01 level), so the default level is judged by "
-                  f"ensembles of grid landings: its worst ensemble-mean difference from the reference is "
-                  f"{number(worst['value'], 2)} ± {number(worst['standard_error'], 2)} ({worst['coefficient']}, impact "
-                  f"{worst['case']}); it is {number(summary['median_speedup_vs_thesis'], 2)}× faster than the thesis "
-                  "scene (median).", "", "![Fidelity ladder](../benchmarks/results/fidelity_ladder.png)", "",
-                  "![Stability map](../benchmarks/results/stability_map.png)", ""]
-        for source in ("fidelity_ladder.json", "fidelity_ladder_50members.json", "fidelity_ladder_100members.json"):
+                    errors += [
+                        abs(case[c] - ref[c])
+                        for c in ("Rn", "Rt", "RTE")
+                        if case.get(c) is not None and ref.get(c) is not None
+                    ]
+            rows.append(
+                [
+                    level["name"],
+                    len(level["cases"]),
+                    number(statistics.median(walls), 3),
+                    number(max(errors), 2) if errors else "– (extrapolated)",
+                ]
+            )
+        parts += [
+            "## The ladder",
+            "",
+            f"`benchmarks/fidelity_ladder.py` (`fidelity_ladder.json`, {ran(ladder)}): a panel of "
+            f"{len(ladder['panel'])} impacts across the domain against the reference (the `lean-uniform` physics "
+            "on a larger membrane, its step halved until the coefficients move by less than "
+            f"{ladder['converged_when']}). Single runs (wall times of rows cached since earlier sessions, each "
+            "measured in a new YADE process; `level_cost.json` below compares costs side by side):",
+            "",
+            table(["level or lever", "panel cases", "median wall time [s]", "worst single-run error"], rows),
+            "",
+            "Single runs scatter (the outcome is chaotic at the 0.01 level), so a level is judged by ensembles of "
+            "grid landings (the membrane shifted within a cell):",
+            "",
+        ]
+        for key, name in (("default_summary", ladder["default"]), ("uniform_summary", "lean-uniform")):
+            worst = (ladder.get(key) or {}).get("worst_grid_ensemble_mean_difference")
+            if worst:
+                parts.append(
+                    f"- `{name}`: worst ensemble-mean difference from the reference "
+                    f"{number(worst['value'], 2)} ± {number(worst['standard_error'], 2)} ({worst['coefficient']}, "
+                    f"impact {worst['case']}, {worst['cases']} cases)."
+                )
+        parts += [
+            "",
+            "![Fidelity ladder](../benchmarks/results/fidelity_ladder.png)",
+            "",
+            "![Stability map](../benchmarks/results/stability_map.png)",
+            "",
+        ]
+        for source in (
+            "fidelity_ladder.json",
+            "fidelity_ladder_corners.json",
+            "fidelity_ladder_50members.json",
+            "fidelity_ladder_100members.json",
+        ):
             ensembles = ladder if source == "fidelity_ladder.json" else load(source)
             if not ensembles:
                 continue
             rows = []
             for entry in ensembles["grid_scatter"]:
                 case = entry["case"] if isinstance(entry["case"], list) else ensembles["panel"][entry["case"]]
-                rows.append([f"{case[0]:g} m, {case[1]:g} m/s, {case[2]:g}°, {case[3]:g} rad/s", entry["ensemble_size"]]
-                            + [f"{number(entry['mean_difference'][c], 2)} ± {number(entry['standard_error'][c], 2)}"
-                               if entry["mean_difference"][c] is not None else "–" for c in ("Rn", "Rt", "RTE")])
-            parts += [f"Grid-landing ensembles (`{source}`): the default level's mean minus the reference's, "
-                      "± its standard error:", "",
-                      table(["panel impact", "landings", "Rn", "Rt", "RTE"], rows), ""]
+                # files written before the graded membrane judged the then default, today's lean-uniform
+                level = entry.get("level", "lean-uniform")
+                rows.append(
+                    [
+                        f"{case[0]:g} m, {case[1]:g} m/s, {case[2]:g}°, {case[3]:g} rad/s",
+                        f"`{level}`",
+                        entry["ensemble_size"],
+                    ]
+                    + [
+                        f"{number(entry['mean_difference'][c], 2)} ± {number(entry['standard_error'][c], 2)}"
+                        if entry["mean_difference"][c] is not None
+                        else "–"
+                        for c in ("Rn", "Rt", "RTE")
+                    ]
+                )
+            what = (
+                "the corners of the embankment campaigns' domain (slowest impact, spin at 1.5 × rolling)"
+                if "corners" in source
+                else "the panel"
+            )
+            parts += [
+                f"Grid-landing ensembles on {what} (`{source}`, {ran(ensembles)}): the level's mean minus the "
+                "reference's, ± its standard error:",
+                "",
+                table(["impact", "level", "landings", "Rn", "Rt", "RTE"], rows),
+                "",
+            ]
+    cost = load("level_cost.json")
+    if cost:
+        rows = [
+            [
+                f"`{name}`" if name in ("lean", "lean-uniform") else name,
+                entry["runs"],
+                number(entry["median_wall_time"], 3),
+                number(entry["median_ratio_to_uniform"], 2),
+                number(1e3 * entry["median_time_per_step"], 3),
+                number(entry["median_steps"], 4),
+                number(entry["median_bodies"], 4),
+                number(entry["median_overhead"], 2),
+                entry["runs_touching_coarse_cells"],
+            ]
+            for name, entry in cost["variants"].items()
+        ]
+        parts += [
+            "## What an impact costs, lever by lever",
+            "",
+            f"`benchmarks/level_cost.py` (`level_cost.json`, {ran(cost)}): the panel's impacts at "
+            f"{cost['landings']} grid landings each, every variant side by side in one run, "
+            f"{cost['workers']} at a time. The ratio is the median over the landings of the variant's wall "
+            "time over `lean-uniform`'s on the same landing; the overhead is the wall time outside YADE's "
+            "time integration (start-up where the process is new, and building the scene).",
+            "",
+            table(
+                [
+                    "variant",
+                    "runs",
+                    "median wall time [s]",
+                    "ratio to lean-uniform",
+                    "time per step [ms]",
+                    "median steps",
+                    "bodies",
+                    "overhead [s]",
+                    "runs touching coarse cells",
+                ],
+                rows,
+            ),
+            "",
+            "![Cost per impact](../benchmarks/results/level_cost.png)",
+            "",
+        ]
     stability = load("stability_map.json")
     if stability:
-        rows = [[f"{c['impact'][0]:g} m, {c['impact'][1]:g} m/s, {c['impact'][2]:g}°, {c['impact'][3]:g} rad/s",
-                 number(c["guarded_smallest_failing_factor"]), number(c["unguarded_smallest_failing_factor"]),
-                 number(c["default_travel_per_step"], 2)] for c in stability["cases"]]
-        parts += ["## Where the time integration fails", "",
-                  f"`benchmarks/stability_map.py` (`stability_map.json`, {ran(stability)}): the default step times a "
-                  "factor K, with the runner's contact-travel refusal (guarded) and without:", "",
-                  table(["impact", "smallest failing K, guarded", "smallest failing K, unguarded",
-                         "contact travel per step at K = 1 [element radii]"], rows), ""]
+        rows = [
+            [
+                f"{c['impact'][0]:g} m, {c['impact'][1]:g} m/s, {c['impact'][2]:g}°, {c['impact'][3]:g} rad/s",
+                number(c["guarded_smallest_failing_factor"]),
+                number(c["unguarded_smallest_failing_factor"]),
+                number(c["default_travel_per_step"], 2),
+            ]
+            for c in stability["cases"]
+        ]
+        parts += [
+            "## Where the time integration fails",
+            "",
+            f"`benchmarks/stability_map.py` (`stability_map.json`, {ran(stability)}): the default step times a "
+            "factor K, with the runner's contact-travel refusal (guarded) and without:",
+            "",
+            table(
+                [
+                    "impact",
+                    "smallest failing K, guarded",
+                    "smallest failing K, unguarded",
+                    "contact travel per step at K = 1 [element radii]",
+                ],
+                rows,
+            ),
+            "",
+        ]
     if table6:
         rows = []
         for source, result in table6:
             for row in result["rows"]:
                 cells = [f"{number(row['velocity'])} m/s", f"`{source}`"]
                 for key, scale in (("penetration_max", 1.0), ("force_max", 1e-6), ("time_to_max_penetration", 1e3)):
-                    cells.append(f"{number(row[key + '_thesis'] * scale)} / {number(row[key] * scale)} "
-                                 f"({100 * row[key + '_relative_error']:+.1f} %)")
+                    cells.append(
+                        f"{number(row[key + '_thesis'] * scale)} / {number(row[key] * scale)} "
+                        f"({100 * row[key + '_relative_error']:+.1f} %)"
+                    )
                 rows.append(cells)
         tolerance = table6[0][1]["tolerance"]
-        parts += ["## Thesis Table 6", "",
-                  "The elastic model with PFacets, R = 1 m, normal impacts, against La Porta (2019) Table 6 (targets: "
-                  + ", ".join(f"{key} within {100 * value:g} %" for key, value in tolerance.items()) + "):", "",
-                  table(["speed", "result file", "penetration [m] thesis / here", "force [MN]",
-                         "time to max. penetration [ms]"], rows), ""]
+        parts += [
+            "## Thesis Table 6",
+            "",
+            "The elastic model with PFacets, R = 1 m, normal impacts, against La Porta (2019) Table 6 (targets: "
+            + ", ".join(f"{key} within {100 * value:g} %" for key, value in tolerance.items())
+            + "):",
+            "",
+            table(
+                [
+                    "speed",
+                    "result file",
+                    "penetration [m] thesis / here",
+                    "force [MN]",
+                    "time to max. penetration [ms]",
+                ],
+                rows,
+            ),
+            "",
+        ]
     if slow:
         rows = []
         for case in slow["cases"]:
             statuses = ", ".join(f"{count} {status}" for status, count in sorted(case["statuses"].items()))
-            rows.append([number(case["radius"]), number(case["velocity"]), number(case["angle"]), statuses]
-                        + [f"{number(case[c]['mean'])} ± {number(case[c]['std'], 2)}" if case[c]["mean"] is not None
-                           else "–" for c in ("Rn", "Rt", "RTE")]
-                        + [number(case["wall_time_median_s"])])
-        parts += ["## Slow impacts", "",
-                  f"`benchmarks/slow_impacts.py` (`slow_impacts.json`, {ran(slow)}): the `{slow['level']}` level below "
-                  f"the campaign domain's 5 m/s, {slow['members']} grid landings each (mean ± std), no spin:", "",
-                  table(["R [m]", "v [m/s]", "angle [°]", "runs", "Rn", "Rt", "RTE", "wall time [s]"], rows), "",
-                  "![Slow impacts](../benchmarks/results/slow_impacts.png)", ""]
+            rows.append(
+                [number(case["radius"]), number(case["velocity"]), number(case["angle"]), statuses]
+                + [
+                    f"{number(case[c]['mean'])} ± {number(case[c]['std'], 2)}" if case[c]["mean"] is not None else "–"
+                    for c in ("Rn", "Rt", "RTE")
+                ]
+                + [number(case["wall_time_median_s"])]
+            )
+        parts += [
+            "## Slow impacts",
+            "",
+            f"`benchmarks/slow_impacts.py` (`slow_impacts.json`, {ran(slow)}): the `{slow['level']}` level below "
+            f"the campaign domain's 5 m/s, {slow['members']} grid landings each (mean ± std), no spin:",
+            "",
+            table(["R [m]", "v [m/s]", "angle [°]", "runs", "Rn", "Rt", "RTE", "wall time [s]"], rows),
+            "",
+            "![Slow impacts](../benchmarks/results/slow_impacts.png)",
+            "",
+        ]
     return "\n".join(parts)
 
 
@@ -332,22 +674,48 @@ def platrock_page(scenario: dict | None) -> str:
         for name, result in models.items():
             summary = result.get("rockbounce")
             heights = result["rebound_height_m"] or {}
-            rows.append([f"{key.upper()}, {result['rocks']} blocks", name, result["face_impacts"],
-                         number(result["face_impact_cost_us_median"]), number(result["passed_crest_fraction"], 2),
-                         f"{number(heights.get('0.5'), 2)} / {number(heights.get('0.9'), 2)}",
-                         "–" if not summary else f"{summary['out_of_domain_impacts']} "
-                         f"({100 * summary['out_of_domain_impacts'] / max(1, result['face_impacts']):.0f} %)"])
-    return "\n".join([
-        "# The embankment in PlatRock", "",
-        f"`benchmarks/platrock_embankment.py` (`platrock_embankment.json`, {ran(scenario)}): one slope and "
-        "embankment (`rockbounce.api.platrock_terrains.Embankment`), run by PlatRock's own 2-D and 3-D engines with "
-        "the uphill face modelled by rockbounce, by Classical with the training runs' mean coefficients "
-        f"(R_n {number(fitted['classical']['R_n'])}, R_t {number(fitted['classical']['R_t'])}) and by Bourrier fitted "
-        f"to them (R_t {number(fitted['bourrier']['R_t'])}, v_half {number(fitted['bourrier']['v_half'])} m/s, "
-        f"phi {number(fitted['bourrier']['phi'])}°), one `random_seed`.", "",
-        table(["scenario", "face model", "face impacts", "cost per impact [µs]", "blocks beyond the crest",
-               "rebound apex median / 90 % [m]", "outside the trained domain"], rows), "",
-        "![PlatRock embankment](../benchmarks/results/platrock_embankment.png)", ""])
+            rows.append(
+                [
+                    f"{key.upper()}, {result['rocks']} blocks",
+                    name,
+                    result["face_impacts"],
+                    number(result["face_impact_cost_us_median"]),
+                    number(result["passed_crest_fraction"], 2),
+                    f"{number(heights.get('0.5'), 2)} / {number(heights.get('0.9'), 2)}",
+                    "–"
+                    if not summary
+                    else f"{summary['out_of_domain_impacts']} "
+                    f"({100 * summary['out_of_domain_impacts'] / max(1, result['face_impacts']):.0f} %)",
+                ]
+            )
+    return "\n".join(
+        [
+            "# The embankment in PlatRock",
+            "",
+            f"`benchmarks/platrock_embankment.py` (`platrock_embankment.json`, {ran(scenario)}): one slope and "
+            "embankment (`rockbounce.api.platrock_terrains.Embankment`), run by PlatRock's own 2-D and 3-D engines with "
+            "the uphill face modelled by rockbounce, by Classical with the training runs' mean coefficients "
+            f"(R_n {number(fitted['classical']['R_n'])}, R_t {number(fitted['classical']['R_t'])}) and by Bourrier fitted "
+            f"to them (R_t {number(fitted['bourrier']['R_t'])}, v_half {number(fitted['bourrier']['v_half'])} m/s, "
+            f"phi {number(fitted['bourrier']['phi'])}°), one `random_seed`.",
+            "",
+            table(
+                [
+                    "scenario",
+                    "face model",
+                    "face impacts",
+                    "cost per impact [µs]",
+                    "blocks beyond the crest",
+                    "rebound apex median / 90 % [m]",
+                    "outside the trained domain",
+                ],
+                rows,
+            ),
+            "",
+            "![PlatRock embankment](../benchmarks/results/platrock_embankment.png)",
+            "",
+        ]
+    )
 
 
 # -- the embankment's properties and adaptive designs -------------------------------------------------
@@ -357,50 +725,82 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     sys.path.insert(0, str(ROOT))
     from rockbounce.space import BLOCK_DENSITY, EMBANKMENT
 
-    rows = [[f"`{name}`", prop.units, number(prop.default), f"{number(prop.low)} – {number(prop.high)}", prop.why]
-            for name, prop in {**EMBANKMENT, "density": BLOCK_DENSITY}.items()]
-    parts = ["# Your embankment: its properties as inputs", "",
-             "The candidate properties of the face and its supports (`rockbounce.space.EMBANKMENT`; the block's "
-             "density is a run input of its own), their defaults — the thesis' calibration — and the ranges screened:",
-             "", table(["property", "unit", "default", "range", "why"], rows), "",
-             "`rockbounce simulate` and `rockbounce.runner.simulate(..., embankment={...})` take them and record them "
-             "with the run.", ""]
+    rows = [
+        [f"`{name}`", prop.units, number(prop.default), f"{number(prop.low)} – {number(prop.high)}", prop.why]
+        for name, prop in {**EMBANKMENT, "density": BLOCK_DENSITY}.items()
+    ]
+    parts = [
+        "# Your embankment: its properties as inputs",
+        "",
+        "The candidate properties of the face and its supports (`rockbounce.space.EMBANKMENT`; the block's "
+        "density is a run input of its own), their defaults — the thesis' calibration — and the ranges screened:",
+        "",
+        table(["property", "unit", "default", "range", "why"], rows),
+        "",
+        "`rockbounce simulate` and `rockbounce.runner.simulate(..., embankment={...})` take them and record them "
+        "with the run.",
+        "",
+    ]
     if screening:
         coefficients = [c for c in next(iter(screening["effects"].values())) if c != "earns_a_dimension"]
-        rows = [[f"`{name}`"] + [f"{number(entry[c]['mu_star'], 2)} ({number(entry[c]['sigma'], 2)})"
-                                 for c in coefficients] + ["yes" if entry["earns_a_dimension"] else "no"]
-                for name, entry in screening["effects"].items()]
-        floors = ", ".join(f"{LABELS.get(c, c)} {number(screening['floor_multiple'] * screening['noise_floor'][c], 2)}"
-                           for c in coefficients)
+        rows = [
+            [f"`{name}`"]
+            + [f"{number(entry[c]['mu_star'], 2)} ({number(entry[c]['sigma'], 2)})" for c in coefficients]
+            + ["yes" if entry["earns_a_dimension"] else "no"]
+            for name, entry in screening["effects"].items()
+        ]
+        floors = ", ".join(
+            f"{LABELS.get(c, c)} {number(screening['floor_multiple'] * screening['noise_floor'][c], 2)}"
+            for c in coefficients
+        )
         statuses = ", ".join(f"{count} {status}" for status, count in screening["statuses"].items())
-        parts += ["## Screening", "",
-                  f"`benchmarks/screening.py` (`screening.json`, {ran(screening)}): Morris elementary effects, "
-                  f"{screening['trajectories']} trajectories, {screening['runs']} YADE runs at `{screening['level']}` "
-                  f"({statuses}). mu* (sigma) of each coefficient: its change over the factor's whole range (and the "
-                  "spread of that change). A factor earns a dimension when its mu* exceeds "
-                  f"{number(screening['floor_multiple'], 2)} × the mu* that the simulator's own scatter alone would show "
-                  f"({floors}; with {screening['trajectories']} effects per factor, verdicts near it are marginal):", "",
-                  table(["factor", *(LABELS.get(c, c) for c in coefficients), "earns a dimension"], rows), "",
-                  "Properties kept: " + (", ".join(f"`{name}`" for name in screening["kept"]) or "none") + ".", "",
-                  "![Screening](../benchmarks/results/screening.png)", ""]
+        parts += [
+            "## Screening",
+            "",
+            f"`benchmarks/screening.py` (`screening.json`, {ran(screening)}): Morris elementary effects, "
+            f"{screening['trajectories']} trajectories, {screening['runs']} YADE runs at `{screening['level']}` "
+            f"({statuses}). mu* (sigma) of each coefficient: its change over the factor's whole range (and the "
+            "spread of that change). A factor earns a dimension when its mu* exceeds "
+            f"{number(screening['floor_multiple'], 2)} × the mu* that the simulator's own scatter alone would show "
+            f"({floors}; with {screening['trajectories']} effects per factor, verdicts near it are marginal):",
+            "",
+            table(["factor", *(LABELS.get(c, c) for c in coefficients), "earns a dimension"], rows),
+            "",
+            "Properties kept: " + (", ".join(f"`{name}`" for name in screening["kept"]) or "none") + ".",
+            "",
+            "![Screening](../benchmarks/results/screening.png)",
+            "",
+        ]
     if adaptive:
         rows = []
         for arm, points in adaptive["curves"].items():
             for point in points:
-                rows.append([arm, point["runs"], number(point["cpu_hours"], 2)]
-                            + [number(point[name]) for name in ("Rn", "vt_out_ratio", "RTE")])
+                rows.append(
+                    [arm, point["runs"], number(point["cpu_hours"], 2)]
+                    + [number(point[name]) for name in ("Rn", "vt_out_ratio", "RTE")]
+                )
         reached = adaptive["reached"]
-        parts += ["## Adaptive against space-filling extension", "",
-                  f"`benchmarks/adaptive_design.py` (`adaptive_design.json`, {ran(adaptive)}): both arms start from "
-                  f"the same {adaptive['base']} impacts and grow by {adaptive['batches']} batches of {adaptive['batch']}; "
-                  f"held-out RMSE on `{adaptive['holdout']}` ({adaptive['n_holdout']} runs, used by neither):", "",
-                  table(["arm", "runs", "CPU-hours", *(LABELS[name] for name in ("Rn", "vt_out_ratio", "RTE"))], rows),
-                  "", "Runs the adaptive arm needed to reach the space-filling arm's final RMSE (target: "
-                  f"≤ {100 * adaptive['target_fraction']:.0f} % of its runs): " + ", ".join(
-                      f"{LABELS[name]} {entry['adaptive_runs_to_reach_it'] or 'not reached'}"
-                      + (f" ({100 * entry['fraction']:.0f} %)" if entry["fraction"] else "")
-                      for name, entry in reached.items()) + ".", "",
-                  "![Adaptive design](../benchmarks/results/adaptive_design.png)", ""]
+        parts += [
+            "## Adaptive against space-filling extension",
+            "",
+            f"`benchmarks/adaptive_design.py` (`adaptive_design.json`, {ran(adaptive)}): both arms start from "
+            f"the same {adaptive['base']} impacts and grow by {adaptive['batches']} batches of {adaptive['batch']}; "
+            f"held-out RMSE on `{adaptive['holdout']}` ({adaptive['n_holdout']} runs, used by neither):",
+            "",
+            table(["arm", "runs", "CPU-hours", *(LABELS[name] for name in ("Rn", "vt_out_ratio", "RTE"))], rows),
+            "",
+            "Runs the adaptive arm needed to reach the space-filling arm's final RMSE (target: "
+            f"≤ {100 * adaptive['target_fraction']:.0f} % of its runs): "
+            + ", ".join(
+                f"{LABELS[name]} {entry['adaptive_runs_to_reach_it'] or 'not reached'}"
+                + (f" ({100 * entry['fraction']:.0f} %)" if entry["fraction"] else "")
+                for name, entry in reached.items()
+            )
+            + ".",
+            "",
+            "![Adaptive design](../benchmarks/results/adaptive_design.png)",
+            "",
+        ]
     return "\n".join(parts)
 
 
@@ -408,40 +808,101 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
 
 
 def tried_page(variants: dict | None, scaling: dict | None) -> str:
-    parts = ["# Tried and dropped", "",
-             "What was measured and not kept, with the result that decided it.", ""]
+    parts = ["# Tried and dropped", "", "What was measured and not kept, with the result that decided it.", ""]
     if variants:
-        rows = [[name, number(v.get("negative_log_likelihood"), 3), number(v.get("kfold_rmse")),
-                 number(v.get("rmse"))] for name, v in variants["variants"].items()]
-        parts += ["## Other GPs of Rn", "",
-                  f"`benchmarks/rn_variants.py` (`rn_variants.json`, {ran(variants)}), on the {variants['variants'][next(iter(variants['variants']))]['n_train']} "
-                  f"training runs of then and {variants['n_holdout']} held-out runs (the held-out runs scored, never chose):", "",
-                  table(["variant", "−log likelihood", "5-fold RMSE", "held-out RMSE"], rows), "",
-                  "None gained beyond the folds' noise enough to pay for another input warp in the compiled query "
-                  "path; the shipped inputs stayed.", ""]
+        rows = [
+            [name, number(v.get("negative_log_likelihood"), 3), number(v.get("kfold_rmse")), number(v.get("rmse"))]
+            for name, v in variants["variants"].items()
+        ]
+        parts += [
+            "## Other GPs of Rn",
+            "",
+            f"`benchmarks/rn_variants.py` (`rn_variants.json`, {ran(variants)}), on the {variants['variants'][next(iter(variants['variants']))]['n_train']} "
+            f"training runs of then and {variants['n_holdout']} held-out runs (the held-out runs scored, never chose):",
+            "",
+            table(["variant", "−log likelihood", "5-fold RMSE", "held-out RMSE"], rows),
+            "",
+            "None gained beyond the folds' noise enough to pay for another input warp in the compiled query "
+            "path; the shipped inputs stayed.",
+            "",
+        ]
     if scaling:
-        rows = [[", ".join(candidate["log_inputs"]) or "none",
-                 number(sum(o["negative_log_likelihood"] for o in candidate["outputs"].values()), 4)]
-                for candidate in scaling["candidates"]]
-        parts += ["## Linear or log-scaled inputs", "",
-                  f"`benchmarks/input_scaling.py` (`input_scaling.json`, {ran(scaling)}): the total −log marginal "
-                  "likelihood over the outputs chose radius and speed on a log scale:", "",
-                  table(["inputs on a log scale", "total −log likelihood"], rows), ""]
+        rows = [
+            [
+                ", ".join(candidate["log_inputs"]) or "none",
+                number(sum(o["negative_log_likelihood"] for o in candidate["outputs"].values()), 4),
+            ]
+            for candidate in scaling["candidates"]
+        ]
+        parts += [
+            "## Linear or log-scaled inputs",
+            "",
+            f"`benchmarks/input_scaling.py` (`input_scaling.json`, {ran(scaling)}): the total −log marginal "
+            "likelihood over the outputs chose radius and speed on a log scale:",
+            "",
+            table(["inputs on a log scale", "total −log likelihood"], rows),
+            "",
+        ]
     repeats = load("holdout_grid_repeats.json")
     if repeats:
-        rows = [[LABELS.get(name, name), number(entry["pooled_std"]), number(entry["max_std"]),
-                 number(entry["rmse_floor_point_means"])] for name, entry in repeats["scatter"].items()]
-        parts += ["## The simulator's own scatter", "",
-                  f"`benchmarks/holdout_repeats.py --perturb grid` (`holdout_grid_repeats.json`, {ran(repeats)}): every "
-                  f"impact of a held-out campaign run {repeats['repeats']} more times with the membrane grid shifted "
-                  "within a cell. No predictor of single runs can score below this scatter:", "",
-                  table(["output", "pooled std", "largest std of one impact", "RMSE floor against the means"], rows), ""]
-    parts += ["## Also dropped", "",
-              "- SALib for the Sobol indices: its releases that install beside PlatRock's numpy < 2 fail on current "
-              "pandas; `scipy.stats.sobol_indices` computes the same estimators.",
-              "- OpenMP threads inside one impact: slower per impact than two impacts side by side, and the answer "
-              "changes with the summation order (see performance).",
-              "- A fixed angle-dependent noise (sin θ^-p): a better likelihood, a worse 5-fold error (above).", ""]
+        rows = [
+            [
+                LABELS.get(name, name),
+                number(entry["pooled_std"]),
+                number(entry["max_std"]),
+                number(entry["rmse_floor_point_means"]),
+            ]
+            for name, entry in repeats["scatter"].items()
+        ]
+        parts += [
+            "## The simulator's own scatter",
+            "",
+            f"`benchmarks/holdout_repeats.py --perturb grid` (`holdout_grid_repeats.json`, {ran(repeats)}): every "
+            f"impact of a held-out campaign run {repeats['repeats']} more times with the membrane grid shifted "
+            "within a cell. No predictor of single runs can score below this scatter:",
+            "",
+            table(["output", "pooled std", "largest std of one impact", "RMSE floor against the means"], rows),
+            "",
+        ]
+    cost = load("level_cost.json")
+    if cost:
+        default = cost["variants"][cost["default"]]
+        rows = []
+        for name, entry in cost["variants"].items():
+            if entry["level"] != cost["default"] or not entry["overrides"]:
+                continue
+            change = entry["median_time_per_step"] / default["median_time_per_step"] - 1
+            if entry["overrides"].get("track_energy"):
+                verdict = "dropped: YADE's energy bookkeeping changes no answer (bit for bit) and costs every step; "
+                verdict += "`energy_plastic` is not recorded at the default level"
+            elif change >= 0:
+                verdict = "dropped: slower per step"
+            else:
+                verdict = "faster per step: to be judged by ensembles before use"
+            rows.append([name, number(1e3 * entry["median_time_per_step"], 3), f"{100 * change:+.0f} %", verdict])
+        parts += [
+            "## YADE's engine settings",
+            "",
+            f"`benchmarks/level_cost.py` (`level_cost.json`, {ran(cost)}): time per step against the default "
+            f"`{cost['default']}` ({number(1e3 * default['median_time_per_step'], 3)} ms):",
+            "",
+            table(["variant", "time per step [ms]", "change", "verdict"], rows),
+            "",
+            "A smaller uniform membrane (±1.6, 1.2, 0.9 R instead of ±2.3 R, one impact each, *ad hoc*) cut "
+            "the bodies but raised the steps and moved Rn by 0.04-0.08: the extent is physics, so the "
+            "membrane was graded instead of shrunk.",
+            "",
+        ]
+    parts += [
+        "## Also dropped",
+        "",
+        "- SALib for the Sobol indices: its releases that install beside PlatRock's numpy < 2 fail on current "
+        "pandas; `scipy.stats.sobol_indices` computes the same estimators.",
+        "- OpenMP threads inside one impact: slower per impact than two impacts side by side, and the answer "
+        "changes with the summation order (see performance).",
+        "- A fixed angle-dependent noise (sin θ^-p): a better likelihood, a worse 5-fold error (above).",
+        "",
+    ]
     return "\n".join(parts)
 
 
@@ -458,32 +919,70 @@ def index_page() -> str:
             continue
         doc = ast.get_docstring(ast.parse(script.read_text())) or ""
         rows.append([f"`benchmarks/{script.name}`", doc.split("\n")[0]])
-    return "\n".join([
-        "# rockbounce: the research", "",
-        "Built by `make docs` from `benchmarks/results/*.json`: rerun a benchmark, then rebuild.", "",
-        "- [Validation of the shipped surrogate](validation.md): held-out accuracy, intervals, learning curve",
-        "- [Performance](performance.md): queries and campaigns",
-        "- [Fidelity](fidelity.md): the levels, the ladder, thesis Table 6, slow impacts",
-        "- [The embankment in PlatRock](platrock.md)",
-        "- [Your embankment](embankment.md): its properties as inputs, screening, adaptive designs",
-        "- [Tried and dropped](tried-and-dropped.md)",
-        "- [The report](report/index.md) (`rockbounce report --out docs/report`): cost against error, response surfaces",
-        "", "## Benchmarks", "", "Each prints its figures and writes them, with the machine and date, to "
-        "`benchmarks/results/`; run by hand (`.venv/bin/python benchmarks/NAME.py --help`).", "",
-        table(["script", "what"], rows), ""])
+    return "\n".join(
+        [
+            "# rockbounce: the research",
+            "",
+            "Built by `make docs` from `benchmarks/results/*.json`: rerun a benchmark, then rebuild.",
+            "",
+            "- [Validation of the shipped surrogate](validation.md): held-out accuracy, intervals, learning curve",
+            "- [Performance](performance.md): every rebound model's cost against its error, queries, campaigns",
+            "- [Fidelity](fidelity.md): the levels, the ladder, thesis Table 6, slow impacts",
+            "- [The embankment in PlatRock](platrock.md)",
+            "- [Your embankment](embankment.md): its properties as inputs, screening, adaptive designs",
+            "- [Tried and dropped](tried-and-dropped.md)",
+            "",
+            "## Benchmarks",
+            "",
+            "Each prints its figures and writes them, with the machine and date, to "
+            "`benchmarks/results/`; run by hand (`.venv/bin/python benchmarks/NAME.py --help`).",
+            "",
+            table(["script", "what"], rows),
+            "",
+        ]
+    )
 
 
 # -- assembly --------------------------------------------------------------------------------------
 
 
+def domains_table() -> str:
+    """The campaign domains of ``rockbounce.space``, one row per parameter (the README's conventions)."""
+    sys.path.insert(0, str(ROOT))
+    from rockbounce.space import CAMPAIGN_DOMAINS, EMBANKMENT
+
+    names = list(dict.fromkeys(name for domain in CAMPAIGN_DOMAINS.values() for name in domain))
+    derived = {"omega": "from `spin_ratio`", "spin_ratio": "from `omega`"}
+
+    def cell(domain, name):
+        if name in domain:
+            return f"{domain[name].low:g} – {domain[name].high:g}"
+        return derived.get(name) or f"{EMBANKMENT[name].default:g} (the thesis')"
+
+    rows = []
+    for name in names:
+        parameter = next(domain[name] for domain in CAMPAIGN_DOMAINS.values() if name in domain)
+        rows.append(
+            [
+                f"`{name}`",
+                parameter.units,
+                *(cell(domain, name) for domain in CAMPAIGN_DOMAINS.values()),
+                parameter.long_name.replace("|", "\\|"),
+            ]
+        )
+    return table(["input", "unit", *(f"`{key}` domain" for key in CAMPAIGN_DOMAINS), "meaning"], rows)
+
+
 def pages() -> dict[Path, str]:
     validation = load("validation.json")
-    table6 = [(name, result) for name in ("thesis_table6.json", "thesis_table6_default_dt.json")
-              if (result := load(name))]
+    table6 = [
+        (name, result) for name in ("thesis_table6.json", "thesis_table6_default_dt.json") if (result := load(name))
+    ]
     built = {
         DOCS / "index.md": index_page(),
-        DOCS / "validation.md": validation_page(validation, load("surrogate_fit.json"), load("auxiliary_runs.json"),
-                                                load("consistency.json")),
+        DOCS / "validation.md": validation_page(
+            validation, load("surrogate_fit.json"), load("auxiliary_runs.json"), load("consistency.json")
+        ),
         DOCS / "performance.md": performance_page(load("query_speed.json"), load("campaign_scaling.json")),
         DOCS / "fidelity.md": fidelity_page(load("fidelity_ladder.json"), table6, load("slow_impacts.json")),
         DOCS / "platrock.md": platrock_page(load("platrock_embankment.json")),
@@ -491,7 +990,9 @@ def pages() -> dict[Path, str]:
         DOCS / "tried-and-dropped.md": tried_page(load("rn_variants.json"), load("input_scaling.json")),
     }
     readme = README.read_text()
-    built[README] = replace_block(readme, "accuracy", accuracy_table(validation))
+    built[README] = replace_block(
+        replace_block(readme, "accuracy", accuracy_table(validation)), "domains", domains_table()
+    )
     return built
 
 

@@ -105,7 +105,8 @@ LEVELS = MappingProxyType(
         ),
         # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
         # one block radius of the landing and the slide, cells up to 4 x coarser farther out
-        # (benchmarks/results/fidelity_ladder.json, level_cost.json).
+        # (benchmarks/results/fidelity_ladder.json), and no energy bookkeeping: it changes no answer
+        # and costs time every step (level_cost.json); energy_plastic is then not recorded.
         "lean": MappingProxyType(
             {
                 **_COMMON,
@@ -119,6 +120,7 @@ LEVELS = MappingProxyType(
                 "sample_period": 5e-4,
                 "coarse_cell_max": 4,
                 "fine_half_extent": 1.0,
+                "track_energy": False,
             }
         ),
         # Tests only: seconds a run, physics not converged, never used for training.
