@@ -33,8 +33,16 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from common import (COEFFICIENT_TARGET, GRID_SEED, RESULTS, accepted_scenes, grid_shifts, machine, scene_fingerprint,
-                    write_json)
+from common import (
+    COEFFICIENT_TARGET,
+    GRID_SEED,
+    RESULTS,
+    accepted_scenes,
+    grid_shifts,
+    machine,
+    scene_fingerprint,
+    write_json,
+)
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
@@ -49,6 +57,13 @@ PANEL = [
     (2.0, 5.0, 70.0, -30.0),
     (2.0, 18.0, 20.0, 30.0),
 ]
+# Corners of the embankment campaigns' domain (rockbounce.space.EMBANKMENT_DOMAIN) that the panel
+# does not reach: the slowest impact, topspin and backspin at 1.5 x rolling (--corners).
+CORNERS = [
+    (1.0, 1.0, 45.0, 0.0),
+    (0.3, 20.0, 20.0, 100.0),
+    (2.0, 3.0, 60.0, -2.25),
+]
 COEFFICIENTS = ("Rn", "Rt", "RTE")
 REFERENCE_EXTENT = 3.5
 CONVERGED = 0.005
@@ -61,8 +76,11 @@ LEAN = level_settings(UNIFORM)
 # when the default level changes: half of lean's first dt_safety (1/8), now lean's own.
 REFERENCE_START_SAFETY = 0.0625
 # The reference: the lean physics on a larger membrane, dt halved from REFERENCE_START_SAFETY.
-REFERENCE_OVERRIDES = {"half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT,
-                       "dt_safety": REFERENCE_START_SAFETY}
+REFERENCE_OVERRIDES = {
+    "half_extent_t": REFERENCE_EXTENT,
+    "half_extent_b": REFERENCE_EXTENT,
+    "dt_safety": REFERENCE_START_SAFETY,
+}
 MAX_HALVINGS = 1  # CPU budget: a case whose coefficients still move is marked converged: false
 # lean's first dt_safety: the single-lever variants below were measured at it.
 COARSE = {"dt_safety": 0.125}
@@ -86,25 +104,33 @@ VARIANTS = {
     "thesis + stable dt": ("thesis", {"dt": "stable", **COARSE}, "full"),
     "thesis + block-membrane contacts only": ("thesis", {"self_contacts": False}, "extrapolate"),
     f"{COARSE_NAME} without early stop": (UNIFORM, {**COARSE, "stop_on_separation": False}, "full"),
-    f"{COARSE_NAME} on the thesis membrane extent": (UNIFORM, {**COARSE, "slide_allowance": 0.0,
-                                                              "half_extent_t": THESIS_EXTENT,
-                                                              "half_extent_b": THESIS_EXTENT}, "full"),
+    f"{COARSE_NAME} on the thesis membrane extent": (
+        UNIFORM,
+        {**COARSE, "slide_allowance": 0.0, "half_extent_t": THESIS_EXTENT, "half_extent_b": THESIS_EXTENT},
+        "full",
+    ),
     UNIFORM: (UNIFORM, {}, "full"),
     "lean": ("lean", {}, "full"),
     "smoke": ("smoke", {}, "full"),
     COARSE_NAME: (UNIFORM, COARSE, "full"),
     "lean-uniform with dt / 2": (UNIFORM, {"dt_safety": LEAN["dt_safety"] / 2}, "full"),
-    f"{COARSE_NAME} on the reference extent": (UNIFORM, {**COARSE, "half_extent_t": REFERENCE_EXTENT,
-                                                        "half_extent_b": REFERENCE_EXTENT}, "full"),
+    f"{COARSE_NAME} on the reference extent": (
+        UNIFORM,
+        {**COARSE, "half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT},
+        "full",
+    ),
     CANDIDATE: (UNIFORM, {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
     # Is the reference converged in its step? Its ensembles at half its final step.
     "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
-VARIANT_CASES = {COARSE_NAME: ALL_CASES, CANDIDATE: ALL_CASES,
-                 "lean-uniform with dt / 2": CONVERGENCE_CASES,
-                 f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
-                 "reference with dt / 2": (5, 6)}
+VARIANT_CASES = {
+    COARSE_NAME: ALL_CASES,
+    CANDIDATE: ALL_CASES,
+    "lean-uniform with dt / 2": CONVERGENCE_CASES,
+    f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
+    "reference with dt / 2": (5, 6),
+}
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
 GRID_BLOCK = 25  # grid-ensemble members 25, 50, ... start a new hypercube of shifts
@@ -118,7 +144,9 @@ def grid_member_shifts(members: int) -> np.ndarray:
     sizes = [ENSEMBLE_SIZE - 1, GRID_BLOCK - ENSEMBLE_SIZE]
     while sum(sizes) < members - 1:
         sizes.append(GRID_BLOCK)
-    return np.concatenate([grid_shifts(size, seed=GRID_SEED + block) for block, size in enumerate(sizes)])[:members - 1]
+    return np.concatenate([grid_shifts(size, seed=GRID_SEED + block) for block, size in enumerate(sizes)])[
+        : members - 1
+    ]
 
 
 def coefficients(result) -> dict:
@@ -137,34 +165,54 @@ def ensemble_summary(members: list[dict]) -> dict:
     for name in COEFFICIENTS:
         values = [m[name] for m in members if m.get("status") == "ok" and math.isfinite(m[name])]
         summary["mean"][name] = sum(values) / len(values) if values else math.nan
-        summary["std"][name] = (math.sqrt(sum((v - summary["mean"][name]) ** 2 for v in values) / (len(values) - 1))
-                                if len(values) > 1 else math.nan)
+        summary["std"][name] = (
+            math.sqrt(sum((v - summary["mean"][name]) ** 2 for v in values) / (len(values) - 1))
+            if len(values) > 1
+            else math.nan
+        )
     return summary
 
 
 def ensemble_difference(summary: dict, other: dict, members: int) -> dict:
     """Mean difference of two ensembles of ``members`` each and its standard error, per coefficient."""
-    return {"mean_difference": {k: summary["mean"][k] - other["mean"][k] for k in COEFFICIENTS},
-            "standard_error": {k: math.sqrt((summary["std"][k] ** 2 + other["std"][k] ** 2) / members)
-                               for k in COEFFICIENTS}}
+    return {
+        "mean_difference": {k: summary["mean"][k] - other["mean"][k] for k in COEFFICIENTS},
+        "standard_error": {
+            k: math.sqrt((summary["std"][k] ** 2 + other["std"][k] ** 2) / members) for k in COEFFICIENTS
+        },
+    }
 
 
 def worst_mean_difference(ensembles, cases=None) -> dict:
     """The largest |ensemble mean - reference's| over the cases and coefficients, with its standard error."""
     cases = cases or [entry["case"] for entry in ensembles]
-    worst = max(((abs(d), k, entry, case) for entry, case in zip(ensembles, cases)
-                 for k, d in entry["mean_difference"].items() if math.isfinite(d)), key=lambda item: item[0])
-    return {"value": worst[0], "coefficient": worst[1], "case": worst[3],
-            "standard_error": worst[2]["standard_error"][worst[1]], "cases": len(ensembles)}
+    worst = max(
+        (
+            (abs(d), k, entry, case)
+            for entry, case in zip(ensembles, cases)
+            for k, d in entry["mean_difference"].items()
+            if math.isfinite(d)
+        ),
+        key=lambda item: item[0],
+    )
+    return {
+        "value": worst[0],
+        "coefficient": worst[1],
+        "case": worst[3],
+        "standard_error": worst[2]["standard_error"][worst[1]],
+        "cases": len(ensembles),
+    }
 
 
 def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
     """Median wall time, worst single-run and ensemble-mean |difference| to the reference,
     and the median wall-time ratio of the thesis scene to ``level`` over the panel."""
     errors = [c["error_to_reference"] for c in level["cases"] if math.isfinite(c["error_to_reference"])]
-    summary = {"median_wall_time": statistics.median(c["wall_time"] for c in level["cases"]),
-               "worst_error": max(errors, default=math.nan),
-               "all_ok": all(c["status"] == "ok" for c in level["cases"])}
+    summary = {
+        "median_wall_time": statistics.median(c["wall_time"] for c in level["cases"]),
+        "worst_error": max(errors, default=math.nan),
+        "all_ok": all(c["status"] == "ok" for c in level["cases"]),
+    }
     if ensembles:
         summary["worst_ensemble_mean_difference"] = worst_mean_difference(ensembles, ensemble_cases)
     if thesis:
@@ -172,7 +220,9 @@ def level_summary(level, ensembles, ensemble_cases, thesis) -> dict:
         by_impact = {impact(row): row for row in level["cases"]}
         summary["median_speedup_vs_thesis"] = statistics.median(
             row["wall_time"] / by_impact[impact(row)]["wall_time"]
-            for row in thesis["cases"] if impact(row) in by_impact)
+            for row in thesis["cases"]
+            if impact(row) in by_impact
+        )
     return summary
 
 
@@ -185,7 +235,7 @@ def reference(case) -> dict:
     history = []
     previous = None
     for halving in range(MAX_HALVINGS + 1):
-        result = run_case(case, UNIFORM, REFERENCE_OVERRIDES, dt_factor=0.5 ** halving)
+        result = run_case(case, UNIFORM, REFERENCE_OVERRIDES, dt_factor=0.5**halving)
         row = row_of(case, result)
         history.append(row)
         print("  reference", case, halving, result.status, {k: row[k] for k in COEFFICIENTS}, flush=True)
@@ -198,19 +248,27 @@ def reference(case) -> dict:
     final["halvings"] = len(history) - 1
     final["dt_history"] = [row["dt"] for row in history]
     final["coefficient_history"] = [{k: row[k] for k in COEFFICIENTS} for row in history]
-    final["converged"] = (len(history) > 1 and history[-1]["status"] == "ok"
-                          and worst_change(history[-1], history[-2]) < CONVERGED)
+    final["converged"] = (
+        len(history) > 1 and history[-1]["status"] == "ok" and worst_change(history[-1], history[-2]) < CONVERGED
+    )
     return final
 
 
 def row_of(case, result, extrapolated=False, wall_time=None, steps=None) -> dict:
     radius, velocity, angle, omega = case
-    row = {"radius": radius, "velocity": velocity, "angle": angle, "omega": omega,
-           "status": result.status, "message": result.message,
-           "wall_time": wall_time if wall_time is not None else result.outputs.get("wall_time"),
-           "steps": steps if steps is not None else result.outputs.get("steps"),
-           "dt": result.outputs.get("dt"), "n_bodies": result.outputs.get("n_bodies"),
-           "extrapolated": extrapolated}
+    row = {
+        "radius": radius,
+        "velocity": velocity,
+        "angle": angle,
+        "omega": omega,
+        "status": result.status,
+        "message": result.message,
+        "wall_time": wall_time if wall_time is not None else result.outputs.get("wall_time"),
+        "steps": steps if steps is not None else result.outputs.get("steps"),
+        "dt": result.outputs.get("dt"),
+        "n_bodies": result.outputs.get("n_bodies"),
+        "extrapolated": extrapolated,
+    }
     row.update({name: (math.nan if extrapolated else result.outputs.get(name, math.nan)) for name in COEFFICIENTS})
     for name in ("vt_out_ratio", "contact_duration"):
         row[name] = math.nan if extrapolated else result.outputs.get(name, math.nan)
@@ -223,13 +281,13 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
     The difference of two runs excludes building and the first steps' contact detection.
     """
     short, long = (run_case(case, base, overrides, max_steps=n) for n in EXTRAPOLATION_STEPS)
-    time_per_step = ((long.diagnostics["integration_time"] - short.diagnostics["integration_time"])
-                     / (long.outputs["steps"] - short.outputs["steps"]))
+    time_per_step = (long.diagnostics["integration_time"] - short.diagnostics["integration_time"]) / (
+        long.outputs["steps"] - short.outputs["steps"]
+    )
     building = long.outputs["wall_time"] - long.diagnostics["integration_time"]
     dt = long.outputs["dt"]
     needed_steps = math.ceil(needed_time / dt)
-    row = row_of(case, long, extrapolated=True, wall_time=building + time_per_step * needed_steps,
-                 steps=needed_steps)
+    row = row_of(case, long, extrapolated=True, wall_time=building + time_per_step * needed_steps, steps=needed_steps)
     row["timed_steps"] = list(EXTRAPOLATION_STEPS)
     row["time_per_step"] = time_per_step
     return row
@@ -240,7 +298,7 @@ def plot_scatter(ax, grid_scatter) -> None:
     coefficient, for every ENSEMBLE_LEVELS level (one marker each)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
     markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D")))
-    cases = sorted({tuple(entry["case"]) for entry in grid_scatter}, key=PANEL.index)
+    cases = sorted({tuple(entry["case"]) for entry in grid_scatter}, key=(PANEL + CORNERS).index)
     for entry in grid_scatter:
         row = cases.index(tuple(entry["case"]))
         offset = 0.3 * (ENSEMBLE_LEVELS.index(entry["level"]) - 0.5)
@@ -249,11 +307,19 @@ def plot_scatter(ax, grid_scatter) -> None:
             if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
                 label = f"{name}, {entry['level']}"
                 filled = entry["level"] == DEFAULT_LEVEL
-                ax.errorbar([difference], [row + offset + step], xerr=[error], fmt=markers[entry["level"]],
-                            color=colours[name], markerfacecolor=colours[name] if filled else "white", capsize=3,
-                            label=label if label not in ax.get_legend_handles_labels()[1] else None)
-    ax.axvspan(-COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15,
-               label=f"target |Δ| ≤ {COEFFICIENT_TARGET:g}")
+                ax.errorbar(
+                    [difference],
+                    [row + offset + step],
+                    xerr=[error],
+                    fmt=markers[entry["level"]],
+                    color=colours[name],
+                    markerfacecolor=colours[name] if filled else "white",
+                    capsize=3,
+                    label=label if label not in ax.get_legend_handles_labels()[1] else None,
+                )
+    ax.axvspan(
+        -COEFFICIENT_TARGET, COEFFICIENT_TARGET, color="grey", alpha=0.15, label=f"target |Δ| ≤ {COEFFICIENT_TARGET:g}"
+    )
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_yticks(range(len(cases)), ["R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*c) for c in cases], fontsize=7)
     ax.invert_yaxis()
@@ -288,33 +354,45 @@ def plot(payload, path) -> None:
         errors = [c.get("error_to_reference") for c in level["cases"]]
         finite = [e for e in errors if e is not None and math.isfinite(e)]
         if level["name"] == "reference":
-            ax.scatter([median_wall], [0.0], marker="*", s=140, color="black", label="reference (error 0 by definition)")
+            ax.scatter(
+                [median_wall], [0.0], marker="*", s=140, color="black", label="reference (error 0 by definition)"
+            )
             ax.annotate("reference", (median_wall, 0.0), textcoords="offset points", xytext=(5, 5), fontsize=8)
         elif finite:
             ax.scatter([median_wall], [max(finite)], s=60, label=f"{level['name']} (worst over panel)")
-            ax.annotate(level["name"], (median_wall, max(finite)), textcoords="offset points", xytext=(5, 5),
-                        fontsize=8)
+            ax.annotate(
+                level["name"], (median_wall, max(finite)), textcoords="offset points", xytext=(5, 5), fontsize=8
+            )
         else:
             y = 1.15 * top if top else 1.0
-            ax.scatter([median_wall], [y], marker="^", s=70,
-                       label=f"{level['name']} (extrapolated, error not measured)")
+            ax.scatter(
+                [median_wall], [y], marker="^", s=70, label=f"{level['name']} (extrapolated, error not measured)"
+            )
             ax.annotate(level["name"], (median_wall, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
     for key, marker in (("uniform_summary", "s"), ("default_summary", "D")):
         summary = payload.get(key) or {}
         worst_mean = summary.get("worst_grid_ensemble_mean_difference")
         if worst_mean:  # the level's answer as the ensembles measure it, not one draw
             name = UNIFORM if key == "uniform_summary" else payload["default"]
-            ax.errorbar([summary["median_wall_time"]], [worst_mean["value"]], yerr=[worst_mean["standard_error"]],
-                        fmt=marker, color="black", capsize=3,
-                        label=f"{name}: worst |Δ| of a grid-ensemble mean "
-                              f"({payload['grid_scatter'][0]['ensemble_size']} landings), ± s.e.")
-    ax.axhline(COEFFICIENT_TARGET, color="grey", linestyle="--", linewidth=1,
-               label=f"target |Δ| = {COEFFICIENT_TARGET:g}")
+            ax.errorbar(
+                [summary["median_wall_time"]],
+                [worst_mean["value"]],
+                yerr=[worst_mean["standard_error"]],
+                fmt=marker,
+                color="black",
+                capsize=3,
+                label=f"{name}: worst |Δ| of a grid-ensemble mean "
+                f"({payload['grid_scatter'][0]['ensemble_size']} landings), ± s.e.",
+            )
+    ax.axhline(
+        COEFFICIENT_TARGET, color="grey", linestyle="--", linewidth=1, label=f"target |Δ| = {COEFFICIENT_TARGET:g}"
+    )
     ax.set_xscale("log")
     ax.set_xlabel("median wall time per impact [s] (log)")
     ax.set_ylabel("worst |ΔRn|, |ΔRt|, |ΔRTE| to the reference over the panel [-]")
-    ax.set_title(f"Fidelity ladder: cost against error ({payload['machine']['date'][:10]}, "
-                 f"{payload['machine']['cpus']} cores)")
+    ax.set_title(
+        f"Fidelity ladder: cost against error ({payload['machine']['date'][:10]}, {payload['machine']['cpus']} cores)"
+    )
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -324,15 +402,26 @@ def plot(payload, path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--cases", help="comma-separated panel indices (default: all)")
+    parser.add_argument(
+        "--corners",
+        action="store_true",
+        help="run the CORNERS of the embankment domain instead of the panel (with --output)",
+    )
     parser.add_argument("--variants", help="comma-separated variant names (default: all)")
     parser.add_argument("--output", default="fidelity_ladder", help="file stem under benchmarks/results")
     parser.add_argument("--workers", type=int, default=2, help="panel cases run side by side")
-    parser.add_argument("--grid-members", type=int, default=ENSEMBLE_SIZE,
-                        help=f"members of each grid-shift ensemble (default {ENSEMBLE_SIZE}; more extend the cached ones)")
-    parser.add_argument("--cached-only", action="store_true",
-                        help="write the results of the rows measured so far, run nothing")
+    parser.add_argument(
+        "--grid-members",
+        type=int,
+        default=ENSEMBLE_SIZE,
+        help=f"members of each grid-shift ensemble (default {ENSEMBLE_SIZE}; more extend the cached ones)",
+    )
+    parser.add_argument(
+        "--cached-only", action="store_true", help="write the results of the rows measured so far, run nothing"
+    )
     args = parser.parse_args()
-    cases = [PANEL[int(i)] for i in args.cases.split(",")] if args.cases else PANEL
+    panel = CORNERS if args.corners else PANEL
+    cases = [panel[int(i)] for i in args.cases.split(",")] if args.cases else panel
     names = args.variants.split(",") if args.variants else list(VARIANTS)
     cache_path = RESULTS / "fidelity_ladder_cache.json"
     lock = threading.Lock()
@@ -373,7 +462,9 @@ def main() -> None:
         if ref is None:
             return None, rows
         for name in names:
-            if name not in LEVELS_RUN and PANEL.index(case) not in VARIANT_CASES.get(name, LEVER_CASES):
+            if name not in LEVELS_RUN and (
+                case not in PANEL or PANEL.index(case) not in VARIANT_CASES.get(name, LEVER_CASES)
+            ):
                 continue
             row = cached(f"{name} {case}", lambda: variant_row(name, case, ref))
             if row is not None:
@@ -404,18 +495,32 @@ def main() -> None:
             shift = dict(zip(("grid_shift_t", "grid_shift_b"), map(float, shifts[k - 1])))
         result = run_case(impact, base, {**overrides, **shift}, dt_factor=dt_factor)
         print("  ensemble", kind, name, impact, shift, result.status, coefficients(result), flush=True)
-        return {"status": result.status, "angle": impact[2], **shift, "wall_time": result.outputs.get("wall_time"),
-                **coefficients(result)}
+        return {
+            "status": result.status,
+            "angle": impact[2],
+            **shift,
+            "wall_time": result.outputs.get("wall_time"),
+            **coefficients(result),
+        }
 
     def ensemble(case, name, first, base, overrides, dt_factor, kind):
         """The summary of ``name``'s ensemble of ``kind`` on ``case``; member 0: its row already run
         (None while members are missing with --cached-only)."""
         size, label = (ENSEMBLE_SIZE, "ensemble") if kind == "angle" else (args.grid_members, "grid ensemble")
-        members = [{"status": first["status"], "angle": case[2], "wall_time": first["wall_time"],
-                    **{k: first[k] for k in COEFFICIENTS}}]
-        members += [cached(f"{name} {label} member {k} {case}",
-                           lambda k=k: member(case, k, name, base, overrides, dt_factor, kind))
-                    for k in range(1, size)]
+        members = [
+            {
+                "status": first["status"],
+                "angle": case[2],
+                "wall_time": first["wall_time"],
+                **{k: first[k] for k in COEFFICIENTS},
+            }
+        ]
+        members += [
+            cached(
+                f"{name} {label} member {k} {case}", lambda k=k: member(case, k, name, base, overrides, dt_factor, kind)
+            )
+            for k in range(1, size)
+        ]
         return None if any(m is None for m in members) else ensemble_summary(members)
 
     def scatter(case, ref, rows, kind):
@@ -433,8 +538,14 @@ def main() -> None:
             summary = ensemble(case, name, rows[name], *VARIANTS[name][:2], 1.0, kind)
             if summary is None:
                 continue
-            entry = {"case": list(case), "level": name, "ensemble_size": size, "ensemble": summary,
-                     "reference": reference, **ensemble_difference(summary, reference, size)}
+            entry = {
+                "case": list(case),
+                "level": name,
+                "ensemble_size": size,
+                "ensemble": summary,
+                "reference": reference,
+                **ensemble_difference(summary, reference, size),
+            }
             if kind == "angle":
                 entry["angle_shift_deg"] = ENSEMBLE_SHIFT
             else:
@@ -446,7 +557,8 @@ def main() -> None:
         ref, rows = run_all(case)
         spreads = {}
         if ref is not None:
-            spreads = {kind: scatter(case, ref, rows, kind) for kind in ("angle", "grid")}
+            kinds = ("grid",) if args.corners else ("angle", "grid")  # the angle shifts never moved the answer
+            spreads = {kind: scatter(case, ref, rows, kind) for kind in kinds}
         return ref, rows, spreads
 
     with ThreadPoolExecutor(args.workers) as pool:  # each run is its own YADE process
@@ -454,22 +566,45 @@ def main() -> None:
     outcomes = [(ref, rows) for ref, rows, _ in results if ref is not None]
     scatters = [entry for _, _, spreads in results for entry in spreads.get("angle", [])]
     grid_scatters = [entry for _, _, spreads in results for entry in spreads.get("grid", [])]
-    levels = [{"name": "reference", "settings": level_settings(UNIFORM, **REFERENCE_OVERRIDES),
-               "dt_halving": f"until the coefficients move < {CONVERGED}, at most {MAX_HALVINGS} times",
-               "cases": [ref for ref, _ in outcomes]}]
+    levels = [
+        {
+            "name": "reference",
+            "settings": level_settings(UNIFORM, **REFERENCE_OVERRIDES),
+            "dt_halving": f"until the coefficients move < {CONVERGED}, at most {MAX_HALVINGS} times",
+            "cases": [ref for ref, _ in outcomes],
+        }
+    ]
     for name in names:
         base, overrides, mode = VARIANTS[name]
-        levels.append({"name": name, "base": base, "overrides": overrides,
-                       "settings": dict(level_settings(base, **overrides)),
-                       "cases": [rows[name] for _, rows in outcomes if name in rows]})
-    payload = {"reference": "reference", "default": DEFAULT_LEVEL, "machine": machine(),
-               "panel": [list(c) for c in cases], "cases_measured": len(outcomes), "converged_when": CONVERGED,
-               "levels": levels, "scatter": scatters, "grid_scatter": grid_scatters}
+        levels.append(
+            {
+                "name": name,
+                "base": base,
+                "overrides": overrides,
+                "settings": dict(level_settings(base, **overrides)),
+                "cases": [rows[name] for _, rows in outcomes if name in rows],
+            }
+        )
+    payload = {
+        "reference": "reference",
+        "default": DEFAULT_LEVEL,
+        "machine": machine(),
+        "panel": [list(c) for c in cases],
+        "cases_measured": len(outcomes),
+        "converged_when": CONVERGED,
+        "levels": levels,
+        "scatter": scatters,
+        "grid_scatter": grid_scatters,
+    }
     thesis = next((level for level in levels if level["name"] == "thesis"), None)
     # coarse_summary: the cost of lean-uniform at dt x 2 (its first step), whose grid ensembles
     # lever_ensembles.py compares
-    for key, name in (("default_summary", DEFAULT_LEVEL), ("uniform_summary", UNIFORM),
-                      ("candidate_summary", CANDIDATE), ("coarse_summary", COARSE_NAME)):
+    for key, name in (
+        ("default_summary", DEFAULT_LEVEL),
+        ("uniform_summary", UNIFORM),
+        ("candidate_summary", CANDIDATE),
+        ("coarse_summary", COARSE_NAME),
+    ):
         level = next((level for level in levels if level["name"] == name), None)
         if not level or not level["cases"]:
             continue

@@ -81,8 +81,19 @@ STRINGS: dict[str, str] = {
 }
 RESULT_KEYS = frozenset(OUTPUTS) | frozenset(STRINGS)
 _RESERVED_ATTRS = frozenset(
-    {MARKER, "rockbounce_settings", "design_seeds", "design_spaces", "design_parameters", "Conventions", "title",
-     "history", "source", "references", "institution"}
+    {
+        MARKER,
+        "rockbounce_settings",
+        "design_seeds",
+        "design_spaces",
+        "design_parameters",
+        "Conventions",
+        "title",
+        "history",
+        "source",
+        "references",
+        "institution",
+    }
 )
 _SETTING_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _RUN_ATTRS = {"units": "1", "long_name": "run index"}
@@ -114,11 +125,15 @@ class NotAStoreError(ValueError):
 
 def variable_attrs(parameters=INPUT_NAMES) -> dict[str, dict[str, str]]:
     """CF attributes of every variable of a store whose design varies ``parameters``."""
-    attrs = {name: {"units": DESIGN_LIMITS[name].units, "long_name": DESIGN_LIMITS[name].long_name}
-             for name in parameters}
+    attrs = {
+        name: {"units": DESIGN_LIMITS[name].units, "long_name": DESIGN_LIMITS[name].long_name} for name in parameters
+    }
     attrs.update({name: {"units": o.units, "long_name": o.long_name} for name, o in OUTPUTS.items()})
     attrs.update({name: {"long_name": long_name} for name, long_name in STRINGS.items()})
-    attrs["design_index"] = {"units": "1", "long_name": "design batch of the run (0 = initial design, k = k-th extension)"}
+    attrs["design_index"] = {
+        "units": "1",
+        "long_name": "design batch of the run (0 = initial design, k = k-th extension)",
+    }
     return attrs
 
 
@@ -156,7 +171,9 @@ def _setting_attrs(settings: Mapping) -> dict:
             )
         if isinstance(value, np.generic):
             value = value.item()
-        native = isinstance(value, (str, float)) or (isinstance(value, int) and not isinstance(value, bool) and -(2**63) <= value < 2**63)
+        native = isinstance(value, (str, float)) or (
+            isinstance(value, int) and not isinstance(value, bool) and -(2**63) <= value < 2**63
+        )
         attrs[key] = value if native else _to_json(value)
     attrs["rockbounce_settings"] = _to_json(dict(settings))
     return attrs
@@ -217,7 +234,9 @@ def _parse_result(result: Mapping) -> dict:
         except ValueError:
             start = None
         if start is None or start.utcoffset() is None or start.utcoffset().total_seconds() != 0:
-            raise ValueError(f"start_time={values['start_time']!r} must be an ISO 8601 UTC time, e.g. 2024-05-01T12:00:00Z")
+            raise ValueError(
+                f"start_time={values['start_time']!r} must be an ISO 8601 UTC time, e.g. 2024-05-01T12:00:00Z"
+            )
     return values
 
 
@@ -278,18 +297,27 @@ def _read(path: str) -> tuple[dict[str, np.ndarray], dict]:
             if attrs.get(MARKER) is None:
                 raise NotAStoreError(path, f"HDF5 file without the {MARKER!r} attribute")
             if attrs[MARKER] != FORMAT_VERSION:
-                raise NotAStoreError(path, f"unsupported store format {MARKER}={attrs[MARKER]!r} (this rockbounce reads {FORMAT_VERSION!r})")
+                raise NotAStoreError(
+                    path,
+                    f"unsupported store format {MARKER}={attrs[MARKER]!r} (this rockbounce reads {FORMAT_VERSION!r})",
+                )
             names = set(f) - {"run"}
             try:
                 expected = variable_attrs(_parameters(attrs))
             except (KeyError, ValueError) as error:
-                raise NotAStoreError(path, f"bad design_parameters {attrs.get('design_parameters')!r} ({error})") from None
+                raise NotAStoreError(
+                    path, f"bad design_parameters {attrs.get('design_parameters')!r} ({error})"
+                ) from None
             missing = sorted(set(expected) - names - set(OUTPUTS))
             unknown = sorted(names - set(expected))
             n = len(f["run"]) if "run" in f else -1
             if missing or unknown or n < 0 or not np.array_equal(f["run"][()], np.arange(n)):
-                raise NotAStoreError(path, f"unexpected layout (missing {missing}, unknown {unknown}, or a bad 'run' coordinate)")
-            changed = sorted(name for name in names if _plain(f[name].attrs.get("units")) != expected[name].get("units"))
+                raise NotAStoreError(
+                    path, f"unexpected layout (missing {missing}, unknown {unknown}, or a bad 'run' coordinate)"
+                )
+            changed = sorted(
+                name for name in names if _plain(f[name].attrs.get("units")) != expected[name].get("units")
+            )
             if changed:
                 raise NotAStoreError(path, f"units of {changed} differ from rockbounce.space")
             columns = {}
@@ -345,8 +373,9 @@ class Store:
         self._lock_fd: int | None = None
 
     @classmethod
-    def create(cls, path, design, *, settings: Mapping, seed: int | None, space: Mapping | None = None,
-               parameters=INPUT_NAMES) -> "Store":
+    def create(
+        cls, path, design, *, settings: Mapping, seed: int | None, space: Mapping | None = None, parameters=INPUT_NAMES
+    ) -> "Store":
         """Write a new store with every design point ``pending``; never overwrites (FileExistsError).
 
         ``design`` is ``(n, d)``: the ``parameters`` (those of one of ``space.CAMPAIGN_DOMAINS``) in
@@ -468,8 +497,9 @@ class Store:
                 self._columns[name][run] = value
             raise
 
-    def extend(self, points, *, seed: int | None = None, space: Mapping | None = None,
-               method: str = "lhs") -> list[int]:
+    def extend(
+        self, points, *, seed: int | None = None, space: Mapping | None = None, method: str = "lhs"
+    ) -> list[int]:
         """Append ``points`` ``(m, d)`` as pending runs of a new design batch; return their run indices.
 
         ``seed``, ``space`` (name -> ``Parameter``, every point must lie in it) and ``method``
@@ -487,8 +517,12 @@ class Store:
         previous = (self._columns, self._attrs)
         start = len(self)
         self._columns = {name: np.concatenate([values, added[name]]) for name, values in self._columns.items()}
-        self._attrs = {**self._attrs, "design_seeds": _to_json(seeds), "design_spaces": _to_json(spaces),
-                       "design_methods": _to_json(methods)}
+        self._attrs = {
+            **self._attrs,
+            "design_seeds": _to_json(seeds),
+            "design_spaces": _to_json(spaces),
+            "design_methods": _to_json(methods),
+        }
         try:
             self._write()
         except BaseException:
@@ -498,10 +532,12 @@ class Store:
 
     def dataset(self) -> "xarray.Dataset":
         """The whole store as an in-memory ``xarray.Dataset`` (a copy)."""
-        import xarray as xr  # imported here: recording runs and summaries need no xarray/pandas (~0.4 s import)
+        import xarray as xr  # imported here: recording runs and summaries need no xarray/pandas
 
-        data_vars = {name: ("run", self._columns[name].copy(), dict(attrs))
-                     for name, attrs in variable_attrs(self.parameters).items()}
+        data_vars = {
+            name: ("run", self._columns[name].copy(), dict(attrs))
+            for name, attrs in variable_attrs(self.parameters).items()
+        }
         coords = {"run": ("run", np.arange(len(self), dtype=np.int64), dict(_RUN_ATTRS))}
         return xr.Dataset(data_vars, coords=coords, attrs=dict(self._attrs))
 

@@ -151,7 +151,9 @@ def uniform_points(n: int, space: Mapping[str, Parameter], seed: int | None) -> 
 def _as_points(X, field: str, names) -> np.ndarray:
     X = np.asarray(X, dtype=float)
     if X.ndim != 2 or X.shape[1] != len(names):
-        raise ParameterError(field, f"array of shape {X.shape}", f"an array of shape (n, {len(names)}), columns {', '.join(names)}")
+        raise ParameterError(
+            field, f"array of shape {X.shape}", f"an array of shape (n, {len(names)}), columns {', '.join(names)}"
+        )
     return X
 
 
@@ -179,7 +181,9 @@ def validate_points(X, space: Mapping[str, Parameter]) -> np.ndarray:
 
 def _lhs(d: int, n: int, rng, optimization: str | None = None) -> np.ndarray:
     """``n`` scrambled Latin-hypercube points of the unit cube ``[0, 1)**d``."""
-    from scipy.stats import qmc  # imported here: scipy.stats costs ~0.7 s, and rockbounce.dataset needs only validate_points
+    from scipy.stats import (
+        qmc,
+    )  # imported here: scipy.stats is slow to import, and rockbounce.dataset needs only validate_points
 
     return qmc.LatinHypercube(d=d, optimization=optimization, rng=rng).random(n)
 

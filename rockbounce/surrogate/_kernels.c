@@ -288,10 +288,8 @@ static double noise_gradient(const double *q, double u)
     return slope * q[NOISE_UNIT];
 }
 
-/* |W^T c|^2 for W upper triangular of order `order` packed by columns.  Four columns at a time
- * (four independent sums sharing the loads of c): 1.2-1.3x faster than one column at a time in a
- * C harness on this machine; either way the loop is bound by reading W (~0.12 ns an entry from
- * L2, ~0.17 from L3). */
+/* |W^T c|^2 for W upper triangular of order `order` packed by columns.  Four columns at a time:
+ * four independent sums share the loads of c, and the loop stays bound by reading W once. */
 static double squared_norm(const double *column, const double *c, Py_ssize_t order)
 {
     double squares = 0.0;
