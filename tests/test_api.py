@@ -599,3 +599,14 @@ def test_platrock_elements_carry_the_embankment_properties(model, embankment_mod
     assert set(bounce.summary()["out_of_domain_by_input"]) == set(embankment_model.input_names)
     with pytest.raises(ParameterError, match="facing_friction"):  # the thesis model knows one facing
         RockbounceBounceModel.using(model)().run(MinimalRock([4.0, 0.0, -10.0], [0.0, 3.0, 0.0], 0.8), face)
+
+
+def test_a_model_of_the_embankment_domain_validates_against_its_baselines(embankment_model):
+    from rockbounce.surrogate import validate
+
+    m = embankment_model
+    report = validate(
+        m, m.inputs, m.training_outputs, m.inputs[:10], {k: v[:10] for k, v in m.training_outputs.items()}, k=2
+    )
+    assert report["n_holdout"] == 10 and set(report["kfold"]) == set(m.learnt_outputs)
+    assert report["baselines"]["nearest"]["Rn"]["rmse"] == 0.0  # its own training impacts

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .process import replicate_groups
+from ..space import INPUT_NAMES
 from .scaling import domain_bounds
 
 # PlatRock's allowed ranges of the Bourrier parameters (``Bourrier.valid_input_attrs``):
@@ -48,11 +49,11 @@ class ConstantBaseline:
 
 
 class NearestNeighbourBaseline:
-    """The output of the nearest training impact (in the [0, 1]-scaled inputs), the mean of its
-    runs where it was run more than once; std NaN."""
+    """The output of the nearest training impact (in the inputs scaled to [0, 1] over the campaign
+    domain of ``input_names``), the mean of its runs where it was run more than once; std NaN."""
 
-    def __init__(self, X_train, Y_train: Mapping[str, np.ndarray]):
-        self._low, self._high = domain_bounds()
+    def __init__(self, X_train, Y_train: Mapping[str, np.ndarray], input_names=INPUT_NAMES):
+        self._low, self._high = domain_bounds(input_names)
         x01 = self._scale(X_train)
         self._trees, self._values = {}, {}
         for name, y in Y_train.items():

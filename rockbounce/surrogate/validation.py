@@ -155,9 +155,13 @@ def validate(
         "restarts": model.fit_settings["restarts"],
         "auxiliary_runs": model.fit_settings["auxiliary_runs"],
         "log_inputs": model.scaling.log_inputs,
+        "input_names": model.input_names,
     }
     seed = model.fit_settings["seed"]
-    baselines = {"constant": ConstantBaseline, "nearest": NearestNeighbourBaseline}
+    baselines = {
+        "constant": ConstantBaseline,
+        "nearest": lambda X, Y: NearestNeighbourBaseline(X, Y, input_names=model.input_names),
+    }
     if X_holdout is not None:
         Y_holdout = {name: np.asarray(Y_holdout[name], dtype=np.float64) for name in Y_train if name in Y_holdout}
         holdout_scores = holdout(model, X_holdout, Y_holdout)
