@@ -281,17 +281,9 @@ def cmd_predict(args) -> int:
     if args.json:
         _print_json(values)
     else:
-        for name in (
-            "Rn",
-            "Rt",
-            "RTE",
-            "vt_out_ratio",
-            "omega_out",
-            "R_omega",
-            "force_max",
-            "penetration_max",
-            "contact_duration",
-        ):
+        from rockbounce.api.query import PREDICTED_OUTPUTS
+
+        for name in PREDICTED_OUTPUTS:
             if name in values:
                 print(f"  {name:>18} = {values[name]:.4g} ± {values.get(name + '_std', float('nan')):.2g}")
         print(f"  {'in_domain':>18} = {values['in_domain']}")

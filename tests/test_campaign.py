@@ -26,6 +26,9 @@ QUICK = dict(
     progress=False,
     timeout=300,
 )
+# Tiny embankment-domain campaigns: the smoke scene on a corner of the domain.
+EMBANKMENT_RANGES = {"radius": (0.5, 1.0), "velocity": (8.0, 12.0), "angle": (50.0, 80.0)}
+EMBANKMENT_QUICK = dict(domain="embankment", fidelity="smoke", workers=2, progress=False, timeout=300)
 QUICK_ARGS = [
     "--fidelity",
     "smoke",
@@ -294,17 +297,13 @@ def test_an_embankment_campaign_records_its_properties_and_runs_them(tmp_path):
     """The embankment domain end to end: the design varies spin relative to rolling and the
     facing's properties, the store keeps them, and every run is the impact they describe."""
     store_path = tmp_path / "embankment.h5"
-    ranges = {"radius": (0.5, 1.0), "velocity": (8.0, 12.0), "angle": (50.0, 80.0), "spin_ratio": (-0.5, 0.5)}
+    ranges = {**EMBANKMENT_RANGES, "spin_ratio": (-0.5, 0.5)}
     summary = run_campaign(
         store_path,
         n=2,
         seed=5,
-        domain="embankment",
         ranges=ranges,
-        fidelity="smoke",
-        workers=2,
-        progress=False,
-        timeout=300,
+        **EMBANKMENT_QUICK,
     )
     assert summary["counts"]["ok"] == 2
     store = Store.open(store_path)
@@ -350,17 +349,13 @@ def test_an_embankment_campaign_trains_a_model_that_answers_for_other_facings(tm
     from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
     store_path = tmp_path / "facing.h5"
-    ranges = {"radius": (0.5, 1.0), "velocity": (8.0, 12.0), "angle": (50.0, 80.0), "spin_ratio": (-0.3, 0.3)}
+    ranges = {**EMBANKMENT_RANGES, "spin_ratio": (-0.3, 0.3)}
     run_campaign(
         store_path,
         n=6,
         seed=7,
-        domain="embankment",
         ranges=ranges,
-        fidelity="smoke",
-        workers=2,
-        progress=False,
-        timeout=300,
+        **EMBANKMENT_QUICK,
     )
     X, Y, provenances = read_campaigns([store_path])
     provenance = merged_provenance(provenances)

@@ -155,46 +155,14 @@ def test_predict_refuses_bad_input(trained, capsys):
     assert "angle" in capsys.readouterr().err
 
 
+SMOKE_SIMULATE = ["simulate", "--radius", "0.3", "--velocity", "8", "--angle", "40", "--fidelity", "smoke"]
+
+
 def test_simulate_takes_embankment_properties_and_refuses_bad_ones(capsys):
-    assert (
-        cli(
-            [
-                "simulate",
-                "--radius",
-                "0.3",
-                "--velocity",
-                "8",
-                "--angle",
-                "40",
-                "--fidelity",
-                "smoke",
-                "--embankment",
-                "facing_friction=30",
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert cli([*SMOKE_SIMULATE, "--embankment", "facing_friction=30", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["facing_friction"] == 30.0 and result["support_tension_modulus"] == 1.5
-    assert (
-        cli(
-            [
-                "simulate",
-                "--radius",
-                "0.3",
-                "--velocity",
-                "8",
-                "--angle",
-                "40",
-                "--fidelity",
-                "smoke",
-                "--embankment",
-                "facing_young=-5",
-            ]
-        )
-        == 2
-    )
+    assert cli([*SMOKE_SIMULATE, "--embankment", "facing_young=-5"]) == 2
     assert "facing_young" in capsys.readouterr().err
 
 

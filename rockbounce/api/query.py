@@ -212,11 +212,7 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
     """For a model of the embankment domain: (the impacts (n, 4), the broadcast shape, the
     in-domain mask, the model's own inputs (n, d): the spin as omega R / velocity and the
     embankment's properties, their thesis values where not given)."""
-    values = {}
-    for name in KEPT_PROPERTIES:
-        given = _as_float_array(name, properties.get(name, EMBANKMENT[name].default))
-        _require(name, given, np.isfinite(given), f"a finite value in {EMBANKMENT[name].units}")
-        values[name] = given
+    values = _facing_values(properties)
     impact = [_as_float_array(name, value) for name, value in zip(INPUT_NAMES, (radius, velocity, angle, omega))]
     try:
         shape = np.broadcast_shapes(*(value.shape for value in impact), *(value.shape for value in values.values()))
@@ -226,16 +222,11 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
             f"the impact and the embankment properties do not broadcast together: shapes {shapes}"
         ) from None
     X, _, _ = _array_inputs(*(np.broadcast_to(value, shape) for value in impact), strict=False)
-    columns = {
-        "radius": X[:, RADIUS],
-        "velocity": X[:, VELOCITY],
-        "angle": X[:, ANGLE],
-        "spin_ratio": X[:, OMEGA] * X[:, RADIUS] / X[:, VELOCITY],
-        **{name: np.broadcast_to(value, shape).ravel() for name, value in values.items()},
-    }
+    queries = _model_queries(
+        surrogate, X, {name: np.broadcast_to(value, shape).ravel() for name, value in values.items()}
+    )
     domain = domain_of(surrogate.input_names)
-    queries = np.stack([columns[name] for name in surrogate.input_names], axis=1)
-    inside = np.stack([_inside(domain[name], columns[name]) for name in surrogate.input_names], axis=1)
+    inside = np.stack([_inside(domain[name], queries[:, k]) for k, name in enumerate(surrogate.input_names)], axis=1)
     if strict and not inside.all():
         row, column = np.argwhere(~inside)[0]
         name = surrogate.input_names[column]
@@ -246,6 +237,29 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
             + ("; the spin ratio is omega * radius / velocity)" if name == "spin_ratio" else ")"),
         )
     return X, shape, inside.all(axis=1).reshape(shape), queries
+
+
+def _facing_values(properties: Mapping) -> dict[str, np.ndarray]:
+    """The embankment's ``KEPT_PROPERTIES`` as float arrays, the thesis' values where not given;
+    non-finite values refused naming the field."""
+    values = {}
+    for name in KEPT_PROPERTIES:
+        values[name] = _as_float_array(name, properties.get(name, EMBANKMENT[name].default))
+        _require(name, values[name], np.isfinite(values[name]), f"a finite value in {EMBANKMENT[name].units}")
+    return values
+
+
+def _model_queries(surrogate: Surrogate, impacts: np.ndarray, facing: Mapping) -> np.ndarray:
+    """A model of the embankment domain's own inputs (n, d) of the impacts (n, 4) on a facing
+    ({property: (n,)}): the spin as omega R / velocity, the properties as they are."""
+    columns = {
+        "radius": impacts[:, RADIUS],
+        "velocity": impacts[:, VELOCITY],
+        "angle": impacts[:, ANGLE],
+        "spin_ratio": impacts[:, OMEGA] * impacts[:, RADIUS] / impacts[:, VELOCITY],
+        **facing,
+    }
+    return np.stack([columns[name] for name in surrogate.input_names], axis=1)
 
 
 @functools.lru_cache(maxsize=32)
@@ -576,11 +590,7 @@ def _rebound(
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
     _require("density", density, _inside(PHYSICAL_LIMITS["density"], density), PHYSICAL_LIMITS["density"].describe())
-    facing = {}
-    if embankment:
-        for name in KEPT_PROPERTIES:
-            facing[name] = _as_float_array(name, properties.get(name, EMBANKMENT[name].default))
-            _require(name, facing[name], np.isfinite(facing[name]), f"a finite value in {EMBANKMENT[name].units}")
+    facing = _facing_values(properties) if embankment else {}
     shapes = {
         "v_in": velocity.shape,
         "omega_in": spin.shape,
@@ -691,15 +701,8 @@ def _embankment_rebound_outputs(
     """``_rebound_outputs`` for a model of the embankment domain: its inputs are the impact with the
     spin relative to rolling, and the embankment's properties; clamping clips them all (the spin
     ratio kept, then clipped) and scales omega_out back by the ratio of |v| / R."""
-    columns = {
-        "radius": impacts[:, RADIUS],
-        "velocity": impacts[:, VELOCITY],
-        "angle": impacts[:, ANGLE],
-        "spin_ratio": impacts[:, OMEGA] * impacts[:, RADIUS] / impacts[:, VELOCITY],
-        **facing,
-    }
     names = surrogate.input_names
-    queries = np.stack([columns[name] for name in names], axis=1)
+    queries = _model_queries(surrogate, impacts, facing)
     low, high = surrogate.domain_low, surrogate.domain_high
     inside = (queries >= low) & (queries <= high)
     outside = ~inside.all(axis=1)

@@ -70,6 +70,18 @@ _COMMON = {
     "verlet_distance": None,
 }
 
+_LEAN_UNIFORM = {
+    **_COMMON,
+    "half_extent_t": 12 / 5.2,
+    "half_extent_b": 12 / 5.2,
+    "slide_allowance": 1.0,
+    "contact_time_scale": 0.12,
+    "self_contacts": False,
+    "dt": "stable",
+    "dt_safety": 0.0625,
+    "sample_period": 5e-4,
+}
+
 LEVELS = MappingProxyType(
     {
         # The published configuration: 25 x 25 corner nodes (24 x 24 cells of R/5.2),
@@ -90,38 +102,13 @@ LEVELS = MappingProxyType(
         # The thesis' physics on a uniform membrane, block-membrane contacts only, dt from the
         # stability limit (1/16 of it, benchmarks/results/lever_ensembles_50members.json),
         # membrane stretched along the slide: the default until the graded membrane replaced it.
-        "lean-uniform": MappingProxyType(
-            {
-                **_COMMON,
-                "half_extent_t": 12 / 5.2,
-                "half_extent_b": 12 / 5.2,
-                "slide_allowance": 1.0,
-                "contact_time_scale": 0.12,
-                "self_contacts": False,
-                "dt": "stable",
-                "dt_safety": 0.0625,
-                "sample_period": 5e-4,
-            }
-        ),
+        "lean-uniform": MappingProxyType(_LEAN_UNIFORM),
         # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
         # one block radius of the landing and the slide, cells up to 4 x coarser farther out
         # (benchmarks/results/fidelity_ladder.json), and no energy bookkeeping: it changes no answer
         # and costs time every step (level_cost.json); energy_plastic is then not recorded.
         "lean": MappingProxyType(
-            {
-                **_COMMON,
-                "half_extent_t": 12 / 5.2,
-                "half_extent_b": 12 / 5.2,
-                "slide_allowance": 1.0,
-                "contact_time_scale": 0.12,
-                "self_contacts": False,
-                "dt": "stable",
-                "dt_safety": 0.0625,
-                "sample_period": 5e-4,
-                "coarse_cell_max": 4,
-                "fine_half_extent": 1.0,
-                "track_energy": False,
-            }
+            {**_LEAN_UNIFORM, "coarse_cell_max": 4, "fine_half_extent": 1.0, "track_energy": False}
         ),
         # Tests only: seconds a run, physics not converged, never used for training.
         "smoke": MappingProxyType(
