@@ -152,6 +152,7 @@ def cmd_train(args) -> int:
         restarts=args.restarts,
         seed=args.seed,
         auxiliary_runs=args.auxiliary_runs,
+        inducing_points=args.inducing_points,
         provenance=provenance,
         input_names=provenance["input_names"],
     )
@@ -436,6 +437,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="train omega_out, force_max, penetration_max and contact_duration on a space-filling "
         "subset of at most N impacts (a query of every output then reads less); default: all",
+    )
+    train.add_argument(
+        "--inducing-points",
+        type=_positive_int,
+        default=None,
+        metavar="M",
+        help="a sparse GP through M space-filling inducing impacts for each output trained on more "
+        "(a query then costs the same however large the campaign); default: exact GPs",
     )
     train.set_defaults(handler=cmd_train)
 

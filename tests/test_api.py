@@ -364,6 +364,24 @@ def test_predict_computes_only_the_outputs_asked_for(model):
         predict(1.0, 12.0, 40.0, 0.0, model=model, outputs=[])
 
 
+@pytest.mark.parametrize("consistent", [True, False])
+def test_predict_without_std_gives_the_same_means_and_no_stds(model, consistent):
+    rng = np.random.default_rng(31)
+    X = LOW + (HIGH - LOW) * rng.random((40, 4))
+    for rows in (X, X[:1]):  # a batch, and one impact
+        full = predict(*rows.T, model=model, consistent=consistent)
+        means = predict(*rows.T, model=model, consistent=consistent, std=False)
+        assert set(means) == {name for name in full if not name.endswith("_std")}
+        for name in means:
+            np.testing.assert_allclose(means[name], full[name], rtol=1e-12, atol=1e-14, err_msg=name)
+    # a few outputs with their intervals: the state's other components are computed, not returned
+    with_interval = predict(*X.T, model=model, std=False, interval=0.95, outputs=("Rn", "RTE"), consistent=consistent)
+    assert set(with_interval) == {"Rn", "Rn_lo", "Rn_hi", "RTE", "RTE_lo", "RTE_hi", "in_domain"}
+    full = predict(*X.T, model=model, interval=0.95, consistent=consistent)
+    for name in with_interval:
+        np.testing.assert_allclose(with_interval[name], full[name], rtol=1e-12, atol=1e-14, err_msg=name)
+
+
 def test_one_impact_takes_the_plain_float_path_with_the_same_answer(model):
     """rebound() of a single (3,) impact skips numpy's per-call cost; it must agree with the
     array path (the same impact given as a (1, 3) batch) to rounding (the GP amplifies input rounding

@@ -674,3 +674,92 @@ def test_a_surrogate_of_the_embankment_domain_predicts_saves_and_loads(tmp_path)
     loaded = load(tmp_path / "embankment.nc")
     assert loaded.input_names == names
     np.testing.assert_array_equal(loaded.predict(X[:3])["Rn"][0], batch["Rn"][0])
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_a_sparse_gp_through_every_distinct_input_is_the_exact_gp(kernel):
+    """Same posterior (mean, std, covariance) and its lower bound equals the exact likelihood: the
+    Nystrom approximation through every input is exact, replicates and physical noise included."""
+    import jax.numpy as jnp
+
+    from rockbounce.surrogate import gp
+    from rockbounce.surrogate.process import SparseGaussianProcess
+
+    x, z, gradient = _replicated_runs(np.random.default_rng(21))
+    h = gp.Hyperparameters(1.3, np.array([0.4, 0.7, 0.5, 1.1]), 0.05, 0.1)
+    exact = gp.GaussianProcess(x, z, kernel, h, gradient)
+    sparse = SparseGaussianProcess(x, z, kernel, h, exact.x, gradient, jitter=1e-12)
+    assert sparse.replicates.tolist() == exact.replicates.tolist()
+    queries = np.random.default_rng(22).uniform(size=(9, 4))
+    for a, b in zip(exact.predict(queries, 0.3), sparse.predict(queries, 0.3)):
+        np.testing.assert_allclose(b, a, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(
+        sparse.posterior_covariance(queries, queries), exact.posterior_covariance(queries, queries), atol=1e-9
+    )
+    exact_nll = gp._negative_log_likelihood(
+        jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, gradient), kernel=kernel
+    )
+    rows = np.arange(len(x))
+    elbo = gp._negative_elbo(jnp.asarray(h.to_log()), exact.x, x[rows], z, gradient, np.ones(len(x)), kernel=kernel)
+    assert float(elbo) == pytest.approx(float(exact_nll), rel=1e-6)
+
+
+def test_a_sparse_gp_is_a_bound_below_the_exact_one_with_few_inducing_inputs():
+    """Through a few inducing inputs the lower bound is below the exact likelihood, and the
+    posterior std is never below the exact one's (the explained variance is a Nystrom part of it)."""
+    import jax.numpy as jnp
+
+    from rockbounce.surrogate import gp
+    from rockbounce.surrogate.process import SparseGaussianProcess
+
+    rng = np.random.default_rng(23)
+    x = rng.uniform(size=(60, 4))
+    z = np.sin(3.0 * x[:, 0]) + x[:, 1] * x[:, 2] + 0.05 * rng.standard_normal(60)
+    h = gp.Hyperparameters(1.0, np.array([0.5, 0.6, 0.8, 1.0]), 0.05, 1e-6)
+    inducing = x[space_filling_subset(x, 12)]
+    exact_nll = gp._negative_log_likelihood(
+        jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, np.zeros(60)), kernel="matern52"
+    )
+    elbo = gp._negative_elbo(jnp.asarray(h.to_log()), inducing, x, z, np.zeros(60), np.ones(60), kernel="matern52")
+    assert float(elbo) > float(exact_nll) + 1.0
+    queries = rng.uniform(size=(50, 4))
+    exact_std = gp.GaussianProcess(x, z, "matern52", h).predict(queries)[1]
+    sparse_std = SparseGaussianProcess(x, z, "matern52", h, inducing).predict(queries)[1]
+    assert np.all(sparse_std >= exact_std - 1e-9)
+
+
+def test_fit_with_inducing_points_is_sparse_fast_and_survives_save_load(tmp_path):
+    """Outputs with more distinct inputs than ``inducing_points`` get a sparse GP through that many
+    of them (the others stay exact); the compiled fast path, one query and a batch, is the sparse
+    GP's own posterior; a save/load round trip keeps every answer bit for bit."""
+    from rockbounce.surrogate.process import GaussianProcess, SparseGaussianProcess
+
+    X = sample_inputs(120, np.random.default_rng(24))
+    Y = analytic_outputs(X)
+    Y = {name: y + 0.01 * np.std(y) * np.random.default_rng(25).standard_normal(len(y)) for name, y in Y.items()}
+    Y["force_max"][40:] = np.nan  # 40 runs: fewer than the inducing points, so exact
+    model = fit(X, Y, restarts=1, seed=0, inducing_points=50)
+    assert model.fit_settings["inducing_points"] == 50
+    for name, process in model.processes.items():
+        assert isinstance(process, GaussianProcess if name == "force_max" else SparseGaussianProcess), name
+        assert len(process.x) == (40 if name == "force_max" else 50)
+    queries = sample_inputs(30, np.random.default_rng(26), -0.1, 1.1)
+    latent = model.predict_latent(queries)
+    for name, process in model.processes.items():
+        transform = model.transforms[name]
+        gradient = transform.noise_gradient(transform.from_unbounded(latent[name][0]))
+        z_mean, z_std = process.predict(model.scale_inputs(queries), gradient)
+        np.testing.assert_allclose(latent[name][0], transform.unstandardise(z_mean), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(latent[name][1], transform.scale * z_std, rtol=1e-6, atol=1e-9)
+        one = model.predict_latent(queries[3])
+        np.testing.assert_allclose(one[name][1], latent[name][1][3:4], rtol=1e-6, atol=1e-9)
+    path = tmp_path / "sparse.nc"
+    model.save(path)
+    loaded = load(path)
+    assert loaded.fit_settings["inducing_points"] == 50
+    before, after = model.predict(queries), loaded.predict(queries)
+    for name in before:
+        assert np.array_equal(before[name][0], after[name][0], equal_nan=True), name
+        assert np.array_equal(before[name][1], after[name][1], equal_nan=True), name
+    with pytest.raises(ValueError, match="inducing_points=0 is invalid"):
+        fit(X, Y, inducing_points=0)

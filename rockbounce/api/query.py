@@ -279,6 +279,7 @@ def predict(
     interval: float | None = None,
     consistent: bool = True,
     *,
+    std: bool = True,
     facing_friction=None,
     facing_young=None,
     support_tension_modulus=None,
@@ -302,6 +303,8 @@ def predict(
     never more than the incoming one (``rockbounce.surrogate.consistency``: the components' GPs,
     scaled together where their energy would leave RTE's 95 % interval; their stds and intervals
     scale with them, RTE's are its GP's); False: each output's own GP, independent of the others.
+    ``std=False``: means only, no ``<name>_std`` fields; the means are those with std (the
+    consistent state still needs RTE's std for its bound, so ``consistent=False`` is the fastest).
 
     ``facing_friction`` (degree), ``facing_young`` (MPa), ``support_tension_modulus`` (MPa): the
     embankment's properties (``space.EMBANKMENT``; None: the thesis' calibration), scalars or
@@ -345,41 +348,43 @@ def predict(
     asked = _with_components(names) if consistent else names
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
-    levels = tuple(dict.fromkeys(level for level in (interval, bound_level) if level is not None))
-    full = surrogate.predict_with_intervals(
-        queries,
-        asked,
-        levels,
-        interval_names=((names if interval is not None else ()) + (("RTE",) if bound_level is not None else ())),
-    )
-    answers = {
-        name: (median, std, *(intervals[interval] if interval is not None else ()))
-        for name, (median, std, intervals) in full.items()
-    }
+    if std or interval is not None:
+        levels = tuple(dict.fromkeys(level for level in (interval, bound_level) if level is not None))
+        full = surrogate.predict_with_intervals(
+            queries,
+            asked,
+            levels,
+            interval_names=((names if interval is not None else ()) + (("RTE",) if bound_level is not None else ())),
+        )
+        bounds = None if bound_level is None else full["RTE"][2][bound_level]
+        answers = {
+            name: (median, spread, *(intervals[interval] if interval is not None and name in names else ()))
+            for name, (median, spread, intervals) in full.items()
+        }
+    else:  # means only; a consistent RTE is the state's energy, its bounds come from _consistent_state
+        mean_names = tuple(name for name in asked if not (consistent and name == "RTE"))
+        bounds, answers = None, {name: (mean,) for name, mean in surrogate.predict_mean(queries, mean_names).items()}
     if consistent:
         factor, energy = _consistent_state(
-            surrogate,
-            X,
-            [answers[name][0] for name in REBOUND_OUTPUTS],
-            None if bound_level is None else full["RTE"][2][bound_level],
-            queries,
+            surrogate, X, [answers[name][0] for name in REBOUND_OUTPUTS], bounds, queries
         )
         for name in names:
             if name in RESCALED_OUTPUTS:
                 answers[name] = tuple(value * factor for value in answers[name])
-        if "RTE" in answers:  # the state's energy; its std and interval stay its GP's
-            answers["RTE"] = (np.asarray(energy, dtype=np.float64).reshape(-1), *answers["RTE"][1:])
+        if "RTE" in names:  # the state's energy; its std and interval stay its GP's
+            answers["RTE"] = (np.asarray(energy, dtype=np.float64).reshape(-1), *answers.get("RTE", (None,))[1:])
     answers = {name: answers[name] for name in names}
     if "Rt" in answers:  # cos(angle) < RT_MIN_COS: normal incidence, vt_in ~ 0
         normal_incidence = X[:, ANGLE] > NORMAL_INCIDENCE_ANGLE
         if normal_incidence.any():
             answers["Rt"] = tuple(np.where(normal_incidence, np.nan, value) for value in answers["Rt"])
     fields = {}
-    for name, (mean, std, *bounds) in answers.items():
+    for name, (mean, *spreads) in answers.items():
         fields[name] = mean.reshape(shape)
-        fields[name + "_std"] = std.reshape(shape)
-        if bounds:
-            fields[name + "_lo"], fields[name + "_hi"] = (bound.reshape(shape) for bound in bounds)
+        if std:
+            fields[name + "_std"] = spreads[0].reshape(shape)
+        if interval is not None:
+            fields[name + "_lo"], fields[name + "_hi"] = (bound.reshape(shape) for bound in spreads[1:])
     fields["in_domain"] = in_domain
     return Prediction(fields)
 

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import Iterable, Mapping
 
 import numpy as np
-import scipy.linalg
 from scipy.linalg.blas import dtrmm
 from scipy.special import ndtri
 
@@ -69,7 +68,9 @@ class _Stack:
     query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
     train: np.ndarray  # (p, 4, n): the training points in kernel units, centred on the box, one row per input
     weights: np.ndarray  # (p, n): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
-    whitening: tuple[np.ndarray, ...]  # per output (n_k, n_k), Fortran order: amplitude^2 * L^-T (upper triangular)
+    whitening: tuple[
+        np.ndarray, ...
+    ]  # per output (n_k, n_k), Fortran order: amplitude^2 * the process's explained_factor (upper triangular)
     packed_whitening: np.ndarray  # the same triangles packed by columns, one after the other (one query's path)
     packed_offsets: np.ndarray  # (p,) int64: where each output's triangle starts in packed_whitening
     packed_sizes: np.ndarray  # (p,) int64: n_k
@@ -315,8 +316,7 @@ class Surrogate:
             points = np.concatenate([process.x, np.repeat(process.x[:1], n_max - n, axis=0)])
             train[i] = ((points - 0.5) * scales[i, 0]).T
             weights[i, :n] = self.transforms[name].scale * h.amplitude**2 * process.alpha
-            inverse_factor = scipy.linalg.solve_triangular(process.cholesky, np.eye(n), lower=True)
-            whitening.append(np.asfortranarray(h.amplitude**2 * inverse_factor.T))
+            whitening.append(np.asfortranarray(h.amplitude**2 * process.explained_factor))
             prior_variance[i] = h.amplitude**2 + h.noise**2
             physical_variance[i] = h.physical_noise**2
         inverse_range = self.scaling.inverse_range
@@ -353,8 +353,8 @@ class Surrogate:
         (std and median None unless ``with_std``).  ``stack.query_scale``/``query_offset`` map the
         warped inputs (``InputScaling.warp``) to kernel units.
 
-        The std comes from ``v = k* L^-T`` (a triangular matmul with the precomputed
-        inverse Cholesky factor, BLAS ``dtrmm``: half the work of a dense one):
+        The std comes from ``v = k* U`` (a triangular matmul with the process's precomputed
+        ``explained_factor``, e.g. the inverse Cholesky factor, BLAS ``dtrmm``: half the work of a dense one):
         variance = amplitude^2 + noise^2 - |v|^2, plus the physical noise variance at
         the predicted median.  One query takes ``_one_query`` (the same in one compiled call).
         """

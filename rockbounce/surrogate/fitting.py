@@ -30,6 +30,7 @@ def fit(
     log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
     provenance: Mapping | None = None,
     input_names=INPUT_NAMES,
+    inducing_points: int | None = None,
 ) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
@@ -42,7 +43,10 @@ def fit(
     subset of at most this many of their distinct inputs, with all their replicates
     (``space_filling_subset`` on the [0, 1] inputs); None: on all.  ``log_inputs``: the
     inputs the GPs see on a log scale (they must be > 0).  ``provenance``: a
-    JSON-serialisable dict stored with the model.
+    JSON-serialisable dict stored with the model.  ``inducing_points``: an output trained on
+    more distinct inputs than this gets a sparse GP (``process.SparseGaussianProcess``) through a
+    space-filling subset of that many of them, so that a query costs the same however many runs
+    it was trained on; None: exact GPs.
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
@@ -58,6 +62,10 @@ def fit(
         isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int) or auxiliary_runs < 1
     ):
         raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
+    if inducing_points is not None and (
+        isinstance(inducing_points, bool) or not isinstance(inducing_points, int) or inducing_points < 1
+    ):
+        raise ValueError(f"inducing_points={inducing_points!r} is invalid: allowed None or an integer >= 1")
     provenance = dict(provenance or {})
     try:
         json.dumps(provenance)
@@ -84,7 +92,13 @@ def fit(
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
         processes[name], reports[name] = train(
-            x01[keep], z, kernel, restarts, rng, noise_gradient=transform.noise_gradient(y[keep])
+            x01[keep],
+            z,
+            kernel,
+            restarts,
+            rng,
+            noise_gradient=transform.noise_gradient(y[keep]),
+            inducing=inducing_subset(x01[keep], inducing_points),
         )
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return Surrogate(
@@ -101,5 +115,19 @@ def fit(
         input_names=input_names,
         provenance=provenance,
         version=rockbounce.__version__,
-        fit_settings={"restarts": restarts, "seed": seed, "auxiliary_runs": auxiliary_runs},
+        fit_settings={
+            "restarts": restarts,
+            "seed": seed,
+            "auxiliary_runs": auxiliary_runs,
+            "inducing_points": inducing_points,
+        },
     )
+
+
+def inducing_subset(x: np.ndarray, inducing_points: int | None) -> np.ndarray | None:
+    """The inducing inputs of a GP on runs ``x`` in [0, 1]: ``inducing_points`` of its distinct
+    inputs, space-filling (``space_filling_subset``), or None (the exact GP) where it has no more."""
+    distinct = x[replicate_groups(x)[0]]
+    if inducing_points is None or len(distinct) <= inducing_points:
+        return None
+    return distinct[space_filling_subset(distinct, inducing_points)]

@@ -24,7 +24,15 @@ import numpy as np
 import scipy.optimize
 
 from .kernels import check_kernel, kernel_matrix
-from .process import JITTER_START, GaussianProcess, Hyperparameters, TrainingReport, replicate_groups
+from .process import (
+    INDUCING_JITTER,
+    JITTER_START,
+    GaussianProcess,
+    Hyperparameters,
+    SparseGaussianProcess,
+    TrainingReport,
+    replicate_groups,
+)
 
 LOG_BOUNDS = {
     "amplitude": (math.log(1e-3), math.log(1e1)),
@@ -73,6 +81,35 @@ def _negative_log_likelihood(theta, x, z, noise_gradient, group, row_mask, mask,
 
 
 _value_and_grad = jax.jit(jax.value_and_grad(_negative_log_likelihood), static_argnames="kernel")
+
+
+def _negative_elbo(theta, inducing, x, z, noise_gradient, row_mask, kernel):
+    """-(evidence lower bound) of the sparse GP (``process.SparseGaussianProcess``, Titsias 2009):
+    -log N(z | 0, Q + Lambda) + tr(K - Q) / (2 lambda), Q the Nystrom approximation of the runs'
+    covariance through ``inducing``; rows of ``z`` where ``row_mask`` is 0 are padding."""
+    amplitude = jnp.exp(theta[0])
+    lengthscales = jnp.exp(theta[1:-2])
+    row_variance = jnp.exp(2.0 * theta[-2]) + jnp.exp(2.0 * theta[-1]) * noise_gradient**2
+    row_variance = jnp.where(row_mask > 0, row_variance, 1.0)
+    m = inducing.shape[0]
+    inducing_covariance = kernel_matrix(inducing, inducing, amplitude, lengthscales, kernel, xp=jnp)
+    factor = jnp.linalg.cholesky(inducing_covariance + INDUCING_JITTER * amplitude**2 * jnp.eye(m))
+    scale = row_mask / jnp.sqrt(row_variance)
+    v = jax.scipy.linalg.solve_triangular(
+        factor, kernel_matrix(inducing, x, amplitude, lengthscales, kernel, xp=jnp), lower=True
+    )
+    v = v * scale[None, :]
+    inner = jnp.linalg.cholesky(jnp.eye(m) + v @ v.T)
+    weighted = z * scale
+    c = jax.scipy.linalg.solve_triangular(inner, v @ weighted, lower=True)
+    n = jnp.sum(row_mask)
+    fit = 0.5 * (jnp.dot(weighted, weighted) - jnp.dot(c, c))
+    log_determinant = jnp.sum(jnp.log(jnp.diag(inner))) + 0.5 * jnp.sum(row_mask * jnp.log(row_variance))
+    trace = 0.5 * (jnp.sum(row_mask * amplitude**2 / row_variance) - jnp.sum(v * v))
+    return fit + log_determinant + 0.5 * n * math.log(2.0 * math.pi) + trace
+
+
+_elbo_value_and_grad = jax.jit(jax.value_and_grad(_negative_elbo), static_argnames="kernel")
 
 
 def _padded(n: int) -> int:
@@ -131,10 +168,12 @@ def train(
     restarts: int,
     rng: np.random.Generator,
     noise_gradient: np.ndarray | None = None,
-) -> tuple[GaussianProcess, TrainingReport]:
+    inducing: np.ndarray | None = None,
+) -> tuple[GaussianProcess | SparseGaussianProcess, TrainingReport]:
     """Maximum-marginal-likelihood GP on runs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,),
     with ``noise_gradient`` (n,) per run (default 0: the physical noise has no effect); runs at
-    identical inputs are replicates.
+    identical inputs are replicates.  ``inducing`` (m, d): a sparse GP through these inputs,
+    its hyperparameters maximising the evidence lower bound instead; None: the exact GP.
 
     ``restarts`` optimiser starts: the default one, then ``restarts - 1`` random ones.
     A start fails when its final likelihood is not finite; if all fail the
@@ -146,10 +185,22 @@ def train(
     x = np.asarray(x, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
     noise_gradient = np.zeros(len(x)) if noise_gradient is None else np.asarray(noise_gradient, dtype=np.float64)
-    arguments = _likelihood_arguments(x, z, noise_gradient)
+    if inducing is None:
+        arguments, value_and_grad = _likelihood_arguments(x, z, noise_gradient), _value_and_grad
+    else:
+        jax.config.update("jax_enable_x64", True)
+        rows = _padded(len(x))
+        arguments = (
+            jnp.asarray(np.asarray(inducing, dtype=np.float64)),
+            jnp.asarray(np.concatenate([x, np.repeat(x[:1], rows - len(x), axis=0)])),
+            jnp.asarray(np.concatenate([z, np.zeros(rows - len(x))])),
+            jnp.asarray(np.concatenate([noise_gradient, np.zeros(rows - len(x))])),
+            jnp.asarray(np.arange(rows) < len(x), dtype=jnp.float64),
+        )
+        value_and_grad = _elbo_value_and_grad
 
     def objective(theta):
-        value, gradient = _value_and_grad(jnp.asarray(theta), *arguments, kernel=kernel)
+        value, gradient = value_and_grad(jnp.asarray(theta), *arguments, kernel=kernel)
         value, gradient = float(value), np.asarray(gradient, dtype=np.float64)
         if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
             return _FAILED_OBJECTIVE, np.zeros_like(theta)
@@ -166,11 +217,15 @@ def train(
             bounds=_bounds(x.shape[1]),
             options={"maxiter": _MAX_ITERATIONS},
         )
-        value = float(_value_and_grad(jnp.asarray(result.x), *arguments, kernel=kernel)[0])
+        value = float(value_and_grad(jnp.asarray(result.x), *arguments, kernel=kernel)[0])
         finals.append(result.x)
         values.append(value if math.isfinite(value) else math.inf)
     values = np.asarray(values)
     failed = ~np.isfinite(values)
     best = starts[0] if failed.all() else finals[int(np.argmin(values))]
-    process = GaussianProcess(x, z, kernel, Hyperparameters.from_log(best), noise_gradient)
+    hyperparameters = Hyperparameters.from_log(best)
+    if inducing is None:
+        process = GaussianProcess(x, z, kernel, hyperparameters, noise_gradient)
+    else:
+        process = SparseGaussianProcess(x, z, kernel, hyperparameters, inducing, noise_gradient)
     return process, TrainingReport(values, failed)

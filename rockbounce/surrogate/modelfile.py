@@ -20,12 +20,13 @@ import numpy as np
 
 from ..space import INPUT_NAMES, OUTPUTS
 from .scaling import InputScaling
-from .process import GaussianProcess, Hyperparameters, TrainingReport
+from .process import GaussianProcess, Hyperparameters, SparseGaussianProcess, TrainingReport
 from .transforms import Transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 5  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
-# 4: trained runs per output; 5: log-scaled inputs
+FILE_FORMAT_VERSION = 6  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
+# 4: trained runs per output; 5: log-scaled inputs; 6: sparse GPs (their inducing runs)
+READABLE_VERSIONS = (5, 6)  # a version-5 file has exact GPs only
 
 
 def write(model, path: str | os.PathLike) -> None:
@@ -37,6 +38,11 @@ def write(model, path: str | os.PathLike) -> None:
     transforms = [model.transforms[name] for name in names]
     reports = [model.reports[name] for name in names]
     output_units = [OUTPUTS[name].units for name in names]
+    inducing = [_inducing_runs(model, name) for name in names]
+    width = max([len(runs) for runs in inducing] + [0])
+    inducing_run = np.full((len(names), width), -1, dtype=np.int64)
+    for i, runs in enumerate(inducing):
+        inducing_run[i, : len(runs)] = runs
     dataset = xr.Dataset(
         {
             "inputs": (("run", "input"), model.inputs, {"long_name": "training impact inputs, physical units"}),
@@ -94,6 +100,11 @@ def write(model, path: str | os.PathLike) -> None:
                 np.array([p.jitter for p in processes]),
                 {"long_name": "diagonal jitter variance used in the Cholesky factorisation"},
             ),
+            "inducing_run": (
+                ("output", "inducing"),
+                inducing_run,
+                {"long_name": "the runs whose inputs are the sparse GP's inducing inputs (-1: none; all -1: exact GP)"},
+            ),
             "restart_nll": (
                 ("output", "restart"),
                 np.stack([r.negative_log_likelihood for r in reports]),
@@ -116,9 +127,22 @@ def write(model, path: str | os.PathLike) -> None:
             "fit_restarts": model.fit_settings["restarts"],
             "fit_seed": model.fit_settings["seed"],
             "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
+            "fit_inducing_points": json.dumps(model.fit_settings.get("inducing_points")),
         },
     )
     dataset.to_netcdf(path, engine="h5netcdf")
+
+
+def _inducing_runs(model, name: str) -> np.ndarray:
+    """Indices of runs of ``model.inputs`` at the inducing inputs of output ``name``'s GP (empty: exact)."""
+    process = model.processes[name]
+    if not isinstance(process, SparseGaussianProcess):
+        return np.zeros(0, dtype=np.int64)
+    x01 = model.scaling.unit(model.inputs)
+    rows = np.flatnonzero(model.trained[name])
+    # the inducing inputs are distinct training inputs: each matches its first run exactly
+    matches = [rows[np.flatnonzero(np.all(x01[rows] == point, axis=1))[0]] for point in process.x]
+    return np.asarray(matches, dtype=np.int64)
 
 
 def _text(value) -> str:
@@ -137,9 +161,9 @@ def read(path: str | os.PathLike) -> dict:
         attrs = {name: file.attrs[name] for name in file.attrs}
         if (
             _text(attrs.get("format", "")) != FILE_FORMAT
-            or int(_scalar(attrs.get("format_version", -1))) != FILE_FORMAT_VERSION
+            or int(_scalar(attrs.get("format_version", -1))) not in READABLE_VERSIONS
         ):
-            raise ValueError(f"{os.fspath(path)!r} is not a {FILE_FORMAT} file of version {FILE_FORMAT_VERSION}")
+            raise ValueError(f"{os.fspath(path)!r} is not a {FILE_FORMAT} file of version {READABLE_VERSIONS}")
         data = {name: file[name][()] for name in file if isinstance(file[name], h5py.Dataset)}
     kernel = _text(attrs["kernel"])
     inputs = np.asarray(data["inputs"], dtype=np.float64)
@@ -165,9 +189,15 @@ def read(path: str | os.PathLike) -> dict:
             float(data["physical_noise"][i]),
         )
         z = transform.standardise(transform.to_unbounded(y[keep]))
-        processes[name] = GaussianProcess(
-            x01[keep], z, kernel, hyperparameters, transform.noise_gradient(y[keep]), jitter=float(data["jitter"][i])
-        )
+        inducing_run = data["inducing_run"][i] if "inducing_run" in data else np.zeros(0, dtype=np.int64)
+        inducing_run = inducing_run[inducing_run >= 0]
+        noise_gradient, jitter = transform.noise_gradient(y[keep]), float(data["jitter"][i])
+        if len(inducing_run):
+            processes[name] = SparseGaussianProcess(
+                x01[keep], z, kernel, hyperparameters, x01[inducing_run], noise_gradient, jitter=jitter
+            )
+        else:
+            processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, noise_gradient, jitter=jitter)
         reports[name] = TrainingReport(data["restart_nll"][i].copy(), data["restart_failed"][i].astype(bool))
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return dict(
@@ -188,5 +218,6 @@ def read(path: str | os.PathLike) -> dict:
             "restarts": int(_scalar(attrs["fit_restarts"])),
             "seed": int(_scalar(attrs["fit_seed"])),
             "auxiliary_runs": json.loads(_text(attrs["fit_auxiliary_runs"])),
+            "inducing_points": json.loads(_text(attrs.get("fit_inducing_points", "null"))),
         },
     )

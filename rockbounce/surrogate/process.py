@@ -23,6 +23,7 @@ for noise-free data to be interpolated to ~1e-9 at the training points.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -33,6 +34,9 @@ from .kernels import check_kernel, kernel_matrix
 
 JITTER_START = 1e-12
 JITTER_MAX = 1e-2
+# Where the sparse GP's jitter on the inducing covariance starts (relative to amplitude^2): that
+# matrix has no noise on its diagonal, so it needs more than the exact GP's; training uses it too.
+INDUCING_JITTER = 1e-8
 
 
 @dataclass(frozen=True)
@@ -142,31 +146,126 @@ class GaussianProcess:
         self.cholesky = factor
         self.alpha = alpha
 
+    @functools.cached_property
+    def explained_factor(self) -> np.ndarray:
+        """Upper-triangular U (n, n) with k*^T U U^T k* the variance the runs explain at a query
+        (k* its covariances with ``x``): here L^-T, the inverse Cholesky factor transposed."""
+        return scipy.linalg.solve_triangular(self.cholesky, np.eye(len(self.x)), lower=True).T
+
     def predict(self, x: np.ndarray, noise_gradient=0.0) -> tuple[np.ndarray, np.ndarray]:
         """Standardised mean and std of a new observation at rows of ``x`` in [0, 1], noise included
         (``noise_gradient`` of the new observations: a scalar or one per row).
 
         The exact reference (explicit differences, triangular solve); ``Surrogate`` has the fast path.
         """
-        h = self.hyperparameters
-        cross = kernel_matrix(np.asarray(x, dtype=np.float64), self.x, h.amplitude, h.lengthscales, self.kernel)
-        v = scipy.linalg.solve_triangular(self.cholesky, cross.T, lower=True)
-        variance = h.amplitude**2 + h.noise_variance(noise_gradient) - np.einsum("ij,ij->j", v, v)
-        return cross @ self.alpha, np.sqrt(np.maximum(variance, 0.0))
+        return _predict(self, x, noise_gradient)
 
     def posterior_covariance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Posterior covariance of the latent function between rows of ``a`` and ``b`` in [0, 1]
         (standardised scale, noise excluded): k(a, b) - k(a, X) K^-1 k(X, b)."""
-        h = self.hyperparameters
-        a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-        v_a = scipy.linalg.solve_triangular(
-            self.cholesky, kernel_matrix(self.x, a, h.amplitude, h.lengthscales, self.kernel), lower=True
+        return _posterior_covariance(self, a, b)
+
+
+def _predict(process, x: np.ndarray, noise_gradient) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of a new observation for a process with ``x``, ``alpha``, ``explained_factor``."""
+    h = process.hyperparameters
+    cross = kernel_matrix(np.asarray(x, dtype=np.float64), process.x, h.amplitude, h.lengthscales, process.kernel)
+    v = process.explained_factor.T @ cross.T
+    variance = h.amplitude**2 + h.noise_variance(noise_gradient) - np.einsum("ij,ij->j", v, v)
+    return cross @ process.alpha, np.sqrt(np.maximum(variance, 0.0))
+
+
+def _posterior_covariance(process, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    h = process.hyperparameters
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    factor = process.explained_factor.T
+    v_a = factor @ kernel_matrix(process.x, a, h.amplitude, h.lengthscales, process.kernel)
+    v_b = v_a if b is a else factor @ kernel_matrix(process.x, b, h.amplitude, h.lengthscales, process.kernel)
+    return kernel_matrix(a, b, h.amplitude, h.lengthscales, process.kernel) - v_a.T @ v_b
+
+
+def _reversed_cholesky(matrix: np.ndarray, jitter: float) -> tuple[np.ndarray, float]:
+    """(Upper-triangular U with U U^T = matrix + jitter I, the jitter used): the Cholesky factor of
+    the matrix with rows and columns reversed, reversed back; the jitter grows tenfold until it exists."""
+    reversed_matrix = matrix[::-1, ::-1]
+    while True:
+        try:
+            lower = scipy.linalg.cholesky(reversed_matrix + jitter * np.eye(len(matrix)), lower=True)
+            return np.ascontiguousarray(lower[::-1, ::-1]), jitter
+        except np.linalg.LinAlgError:
+            if jitter > JITTER_MAX:
+                raise np.linalg.LinAlgError(f"matrix not positive definite even with jitter {jitter:g}") from None
+            jitter *= 10.0
+
+
+class SparseGaussianProcess:
+    """A variational sparse GP (Titsias 2009, "VFE"): the runs seen through ``m`` inducing inputs.
+
+    Its predictive mean and variance are the exact GP's with the training covariance replaced by
+    its Nystrom approximation through the inducing inputs; a query costs m kernel evaluations
+    (and an m x m triangle for its std), however many runs it was trained on.  With every distinct
+    run as an inducing input it is the exact GP.  Each run keeps its own noise variance (replicates
+    need no averaging).  Attributes as ``GaussianProcess``: ``x`` (the inducing inputs), ``alpha``,
+    ``explained_factor``, ``jitter`` (on the inducing covariance, absolute variance), ``replicates``
+    (the runs behind each distinct training input).
+    """
+
+    def __init__(
+        self,
+        x: np.ndarray,
+        z: np.ndarray,
+        kernel: str,
+        hyperparameters: Hyperparameters,
+        inducing: np.ndarray,
+        noise_gradient: np.ndarray | None = None,
+        jitter: float | None = None,
+    ):
+        """Condition on runs ``x`` (n, d), ``z`` (n,) through ``inducing`` (m, d) inputs in [0, 1];
+        ``noise_gradient`` per run as for ``GaussianProcess``; ``jitter`` (absolute variance on the
+        inducing covariance) is where the jitter search starts (default ``INDUCING_JITTER`` amplitude^2)."""
+        x = np.asarray(x, dtype=np.float64)
+        z = np.asarray(z, dtype=np.float64)
+        noise_gradient = np.zeros(len(x)) if noise_gradient is None else np.asarray(noise_gradient, dtype=np.float64)
+        self.kernel = check_kernel(kernel)
+        self.hyperparameters = h = hyperparameters
+        self.x = np.asarray(inducing, dtype=np.float64)
+        self.replicates = np.bincount(replicate_groups(x)[1])
+        row_variance = h.noise_variance(noise_gradient)
+        if not np.all(row_variance > 0.0):
+            raise ValueError("a sparse GP needs a noise variance > 0 (noise or physical_noise)")
+        m = len(self.x)
+        inducing_covariance = kernel_matrix(self.x, self.x, h.amplitude, h.lengthscales, kernel)
+        jitter = INDUCING_JITTER * h.amplitude**2 if jitter is None else jitter
+        while True:
+            try:
+                factor = scipy.linalg.cholesky(inducing_covariance + jitter * np.eye(m), lower=True)
+                break
+            except np.linalg.LinAlgError:
+                if jitter > JITTER_MAX * h.amplitude**2:
+                    raise np.linalg.LinAlgError(
+                        f"inducing covariance not positive definite even with jitter {jitter:g}"
+                    ) from None
+                jitter *= 10.0
+        self.jitter = float(jitter)
+        scale = 1.0 / np.sqrt(row_variance)
+        v = scipy.linalg.solve_triangular(
+            factor, kernel_matrix(self.x, x, h.amplitude, h.lengthscales, kernel), lower=True
         )
-        v_b = (
-            v_a
-            if b is a
-            else scipy.linalg.solve_triangular(
-                self.cholesky, kernel_matrix(self.x, b, h.amplitude, h.lengthscales, self.kernel), lower=True
-            )
+        v *= scale
+        inner = scipy.linalg.cholesky(np.eye(m) + v @ v.T, lower=True)
+        c = scipy.linalg.solve_triangular(inner, v @ (z * scale), lower=True)
+        self.alpha = scipy.linalg.solve_triangular(
+            factor.T, scipy.linalg.solve_triangular(inner.T, c, lower=False), lower=False
         )
-        return kernel_matrix(a, b, h.amplitude, h.lengthscales, self.kernel) - v_a.T @ v_b
+        # explained variance k*^T (Kmm^-1 - Sigma) k* with Kmm^-1 - Sigma = Lm^-T (I - B^-1) Lm^-1
+        remainder = np.eye(m) - scipy.linalg.cho_solve((inner, True), np.eye(m))
+        upper, _ = _reversed_cholesky(0.5 * (remainder + remainder.T), JITTER_START)
+        self.explained_factor = scipy.linalg.solve_triangular(factor.T, upper, lower=False)
+
+    def predict(self, x: np.ndarray, noise_gradient=0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Standardised mean and std of a new observation, as ``GaussianProcess.predict``."""
+        return _predict(self, x, noise_gradient)
+
+    def posterior_covariance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Posterior covariance of the latent function, as ``GaussianProcess.posterior_covariance``."""
+        return _posterior_covariance(self, a, b)
