@@ -628,3 +628,30 @@ def test_a_model_of_the_embankment_domain_validates_against_its_baselines(embank
     )
     assert report["n_holdout"] == 10 and set(report["kfold"]) == set(m.learnt_outputs)
     assert report["baselines"]["nearest"]["Rn"]["rmse"] == 0.0  # its own training impacts
+
+
+def test_one_impact_on_an_embankment_model_takes_the_float_path_with_the_array_paths_answer(embankment_model):
+    """Scalars (impact and properties, numpy scalars too) skip the array validation with the (1,)
+    array call's answer, outside the domain as well; a non-finite property or (strict) a spin
+    outside the trained ratio still gets the array path's error naming it."""
+    cases = [
+        ((1.0, 10.0, 30.0, 5.0), {}),
+        ((0.5, 3.0, 80.0, -2.0), {"facing_friction": 22.0, "support_tension_modulus": np.float64(2.5)}),
+        ((2.5, 35.0, 5.0, 40.0), {"facing_young": 90.0}),
+    ]
+    for impact, properties in cases:
+        one = predict(*impact, model=embankment_model, **properties)
+        batch = predict(
+            *(np.array([value]) for value in impact),
+            model=embankment_model,
+            **{name: np.array([value]) for name, value in properties.items()},
+        )
+        assert set(one) == set(batch)
+        for name in one:
+            assert one[name].shape == (), name
+            np.testing.assert_array_equal(one[name], batch[name][0], err_msg=name)
+    assert not predict(2.5, 35.0, 5.0, 40.0, model=embankment_model).in_domain
+    with pytest.raises(ParameterError, match="facing_young"):
+        predict(1.0, 10.0, 30.0, 5.0, model=embankment_model, facing_young=float("nan"))
+    with pytest.raises(ParameterError, match="spin_ratio"):
+        predict(0.5, 2.0, 45.0, 10.0, model=embankment_model, strict=True)

@@ -212,6 +212,9 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
     """For a model of the embankment domain: (the impacts (n, 4), the broadcast shape, the
     in-domain mask, the model's own inputs (n, d): the spin as omega R / velocity and the
     embankment's properties, their thesis values where not given)."""
+    one = _scalar_embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
+    if one is not None:
+        return one
     values = _facing_values(properties)
     impact = [_as_float_array(name, value) for name, value in zip(INPUT_NAMES, (radius, velocity, angle, omega))]
     try:
@@ -225,7 +228,7 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
     queries = _model_queries(
         surrogate, X, {name: np.broadcast_to(value, shape).ravel() for name, value in values.items()}
     )
-    domain = domain_of(surrogate.input_names)
+    domain = _domain(surrogate.input_names)
     inside = np.stack([_inside(domain[name], queries[:, k]) for k, name in enumerate(surrogate.input_names)], axis=1)
     if strict and not inside.all():
         row, column = np.argwhere(~inside)[0]
@@ -237,6 +240,40 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
             + ("; the spin ratio is omega * radius / velocity)" if name == "spin_ratio" else ")"),
         )
     return X, shape, inside.all(axis=1).reshape(shape), queries
+
+
+@functools.lru_cache(maxsize=8)
+def _domain(input_names: tuple[str, ...]) -> dict:
+    """``space.domain_of``, memoised: a single query's path calls it every time."""
+    return domain_of(input_names)
+
+
+def _scalar_embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, properties: Mapping, strict: bool):
+    """``_embankment_inputs`` of one impact given as real scalars, in plain floats (a trajectory
+    code's single call, where numpy's per-call cost would dominate); None where any value is not a
+    valid scalar or (``strict``) lies outside the domain: the array path then decides and raises."""
+    impact = _scalar_inputs(radius, velocity, angle, omega)
+    if impact is None:
+        return None
+    columns = {
+        "radius": impact[0],
+        "velocity": impact[1],
+        "angle": impact[2],
+        "spin_ratio": impact[3] * impact[0] / impact[1],
+    }
+    for name in KEPT_PROPERTIES:
+        value = properties.get(name, EMBANKMENT[name].default)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            return None
+        columns[name] = float(value)
+        if not math.isfinite(columns[name]):
+            return None
+    row = [columns[name] for name in surrogate.input_names]
+    domain = _domain(surrogate.input_names)
+    inside = all(domain[name].contains(value) for name, value in zip(surrogate.input_names, row))
+    if strict and not inside:
+        return None
+    return np.array([impact]), (), np.bool_(inside), np.array([row])
 
 
 def _facing_values(properties: Mapping) -> dict[str, np.ndarray]:

@@ -1,0 +1,224 @@
+"""Sparse against exact GP as the campaign grows: accuracy, intervals, fit time, query cost.
+
+* **Accuracy** on the embankment domain's training campaign (``data/embankment_train.h5``): the
+  last ``--test`` ok runs in run order are the test set, the first n the training set, for n in
+  ``--sizes``; exact GPs up to ``--exact-max`` runs, sparse GPs (``fit(inducing_points=M)``) for
+  each M of ``--inducing`` below n.  Scores (``validation.metrics``) of Rn, vt_out_ratio and RTE:
+  RMSE, Q2 and the coverage of the model's own 68/95/99 % intervals.  The embankment domain's
+  held-out campaign is not read: it is kept untouched for the shipped model.
+* **Fit time** of the same fits (wall, ``--restarts`` starts per output), and of sparse GPs on a
+  synthetic 7-D campaign (analytic outputs over the embankment domain) at ``--synthetic-sizes``,
+  so that sizes beyond the real campaign are timed too; fit time depends on n and M, not on the
+  values.
+* **Query cost** of each fitted model: one ``rockbounce.predict`` of Rn, Rt and RTE with std
+  (best of 200 calls, microseconds), and batched means (``std=False``, ``consistent=False`` and
+  ``True``) of 10^5 impacts per second.
+
+Run: ``.venv/bin/python benchmarks/sparse_gp.py`` (a shared machine: the load average is recorded).
+Writes ``benchmarks/results/sparse_gp.json`` and ``sparse_gp.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from common import DATA, RESULTS, best_of, machine, write_json
+
+import rockbounce
+from rockbounce.space import EMBANKMENT_DOMAIN, domain_of
+from rockbounce.surrogate import fit
+from rockbounce.surrogate.training import read_campaign
+from rockbounce.surrogate.validation import COVERAGE_LEVELS, metrics
+
+SCORED = ("Rn", "vt_out_ratio", "RTE")
+# the outputs a consistent Rn, Rt, RTE query needs: the state's components and RTE
+TRAINED = ("Rn", "vt_out_ratio", "omega_out", "RTE")
+QUERY_OUTPUTS = ("Rn", "Rt", "RTE")
+
+
+def parse_arguments() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--campaign", default=str(DATA / "embankment_train.h5"))
+    parser.add_argument("--test", type=int, default=300, help="the last ok runs, in run order, scored")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000])
+    parser.add_argument("--exact-max", type=int, default=1000, help="largest training set of an exact GP")
+    parser.add_argument("--inducing", type=int, nargs="+", default=[100, 200, 400])
+    parser.add_argument("--synthetic-sizes", type=int, nargs="+", default=[500, 1000, 2000, 4000])
+    parser.add_argument("--synthetic-inducing", type=int, default=200)
+    parser.add_argument("--restarts", type=int, default=1)
+    return parser.parse_args()
+
+
+def query_cost(model, input_names) -> dict:
+    """Single-call latency and batched rates of ``rockbounce.predict`` on ``model``."""
+    domain = domain_of(input_names)
+    rng = np.random.default_rng(0)
+    queries = {name: domain[name].low + (domain[name].high - domain[name].low) * rng.random(100_000) for name in domain}
+    omega = queries["spin_ratio"] * queries["velocity"] / queries["radius"]
+    properties = {
+        name: queries[name] for name in input_names if name not in ("radius", "velocity", "angle", "spin_ratio")
+    }
+    one = {name: float(values[0]) for name, values in properties.items()}
+
+    def single():
+        rockbounce.predict(1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, **one)
+
+    single()
+    start = time.perf_counter()
+    for _ in range(200):
+        single()
+    single_us = (time.perf_counter() - start) / 200 * 1e6
+    rates = {}
+    for label, consistent in (("means, consistent=False", False), ("means, consistent", True)):
+        seconds = best_of(
+            lambda: rockbounce.predict(
+                queries["radius"],
+                queries["velocity"],
+                queries["angle"],
+                omega,
+                model=model,
+                outputs=QUERY_OUTPUTS,
+                std=False,
+                consistent=consistent,
+                **properties,
+            ),
+            repeats=2,
+        )
+        rates[label] = 100_000 / seconds
+    return {"single_predict_with_std_us": single_us, "batched_per_second": rates}
+
+
+def fitted(x, y, restarts, inducing, input_names) -> tuple:
+    start = time.perf_counter()
+    model = fit(x, y, restarts=restarts, seed=0, inducing_points=inducing, input_names=input_names)
+    return model, time.perf_counter() - start
+
+
+def scores(model, x, y) -> dict:
+    prediction = model.predict(x, SCORED)
+    intervals = model.predict_intervals(x, COVERAGE_LEVELS, SCORED)
+    return {name: metrics(y[name], *prediction[name], intervals[name]) for name in SCORED}
+
+
+def real_campaign(args) -> tuple[list[dict], int, tuple[str, ...]]:
+    x, y, provenance = read_campaign(args.campaign)
+    input_names = tuple(provenance["input_names"])
+    test = slice(len(x) - args.test, len(x))
+    x_test, y_test = x[test], {name: y[name][test] for name in SCORED}
+    rows = []
+    for n in [size for size in args.sizes if size <= len(x) - args.test]:
+        y_train = {name: y[name][:n] for name in TRAINED}
+        variants = ([None] if n <= args.exact_max else []) + [m for m in args.inducing if m < n]
+        for inducing in variants:
+            model, seconds = fitted(x[:n], y_train, args.restarts, inducing, input_names)
+            row = {
+                "n_train": n,
+                "inducing_points": inducing,
+                "fit_seconds": seconds,
+                "scores": scores(model, x_test, y_test),
+                "query": query_cost(model, input_names),
+            }
+            rows.append(row)
+            print(
+                f"n={n:5d} {'exact' if inducing is None else f'M={inducing}':>6}: fit {seconds:6.1f} s, "
+                + ", ".join(f"{name} RMSE {row['scores'][name]['rmse']:.4f}" for name in SCORED)
+                + f", Rn 95% {row['scores']['Rn']['coverage95']:.3f}, one query {row['query']['single_predict_with_std_us']:.0f} us",
+                flush=True,
+            )
+    return rows, len(x), input_names
+
+
+def synthetic_campaign(n: int, seed: int = 0) -> tuple[np.ndarray, dict, tuple[str, ...]]:
+    """``n`` uniform impacts over the embankment domain with smooth analytic outputs in their ranges."""
+    names = tuple(EMBANKMENT_DOMAIN)
+    low = np.array([EMBANKMENT_DOMAIN[name].low for name in names])
+    high = np.array([EMBANKMENT_DOMAIN[name].high for name in names])
+    rng = np.random.default_rng(seed)
+    x = low + (high - low) * rng.random((n, len(names)))
+    u = (x - low) / (high - low)
+    rn = 1.0 / (1.0 + np.exp(1.0 + u[:, 1] - 1.5 * u[:, 0] * u[:, 2] + 0.3 * u[:, 4]))
+    vt = 0.7 * np.cos(np.radians(x[:, names.index("angle")])) * (1.0 - 0.3 * u[:, 4]) + 0.1 * u[:, 3]
+    noise = 0.01 * rng.standard_normal((3, n))
+    return (
+        x,
+        {
+            "Rn": np.clip(rn + noise[0], 0.01, 0.99),
+            "vt_out_ratio": vt + noise[1],
+            "omega_out": 5.0 * vt * x[:, 1] / x[:, 0] + noise[2],
+            "RTE": np.clip((rn * np.sin(np.radians(x[:, 2]))) ** 2 + vt**2, 0.01, 0.99),
+        },
+        names,
+    )
+
+
+def synthetic_fit_times(args) -> list[dict]:
+    rows = []
+    for n in args.synthetic_sizes:
+        x, y, names = synthetic_campaign(n)
+        model, seconds = fitted(x, y, args.restarts, args.synthetic_inducing, names)
+        rows.append(
+            {
+                "n_train": n,
+                "inducing_points": args.synthetic_inducing,
+                "fit_seconds": seconds,
+                "query": query_cost(model, names),
+            }
+        )
+        print(f"synthetic n={n:5d} M={args.synthetic_inducing}: fit {seconds:6.1f} s", flush=True)
+    return rows
+
+
+def chart(payload: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = payload["real_campaign"]
+    variants = sorted({row["inducing_points"] or 0 for row in rows})
+    figure, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for variant in variants:
+        chosen = [row for row in rows if (row["inducing_points"] or 0) == variant]
+        n = [row["n_train"] for row in chosen]
+        label = "exact" if variant == 0 else f"sparse M={variant}"
+        axes[0].plot(n, [row["scores"]["Rn"]["rmse"] for row in chosen], "o-", label=label)
+        axes[1].plot(n, [row["fit_seconds"] for row in chosen], "o-", label=label)
+        axes[2].plot(n, [row["query"]["single_predict_with_std_us"] for row in chosen], "o-", label=label)
+    synthetic = payload["synthetic_fit_time"]
+    axes[1].plot(
+        [row["n_train"] for row in synthetic],
+        [row["fit_seconds"] for row in synthetic],
+        "k--",
+        label=f"sparse M={payload['settings']['synthetic_inducing']} (synthetic)",
+    )
+    for axis, title in zip(axes, ("Rn RMSE on the test runs", "fit time [s]", "one predict, Rn Rt RTE + std [us]")):
+        axis.set_xlabel("training runs")
+        axis.set_title(title)
+        axis.set_xscale("log")
+        axis.legend(fontsize=7)
+    axes[1].set_yscale("log")
+    figure.tight_layout()
+    figure.savefig(RESULTS / "sparse_gp.png", dpi=110)
+
+
+def main() -> None:
+    args = parse_arguments()
+    started = machine()
+    rows, available, input_names = real_campaign(args)
+    payload = {
+        "machine": started,
+        "settings": {**vars(args), "scored_outputs": SCORED, "trained_outputs": TRAINED},
+        "campaign_ok_runs": available,
+        "input_names": input_names,
+        "real_campaign": rows,
+        "synthetic_fit_time": synthetic_fit_times(args),
+        "load_average_at_end": list(np.round(np.array(__import__("os").getloadavg()), 2)),
+    }
+    write_json("sparse_gp.json", payload)
+    chart(payload)
+
+
+if __name__ == "__main__":
+    main()
