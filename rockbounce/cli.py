@@ -314,6 +314,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is not an integer >= 0")
+    return value
+
+
 def cmd_sensitivity(args) -> int:
     from rockbounce.api.sensitivity import sobol_indices
     from rockbounce.sampler import parse_range
@@ -457,7 +467,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="held-out campaign; repeat to pool several (default with the shipped model: "
         f"{' and '.join(SHIPPED_HOLDOUTS)})",
     )
-    valid.add_argument("-k", type=_positive_int, default=5, help="folds")
+    valid.add_argument(
+        "-k",
+        type=_non_negative_int,
+        default=5,
+        help="folds (0: no k-fold, with --holdout: k refits of a large model take long)",
+    )
     valid.add_argument("--json", action="store_true")
     valid.set_defaults(handler=cmd_validate)
 

@@ -92,6 +92,15 @@ def test_validate_reports_holdout_and_baselines(trained, capsys):
     assert {"constant", "nearest"} <= set(report["baselines"])
 
 
+def test_validate_without_kfold_scores_the_holdout_only_and_needs_one(trained, capsys):
+    _, model, holdout = trained
+    assert cli(["validate", str(model), "--holdout", str(holdout), "-k", "0", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["kfold"] == {} and report["n_holdout"] == 8 and "Rn" in report["holdout"]
+    assert cli(["validate", str(model), "-k", "0"]) == 2
+    assert "k=0" in capsys.readouterr().err
+
+
 def test_validate_pools_repeated_holdouts(trained, capsys):
     folder, model, holdout = trained
     second = make_campaign(folder / "holdout_b.h5", 6, 3)

@@ -763,3 +763,19 @@ def test_fit_with_inducing_points_is_sparse_fast_and_survives_save_load(tmp_path
         assert np.array_equal(before[name][1], after[name][1], equal_nan=True), name
     with pytest.raises(ValueError, match="inducing_points=0 is invalid"):
         fit(X, Y, inducing_points=0)
+
+
+def test_kfold_of_a_sparse_model_refits_sparse_models(monkeypatch):
+    """validate's k-fold refits with the model's own settings: a sparse model's folds are sparse."""
+    from rockbounce.surrogate import validation
+
+    X = sample_inputs(60, np.random.default_rng(27))
+    Y = {"Rn": analytic_outputs(X)["Rn"]}
+    model = fit(X, Y, restarts=1, seed=0, inducing_points=20)
+    settings = []
+    original = validation.fit
+    monkeypatch.setattr(
+        validation, "fit", lambda *a, **kw: settings.append(kw.get("inducing_points")) or original(*a, **kw)
+    )
+    report = validation.validate(model, X, Y, k=2)
+    assert settings == [20, 20] and np.isfinite(report["kfold"]["Rn"]["rmse"])

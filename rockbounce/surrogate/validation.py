@@ -17,6 +17,7 @@ import numpy as np
 from scipy.special import ndtri
 
 from .artifact import Surrogate
+from ..space import ParameterError
 from .baselines import ConstantBaseline, NearestNeighbourBaseline
 from .fitting import fit
 from .process import replicate_groups
@@ -145,15 +146,21 @@ def validate(
 
     ``{"n_train", "n_holdout", "holdout": {output: metrics} ({} without hold-out runs), "kfold": {output: metrics},
     "baselines": {"constant": {output: metrics}, "nearest": {output: metrics}}}``.
-    k-fold refits with the model's kernel, restarts, seed, auxiliary_runs and log-scaled
-    inputs.  Baselines are fitted on the training runs and scored on the hold-out runs
-    when given, otherwise by the same k-fold partition as the surrogate.
+    k-fold refits with the model's kernel, restarts, seed, auxiliary_runs, inducing points and
+    log-scaled inputs; ``k=0`` skips it (``"kfold": {}``; only with hold-out runs).  Baselines are
+    fitted on the training runs and scored on the hold-out runs when given, otherwise by the same
+    k-fold partition as the surrogate.
     """
+    if k == 0 and X_holdout is None:
+        raise ParameterError(
+            "k", k, "an integer >= 1 without hold-out runs (k = 0 skips the k-fold: nothing would be scored)"
+        )
     Y_train = {name: np.asarray(Y_train[name], dtype=np.float64) for name in model.learnt_outputs if name in Y_train}
     settings = {
         "kernel": model.kernel,
         "restarts": model.fit_settings["restarts"],
         "auxiliary_runs": model.fit_settings["auxiliary_runs"],
+        "inducing_points": model.fit_settings.get("inducing_points"),
         "log_inputs": model.scaling.log_inputs,
         "input_names": model.input_names,
     }
@@ -174,6 +181,6 @@ def validate(
         "n_train": len(np.atleast_2d(X_train)),
         "n_holdout": n_holdout,
         "holdout": holdout_scores,
-        "kfold": kfold(X_train, Y_train, k=k, seed=seed, **settings),
+        "kfold": kfold(X_train, Y_train, k=k, seed=seed, **settings) if k else {},
         "baselines": baseline_scores,
     }
