@@ -655,3 +655,26 @@ def test_one_impact_on_an_embankment_model_takes_the_float_path_with_the_array_p
         predict(1.0, 10.0, 30.0, 5.0, model=embankment_model, facing_young=float("nan"))
     with pytest.raises(ParameterError, match="spin_ratio"):
         predict(0.5, 2.0, 45.0, 10.0, model=embankment_model, strict=True)
+
+
+def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_paths_answer(embankment_model):
+    rng = np.random.default_rng(41)
+    v_in, spin, normal, radius, _ = random_impacts(6, rng)
+    frictions = rng.uniform(10.0, 45.0, 6)  # some outside the trained 15-40 degrees
+    for policy in ("extrapolate", "clamp"):
+        batch_v, batch_w, batch_inside = rebound_in_domain(
+            v_in, spin, normal, radius, model=embankment_model, facing_friction=frictions, out_of_domain=policy
+        )
+        for i in range(6):
+            one_v, one_w, one_inside = rebound_in_domain(
+                v_in[i].tolist(),
+                spin[i].tolist(),
+                normal[i].tolist(),
+                float(radius[i]),
+                model=embankment_model,
+                facing_friction=float(frictions[i]),
+                out_of_domain=policy,
+            )
+            np.testing.assert_allclose(one_v, batch_v[i], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-12, atol=1e-12)
+            np.testing.assert_array_equal(one_inside, batch_inside[i])

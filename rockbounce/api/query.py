@@ -255,25 +255,36 @@ def _scalar_embankment_inputs(surrogate: Surrogate, radius, velocity, angle, ome
     impact = _scalar_inputs(radius, velocity, angle, omega)
     if impact is None:
         return None
+    facing = _scalar_facing(properties)
+    if facing is None:
+        return None
     columns = {
         "radius": impact[0],
         "velocity": impact[1],
         "angle": impact[2],
         "spin_ratio": impact[3] * impact[0] / impact[1],
+        **facing,
     }
-    for name in KEPT_PROPERTIES:
-        value = properties.get(name, EMBANKMENT[name].default)
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-            return None
-        columns[name] = float(value)
-        if not math.isfinite(columns[name]):
-            return None
     row = [columns[name] for name in surrogate.input_names]
     domain = _domain(surrogate.input_names)
     inside = all(domain[name].contains(value) for name, value in zip(surrogate.input_names, row))
     if strict and not inside:
         return None
     return np.array([impact]), (), np.bool_(inside), np.array([row])
+
+
+def _scalar_facing(properties: Mapping) -> dict[str, float] | None:
+    """The embankment's ``KEPT_PROPERTIES`` as finite floats (the thesis' values where not given),
+    or None where any is not a finite real scalar (the array path then decides and raises)."""
+    facing = {}
+    for name in KEPT_PROPERTIES:
+        value = properties.get(name, EMBANKMENT[name].default)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            return None
+        facing[name] = float(value)
+        if not math.isfinite(facing[name]):
+            return None
+    return facing
 
 
 def _facing_values(properties: Mapping) -> dict[str, np.ndarray]:
@@ -507,10 +518,11 @@ def _single_impact(v_in, omega_in, normal, radius, density):
 
 
 def _rebound_one(
-    velocity, spin, n, radius, density, surrogate, rng, out_of_domain: str, with_inside: bool
+    velocity, spin, n, radius, density, surrogate, rng, out_of_domain: str, with_inside: bool, facing
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
-    numpy's per-call cost (a trajectory code calls it once per impact)."""
+    numpy's per-call cost (a trajectory code calls it once per impact); ``facing``: the
+    embankment's properties as floats for a model of the embankment domain, else None."""
     vn = _dot3(velocity, n)
     tangential = [v - vn * c for v, c in zip(velocity, n)]
     vt, speed = math.sqrt(_dot3(tangential, tangential)), math.sqrt(_dot3(velocity, velocity))
@@ -527,9 +539,14 @@ def _rebound_one(
     rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
     spin_about_axis = _dot3(spin, rolling_axis)
     angle = math.degrees(math.atan2(-vn, vt))
-    outputs, inside = _rebound_outputs(
-        surrogate, np.array([[radius, speed, angle, spin_about_axis]]), rng, out_of_domain, with_inside
-    )
+    impacts = np.array([[radius, speed, angle, spin_about_axis]])
+    if facing is None:
+        outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
+    else:
+        outputs, inside = _embankment_rebound_outputs(
+            surrogate, impacts, {name: np.array([value]) for name, value in facing.items()}, rng, out_of_domain
+        )
+        inside = inside if with_inside else None
     rn, ratio, omega = (float(outputs[name][0]) for name in ("Rn", "vt_out_ratio", "omega_out"))
     v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
     omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
@@ -625,9 +642,10 @@ def _rebound(
     embankment = surrogate.input_names != INPUT_NAMES
     if properties and not embankment:
         _thesis_properties(properties)
-    single = None if embankment else _single_impact(v_in, omega_in, normal, radius, density)
-    if single is not None:
-        return _rebound_one(*single, surrogate, rng, out_of_domain, with_inside)
+    single = _single_impact(v_in, omega_in, normal, radius, density)
+    scalar_facing = _scalar_facing(properties) if embankment and single is not None else None
+    if single is not None and (scalar_facing is not None or not embankment):
+        return _rebound_one(*single, surrogate, rng, out_of_domain, with_inside, scalar_facing)
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)
