@@ -10,9 +10,10 @@
   synthetic 7-D campaign (analytic outputs over the embankment domain) at ``--synthetic-sizes``,
   so that sizes beyond the real campaign are timed too; fit time depends on n and M, not on the
   values.
-* **Query cost** of each fitted model: one ``rockbounce.predict`` of Rn, Rt and RTE with std
-  (best of 200 calls, microseconds), and batched means (``std=False``, ``consistent=False`` and
-  ``True``) of 10^5 impacts per second.
+* **Query cost** of each fitted model: one ``rockbounce.predict`` of Rn, Rt and RTE with std and
+  one ``rockbounce.rebound`` (microseconds), and batched rates (impacts per second): predict's
+  means (``std=False``; ``consistent=False`` and ``True``) and rebound on 10^5 impacts, predict
+  with std on 10^4.
 
 Run: ``.venv/bin/python benchmarks/sparse_gp.py`` (a shared machine: the load average is recorded).
 Writes ``benchmarks/results/sparse_gp.json`` and ``sparse_gp.png``.
@@ -52,42 +53,53 @@ def parse_arguments() -> argparse.Namespace:
 
 
 def query_cost(model, input_names) -> dict:
-    """Single-call latency and batched rates of ``rockbounce.predict`` on ``model``."""
+    """Single-call latency [us] (best of 3 loops of 200 calls) and batched rates [1/s] of
+    ``rockbounce.predict`` and ``rockbounce.rebound`` on ``model``."""
     domain = domain_of(input_names)
     rng = np.random.default_rng(0)
-    queries = {name: domain[name].low + (domain[name].high - domain[name].low) * rng.random(100_000) for name in domain}
+    n = 100_000
+    queries = {name: domain[name].low + (domain[name].high - domain[name].low) * rng.random(n) for name in domain}
     omega = queries["spin_ratio"] * queries["velocity"] / queries["radius"]
     properties = {
         name: queries[name] for name in input_names if name not in ("radius", "velocity", "angle", "spin_ratio")
     }
     one = {name: float(values[0]) for name, values in properties.items()}
+    angle = np.radians(queries["angle"])
+    v_in = queries["velocity"][:, None] * np.column_stack([np.cos(angle), np.zeros(n), -np.sin(angle)])
+    spin = np.column_stack([np.zeros(n), omega, np.zeros(n)])
+    up = np.array([0.0, 0.0, 1.0])
+    calls = {
+        "predict Rn Rt RTE with std": lambda: rockbounce.predict(
+            1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, **one
+        ),
+        "rebound": lambda: rockbounce.rebound(v_in[0], spin[0], up, 1.0, model=model, **one),
+    }
+    single_us = {}
+    for label, call in calls.items():
+        call()
+        single_us[label] = best_of(lambda: [call() for _ in range(200)]) / 200 * 1e6
 
-    def single():
-        rockbounce.predict(1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, **one)
-
-    single()
-    start = time.perf_counter()
-    for _ in range(200):
-        single()
-    single_us = (time.perf_counter() - start) / 200 * 1e6
-    rates = {}
-    for label, consistent in (("means, consistent=False", False), ("means, consistent", True)):
-        seconds = best_of(
-            lambda: rockbounce.predict(
-                queries["radius"],
-                queries["velocity"],
-                queries["angle"],
-                omega,
-                model=model,
-                outputs=QUERY_OUTPUTS,
-                std=False,
-                consistent=consistent,
-                **properties,
-            ),
-            repeats=2,
+    def batched_predict(count, with_std, consistent):
+        return lambda: rockbounce.predict(
+            queries["radius"][:count],
+            queries["velocity"][:count],
+            queries["angle"][:count],
+            omega[:count],
+            model=model,
+            outputs=QUERY_OUTPUTS,
+            std=with_std,
+            consistent=consistent,
+            **{name: values[:count] for name, values in properties.items()},
         )
-        rates[label] = 100_000 / seconds
-    return {"single_predict_with_std_us": single_us, "batched_per_second": rates}
+
+    batches = {
+        "predict means, consistent=False": (n, batched_predict(n, False, False)),
+        "predict means, consistent": (n, batched_predict(n, False, True)),
+        "predict with std": (10_000, batched_predict(10_000, True, True)),
+        "rebound": (n, lambda: rockbounce.rebound(v_in, spin, up, queries["radius"], model=model, **properties)),
+    }
+    rates = {label: count / best_of(call, repeats=2) for label, (count, call) in batches.items()}
+    return {"single_call_us": single_us, "batched_per_second": rates}
 
 
 def fitted(x, y, restarts, inducing, input_names) -> tuple:
@@ -124,7 +136,8 @@ def real_campaign(args) -> tuple[list[dict], int, tuple[str, ...]]:
             print(
                 f"n={n:5d} {'exact' if inducing is None else f'M={inducing}':>6}: fit {seconds:6.1f} s, "
                 + ", ".join(f"{name} RMSE {row['scores'][name]['rmse']:.4f}" for name in SCORED)
-                + f", Rn 95% {row['scores']['Rn']['coverage95']:.3f}, one query {row['query']['single_predict_with_std_us']:.0f} us",
+                + f", Rn 95% {row['scores']['Rn']['coverage95']:.3f}, "
+                + f"one predict {row['query']['single_call_us']['predict Rn Rt RTE with std']:.0f} us",
                 flush=True,
             )
     return rows, len(x), input_names
@@ -185,7 +198,9 @@ def chart(payload: dict) -> None:
         label = "exact" if variant == 0 else f"sparse M={variant}"
         axes[0].plot(n, [row["scores"]["Rn"]["rmse"] for row in chosen], "o-", label=label)
         axes[1].plot(n, [row["fit_seconds"] for row in chosen], "o-", label=label)
-        axes[2].plot(n, [row["query"]["single_predict_with_std_us"] for row in chosen], "o-", label=label)
+        axes[2].plot(
+            n, [row["query"]["single_call_us"]["predict Rn Rt RTE with std"] for row in chosen], "o-", label=label
+        )
     synthetic = payload["synthetic_fit_time"]
     axes[1].plot(
         [row["n_train"] for row in synthetic],

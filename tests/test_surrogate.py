@@ -779,3 +779,17 @@ def test_kfold_of_a_sparse_model_refits_sparse_models(monkeypatch):
     )
     report = validation.validate(model, X, Y, k=2)
     assert settings == [20, 20] and np.isfinite(report["kfold"]["Rn"]["rmse"])
+
+
+def test_a_sparse_fit_learns_what_the_exact_fit_learns():
+    """Through a quarter of the runs as inducing inputs the sparse GP's error on new impacts stays
+    near the exact GP's (a poor start once led the bound to a flat, all-noise model: error ~ spread)."""
+    rng = np.random.default_rng(28)
+    X, X_new = sample_inputs(160, rng), sample_inputs(200, rng)
+    truth = analytic_outputs(np.concatenate([X, X_new]))["Rn"]
+    y = truth[:160] + 0.01 * rng.standard_normal(160)
+    errors = {}
+    for inducing in (None, 40):
+        model = fit(X, {"Rn": y}, restarts=1, seed=0, inducing_points=inducing)
+        errors[inducing] = np.sqrt(np.mean((model.predict_mean(X_new, ["Rn"])["Rn"] - truth[160:]) ** 2))
+    assert errors[40] < 2.0 * errors[None] + 0.005 < 0.2 * np.std(truth)

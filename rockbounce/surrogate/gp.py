@@ -175,7 +175,8 @@ def train(
     identical inputs are replicates.  ``inducing`` (m, d): a sparse GP through these inputs,
     its hyperparameters maximising the evidence lower bound instead; None: the exact GP.
 
-    ``restarts`` optimiser starts: the default one, then ``restarts - 1`` random ones.
+    ``restarts`` optimiser starts: the default one (for a sparse GP: the exact GP's optimum on
+    the runs at the inducing inputs), then ``restarts - 1`` random ones.
     A start fails when its final likelihood is not finite; if all fail the
     default hyperparameters are kept.
     """
@@ -207,6 +208,12 @@ def train(
         return value, gradient
 
     starts = _starts(x.shape[1], restarts, rng)
+    if inducing is not None:
+        # The bound's default start is poor: a short-lengthscale GP the inducing inputs cannot
+        # carry, so the trace term pushes the optimiser to "all noise" (a flat model). The exact
+        # GP on the inducing inputs' own runs gives a start at the right scales instead.
+        own = (x[:, None, :] == np.asarray(inducing)[None, :, :]).all(axis=2).any(axis=1)
+        starts[0] = train(x[own], z[own], kernel, restarts, rng, noise_gradient[own])[0].hyperparameters.to_log()
     finals, values = [], []
     for start in starts:
         result = scipy.optimize.minimize(
