@@ -24,8 +24,9 @@ from scipy.stats import binomtest
 
 from rockbounce.api.query import resolve_model
 from rockbounce.cli import SHIPPED_HOLDOUTS
-from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.space import domain_of
 from rockbounce.surrogate import NearestNeighbourBaseline, validate
+from rockbounce.surrogate.process import GaussianProcess
 from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z, holdout
 from rockbounce.surrogate.training import read_campaigns
 
@@ -56,9 +57,12 @@ def leave_one_out(model) -> dict:
     """Closed-form leave-one-out check of each GP's variance on its own training runs (standardised
     scale): ``variance_scale`` = sqrt(mean of the squared standardised LOO residuals) — 1 when the
     fitted amplitude and noise are right on average (Bachoc 2013's CV estimate of the variance is
-    its square) — and the fraction of runs within 1.96 LOO stds (``coverage95``)."""
+    its square) — and the fraction of runs within 1.96 LOO stds (``coverage95``).  Exact GPs only
+    (a sparse GP has no such closed form: left out)."""
     scores = {}
     for name, process in model.processes.items():
+        if not isinstance(process, GaussianProcess):
+            continue
         precision = scipy.linalg.cho_solve((process.cholesky, True), np.eye(len(process.x)))
         standardised = process.alpha / np.sqrt(np.diag(precision))  # LOO residual / LOO std
         scores[name] = {
@@ -68,7 +72,7 @@ def leave_one_out(model) -> dict:
     return scores
 
 
-def misses(gp: dict, bands: dict, x, y) -> dict:
+def misses(gp: dict, bands: dict, x, y, input_names) -> dict:
     """The held-out runs outside the GP's own 95 % interval (``gp``: its predictions at ``x``,
     ``bands``: its 95 % intervals there), per target output: inputs, value, median, interval."""
     table = {}
@@ -77,7 +81,7 @@ def misses(gp: dict, bands: dict, x, y) -> dict:
         outside = np.flatnonzero((y[name] < low) | (y[name] > high))
         table[name] = [
             {
-                **dict(zip(INPUT_NAMES, map(float, x[i]))),
+                **dict(zip(input_names, map(float, x[i]))),
                 "value": float(y[name][i]),
                 "mean": float(gp[name][0][i]),
                 "low": float(low[i]),
@@ -102,14 +106,15 @@ def coverage_intervals(holdout_scores: dict, n_holdout: int) -> dict:
     return intervals
 
 
-def scores_by_quarter(gp: dict, bands: dict, nearest: dict, x, y) -> dict:
+def scores_by_quarter(gp: dict, bands: dict, nearest: dict, x, y, input_names) -> dict:
     """Held-out RMSE of the GP and of the 1-NN lookup, and the coverage of the GP's own 95 %
     interval, in each quarter of each input's range (``gp``, ``nearest``: their predictions at
     ``x``; ``bands``: the GP's intervals there)."""
     names = TARGET_OUTPUTS
+    domain = domain_of(input_names)
     table = {}
-    for column, parameter in enumerate(INPUT_NAMES):
-        edges = np.linspace(DOMAIN[parameter].low, DOMAIN[parameter].high, 5)
+    for column, parameter in enumerate(input_names):
+        edges = np.linspace(domain[parameter].low, domain[parameter].high, 5)
         quarters = np.clip(np.searchsorted(edges, x[:, column], side="right") - 1, 0, 3)
         table[parameter] = []
         for q in range(4):
@@ -137,17 +142,20 @@ def main() -> None:
         help="held-out campaigns (stores or NetCDF), scored pooled and one by one",
     )
     parser.add_argument("--output", default="validation.json", help="results file under benchmarks/results")
+    parser.add_argument("--folds", type=int, default=5, help="k-fold refits (0: none; they are long for a large model)")
     args = parser.parse_args()
     model = resolve_model(args.model)
     x, y, provenance = read_campaigns(args.holdout)
-    report = validate(model, model.inputs, model.training_outputs, x, y, k=5)
+    report = validate(model, model.inputs, model.training_outputs, x, y, k=args.folds)
     report["targets"] = targets(report)
     report["coverage_interval"] = coverage_intervals(report["holdout"], len(x))
     report["leave_one_out"] = leave_one_out(model)
     gp = model.predict(x, TARGET_OUTPUTS)
     bands = model.predict_intervals(x, (0.95,), TARGET_OUTPUTS)
-    nearest = NearestNeighbourBaseline(model.inputs, {name: model.training_outputs[name] for name in TARGET_OUTPUTS})
-    report["holdout_misses"] = misses(gp, bands, x, y)
+    nearest = NearestNeighbourBaseline(
+        model.inputs, {name: model.training_outputs[name] for name in TARGET_OUTPUTS}, input_names=model.input_names
+    )
+    report["holdout_misses"] = misses(gp, bands, x, y, model.input_names)
     report["holdout_by_campaign"] = {}
     ends = np.cumsum([campaign["runs_ok"] for campaign in provenance])
     for path, rows in zip(args.holdout, np.split(np.arange(len(x)), ends[:-1])):
@@ -167,7 +175,8 @@ def main() -> None:
         name: process.hyperparameters.noise * model.transforms[name].scale for name, process in model.processes.items()
     }
     report["distinct_impacts"] = {name: int(len(process.x)) for name, process in model.processes.items()}
-    report["holdout_by_quarter"] = scores_by_quarter(gp, bands, nearest.predict(x), x, y)
+    report["inducing_points"] = model.fit_settings.get("inducing_points")
+    report["holdout_by_quarter"] = scores_by_quarter(gp, bands, nearest.predict(x), x, y, model.input_names)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["machine"] = machine()
