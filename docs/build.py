@@ -381,6 +381,7 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             f"{number(speed['predictions_per_yade_impact'], 2)} mean predictions.",
             "",
         ]
+    parts += sparse_section(load("sparse_gp.json"))
     if scaling:
         overhead = scaling["overhead"]
         threads = scaling["threads_vs_side_by_side"]
@@ -410,6 +411,74 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             "",
         ]
     return "\n".join(parts)
+
+
+def sparse_section(sparse: dict | None) -> list[str]:
+    """Sparse against exact GPs as the campaign grows (``benchmarks/sparse_gp.py``)."""
+    if not sparse:
+        return []
+    settings = sparse["settings"]
+    rows = []
+    for row in sparse["real_campaign"]:
+        scores, query = row["scores"], row["query"]
+        rows.append(
+            [
+                row["n_train"],
+                "exact" if row["inducing_points"] is None else f"sparse, M = {row['inducing_points']}",
+                number(row["fit_seconds"], 3),
+                *(number(scores[name]["rmse"], 3) for name in ("Rn", "vt_out_ratio", "RTE")),
+                coverage_cells(scores["Rn"]),
+                number(query["single_call_us"]["predict Rn Rt RTE with std"], 3),
+                number(query["batched_per_second"]["predict means, consistent=False"], 2),
+                number(query["batched_per_second"]["predict means, consistent"], 2),
+                number(query["batched_per_second"]["rebound"], 2),
+            ]
+        )
+    synthetic = [
+        [
+            row["n_train"],
+            row["inducing_points"],
+            number(row["fit_seconds"], 3),
+            number(row["query"]["single_call_us"]["predict Rn Rt RTE with std"], 3),
+            number(row["query"]["batched_per_second"]["rebound"], 2),
+        ]
+        for row in sparse["synthetic_fit_time"]
+    ]
+    return [
+        "## Sparse GPs: a query's cost independent of the campaign",
+        "",
+        f"`benchmarks/sparse_gp.py` (`sparse_gp.json`, {ran(sparse)}: timings under load are upper bounds) "
+        f"on the embankment domain's training campaign ({sparse['campaign_ok_runs']} ok runs then): the "
+        f"first n runs train, the last {settings['test']} are scored (the held-out campaign is not read); "
+        f"{settings['restarts']} optimiser start(s) per output, outputs {', '.join(settings['trained_outputs'])}. "
+        "Queries: one `predict` of Rn, Rt, RTE with std [µs]; batched means (`std=False`) and `rebound` "
+        "per second on 10⁵ impacts.",
+        "",
+        table(
+            [
+                "runs",
+                "GP",
+                "fit [s]",
+                "Rn RMSE",
+                "vt RMSE",
+                "RTE RMSE",
+                "Rn coverage 68/95/99",
+                "one predict [µs]",
+                "means/s, consistent=False",
+                "means/s, consistent",
+                "rebound/s",
+            ],
+            rows,
+        ),
+        "",
+        "Fit time beyond the campaign, on a synthetic 7-D campaign of the same shape (fit time depends on "
+        "the runs and the inducing points, not on the values):",
+        "",
+        table(["runs", "M", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
+        "",
+        "![Sparse against exact](../benchmarks/results/sparse_gp.png)",
+        "",
+    ]
 
 
 # -- fidelity --------------------------------------------------------------------------------------
