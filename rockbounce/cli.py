@@ -325,11 +325,14 @@ def _non_negative_int(text: str) -> int:
 
 
 def cmd_sensitivity(args) -> int:
+    from rockbounce.api.query import resolve_model
     from rockbounce.api.sensitivity import sobol_indices
     from rockbounce.sampler import parse_range
+    from rockbounce.space import domain_of
 
-    ranges = dict(parse_range(text) for text in args.range)
-    result = sobol_indices(args.model, ranges=ranges, samples=args.samples, seed=args.seed)
+    model = resolve_model(args.model)
+    ranges = dict(parse_range(text, domain_of(model.input_names)) for text in args.range)
+    result = sobol_indices(model, ranges=ranges, samples=args.samples, seed=args.seed)
     if args.json:
         _print_json(result)
         return 0
@@ -343,7 +346,7 @@ def cmd_sensitivity(args) -> int:
         print(f"  {output}")
         for name in indices["S1"]:
             print(
-                f"    {name:>9}: first order {indices['S1'][name]:6.3f} [{indices['S1_low'][name]:6.3f}, "
+                f"    {name:>23}: first order {indices['S1'][name]:6.3f} [{indices['S1_low'][name]:6.3f}, "
                 f"{indices['S1_high'][name]:6.3f}]   total {indices['ST'][name]:6.3f} "
                 f"[{indices['ST_low'][name]:6.3f}, {indices['ST_high'][name]:6.3f}]"
             )

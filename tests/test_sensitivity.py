@@ -51,3 +51,35 @@ def test_sensitivity_command(capsys):
     result = json.loads(capsys.readouterr().out)
     assert result["ranges"]["angle"] == [30.0, 60.0] and set(result["indices"]) == {"Rn", "Rt", "RTE"}
     assert main(["sensitivity", "--samples", "100"]) == 2
+
+
+def test_sobol_indices_of_an_embankment_model_rank_the_facing_properties(tmp_path, capsys):
+    """A model of the embankment domain: its indices are over its own inputs (the spin ratio and
+    the facing's properties); an Rn that depends on the facing's friction and not on its Young's
+    modulus says so, and a range outside that domain is refused naming the input."""
+    from rockbounce.space import EMBANKMENT_DOMAIN
+    from rockbounce.surrogate import fit
+
+    names = tuple(EMBANKMENT_DOMAIN)
+    low = np.array([EMBANKMENT_DOMAIN[name].low for name in names])
+    high = np.array([EMBANKMENT_DOMAIN[name].high for name in names])
+    X = low + (high - low) * np.random.default_rng(5).random((80, len(names)))
+    u = (X - low) / (high - low)
+    outputs = {
+        "Rn": 0.15 + 0.25 * u[:, names.index("facing_friction")] + 0.1 * u[:, names.index("angle")],
+        "RTE": 0.2 + 0.3 * u[:, names.index("velocity")],
+    }
+    model = fit(X, outputs, restarts=1, seed=0, input_names=names)
+    result = sobol_indices(model, ranges={"velocity": (1.0, 10.0)}, samples=512)
+    assert list(result["ranges"]) == list(names) and result["ranges"]["velocity"] == [1.0, 10.0]
+    rn = result["indices"]["Rn"]
+    assert rn["ST"]["facing_friction"] > 0.5 and abs(rn["ST"]["facing_young"]) < 0.05
+    with pytest.raises(ParameterError) as error:
+        sobol_indices(model, ranges={"omega": (0.0, 10.0)}, samples=256)
+    assert error.value.field == "range"
+    model.save(tmp_path / "embankment.nc")
+    command = ["sensitivity", "--model", str(tmp_path / "embankment.nc"), "--samples", "256", "--json"]
+    assert main([*command, "--range", "facing_friction=20:30"]) == 0
+    assert json.loads(capsys.readouterr().out)["ranges"]["facing_friction"] == [20.0, 30.0]
+    assert main([*command, "--range", "facing_friction=5:30"]) == 2
+    assert "facing_friction" in capsys.readouterr().err

@@ -15,7 +15,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from ..space import DOMAIN, INPUT_NAMES, ParameterError
+from ..space import ParameterError, domain_of
 from .query import resolve_model
 
 SENSITIVITY_OUTPUTS = ("Rn", "Rt", "RTE")
@@ -68,30 +68,34 @@ def sobol_indices_of(
 
 
 def sobol_indices(model=None, ranges: Mapping[str, tuple] | None = None, samples: int = 4096, seed: int = 0) -> dict:
-    """Sobol indices of the surrogate's Rn, Rt and RTE (see the module) over the campaign domain,
-    each input's range narrowed by ``ranges`` ({input: (low, high)}, inside ``DOMAIN``).
+    """Sobol indices of the surrogate's Rn, Rt and RTE (those it provides; see the module) over its campaign domain
+    (the thesis' four inputs, or the embankment domain's with the spin ratio and the facing's
+    properties), each input's range narrowed by ``ranges`` ({input: (low, high)}, inside it).
 
     Returns ``{"ranges": {input: [low, high]}, "samples", "indices": {output: ...}}`` with the
     ranges each output's indices were computed over (Rt's angle capped at ``RT_MAX_ANGLE``)."""
     surrogate = resolve_model(model)
-    bounds = {name: (DOMAIN[name].low, DOMAIN[name].high) for name in INPUT_NAMES}
+    names = surrogate.input_names
+    domain = domain_of(names)
+    bounds = {name: (domain[name].low, domain[name].high) for name in names}
     for name, (low, high) in (ranges or {}).items():
-        if name not in DOMAIN:
-            raise ParameterError("range", name, f"one of the inputs {list(INPUT_NAMES)}")
-        if not (DOMAIN[name].contains(low) and DOMAIN[name].contains(high) and low < high):
-            raise ParameterError(name, [low, high], f"a range low < high within {DOMAIN[name].describe()}")
+        if name not in domain:
+            raise ParameterError("range", name, f"one of the model's inputs {list(names)}")
+        if not (domain[name].contains(low) and domain[name].contains(high) and low < high):
+            raise ParameterError(name, [low, high], f"a range low < high within {domain[name].describe()}")
         bounds[name] = (float(low), float(high))
 
     def medians(names):
         return lambda points: surrogate.predict_mean(points, names)
 
-    indices = sobol_indices_of(medians(("Rn", "RTE")), bounds, samples, seed)
+    provided = tuple(name for name in ("Rn", "RTE") if name in surrogate.outputs)
+    indices = sobol_indices_of(medians(provided), bounds, samples, seed) if provided else {}
     rt_bounds = dict(bounds, angle=(bounds["angle"][0], min(bounds["angle"][1], RT_MAX_ANGLE)))
-    if rt_bounds["angle"][0] < rt_bounds["angle"][1]:
+    if "Rt" in surrogate.outputs and rt_bounds["angle"][0] < rt_bounds["angle"][1]:
         indices.update(sobol_indices_of(medians(("Rt",)), rt_bounds, samples, seed))
     ordered = {name: indices[name] for name in SENSITIVITY_OUTPUTS if name in indices}
     return {
-        "ranges": {name: list(bounds[name]) for name in INPUT_NAMES},
+        "ranges": {name: list(bounds[name]) for name in names},
         "rt_angle_range": list(rt_bounds["angle"]),
         "samples": samples,
         "confidence": CONFIDENCE,
