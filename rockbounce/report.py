@@ -285,14 +285,13 @@ def build_report(out_dir, campaigns: Iterable = (), model=None, holdouts: Iterab
                 "",
             ]
         parts += [f"![response]({response_figure(out / 'response.png', surrogate).name})", ""]
-        if tuple(surrogate.input_names) == ("radius", "velocity", "angle", "omega"):
-            indices = sobol_indices(surrogate)
-            parts += [
-                "Sobol indices over the domain (`rockbounce sensitivity` for a sub-range):",
-                "",
-                f"![sensitivity]({sensitivity_figure(out / 'sensitivity.png', indices).name})",
-                "",
-            ]
+        indices = sobol_indices(surrogate)
+        parts += [
+            "Sobol indices over the domain (`rockbounce sensitivity` for a sub-range):",
+            "",
+            f"![sensitivity]({sensitivity_figure(out / 'sensitivity.png', indices).name})",
+            "",
+        ]
     page = out / "index.md"
     page.write_text("\n".join(parts) + "\n")
     return page
