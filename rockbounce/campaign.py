@@ -187,56 +187,119 @@ def run_campaign(
     adaptive: bool = False,
     domain: str | None = None,
 ) -> dict:
-    """Create or resume the campaign in ``store_path`` and run what is left of it.
-
-    A new store needs ``n`` and ``seed``; on an existing store the design and the
-    settings come from the store (a different ``fidelity``, ``fidelity_overrides`` or space
-    is refused rather than mixed in), and ``extend`` adds that many space-filling points
-    first, in the campaign's space narrowed by ``fix``/``ranges`` (``extension_space``).
-    ``fidelity_overrides`` change settings of the level for a new campaign (e.g.
-    ``{"dt_safety": 0.0625}``); they are recorded with it.  ``adaptive``: the extension is the
-    batch that most reduces the integrated variance of GPs fitted on the store's ok runs
-    (``adaptive_points``; recorded as the batch's ``design_methods`` entry) instead of a
-    space-filling one. ``domain``: the ``space.CAMPAIGN_DOMAINS`` entry a new campaign samples
-    (default ``"thesis"``); an existing store keeps its own.
-    Returns the store's summary.
+    """Create or resume the campaign in ``store_path`` and run what is left of it: the
+    ``rockbounce campaign run`` command, one call of each of the loop's steps — ``open_campaign``
+    (the store: created, or opened and checked against what is asked), ``extend_campaign`` (the
+    design: ``extend`` more points, space-filling or ``adaptive``, in the campaign's space narrowed
+    by ``fix``/``ranges``) and ``run_pending`` (the evaluation).  Returns the store's summary.
     """
+    if adaptive and not extend:
+        raise ParameterError("adaptive", adaptive, "only with --extend N (an adaptive batch extends a campaign)")
+    store = open_campaign(
+        store_path,
+        n=n,
+        seed=seed,
+        fix=fix,
+        ranges=ranges,
+        fidelity=fidelity,
+        support=support,
+        pfacets=pfacets,
+        density=density,
+        fidelity_overrides=fidelity_overrides,
+        domain=domain,
+        extending=bool(extend),
+    )
+    with store.writer():
+        if extend:
+            extend_campaign(store, extend, fix=fix, ranges=ranges, adaptive=adaptive)
+        run_pending(
+            store, workers=workers, scheduler=scheduler, retry_failed=retry_failed, timeout=timeout, progress=progress
+        )
+    return store.summary(workers=workers or (1 if scheduler else default_workers()))
+
+
+def open_campaign(
+    store_path,
+    *,
+    n: int | None = None,
+    seed: int | None = None,
+    fix: dict | None = None,
+    ranges: dict | None = None,
+    fidelity: str | None = None,
+    support: str = "elastoplastic",
+    pfacets: bool = True,
+    density: float = DEFAULT_DENSITY,
+    fidelity_overrides: dict | None = None,
+    domain: str | None = None,
+    extending: bool = False,
+) -> Store:
+    """The campaign's store: a new one (``n`` points of a Latin hypercube of ``seed`` over the
+    ``space.CAMPAIGN_DOMAINS`` entry ``domain``, default ``"thesis"``, narrowed by ``fix``/``ranges``,
+    at the level ``fidelity`` with ``fidelity_overrides``, e.g. ``{"dt_safety": 0.0625}``, recorded
+    with it), or the existing one, whose design and settings stand: a different fidelity, overrides,
+    domain, size or (unless ``extending``: an extension narrows its batch) space is refused rather
+    than mixed in."""
     path = Path(store_path)
     if domain is not None and domain not in CAMPAIGN_DOMAINS:
         raise ParameterError("domain", domain, f"one of {list(CAMPAIGN_DOMAINS)}")
-    if adaptive and not extend:
-        raise ParameterError("adaptive", adaptive, "only with --extend N (an adaptive batch extends a campaign)")
-    if path.exists():
-        store = Store.open(path)
-        settings = store.settings
-        if fidelity is not None and fidelity != settings["fidelity"]:
-            raise ParameterError("fidelity", fidelity, f"{settings['fidelity']!r}, the fidelity of {path}")
-        recorded = settings.get("fidelity_overrides") or {}
-        if fidelity_overrides is not None and dict(fidelity_overrides) != recorded:
-            raise ParameterError("fidelity_overrides", fidelity_overrides, f"{recorded}, the overrides of {path}")
-        if n is not None and n != len(store) and extend is None:
-            raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")
-        campaign_space = space_from_dict(settings["space"])
-        if domain is not None and tuple(CAMPAIGN_DOMAINS[domain]) != tuple(campaign_space):
-            raise ParameterError("domain", domain, f"the domain of {path} (its parameters: {list(campaign_space)})")
-        if extend:
-            new_space = extension_space(campaign_space, fix, ranges)
-        elif fix or ranges:
-            asked = space_to_dict(narrow_space(fix, ranges, domain_of(campaign_space)))
-            differing = [name for name in campaign_space if asked[name] != settings["space"][name]]
-            if differing:
-                raise ParameterError(
-                    differing[0],
-                    asked[differing[0]],
-                    f"{settings['space'][differing[0]]}, the range of {path}, or use --extend",
-                )
-    else:
+    if not path.exists():
         if n is None or seed is None:
             raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
         space = narrow_space(fix, ranges, CAMPAIGN_DOMAINS[domain or "thesis"])
         settings = campaign_settings(fidelity or "lean", support, pfacets, density, space, fidelity_overrides)
         design = latin_hypercube(n, space, seed)
-        store = Store.create(path, design, settings=settings, seed=seed, space=space, parameters=tuple(space))
+        return Store.create(path, design, settings=settings, seed=seed, space=space, parameters=tuple(space))
+    store = Store.open(path)
+    settings = store.settings
+    if fidelity is not None and fidelity != settings["fidelity"]:
+        raise ParameterError("fidelity", fidelity, f"{settings['fidelity']!r}, the fidelity of {path}")
+    recorded = settings.get("fidelity_overrides") or {}
+    if fidelity_overrides is not None and dict(fidelity_overrides) != recorded:
+        raise ParameterError("fidelity_overrides", fidelity_overrides, f"{recorded}, the overrides of {path}")
+    if n is not None and n != len(store) and not extending:
+        raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")
+    campaign_space = space_from_dict(settings["space"])
+    if domain is not None and tuple(CAMPAIGN_DOMAINS[domain]) != tuple(campaign_space):
+        raise ParameterError("domain", domain, f"the domain of {path} (its parameters: {list(campaign_space)})")
+    if (fix or ranges) and not extending:  # an extension narrows its own batch, not the campaign
+        asked = space_to_dict(narrow_space(fix, ranges, domain_of(campaign_space)))
+        differing = [name for name in campaign_space if asked[name] != settings["space"][name]]
+        if differing:
+            raise ParameterError(
+                differing[0],
+                asked[differing[0]],
+                f"{settings['space'][differing[0]]}, the range of {path}, or use --extend",
+            )
+    return store
+
+
+def extend_campaign(store: Store, size: int, *, fix=None, ranges=None, adaptive: bool = False) -> None:
+    """Add ``size`` points to the design of ``store`` (open for writing), in its space narrowed by
+    ``fix``/``ranges`` (``extension_space``): a space-filling batch, or with ``adaptive`` the batch
+    that most reduces the integrated variance of GPs fitted on its ok runs (``PROPOSALS``); the
+    store records the batch's seed, space and method (``design_methods``)."""
+    campaign_space = space_from_dict(store.settings["space"])
+    new_space = extension_space(campaign_space, fix, ranges)
+    existing_seeds = [s for s in store.design_seeds if s is not None]
+    new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
+    method = "adaptive-imse" if adaptive else "lhs"
+    points = PROPOSALS[method](store, size, new_space, campaign_space, new_seed)
+    store.extend(points, seed=new_seed, space=new_space, method=method)
+
+
+def run_pending(
+    store: Store,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retry_failed: bool = False,
+    timeout: float = 3600.0,
+    progress: bool = True,
+) -> None:
+    """Run the pending impacts of ``store`` (open for writing; with ``retry_failed`` the failed ones
+    too) with its recorded settings, on ``workers`` local slots or a Dask ``scheduler``
+    (``runner.run_impacts``), recording each as it finishes; ``timeout`` (s) per impact."""
+    settings = store.settings
     options = dict(
         density=settings["density"],
         support=settings["support"],
@@ -246,23 +309,15 @@ def run_campaign(
         timeout=timeout,
         reuse_process=True,
     )  # one YADE start-up per worker thread, not per impact
-    with store.writer():
-        if extend:
-            existing_seeds = [s for s in store.design_seeds if s is not None]
-            new_seed = (max(existing_seeds) + 1) if existing_seeds else 0
-            method = "adaptive-imse" if adaptive else "lhs"
-            points = PROPOSALS[method](store, extend, new_space, campaign_space, new_seed)
-            store.extend(points, seed=new_seed, space=new_space, method=method)
-        todo = store.pending(retry_failed=retry_failed)
-        design = store.design
-        points = ((run, dict(zip(store.parameters, map(float, design[run])))) for run in todo)
-        bar = Progress(len(todo)) if progress else None
-        for run, result in run_impacts(
-            points, options, workers=workers, scheduler=scheduler, on_start=bar.start if bar else None
-        ):
-            store.record(run, record_of(result))
-            if bar:
-                bar.finish(result.status == "ok")
+    todo = store.pending(retry_failed=retry_failed)
+    design = store.design
+    points = ((run, dict(zip(store.parameters, map(float, design[run])))) for run in todo)
+    bar = Progress(len(todo)) if progress else None
+    for run, result in run_impacts(
+        points, options, workers=workers, scheduler=scheduler, on_start=bar.start if bar else None
+    ):
+        store.record(run, record_of(result))
         if bar:
-            bar.stream.write("\n")
-    return store.summary(workers=workers or (1 if scheduler else default_workers()))
+            bar.finish(result.status == "ok")
+    if bar:
+        bar.stream.write("\n")

@@ -375,3 +375,25 @@ def test_an_embankment_campaign_trains_a_model_that_answers_for_other_facings(tm
     assert (p.RTE <= 1.0).all()
     with pytest.raises(ParameterError, match="facing_friction"):
         predict(0.8, 10.0, 65.0, 0.0, model=loaded, facing_friction=45.0, strict=True)
+
+
+def test_the_loops_steps_compose_by_hand(tmp_path):
+    """open_campaign makes the store (nothing run), extend_campaign adds a batch (nothing run),
+    run_pending runs what is pending; a new store asked to extend at once is narrowed as asked."""
+    from rockbounce.campaign import extend_campaign, open_campaign, run_pending
+
+    path = tmp_path / "steps.h5"
+    store = open_campaign(path, n=2, seed=3, fidelity="smoke", ranges=QUICK["ranges"])
+    assert finished_runs(path) == {} and len(store) == 2
+    with pytest.raises(ParameterError, match="fidelity"):
+        open_campaign(path, fidelity="lean")
+    with store.writer():
+        extend_campaign(store, 1, ranges={"angle": (70.0, 80.0)})
+        assert finished_runs(path) == {} and len(store) == 3
+        run_pending(store, workers=2, timeout=300, progress=False)
+    assert sorted(finished_runs(path)) == [0, 1, 2]
+    assert 70.0 <= Store.open(path).design[2][INPUT_NAMES.index("angle")] <= 80.0
+    at_once = tmp_path / "at_once.h5"
+    run_campaign(at_once, n=1, seed=4, extend=1, workers=2, **QUICK)
+    design = Store.open(at_once).design
+    assert len(design) == 2 and np.all(design[:, INPUT_NAMES.index("radius")] <= 0.4)
