@@ -27,6 +27,7 @@ half-width of its central 68.3 % interval, ``(g^-1(mu + sigma) - g^-1(mu - sigma
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,16 +75,15 @@ class Transform:
             return np.log(y)
         return y.copy()
 
+    @functools.cached_property
+    def _row(self) -> TransformStack:
+        """This transform as a one-row ``TransformStack``: the inverse and the slope are written there once."""
+        return TransformStack([self])
+
     def from_unbounded(self, u: np.ndarray) -> np.ndarray:
-        """``y = g^-1(u)``, never outside the output's bounds."""
+        """``y = g^-1(u)``, never outside the output's bounds (any shape)."""
         u = np.asarray(u, dtype=np.float64)
-        if self.kind == "logit":
-            return np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps)
-        if self.kind == "scaled_logit":
-            return TANGENTIAL_BOUND * (2.0 * np.minimum(np.maximum(expit(u), self.eps), 1.0 - self.eps) - 1.0)
-        if self.kind == "log":
-            return np.exp(u)
-        return u
+        return self._row.from_unbounded(u.reshape(1, -1)).reshape(u.shape)
 
     def noise_gradient(self, y: np.ndarray) -> np.ndarray:
         """``d z / d (y / spread)`` at ``y``: how a physical scatter of one ``spread`` shows on the z scale.
@@ -91,17 +91,7 @@ class Transform:
         Bounded kinds are evaluated at ``y`` clipped to ``[eps, 1 - eps]`` (on the [0, 1] scale).
         """
         y = np.asarray(y, dtype=np.float64)
-        if self.kind == "logit":
-            p = np.clip(y, self.eps, 1.0 - self.eps)
-            slope = 1.0 / (p * (1.0 - p))
-        elif self.kind == "scaled_logit":
-            p = np.clip(0.5 * (y / TANGENTIAL_BOUND + 1.0), self.eps, 1.0 - self.eps)
-            slope = 0.5 / (TANGENTIAL_BOUND * p * (1.0 - p))
-        elif self.kind == "log":
-            slope = 1.0 / y
-        else:
-            slope = np.ones_like(y)
-        return slope * (self.spread / self.scale)
+        return self._row.noise_gradient(y.reshape(1, -1)).reshape(y.shape)
 
     def standardise(self, u: np.ndarray) -> np.ndarray:
         return (u - self.loc) / self.scale
@@ -168,11 +158,21 @@ class TransformStack:
         return self._overwrite(y, u, np.exp, lambda u: u)
 
     def median_and_noise_gradient(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``y = from_unbounded(u)`` and ``Transform.noise_gradient(y)`` of every row."""
+        """``y = from_unbounded(u)`` and ``noise_gradient(y)`` of every row."""
         p = self._probability(u)
         median = self._overwrite(self._gain * p + self._offset, u, np.exp, lambda u: u)
-        slope = self._overwrite(1.0 / (self._gain * p * (1.0 - p)), u, lambda u: np.exp(-u), np.ones_like)
-        return median, slope * self._noise_unit
+        return median, self._slope(p, median) * self._noise_unit
+
+    def noise_gradient(self, y: np.ndarray) -> np.ndarray:
+        """``d z / d (y / spread)`` of every row at physical values ``y`` (p, m); a logistic kind is
+        evaluated at its [0, 1] value clipped to ``[eps, 1 - eps]``."""
+        p = (y - self._offset) / self._gain
+        np.minimum(np.maximum(p, self._low, out=p), self._high, out=p)
+        return self._slope(p, y) * self._noise_unit
+
+    def _slope(self, p: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``d u / d y`` of every row at ``y``, ``p`` its logistic kinds' [0, 1] value."""
+        return self._overwrite(1.0 / (self._gain * p * (1.0 - p)), y, lambda y: 1.0 / y, np.ones_like)
 
     def half_width(self, u_mean: np.ndarray, u_std: np.ndarray) -> np.ndarray:
         """Physical 68.3 % half-width of the latent ``N(u_mean, u_std)``: transformed-sample
