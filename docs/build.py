@@ -790,6 +790,48 @@ def platrock_page(scenario: dict | None) -> str:
 # -- the embankment's properties and adaptive designs -------------------------------------------------
 
 
+def embankment_model_section(validation: dict | None) -> list[str]:
+    """The shipped model of the embankment domain on its untouched held-out campaign."""
+    if not validation:
+        return []
+    provenance = validation["model_provenance"]
+    met = []
+    for name, checks in validation["targets"].items():
+        failed = [check for check, ok in checks.items() if ok is False]
+        met.append(f"{LABELS[name]}: " + ("every target met" if not failed else "missed " + ", ".join(failed)))
+    rows = [
+        [LABELS[name], number(validation["holdout"][name]["rmse"]), number(validation["holdout"][name]["q2"])]
+        + [
+            number(validation["holdout_by_quarter"]["velocity"][q][f"{name}_gp_rmse"])
+            for q in range(len(validation["holdout_by_quarter"]["velocity"]))
+        ]
+        for name in TARGETS
+    ]
+    quarters = [
+        f"{number(entry['range'][0], 2)}–{number(entry['range'][1], 2)} m/s ({entry['n']} runs)"
+        for entry in validation["holdout_by_quarter"]["velocity"]
+    ]
+    return [
+        "## The shipped model of this domain",
+        "",
+        f'`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`): trained on '
+        f"{validation['n_train']} ok runs of `{provenance.get('campaign', 'the training campaign')}`, sparse GPs "
+        f"through {validation['inducing_points']} inducing impacts per output. `benchmarks/validation.py` "
+        f"(`validation_embankment.json`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs of "
+        "the domain's held-out campaign, run before the model was fitted and read only after the model was "
+        "committed:",
+        "",
+        accuracy_table(validation),
+        "",
+        "Targets (`targets`): " + "; ".join(met) + ".",
+        "",
+        "Held-out RMSE by quarter of the incident speed:",
+        "",
+        table(["output", "RMSE", "Q²", *quarters], rows),
+        "",
+    ]
+
+
 def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     sys.path.insert(0, str(ROOT))
     from rockbounce.space import BLOCK_DENSITY, EMBANKMENT
@@ -870,6 +912,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
             "![Adaptive design](../benchmarks/results/adaptive_design.png)",
             "",
         ]
+    parts += embankment_model_section(load("validation_embankment.json"))
     return "\n".join(parts)
 
 

@@ -179,6 +179,18 @@ def test_default_model_is_loaded_once_or_explained(model, tmp_path, monkeypatch)
     assert resolve_model(None) is not first
 
 
+def test_shipped_models_by_name(monkeypatch, tmp_path, model):
+    """``model="thesis"`` is the shipped default; a name whose file is absent says where it looked."""
+    from rockbounce.api.query import SHIPPED_MODELS, shipped_model_path
+
+    assert resolve_model("thesis") is resolve_model(None)
+    assert set(SHIPPED_MODELS) == {"thesis", "embankment"}
+    assert shipped_model_path("embankment").name == SHIPPED_MODELS["embankment"]
+    monkeypatch.setitem(query._SHIPPED_PATHS, "embankment", tmp_path / "absent.nc")
+    with pytest.raises(FileNotFoundError, match="absent.nc"):
+        predict(1.0, 10.0, 45.0, 0.0, model="embankment")
+
+
 def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_uniform_level():
     """rockbounce/data/model.nc loads (its file format is the current one), holds the runs of
     cli.SHIPPED_TRAINING (the training campaign, then its grid-shifted replicates: each one an

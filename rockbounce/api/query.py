@@ -59,22 +59,37 @@ def _load_cached(path: str, modified_ns: int) -> Surrogate:
     return load(path)
 
 
-_SHIPPED_MODEL = Path(__file__).resolve().parent.parent / "data" / "model.nc"
+_SHIPPED_DIRECTORY = Path(__file__).resolve().parent.parent / "data"
+# The models shipped in the package, by name: ``predict(..., model="embankment")``.
+SHIPPED_MODELS: dict[str, str] = {"thesis": "model.nc", "embankment": "model_embankment.nc"}
+DEFAULT_MODEL = "thesis"
+_SHIPPED_PATHS = {name: _SHIPPED_DIRECTORY / file for name, file in SHIPPED_MODELS.items()}  # resolved once
 
 
 def default_model_path() -> Path:
     """Where the shipped default surrogate lives: ``rockbounce/data/model.nc`` in the package."""
-    return _SHIPPED_MODEL
+    return shipped_model_path(DEFAULT_MODEL)
+
+
+def shipped_model_path(name: str) -> Path:
+    """The file of the shipped model ``name`` (one of ``SHIPPED_MODELS``) in the package."""
+    return _SHIPPED_PATHS[name]
 
 
 def resolve_model(model: Surrogate | str | os.PathLike | None) -> Surrogate:
-    """``model`` itself, the surrogate saved at that path, or (``None``) the shipped default.
+    """``model`` itself, a shipped model by name (``SHIPPED_MODELS``: ``"thesis"``, the default,
+    or ``"embankment"``), the surrogate saved at that path, or (``None``) the shipped default.
 
     A file is loaded once and reloaded only when its modification time changes: one
     ``os.stat`` a call (a trajectory code calls this once per impact)."""
     if isinstance(model, Surrogate):
         return model
-    path = default_model_path() if model is None else Path(model).resolve()
+    if model is None:
+        path = default_model_path()
+    elif isinstance(model, str) and model in SHIPPED_MODELS:
+        path = _SHIPPED_PATHS[model]
+    else:
+        path = Path(model).resolve()
     try:
         status = os.stat(path)
         found = stat.S_ISREG(status.st_mode)
