@@ -168,12 +168,15 @@ def cmd_train(args) -> int:
 def cmd_validate(args) -> int:
     from pathlib import Path
 
-    from rockbounce.api.query import default_model_path
-    from rockbounce.surrogate import load, validate
+    from rockbounce.api.query import SHIPPED_MODELS, default_model_path, resolve_model, shipped_model_path
+    from rockbounce.surrogate import validate
     from rockbounce.surrogate.training import read_campaigns
 
-    model_path = args.model or default_model_path()
-    model = load(model_path)
+    if args.model in SHIPPED_MODELS:
+        model_path = shipped_model_path(args.model)
+    else:
+        model_path = args.model or default_model_path()
+    model = resolve_model(model_path)
     holdout_paths = args.holdout
     if holdout_paths is None and args.model is None:
         # the shipped held-out campaigns live in a source checkout's data/, not in an installed package
@@ -462,7 +465,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=cmd_train)
 
     valid = commands.add_parser("validate", help="k-fold and held-out scores against two baselines")
-    valid.add_argument("model", nargs="?", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    valid.add_argument(
+        "model", nargs="?", help=f"model file or shipped model name (default: the shipped {DEFAULT_MODEL_HINT})"
+    )
     valid.add_argument(
         "--holdout",
         action="append",
@@ -484,7 +489,10 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--velocity", type=float, help="incident speed [m/s]")
     pred.add_argument("--angle", type=float, help="angle between trajectory and face [deg], 90 = normal")
     pred.add_argument("--omega", type=float, default=0.0, help="incident spin [rad/s]")
-    pred.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    pred.add_argument(
+        "--model",
+        help=f"model file or shipped model name (thesis, embankment; default: the shipped {DEFAULT_MODEL_HINT})",
+    )
     for name in KEPT_PROPERTIES:
         pred.add_argument(
             f"--{name.replace('_', '-')}",
@@ -499,7 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--json", action="store_true")
     pred.set_defaults(handler=cmd_predict)
     sens = commands.add_parser("sensitivity", help="first-order and total Sobol indices of Rn, Rt and RTE")
-    sens.add_argument("--model", help=f"model file (default: the shipped {DEFAULT_MODEL_HINT})")
+    sens.add_argument(
+        "--model",
+        help=f"model file or shipped model name (thesis, embankment; default: the shipped {DEFAULT_MODEL_HINT})",
+    )
     sens.add_argument(
         "--range",
         action="append",
