@@ -86,6 +86,16 @@ def _normal_quantile(level: float) -> float:
     return float(ndtri(0.5 + 0.5 * level))
 
 
+def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, level: float) -> np.ndarray:
+    """The central ``level`` interval of the latent Gaussians, (2,) + their shape (``np.stack``'s
+    per-call cost would dominate one query's)."""
+    spread = _normal_quantile(level) * u_std
+    bounds = np.empty((2,) + np.shape(u_mean))
+    np.subtract(u_mean, spread, out=bounds[0])
+    np.add(u_mean, spread, out=bounds[1])
+    return bounds
+
+
 class Surrogate:
     """Independent GPs, one per learnt output, predicting in physical units.
 
@@ -173,23 +183,23 @@ class Surrogate:
             if not 0.0 < level < 1.0:
                 raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
         learnt = self._learnt_needed(names)
+        stack = self._stack(learnt)
         if len(x) == 1:
             u_mean, u_std, median, half_width = self._one_query(x, learnt)[:, :, None]
         else:
             u_mean, u_std, median = self._latent(x, learnt, with_std=True)
-            half_width = self._stack(learnt).transforms.half_width(u_mean, u_std)
+            half_width = stack.transforms.half_width(u_mean, u_std)
+        # every learnt output's bounds at a level in one pass: (2, outputs, queries)
+        bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
         wanted = set(names if interval_names is None else interval_names)
         wanted = {DERIVED_OUTPUTS.get(name, name) for name in wanted}
         result = {}
         for k, name in enumerate(learnt):
-            intervals = {}
-            if name in wanted:
-                transform = self.transforms[name]
-                for level in levels:
-                    spread = _normal_quantile(level) * u_std[k]
-                    intervals[level] = tuple(
-                        transform.from_unbounded(np.stack([u_mean[k] - spread, u_mean[k] + spread]))
-                    )
+            intervals = (
+                {level: (low_high[0, k], low_high[1, k]) for level, low_high in bounds.items()}
+                if name in wanted
+                else {}
+            )
             result[name] = (median[k], half_width[k], intervals)
         for name in names:
             if name in DERIVED_OUTPUTS:
