@@ -1102,9 +1102,14 @@ def pages() -> dict[Path, str]:
         DOCS / "tried-and-dropped.md": tried_page(load("rn_variants.json"), load("input_scaling.json")),
     }
     readme = README.read_text()
-    built[README] = replace_block(
-        replace_block(readme, "accuracy", accuracy_table(validation)), "domains", domains_table()
+    embankment = load("validation_embankment.json")
+    readme = replace_block(readme, "accuracy", accuracy_table(validation))
+    readme = replace_block(
+        readme,
+        "embankment-accuracy",
+        accuracy_table(embankment) if embankment else "(not scored yet: `benchmarks/validation.py`)",
     )
+    built[README] = replace_block(readme, "domains", domains_table())
     return built
 
 
