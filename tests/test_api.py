@@ -690,3 +690,26 @@ def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_
             np.testing.assert_allclose(one_v, batch_v[i], rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-12, atol=1e-12)
             np.testing.assert_array_equal(one_inside, batch_inside[i])
+
+
+def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():
+    """model="embankment": sparse GPs over the embankment domain, trained on the shipped training
+    campaign's ok runs (none of the held-out campaign's); it answers for another facing, and the
+    answer moves with it."""
+    from rockbounce.space import EMBANKMENT_DOMAIN
+    from rockbounce.surrogate.training import read_campaign
+
+    surrogate = resolve_model("embankment")
+    assert surrogate.input_names == tuple(EMBANKMENT_DOMAIN)
+    assert surrogate.fit_settings["inducing_points"] and surrogate.provenance["campaign"] == "embankment_train.nc"
+    root = Path(__file__).resolve().parent.parent
+    x, _, _ = read_campaign(root / "data" / "embankment_train.nc")
+    assert len(surrogate.inputs) == len(x) and np.array_equal(np.sort(surrogate.inputs, 0), np.sort(x, 0))
+    held_out, _, _ = read_campaign(root / "data" / "embankment_holdout.nc")
+    assert not (held_out[:, None, :] == surrogate.inputs[None, :, :]).all(axis=2).any()
+    soft, hard = (
+        predict(1.0, 12.0, 45.0, 5.0, model="embankment", facing_young=young, strict=True) for young in (20.0, 80.0)
+    )
+    assert soft.in_domain and hard.in_domain and soft.Rn != hard.Rn
+    with pytest.raises(ParameterError, match="facing_young"):
+        predict(1.0, 12.0, 45.0, 5.0, model="embankment", facing_young=100.0, strict=True)
