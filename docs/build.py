@@ -799,37 +799,50 @@ def embankment_model_section(validation: dict | None) -> list[str]:
     for name, checks in validation["targets"].items():
         failed = [check for check, ok in checks.items() if ok is False]
         met.append(f"{LABELS[name]}: " + ("every target met" if not failed else "missed " + ", ".join(failed)))
-    rows = [
-        [LABELS[name], number(validation["holdout"][name]["rmse"]), number(validation["holdout"][name]["q2"])]
-        + [
-            number(validation["holdout_by_quarter"]["velocity"][q][f"{name}_gp_rmse"])
-            for q in range(len(validation["holdout_by_quarter"]["velocity"]))
+    quarter_tables = []
+    for parameter, unit in (("angle", "°"), ("velocity", "m/s")):
+        entries = validation["holdout_by_quarter"][parameter]
+        rows = [
+            [LABELS[name], number(validation["holdout"][name]["rmse"])]
+            + [number(entry[f"{name}_gp_rmse"]) for entry in entries]
+            for name in TARGETS
         ]
-        for name in TARGETS
-    ]
-    quarters = [
-        f"{number(entry['range'][0], 2)}–{number(entry['range'][1], 2)} m/s ({entry['n']} runs)"
-        for entry in validation["holdout_by_quarter"]["velocity"]
-    ]
-    return [
-        "## The shipped model of this domain",
-        "",
-        f'`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`): trained on '
-        f"{validation['n_train']} ok runs of `{provenance.get('campaign', 'the training campaign')}`, sparse GPs "
-        f"through {validation['inducing_points']} inducing impacts per output. `benchmarks/validation.py` "
-        f"(`validation_embankment.json`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs of "
-        "the domain's held-out campaign, run before the model was fitted and read only after the model was "
-        "committed:",
-        "",
-        accuracy_table(validation),
-        "",
-        "Targets (`targets`): " + "; ".join(met) + ".",
-        "",
-        "Held-out RMSE by quarter of the incident speed:",
-        "",
-        table(["output", "RMSE", "Q²", *quarters], rows),
-        "",
-    ]
+        header = [f"{number(e['range'][0], 2)}–{number(e['range'][1], 2)} {unit} ({e['n']} runs)" for e in entries]
+        quarter_tables += [
+            f"Held-out RMSE by quarter of the {parameter}:",
+            "",
+            table(["output", "all", *header], rows),
+            "",
+        ]
+    worst = max(validation["holdout_misses"]["Rn"], key=lambda miss: abs(miss["value"] - miss["mean"]))
+    worst_inputs = ", ".join(
+        f"{name} {number(worst[name], 3)}" for name in ("radius", "velocity", "angle", "spin_ratio") if name in worst
+    )
+    return (
+        [
+            "## The shipped model of this domain",
+            "",
+            f'`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`): trained on '
+            f"{validation['n_train']} ok runs of `{provenance.get('campaign', 'the training campaign')}`, sparse GPs "
+            f"through {validation['inducing_points']} inducing impacts per output. `benchmarks/validation.py` "
+            f"(`validation_embankment.json`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs "
+            "of the domain's held-out campaign, run before the model was fitted and read only after the model was "
+            "committed:",
+            "",
+            accuracy_table(validation),
+            "",
+            "Targets (`targets`): " + "; ".join(met) + ".",
+            "",
+        ]
+        + quarter_tables
+        + [
+            f"The largest Rn miss: a run at {worst_inputs} whose Rn is {number(worst['value'], 3)} (the model: "
+            f"{number(worst['mean'], 3)}, 95 % interval {number(worst['low'], 3)}–{number(worst['high'], 3)}). "
+            "Rn = |vn_out / vn_in| divides by the small normal speed of a grazing impact, and the model's logit "
+            "scale bounds it below 1.",
+            "",
+        ]
+    )
 
 
 def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
