@@ -382,6 +382,18 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             "",
         ]
     parts += sparse_section(load("sparse_gp.json"))
+    shipped = load("model_query_speed.json")
+    if shipped:
+        rows = [[f"one `{name}` [µs]", number(value, 3)] for name, value in shipped["single_call_us"].items()]
+        rows += [[f"`{name}` per second", number(value, 2)] for name, value in shipped["batched_per_second"].items()]
+        parts += [
+            f"The shipped `{shipped['model']}` model ({shipped['training_runs']} runs, "
+            f"{shipped['inducing_points']} inducing impacts per output) through the public API, one core "
+            f"(`benchmarks/model_query_speed.py`, `model_query_speed.json`, {ran(shipped)}):",
+            "",
+            table(["query", "value"], rows),
+            "",
+        ]
     if scaling:
         overhead = scaling["overhead"]
         threads = scaling["threads_vs_side_by_side"]
