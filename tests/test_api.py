@@ -703,8 +703,9 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
     assert surrogate.input_names == tuple(EMBANKMENT_DOMAIN)
     assert surrogate.fit_settings["inducing_points"] and surrogate.provenance["campaign"] == "embankment_train.nc"
     root = Path(__file__).resolve().parent.parent
-    x, _, _ = read_campaign(root / "data" / "embankment_train.nc")
-    assert len(surrogate.inputs) == len(x) and np.array_equal(np.sort(surrogate.inputs, 0), np.sort(x, 0))
+    x, _, _ = read_campaign(root / "data" / "embankment_train.nc")  # it may have grown since the fit
+    assert len(surrogate.inputs) == surrogate.provenance["runs_ok"] <= len(x)
+    assert (surrogate.inputs[:, None, :] == x[None, :, :]).all(axis=2).any(axis=1).all()
     held_out, _, _ = read_campaign(root / "data" / "embankment_holdout.nc")
     assert not (held_out[:, None, :] == surrogate.inputs[None, :, :]).all(axis=2).any()
     soft, hard = (
