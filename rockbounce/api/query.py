@@ -162,13 +162,15 @@ def _positive(name: str, value) -> np.ndarray:
     return values
 
 
+def _is_real_scalar(value) -> bool:
+    """Whether ``value`` is a real Python or numpy scalar (not a bool): the float paths take it."""
+    return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+
+
 def _scalar_inputs(radius, velocity, angle, omega) -> list[float] | None:
     """The four inputs as floats if they are real scalars that ``predict`` accepts, else None
     (then the array path decides, and raises its errors)."""
-    if not all(
-        isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
-        for value in (radius, velocity, angle, omega)
-    ):
+    if not all(_is_real_scalar(value) for value in (radius, velocity, angle, omega)):
         return None
     values = [float(radius), float(velocity), float(angle), float(omega)]
     if not (
@@ -273,13 +275,7 @@ def _scalar_embankment_inputs(surrogate: Surrogate, radius, velocity, angle, ome
     facing = _scalar_facing(properties)
     if facing is None:
         return None
-    columns = {
-        "radius": impact[0],
-        "velocity": impact[1],
-        "angle": impact[2],
-        "spin_ratio": impact[3] * impact[0] / impact[1],
-        **facing,
-    }
+    columns = _model_columns(*impact, facing)
     row = [columns[name] for name in surrogate.input_names]
     domain = _domain(surrogate.input_names)
     inside = all(domain[name].contains(value) for name, value in zip(surrogate.input_names, row))
@@ -294,7 +290,7 @@ def _scalar_facing(properties: Mapping) -> dict[str, float] | None:
     facing = {}
     for name in KEPT_PROPERTIES:
         value = properties.get(name, EMBANKMENT[name].default)
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        if not _is_real_scalar(value):
             return None
         facing[name] = float(value)
         if not math.isfinite(facing[name]):
@@ -315,14 +311,14 @@ def _facing_values(properties: Mapping) -> dict[str, np.ndarray]:
 def _model_queries(surrogate: Surrogate, impacts: np.ndarray, facing: Mapping) -> np.ndarray:
     """A model of the embankment domain's own inputs (n, d) of the impacts (n, 4) on a facing
     ({property: (n,)}): the spin as omega R / velocity, the properties as they are."""
-    columns = {
-        "radius": impacts[:, RADIUS],
-        "velocity": impacts[:, VELOCITY],
-        "angle": impacts[:, ANGLE],
-        "spin_ratio": impacts[:, OMEGA] * impacts[:, RADIUS] / impacts[:, VELOCITY],
-        **facing,
-    }
+    columns = _model_columns(impacts[:, RADIUS], impacts[:, VELOCITY], impacts[:, ANGLE], impacts[:, OMEGA], facing)
     return np.stack([columns[name] for name in surrogate.input_names], axis=1)
+
+
+def _model_columns(radius, velocity, angle, omega, facing: Mapping) -> dict:
+    """A model of the embankment domain's inputs by name, from one impact's floats or arrays of
+    them: the spin as omega R / velocity, the facing's properties as they are."""
+    return {"radius": radius, "velocity": velocity, "angle": angle, "spin_ratio": omega * radius / velocity, **facing}
 
 
 @functools.lru_cache(maxsize=32)

@@ -68,9 +68,7 @@ class _Stack:
     query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
     train: np.ndarray  # (p, 4, n): the training points in kernel units, centred on the box, one row per input
     weights: np.ndarray  # (p, n): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
-    whitening: tuple[
-        np.ndarray, ...
-    ]  # per output (n_k, n_k), Fortran order: amplitude^2 * the process's explained_factor (upper triangular)
+    whitening: tuple[np.ndarray, ...]  # per output (n_k, n_k), Fortran, upper: amplitude^2 * explained_factor
     packed_whitening: np.ndarray  # the same triangles packed by columns, one after the other (one query's path)
     packed_offsets: np.ndarray  # (p,) int64: where each output's triangle starts in packed_whitening
     packed_sizes: np.ndarray  # (p,) int64: n_k

@@ -132,6 +132,20 @@ def _likelihood_arguments(x: np.ndarray, z: np.ndarray, noise_gradient: np.ndarr
     )
 
 
+def _elbo_arguments(inducing: np.ndarray, x: np.ndarray, z: np.ndarray, noise_gradient: np.ndarray) -> tuple:
+    """The arrays ``_negative_elbo`` takes after ``theta``: the runs padded as for the exact
+    likelihood (float64: JAX is switched to 64-bit here)."""
+    jax.config.update("jax_enable_x64", True)
+    rows = _padded(len(x))
+    return (
+        jnp.asarray(np.asarray(inducing, dtype=np.float64)),
+        jnp.asarray(np.concatenate([x, np.repeat(x[:1], rows - len(x), axis=0)])),
+        jnp.asarray(np.concatenate([z, np.zeros(rows - len(x))])),
+        jnp.asarray(np.concatenate([noise_gradient, np.zeros(rows - len(x))])),
+        jnp.asarray(np.arange(rows) < len(x), dtype=jnp.float64),
+    )
+
+
 def _bounds(dimensions: int) -> list[tuple[float, float]]:
     return (
         [LOG_BOUNDS["amplitude"]]
@@ -189,16 +203,7 @@ def train(
     if inducing is None:
         arguments, value_and_grad = _likelihood_arguments(x, z, noise_gradient), _value_and_grad
     else:
-        jax.config.update("jax_enable_x64", True)
-        rows = _padded(len(x))
-        arguments = (
-            jnp.asarray(np.asarray(inducing, dtype=np.float64)),
-            jnp.asarray(np.concatenate([x, np.repeat(x[:1], rows - len(x), axis=0)])),
-            jnp.asarray(np.concatenate([z, np.zeros(rows - len(x))])),
-            jnp.asarray(np.concatenate([noise_gradient, np.zeros(rows - len(x))])),
-            jnp.asarray(np.arange(rows) < len(x), dtype=jnp.float64),
-        )
-        value_and_grad = _elbo_value_and_grad
+        arguments, value_and_grad = _elbo_arguments(inducing, x, z, noise_gradient), _elbo_value_and_grad
 
     def objective(theta):
         value, gradient = value_and_grad(jnp.asarray(theta), *arguments, kernel=kernel)

@@ -38,7 +38,8 @@ def write(model, path: str | os.PathLike) -> None:
     transforms = [model.transforms[name] for name in names]
     reports = [model.reports[name] for name in names]
     output_units = [OUTPUTS[name].units for name in names]
-    inducing = [_inducing_runs(model, name) for name in names]
+    x01 = model.scaling.unit(model.inputs)
+    inducing = [_inducing_runs(model, name, x01) for name in names]
     width = max([len(runs) for runs in inducing] + [0])
     inducing_run = np.full((len(names), width), -1, dtype=np.int64)
     for i, runs in enumerate(inducing):
@@ -133,12 +134,12 @@ def write(model, path: str | os.PathLike) -> None:
     dataset.to_netcdf(path, engine="h5netcdf")
 
 
-def _inducing_runs(model, name: str) -> np.ndarray:
-    """Indices of runs of ``model.inputs`` at the inducing inputs of output ``name``'s GP (empty: exact)."""
+def _inducing_runs(model, name: str, x01: np.ndarray) -> np.ndarray:
+    """Indices of runs of ``model.inputs`` (``x01`` on the GPs' [0, 1] scale) at the inducing inputs
+    of output ``name``'s GP (empty: exact)."""
     process = model.processes[name]
     if not isinstance(process, SparseGaussianProcess):
         return np.zeros(0, dtype=np.int64)
-    x01 = model.scaling.unit(model.inputs)
     rows = np.flatnonzero(model.trained[name])
     # the inducing inputs are distinct training inputs: each matches its first run exactly
     matches = [rows[np.flatnonzero(np.all(x01[rows] == point, axis=1))[0]] for point in process.x]

@@ -184,18 +184,23 @@ def _posterior_covariance(process, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return kernel_matrix(a, b, h.amplitude, h.lengthscales, process.kernel) - v_a.T @ v_b
 
 
-def _reversed_cholesky(matrix: np.ndarray, jitter: float) -> tuple[np.ndarray, float]:
-    """(Upper-triangular U with U U^T = matrix + jitter I, the jitter used): the Cholesky factor of
-    the matrix with rows and columns reversed, reversed back; the jitter grows tenfold until it exists."""
-    reversed_matrix = matrix[::-1, ::-1]
+def _jittered_cholesky(matrix: np.ndarray, jitter: float, limit: float, what: str) -> tuple[np.ndarray, float]:
+    """(Lower Cholesky factor of ``matrix + jitter I``, the jitter used): the jitter grows tenfold
+    until the factor exists, up to ``limit``; beyond it LinAlgError names ``what``."""
     while True:
         try:
-            lower = scipy.linalg.cholesky(reversed_matrix + jitter * np.eye(len(matrix)), lower=True)
-            return np.ascontiguousarray(lower[::-1, ::-1]), jitter
+            return scipy.linalg.cholesky(matrix + jitter * np.eye(len(matrix)), lower=True), jitter
         except np.linalg.LinAlgError:
-            if jitter > JITTER_MAX:
-                raise np.linalg.LinAlgError(f"matrix not positive definite even with jitter {jitter:g}") from None
+            if jitter > limit:
+                raise np.linalg.LinAlgError(f"{what} not positive definite even with jitter {jitter:g}") from None
             jitter *= 10.0
+
+
+def _reversed_cholesky(matrix: np.ndarray, jitter: float) -> np.ndarray:
+    """Upper-triangular U with U U^T = matrix + a jitter (from ``jitter``, see ``_jittered_cholesky``):
+    the Cholesky factor of the matrix with rows and columns reversed, reversed back."""
+    lower, _ = _jittered_cholesky(matrix[::-1, ::-1], jitter, JITTER_MAX, "matrix")
+    return np.ascontiguousarray(lower[::-1, ::-1])
 
 
 class SparseGaussianProcess:
@@ -235,17 +240,12 @@ class SparseGaussianProcess:
             raise ValueError("a sparse GP needs a noise variance > 0 (noise or physical_noise)")
         m = len(self.x)
         inducing_covariance = kernel_matrix(self.x, self.x, h.amplitude, h.lengthscales, kernel)
-        jitter = INDUCING_JITTER * h.amplitude**2 if jitter is None else jitter
-        while True:
-            try:
-                factor = scipy.linalg.cholesky(inducing_covariance + jitter * np.eye(m), lower=True)
-                break
-            except np.linalg.LinAlgError:
-                if jitter > JITTER_MAX * h.amplitude**2:
-                    raise np.linalg.LinAlgError(
-                        f"inducing covariance not positive definite even with jitter {jitter:g}"
-                    ) from None
-                jitter *= 10.0
+        factor, jitter = _jittered_cholesky(
+            inducing_covariance,
+            INDUCING_JITTER * h.amplitude**2 if jitter is None else jitter,
+            JITTER_MAX * h.amplitude**2,
+            "inducing covariance",
+        )
         self.jitter = float(jitter)
         scale = 1.0 / np.sqrt(row_variance)
         v = scipy.linalg.solve_triangular(
@@ -259,7 +259,7 @@ class SparseGaussianProcess:
         )
         # explained variance k*^T (Kmm^-1 - Sigma) k* with Kmm^-1 - Sigma = Lm^-T (I - B^-1) Lm^-1
         remainder = np.eye(m) - scipy.linalg.cho_solve((inner, True), np.eye(m))
-        upper, _ = _reversed_cholesky(0.5 * (remainder + remainder.T), JITTER_START)
+        upper = _reversed_cholesky(0.5 * (remainder + remainder.T), JITTER_START)
         self.explained_factor = scipy.linalg.solve_triangular(factor.T, upper, lower=False)
 
     def predict(self, x: np.ndarray, noise_gradient=0.0) -> tuple[np.ndarray, np.ndarray]:
