@@ -9,7 +9,7 @@ import os
 import sys
 
 from rockbounce.shipped import SHIPPED_HOLDOUTS, SHIPPED_TRAINING  # noqa: F401  (named here since 0.2.0)
-from rockbounce.space import DEFAULT_DENSITY, SUPPORT_LAWS, ParameterError
+from rockbounce.space import DEFAULT_DENSITY, NORMAL_OUTPUTS, SUPPORT_LAWS, ParameterError
 
 
 def _json_default(value):
@@ -141,7 +141,7 @@ def cmd_train(args) -> int:
     from rockbounce.surrogate.process import replicate_groups
     from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
-    x, y, provenances = read_campaigns(args.campaign)
+    x, y, provenances = read_campaigns(args.campaign, normal=args.normal)
     provenance = merged_provenance(provenances)
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
@@ -189,7 +189,9 @@ def cmd_validate(args) -> int:
             )
     xh = yh = None
     if holdout_paths:
-        xh, yh, _ = read_campaigns(holdout_paths)
+        xh, yh, _ = read_campaigns(
+            holdout_paths, normal="vn_out_ratio" if "vn_out_ratio" in model.learnt_outputs else "Rn"
+        )
     # k-fold on the model's own training runs, which the model file holds.
     report = validate(model, model.inputs, model.training_outputs, xh, yh, k=args.k)
     if args.json:
@@ -460,6 +462,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="a sparse GP through M space-filling inducing impacts for each output trained on more "
         "(a query then costs the same however large the campaign); default: exact GPs",
+    )
+    train.add_argument(
+        "--normal",
+        choices=NORMAL_OUTPUTS,
+        default="Rn",
+        help="what the normal GP learns: Rn, or vn_out/|v_in| with Rn = vn_out_ratio / sin(angle) derived "
+        "(bounded and smooth at grazing incidence, where Rn divides by a small normal speed)",
     )
     train.set_defaults(handler=cmd_train)
 

@@ -121,7 +121,7 @@ def campaigns_figure(path: Path, campaigns: list[dict]) -> Path:
 def holdout_figure(path: Path, model, X: np.ndarray, Y: dict) -> Path:
     """The model's median against the held-out runs, with its own 95 % interval."""
     plt = _pyplot()
-    names = [name for name in SCORED_OUTPUTS if name in model.learnt_outputs and name in Y]
+    names = [name for name in SCORED_OUTPUTS if name in model.outputs and name in Y]
     predicted = model.predict_with_intervals(X, names, (INTERVAL,), interval_names=names)
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.0), squeeze=False)
     for ax, name in zip(axes[0], names):
@@ -262,7 +262,7 @@ def build_report(out_dir, campaigns: Iterable = (), model=None, holdouts: Iterab
         ]
         if holdouts:
             X, Y, _ = read_campaigns(holdouts)
-            names = [name for name in SCORED_OUTPUTS if name in surrogate.learnt_outputs and name in Y]
+            names = [name for name in SCORED_OUTPUTS if name in surrogate.outputs and name in Y]
             predicted = surrogate.predict_with_intervals(X, names, (0.68, 0.95, 0.99), interval_names=names)
             rows = []
             for name in names:

@@ -285,3 +285,6 @@ _OUTPUT_TABLE = [
     ),
 ]
 OUTPUTS: dict[str, Output] = {name: Output(name, units, long) for name, units, long in _OUTPUT_TABLE}
+# What a surrogate's normal GP may learn: Rn itself, or vn_out / |v_in| with Rn = vn_out_ratio / sin(angle)
+# derived (benchmarks/rn_parametrisation.py compares them).
+NORMAL_OUTPUTS = ("Rn", "vn_out_ratio")

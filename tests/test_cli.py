@@ -17,6 +17,7 @@ def synthetic_outputs(x):
     rn = 0.1 + 0.25 * u[:, 0] * (1 - 0.5 * u[:, 1]) + 0.05 * u[:, 2]
     return {
         "Rn": rn,
+        "vn_out_ratio": rn * np.sin(np.radians(x[:, 2])),
         "RTE": np.clip(rn**2 + 0.3 * (1 - u[:, 2]), 0.02, 0.98),
         "vt_out_ratio": 0.6 * np.cos(np.radians(x[:, 2])) + 0.02 * u[:, 3],
         "omega_out": 10 * np.cos(np.radians(x[:, 2])) * x[:, 1] / x[:, 0] / 20,
@@ -81,6 +82,29 @@ def test_train_pools_campaigns_and_treats_repeated_impacts_as_replicates(trained
     assert loaded.provenance["campaign"] == "train.h5 + train.h5" and loaded.provenance["runs_ok"] == 44
     assert loaded.provenance["runs_excluded_by_status"] == {"unstable": 4}
     assert [p["runs_ok"] for p in loaded.provenance["campaigns"]] == [22, 22]
+
+
+def test_train_can_learn_vn_out_ratio_and_validate_scores_the_derived_rn(trained, tmp_path, capsys):
+    from rockbounce.surrogate import load
+
+    folder, default_model, holdout = trained
+    assert "vn_out_ratio" not in load(default_model).learnt_outputs  # the default learns Rn (and not both)
+    model = tmp_path / "normal.nc"
+    assert (
+        cli(["train", str(folder / "train.h5"), "-o", str(model), "--restarts", "1", "--normal", "vn_out_ratio"]) == 0
+    )
+    loaded = load(model)
+    assert "vn_out_ratio" in loaded.learnt_outputs and "Rn" in loaded.derived_outputs
+    capsys.readouterr()
+    assert cli(["validate", str(model), "--holdout", str(holdout), "-k", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    for section in ("holdout", "kfold"):
+        assert {"Rn", "vn_out_ratio"} <= set(report[section])
+        assert report[section]["Rn"]["rmse"] < 0.05  # the synthetic Rn is smooth: the derived one follows it
+    assert {"Rn", "vn_out_ratio"} <= set(report["baselines"]["nearest"])
+    with pytest.raises(SystemExit):
+        cli(["train", str(folder / "train.h5"), "-o", str(model), "--normal", "Rt"])
+    assert "invalid choice: 'Rt'" in capsys.readouterr().err
 
 
 def test_validate_reports_holdout_and_baselines(trained, capsys):

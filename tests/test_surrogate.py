@@ -793,3 +793,39 @@ def test_a_sparse_fit_learns_what_the_exact_fit_learns():
         model = fit(X, {"Rn": y}, restarts=1, seed=0, inducing_points=inducing)
         errors[inducing] = np.sqrt(np.mean((model.predict_mean(X_new, ["Rn"])["Rn"] - truth[160:]) ** 2))
     assert errors[40] < 2.0 * errors[None] + 0.005 < 0.2 * np.std(truth)
+
+
+def test_a_model_of_vn_out_ratio_derives_rn_its_intervals_draws_and_scores():
+    """The normal GP learns vn_out / |v_in|: Rn = vn_out_ratio / sin(angle), with the learnt output's
+    std and intervals divided alike, drawn the same way, predicted by one query as by the batch,
+    scored by ``validate`` against the runs' Rn, and kept by the model file."""
+    rng = np.random.default_rng(5)
+    X = sample_inputs(40, rng)
+    sine = np.sin(np.radians(X[:, 2]))
+    Y = analytic_outputs(X)
+    Y["vn_out_ratio"] = 0.3 * Y.pop("Rn") * sine
+    del Y["force_max"]
+    model = fit(X, Y, restarts=1, seed=0)
+    assert "Rn" in model.derived_outputs and "Rn" not in model.learnt_outputs
+    queries = sample_inputs(6, rng)
+    query_sine = np.sin(np.radians(queries[:, 2]))
+    learnt = model.predict_with_intervals(queries, ("vn_out_ratio",), (0.95,))["vn_out_ratio"]
+    derived = model.predict_with_intervals(queries, ("Rn",), (0.95,))["Rn"]
+    np.testing.assert_allclose(derived[0], learnt[0] / query_sine, rtol=1e-12)
+    np.testing.assert_allclose(derived[1], learnt[1] / query_sine, rtol=1e-12)
+    for bound in (0, 1):
+        np.testing.assert_allclose(derived[2][0.95][bound], learnt[2][0.95][bound] / query_sine, rtol=1e-12)
+    one = model.predict(queries[2], ("Rn",))["Rn"]
+    np.testing.assert_allclose(one[0], derived[0][2], rtol=1e-10)
+    draws = model.sample(queries, ("Rn", "vn_out_ratio"), np.random.default_rng(0))
+    np.testing.assert_allclose(
+        draws["Rn"] * query_sine, model.sample(queries, ("vn_out_ratio",), np.random.default_rng(0))["vn_out_ratio"]
+    )
+    test = sample_inputs(20, rng)
+    Y_test = analytic_outputs(test)
+    Y_test["vn_out_ratio"] = 0.3 * Y_test["Rn"] * np.sin(np.radians(test[:, 2]))
+    report = validate(model, X, Y, test, {"Rn": 0.3 * Y_test["Rn"]}, k=0)
+    assert set(report["holdout"]) == {"Rn"}
+    assert report["holdout"]["Rn"]["rmse"] < report["baselines"]["constant"]["Rn"]["rmse"]
+    with pytest.raises(KeyError, match="unknown output"):
+        model.predict(queries, ("force_max",))

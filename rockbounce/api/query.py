@@ -403,7 +403,7 @@ def predict(
         unknown = [name for name in names if name not in available]
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
-    consistent = consistent and _needs_state(names, surrogate.learnt_outputs)
+    consistent = consistent and _needs_state(names, surrogate.outputs)
     asked = _with_components(names) if consistent else names
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
@@ -449,9 +449,10 @@ def predict(
 
 
 @functools.lru_cache(maxsize=64)
-def _needs_state(names: tuple[str, ...], learnt: tuple[str, ...]) -> bool:
-    """Whether ``names`` include an output of the consistent state and the surrogate has its components."""
-    return any(name in RESCALED_OUTPUTS or name == "RTE" for name in names) and set(REBOUND_OUTPUTS) <= set(learnt)
+def _needs_state(names: tuple[str, ...], predicted: tuple[str, ...]) -> bool:
+    """Whether ``names`` include an output of the consistent state and the surrogate predicts its
+    components (learnt, or Rn derived)."""
+    return any(name in RESCALED_OUTPUTS or name == "RTE" for name in names) and set(REBOUND_OUTPUTS) <= set(predicted)
 
 
 @functools.lru_cache(maxsize=64)
@@ -735,9 +736,9 @@ def _rebound_outputs(
     """Rn, vt_out_ratio and omega_out at face-frame inputs ``X`` (n, 4) under the policy
     ``out_of_domain`` (see ``rebound``), and where ``X`` lies in the trained domain (n, 4; None
     when neither ``with_inside`` nor the policy needs it: extrapolation costs no check)."""
-    missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.learnt_outputs))
+    missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.outputs))
     if missing:
-        raise ValueError(f"rebound needs a surrogate that learnt {REBOUND_OUTPUTS}; this one lacks {missing}")
+        raise ValueError(f"rebound needs a surrogate that predicts {REBOUND_OUTPUTS}; this one lacks {missing}")
     if out_of_domain == "extrapolate" and not with_inside:
         return _rebound_draw(surrogate, X, rng), None
     queries, spin_scale = X, None

@@ -8,6 +8,9 @@ Outputs (physical units, see ``rockbounce.space.OUTPUTS``):
 
 * learnt: the names of ``transforms.OUTPUT_TRANSFORMS`` present in the training data;
 * derived at prediction time:
+  ``Rn = vn_out_ratio / sin(angle)`` where the model learns vn_out / |v_in| instead of Rn
+  (|vn_in| = |v_in| sin(angle); the sine is clipped to ``>= RT_MIN_COS``, which only an
+  out-of-domain angle reaches),
   ``Rt = vt_out_ratio / cos(angle)`` (|vt_in| = |v_in| cos(angle); the cosine is
   clipped to ``>= RT_MIN_COS`` where it is smaller, i.e. only near normal
   incidence, so Rt is never NaN there but meaningless: callers mask it), and
@@ -47,7 +50,8 @@ from .scaling import InputScaling, domain_bounds  # noqa: F401  (domain_bounds: 
 from .transforms import Transform, TransformStack
 
 RT_MIN_COS = 1e-6
-DERIVED_OUTPUTS: dict[str, str] = {"Rt": "vt_out_ratio", "R_omega": "omega_out"}
+# derived output -> the learnt output it is computed from (only where the derived one is not learnt itself)
+DERIVED_OUTPUTS: dict[str, str] = {"Rn": "vn_out_ratio", "Rt": "vt_out_ratio", "R_omega": "omega_out"}
 # Outputs beside the restitution coefficients (the outgoing spin and the contact's diagnostics):
 # ``fit(auxiliary_runs=N)`` trains them on a space-filling subset of at most N impacts, so that a
 # query of every output reads fewer covariance entries (benchmarks/auxiliary_runs.py: with all 336
@@ -138,7 +142,9 @@ class Surrogate:
         self.version = version
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
-        self.derived_outputs = tuple(name for name, base in DERIVED_OUTPUTS.items() if base in self.processes)
+        self.derived_outputs = tuple(
+            name for name, base in DERIVED_OUTPUTS.items() if base in self.processes and name not in self.processes
+        )
         self.input_names = tuple(input_names)
         self._angle = self.input_names.index("angle")
         self._spin = self.input_names.index("omega" if "omega" in self.input_names else "spin_ratio")
@@ -190,7 +196,7 @@ class Surrogate:
         # every learnt output's bounds at a level in one pass: (2, outputs, queries)
         bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
         wanted = set(names if interval_names is None else interval_names)
-        wanted = {DERIVED_OUTPUTS.get(name, name) for name in wanted}
+        wanted = {self._base(name) for name in wanted}
         result = {}
         for k, name in enumerate(learnt):
             intervals = (
@@ -200,7 +206,7 @@ class Surrogate:
             )
             result[name] = (median[k], half_width[k], intervals)
         for name in names:
-            if name in DERIVED_OUTPUTS:
+            if name in self.derived_outputs:
                 mean, std, intervals = result[DERIVED_OUTPUTS[name]]
                 divisor = self._derived_divisor(name, x)
                 result[name] = (
@@ -224,7 +230,7 @@ class Surrogate:
         return {
             name: (
                 means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
-                if name in DERIVED_OUTPUTS
+                if name in self.derived_outputs
                 else means[name]
             )
             for name in names
@@ -245,8 +251,12 @@ class Surrogate:
             unknown = sorted(set(names) - set(self.outputs))
             if unknown:
                 raise KeyError(f"unknown output {unknown[0]!r}: this surrogate predicts {self.outputs}")
-            self._learnt_for[names] = tuple(dict.fromkeys(DERIVED_OUTPUTS.get(name, name) for name in names))
+            self._learnt_for[names] = tuple(dict.fromkeys(self._base(name) for name in names))
         return self._learnt_for[names]
+
+    def _base(self, name: str) -> str:
+        """The learnt output that output ``name`` is (itself) or is derived from."""
+        return DERIVED_OUTPUTS[name] if name in self.derived_outputs else name
 
     def predict_latent(self, x, names: Iterable[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Gaussian predictive (mean, std) of learnt outputs on the unbounded scale ``u``.
@@ -258,12 +268,19 @@ class Surrogate:
         return {name: (u_mean[k], u_std[k]) for k, name in enumerate(names)}
 
     def sample(self, x, names: Iterable[str], rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """One draw per query from the predictive distribution of each learnt output ``names``, physical
-        units: drawn on the unbounded scale (so bounds hold), output by output in ``names`` order."""
-        names = self._check_learnt(tuple(names))
-        u_mean, u_std, _ = self._latent(self._as_queries(x), names, with_std=True)
-        draws = self._stack(names).transforms.from_unbounded(u_mean + u_std * rng.standard_normal(u_mean.shape))
-        return {name: draws[k] for k, name in enumerate(names)}
+        """One draw per query from the predictive distribution of each output ``names`` (learnt, or
+        Rn derived from vn_out_ratio), physical units: drawn on the unbounded scale (so bounds
+        hold), output by output in the order of the learnt outputs they come from."""
+        x = self._as_queries(x)
+        names = tuple(names)
+        derived = {name for name in names if name in self.derived_outputs}
+        learnt = self._check_learnt(tuple(self._base(name) for name in names))
+        u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
+        draws = self._stack(learnt).transforms.from_unbounded(u_mean + u_std * rng.standard_normal(u_mean.shape))
+        return {
+            name: draws[k] / self._derived_divisor(name, x) if name in derived else draws[k]
+            for k, name in enumerate(names)
+        }
 
     def _check_learnt(self, names: tuple[str, ...]) -> tuple[str, ...]:
         unknown = sorted(set(names) - set(self.learnt_outputs))
@@ -284,10 +301,14 @@ class Surrogate:
     def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
         """What the learnt output is divided by: (m,), or a float for one query (no numpy calls)."""
         if len(x) == 1:
+            if name == "Rn":
+                return max(math.sin(math.radians(x[0, self._angle])), RT_MIN_COS)
             if name == "Rt":
                 return max(math.cos(math.radians(x[0, self._angle])), RT_MIN_COS)
             omega_in = float(self.incident_spin(x)[0])
             return omega_in if omega_in != 0.0 else math.nan
+        if name == "Rn":
+            return np.maximum(np.sin(np.radians(x[:, self._angle])), RT_MIN_COS)
         if name == "Rt":
             return np.maximum(np.cos(np.radians(x[:, self._angle])), RT_MIN_COS)
         omega_in = self.incident_spin(x)

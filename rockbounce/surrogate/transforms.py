@@ -8,6 +8,7 @@ unbounded value ``u``, followed by standardisation ``z = (u - loc) / scale`` wit
 output             kind            g(y)
 =================  ==============  ==========================================
 Rn, RTE            ``logit``       logit(clip(y, eps, 1 - eps))
+vn_out_ratio       ``logit``       the same (vn_out / |v_in| in [0, 1])
 vt_out_ratio       ``scaled_logit`` logit(clip((y / B + 1) / 2, eps, 1 - eps)), B = TANGENTIAL_BOUND
 omega_out          ``identity``    y
 force_max, ...     ``log``         log(y), y > 0 required
@@ -45,6 +46,7 @@ COMPILED_KIND_CODES: dict[str, float] = {"logit": 0.0, "scaled_logit": 0.0, "log
 # The outputs the surrogate learns and the transform each one uses.
 OUTPUT_TRANSFORMS: dict[str, str] = {
     "Rn": "logit",
+    "vn_out_ratio": "logit",
     "RTE": "logit",
     "vt_out_ratio": "scaled_logit",
     "omega_out": "identity",

@@ -1,6 +1,7 @@
 """Accuracy of a surrogate: metrics, k-fold cross-validation, hold-out, baselines.
 
-Validated outputs are the learnt ones (``Surrogate.learnt_outputs``).  The
+Validated outputs are the learnt ones (``Surrogate.learnt_outputs``), and Rn where a model
+derives it from vn_out_ratio (its runs' Rn is vn_out_ratio / sin(angle)).  The
 tangential coefficient is validated as ``vt_out_ratio`` = vt_out / |v_in| and
 named so: Rt = vt_out / vt_in is undefined near normal incidence.
 
@@ -69,11 +70,12 @@ def metrics(y_true, mean, std, intervals: Mapping[float, tuple] | None = None) -
     return scores
 
 
-def _intervals(model, X) -> dict | None:
-    """The model's own intervals at ``COVERAGE_LEVELS`` where it has them (``predict_intervals``)."""
+def _intervals(model, X, names) -> dict | None:
+    """The model's own intervals at ``COVERAGE_LEVELS`` of the outputs ``names`` where it has them
+    (``predict_intervals``)."""
     if not hasattr(model, "predict_intervals"):
         return None
-    return model.predict_intervals(X, COVERAGE_LEVELS, names=getattr(model, "learnt_outputs", None))
+    return model.predict_intervals(X, COVERAGE_LEVELS, names=names)
 
 
 def _scores(
@@ -90,7 +92,8 @@ def holdout(model, X_test, Y_test: Mapping[str, np.ndarray]) -> dict[str, dict]:
     """Metrics of ``model`` (anything with ``predict``) on test runs, per learnt output in ``Y_test``."""
     X_test = np.asarray(X_test, dtype=np.float64)
     predictions = model.predict(X_test)
-    return _scores(predictions, Y_test, [name for name in Y_test if name in predictions], _intervals(model, X_test))
+    names = [name for name in Y_test if name in predictions]
+    return _scores(predictions, Y_test, names, _intervals(model, X_test, names))
 
 
 def _fold_indices(X: np.ndarray, k: int, seed: int) -> list[np.ndarray]:
@@ -121,7 +124,7 @@ def cross_validate(X, Y, k: int, seed: int, make_model) -> dict[str, dict]:
         for name, (mean, std) in model.predict(X[test]).items():
             if name in pooled:
                 pooled[name][0][test], pooled[name][1][test] = mean, std
-        intervals = _intervals(model, X[test])
+        intervals = _intervals(model, X[test], [name for name in Y if name in pooled])
         with_intervals = with_intervals and intervals is not None
         for name, by_level in (intervals or {}).items():
             for level, (low, high) in by_level.items():
@@ -130,13 +133,31 @@ def cross_validate(X, Y, k: int, seed: int, make_model) -> dict[str, dict]:
     return _scores(pooled, Y, Y, bounds if with_intervals else None)
 
 
-def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, **fit_kwargs) -> dict[str, dict]:
+def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, learnt=None, **fit_kwargs) -> dict[str, dict]:
     """k-fold cross-validation of ``fit``: metrics over the pooled out-of-fold predictions.
 
     Folds are a random partition of the distinct inputs (replicates stay together); ``seed``
-    seeds it and each fold's ``fit``.
+    seeds it and each fold's ``fit``.  ``learnt``: the outputs of ``Y`` each fold fits (default:
+    all); the others are scored as the fitted model derives them (Rn from vn_out_ratio).
     """
-    return cross_validate(X, Y, k, seed, lambda X_train, Y_train: fit(X_train, Y_train, seed=seed, **fit_kwargs))
+    learnt = tuple(Y) if learnt is None else tuple(learnt)
+    return cross_validate(
+        X,
+        Y,
+        k,
+        seed,
+        lambda X_train, Y_train: fit(X_train, {name: Y_train[name] for name in learnt}, seed=seed, **fit_kwargs),
+    )
+
+
+def with_derived_rn(model: Surrogate, X, Y: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``Y`` and, where ``model`` derives Rn from vn_out_ratio, the runs' Rn = vn_out_ratio / sin(angle)
+    (vn_in = |v_in| sin(angle): the campaign's own Rn) unless ``Y`` has it."""
+    Y = dict(Y)
+    if "Rn" in model.derived_outputs and "Rn" not in Y and "vn_out_ratio" in Y:
+        angle = np.atleast_2d(np.asarray(X, dtype=np.float64))[:, model.input_names.index("angle")]
+        Y["Rn"] = np.abs(np.asarray(Y["vn_out_ratio"], dtype=np.float64)) / np.sin(np.radians(angle))
+    return Y
 
 
 def validate(
@@ -155,7 +176,9 @@ def validate(
         raise ParameterError(
             "k", k, "an integer >= 1 without hold-out runs (k = 0 skips the k-fold: nothing would be scored)"
         )
-    Y_train = {name: np.asarray(Y_train[name], dtype=np.float64) for name in model.learnt_outputs if name in Y_train}
+    learnt = tuple(name for name in model.learnt_outputs if name in Y_train)
+    scored = learnt + (("Rn",) if "Rn" in model.derived_outputs else ())
+    Y_train = with_derived_rn(model, X_train, {name: np.asarray(Y_train[name], dtype=np.float64) for name in learnt})
     settings = {
         "kernel": model.kernel,
         "restarts": model.fit_settings["restarts"],
@@ -170,7 +193,8 @@ def validate(
         "nearest": lambda X, Y: NearestNeighbourBaseline(X, Y, input_names=model.input_names),
     }
     if X_holdout is not None:
-        Y_holdout = {name: np.asarray(Y_holdout[name], dtype=np.float64) for name in Y_train if name in Y_holdout}
+        Y_holdout = with_derived_rn(model, X_holdout, Y_holdout)
+        Y_holdout = {name: np.asarray(Y_holdout[name], dtype=np.float64) for name in scored if name in Y_holdout}
         holdout_scores = holdout(model, X_holdout, Y_holdout)
         baseline_scores = {key: holdout(cls(X_train, Y_train), X_holdout, Y_holdout) for key, cls in baselines.items()}
         n_holdout = len(np.atleast_2d(X_holdout))
@@ -181,6 +205,6 @@ def validate(
         "n_train": len(np.atleast_2d(X_train)),
         "n_holdout": n_holdout,
         "holdout": holdout_scores,
-        "kfold": kfold(X_train, Y_train, k=k, seed=seed, **settings) if k else {},
+        "kfold": kfold(X_train, Y_train, k=k, seed=seed, learnt=learnt, **settings) if k else {},
         "baselines": baseline_scores,
     }
