@@ -58,11 +58,13 @@ PANEL = [
     (2.0, 18.0, 20.0, 30.0),
 ]
 # Corners of the embankment campaigns' domain (rockbounce.space.EMBANKMENT_DOMAIN) that the panel
-# does not reach: the slowest impact, topspin and backspin at 1.5 x rolling (--corners).
+# does not reach: the slowest impact, topspin and backspin at 1.5 x rolling, and a large fast block
+# grazing the face, where graded lean runs touch its coarse cells most (coarse_contacts.json) (--corners).
 CORNERS = [
     (1.0, 1.0, 45.0, 0.0),
     (0.3, 20.0, 20.0, 100.0),
     (2.0, 3.0, 60.0, -2.25),
+    (2.0, 25.0, 8.0, 0.0),
 ]
 COEFFICIENTS = ("Rn", "Rt", "RTE")
 REFERENCE_EXTENT = 3.5

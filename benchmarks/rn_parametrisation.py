@@ -73,6 +73,7 @@ def main() -> None:
     args = parse_arguments()
     started = machine()
     x, y, provenance = read_campaign(args.campaign)
+    y["vn_out_ratio"] = read_campaign(args.campaign, normal="vn_out_ratio")[1]["vn_out_ratio"]
     input_names = tuple(provenance["input_names"])
     n_train = len(x) - args.test
     train, test = slice(0, n_train), slice(n_train, len(x))

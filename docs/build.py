@@ -857,6 +857,49 @@ def embankment_model_section(validation: dict | None) -> list[str]:
     )
 
 
+def normal_parametrisation_section(comparison: dict | None) -> list[str]:
+    """Rn learnt against vn_out / |v_in| learnt with Rn derived, on the training campaign's own split."""
+    if not comparison:
+        return []
+    edges = comparison["angle_quarters_deg"]
+    header = [
+        "variant",
+        "fit [s]",
+        "Rn RMSE",
+        "Q²",
+        "68 / 95 / 99 % coverage",
+        *(
+            f"RMSE {number(low, 2)}–{number(high, 2)}° ({count} runs)"
+            for (low, high), count in zip(edges, comparison["test_runs_per_quarter"])
+        ),
+        "consistent-state Rn RMSE",
+    ]
+    rows = [
+        [
+            label,
+            number(row["fit_seconds"], 3),
+            number(row["scores"]["Rn"]["rmse"]),
+            number(row["scores"]["Rn"]["q2"]),
+            coverage_cells(row["scores"]["Rn"]),
+            *(number(value) for value in row["rn_rmse_by_angle_quarter"]),
+            number(row["consistent_rn_rmse"]),
+        ]
+        for label, row in comparison["variants"].items()
+    ]
+    return [
+        "## What the normal GP learns",
+        "",
+        f"`benchmarks/rn_parametrisation.py` (`rn_parametrisation.json`, {ran(comparison)}): Rn itself (logit), or "
+        "vn_out / |v_in| (logit; bounded and smooth at grazing incidence) with Rn = vn_out_ratio / sin(angle) "
+        "derived, as Rt is from vt_out_ratio. Both fitted like the shipped model on the first "
+        f"{comparison['n_train']} ok runs of `{comparison['campaign']}` and scored on its last {comparison['n_test']} "
+        "(neither held-out campaign read; this split may choose):",
+        "",
+        table(header, rows),
+        "",
+    ]
+
+
 def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     sys.path.insert(0, str(ROOT))
     from rockbounce.space import BLOCK_DENSITY, EMBANKMENT
@@ -937,6 +980,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
             "![Adaptive design](../benchmarks/results/adaptive_design.png)",
             "",
         ]
+    parts += normal_parametrisation_section(load("rn_parametrisation.json"))
     parts += embankment_model_section(load("validation_embankment.json"))
     return "\n".join(parts)
 

@@ -189,9 +189,7 @@ def cmd_validate(args) -> int:
             )
     xh = yh = None
     if holdout_paths:
-        xh, yh, _ = read_campaigns(
-            holdout_paths, normal="vn_out_ratio" if "vn_out_ratio" in model.learnt_outputs else "Rn"
-        )
+        xh, yh, _ = read_campaigns(holdout_paths, normal=model.normal_output)
     # k-fold on the model's own training runs, which the model file holds.
     report = validate(model, model.inputs, model.training_outputs, xh, yh, k=args.k)
     if args.json:

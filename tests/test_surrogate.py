@@ -118,12 +118,23 @@ def test_one_compiled_query_agrees_with_the_batch_path(model, se_model, kernel):
     BLAS dtrmm, cancellation in prior - |v|^2: the tolerance of the exact-GP test above)."""
     model = model if kernel == "matern52" else se_model
     x = np.concatenate([sample_inputs(20, np.random.default_rng(3)), sample_inputs(5, np.random.default_rng(4), -3, 4)])
+    levels = (0.68, 0.95)
     batch, latent = model.predict(x), model.predict_latent(x)
+    batch_intervals = model.predict_intervals(x, levels)
     for i in range(len(x)):
         one, one_latent = model.predict(x[i]), model.predict_latent(x[i : i + 1])
+        one_intervals = model.predict_intervals(x[i], levels)  # from the same compiled call
         for name in batch:
             np.testing.assert_allclose(one[name][0], batch[name][0][i : i + 1], rtol=1e-14, atol=1e-15)
             np.testing.assert_allclose(one[name][1], batch[name][1][i : i + 1], rtol=1e-6, atol=1e-9)
+            for level in levels:
+                for bound in (0, 1):
+                    np.testing.assert_allclose(
+                        one_intervals[name][level][bound],
+                        batch_intervals[name][level][bound][i : i + 1],
+                        rtol=1e-6,
+                        atol=1e-9,
+                    )
         for name in latent:
             np.testing.assert_array_equal(one_latent[name][0], latent[name][0][i : i + 1])
             np.testing.assert_allclose(one_latent[name][1], latent[name][1][i : i + 1], rtol=1e-6, atol=1e-9)
@@ -584,17 +595,20 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         np.zeros((1, 4, 3)),
         np.zeros((1, 3)),
     )
-    packed, sizes = np.zeros(6), np.array([3])
+    packed, sizes, spreads = np.zeros(6), np.array([3]), np.array([1.96])
+
+    def one_query(parameters=parameters, offsets=np.array([0]), out=np.empty((6, 1))):
+        return _kernels.one_query(0, query, parameters, train3, weights, packed, offsets, sizes, spreads, out, 1, 3, 4)
+
     with pytest.raises(ValueError, match="offsets must be a C-contiguous int64"):
-        _kernels.one_query(0, query, parameters, train3, weights, packed, np.zeros(1), sizes, np.empty((4, 1)), 1, 3, 4)
+        one_query(offsets=np.zeros(1))
     with pytest.raises(ValueError, match="outside packed"):  # a triangle of order 3 from entry 1 of 6
-        _kernels.one_query(
-            0, query, parameters, train3, weights, packed, np.array([1]), sizes, np.empty((4, 1)), 1, 3, 4
-        )
+        one_query(offsets=np.array([1]))
     with pytest.raises(ValueError, match="buffer sizes"):  # one parameter column short
-        _kernels.one_query(
-            0, query, parameters[:, 1:].copy(), train3, weights, packed, np.array([0]), sizes, np.empty((4, 1)), 1, 3, 4
-        )
+        one_query(parameters=parameters[:, 1:].copy())
+    with pytest.raises(ValueError, match="buffer sizes"):  # no room for the one interval's bounds
+        one_query(out=np.empty((4, 1)))
+    one_query()  # the same buffers, sized right: accepted
     with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
         read_only = np.empty((1, 3, 5))
         read_only.flags.writeable = False

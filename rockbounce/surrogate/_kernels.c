@@ -321,33 +321,36 @@ static double squared_norm(const double *column, const double *c, Py_ssize_t ord
     return squares;
 }
 
-/* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n, d):
+/* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, d):
  * the whole prediction of one physical query (d,) for p outputs, as Surrogate._latent and
- * TransformStack.half_width compute it for a batch: out (4, p) = unbounded mean, unbounded
- * std, median, 68.3 % half-width.  The std's triangle W_k (upper, order sizes[k]) is packed by
- * columns (column j: its j + 1 upper entries) from packed[offsets[k]]. */
+ * TransformStack.half_width compute it for a batch: out (4 + 2 L, p) = unbounded mean, unbounded
+ * std, median, 68.3 % half-width, then for each of the L normal quantiles z of spreads (L,) the
+ * physical bounds g^-1(u - z std), g^-1(u + z std) (the central intervals of predict_intervals).
+ * The std's triangle W_k (upper, order sizes[k]) is packed by columns (column j: its j + 1
+ * upper entries) from packed[offsets[k]]. */
 static PyObject *one_query(PyObject *self, PyObject *args)
 {
-    static const BufferSpec specs[8] = {{"query", 0, 0},   {"parameters", 0, 0}, {"train", 0, 0},
+    static const BufferSpec specs[9] = {{"query", 0, 0},   {"parameters", 0, 0}, {"train", 0, 0},
                                         {"weights", 0, 0}, {"packed", 0, 0},     {"offsets", 0, 1},
-                                        {"sizes", 0, 1},   {"out", 1, 0}};
-    PyObject *objects[8];
-    Py_buffer views[8];
+                                        {"sizes", 0, 1},   {"spreads", 0, 0},    {"out", 1, 0}};
+    PyObject *objects[9];
+    Py_buffer views[9];
     int kind;
     Py_ssize_t p, n, dimensions;
-    if (!PyArg_ParseTuple(args, "iOOOOOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
-                          &objects[4], &objects[5], &objects[6], &objects[7], &p, &n, &dimensions)
-        || get_buffers(objects, views, specs, 8) < 0)
+    if (!PyArg_ParseTuple(args, "iOOOOOOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
+                          &objects[4], &objects[5], &objects[6], &objects[7], &objects[8], &p, &n, &dimensions)
+        || get_buffers(objects, views, specs, 9) < 0)
         return NULL;
     const long *offsets = views[5].buf, *sizes = views[6].buf;
     const Py_ssize_t d = sizeof(double), columns = 2 * dimensions + TRANSFORM_COLUMNS;
+    const Py_ssize_t levels = views[7].len / d;
     int ok = 1;
     if (check_kind(kind) < 0 || check_dimensions(dimensions) < 0) {
         ok = 0;
     } else if (p < 0 || n < 0 || views[0].len != d * dimensions || views[1].len != d * p * columns
                || views[2].len != d * p * dimensions * n || views[3].len != d * p * n
                || views[5].len != (Py_ssize_t)sizeof(long) * p || views[6].len != views[5].len
-               || views[7].len != d * 4 * p) {
+               || views[8].len != d * (4 + 2 * levels) * p) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
         ok = 0;
     }
@@ -361,8 +364,8 @@ static PyObject *one_query(PyObject *self, PyObject *args)
     ok = ok && c;
     if (ok) {
         const double *x = views[0].buf, *parameters = views[1].buf, *train = views[2].buf, *weights = views[3].buf;
-        const double *packed = views[4].buf;
-        double *out = views[7].buf;
+        const double *packed = views[4].buf, *spreads = views[7].buf;
+        double *out = views[8].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++) {
             const double *scale = parameters + k * columns, *offset = scale + dimensions, *q = offset + dimensions;
@@ -379,11 +382,15 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             out[p + k] = std;
             out[2 * p + k] = physical(q, u);
             out[3 * p + k] = q[KIND] == 2.0 ? std : 0.5 * (physical(q, u + std) - physical(q, u - std));
+            for (Py_ssize_t l = 0; l < levels; l++) {
+                out[(4 + 2 * l) * p + k] = physical(q, u - spreads[l] * std);
+                out[(5 + 2 * l) * p + k] = physical(q, u + spreads[l] * std);
+            }
         }
         Py_END_ALLOW_THREADS
     }
     PyMem_RawFree(c);
-    release_buffers(views, 8);
+    release_buffers(views, 9);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -395,8 +402,9 @@ static PyMethodDef methods[] = {
     {"means", means, METH_VARARGS,
      "means(kind, queries, train, weights, out, p, m, n, d): weighted sums of the correlations into out (p, m)"},
     {"one_query", one_query, METH_VARARGS,
-     "one_query(kind, query, parameters, train, weights, packed, offsets, sizes, out, p, n, d): "
-     "unbounded mean and std, median and half-width (4, p) of one query"},
+     "one_query(kind, query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, d): "
+     "unbounded mean and std, median, half-width and the bounds at each quantile of spreads (4 + 2 L, p) "
+     "of one query"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -39,6 +39,7 @@ from . import modelfile
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     DISTANCE_FACTOR,
+    NO_SPREADS,
     check_kernel,
     fast_correlations,
     fast_means,
@@ -86,6 +87,12 @@ class _Stack:
 def _normal_quantile(level: float) -> float:
     """z such that N(0, 1) has probability ``level`` within +-z."""
     return float(ndtri(0.5 + 0.5 * level))
+
+
+@functools.lru_cache(maxsize=16)
+def _spreads(levels: tuple[float, ...]) -> np.ndarray:
+    """The normal quantiles of central intervals at ``levels``, as ``fast_one_query`` takes them."""
+    return np.array([_normal_quantile(level) for level in levels], dtype=np.float64)
 
 
 def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, level: float) -> np.ndarray:
@@ -155,6 +162,11 @@ class Surrogate:
         self._stack(self.learnt_outputs)
 
     @property
+    def normal_output(self) -> str:
+        """What the normal GP learnt (one of ``space.NORMAL_OUTPUTS``): Rn, or vn_out_ratio with Rn derived."""
+        return "vn_out_ratio" if "vn_out_ratio" in self.processes else "Rn"
+
+    @property
     def outputs(self) -> tuple[str, ...]:
         """Every output ``predict`` returns: learnt then derived."""
         return self.learnt_outputs + self.derived_outputs
@@ -187,14 +199,16 @@ class Surrogate:
             if not 0.0 < level < 1.0:
                 raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
         learnt = self._learnt_needed(names)
-        stack = self._stack(learnt)
-        if len(x) == 1:
-            u_mean, u_std, median, half_width = self._one_query(x, learnt)[:, :, None]
+        if len(x) == 1:  # the bounds at each level from the same compiled call
+            rows = self._one_query(x, learnt, _spreads(levels))[:, :, None]
+            u_mean, u_std, median, half_width = rows[:4]
+            bounds = {level: rows[4 + 2 * i : 6 + 2 * i] for i, level in enumerate(levels)}
         else:
+            stack = self._stack(learnt)
             u_mean, u_std, median = self._latent(x, learnt, with_std=True)
             half_width = stack.transforms.half_width(u_mean, u_std)
-        # every learnt output's bounds at a level in one pass: (2, outputs, queries)
-        bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
+            # every learnt output's bounds at a level in one pass: (2, outputs, queries)
+            bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
         wanted = set(names if interval_names is None else interval_names)
         wanted = {self._base(name) for name in wanted}
         result = {}
@@ -422,9 +436,10 @@ class Surrogate:
             variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
         return variance
 
-    def _one_query(self, x: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
-        """Unbounded mean, unbounded std, median and half-width (4, len(names)) of the one
-        physical query ``x`` (1, 4): ``_latent`` and the half-width in one compiled call
+    def _one_query(self, x: np.ndarray, names: tuple[str, ...], spreads: np.ndarray = NO_SPREADS) -> np.ndarray:
+        """Unbounded mean, unbounded std, median and half-width, then the physical bounds at each
+        normal quantile of ``spreads`` (4 + 2 L, len(names)) of the one physical query ``x`` (1, d):
+        ``_latent``, the half-width and the intervals in one compiled call
         (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads)."""
         stack = self._stack(names)
         return fast_one_query(
@@ -436,6 +451,7 @@ class Surrogate:
             stack.packed_whitening,
             stack.packed_offsets,
             stack.packed_sizes,
+            spreads,
         )
 
     # -- persistence ----------------------------------------------------------------

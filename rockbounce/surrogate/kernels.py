@@ -82,6 +82,9 @@ def fast_means(kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.
     return out
 
 
+NO_SPREADS = np.empty(0)  # fast_one_query without intervals
+
+
 def packed_upper(matrix: np.ndarray) -> np.ndarray:
     """The upper triangle of a square matrix by columns (column j: its j + 1 upper entries),
     the layout ``fast_one_query`` reads."""
@@ -122,18 +125,20 @@ def fast_one_query(
     packed: np.ndarray,
     offsets: np.ndarray,
     sizes: np.ndarray,
+    spreads: np.ndarray = NO_SPREADS,
 ) -> np.ndarray:
-    """Unbounded mean, unbounded std, median and 68.3 % half-width, (4, p), of one physical
-    query (d,) in one compiled call: ``Surrogate._latent`` and ``TransformStack.half_width``
-    for a single query, without their numpy calls on (p, 1) arrays.
+    """Unbounded mean, unbounded std, median and 68.3 % half-width, then for each normal quantile
+    z of ``spreads`` (L,) the physical bounds g^-1(u -+ z std): (4 + 2 L, p), of one physical
+    query (d,) in one compiled call: ``Surrogate._latent``, ``TransformStack.half_width`` and the
+    central intervals for a single query, without their numpy calls on (p, 1) arrays.
 
     parameters (p, len(one_query_columns(d))); train (p, d, n) and weights (p, n) as for
     ``fast_means``; the std's triangles ``W_k`` (upper, order ``sizes[k]``) packed
     (``packed_upper``) from ``packed[offsets[k]]``.  offsets, sizes int64, the rest
     C-contiguous float64."""
     p, n = weights.shape
-    out = np.empty((4, p))
+    out = np.empty((4 + 2 * len(spreads), p))
     _kernels.one_query(
-        KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, out, p, n, len(query)
+        KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, len(query)
     )
     return out
