@@ -91,8 +91,12 @@ COARSE_NAME = "lean-uniform with dt × 2"
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
 LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
-# Levels judged by grid-landing ensembles on every panel case.
-ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL)
+# The graded membrane with its fine zone (and the membrane) stretched twice as far along the slide:
+# grazing runs of the embankment campaign touch lean's coarse cells most, their contacts lasting longer
+# than contact_time_scale sqrt(R) (coarse_contacts.json).
+SLIDE_CANDIDATE = "lean with slide allowance × 2"
+# Levels judged by grid-landing ensembles on every case they run.
+ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, SLIDE_CANDIDATE)
 # A candidate default before the step was halved: dt also capped by the contact travel a step,
 # at the reference's travel on the fastest cases (ensembles on every case, like lean).
 CANDIDATE_TRAVEL = 0.06
@@ -124,6 +128,7 @@ VARIANTS = {
     CANDIDATE: (UNIFORM, {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
     # Is the reference converged in its step? Its ensembles at half its final step.
     "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
+    SLIDE_CANDIDATE: ("lean", {"slide_allowance": 2.0}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {
@@ -132,6 +137,7 @@ VARIANT_CASES = {
     "lean-uniform with dt / 2": CONVERGENCE_CASES,
     f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
     "reference with dt / 2": (5, 6),
+    SLIDE_CANDIDATE: ALL_CASES,
 }
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
@@ -299,11 +305,11 @@ def plot_scatter(ax, grid_scatter) -> None:
     """Grid-landing ensemble mean minus the reference's, +- one standard error, per case and
     coefficient, for every ENSEMBLE_LEVELS level (one marker each)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
-    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D")))
+    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D", "^")))
     cases = sorted({tuple(entry["case"]) for entry in grid_scatter}, key=(PANEL + CORNERS).index)
     for entry in grid_scatter:
         row = cases.index(tuple(entry["case"]))
-        offset = 0.3 * (ENSEMBLE_LEVELS.index(entry["level"]) - 0.5)
+        offset = 0.25 * (ENSEMBLE_LEVELS.index(entry["level"]) - 1)
         for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
             difference, error = entry["mean_difference"][name], entry["standard_error"][name]
             if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
@@ -464,8 +470,9 @@ def main() -> None:
         if ref is None:
             return None, rows
         for name in names:
+            # a panel case runs the variants measured there; a corner the levels and those named in --variants
             if name not in LEVELS_RUN and (
-                case not in PANEL or PANEL.index(case) not in VARIANT_CASES.get(name, LEVER_CASES)
+                PANEL.index(case) not in VARIANT_CASES.get(name, LEVER_CASES) if case in PANEL else not args.variants
             ):
                 continue
             row = cached(f"{name} {case}", lambda: variant_row(name, case, ref))

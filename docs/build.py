@@ -579,6 +579,8 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
         for source in (
             "fidelity_ladder.json",
             "fidelity_ladder_corners.json",
+            "fidelity_ladder_slide_candidate.json",
+            "fidelity_ladder_slide_candidate_corners.json",
             "fidelity_ladder_50members.json",
             "fidelity_ladder_100members.json",
         ):
@@ -604,7 +606,8 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
                     ]
                 )
             what = (
-                "the corners of the embankment campaigns' domain (slowest impact, spin at 1.5 × rolling)"
+                "the corners of the embankment campaigns' domain (slowest impact, spin at 1.5 × rolling, a large fast "
+                "block grazing the face)"
                 if "corners" in source
                 else "the panel"
             )
@@ -826,6 +829,7 @@ def embankment_model_section(validation: dict | None) -> list[str]:
             table(["output", "all", *header], rows),
             "",
         ]
+    held_out = " + ".join(f"`{campaign['campaign']}`" for campaign in validation["holdout_provenance"])
     worst = max(validation["holdout_misses"]["Rn"], key=lambda miss: abs(miss["value"] - miss["mean"]))
     worst_inputs = ", ".join(
         f"{name} {number(worst[name], 3)}" for name in ("radius", "velocity", "angle", "spin_ratio") if name in worst
@@ -838,8 +842,7 @@ def embankment_model_section(validation: dict | None) -> list[str]:
             f"{validation['n_train']} ok runs of `{provenance.get('campaign', 'the training campaign')}`, sparse GPs "
             f"through {validation['inducing_points']} inducing impacts per output. `benchmarks/validation.py` "
             f"(`validation_embankment.json`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs "
-            "of the domain's held-out campaign, run before the model was fitted and read only after the model was "
-            "committed:",
+            f"of {held_out}, run before the model was fitted and read only after the model was committed:",
             "",
             accuracy_table(validation),
             "",
@@ -849,9 +852,17 @@ def embankment_model_section(validation: dict | None) -> list[str]:
         + quarter_tables
         + [
             f"The largest Rn miss: a run at {worst_inputs} whose Rn is {number(worst['value'], 3)} (the model: "
-            f"{number(worst['mean'], 3)}, 95 % interval {number(worst['low'], 3)}–{number(worst['high'], 3)}). "
-            "Rn = |vn_out / vn_in| divides by the small normal speed of a grazing impact, and the model's logit "
-            "scale bounds it below 1.",
+            f"{number(worst['mean'], 3)}, 95 % interval {number(worst['low'], 3)}–{number(worst['high'], 3)})"
+            + (
+                ": Rn = |vn_out / vn_in| divides by the small normal speed of a grazing impact, and the model's "
+                "logit scale bounds it below 1."
+                if worst["value"] >= 1.0
+                else "."
+            ),
+            "",
+            "The scatter of one run about the mean that each GP fitted (its physical noise, `physical_noise`): "
+            + ", ".join(f"{LABELS[name]} {number(validation['physical_noise'][name], 2)}" for name in TARGETS)
+            + ". Scored against single runs, an RMSE near it is the simulator's own scatter, not the model's error.",
             "",
         ]
     )
@@ -896,6 +907,26 @@ def normal_parametrisation_section(comparison: dict | None) -> list[str]:
         "(neither held-out campaign read; this split may choose):",
         "",
         table(header, rows),
+        "",
+    ]
+
+
+def previous_model_section(previous: dict | None) -> list[str]:
+    """The first shipped model of the embankment domain on the held-out campaign it spent."""
+    if not previous:
+        return []
+    held_out = " + ".join(f"`{campaign['campaign']}`" for campaign in previous["holdout_provenance"])
+    scores = "; ".join(
+        f"{LABELS[name]} RMSE {number(previous['holdout'][name]['rmse'])}, Q² {number(previous['holdout'][name]['q2'])}"
+        for name in TARGETS
+    )
+    return [
+        "### The first model of this domain",
+        "",
+        f"Trained on {previous['n_train']} ok runs of the same campaign before it was finished, and scored on the "
+        f"{previous['n_holdout']} ok runs of {held_out} (`validation_embankment_model1.json`, "
+        f"{ran(previous)}): {scores}. That campaign is spent: it showed where Rn fails, which chose what was tried "
+        "next.",
         "",
     ]
 
@@ -982,6 +1013,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         ]
     parts += normal_parametrisation_section(load("rn_parametrisation.json"))
     parts += embankment_model_section(load("validation_embankment.json"))
+    parts += previous_model_section(load("validation_embankment_model1.json"))
     return "\n".join(parts)
 
 
