@@ -78,22 +78,41 @@ def test_predict_broadcasts_inputs(model):
 
 
 def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
-    """predict() of four real scalars skips the array validation; every field must equal the (1,)
-    array call's, out of the domain, at normal incidence and with numpy scalars too, and
-    invalid or (strict) out-of-domain scalars get the array path's errors."""
+    """predict() of four real scalars skips the array validation and answers one impact on floats
+    after one compiled call; every field must equal a batch's (the means to rounding, the stds and
+    intervals to the one-query kernel's), with every option, out of the domain, at normal
+    incidence and with numpy scalars too; a (1,) array gets the (1,) shape; invalid or (strict)
+    out-of-domain scalars get the array path's errors."""
     cases = [
         (1.0, 10.0, 30.0, 5.0),
         (0.3, 25, 90, 0),
         (2.5, 30.0, 5.0, -40.0),
         (np.float64(1.2), np.int64(8), 60.0, 1.0),
     ]
+    options = (
+        {},
+        {"std": False},
+        {"interval": 0.9},
+        {"interval": 0.95, "std": False},
+        {"consistent": False},
+        {"outputs": ("Rn", "Rt"), "std": False},
+        {"outputs": ("RTE",), "interval": 0.5},
+    )
     for case in cases:
-        one = predict(*case, model=model)
-        batch = predict(*(np.array([value]) for value in case), model=model)
-        assert set(one) == set(batch)
-        for name in one:
-            assert one[name].shape == (), name
-            np.testing.assert_array_equal(one[name], batch[name][0], err_msg=name)
+        for option in options:
+            one = predict(*case, model=model, **option)
+            batch = predict(*(np.array([value, value]) for value in case), model=model, **option)
+            assert set(one) == set(batch)
+            for name in one:
+                assert one[name].shape == (), name
+                if name == "in_domain":
+                    assert one[name] == batch[name][0]
+                elif not name.endswith(("_std", "_lo", "_hi")):  # equal unless RTE's bound moves the state
+                    np.testing.assert_allclose(one[name], batch[name][0], rtol=1e-12, err_msg=f"{name} {option}")
+                else:
+                    np.testing.assert_allclose(one[name], batch[name][0], rtol=1e-6, atol=1e-9, err_msg=name)
+        column = predict(*(np.array([value]) for value in case), model=model)
+        assert all(column[name].shape == (1,) for name in column)
     assert not predict(2.5, 30.0, 5.0, -40.0, model=model).in_domain
     with pytest.raises(ParameterError, match="radius"):
         predict(2.5, 30.0, 45.0, 0.0, model=model, strict=True)

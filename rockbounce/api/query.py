@@ -17,7 +17,6 @@ from pathlib import Path
 from collections.abc import Iterator, Mapping
 
 import numpy as np
-from scipy.special import ndtri
 
 from ..space import (
     DEFAULT_DENSITY,
@@ -51,7 +50,6 @@ NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is
 NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
 RADIUS, VELOCITY, ANGLE, OMEGA = (INPUT_NAMES.index(name) for name in ("radius", "velocity", "angle", "omega"))
 OUT_OF_DOMAIN_POLICIES = ("extrapolate", "clamp", "error")
-ENERGY_BOUND_Z = float(ndtri(0.5 + 0.5 * ENERGY_BOUND_LEVEL))
 
 
 @functools.lru_cache(maxsize=8)
@@ -404,6 +402,8 @@ def predict(
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     consistent = consistent and _needs_state(names, surrogate.outputs)
+    if len(queries) == 1:
+        return _predict_one(surrogate, X, queries, names, consistent, std, interval, in_domain, shape)
     asked = _with_components(names) if consistent else names
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
@@ -444,6 +444,73 @@ def predict(
             fields[name + "_std"] = spreads[0].reshape(shape)
         if interval is not None:
             fields[name + "_lo"], fields[name + "_hi"] = (bound.reshape(shape) for bound in spreads[1:])
+    fields["in_domain"] = in_domain
+    return Prediction(fields)
+
+
+def _predict_one(
+    surrogate: Surrogate,
+    impact: np.ndarray,
+    queries: np.ndarray,
+    names: tuple[str, ...],
+    consistent: bool,
+    std: bool,
+    interval: float | None,
+    in_domain,
+    shape: tuple,
+) -> Prediction:
+    """``predict``'s answer for one impact (1, 4) of the broadcast ``shape`` (``queries``: the model's own inputs of it): the
+    batch path's steps on Python floats after one compiled call with every std and interval, or,
+    for means only, one call for the means (no covariance read) and one for RTE's interval."""
+    bound = consistent and "RTE" in surrogate.learnt_outputs
+    asked = _with_components(names) if consistent else names
+    if std or interval is not None:
+        if bound and "RTE" not in asked:
+            asked += ("RTE",)
+        levels = (interval,) if interval is not None else ()
+        if bound and interval != ENERGY_BOUND_LEVEL:
+            levels += (ENERGY_BOUND_LEVEL,)
+        full = surrogate.predict_with_intervals(
+            queries,
+            asked,
+            levels,
+            interval_names=(names if interval is not None else ()) + (("RTE",) if bound else ()),
+        )
+        values = {
+            name: [float(median[0]), float(spread[0]), *(float(b[0]) for b in intervals.get(interval, ()))]
+            for name, (median, spread, intervals) in full.items()
+        }
+        low_high = full["RTE"][2][ENERGY_BOUND_LEVEL] if bound else None
+    else:
+        mean_names = tuple(name for name in asked if not (consistent and name == "RTE"))
+        values = {name: [float(mean[0])] for name, mean in surrogate.predict_mean(queries, mean_names).items()}
+        low_high = None
+    if consistent:
+        low_high = _energy_bounds(surrogate, queries) if low_high is None else low_high
+        factor, energy = bounded_state_one(
+            impact[0].tolist(),
+            values["Rn"][0],
+            values["vt_out_ratio"][0],
+            values["omega_out"][0],
+            float(low_high[0][0]),
+            float(low_high[1][0]),
+        )
+        for name in names:
+            if name in RESCALED_OUTPUTS:
+                values[name] = [value * factor for value in values[name]]
+        if "RTE" in names:  # the state's energy; its std and interval stay its GP's
+            values["RTE"] = [energy, *values.get("RTE", [None])[1:]]
+    if "Rt" in names and impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE:  # normal incidence, vt_in ~ 0
+        values["Rt"] = [math.nan] * len(values["Rt"])
+    fields = {}
+    for name in names:
+        mean, *spreads = values[name]
+        fields[name] = np.array(mean) if shape == () else np.full(shape, mean)
+        if std:
+            fields[name + "_std"] = np.array(spreads[0]) if shape == () else np.full(shape, spreads[0])
+        if interval is not None:
+            for suffix, bound in (("_lo", spreads[-2]), ("_hi", spreads[-1])):
+                fields[name + suffix] = np.array(bound) if shape == () else np.full(shape, bound)
     fields["in_domain"] = in_domain
     return Prediction(fields)
 
@@ -849,6 +916,4 @@ def _energy_bounds(surrogate: Surrogate, queries: np.ndarray) -> tuple[np.ndarra
     for a surrogate that has not learnt RTE: the energy ratios a consistent state may carry."""
     if "RTE" not in surrogate.learnt_outputs:
         return np.zeros(len(queries)), np.ones(len(queries))
-    mean, std = surrogate.predict_latent(queries, ("RTE",))["RTE"]
-    spread = ENERGY_BOUND_Z * std
-    return tuple(surrogate.transforms["RTE"].from_unbounded(np.stack([mean - spread, mean + spread])))
+    return surrogate.predict_intervals(queries, (ENERGY_BOUND_LEVEL,), ("RTE",))["RTE"][ENERGY_BOUND_LEVEL]

@@ -77,6 +77,7 @@ class _Stack:
     packed_whitening: np.ndarray  # the same triangles packed by columns, one after the other (one query's path)
     packed_offsets: np.ndarray  # (p,) int64: where each output's triangle starts in packed_whitening
     packed_sizes: np.ndarray  # (p,) int64: n_k
+    no_sizes: np.ndarray  # (p,) int64 zeros: fast_one_query reads no triangle (a means-only query)
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2, C-contiguous
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
@@ -381,6 +382,7 @@ class Surrogate:
             np.concatenate([packed_upper(w) for w in whitening]),
             np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
             np.array([len(w) for w in whitening], dtype=np.int64),
+            np.zeros(len(names), dtype=np.int64),
             prior_variance,
             physical_variance,
             transforms,
@@ -401,9 +403,9 @@ class Surrogate:
         variance = amplitude^2 + noise^2 - |v|^2, plus the physical noise variance at
         the predicted median.  One query takes ``_one_query`` (the same in one compiled call).
         """
-        if with_std and len(x) == 1:
-            u_mean, u_std, median, _ = self._one_query(x, names)[:, :, None]
-            return u_mean, u_std, median
+        if len(x) == 1:  # one compiled call; means only: no triangle read
+            u_mean, u_std, median, _ = self._one_query(x, names, with_std=with_std)[:, :, None]
+            return (u_mean, u_std, median) if with_std else (u_mean, None, None)
         stack = self._stack(names)
         # (p, m, 4) in kernel units; C order whatever the layout of x (the compiled kernels need it)
         queries = np.ascontiguousarray(self.scaling.warp(x)[None] * stack.query_scale - stack.query_offset)
@@ -436,11 +438,15 @@ class Surrogate:
             variance[k] = stack.prior_variance[k] - np.einsum("ij,ij->j", v, v)
         return variance
 
-    def _one_query(self, x: np.ndarray, names: tuple[str, ...], spreads: np.ndarray = NO_SPREADS) -> np.ndarray:
+    def _one_query(
+        self, x: np.ndarray, names: tuple[str, ...], spreads: np.ndarray = NO_SPREADS, with_std: bool = True
+    ) -> np.ndarray:
         """Unbounded mean, unbounded std, median and half-width, then the physical bounds at each
         normal quantile of ``spreads`` (4 + 2 L, len(names)) of the one physical query ``x`` (1, d):
         ``_latent``, the half-width and the intervals in one compiled call
-        (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads)."""
+        (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads).
+        ``with_std=False``: the means and medians only (the other rows are not the model's: no
+        triangle is read)."""
         stack = self._stack(names)
         return fast_one_query(
             self.kernel,
@@ -450,7 +456,7 @@ class Surrogate:
             stack.weights,
             stack.packed_whitening,
             stack.packed_offsets,
-            stack.packed_sizes,
+            stack.packed_sizes if with_std else stack.no_sizes,
             spreads,
         )
 
