@@ -50,6 +50,7 @@ NORMAL_INCIDENCE_TOLERANCE = 1e-12  # |vt_in| / |v_in| below which the impact is
 NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt is NaN
 RADIUS, VELOCITY, ANGLE, OMEGA = (INPUT_NAMES.index(name) for name in ("radius", "velocity", "angle", "omega"))
 OUT_OF_DOMAIN_POLICIES = ("extrapolate", "clamp", "error")
+ENERGY_WITHOUT_RTE = (0.0, 1.0)  # the energy ratios a consistent state may carry when no RTE is learnt
 
 
 @functools.lru_cache(maxsize=8)
@@ -470,15 +471,14 @@ def _predict_one(
         levels = (interval,) if interval is not None else ()
         if bound and interval != ENERGY_BOUND_LEVEL:
             levels += (ENERGY_BOUND_LEVEL,)
-        full = surrogate.predict_with_intervals(
+        full = surrogate.predict_one(
             queries,
             asked,
             levels,
             interval_names=(names if interval is not None else ()) + (("RTE",) if bound else ()),
         )
         values = {
-            name: [float(median[0]), float(spread[0]), *(float(b[0]) for b in intervals.get(interval, ()))]
-            for name, (median, spread, intervals) in full.items()
+            name: [median, spread, *intervals.get(interval, ())] for name, (median, spread, intervals) in full.items()
         }
         low_high = full["RTE"][2][ENERGY_BOUND_LEVEL] if bound else None
     else:
@@ -486,14 +486,14 @@ def _predict_one(
         values = {name: [float(mean[0])] for name, mean in surrogate.predict_mean(queries, mean_names).items()}
         low_high = None
     if consistent:
-        low_high = _energy_bounds(surrogate, queries) if low_high is None else low_high
+        if low_high is None:  # means only (RTE's std not computed yet), or no RTE learnt: (0, 1)
+            low_high = (
+                surrogate.predict_one(queries, ("RTE",), (ENERGY_BOUND_LEVEL,))["RTE"][2][ENERGY_BOUND_LEVEL]
+                if bound
+                else ENERGY_WITHOUT_RTE
+            )
         factor, energy = bounded_state_one(
-            impact[0].tolist(),
-            values["Rn"][0],
-            values["vt_out_ratio"][0],
-            values["omega_out"][0],
-            float(low_high[0][0]),
-            float(low_high[1][0]),
+            impact[0].tolist(), values["Rn"][0], values["vt_out_ratio"][0], values["omega_out"][0], *low_high
         )
         for name in names:
             if name in RESCALED_OUTPUTS:
@@ -915,5 +915,5 @@ def _energy_bounds(surrogate: Surrogate, queries: np.ndarray) -> tuple[np.ndarra
     """RTE's central ``ENERGY_BOUND_LEVEL`` interval at ``queries`` (its GP's quantiles), or (0, 1)
     for a surrogate that has not learnt RTE: the energy ratios a consistent state may carry."""
     if "RTE" not in surrogate.learnt_outputs:
-        return np.zeros(len(queries)), np.ones(len(queries))
+        return tuple(np.full(len(queries), edge) for edge in ENERGY_WITHOUT_RTE)
     return surrogate.predict_intervals(queries, (ENERGY_BOUND_LEVEL,), ("RTE",))["RTE"][ENERGY_BOUND_LEVEL]

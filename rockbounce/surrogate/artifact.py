@@ -90,6 +90,15 @@ def _normal_quantile(level: float) -> float:
     return float(ndtri(0.5 + 0.5 * level))
 
 
+def _checked_levels(levels: Iterable[float]) -> tuple[float, ...]:
+    """``levels`` as floats, each a probability in (0, 1), else ValueError."""
+    levels = tuple(float(level) for level in levels)
+    for level in levels:
+        if not 0.0 < level < 1.0:
+            raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
+    return levels
+
+
 @functools.lru_cache(maxsize=16)
 def _spreads(levels: tuple[float, ...]) -> np.ndarray:
     """The normal quantiles of central intervals at ``levels``, as ``fast_one_query`` takes them."""
@@ -194,22 +203,23 @@ class Surrogate:
         predictive: ``predict``'s answer and ``predict_intervals``' intervals at ``levels``, for
         the names of ``interval_names`` (default: all; the others get ``{}``)."""
         x = self._as_queries(x)
+        if len(x) == 1:
+            return {
+                name: (
+                    np.array([median]),
+                    np.array([std]),
+                    {k: (np.array([lo]), np.array([hi])) for k, (lo, hi) in i.items()},
+                )
+                for name, (median, std, i) in self.predict_one(x, names, levels, interval_names).items()
+            }
         names = self.outputs if names is None else tuple(names)
-        levels = tuple(float(level) for level in levels)
-        for level in levels:
-            if not 0.0 < level < 1.0:
-                raise ValueError(f"levels: {level!r} is invalid: allowed a probability in (0, 1)")
+        levels = _checked_levels(levels)
         learnt = self._learnt_needed(names)
-        if len(x) == 1:  # the bounds at each level from the same compiled call
-            rows = self._one_query(x, learnt, _spreads(levels))[:, :, None]
-            u_mean, u_std, median, half_width = rows[:4]
-            bounds = {level: rows[4 + 2 * i : 6 + 2 * i] for i, level in enumerate(levels)}
-        else:
-            stack = self._stack(learnt)
-            u_mean, u_std, median = self._latent(x, learnt, with_std=True)
-            half_width = stack.transforms.half_width(u_mean, u_std)
-            # every learnt output's bounds at a level in one pass: (2, outputs, queries)
-            bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
+        stack = self._stack(learnt)
+        u_mean, u_std, median = self._latent(x, learnt, with_std=True)
+        half_width = stack.transforms.half_width(u_mean, u_std)
+        # every learnt output's bounds at a level in one pass: (2, outputs, queries)
+        bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
         wanted = set(names if interval_names is None else interval_names)
         wanted = {self._base(name) for name in wanted}
         result = {}
@@ -229,6 +239,48 @@ class Surrogate:
                     std / abs(divisor),
                     {
                         level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor, high / divisor))
+                        for level, (low, high) in intervals.items()
+                    },
+                )
+        return {name: result[name] for name in names}
+
+    def predict_one(
+        self,
+        x,
+        names: Iterable[str] | None = None,
+        levels: Iterable[float] = (),
+        interval_names: Iterable[str] | None = None,
+    ) -> dict[str, tuple[float, float, dict[float, tuple[float, float]]]]:
+        """``predict_with_intervals`` of one query (d,) or (1, d) in Python floats, from one compiled
+        call that gives every learnt output's median, std and bounds at ``levels`` (a trajectory
+        code's single call, where numpy's per-call cost would dominate)."""
+        x = self._as_queries(x)
+        if len(x) != 1:
+            raise ValueError(f"predict_one takes one query, got {len(x)}")
+        names = self.outputs if names is None else tuple(names)
+        levels = _checked_levels(levels)
+        learnt = self._learnt_needed(names)
+        rows = self._one_query(x, learnt, _spreads(levels)).tolist()
+        wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
+        result = {
+            name: (
+                rows[2][k],
+                rows[3][k],
+                {level: (rows[4 + 2 * i][k], rows[5 + 2 * i][k]) for i, level in enumerate(levels)}
+                if name in wanted
+                else {},
+            )
+            for k, name in enumerate(learnt)
+        }
+        for name in names:
+            if name in self.derived_outputs:
+                median, std, intervals = result[DERIVED_OUTPUTS[name]]
+                divisor = self._derived_divisor(name, x)
+                result[name] = (
+                    median / divisor,
+                    std / abs(divisor),
+                    {
+                        level: (min(low / divisor, high / divisor), max(low / divisor, high / divisor))
                         for level, (low, high) in intervals.items()
                     },
                 )
