@@ -483,7 +483,10 @@ def _predict_one(
         low_high = full["RTE"][2][ENERGY_BOUND_LEVEL] if bound else None
     else:
         mean_names = tuple(name for name in asked if not (consistent and name == "RTE"))
-        values = {name: [float(mean[0])] for name, mean in surrogate.predict_mean(queries, mean_names).items()}
+        values = {
+            name: [median]
+            for name, (median, _, _) in surrogate.predict_one(queries, mean_names, with_std=False).items()
+        }
         low_high = None
     if consistent:
         if low_high is None:  # means only (RTE's std not computed yet), or no RTE learnt: (0, 1)

@@ -250,17 +250,21 @@ class Surrogate:
         names: Iterable[str] | None = None,
         levels: Iterable[float] = (),
         interval_names: Iterable[str] | None = None,
+        with_std: bool = True,
     ) -> dict[str, tuple[float, float, dict[float, tuple[float, float]]]]:
         """``predict_with_intervals`` of one query (d,) or (1, d) in Python floats, from one compiled
         call that gives every learnt output's median, std and bounds at ``levels`` (a trajectory
-        code's single call, where numpy's per-call cost would dominate)."""
+        code's single call, where numpy's per-call cost would dominate).  ``with_std=False``:
+        medians only (no covariance read; std NaN, no intervals)."""
         x = self._as_queries(x)
         if len(x) != 1:
             raise ValueError(f"predict_one takes one query, got {len(x)}")
         names = self.outputs if names is None else tuple(names)
-        levels = _checked_levels(levels)
+        levels = _checked_levels(levels) if with_std else ()
         learnt = self._learnt_needed(names)
-        rows = self._one_query(x, learnt, _spreads(levels)).tolist()
+        rows = self._one_query(x, learnt, _spreads(levels), with_std=with_std).tolist()
+        if not with_std:
+            rows[3] = [math.nan] * len(learnt)
         wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
         result = {
             name: (
