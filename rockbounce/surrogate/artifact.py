@@ -293,6 +293,10 @@ class Surrogate:
     def predict_mean(self, x, names: Iterable[str] | None = None) -> dict[str, np.ndarray]:
         """Mean (median) only: the fast path.  ``names`` defaults to every output."""
         x = self._as_queries(x)
+        if len(x) == 1:
+            return {
+                name: np.array([median]) for name, (median, _, _) in self.predict_one(x, names, with_std=False).items()
+            }
         names = self.outputs if names is None else tuple(names)
         learnt = self._learnt_needed(names)
         u_mean, _, _ = self._latent(x, learnt, with_std=False)
