@@ -1,7 +1,7 @@
 """Query cost of one model file through the public API: ``sparse_gp.query_cost`` on it.
 
-One ``rockbounce.predict`` of Rn, Rt and RTE with std and one ``rockbounce.rebound`` (best of
-three loops of 200 calls, microseconds), and batched rates (impacts per second): predict's means
+One ``rockbounce.predict`` of Rn, Rt and RTE (with std, means only, with std and the 95 % interval)
+and one ``rockbounce.rebound`` (best of three loops of 200 calls, microseconds), and batched rates (impacts per second): predict's means
 (``std=False``, ``consistent=False`` and ``True``) and rebound on 10^5 impacts, predict with std on
 10^4.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
 [--model embankment]``.  Writes ``benchmarks/results/model_query_speed.json``.

@@ -10,8 +10,8 @@
   synthetic 7-D campaign (analytic outputs over the embankment domain) at ``--synthetic-sizes``,
   so that sizes beyond the real campaign are timed too; fit time depends on n and M, not on the
   values.
-* **Query cost** of each fitted model: one ``rockbounce.predict`` of Rn, Rt and RTE with std and
-  one ``rockbounce.rebound`` (microseconds), and batched rates (impacts per second): predict's
+* **Query cost** of each fitted model: one ``rockbounce.predict`` of Rn, Rt and RTE (with std,
+  means only, with std and the 95 % interval) and one ``rockbounce.rebound`` (microseconds), and batched rates (impacts per second): predict's
   means (``std=False``; ``consistent=False`` and ``True``) and rebound on 10^5 impacts, predict
   with std on 10^4.
 
@@ -71,6 +71,12 @@ def query_cost(model, input_names) -> dict:
     calls = {
         "predict Rn Rt RTE with std": lambda: rockbounce.predict(
             1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, **one
+        ),
+        "predict Rn Rt RTE means": lambda: rockbounce.predict(
+            1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, std=False, **one
+        ),
+        "predict Rn Rt RTE with std and 95 % interval": lambda: rockbounce.predict(
+            1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, interval=0.95, **one
         ),
         "rebound": lambda: rockbounce.rebound(v_in[0], spin[0], up, 1.0, model=model, **one),
     }

@@ -624,6 +624,17 @@ def _rebound_one(
     impacts = np.array([[radius, speed, angle, spin_about_axis]])
     if facing is None:
         outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
+    elif out_of_domain == "extrapolate":  # the model's own inputs in floats: nothing to clip
+        columns = _model_columns(radius, speed, angle, spin_about_axis, facing)
+        row = [columns[name] for name in surrogate.input_names]
+        outputs = _rebound_draw(surrogate, impacts, rng, np.array([row]))
+        inside = (
+            np.array(
+                [[low <= value <= high for value, low, high in zip(row, surrogate.domain_low, surrogate.domain_high)]]
+            )
+            if with_inside
+            else None
+        )
     else:
         outputs, inside = _embankment_rebound_outputs(
             surrogate, impacts, {name: np.array([value]) for name, value in facing.items()}, rng, out_of_domain
