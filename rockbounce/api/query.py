@@ -163,6 +163,8 @@ def _positive(name: str, value) -> np.ndarray:
 
 def _is_real_scalar(value) -> bool:
     """Whether ``value`` is a real Python or numpy scalar (not a bool): the float paths take it."""
+    if type(value) is float:  # the common case first: one call per input of a single query
+        return True
     return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
 
 
@@ -476,6 +478,7 @@ def _predict_one(
             asked,
             levels,
             interval_names=(names if interval is not None else ()) + (("RTE",) if bound else ()),
+            std_names=names + (("RTE",) if bound else ()),  # the components' means only: fewer triangles read
         )
         values = {
             name: [median, spread, *intervals.get(interval, ())] for name, (median, spread, intervals) in full.items()
@@ -484,8 +487,7 @@ def _predict_one(
     else:
         mean_names = tuple(name for name in asked if not (consistent and name == "RTE"))
         values = {
-            name: [median]
-            for name, (median, _, _) in surrogate.predict_one(queries, mean_names, with_std=False).items()
+            name: [median] for name, (median, _, _) in surrogate.predict_one(queries, mean_names, std_names=()).items()
         }
         low_high = None
     if consistent:

@@ -77,7 +77,6 @@ class _Stack:
     packed_whitening: np.ndarray  # the same triangles packed by columns, one after the other (one query's path)
     packed_offsets: np.ndarray  # (p,) int64: where each output's triangle starts in packed_whitening
     packed_sizes: np.ndarray  # (p,) int64: n_k
-    no_sizes: np.ndarray  # (p,) int64 zeros: fast_one_query reads no triangle (a means-only query)
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2, C-contiguous
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
@@ -169,6 +168,7 @@ class Surrogate:
         self.scaling = InputScaling(self.domain_low, self.domain_high, log_inputs, self.input_names)
         self._stacks: dict[tuple[str, ...], _Stack] = {}
         self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
+        self._std_sizes: dict[tuple, np.ndarray] = {}  # _one_query's triangle orders, by (names, std_of)
         self._stack(self.learnt_outputs)
 
     @property
@@ -250,22 +250,26 @@ class Surrogate:
         names: Iterable[str] | None = None,
         levels: Iterable[float] = (),
         interval_names: Iterable[str] | None = None,
-        with_std: bool = True,
+        std_names: Iterable[str] | None = None,
     ) -> dict[str, tuple[float, float, dict[float, tuple[float, float]]]]:
         """``predict_with_intervals`` of one query (d,) or (1, d) in Python floats, from one compiled
         call that gives every learnt output's median, std and bounds at ``levels`` (a trajectory
-        code's single call, where numpy's per-call cost would dominate).  ``with_std=False``:
-        medians only (no covariance read; std NaN, no intervals)."""
+        code's single call, where numpy's per-call cost would dominate).  ``std_names``: the
+        outputs whose std and intervals are wanted (default: all); the others' covariance triangles
+        are not read (their std NaN, no intervals): a query's cost is the triangles it reads."""
         x = self._as_queries(x)
         if len(x) != 1:
             raise ValueError(f"predict_one takes one query, got {len(x)}")
         names = self.outputs if names is None else tuple(names)
-        levels = _checked_levels(levels) if with_std else ()
+        levels = _checked_levels(levels)
         learnt = self._learnt_needed(names)
-        rows = self._one_query(x, learnt, _spreads(levels), with_std=with_std).tolist()
-        if not with_std:
-            rows[3] = [math.nan] * len(learnt)
+        std_of = None if std_names is None else frozenset(self._base(name) for name in std_names)
+        rows = self._one_query(x, learnt, _spreads(levels), std_of).tolist()
+        if std_of is not None:
+            rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
         wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
+        if std_of is not None:
+            wanted &= std_of
         result = {
             name: (
                 rows[2][k],
@@ -295,7 +299,7 @@ class Surrogate:
         x = self._as_queries(x)
         if len(x) == 1:
             return {
-                name: np.array([median]) for name, (median, _, _) in self.predict_one(x, names, with_std=False).items()
+                name: np.array([median]) for name, (median, _, _) in self.predict_one(x, names, std_names=()).items()
             }
         names = self.outputs if names is None else tuple(names)
         learnt = self._learnt_needed(names)
@@ -442,7 +446,6 @@ class Surrogate:
             np.concatenate([packed_upper(w) for w in whitening]),
             np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
             np.array([len(w) for w in whitening], dtype=np.int64),
-            np.zeros(len(names), dtype=np.int64),
             prior_variance,
             physical_variance,
             transforms,
@@ -464,7 +467,7 @@ class Surrogate:
         the predicted median.  One query takes ``_one_query`` (the same in one compiled call).
         """
         if len(x) == 1:  # one compiled call; means only: no triangle read
-            u_mean, u_std, median, _ = self._one_query(x, names, with_std=with_std)[:, :, None]
+            u_mean, u_std, median, _ = self._one_query(x, names, std_of=None if with_std else frozenset())[:, :, None]
             return (u_mean, u_std, median) if with_std else (u_mean, None, None)
         stack = self._stack(names)
         # (p, m, 4) in kernel units; C order whatever the layout of x (the compiled kernels need it)
@@ -499,15 +502,22 @@ class Surrogate:
         return variance
 
     def _one_query(
-        self, x: np.ndarray, names: tuple[str, ...], spreads: np.ndarray = NO_SPREADS, with_std: bool = True
+        self, x: np.ndarray, names: tuple[str, ...], spreads: np.ndarray = NO_SPREADS, std_of: frozenset | None = None
     ) -> np.ndarray:
         """Unbounded mean, unbounded std, median and half-width, then the physical bounds at each
         normal quantile of ``spreads`` (4 + 2 L, len(names)) of the one physical query ``x`` (1, d):
         ``_latent``, the half-width and the intervals in one compiled call
         (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads).
-        ``with_std=False``: the means and medians only (the other rows are not the model's: no
-        triangle is read)."""
+        ``std_of``: the learnt outputs whose triangles are read (None: all); the others' rows but
+        the mean and the median are not the model's."""
         stack = self._stack(names)
+        if std_of is None:
+            sizes = stack.packed_sizes
+        else:
+            key = (names, std_of)
+            if key not in self._std_sizes:
+                self._std_sizes[key] = np.where([name in std_of for name in names], stack.packed_sizes, 0)
+            sizes = self._std_sizes[key]
         return fast_one_query(
             self.kernel,
             self.scaling.warp_one(x[0]),
@@ -516,7 +526,7 @@ class Surrogate:
             stack.weights,
             stack.packed_whitening,
             stack.packed_offsets,
-            stack.packed_sizes if with_std else stack.no_sizes,
+            sizes,
             spreads,
         )
 
