@@ -97,10 +97,6 @@ LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
 SLIDE_CANDIDATE = "lean with slide allowance × 2"
 # Levels judged by grid-landing ensembles on every case they run.
 ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, SLIDE_CANDIDATE)
-# A candidate default before the step was halved: dt also capped by the contact travel a step,
-# at the reference's travel on the fastest cases (ensembles on every case, like lean).
-CANDIDATE_TRAVEL = 0.06
-CANDIDATE = f"{COARSE_NAME} and contact travel <= {CANDIDATE_TRAVEL:g}"
 LEVER_CASES = (0, 1, 3)
 # The four cases where lean at dt x 2 missed the reference by more than 0.02: which lever,
 # dt or extent, closes the gap, and is the miss more than the scatter?
@@ -125,7 +121,6 @@ VARIANTS = {
         {**COARSE, "half_extent_t": REFERENCE_EXTENT, "half_extent_b": REFERENCE_EXTENT},
         "full",
     ),
-    CANDIDATE: (UNIFORM, {**COARSE, "contact_travel_per_step": CANDIDATE_TRAVEL}, "full"),
     # Is the reference converged in its step? Its ensembles at half its final step.
     "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
     SLIDE_CANDIDATE: ("lean", {"slide_allowance": 2.0}, "full"),
@@ -133,7 +128,6 @@ VARIANTS = {
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {
     COARSE_NAME: ALL_CASES,
-    CANDIDATE: ALL_CASES,
     "lean-uniform with dt / 2": CONVERGENCE_CASES,
     f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
     "reference with dt / 2": (5, 6),
@@ -533,13 +527,13 @@ def main() -> None:
         return None if any(m is None for m in members) else ensemble_summary(members)
 
     def scatter(case, ref, rows, kind):
-        """Ensembles against the reference's: (angle kind) of lean-uniform and the dt x 2 candidate,
+        """Ensembles against the reference's: (angle kind) of lean-uniform,
         (grid kind) of every ENSEMBLE_LEVELS level, one entry per level."""
         size = ENSEMBLE_SIZE if kind == "angle" else args.grid_members
         reference = ensemble(case, "reference", ref, UNIFORM, REFERENCE_OVERRIDES, 0.5 ** ref["halvings"], kind)
         if reference is None:
             return []
-        names = (UNIFORM, CANDIDATE) if kind == "angle" else ENSEMBLE_LEVELS
+        names = (UNIFORM,) if kind == "angle" else ENSEMBLE_LEVELS
         entries = []
         for name in names:
             if name not in rows:
@@ -611,7 +605,6 @@ def main() -> None:
     for key, name in (
         ("default_summary", DEFAULT_LEVEL),
         ("uniform_summary", UNIFORM),
-        ("candidate_summary", CANDIDATE),
         ("coarse_summary", COARSE_NAME),
     ):
         level = next((level for level in levels if level["name"] == name), None)

@@ -17,7 +17,7 @@ import numpy as np
 
 from rockbounce.dataset import Store
 from rockbounce.runner import level_settings
-from rockbounce.runner.fidelity import BEFORE_ADDED
+from rockbounce.runner.fidelity import recorded_settings
 from rockbounce.runner.pool import default_workers, run_impacts
 from rockbounce.sampler import (
     extend_design,
@@ -69,10 +69,9 @@ def recorded_overrides(settings: dict) -> dict:
     """Overrides that turn the campaign's level, as it is defined today, into the settings the
     campaign recorded: a store resumes with the numerics it started with even after its level
     changed (``lean`` halved its dt_safety once, then became the graded membrane). A setting
-    added after the store was made takes what it meant before it existed
-    (``fidelity.BEFORE_ADDED``)."""
+    added or removed since is read as ``fidelity.recorded_settings`` says."""
     current = level_settings(settings["fidelity"])
-    recorded = {**BEFORE_ADDED, **(settings.get("fidelity_settings") or {})}
+    recorded = recorded_settings(settings.get("fidelity_settings") or {})
     overrides = dict(settings.get("fidelity_overrides") or {})
     overrides.update({key: value for key, value in recorded.items() if key in current and current[key] != value})
     return overrides

@@ -215,7 +215,7 @@ def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_uniform_le
     cli.SHIPPED_TRAINING (the training campaign, then its grid-shifted replicates: each one an
     impact of the training campaign), and those ran at lean-uniform, the default when they ran
     (recorded as "lean", before the graded membrane; the replicates with the grid shifted)."""
-    from rockbounce.runner.fidelity import BEFORE_ADDED
+    from rockbounce.runner.fidelity import recorded_settings
 
     from rockbounce.cli import SHIPPED_TRAINING
 
@@ -232,14 +232,14 @@ def test_the_shipped_model_is_trained_on_the_shipped_campaigns_at_the_uniform_le
         fidelity = json.loads(campaign["fidelity"])
         settings = {
             key: value
-            for key, value in {**BEFORE_ADDED, **fidelity["settings"]}.items()
+            for key, value in recorded_settings(fidelity["settings"]).items()
             if not key.startswith("grid_shift")
         }
         uniform = {
             key: value for key, value in level_settings("lean-uniform").items() if not key.startswith("grid_shift")
         }
         assert fidelity["name"] == "lean" and settings == uniform
-    assert {**BEFORE_ADDED, **json.loads(train["fidelity"])["settings"]} == level_settings("lean-uniform")
+    assert recorded_settings(json.loads(train["fidelity"])["settings"]) == level_settings("lean-uniform")
     p = predict(1.0, 12.0, 45.0, 0.0, model=model)
     assert 0.0 < p.Rn < 1.0 and 0.0 < p.RTE < 1.0 and p.in_domain
 

@@ -71,15 +71,6 @@ def test_absurd_time_step_is_reported_unstable(overrides, cause):
     assert "Rn" not in result.outputs and math.isnan(result.to_dict()["Rn"])
 
 
-def test_contact_travel_caps_the_stable_step():
-    impact = dict(radius=0.3, velocity=8.0, angle=60.0, omega=10.0, max_steps=5, **SMOKE)
-    free = simulate(**impact)
-    capped = simulate(**impact, fidelity_overrides={"contact_travel_per_step": 0.01})
-    element_radius = 0.3 / level_settings("smoke")["element_radius_ratio"]
-    assert capped.outputs["dt"] == pytest.approx(0.01 * element_radius / (8.0 + 10.0 * 0.3), rel=1e-12)
-    assert capped.outputs["dt"] < free.outputs["dt"]
-
-
 @pytest.mark.parametrize("level", ["thesis", "lean", "smoke"])
 def test_level_settings_are_strict_json(level):  # a campaign store keeps them as JSON without NaN/inf
     json.dumps(level_settings(level), allow_nan=False)

@@ -111,6 +111,15 @@ def test_a_store_made_before_the_graded_membrane_resumes_uniform():
     assert level_settings("lean", **overrides) == level_settings("lean-uniform")
 
 
+def test_a_store_that_recorded_a_removed_setting_resumes_only_where_it_was_moot():
+    recorded = {**level_settings("lean"), "contact_travel_per_step": None}  # every store made before
+    assert level_settings("lean", **recorded_overrides({"fidelity": "lean", "fidelity_settings": recorded})) == (
+        level_settings("lean")
+    )
+    with pytest.raises(ParameterError, match="contact_travel_per_step"):
+        recorded_overrides({"fidelity": "lean", "fidelity_settings": {**recorded, "contact_travel_per_step": 0.06}})
+
+
 def test_a_worker_whose_host_dies_stops_within_its_impact(tmp_path):
     """A host killed mid-impact (kill -9: no clean-up) leaves no YADE process running: the worker
     stops within 3 s, long before that impact would have ended."""

@@ -19,11 +19,8 @@ Settings (lengths relative to the block radius R unless a unit is given):
                           node line across t, the campaigns' choice; along t the slide
                           offset already moves it with the impact)
     self_contacts         detect contacts between membrane elements (thesis: yes)
-    dt                    "stable" (the smaller of safety x critical estimate and the
-                          contact-travel limit) or a fixed value in s
+    dt                    "stable" (safety x the critical estimate) or a fixed value in s
     dt_safety             fraction of the critical time step when dt = "stable"
-    contact_travel_per_step  with dt = "stable", dt is at most this many element radii over
-                          the contact point's speed (|v| + |omega| R); None: no cap
     sample_period         s, how often the block is sampled and end conditions checked
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
@@ -60,7 +57,6 @@ _COMMON = {
     "energy_growth_limit": 1.5,
     "contact_force_fraction": 0.01,
     "max_travel_per_step": 0.25,
-    "contact_travel_per_step": None,  # None, not inf: settings are stored as strict JSON
     "stop_on_separation": True,
     "track_energy": True,
     "grid_shift_t": 0.0,
@@ -135,6 +131,22 @@ DEFAULT_LEVEL = "lean"
 # What a setting added after a store was created meant in that store: the value reproducing the
 # scene it ran (``rockbounce.campaign.recorded_overrides``).
 BEFORE_ADDED = MappingProxyType({"coarse_cell_max": 1, "fine_half_extent": None, "verlet_distance": None})
+# A setting removed since (no level used it): the value a store must have recorded for the scene of
+# today to reproduce its runs.
+REMOVED = MappingProxyType({"contact_travel_per_step": None})
+
+
+def recorded_settings(recorded: dict) -> dict:
+    """The settings a store recorded, in today's terms: a setting added since takes what it meant
+    before it existed (``BEFORE_ADDED``); one removed since is dropped where it was moot
+    (``REMOVED``), else ParameterError (today's scene cannot reproduce those runs)."""
+    settings = {**BEFORE_ADDED, **recorded}
+    for key, moot in REMOVED.items():
+        if key in settings and settings.pop(key) != moot:
+            raise ParameterError(
+                key, recorded[key], f"{moot} (the setting was removed: these runs used a scene of before)"
+            )
+    return settings
 
 
 def level_settings(name: str, **overrides) -> dict:

@@ -601,11 +601,7 @@ def run(spec, started=PROCESS_START):
     dt_estimate = stable_dt_estimate(block, radius, params["block"]["young"], element_radius,
                                      params["pfacet"]["young"], membrane.coarse_ids)
     if dt_mode == "stable":
-        # A fraction of the critical step; optionally also short enough for the contact point
-        # to move at most contact_travel_per_step element radii a step (a fidelity-ladder lever).
-        dt = settings["dt_safety"] * dt_estimate
-        if settings["contact_travel_per_step"] is not None:
-            dt = min(dt, settings["contact_travel_per_step"] * element_radius / (speed + abs(omega) * radius))
+        dt = settings["dt_safety"] * dt_estimate  # a fraction of the critical step
     else:
         dt = float(dt_mode)
     dt *= spec.get("dt_factor", 1.0)
