@@ -507,15 +507,18 @@ def _predict_one(
             values["RTE"] = [energy, *values.get("RTE", [None])[1:]]
     if "Rt" in names and impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE:  # normal incidence, vt_in ~ 0
         values["Rt"] = [math.nan] * len(values["Rt"])
+
+    def field(value: float) -> np.ndarray:
+        return np.array(value) if shape == () else np.full(shape, value)
+
     fields = {}
     for name in names:
         mean, *spreads = values[name]
-        fields[name] = np.array(mean) if shape == () else np.full(shape, mean)
+        fields[name] = field(mean)
         if std:
-            fields[name + "_std"] = np.array(spreads[0]) if shape == () else np.full(shape, spreads[0])
+            fields[name + "_std"] = field(spreads[0])
         if interval is not None:
-            for suffix, bound in (("_lo", spreads[-2]), ("_hi", spreads[-1])):
-                fields[name + suffix] = np.array(bound) if shape == () else np.full(shape, bound)
+            fields[name + "_lo"], fields[name + "_hi"] = field(spreads[-2]), field(spreads[-1])
     fields["in_domain"] = in_domain
     return Prediction(fields)
 

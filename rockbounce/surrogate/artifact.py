@@ -230,19 +230,7 @@ class Surrogate:
                 else {}
             )
             result[name] = (median[k], half_width[k], intervals)
-        for name in names:
-            if name in self.derived_outputs:
-                mean, std, intervals = result[DERIVED_OUTPUTS[name]]
-                divisor = self._derived_divisor(name, x)
-                result[name] = (
-                    mean / divisor,
-                    std / abs(divisor),
-                    {
-                        level: (np.minimum(low / divisor, high / divisor), np.maximum(low / divisor, high / divisor))
-                        for level, (low, high) in intervals.items()
-                    },
-                )
-        return {name: result[name] for name in names}
+        return self._with_derived(result, names, x, np.minimum, np.maximum)
 
     def predict_one(
         self,
@@ -280,6 +268,12 @@ class Surrogate:
             )
             for k, name in enumerate(learnt)
         }
+        return self._with_derived(result, names, x, min, max)
+
+    def _with_derived(self, result: dict, names: tuple[str, ...], x: np.ndarray, smaller, larger) -> dict:
+        """``result`` (learnt name -> (median, std, {level: (low, high)})) for ``names``, the derived
+        ones divided from their learnt output (``_derived_divisor``; a negative divisor swaps the
+        bounds: ``smaller``/``larger`` are numpy's for arrays, Python's for one query's floats)."""
         for name in names:
             if name in self.derived_outputs:
                 median, std, intervals = result[DERIVED_OUTPUTS[name]]
@@ -288,7 +282,7 @@ class Surrogate:
                     median / divisor,
                     std / abs(divisor),
                     {
-                        level: (min(low / divisor, high / divisor), max(low / divisor, high / divisor))
+                        level: (smaller(low / divisor, high / divisor), larger(low / divisor, high / divisor))
                         for level, (low, high) in intervals.items()
                     },
                 )
