@@ -95,8 +95,11 @@ LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
 # grazing runs of the embankment campaign touch lean's coarse cells most, their contacts lasting longer
 # than contact_time_scale sqrt(R) (coarse_contacts.json).
 SLIDE_CANDIDATE = "lean with slide allowance × 2"
+# Only the fine zone stretched twice as far along the slide (the membrane as lean-uniform's, which
+# the grazing corner found right), and YADE's collider run less often (level_cost.json).
+FINE_SLIDE_CANDIDATE = "lean, fine zone × 2 along the slide, Verlet distance 1"
 # Levels judged by grid-landing ensembles on every case they run.
-ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, SLIDE_CANDIDATE)
+ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, SLIDE_CANDIDATE, FINE_SLIDE_CANDIDATE)
 LEVER_CASES = (0, 1, 3)
 # The four cases where lean at dt x 2 missed the reference by more than 0.02: which lever,
 # dt or extent, closes the gap, and is the miss more than the scatter?
@@ -124,6 +127,7 @@ VARIANTS = {
     # Is the reference converged in its step? Its ensembles at half its final step.
     "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
     SLIDE_CANDIDATE: ("lean", {"slide_allowance": 2.0}, "full"),
+    FINE_SLIDE_CANDIDATE: ("lean", {"fine_slide_allowance": 2.0, "verlet_distance": 1.0}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {
@@ -132,6 +136,7 @@ VARIANT_CASES = {
     f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
     "reference with dt / 2": (5, 6),
     SLIDE_CANDIDATE: ALL_CASES,
+    FINE_SLIDE_CANDIDATE: ALL_CASES,
 }
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
@@ -299,11 +304,11 @@ def plot_scatter(ax, grid_scatter) -> None:
     """Grid-landing ensemble mean minus the reference's, +- one standard error, per case and
     coefficient, for every ENSEMBLE_LEVELS level (one marker each)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
-    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D", "^")))
+    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D", "^", "o")))
     cases = sorted({tuple(entry["case"]) for entry in grid_scatter}, key=(PANEL + CORNERS).index)
     for entry in grid_scatter:
         row = cases.index(tuple(entry["case"]))
-        offset = 0.25 * (ENSEMBLE_LEVELS.index(entry["level"]) - 1)
+        offset = 0.2 * (ENSEMBLE_LEVELS.index(entry["level"]) - 1.5)
         for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
             difference, error = entry["mean_difference"][name], entry["standard_error"][name]
             if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON

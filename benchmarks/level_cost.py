@@ -11,7 +11,8 @@ all variants alike:
 - ``lean, Verlet distance 1``, ``lean with energy tracking``: YADE's own engine settings (the default
   tracks no energy);
 - the fidelity ladder's candidate with the slide allowance doubled (its fine zone reaches the slide
-  of a grazing impact), in a persistent process.
+  of a grazing impact), and the one with only the fine zone stretched so and Verlet distance 1, in a
+  persistent process.
 
 Reports per variant the median wall time per impact, the median of its ratio to
 ``lean-uniform`` on the same landing, the median time per step and the bodies. Accuracy is not
@@ -28,7 +29,7 @@ import statistics
 from concurrent.futures import ThreadPoolExecutor
 
 from common import RESULTS, machine, write_json
-from fidelity_ladder import PANEL, SLIDE_CANDIDATE, UNIFORM, grid_member_shifts
+from fidelity_ladder import FINE_SLIDE_CANDIDATE, PANEL, SLIDE_CANDIDATE, UNIFORM, grid_member_shifts
 from fidelity_ladder import VARIANTS as VARIANTS_OF_LADDER
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
@@ -42,6 +43,7 @@ VARIANTS = {
     f"{DEFAULT_LEVEL}, Verlet distance 1": (DEFAULT_LEVEL, {"verlet_distance": 1.0}, True),
     f"{DEFAULT_LEVEL} with energy tracking": (DEFAULT_LEVEL, {"track_energy": True}, True),
     SLIDE_CANDIDATE: (*VARIANTS_OF_LADDER[SLIDE_CANDIDATE][:2], True),
+    FINE_SLIDE_CANDIDATE: (*VARIANTS_OF_LADDER[FINE_SLIDE_CANDIDATE][:2], True),
 }
 
 

@@ -3,8 +3,8 @@
 The fidelity ladder's caches are keyed on the SHA-256 of ``scene.py``, so that no run of another
 scene is ever reused. An edit that only adds a path (a setting the cached levels leave off) should
 not cost the hours of reference ensembles behind them: this script reruns, with the current
-script, the ladder's unshifted row of every panel case at ``lean-uniform`` and the reference's
-row of the cheapest cases, and compares every coefficient, the step count, the bodies and the
+script, the ladder's unshifted row of every panel case at ``lean-uniform`` and at ``lean`` (the
+graded membrane) and the reference's row of the cheapest cases, and compares every coefficient, the step count, the bodies and the
 interactions with the cached row exactly. Only when all match does it record the cached
 fingerprint as equivalent (``common.accepted_scenes``); a single difference records
 ``identical: false`` and the caches stay unused.
@@ -22,6 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 from common import RESULTS, machine, scene_fingerprint, write_json
 from fidelity_ladder import PANEL, REFERENCE_OVERRIDES, UNIFORM, row_of, run_case
 
+GRADED = "lean"  # the ladder's rows of the graded membrane, cached under this level's name
 COMPARED = ("Rn", "Rt", "RTE", "vt_out_ratio", "contact_duration", "steps", "dt", "n_bodies", "status")
 
 
@@ -40,14 +41,15 @@ def main() -> None:
     cache = json.loads((RESULTS / "fidelity_ladder_cache.json").read_text())
     cached_scene = cache["scene_sha256"]
     references = sorted(PANEL, key=lambda case: cache[f"reference {case}"]["wall_time"])[: args.references]
-    jobs = [(UNIFORM, case, {}, 1.0) for case in PANEL]
+    jobs = [(name, case, name, {}, 1.0) for name in (UNIFORM, GRADED) for case in PANEL]
     jobs += [
-        ("reference", case, REFERENCE_OVERRIDES, 0.5 ** cache[f"reference {case}"]["halvings"]) for case in references
+        ("reference", case, UNIFORM, REFERENCE_OVERRIDES, 0.5 ** cache[f"reference {case}"]["halvings"])
+        for case in references
     ]
 
     def rerun(job):
-        name, case, overrides, dt_factor = job
-        row = row_of(case, run_case(case, UNIFORM, overrides, dt_factor=dt_factor))
+        name, case, base, overrides, dt_factor = job
+        row = row_of(case, run_case(case, base, overrides, dt_factor=dt_factor))
         old = cache[f"{name} {case}"]
         differing = [key for key in COMPARED if not same(row[key], old[key])]
         print(name, case, "identical" if not differing else f"differs in {differing}", flush=True)

@@ -83,11 +83,26 @@ def test_a_graded_impact_runs_inside_its_fine_zone_and_says_when_it_does_not():
         ({"coarse_cell_max": 2, "fine_half_extent": None}, "fine_half_extent"),
         ({"coarse_cell_max": 2, "fine_half_extent": 0.0}, "fine_half_extent"),
         ({"coarse_cell_max": 2, "fine_half_extent": 1.0, "self_contacts": True}, "self_contacts"),
+        ({"fine_slide_allowance": -1.0}, "fine_slide_allowance"),
+        ({"fine_slide_allowance": True}, "fine_slide_allowance"),
     ],
 )
 def test_bad_graded_settings_are_refused_naming_the_field(overrides, field):
     with pytest.raises(ParameterError, match=field):
         level_settings("lean-uniform", **overrides)
+
+
+def test_the_fine_zone_follows_its_own_slide_allowance_on_the_same_membrane():
+    grazing = (1.0, 20.0, 15.0, 0.0)
+    sliding = {**GRADED, "slide_allowance": 1.0}
+
+    def build(**overrides):
+        return simulate(*grazing, max_steps=1, fidelity_overrides={**sliding, **overrides}, **SMOKE)
+
+    as_membrane, explicit, unstretched = build(), build(fine_slide_allowance=1.0), build(fine_slide_allowance=0.0)
+    assert as_membrane.outputs["n_bodies"] == explicit.outputs["n_bodies"]
+    assert unstretched.outputs["n_bodies"] < as_membrane.outputs["n_bodies"]
+    assert unstretched.diagnostics["membrane_cells"] == as_membrane.diagnostics["membrane_cells"]
 
 
 def test_the_graded_membrane_keeps_the_elastic_supports_mass_per_area():
@@ -105,7 +120,7 @@ def test_the_graded_membrane_keeps_the_elastic_supports_mass_per_area():
 
 def test_a_store_made_before_the_graded_membrane_resumes_uniform():
     recorded = dict(level_settings("lean-uniform"))
-    for key in ("coarse_cell_max", "fine_half_extent", "verlet_distance"):
+    for key in ("coarse_cell_max", "fine_half_extent", "verlet_distance", "fine_slide_allowance"):
         del recorded[key]  # what a store recorded before these settings existed
     overrides = recorded_overrides({"fidelity": "lean", "fidelity_settings": recorded})
     assert level_settings("lean", **overrides) == level_settings("lean-uniform")

@@ -35,7 +35,9 @@ Settings (lengths relative to the block radius R unless a unit is given):
     coarse_cell_max       1: the uniform membrane; 2, 4, ...: the graded one, whose cells grow up to
                           this many thesis cells away from the fine zone
     fine_half_extent      graded membrane: half-size of the zone of thesis cells and PFacets
-                          around the landing point (stretched along +t like the membrane), in R
+                          around the landing point, in R
+    fine_slide_allowance  graded membrane: the fine zone's extra length along +t per unit of
+                          expected slide (None: the membrane's slide_allowance)
     verlet_distance       how far a body moves before the collider runs again, in element radii
                           (None: YADE's default)
 """
@@ -63,6 +65,7 @@ _COMMON = {
     "grid_shift_b": 0.0,
     "coarse_cell_max": 1,
     "fine_half_extent": None,
+    "fine_slide_allowance": None,
     "verlet_distance": None,
 }
 
@@ -130,7 +133,9 @@ DEFAULT_LEVEL = "lean"
 
 # What a setting added after a store was created meant in that store: the value reproducing the
 # scene it ran (``rockbounce.campaign.recorded_overrides``).
-BEFORE_ADDED = MappingProxyType({"coarse_cell_max": 1, "fine_half_extent": None, "verlet_distance": None})
+BEFORE_ADDED = MappingProxyType(
+    {"coarse_cell_max": 1, "fine_half_extent": None, "verlet_distance": None, "fine_slide_allowance": None}
+)
 # A setting removed since (no level used it): the value a store must have recorded for the scene of
 # today to reproduce its runs.
 REMOVED = MappingProxyType({"contact_travel_per_step": None})
@@ -167,6 +172,11 @@ def level_settings(name: str, **overrides) -> dict:
     fine = settings["fine_half_extent"]
     if cells > 1 and (isinstance(fine, bool) or not isinstance(fine, (int, float)) or not 0.0 < fine < math.inf):
         raise ParameterError("fine_half_extent", fine, "a finite half-size > 0, in block radii, for a graded membrane")
+    allowance = settings["fine_slide_allowance"]
+    if allowance is not None and (
+        isinstance(allowance, bool) or not isinstance(allowance, (int, float)) or not 0.0 <= allowance < math.inf
+    ):
+        raise ParameterError("fine_slide_allowance", allowance, "None or a finite multiple >= 0 of the expected slide")
     if cells > 1 and settings["self_contacts"]:
         raise ParameterError("self_contacts", True, "false with a graded membrane (coarse_cell_max > 1)")
     for key in ("grid_shift_t", "grid_shift_b"):
@@ -179,12 +189,16 @@ def level_settings(name: str, **overrides) -> dict:
 def scene_settings(settings: dict, radius: float, velocity: float, angle: float) -> dict:
     """Settings for one impact: the membrane stretched and shifted along the slide.
 
-    The block slides at most |vt_in| x contact_time along +t, so the membrane gets
-    that much extra length on the +t side (``offset_t`` shifts its centre, in R).
+    The block slides about |vt_in| x contact_time along +t, so the membrane gets
+    ``slide_allowance`` times that extra length on the +t side (``offset_t`` shifts its
+    centre, in R), and a graded membrane's fine zone ``fine_slide_allowance`` times it
+    (``fine_extra_t``, in R).
     """
     scene = dict(settings)
     slide = velocity * math.cos(math.radians(angle)) * settings["contact_time_scale"] * math.sqrt(radius)
     extra = settings["slide_allowance"] * slide / radius
+    fine = settings["fine_slide_allowance"]
     scene["half_extent_t"] = settings["half_extent_t"] + extra / 2
     scene["offset_t"] = extra / 2
+    scene["fine_extra_t"] = extra if fine is None else fine * slide / radius
     return scene

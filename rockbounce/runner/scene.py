@@ -257,14 +257,15 @@ class Membrane:
     def _graded_cells(self):
         """Square cells (i, j, size) in units of the thesis' cell, tiling the membrane: cells of
         one thesis spacing over the fine zone (where the block can touch: ``fine_half_extent``
-        block radii around the landing point, stretched along +t by the slide allowance, as the
-        membrane is), doubling in size away from it up to ``coarse_cell_max``: a coarser cell lies
+        block radii around the landing point, stretched along +t by ``fine_extra_t`` block radii
+        for the slide), doubling in size away from it up to ``coarse_cell_max``: a coarser cell lies
         outside the fine zone and at least its size - 2 cells from it."""
         largest = self.fidelity["coarse_cell_max"]
         half = self.fidelity["fine_half_extent"] * self.fidelity["cell_ratio"]
         centre_i = self.cells_x / 2 - self.grid_shift_t - self.offset_t / self.spacing
         centre_j = self.cells_z / 2 - self.grid_shift_b
-        zone = (centre_i - half, centre_i + half + 2 * self.offset_t / self.spacing, centre_j - half, centre_j + half)
+        fine_extra = self.fidelity["fine_extra_t"] * self.radius / self.spacing
+        zone = (centre_i - half, centre_i + half + fine_extra, centre_j - half, centre_j + half)
 
         def distance(i, j, size):
             gap_i = max(zone[0] - (i + size), i - zone[1], 0.0)
