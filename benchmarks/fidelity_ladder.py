@@ -97,7 +97,7 @@ LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
 SLIDE_CANDIDATE = "lean with slide allowance × 2"
 # Only the fine zone stretched twice as far along the slide (the membrane as lean-uniform's, which
 # the grazing corner found right), and YADE's collider run less often (level_cost.json).
-FINE_SLIDE_CANDIDATE = "lean, fine zone × 2 along the slide, Verlet distance 1"
+FINE_SLIDE_CANDIDATE = "lean with fine zone × 2 along the slide and Verlet distance 1"
 # Levels judged by grid-landing ensembles on every case they run.
 ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, SLIDE_CANDIDATE, FINE_SLIDE_CANDIDATE)
 LEVER_CASES = (0, 1, 3)
