@@ -91,15 +91,15 @@ COARSE_NAME = "lean-uniform with dt × 2"
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
 LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
-# The graded membrane with its fine zone (and the membrane) stretched twice as far along the slide:
-# grazing runs of the embankment campaign touch lean's coarse cells most, their contacts lasting longer
-# than contact_time_scale sqrt(R) (coarse_contacts.json).
+# The default before this one: its fine zone stretched as far as the membrane along the slide (once
+# the expected slide), YADE's own Verlet distance. Grazing runs of the embankment campaign touch its
+# coarse cells most, their contacts lasting longer than contact_time_scale sqrt(R) (coarse_contacts.json).
+GRADED_BEFORE = "graded lean with the fine zone × 1 along the slide"
+GRADED_BEFORE_OVERRIDES = {"fine_slide_allowance": None, "verlet_distance": None}
+# It with the membrane and its fine zone stretched twice as far: the first candidate for today's lean.
 SLIDE_CANDIDATE = "lean with slide allowance × 2"
-# Only the fine zone stretched twice as far along the slide (the membrane as lean-uniform's, which
-# the grazing corner found right), and YADE's collider run less often (level_cost.json).
-FINE_SLIDE_CANDIDATE = "lean with fine zone × 2 along the slide and Verlet distance 1"
 # Levels judged by grid-landing ensembles on every case they run.
-ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, SLIDE_CANDIDATE, FINE_SLIDE_CANDIDATE)
+ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, GRADED_BEFORE, SLIDE_CANDIDATE)
 LEVER_CASES = (0, 1, 3)
 # The four cases where lean at dt x 2 missed the reference by more than 0.02: which lever,
 # dt or extent, closes the gap, and is the miss more than the scatter?
@@ -126,8 +126,8 @@ VARIANTS = {
     ),
     # Is the reference converged in its step? Its ensembles at half its final step.
     "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
-    SLIDE_CANDIDATE: ("lean", {"slide_allowance": 2.0}, "full"),
-    FINE_SLIDE_CANDIDATE: ("lean", {"fine_slide_allowance": 2.0, "verlet_distance": 1.0}, "full"),
+    GRADED_BEFORE: ("lean", GRADED_BEFORE_OVERRIDES, "full"),
+    SLIDE_CANDIDATE: ("lean", {**GRADED_BEFORE_OVERRIDES, "slide_allowance": 2.0}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {
@@ -135,8 +135,8 @@ VARIANT_CASES = {
     "lean-uniform with dt / 2": CONVERGENCE_CASES,
     f"{COARSE_NAME} on the reference extent": CONVERGENCE_CASES,
     "reference with dt / 2": (5, 6),
+    GRADED_BEFORE: ALL_CASES,
     SLIDE_CANDIDATE: ALL_CASES,
-    FINE_SLIDE_CANDIDATE: ALL_CASES,
 }
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
@@ -181,12 +181,31 @@ def ensemble_summary(members: list[dict]) -> dict:
 
 
 def ensemble_difference(summary: dict, other: dict, members: int) -> dict:
-    """Mean difference of two ensembles of ``members`` each and its standard error, per coefficient."""
+    """Mean difference of two ensembles of ``members`` each and its standard error, per coefficient;
+    and the paired one: member k of both landed at the same grid shift, so the differences landing by
+    landing (where both are ok) have their own standard error, smaller where the landing point
+    drives the outcome of both (``paired_standard_error``, ``pairs``)."""
+    paired, pairs = {}, {}
+    for k in COEFFICIENTS:
+        differences = [
+            a[k] - b[k]
+            for a, b in zip(summary["members"], other["members"])
+            if a.get("status") == b.get("status") == "ok" and math.isfinite(a[k]) and math.isfinite(b[k])
+        ]
+        pairs[k] = len(differences)
+        mean = sum(differences) / len(differences) if differences else math.nan
+        paired[k] = (
+            math.sqrt(sum((d - mean) ** 2 for d in differences) / (len(differences) - 1) / len(differences))
+            if len(differences) > 1
+            else math.nan
+        )
     return {
         "mean_difference": {k: summary["mean"][k] - other["mean"][k] for k in COEFFICIENTS},
         "standard_error": {
             k: math.sqrt((summary["std"][k] ** 2 + other["std"][k] ** 2) / members) for k in COEFFICIENTS
         },
+        "paired_standard_error": paired,
+        "pairs": pairs,
     }
 
 
@@ -207,6 +226,7 @@ def worst_mean_difference(ensembles, cases=None) -> dict:
         "coefficient": worst[1],
         "case": worst[3],
         "standard_error": worst[2]["standard_error"][worst[1]],
+        "paired_standard_error": worst[2]["paired_standard_error"][worst[1]],
         "cases": len(ensembles),
     }
 
@@ -301,7 +321,7 @@ def extrapolated_row(case, base, overrides, needed_time) -> dict:
 
 
 def plot_scatter(ax, grid_scatter) -> None:
-    """Grid-landing ensemble mean minus the reference's, +- one standard error, per case and
+    """Grid-landing ensemble mean minus the reference's, +- one paired standard error, per case and
     coefficient, for every ENSEMBLE_LEVELS level (one marker each)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
     markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D", "^", "o")))
@@ -310,7 +330,7 @@ def plot_scatter(ax, grid_scatter) -> None:
         row = cases.index(tuple(entry["case"]))
         offset = 0.2 * (ENSEMBLE_LEVELS.index(entry["level"]) - 1.5)
         for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
-            difference, error = entry["mean_difference"][name], entry["standard_error"][name]
+            difference, error = entry["mean_difference"][name], entry["paired_standard_error"][name]
             if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
                 label = f"{name}, {entry['level']}"
                 filled = entry["level"] == DEFAULT_LEVEL
@@ -330,7 +350,7 @@ def plot_scatter(ax, grid_scatter) -> None:
     ax.axvline(0.0, color="grey", linewidth=0.8)
     ax.set_yticks(range(len(cases)), ["R={0:g} m, {1:g} m/s, {2:g}°, ω={3:g}".format(*c) for c in cases], fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel("ensemble mean − reference's, ± one standard error [-]")
+    ax.set_xlabel("ensemble mean − reference's, ± one standard error of the landing-by-landing differences [-]")
     ax.set_title(f"Ensembles of {grid_scatter[0]['ensemble_size']} landings, the grid shifted in a cell", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=7)
@@ -384,7 +404,7 @@ def plot(payload, path) -> None:
             ax.errorbar(
                 [summary["median_wall_time"]],
                 [worst_mean["value"]],
-                yerr=[worst_mean["standard_error"]],
+                yerr=[worst_mean["paired_standard_error"]],
                 fmt=marker,
                 color="black",
                 capsize=3,

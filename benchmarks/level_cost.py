@@ -7,11 +7,11 @@ all variants alike:
 - ``lean-uniform``: the previous default, one YADE process per impact (as campaigns ran it);
 - ``lean-uniform, reused process``: the same scenes in one persistent YADE process per thread;
 - ``lean, new process``: the graded membrane, one process per impact;
-- ``lean``: the graded membrane in a persistent process (the new default as campaigns run it);
-- ``lean, Verlet distance 1``, ``lean with energy tracking``: YADE's own engine settings (the default
-  tracks no energy);
-- the fidelity ladder's candidate with the slide allowance doubled (its fine zone reaches the slide
-  of a grazing impact), and the one with only the fine zone stretched so and Verlet distance 1, in a
+- ``lean``: the graded membrane in a persistent process (the default as campaigns run it);
+- ``lean with YADE's Verlet distance``, ``lean with energy tracking``: YADE's own engine settings
+  (the default runs the collider once bodies moved an element radius, and tracks no energy);
+- the default before it (its fine zone stretched once the expected slide, YADE's Verlet distance),
+  and the ladder's first candidate, membrane and fine zone stretched twice the slide, in a
   persistent process.
 
 Reports per variant the median wall time per impact, the median of its ratio to
@@ -29,7 +29,7 @@ import statistics
 from concurrent.futures import ThreadPoolExecutor
 
 from common import RESULTS, machine, write_json
-from fidelity_ladder import FINE_SLIDE_CANDIDATE, PANEL, SLIDE_CANDIDATE, UNIFORM, grid_member_shifts
+from fidelity_ladder import GRADED_BEFORE, PANEL, SLIDE_CANDIDATE, UNIFORM, grid_member_shifts
 from fidelity_ladder import VARIANTS as VARIANTS_OF_LADDER
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
@@ -40,10 +40,10 @@ VARIANTS = {
     f"{UNIFORM}, reused process": (UNIFORM, {}, True),
     f"{DEFAULT_LEVEL}, new process": (DEFAULT_LEVEL, {}, False),
     DEFAULT_LEVEL: (DEFAULT_LEVEL, {}, True),
-    f"{DEFAULT_LEVEL}, Verlet distance 1": (DEFAULT_LEVEL, {"verlet_distance": 1.0}, True),
+    f"{DEFAULT_LEVEL} with YADE's Verlet distance": (DEFAULT_LEVEL, {"verlet_distance": None}, True),
     f"{DEFAULT_LEVEL} with energy tracking": (DEFAULT_LEVEL, {"track_energy": True}, True),
+    GRADED_BEFORE: (*VARIANTS_OF_LADDER[GRADED_BEFORE][:2], True),
     SLIDE_CANDIDATE: (*VARIANTS_OF_LADDER[SLIDE_CANDIDATE][:2], True),
-    FINE_SLIDE_CANDIDATE: (*VARIANTS_OF_LADDER[FINE_SLIDE_CANDIDATE][:2], True),
 }
 
 

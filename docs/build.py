@@ -566,7 +566,8 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
             if worst:
                 parts.append(
                     f"- `{name}`: worst ensemble-mean difference from the reference "
-                    f"{number(worst['value'], 2)} ± {number(worst['standard_error'], 2)} ({worst['coefficient']}, "
+                    f"{number(worst['value'], 2)} ± {number(worst.get('paired_standard_error', worst['standard_error']), 2)} "
+                    f"({worst['coefficient']}, "
                     f"impact {worst['case']}, {worst['cases']} cases)."
                 )
         parts += [
@@ -579,8 +580,7 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
         for source in (
             "fidelity_ladder.json",
             "fidelity_ladder_corners.json",
-            "fidelity_ladder_slide_candidate.json",
-            "fidelity_ladder_slide_candidate_corners.json",
+            "fidelity_ladder_slow_corners.json",
             "fidelity_ladder_50members.json",
             "fidelity_ladder_100members.json",
         ):
@@ -600,20 +600,28 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
                     ]
                     + [
                         f"{number(entry['mean_difference'][c], 2)} ± {number(entry['standard_error'][c], 2)}"
+                        + (
+                            f" (paired ± {number(entry['paired_standard_error'][c], 2)})"
+                            if "paired_standard_error" in entry
+                            else ""
+                        )
                         if entry["mean_difference"][c] is not None
                         else "–"
                         for c in ("Rn", "Rt", "RTE")
                     ]
                 )
             what = (
-                "the corners of the embankment campaigns' domain (slowest impact, spin at 1.5 × rolling, a large fast "
-                "block grazing the face)"
+                "the slow corners, at more landings (their single runs scatter most)"
+                if "slow_corners" in source
+                else "the corners of the embankment campaigns' domain (slowest impact, spin at 1.5 × rolling, a large "
+                "fast block grazing the face)"
                 if "corners" in source
                 else "the panel"
             )
             parts += [
                 f"Grid-landing ensembles on {what} (`{source}`, {ran(ensembles)}): the level's mean minus the "
-                "reference's, ± its standard error:",
+                "reference's, ± its standard error (and, where the file has it, ± the standard error of the "
+                "differences landing by landing, each member against the reference's at the same grid shift):",
                 "",
                 table(["impact", "level", "landings", "Rn", "Rt", "RTE"], rows),
                 "",

@@ -6,6 +6,7 @@ import pytest
 
 from rockbounce.campaign import recorded_overrides
 from rockbounce.runner import level_settings, simulate
+from rockbounce.runner.fidelity import scene_settings
 from rockbounce.runner.simulate import SCENE, yade_executable
 from rockbounce.runner.worker import thread_worker
 from rockbounce.space import ParameterError
@@ -124,6 +125,19 @@ def test_a_store_made_before_the_graded_membrane_resumes_uniform():
         del recorded[key]  # what a store recorded before these settings existed
     overrides = recorded_overrides({"fidelity": "lean", "fidelity_settings": recorded})
     assert level_settings("lean", **overrides) == level_settings("lean-uniform")
+
+
+def test_a_store_made_at_the_graded_level_before_resumes_with_its_fine_zone_and_collider():
+    """The default before this one: its fine zone stretched as the membrane (once the slide), YADE's
+    own Verlet distance; its stores recorded neither fine_slide_allowance nor a Verlet distance."""
+    recorded = dict(level_settings("lean", fine_slide_allowance=None, verlet_distance=None))
+    del recorded["fine_slide_allowance"]
+    settings = level_settings("lean", **recorded_overrides({"fidelity": "lean", "fidelity_settings": recorded}))
+    assert settings["fine_slide_allowance"] is None and settings["verlet_distance"] is None
+    grazing = scene_settings(settings, 2.0, 25.0, 8.0)
+    assert grazing["fine_extra_t"] == 2 * grazing["offset_t"] > 0  # the fine zone ends where the membrane does
+    today = scene_settings(level_settings("lean"), 2.0, 25.0, 8.0)
+    assert today["fine_extra_t"] == pytest.approx(2 * grazing["fine_extra_t"])
 
 
 def test_a_store_that_recorded_a_removed_setting_resumes_only_where_it_was_moot():

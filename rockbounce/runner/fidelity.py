@@ -103,11 +103,20 @@ LEVELS = MappingProxyType(
         # membrane stretched along the slide: the default until the graded membrane replaced it.
         "lean-uniform": MappingProxyType(_LEAN_UNIFORM),
         # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
-        # one block radius of the landing and the slide, cells up to 4 x coarser farther out
-        # (benchmarks/results/fidelity_ladder.json), and no energy bookkeeping: it changes no answer
-        # and costs time every step (level_cost.json); energy_plastic is then not recorded.
+        # one block radius of the landing and of twice the expected slide (a grazing block slides
+        # farther than contact_time_scale says: fidelity_ladder_corners.json), cells up to 4 x
+        # coarser farther out (benchmarks/results/fidelity_ladder.json), YADE's collider run once
+        # bodies have moved an element radius, and no energy bookkeeping: it changes no answer and
+        # costs time every step (level_cost.json); energy_plastic is then not recorded.
         "lean": MappingProxyType(
-            {**_LEAN_UNIFORM, "coarse_cell_max": 4, "fine_half_extent": 1.0, "track_energy": False}
+            {
+                **_LEAN_UNIFORM,
+                "coarse_cell_max": 4,
+                "fine_half_extent": 1.0,
+                "fine_slide_allowance": 2.0,
+                "verlet_distance": 1.0,
+                "track_energy": False,
+            }
         ),
         # Tests only: seconds a run, physics not converged, never used for training.
         "smoke": MappingProxyType(
