@@ -553,18 +553,58 @@ def _in_plane_axis(normal: np.ndarray) -> np.ndarray:
     return axis / np.linalg.norm(axis, axis=1, keepdims=True)
 
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot product of (n, 3) arrays."""
-    return np.einsum("ij,ij->i", a, b)
-
-
-def _kinetic_energy(velocity, spin, mass, inertia):
-    return 0.5 * mass * _dot(velocity, velocity) + 0.5 * inertia * _dot(spin, spin)
-
-
-def _dot3(a, b) -> float:
-    """Dot product of two 3-vectors given as sequences of Python floats."""
+def _dot3(a, b):
+    """Dot product of two 3-vectors given as their components: Python floats (one vector) or
+    arrays (n,) (n vectors)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _sqrt(x):
+    return math.sqrt(x) if isinstance(x, float) else np.sqrt(x)
+
+
+def _face_frame(velocity, spin, n) -> tuple:
+    """The impact in the face frame, from the components of v_in, omega_in and the unit normal:
+    Python floats (one impact, no numpy call on its common path) or arrays (n,) (n impacts).
+
+    Returns (vn, |v_in|, angle [deg], t, the rolling axis n x t, the spin about it), t and the axis
+    as components: t is the direction of the tangential velocity, at normal incidence the coordinate
+    axis least aligned with n projected on the face (``_in_plane_axis``)."""
+    vn = _dot3(velocity, n)
+    tangential = [v - vn * c for v, c in zip(velocity, n)]
+    vt, speed = _sqrt(_dot3(tangential, tangential)), _sqrt(_dot3(velocity, velocity))
+    oblique = vt > NORMAL_INCIDENCE_TOLERANCE * speed
+    if oblique is True or (oblique is not False and oblique.all()):
+        t = [c / vt for c in tangential]
+    elif oblique is False:  # one impact at normal incidence
+        t, vt = _in_plane_axis(np.array([n]))[0].tolist(), 0.0
+    else:
+        axis = _in_plane_axis(np.stack(n, axis=1))
+        scale = np.where(oblique, vt, 1.0)
+        t = [np.where(oblique, c / scale, axis[:, k]) for k, c in enumerate(tangential)]
+        vt = np.where(oblique, vt, 0.0)
+    rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
+    angle = math.degrees(math.atan2(-vn, vt)) if isinstance(vn, float) else np.degrees(np.arctan2(-vn, vt))
+    return vn, speed, angle, t, rolling_axis, _dot3(spin, rolling_axis)
+
+
+def _outgoing(velocity, spin, n, frame, outputs, radius, density) -> tuple[list, list]:
+    """v_out and omega_out (components, as ``_face_frame``'s) of the impact ``frame`` from the
+    surrogate's Rn, vt_out_ratio and omega_out: v_out = Rn |vn| n + vt_out_ratio |v_in| t,
+    omega_out = omega_out (n x t) + the part of omega_in off that axis; both scaled down by one
+    common factor where their kinetic energy (m = density 4/3 pi R^3, I = 2/5 m R^2) would exceed
+    the energy in."""
+    vn, speed, _, t, rolling_axis, spin_about_axis = frame
+    rn, ratio, omega = outputs
+    v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
+    omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
+    mass = density * 4.0 / 3.0 * math.pi * radius**3
+    inertia = 0.4 * mass * radius**2
+    energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
+    energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
+    kept = energy_in / energy_out
+    factor = math.sqrt(min(1.0, kept)) if isinstance(kept, float) else np.sqrt(np.minimum(1.0, kept))
+    return [c * factor for c in v_out], [c * factor for c in omega_out]
 
 
 def _as_three_floats(value) -> list[float] | None:
@@ -610,22 +650,8 @@ def _rebound_one(
     """``rebound`` of one valid impact in plain floats: the steps of the array path without
     numpy's per-call cost (a trajectory code calls it once per impact); ``facing``: the
     embankment's properties as floats for a model of the embankment domain, else None."""
-    vn = _dot3(velocity, n)
-    tangential = [v - vn * c for v, c in zip(velocity, n)]
-    vt, speed = math.sqrt(_dot3(tangential, tangential)), math.sqrt(_dot3(velocity, velocity))
-    if vt > NORMAL_INCIDENCE_TOLERANCE * speed:
-        t = [c / vt for c in tangential]
-    else:
-        t = [0.0, 0.0, 0.0]
-        t[min(range(3), key=lambda k: abs(n[k]))] = 1.0  # the coordinate axis least aligned with n
-        along = _dot3(t, n)
-        t = [a - along * c for a, c in zip(t, n)]
-        length = math.sqrt(_dot3(t, t))
-        t = [c / length for c in t]
-        vt = 0.0
-    rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
-    spin_about_axis = _dot3(spin, rolling_axis)
-    angle = math.degrees(math.atan2(-vn, vt))
+    frame = _face_frame(velocity, spin, n)
+    _, speed, angle, _, _, spin_about_axis = frame
     impacts = np.array([[radius, speed, angle, spin_about_axis]])
     if facing is None:
         outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
@@ -645,15 +671,9 @@ def _rebound_one(
             surrogate, impacts, {name: np.array([value]) for name, value in facing.items()}, rng, out_of_domain
         )
         inside = inside if with_inside else None
-    rn, ratio, omega = (float(outputs[name][0]) for name in ("Rn", "vt_out_ratio", "omega_out"))
-    v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
-    omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
-    mass = density * 4.0 / 3.0 * math.pi * radius**3
-    inertia = 0.4 * mass * radius**2
-    energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
-    energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
-    factor = math.sqrt(min(1.0, energy_in / energy_out))
-    return np.array(v_out) * factor, np.array(omega_out) * factor, None if inside is None else inside[0]
+    components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
+    v_out, omega_out = _outgoing(velocity, spin, n, frame, components, radius, density)
+    return np.array(v_out), np.array(omega_out), None if inside is None else inside[0]
 
 
 def rebound(
@@ -777,22 +797,12 @@ def _rebound(
     )
     radius, density = (a.ravel() if a.shape == shape else np.broadcast_to(a, shape).ravel() for a in (radius, density))
 
-    normal_length = np.sqrt(_dot(normal, normal))
-    unit = np.abs(normal_length - 1.0) <= UNIT_NORMAL_TOLERANCE
-    _require("normal", normal, unit, f"a unit vector (|normal| = 1 within {UNIT_NORMAL_TOLERANCE:g})")
-    vn = _dot(velocity, normal)
-    _require("v_in", velocity, vn < 0.0, "a velocity toward the face: v_in . normal < 0")
-    tangential = velocity - vn[:, None] * normal
-    vt = np.sqrt(_dot(tangential, tangential))
-    speed = np.sqrt(_dot(velocity, velocity))
-    oblique = vt > NORMAL_INCIDENCE_TOLERANCE * speed
-    t = tangential / np.where(oblique, vt, 1.0)[:, None]
-    if not oblique.all():
-        t[~oblique] = _in_plane_axis(normal[~oblique])
-    rolling_axis = np.cross(normal, t)
-    spin_about_axis = _dot(spin, rolling_axis)
-    spin_kept = spin - spin_about_axis[:, None] * rolling_axis
-    angle = np.degrees(np.arctan2(-vn, np.where(oblique, vt, 0.0)))
+    velocity, spin, normal = velocity.T, spin.T, normal.T  # components, each (n,)
+    unit = np.abs(np.sqrt(_dot3(normal, normal)) - 1.0) <= UNIT_NORMAL_TOLERANCE
+    _require("normal", normal.T, unit, f"a unit vector (|normal| = 1 within {UNIT_NORMAL_TOLERANCE:g})")
+    _require("v_in", velocity.T, _dot3(velocity, normal) < 0.0, "a velocity toward the face: v_in . normal < 0")
+    frame = _face_frame(velocity, spin, normal)
+    _, speed, angle, _, _, spin_about_axis = frame
 
     impacts = np.stack([radius, speed, angle, spin_about_axis], axis=1)
     if embankment:
@@ -801,17 +811,12 @@ def _rebound(
         inside = inside if with_inside else None
     else:
         outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
-    v_out = (outputs["Rn"] * -vn)[:, None] * normal + (outputs["vt_out_ratio"] * speed)[:, None] * t
-    omega_out = outputs["omega_out"][:, None] * rolling_axis + spin_kept
-
-    mass = density * 4.0 / 3.0 * math.pi * radius**3
-    inertia = 0.4 * mass * radius**2
-    energy_in = _kinetic_energy(velocity, spin, mass, inertia)
-    energy_out = _kinetic_energy(v_out, omega_out, mass, inertia)
-    factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))[:, None]
+    v_out, omega_out = _outgoing(
+        velocity, spin, normal, frame, [outputs[name] for name in REBOUND_OUTPUTS], radius, density
+    )
     return (
-        (v_out * factor).reshape(shape + (3,)),
-        (omega_out * factor).reshape(shape + (3,)),
+        np.stack(v_out, axis=-1).reshape(shape + (3,)),
+        np.stack(omega_out, axis=-1).reshape(shape + (3,)),
         None if inside is None else inside.reshape(shape + (inside.shape[1],)),
     )
 
