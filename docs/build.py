@@ -911,6 +911,45 @@ def normal_parametrisation_section(comparison: dict | None) -> list[str]:
     ]
 
 
+def heteroscedastic_section(result: dict | None) -> list[str]:
+    """Rn's physical noise constant against log-linear in the inputs, on the training campaign's own split."""
+    if not result:
+        return []
+    levels = [float(level) for level in LEVELS]
+
+    def met(scores: dict) -> bool:
+        return all(abs(scores[f"coverage{round(100 * level)}"] - level) <= 0.03 for level in levels)
+
+    header = ["physical noise of Rn", "noise × at test runs (min / median / max)", "Rn RMSE", "68 / 95 / 99 % coverage"]
+    header += [f"95 % coverage, angle quarter {q + 1}" for q in range(4)] + ["all three within ±0.03"]
+    rows = [
+        [
+            label,
+            " / ".join(number(value, 2) for value in row["noise_factor_at_test_runs"]),
+            number(row["scores"]["rmse"]),
+            coverage_cells(row["scores"]),
+            *(number(quarter["coverage95"]) for quarter in row["by_angle_quarter"]),
+            "yes" if met(row["scores"]) else "no",
+        ]
+        for label, row in result["variants"].items()
+    ]
+    bound = result["negative_bound"]
+    slopes = ", ".join(f"{name} {number(value, 2)}" for name, value in result["slopes"].items())
+    return [
+        "## Noise that depends on the inputs",
+        "",
+        f"`benchmarks/heteroscedastic_noise.py` (`heteroscedastic_noise.json`, {ran(result)}): the Rn GP's physical "
+        "noise std times exp(β · (x − ½)) on its [0, 1] inputs, β fitted with the other hyperparameters by the "
+        f"sparse GP's evidence bound from the constant-noise optimum; trained on the first {result['n_train']} ok runs "
+        f"of `{result['campaign']}`, scored on its last {result['n_test']} with the model's own quantile intervals. "
+        f"The bound rises by {number(bound['homoscedastic optimum'] - bound['heteroscedastic optimum'], 3)} "
+        f"(slopes: {slopes}):",
+        "",
+        table(header, rows),
+        "",
+    ]
+
+
 def previous_model_section(previous: dict | None) -> list[str]:
     """The first shipped model of the embankment domain on the held-out campaign it spent."""
     if not previous:
@@ -1012,6 +1051,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
             "",
         ]
     parts += normal_parametrisation_section(load("rn_parametrisation.json"))
+    parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     parts += embankment_model_section(load("validation_embankment.json"))
     parts += previous_model_section(load("validation_embankment_model1.json"))
     return "\n".join(parts)
