@@ -462,41 +462,30 @@ def _predict_one(
     in_domain,
     shape: tuple,
 ) -> Prediction:
-    """``predict``'s answer for one impact (1, 4) of the broadcast ``shape`` (``queries``: the model's own inputs of it): the
-    batch path's steps on Python floats after one compiled call with every std and interval, or,
-    for means only, one call for the means (no covariance read) and one for RTE's interval."""
+    """``predict``'s answer for one impact (1, 4) of the broadcast ``shape`` (``queries``: the model's own
+    inputs of it): the batch path's steps on Python floats after one compiled call, which reads the
+    covariance triangles of the outputs whose std or interval is asked, and RTE's for the consistent
+    state's energy bound (means only: RTE's alone)."""
     bound = consistent and "RTE" in surrogate.learnt_outputs
     asked = _with_components(names) if consistent else names
-    if std or interval is not None:
-        if bound and "RTE" not in asked:
-            asked += ("RTE",)
-        levels = (interval,) if interval is not None else ()
-        if bound and interval != ENERGY_BOUND_LEVEL:
-            levels += (ENERGY_BOUND_LEVEL,)
-        full = surrogate.predict_one(
-            queries,
-            asked,
-            levels,
-            interval_names=(names if interval is not None else ()) + (("RTE",) if bound else ()),
-            std_names=names + (("RTE",) if bound else ()),  # the components' means only: fewer triangles read
-        )
-        values = {
-            name: [median, spread, *intervals.get(interval, ())] for name, (median, spread, intervals) in full.items()
-        }
-        low_high = full["RTE"][2][ENERGY_BOUND_LEVEL] if bound else None
-    else:
-        mean_names = tuple(name for name in asked if not (consistent and name == "RTE"))
-        values = {
-            name: [median] for name, (median, _, _) in surrogate.predict_one(queries, mean_names, std_names=()).items()
-        }
-        low_high = None
+    if bound and "RTE" not in asked:
+        asked += ("RTE",)
+    levels = (interval,) if interval is not None else ()
+    if bound and interval != ENERGY_BOUND_LEVEL:
+        levels += (ENERGY_BOUND_LEVEL,)
+    energy = ("RTE",) if bound else ()
+    full = surrogate.predict_one(
+        queries,
+        asked,
+        levels,
+        interval_names=(names if interval is not None else ()) + energy,
+        std_names=(names if std or interval is not None else ()) + energy,
+    )
+    values = {
+        name: [median, spread, *intervals.get(interval, ())] for name, (median, spread, intervals) in full.items()
+    }
     if consistent:
-        if low_high is None:  # means only (RTE's std not computed yet), or no RTE learnt: (0, 1)
-            low_high = (
-                surrogate.predict_one(queries, ("RTE",), (ENERGY_BOUND_LEVEL,))["RTE"][2][ENERGY_BOUND_LEVEL]
-                if bound
-                else ENERGY_WITHOUT_RTE
-            )
+        low_high = full["RTE"][2][ENERGY_BOUND_LEVEL] if bound else ENERGY_WITHOUT_RTE
         factor, energy = bounded_state_one(
             impact[0].tolist(), values["Rn"][0], values["vt_out_ratio"][0], values["omega_out"][0], *low_high
         )
@@ -504,7 +493,7 @@ def _predict_one(
             if name in RESCALED_OUTPUTS:
                 values[name] = [value * factor for value in values[name]]
         if "RTE" in names:  # the state's energy; its std and interval stay its GP's
-            values["RTE"] = [energy, *values.get("RTE", [None])[1:]]
+            values["RTE"] = [energy, *values["RTE"][1:]]
     if "Rt" in names and impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE:  # normal incidence, vt_in ~ 0
         values["Rt"] = [math.nan] * len(values["Rt"])
 

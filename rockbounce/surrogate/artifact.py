@@ -89,6 +89,9 @@ def _normal_quantile(level: float) -> float:
     return float(ndtri(0.5 + 0.5 * level))
 
 
+_MAX_PLANS = 256  # predict_one's memo of its argument handling, per surrogate
+
+
 def _checked_levels(levels: Iterable[float]) -> tuple[float, ...]:
     """``levels`` as floats, each a probability in (0, 1), else ValueError."""
     levels = tuple(float(level) for level in levels)
@@ -169,6 +172,7 @@ class Surrogate:
         self._stacks: dict[tuple[str, ...], _Stack] = {}
         self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._std_sizes: dict[tuple, np.ndarray] = {}  # _one_query's triangle orders, by (names, std_of)
+        self._one_query_plans: dict[tuple, tuple] = {}  # predict_one's _one_query_plan, by its arguments
         self._stack(self.learnt_outputs)
 
     @property
@@ -248,16 +252,16 @@ class Surrogate:
         x = self._as_queries(x)
         if len(x) != 1:
             raise ValueError(f"predict_one takes one query, got {len(x)}")
-        names = self.outputs if names is None else tuple(names)
-        levels = _checked_levels(levels)
-        learnt = self._learnt_needed(names)
-        std_of = None if std_names is None else frozenset(self._base(name) for name in std_names)
-        rows = self._one_query(x, learnt, _spreads(levels), std_of).tolist()
+        key = tuple(None if a is None else tuple(a) for a in (names, levels, interval_names, std_names))
+        plan = self._one_query_plans.get(key)
+        if plan is None:
+            if len(self._one_query_plans) >= _MAX_PLANS:  # a caller sweeping levels: keep the memo bounded
+                self._one_query_plans.clear()
+            plan = self._one_query_plans[key] = self._one_query_plan(*key)
+        names, levels, learnt, spreads, std_of, wanted = plan
+        rows = self._one_query(x, learnt, spreads, std_of).tolist()
         if std_of is not None:
             rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
-        wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
-        if std_of is not None:
-            wanted &= std_of
         result = {
             name: (
                 rows[2][k],
@@ -269,6 +273,19 @@ class Surrogate:
             for k, name in enumerate(learnt)
         }
         return self._with_derived(result, names, x, min, max)
+
+    def _one_query_plan(self, names, levels, interval_names, std_names) -> tuple:
+        """What ``predict_one`` works out from its arguments (tuples or None) before the compiled call:
+        (names, levels, the learnt outputs needed, their normal quantiles, the learnt outputs whose
+        triangles are read (None: all), those whose intervals are returned)."""
+        names = self.outputs if names is None else names
+        levels = _checked_levels(levels)
+        learnt = self._learnt_needed(names)
+        std_of = None if std_names is None else frozenset(self._base(name) for name in std_names)
+        wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
+        if std_of is not None:
+            wanted &= std_of
+        return names, levels, learnt, _spreads(levels), std_of, frozenset(wanted)
 
     def _with_derived(self, result: dict, names: tuple[str, ...], x: np.ndarray, smaller, larger) -> dict:
         """``result`` (learnt name -> (median, std, {level: (low, high)})) for ``names``, the derived
