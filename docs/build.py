@@ -526,7 +526,7 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
         }
         rows = []
         for level in ladder["levels"]:
-            if level["name"] == "reference":
+            if level["name"] == "reference" or not level["cases"]:  # a variant with no row cached
                 continue
             errors, walls = [], []
             for case in level["cases"]:
@@ -1015,7 +1015,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
             "## Screening",
             "",
             f"`benchmarks/screening.py` (`screening.json`, {ran(screening)}): Morris elementary effects, "
-            f"{screening['trajectories']} trajectories, {screening['runs']} YADE runs at `{screening['level']}` "
+            f"{screening['trajectories']} trajectories, {screening['runs']} YADE runs at the `{screening['level']}` level of then "
             f"({statuses}). mu* (sigma) of each coefficient: its change over the factor's whole range (and the "
             "spread of that change). A factor earns a dimension when its mu* exceeds "
             f"{number(screening['floor_multiple'], 2)} × the mu* that the simulator's own scatter alone would show "
