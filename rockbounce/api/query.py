@@ -897,6 +897,8 @@ def _rebound_draw(
     ``queries`` (n, 4), or from one draw of each with ``rng``; ``model_queries``: the model's own
     inputs of those impacts (default: ``queries``, a model of the thesis domain)."""
     inputs = queries if model_queries is None else model_queries
+    if rng is None and len(inputs) == 1:
+        return _rebound_medians_one(surrogate, queries, inputs)
     if rng is None:
         draws = surrogate.predict_mean(inputs, REBOUND_OUTPUTS)
     else:
@@ -904,6 +906,23 @@ def _rebound_draw(
     components = [draws[name] for name in REBOUND_OUTPUTS]
     factor, _ = _consistent_state(surrogate, queries, components, None, model_queries)
     return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
+
+
+def _rebound_medians_one(surrogate: Surrogate, queries: np.ndarray, inputs: np.ndarray) -> dict[str, np.ndarray]:
+    """``_rebound_draw``'s medians for one impact (1, 4) from one compiled call at its model inputs
+    (1, d): the components' medians and RTE's interval, RTE's the only covariance triangle read."""
+    energy = ("RTE",) if "RTE" in surrogate.learnt_outputs else ()
+    full = surrogate.predict_one(
+        inputs,
+        REBOUND_OUTPUTS + energy,
+        (ENERGY_BOUND_LEVEL,) if energy else (),
+        interval_names=energy,
+        std_names=energy,
+    )
+    low, high = full["RTE"][2][ENERGY_BOUND_LEVEL] if energy else ENERGY_WITHOUT_RTE
+    components = [full[name][0] for name in REBOUND_OUTPUTS]
+    factor, _ = bounded_state_one(queries[0].tolist(), *components, low, high)
+    return {name: np.array([value * factor]) for name, value in zip(REBOUND_OUTPUTS, components)}
 
 
 def _consistent_state(
