@@ -1130,16 +1130,19 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
         default = cost["variants"][cost["default"]]
         rows = []
         for name, entry in cost["variants"].items():
-            if entry["level"] != cost["default"] or not entry["overrides"]:
+            # the variants of the default that change one of YADE's engine settings (the membrane's are on
+            # the fidelity page)
+            engine = set(entry["overrides"]) <= {"track_energy", "verlet_distance"}
+            if entry["level"] != cost["default"] or not entry["overrides"] or not engine:
                 continue
             change = entry["median_time_per_step"] / default["median_time_per_step"] - 1
             if entry["overrides"].get("track_energy"):
                 verdict = "dropped: YADE's energy bookkeeping changes no answer (bit for bit) and costs every step; "
                 verdict += "`energy_plastic` is not recorded at the default level"
             elif change >= 0:
-                verdict = "dropped: slower per step"
+                verdict = "the default's Verlet distance kept: without it a step costs more"
             else:
-                verdict = "faster per step: to be judged by ensembles before use"
+                verdict = "the default's Verlet distance kept (on the ladder with it), though this run finds it slower"
             rows.append([name, number(1e3 * entry["median_time_per_step"], 3), f"{100 * change:+.0f} %", verdict])
         parts += [
             "## YADE's engine settings",
