@@ -561,14 +561,27 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
             "grid landings (the membrane shifted within a cell):",
             "",
         ]
-        for key, name in (("default_summary", ladder["default"]), ("uniform_summary", "lean-uniform")):
-            worst = (ladder.get(key) or {}).get("worst_grid_ensemble_mean_difference")
+        judged = [("the panel", ladder)] + [
+            (what, load(source))
+            for what, source in (
+                ("the corners", "fidelity_ladder_corners.json"),
+                ("the slow corners", "fidelity_ladder_slow_corners.json"),
+            )
+        ]
+        for (where, result), (key, name) in (
+            (judged_result, level)
+            for judged_result in judged
+            if judged_result[1]
+            for level in (("default_summary", ladder["default"]), ("uniform_summary", "lean-uniform"))
+        ):
+            worst = (result.get(key) or {}).get("worst_grid_ensemble_mean_difference")
             if worst:
                 parts.append(
-                    f"- `{name}`: worst ensemble-mean difference from the reference "
+                    f"- `{name}` on {where}: worst ensemble-mean difference from the reference "
                     f"{number(worst['value'], 2)} ± {number(worst.get('paired_standard_error', worst['standard_error']), 2)} "
                     f"({worst['coefficient']}, "
-                    f"impact {worst['case']}, {worst['cases']} cases)."
+                    f"impact {worst['case']}, {worst['cases']} cases, {result['grid_scatter'][0]['ensemble_size']} "
+                    "landings each)."
                 )
         parts += [
             "",
