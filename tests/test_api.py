@@ -713,7 +713,7 @@ def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_
 
 def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():
     """model="embankment": sparse GPs over the embankment domain, trained on the shipped training
-    campaign's ok runs (none of either held-out campaign's); it answers for another facing, and the
+    campaign's ok runs (none of any held-out campaign's); it answers for another facing, and the
     answer moves with it."""
     from rockbounce.space import EMBANKMENT_DOMAIN
     from rockbounce.surrogate.training import read_campaign
@@ -725,7 +725,7 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
     x, _, _ = read_campaign(root / "data" / "embankment_train.nc")  # it may have grown since the fit
     assert len(surrogate.inputs) == surrogate.provenance["runs_ok"] <= len(x)
     assert (surrogate.inputs[:, None, :] == x[None, :, :]).all(axis=2).any(axis=1).all()
-    for campaign in ("embankment_holdout.nc", "embankment_holdout_2.nc"):
+    for campaign in ("embankment_holdout.nc", "embankment_holdout_2.nc", "embankment_holdout_3.nc"):
         held_out, _, _ = read_campaign(root / "data" / campaign)
         assert not (held_out[:, None, :] == surrogate.inputs[None, :, :]).all(axis=2).any()
     soft, hard = (
