@@ -27,8 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
-from common import DATA, machine, write_json
-from rn_parametrisation import angle_quarters
+from common import machine, write_json
+from rn_parametrisation import angle_quarters, split_parser
 from scipy.special import ndtri
 
 from rockbounce.surrogate import fit
@@ -41,11 +41,7 @@ OUTPUT = "Rn"
 
 
 def parse_arguments() -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--campaign", default=str(DATA / "embankment_train.nc"))
-    parser.add_argument("--test", type=int, default=300, help="the last ok runs, in run order, scored")
-    parser.add_argument("--inducing", type=int, default=400)
-    parser.add_argument("--restarts", type=int, default=3)
+    parser = split_parser(__doc__.splitlines()[0])
     parser.add_argument("--slope-bound", type=float, default=6.0, help="|beta_k| at most this")
     return parser.parse_args()
 

@@ -39,13 +39,19 @@ SHARED = ("vt_out_ratio", "omega_out", "RTE")
 VARIANTS = {"Rn learnt": "Rn", "vn_out_ratio learnt, Rn derived": "vn_out_ratio"}
 
 
-def parse_arguments() -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def split_parser(description: str) -> argparse.ArgumentParser:
+    """The options of a comparison on the training campaign's own split (this script's and
+    ``heteroscedastic_noise.py``'s): the campaign, how many last runs are scored, the sparse GP's fit."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--campaign", default=str(DATA / "embankment_train.nc"))
     parser.add_argument("--test", type=int, default=300, help="the last ok runs, in run order, scored")
     parser.add_argument("--inducing", type=int, default=400)
     parser.add_argument("--restarts", type=int, default=3)
-    return parser.parse_args()
+    return parser
+
+
+def parse_arguments() -> argparse.Namespace:
+    return split_parser(__doc__.splitlines()[0]).parse_args()
 
 
 def angle_quarters(angle: np.ndarray) -> tuple[list[list[float]], np.ndarray]:
