@@ -466,26 +466,19 @@ def _predict_one(
     inputs of it): the batch path's steps on Python floats after one compiled call, which reads the
     covariance triangles of the outputs whose std or interval is asked, and RTE's for the consistent
     state's energy bound (means only: RTE's alone)."""
-    bound = consistent and "RTE" in surrogate.learnt_outputs
-    asked = _with_components(names) if consistent else names
-    if bound and "RTE" not in asked:
-        asked += ("RTE",)
     levels = (interval,) if interval is not None else ()
-    if bound and interval != ENERGY_BOUND_LEVEL:
-        levels += (ENERGY_BOUND_LEVEL,)
-    energy = ("RTE",) if bound else ()
-    full = surrogate.predict_one(
-        queries,
-        asked,
-        levels,
-        interval_names=(names if interval is not None else ()) + energy,
-        std_names=(names if std or interval is not None else ()) + energy,
-    )
+    interval_names = names if interval is not None else ()
+    std_names = names if std or interval is not None else ()
+    if consistent:
+        full, low_high = _predict_one_bounded(
+            surrogate, queries, _with_components(names), levels, interval_names, std_names
+        )
+    else:
+        full = surrogate.predict_one(queries, names, levels, interval_names=interval_names, std_names=std_names)
     values = {
         name: [median, spread, *intervals.get(interval, ())] for name, (median, spread, intervals) in full.items()
     }
     if consistent:
-        low_high = full["RTE"][2][ENERGY_BOUND_LEVEL] if bound else ENERGY_WITHOUT_RTE
         factor, energy = bounded_state_one(
             impact[0].tolist(), values["Rn"][0], values["vt_out_ratio"][0], values["omega_out"][0], *low_high
         )
@@ -911,18 +904,34 @@ def _rebound_draw(
 def _rebound_medians_one(surrogate: Surrogate, queries: np.ndarray, inputs: np.ndarray) -> dict[str, np.ndarray]:
     """``_rebound_draw``'s medians for one impact (1, 4) from one compiled call at its model inputs
     (1, d): the components' medians and RTE's interval, RTE's the only covariance triangle read."""
-    energy = ("RTE",) if "RTE" in surrogate.learnt_outputs else ()
-    full = surrogate.predict_one(
-        inputs,
-        REBOUND_OUTPUTS + energy,
-        (ENERGY_BOUND_LEVEL,) if energy else (),
-        interval_names=energy,
-        std_names=energy,
-    )
-    low, high = full["RTE"][2][ENERGY_BOUND_LEVEL] if energy else ENERGY_WITHOUT_RTE
+    full, (low, high) = _predict_one_bounded(surrogate, inputs, REBOUND_OUTPUTS)
     components = [full[name][0] for name in REBOUND_OUTPUTS]
     factor, _ = bounded_state_one(queries[0].tolist(), *components, low, high)
     return {name: np.array([value * factor]) for name, value in zip(REBOUND_OUTPUTS, components)}
+
+
+def _predict_one_bounded(
+    surrogate: Surrogate,
+    inputs: np.ndarray,
+    names: tuple[str, ...],
+    levels: tuple[float, ...] = (),
+    interval_names: tuple[str, ...] = (),
+    std_names: tuple[str, ...] = (),
+) -> tuple[dict, tuple[float, float]]:
+    """``surrogate.predict_one`` at the model inputs (1, d) of one impact, in the same compiled call
+    as the energy ratios a consistent state may carry: (its answers, (low, high)), RTE's central
+    ``ENERGY_BOUND_LEVEL`` interval where RTE is learnt (its triangle read for it), else (0, 1)."""
+    if "RTE" not in surrogate.learnt_outputs:
+        full = surrogate.predict_one(inputs, names, levels, interval_names=interval_names, std_names=std_names)
+        return full, ENERGY_WITHOUT_RTE
+    full = surrogate.predict_one(
+        inputs,
+        names + (() if "RTE" in names else ("RTE",)),
+        levels + (() if ENERGY_BOUND_LEVEL in levels else (ENERGY_BOUND_LEVEL,)),
+        interval_names=interval_names + ("RTE",),
+        std_names=std_names + ("RTE",),
+    )
+    return full, full["RTE"][2][ENERGY_BOUND_LEVEL]
 
 
 def _consistent_state(
