@@ -138,6 +138,7 @@ def test_a_store_made_at_the_graded_level_before_resumes_with_its_fine_zone_and_
     assert grazing["fine_extra_t"] == 2 * grazing["offset_t"] > 0  # the fine zone ends where the membrane does
     today = scene_settings(level_settings("lean"), 2.0, 25.0, 8.0)
     assert today["fine_extra_t"] == pytest.approx(2 * grazing["fine_extra_t"])
+    assert "fine_extra_t" not in scene_settings(level_settings("lean-uniform"), 2.0, 25.0, 8.0)  # no fine zone
 
 
 def test_a_store_that_recorded_a_removed_setting_resumes_only_where_it_was_moot():

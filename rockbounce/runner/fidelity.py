@@ -200,8 +200,8 @@ def scene_settings(settings: dict, radius: float, velocity: float, angle: float)
 
     The block slides about |vt_in| x contact_time along +t, so the membrane gets
     ``slide_allowance`` times that extra length on the +t side (``offset_t`` shifts its
-    centre, in R), and a graded membrane's fine zone ``fine_slide_allowance`` times it
-    (``fine_extra_t``, in R).
+    centre, in R), and a graded membrane's fine zone (``coarse_cell_max`` > 1)
+    ``fine_slide_allowance`` times it (``fine_extra_t``, in R; a uniform membrane has none).
     """
     scene = dict(settings)
     slide = velocity * math.cos(math.radians(angle)) * settings["contact_time_scale"] * math.sqrt(radius)
@@ -209,5 +209,6 @@ def scene_settings(settings: dict, radius: float, velocity: float, angle: float)
     fine = settings["fine_slide_allowance"]
     scene["half_extent_t"] = settings["half_extent_t"] + extra / 2
     scene["offset_t"] = extra / 2
-    scene["fine_extra_t"] = extra if fine is None else fine * slide / radius
+    if settings["coarse_cell_max"] > 1:
+        scene["fine_extra_t"] = extra if fine is None else fine * slide / radius
     return scene
