@@ -29,6 +29,7 @@ def main() -> None:
         "model": args.model,
         "training_runs": len(model.inputs),
         "inducing_points": model.fit_settings.get("inducing_points"),
+        "auxiliary_inducing_points": model.fit_settings.get("auxiliary_inducing_points"),
         **cost,
     }
     print(cost)

@@ -153,6 +153,7 @@ def cmd_train(args) -> int:
         seed=args.seed,
         auxiliary_runs=args.auxiliary_runs,
         inducing_points=args.inducing_points,
+        auxiliary_inducing_points=args.auxiliary_inducing_points,
         provenance=provenance,
         input_names=provenance["input_names"],
     )
@@ -460,6 +461,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="a sparse GP through M space-filling inducing impacts for each output trained on more "
         "(a query then costs the same however large the campaign); default: exact GPs",
+    )
+    train.add_argument(
+        "--auxiliary-inducing-points",
+        type=_positive_int,
+        default=None,
+        metavar="M",
+        help="the same for omega_out, force_max, penetration_max and contact_duration (a query of every "
+        "output with its std then reads less); default: --inducing-points",
     )
     train.add_argument(
         "--normal",

@@ -107,6 +107,20 @@ def test_train_can_learn_vn_out_ratio_and_validate_scores_the_derived_rn(trained
     assert "invalid choice: 'Rt'" in capsys.readouterr().err
 
 
+def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):
+    from rockbounce.surrogate import load
+    from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
+
+    folder, _, _ = trained
+    model = tmp_path / "sparse.nc"
+    argv = ["train", str(folder / "train.h5"), "-o", str(model), "--restarts", "1", "--inducing-points", "12"]
+    assert cli(argv + ["--auxiliary-inducing-points", "6"]) == 0
+    loaded = load(model)
+    sizes = {name: len(process.x) for name, process in loaded.processes.items()}
+    assert sizes == {name: 6 if name in AUXILIARY_OUTPUTS else 12 for name in sizes}
+    assert loaded.fit_settings["auxiliary_inducing_points"] == 6
+
+
 def test_validate_reports_holdout_and_baselines(trained, capsys):
     _, model, holdout = trained
     assert cli(["validate", str(model), "--holdout", str(holdout), "-k", "3", "--json"]) == 0

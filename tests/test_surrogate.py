@@ -779,6 +779,40 @@ def test_fit_with_inducing_points_is_sparse_fast_and_survives_save_load(tmp_path
         fit(X, Y, inducing_points=0)
 
 
+def test_auxiliary_outputs_take_their_own_inducing_points_and_keep_them_through_save_load(tmp_path):
+    """``auxiliary_inducing_points``: the outputs of AUXILIARY_OUTPUTS get sparse GPs through that
+    many inducing impacts, the others through ``inducing_points``; a model file keeps the setting,
+    and one written before it existed loads it as None."""
+    from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
+    from rockbounce.surrogate.process import SparseGaussianProcess
+
+    X = sample_inputs(90, np.random.default_rng(27))
+    Y = {name: y + 0.01 * np.std(y) for name, y in analytic_outputs(X).items()}
+    model = fit(X, Y, restarts=1, seed=0, inducing_points=40, auxiliary_inducing_points=15)
+    for name, process in model.processes.items():
+        assert isinstance(process, SparseGaussianProcess), name
+        assert len(process.x) == (15 if name in AUXILIARY_OUTPUTS else 40), name
+    assert {name for name in model.processes if name in AUXILIARY_OUTPUTS}, "the test needs an auxiliary output"
+    path = tmp_path / "auxiliary.nc"
+    model.save(path)
+    loaded = load(path)
+    assert loaded.fit_settings["auxiliary_inducing_points"] == 15
+    assert {name: len(p.x) for name, p in loaded.processes.items()} == {
+        name: len(p.x) for name, p in model.processes.items()
+    }
+    import h5py
+
+    with h5py.File(path, "a") as handle:  # as a file written before the setting existed
+        del handle.attrs["fit_auxiliary_inducing_points"]
+    older = load(path)
+    assert older.fit_settings["auxiliary_inducing_points"] is None
+    assert {name: len(p.x) for name, p in older.processes.items()} == {
+        name: len(p.x) for name, p in model.processes.items()
+    }
+    with pytest.raises(ValueError, match="auxiliary_inducing_points=0 is invalid"):
+        fit(X, Y, auxiliary_inducing_points=0)
+
+
 def test_kfold_of_a_sparse_model_refits_sparse_models(monkeypatch):
     """validate's k-fold refits with the model's own settings: a sparse model's folds are sparse."""
     from rockbounce.surrogate import validation

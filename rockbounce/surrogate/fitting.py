@@ -31,6 +31,7 @@ def fit(
     provenance: Mapping | None = None,
     input_names=INPUT_NAMES,
     inducing_points: int | None = None,
+    auxiliary_inducing_points: int | None = None,
 ) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
@@ -46,7 +47,9 @@ def fit(
     JSON-serialisable dict stored with the model.  ``inducing_points``: an output trained on
     more distinct inputs than this gets a sparse GP (``process.SparseGaussianProcess``) through a
     space-filling subset of that many of them, so that a query costs the same however many runs
-    it was trained on; None: exact GPs.
+    it was trained on; None: exact GPs.  ``auxiliary_inducing_points``: the same for the outputs of
+    ``AUXILIARY_OUTPUTS`` (None: ``inducing_points``), so that a query of every output with its std
+    reads smaller triangles for the outputs a trajectory code does not step with.
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
@@ -62,10 +65,9 @@ def fit(
         isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int) or auxiliary_runs < 1
     ):
         raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
-    if inducing_points is not None and (
-        isinstance(inducing_points, bool) or not isinstance(inducing_points, int) or inducing_points < 1
-    ):
-        raise ValueError(f"inducing_points={inducing_points!r} is invalid: allowed None or an integer >= 1")
+    for key, value in (("inducing_points", inducing_points), ("auxiliary_inducing_points", auxiliary_inducing_points)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{key}={value!r} is invalid: allowed None or an integer >= 1")
     provenance = dict(provenance or {})
     try:
         json.dumps(provenance)
@@ -98,7 +100,12 @@ def fit(
             restarts,
             rng,
             noise_gradient=transform.noise_gradient(y[keep]),
-            inducing=inducing_subset(x01[keep], inducing_points),
+            inducing=inducing_subset(
+                x01[keep],
+                auxiliary_inducing_points
+                if name in AUXILIARY_OUTPUTS and auxiliary_inducing_points is not None
+                else inducing_points,
+            ),
         )
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return Surrogate(
@@ -120,6 +127,7 @@ def fit(
             "seed": seed,
             "auxiliary_runs": auxiliary_runs,
             "inducing_points": inducing_points,
+            "auxiliary_inducing_points": auxiliary_inducing_points,
         },
     )
 

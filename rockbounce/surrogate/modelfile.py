@@ -129,6 +129,7 @@ def write(model, path: str | os.PathLike) -> None:
             "fit_seed": model.fit_settings["seed"],
             "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
             "fit_inducing_points": json.dumps(model.fit_settings.get("inducing_points")),
+            "fit_auxiliary_inducing_points": json.dumps(model.fit_settings.get("auxiliary_inducing_points")),
         },
     )
     dataset.to_netcdf(path, engine="h5netcdf")
@@ -220,5 +221,6 @@ def read(path: str | os.PathLike) -> dict:
             "seed": int(_scalar(attrs["fit_seed"])),
             "auxiliary_runs": json.loads(_text(attrs["fit_auxiliary_runs"])),
             "inducing_points": json.loads(_text(attrs.get("fit_inducing_points", "null"))),
+            "auxiliary_inducing_points": json.loads(_text(attrs.get("fit_auxiliary_inducing_points", "null"))),
         },
     )

@@ -167,7 +167,8 @@ def validate(
 
     ``{"n_train", "n_holdout", "holdout": {output: metrics} ({} without hold-out runs), "kfold": {output: metrics},
     "baselines": {"constant": {output: metrics}, "nearest": {output: metrics}}}``.
-    k-fold refits with the model's kernel, restarts, seed, auxiliary_runs, inducing points and
+    k-fold refits with the model's kernel, restarts, seed, auxiliary_runs, inducing points (its
+    auxiliary outputs' too) and
     log-scaled inputs; ``k=0`` skips it (``"kfold": {}``; only with hold-out runs).  Baselines are
     fitted on the training runs and scored on the hold-out runs when given, otherwise by the same
     k-fold partition as the surrogate.
@@ -184,6 +185,7 @@ def validate(
         "restarts": model.fit_settings["restarts"],
         "auxiliary_runs": model.fit_settings["auxiliary_runs"],
         "inducing_points": model.fit_settings.get("inducing_points"),
+        "auxiliary_inducing_points": model.fit_settings.get("auxiliary_inducing_points"),
         "log_inputs": model.scaling.log_inputs,
         "input_names": model.input_names,
     }
