@@ -475,34 +475,36 @@ def _predict_one(
         )
     else:
         full = surrogate.predict_one(queries, names, levels, interval_names=interval_names, std_names=std_names)
-    values = {
-        name: [median, spread, *intervals.get(interval, ())] for name, (median, spread, intervals) in full.items()
-    }
+    factor, energy = 1.0, None  # x * 1.0 == x: an unscaled output keeps its GP's values bit for bit
     if consistent:
         factor, energy = bounded_state_one(
-            impact[0].tolist(), values["Rn"][0], values["vt_out_ratio"][0], values["omega_out"][0], *low_high
+            impact[0].tolist(), full["Rn"][0], full["vt_out_ratio"][0], full["omega_out"][0], *low_high
         )
-        for name in names:
-            if name in RESCALED_OUTPUTS:
-                values[name] = [value * factor for value in values[name]]
-        if "RTE" in names:  # the state's energy; its std and interval stay its GP's
-            values["RTE"] = [energy, *values["RTE"][1:]]
-    if "Rt" in names and impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE:  # normal incidence, vt_in ~ 0
-        values["Rt"] = [math.nan] * len(values["Rt"])
-
-    def field(value: float) -> np.ndarray:
-        return np.array(value) if shape == () else np.full(shape, value)
-
+    normal_incidence = impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE  # Rt NaN: vt_in ~ 0
+    make = np.array if shape == () else functools.partial(np.full, shape)
     fields = {}
-    for name in names:
-        mean, *spreads = values[name]
-        fields[name] = field(mean)
+    for name, rescaled, std_key, low_key, high_key in _field_keys(names):
+        median, spread, intervals = full[name]
+        scale = factor if rescaled else 1.0
+        if name == "Rt" and normal_incidence:
+            median = spread = math.nan
+            intervals = {interval: (math.nan, math.nan)}
+        # a consistent RTE is the state's energy; its std and interval stay its GP's
+        fields[name] = make(energy if name == "RTE" and energy is not None else median * scale)
         if std:
-            fields[name + "_std"] = field(spreads[0])
+            fields[std_key] = make(spread * scale)
         if interval is not None:
-            fields[name + "_lo"], fields[name + "_hi"] = field(spreads[-2]), field(spreads[-1])
+            low, high = intervals[interval]
+            fields[low_key], fields[high_key] = make(low * scale), make(high * scale)
     fields["in_domain"] = in_domain
     return Prediction(fields)
+
+
+@functools.lru_cache(maxsize=64)
+def _field_keys(names: tuple[str, ...]) -> tuple[tuple[str, bool, str, str, str], ...]:
+    """For each of ``names``: (name, whether the consistent state scales it, its std, low and high
+    field names): what a single query's answer is built from."""
+    return tuple((name, name in RESCALED_OUTPUTS, name + "_std", name + "_lo", name + "_hi") for name in names)
 
 
 @functools.lru_cache(maxsize=64)

@@ -252,7 +252,12 @@ class Surrogate:
         x = self._as_queries(x)
         if len(x) != 1:
             raise ValueError(f"predict_one takes one query, got {len(x)}")
-        key = tuple(None if a is None else tuple(a) for a in (names, levels, interval_names, std_names))
+        key = (
+            None if names is None else tuple(names),
+            tuple(levels),
+            None if interval_names is None else tuple(interval_names),
+            None if std_names is None else tuple(std_names),
+        )
         plan = self._one_query_plans.get(key)
         if plan is None:
             if len(self._one_query_plans) >= _MAX_PLANS:  # a caller sweeping levels: keep the memo bounded
@@ -262,16 +267,20 @@ class Surrogate:
         rows = self._one_query(x, learnt, spreads, std_of).tolist()
         if std_of is not None:
             rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
-        result = {
-            name: (
-                rows[2][k],
-                rows[3][k],
-                {level: (rows[4 + 2 * i][k], rows[5 + 2 * i][k]) for i, level in enumerate(levels)}
-                if name in wanted
-                else {},
-            )
-            for k, name in enumerate(learnt)
-        }
+        if levels:
+            bounds = rows[4:]
+            result = {
+                name: (
+                    rows[2][k],
+                    rows[3][k],
+                    {level: (bounds[2 * i][k], bounds[2 * i + 1][k]) for i, level in enumerate(levels)}
+                    if name in wanted
+                    else {},
+                )
+                for k, name in enumerate(learnt)
+            }
+        else:
+            result = {name: (median, std, {}) for name, median, std in zip(learnt, rows[2], rows[3])}
         return self._with_derived(result, names, x, min, max)
 
     def _one_query_plan(self, names, levels, interval_names, std_names) -> tuple:
@@ -391,11 +400,12 @@ class Surrogate:
     def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
         """What the learnt output is divided by: (m,), or a float for one query (no numpy calls)."""
         if len(x) == 1:
+            row = x[0].tolist()
             if name == "Rn":
-                return max(math.sin(math.radians(x[0, self._angle])), RT_MIN_COS)
+                return max(math.sin(math.radians(row[self._angle])), RT_MIN_COS)
             if name == "Rt":
-                return max(math.cos(math.radians(x[0, self._angle])), RT_MIN_COS)
-            omega_in = float(self.incident_spin(x)[0])
+                return max(math.cos(math.radians(row[self._angle])), RT_MIN_COS)
+            omega_in = self._spin_from(row[self._spin], row[self._velocity], row[self._radius])
             return omega_in if omega_in != 0.0 else math.nan
         if name == "Rn":
             return np.maximum(np.sin(np.radians(x[:, self._angle])), RT_MIN_COS)
@@ -406,9 +416,11 @@ class Surrogate:
 
     def incident_spin(self, x: np.ndarray) -> np.ndarray:
         """omega_in [rad/s] of queries (m, d): a column, or the spin ratio times |v_in| / R."""
-        if self.input_names[self._spin] == "omega":
-            return x[:, self._spin]
-        return x[:, self._spin] * x[:, self._velocity] / x[:, self._radius]
+        return self._spin_from(x[:, self._spin], x[:, self._velocity], x[:, self._radius])
+
+    def _spin_from(self, spin, velocity, radius):
+        """omega_in [rad/s] from the spin input, |v_in| and R (floats or arrays of them)."""
+        return spin if self.input_names[self._spin] == "omega" else spin * velocity / radius
 
     def _stack(self, names: tuple[str, ...]) -> _Stack:
         """Padded arrays for learnt outputs ``names``, built once per tuple of names.
