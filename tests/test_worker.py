@@ -49,6 +49,20 @@ def test_a_killed_process_is_that_impact_crash_and_the_next_impact_runs():
     assert worker.process is not process
 
 
+def test_a_process_is_replaced_after_its_share_of_impacts(monkeypatch):
+    from rockbounce.runner import worker as worker_module
+
+    monkeypatch.setattr(worker_module, "IMPACTS_PER_PROCESS", 1)
+    worker = thread_worker(yade_executable(), SCENE, 1)
+    processes, answers = [], []
+    for _ in range(2):
+        answers.append(simulate(0.5, 10.0, 45.0, 5.0, reuse_process=True, **SMOKE))
+        processes.append(worker.process)
+    assert all(answer.status == "ok" for answer in answers)
+    assert processes[0] is not processes[1] and processes[0].poll() is not None  # the first one stopped
+    assert same_answer(answers[0], answers[1])
+
+
 def test_a_timed_out_impact_leaves_the_process_to_the_next_one():
     timed_out = simulate(1.0, 10.0, 70.0, 0.0, fidelity="lean", timeout=0.5, reuse_process=True)
     assert timed_out.status == "timeout"

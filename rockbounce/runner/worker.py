@@ -9,7 +9,9 @@ waits for the next. The host keeps the guarantees of one process per impact:
 - a hang past the impact's hard limit kills the process: that impact's ``timeout``;
 - nothing of one impact reaches the next one's answer: every scene is built from an empty
   ``Omega`` (``tests/test_worker.py`` checks that an impact run after another in one process
-  gives the same numbers, bit for bit, as in a fresh process).
+  gives the same numbers, bit for bit, as in a fresh process);
+- a process serves at most ``IMPACTS_PER_PROCESS`` impacts, so that what YADE keeps of each
+  one does not grow without bound over a campaign.
 
 A worker belongs to one thread; ``thread_worker()`` gives each thread its own, started on first
 use and stopped when its stdin closes (the host exiting) or by ``close()``.
@@ -28,6 +30,10 @@ import weakref
 from pathlib import Path
 
 POLL_INTERVAL = 0.02  # s between looks at the output file and the process
+# YADE's O.reset() does not hand back all of an impact's memory: a campaign's workers grew by
+# gigabytes over a few hundred impacts each. A process serves this many impacts and is then
+# replaced (the next impact pays one start-up: small next to this many impacts' time).
+IMPACTS_PER_PROCESS = 50
 TEARDOWN_ALLOWANCE = 30.0  # s beyond an impact's timeout before its process is killed
 
 
@@ -87,6 +93,8 @@ class SceneWorker:
 
         The wall time counts building and running the scene, not YADE's start-up (paid once
         per process)."""
+        if self.process is not None and self.impacts >= IMPACTS_PER_PROCESS:
+            self._kill()
         if self.process is None or self.process.poll() is not None:
             self._start()
         number = self.impacts
