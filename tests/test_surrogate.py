@@ -779,6 +779,23 @@ def test_fit_with_inducing_points_is_sparse_fast_and_survives_save_load(tmp_path
         fit(X, Y, inducing_points=0)
 
 
+def test_a_gp_that_learns_nothing_but_the_mean_is_warned_of():
+    """A sparse GP through too few inducing impacts for its output's wiggles collapses to the mean:
+    fit warns, naming the output and its inducing impacts; the smooth outputs beside it are not
+    warned of."""
+    import warnings
+
+    X = sample_inputs(80, np.random.default_rng(31))
+    Y = {name: y for name, y in analytic_outputs(X).items() if name in ("Rn", "vt_out_ratio")}
+    Y["omega_out"] = 10.0 * np.sin(40.0 * X[:, INPUT_NAMES.index("angle")] / 90.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit(X, Y, restarts=1, seed=0, auxiliary_inducing_points=2)
+    messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert len(messages) == 1 and messages[0].startswith("the GP of omega_out explains"), messages
+    assert "(a sparse GP through 2 inducing impacts: try more)" in messages[0]
+
+
 def test_auxiliary_outputs_take_their_own_inducing_points_and_keep_them_through_save_load(tmp_path):
     """``auxiliary_inducing_points``: the outputs of AUXILIARY_OUTPUTS get sparse GPs through that
     many inducing impacts, the others through ``inducing_points``; a model file keeps the setting,

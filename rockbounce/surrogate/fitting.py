@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from typing import Iterable, Mapping
 
 import numpy as np
@@ -14,9 +15,21 @@ from ..space import INPUT_NAMES, domain_of
 from .artifact import AUXILIARY_OUTPUTS, LOG_SCALED_INPUTS, Surrogate
 from .scaling import InputScaling, domain_bounds
 from .gp import train
-from .kernels import check_kernel
-from .process import replicate_groups
+from .kernels import check_kernel, kernel_matrix
+from .process import SparseGaussianProcess, replicate_groups
 from .transforms import OUTPUT_TRANSFORMS, fit_transform
+
+# A GP whose posterior mean explains less than this fraction of its training runs' variance
+# predicts little but their mean (a sparse fit through too few inducing impacts can collapse so).
+EXPLAINED_VARIANCE_WARNING = 0.2
+
+
+def explained_variance(process, x: np.ndarray, z: np.ndarray) -> float:
+    """The fraction of the variance of the standardised training outputs ``z`` (n,), at ``x``
+    (n, d) in [0, 1], that the GP's posterior mean explains there: 1 - var(z - mean) / var(z)."""
+    h = process.hyperparameters
+    mean = kernel_matrix(x, process.x, h.amplitude, h.lengthscales, process.kernel) @ process.alpha
+    return float(1.0 - np.var(z - mean) / np.var(z))
 
 
 def fit(
@@ -49,7 +62,9 @@ def fit(
     space-filling subset of that many of them, so that a query costs the same however many runs
     it was trained on; None: exact GPs.  ``auxiliary_inducing_points``: the same for the outputs of
     ``AUXILIARY_OUTPUTS`` (None: ``inducing_points``), so that a query of every output with its std
-    reads smaller triangles for the outputs a trajectory code does not step with.
+    reads smaller triangles for the outputs a trajectory code does not step with.  An output whose
+    GP explains less than ``EXPLAINED_VARIANCE_WARNING`` of its training runs' variance is warned
+    of (RuntimeWarning).
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
@@ -107,6 +122,16 @@ def fit(
                 else inducing_points,
             ),
         )
+        explained = explained_variance(processes[name], x01[keep], z)
+        if explained < EXPLAINED_VARIANCE_WARNING:
+            sparse = isinstance(processes[name], SparseGaussianProcess)
+            warnings.warn(
+                f"the GP of {name} explains {explained:.2f} of its {int(keep.sum())} training runs' variance: "
+                "it predicts little but their mean"
+                + (f" (a sparse GP through {len(processes[name].x)} inducing impacts: try more)" if sparse else ""),
+                RuntimeWarning,
+                stacklevel=2,
+            )
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
     return Surrogate(
         kernel=kernel,
