@@ -382,6 +382,7 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             "",
         ]
     parts += sparse_section(load("sparse_gp.json"))
+    parts += auxiliary_inducing_section(load("auxiliary_inducing.json"))
     shipped = load("model_query_speed.json")
     if shipped:
         rows = [[f"one `{name}` [µs]", number(value, 3)] for name, value in shipped["single_call_us"].items()]
@@ -489,6 +490,37 @@ def sparse_section(sparse: dict | None) -> list[str]:
         table(["runs", "M", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
         "",
         "![Sparse against exact](../benchmarks/results/sparse_gp.png)",
+        "",
+    ]
+
+
+def auxiliary_inducing_section(result: dict | None) -> list[str]:
+    """The auxiliary outputs' inducing points against a single query's cost
+    (``benchmarks/auxiliary_inducing.py``)."""
+    if not result:
+        return []
+    settings, auxiliary = result["settings"], result["auxiliary_outputs"]
+    calls = list(result["rows"][0]["cpu_us"])
+    rows = [
+        [row["auxiliary_inducing_points"], number(row["fit_seconds"], 3)]
+        + [
+            f"{number(row['scores'][name]['rmse'], 3)} ({number(row['scores'][name]['coverage95'], 3)})"
+            for name in auxiliary
+        ]
+        + [number(row["cpu_us"][call], 3) for call in calls]
+        for row in result["rows"]
+    ]
+    return [
+        "## The auxiliary outputs' inducing points",
+        "",
+        f"`benchmarks/auxiliary_inducing.py` (`auxiliary_inducing.json`, {ran(result)}): "
+        f"{', '.join(result['stepped_outputs'])} through {settings['inducing']} inducing impacts, the "
+        f"auxiliary outputs through M; fitted on the first {result['n_train']} ok runs of "
+        f"`{result['campaign']}`, scored on its last {result['n_test']} ({settings['restarts']} optimiser "
+        "start(s) per output). Held-out RMSE (coverage of the model's own 95 % interval) and the CPU time of "
+        "one call [µs] (this process' only):",
+        "",
+        table(["M", "fit [s]"] + [f"{name} RMSE (95 %)" for name in auxiliary] + calls, rows),
         "",
     ]
 
@@ -713,12 +745,21 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
     if table6:
         rows = []
         for source, result in table6:
+            overrides = ", ".join(f"{key} {value}" for key, value in result["setting_overrides"].items())
             for row in result["rows"]:
-                cells = [f"{number(row['velocity'])} m/s", f"`{source}`"]
+                cells = [
+                    f"{number(row['velocity'])} m/s",
+                    f"`{source}`",
+                    f"`{result['fidelity']}`" + (f" with {overrides}" if overrides else ""),
+                    f"{row['ensemble']['ok']} of {row['landings']}",
+                ]
                 for key, scale in (("penetration_max", 1.0), ("force_max", 1e-6), ("time_to_max_penetration", 1e3)):
+                    ensemble, unshifted = row["ensemble"][key], row["unshifted"][key]
                     cells.append(
-                        f"{number(row[key + '_thesis'] * scale)} / {number(row[key] * scale)} "
-                        f"({100 * row[key + '_relative_error']:+.1f} %)"
+                        f"{number(ensemble['thesis'] * scale)} / {number(ensemble['mean'] * scale)} "
+                        f"± {number(ensemble['standard_error'] * scale, 2)} ({100 * ensemble['relative_error']:+.1f} %"
+                        + ("" if ensemble["within_target"] else ", missed")
+                        + f"; unshifted {100 * unshifted['relative_error']:+.1f} %)"
                     )
                 rows.append(cells)
         tolerance = table6[0][1]["tolerance"]
@@ -727,12 +768,23 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
             "",
             "The elastic model with PFacets, R = 1 m, normal impacts, against La Porta (2019) Table 6 (targets: "
             + ", ".join(f"{key} within {100 * value:g} %" for key, value in tolerance.items())
-            + "):",
+            + "), `benchmarks/thesis_table6.py` ("
+            + "; ".join(f"`{source}`, {ran(result)}" for source, result in table6)
+            + "). Each speed is an ensemble of grid landings (the first unshifted): thesis / mean ± standard "
+            "error (relative error of the mean, which the target judges; the unshifted run's beside it). "
+            "One run's peak force is a noisy statistic: the members' spread (in the result file) shows how noisy."
+            + (
+                " `verlet_distance` None is YADE's own Verlet distance (the previous default's)."
+                if any("verlet_distance" in result["setting_overrides"] for _, result in table6)
+                else ""
+            ),
             "",
             table(
                 [
                     "speed",
                     "result file",
+                    "level",
+                    "ok runs",
                     "penetration [m] thesis / here",
                     "force [MN]",
                     "time to max. penetration [ms]",
@@ -1253,7 +1305,7 @@ def domains_table() -> str:
 def pages() -> dict[Path, str]:
     validation = load("validation.json")
     table6 = [
-        (name, result) for name in ("thesis_table6.json", "thesis_table6_default_dt.json") if (result := load(name))
+        (name, result) for name in ("thesis_table6.json", "thesis_table6_yade_verlet.json") if (result := load(name))
     ]
     built = {
         DOCS / "index.md": index_page(),
