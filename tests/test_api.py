@@ -734,3 +734,17 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
     assert soft.in_domain and hard.in_domain and soft.Rn != hard.Rn
     with pytest.raises(ParameterError, match="facing_young"):
         predict(1.0, 12.0, 45.0, 5.0, model="embankment", facing_young=100.0, strict=True)
+
+
+@pytest.mark.parametrize("name", sorted(query.SHIPPED_MODELS))
+def test_every_gp_of_a_shipped_model_explains_its_training_runs(name):
+    """No output of a shipped model is a GP collapsed to its training mean (``fit`` warns of one;
+    the embankment model's omega_out found its optimum in one of its three starts)."""
+    from rockbounce.surrogate.fitting import EXPLAINED_VARIANCE_WARNING, explained_variance
+
+    model = resolve_model(name)
+    for output, process in model.processes.items():
+        keep, transform = model.trained[output], model.transforms[output]
+        z = transform.standardise(transform.to_unbounded(model.training_outputs[output][keep]))
+        explained = explained_variance(process, model.scale_inputs(model.inputs[keep]), z)
+        assert explained >= EXPLAINED_VARIANCE_WARNING, (output, explained)
