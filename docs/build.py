@@ -510,6 +510,11 @@ def auxiliary_inducing_section(result: dict | None) -> list[str]:
         + [number(row["cpu_us"][call], 3) for call in calls]
         for row in result["rows"]
     ]
+    rows.append(
+        ["constant baseline", "–"]
+        + [number(result["constant_rmse"][name], 3) for name in auxiliary]
+        + ["–" for _ in calls]
+    )
     return [
         "## The auxiliary outputs' inducing points",
         "",
@@ -518,7 +523,8 @@ def auxiliary_inducing_section(result: dict | None) -> list[str]:
         f"auxiliary outputs through M; fitted on the first {result['n_train']} ok runs of "
         f"`{result['campaign']}`, scored on its last {result['n_test']} ({settings['restarts']} optimiser "
         "start(s) per output). Held-out RMSE (coverage of the model's own 95 % interval) and the CPU time of "
-        "one call [µs] (this process' only):",
+        "one call [µs] (this process' only). An RMSE at the constant baseline's is a fit collapsed to its "
+        "mean (`fit` now warns of it):",
         "",
         table(["M", "fit [s]"] + [f"{name} RMSE (95 %)" for name in auxiliary] + calls, rows),
         "",
