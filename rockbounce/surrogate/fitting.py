@@ -26,10 +26,14 @@ EXPLAINED_VARIANCE_WARNING = 0.2
 
 def explained_variance(process, x: np.ndarray, z: np.ndarray) -> float:
     """The fraction of the variance of the standardised training outputs ``z`` (n,), at ``x``
-    (n, d) in [0, 1], that the GP's posterior mean explains there: 1 - var(z - mean) / var(z)."""
+    (n, d) in [0, 1], that the GP's posterior mean explains there: 1 - var(z - mean) / var(z)
+    (1 for outputs without variance: their mean is all there is)."""
+    variance = np.var(z)
+    if variance == 0.0:
+        return 1.0
     h = process.hyperparameters
     mean = kernel_matrix(x, process.x, h.amplitude, h.lengthscales, process.kernel) @ process.alpha
-    return float(1.0 - np.var(z - mean) / np.var(z))
+    return float(1.0 - np.var(z - mean) / variance)
 
 
 def fit(
