@@ -6,7 +6,10 @@ when every output is asked.  The outputs a trajectory code steps with (Rn, vt_ou
 keep ``--inducing``; the auxiliary ones (``AUXILIARY_OUTPUTS``: omega_out, force_max,
 penetration_max, contact_duration) are fitted at each of ``--auxiliary`` inducing impacts, on the
 training campaign's own split (``rn_parametrisation.split_parser``: its last ``--test`` ok runs in
-run order are scored, the ones before them train; neither held-out campaign is read).
+run order are scored, the ones before them train; neither held-out campaign is read).  Beside
+them, exact GPs of the auxiliary outputs on ``--exact-subsets`` space-filling runs
+(``fit(auxiliary_runs=N)``): no sparse bound, whose trace term can push a smooth, quiet output
+to "all noise".
 
 For each M: the auxiliary outputs' scores (RMSE, Q2, coverage of the model's own intervals; the
 constant baseline's RMSE beside them, where a fit that collapsed to its mean shows) and the CPU
@@ -44,9 +47,9 @@ STEPPED = ("Rn", "vt_out_ratio", "RTE")
 CALLS_PER_LOOP = 500
 
 
-def merged(stepped: Surrogate, auxiliary: Surrogate, inducing: int, auxiliary_inducing: int) -> Surrogate:
+def merged(stepped: Surrogate, auxiliary: Surrogate, auxiliary_settings: dict) -> Surrogate:
     """One model of every output from two fitted on the same runs: what ``fit(...,
-    auxiliary_inducing_points=...)`` gives, without refitting the stepped outputs for each M."""
+    **auxiliary_settings)`` gives, without refitting the stepped outputs for each variant."""
     parts = (stepped, auxiliary)
     return Surrogate(
         kernel=stepped.kernel,
@@ -60,7 +63,7 @@ def merged(stepped: Surrogate, auxiliary: Surrogate, inducing: int, auxiliary_in
         log_inputs=stepped.scaling.log_inputs,
         provenance=stepped.provenance,
         version=stepped.version,
-        fit_settings={**stepped.fit_settings, "auxiliary_inducing_points": auxiliary_inducing},
+        fit_settings={**stepped.fit_settings, **auxiliary_settings},
         input_names=stepped.input_names,
     )
 
@@ -119,6 +122,7 @@ def single_call_cpu_us(model: Surrogate, x: np.ndarray) -> dict[str, float]:
 def main() -> None:
     parser = split_parser(__doc__.splitlines()[0])
     parser.add_argument("--auxiliary", type=int, nargs="+", default=[50, 100, 200, 400])
+    parser.add_argument("--exact-subsets", type=int, nargs="+", default=[200, 400])
     parser.add_argument("--cache", default="/tmp/rockbounce-auxiliary-inducing", help="where fitted models are kept")
     args = parser.parse_args()
     started = machine()
@@ -142,22 +146,30 @@ def main() -> None:
         finite = np.isfinite(y[name][test])
         constant_rmse[name] = float(np.sqrt(np.mean((constant[name][0] - y[name][test])[finite] ** 2)))
     rows = []
-    for inducing in args.auxiliary:
+    variants = [("sparse", size, {"inducing_points": size}) for size in args.auxiliary] + [
+        ("exact subset", size, {"auxiliary_runs": size}) for size in args.exact_subsets
+    ]
+    for arm, size, auxiliary_settings in variants:
         auxiliary, seconds = cached_fit(
             Path(args.cache),
             args.campaign,
             x[train],
             {name: y[name][train] for name in AUXILIARY_OUTPUTS},
-            inducing_points=inducing,
+            **auxiliary_settings,
             **settings,
         )
         prediction = auxiliary.predict(x[test], AUXILIARY_OUTPUTS)
         intervals = auxiliary.predict_intervals(x[test], COVERAGE_LEVELS, AUXILIARY_OUTPUTS)
         scores = {name: metrics(y[name][test], *prediction[name], intervals[name]) for name in AUXILIARY_OUTPUTS}
-        cost = single_call_cpu_us(merged(stepped, auxiliary, args.inducing, inducing), x[test])
-        rows.append({"auxiliary_inducing_points": inducing, "fit_seconds": seconds, "scores": scores, "cpu_us": cost})
+        recorded = (
+            {"auxiliary_inducing_points": size}
+            if arm == "sparse"
+            else {"auxiliary_runs": size, "inducing_points": None}
+        )
+        cost = single_call_cpu_us(merged(stepped, auxiliary, recorded), x[test])
+        rows.append({"arm": arm, "size": size, "fit_seconds": seconds, "scores": scores, "cpu_us": cost})
         print(
-            f"auxiliary M = {inducing:4d}: fit {seconds:4.0f} s; "
+            f"auxiliary {arm} {size:4d}: fit {seconds:4.0f} s; "
             + "; ".join(
                 f"{name} RMSE {scores[name]['rmse']:.4g} cov95 {scores[name]['coverage95']:.3f}" for name in scores
             )

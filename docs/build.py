@@ -502,7 +502,10 @@ def auxiliary_inducing_section(result: dict | None) -> list[str]:
     settings, auxiliary = result["settings"], result["auxiliary_outputs"]
     calls = list(result["rows"][0]["cpu_us"])
     rows = [
-        [row["auxiliary_inducing_points"], number(row["fit_seconds"], 3)]
+        [
+            f"sparse, M = {row['size']}" if row["arm"] == "sparse" else f"exact on {row['size']} runs",
+            number(row["fit_seconds"], 3),
+        ]
         + [
             f"{number(row['scores'][name]['rmse'], 3)} ({number(row['scores'][name]['coverage95'], 3)})"
             for name in auxiliary
@@ -520,13 +523,14 @@ def auxiliary_inducing_section(result: dict | None) -> list[str]:
         "",
         f"`benchmarks/auxiliary_inducing.py` (`auxiliary_inducing.json`, {ran(result)}): "
         f"{', '.join(result['stepped_outputs'])} through {settings['inducing']} inducing impacts, the "
-        f"auxiliary outputs through M; fitted on the first {result['n_train']} ok runs of "
+        "auxiliary outputs through M (sparse) or exact on a space-filling subset of the runs; fitted on the "
+        f"first {result['n_train']} ok runs of "
         f"`{result['campaign']}`, scored on its last {result['n_test']} ({settings['restarts']} optimiser "
         "start(s) per output). Held-out RMSE (coverage of the model's own 95 % interval) and the CPU time of "
         "one call [µs] (this process' only). An RMSE at the constant baseline's is a fit collapsed to its "
         "mean (`fit` now warns of it):",
         "",
-        table(["M", "fit [s]"] + [f"{name} RMSE (95 %)" for name in auxiliary] + calls, rows),
+        table(["auxiliary GPs", "fit [s]"] + [f"{name} RMSE (95 %)" for name in auxiliary] + calls, rows),
         "",
     ]
 
