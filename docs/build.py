@@ -994,6 +994,40 @@ def normal_parametrisation_section(comparison: dict | None) -> list[str]:
     ]
 
 
+def spin_parametrisation_section(comparison: dict | None) -> list[str]:
+    """omega_out learnt against omega_out R / |v_in| learnt, on the training campaign's own split."""
+    if not comparison:
+        return []
+    rows = [
+        [
+            label,
+            number(row["fit_seconds"], 3),
+            number(row["explained_variance"]),
+            number(row["scores"]["rmse"]),
+            number(row["scores"]["q2"]),
+            coverage_cells(row["scores"]),
+        ]
+        for label, row in comparison["variants"].items()
+    ]
+    settings = comparison["settings"]
+    return [
+        "## What the spin GP learns",
+        "",
+        f"`benchmarks/spin_parametrisation.py` (`spin_parametrisation.json`, {ran(comparison)}): omega_out in "
+        "rad/s, or the spin relative to rolling omega_out R / |v_in| with omega_out derived, sparse GPs through "
+        f"{settings['inducing']} inducing impacts ({settings['restarts']} starts), and an exact GP of omega_out "
+        f"on a space-filling subset; fitted on the first {comparison['n_train']} ok runs of "
+        f"`{comparison['campaign']}`, scored in rad/s on its last {comparison['n_test']} (neither held-out "
+        "campaign read). The share of its training variance each GP explains shows a fit collapsed to its mean:",
+        "",
+        table(
+            ["variant", "fit [s]", "variance explained", "omega_out RMSE [rad/s]", "Q²", "68 / 95 / 99 % coverage"],
+            rows,
+        ),
+        "",
+    ]
+
+
 def heteroscedastic_section(result: dict | None) -> list[str]:
     """Rn's physical noise constant against log-linear in the inputs, on the training campaign's own split."""
     if not result:
@@ -1134,6 +1168,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
             "",
         ]
     parts += normal_parametrisation_section(load("rn_parametrisation.json"))
+    parts += spin_parametrisation_section(load("spin_parametrisation.json"))
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     parts += embankment_model_section(load("validation_embankment.json"))
     parts += previous_model_section(load("validation_embankment_model1.json"))
