@@ -1000,7 +1000,7 @@ def spin_parametrisation_section(comparison: dict | None) -> list[str]:
         return []
     rows = [
         [
-            label,
+            label.replace("|", "\\|"),
             number(row["fit_seconds"], 3),
             number(row["explained_variance"]),
             number(row["scores"]["rmse"]),
