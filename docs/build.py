@@ -12,6 +12,7 @@ Table 6, slow impacts), ``platrock.md`` (the embankment scenario), ``tried-and-d
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import re
@@ -24,7 +25,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 DOCS = ROOT / "docs"
 README = ROOT / "README.md"
 TARGETS = ("Rn", "RTE", "vt_out_ratio")
-LABELS = {"Rn": "Rn", "RTE": "RTE", "vt_out_ratio": "vt_out/\\|v_in\\| (tangential)", "Rt": "Rt"}
+LABELS = {"Rn": "Rn", "RTE": "RTE", "vt_out_ratio": "vt_out/|v_in| (tangential)", "Rt": "Rt"}
 LEVELS = (0.68, 0.95, 0.99)
 
 
@@ -45,9 +46,12 @@ def number(value, digits: int = 3) -> str:
 
 
 def table(header: list[str], rows: list[list]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
-    return "\n".join(lines)
+    """A markdown table; a "|" inside a cell (|v_in|) is escaped, so it does not split the cell."""
+
+    def line(cells) -> str:
+        return "| " + " | ".join(str(cell).replace("|", "\\|") for cell in cells) + " |"
+
+    return "\n".join([line(header), "|" + "---|" * len(header)] + [line(row) for row in rows])
 
 
 def ran(result: dict) -> str:
@@ -128,7 +132,7 @@ def consistency_section(consistency: dict | None) -> list[str]:
                 "largest energy ratio",
                 "RTE mismatch > 0.01",
                 "Rn",
-                "vt_out/\\|v_in\\|",
+                "vt_out/|v_in|",
                 "ω_out [rad/s]",
                 "RTE",
             ],
@@ -610,13 +614,9 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
                 ("the slow corners", "fidelity_ladder_slow_corners.json"),
             )
         ]
-        for (where, result), (key, name) in (
-            (judged_result, level)
-            for judged_result in judged
-            if judged_result[1]
-            for level in (("default_summary", ladder["default"]), ("uniform_summary", "lean-uniform"))
-        ):
-            worst = (result.get(key) or {}).get("worst_grid_ensemble_mean_difference")
+        levels = (("default_summary", ladder["default"]), ("uniform_summary", "lean-uniform"))
+        for (where, result), (key, name) in itertools.product(judged, levels):
+            worst = result and (result.get(key) or {}).get("worst_grid_ensemble_mean_difference")
             if worst:
                 parts.append(
                     f"- `{name}` on {where}: worst ensemble-mean difference from the reference "
@@ -1000,7 +1000,7 @@ def spin_parametrisation_section(comparison: dict | None) -> list[str]:
         return []
     rows = [
         [
-            label.replace("|", "\\|"),
+            label,
             number(row["fit_seconds"], 3),
             number(row["explained_variance"]),
             number(row["scores"]["rmse"]),
@@ -1341,7 +1341,7 @@ def domains_table() -> str:
                 f"`{name}`",
                 parameter.units,
                 *(cell(domain, name) for domain in CAMPAIGN_DOMAINS.values()),
-                parameter.long_name.replace("|", "\\|"),
+                parameter.long_name,
             ]
         )
     return table(["input", "unit", *(f"`{key}` domain" for key in CAMPAIGN_DOMAINS), "meaning"], rows)
