@@ -473,13 +473,12 @@ def _predict_one(
         full, low_high = _predict_one_bounded(
             surrogate, queries, _with_components(names), levels, interval_names, std_names
         )
-    else:
-        full = surrogate.predict_one(queries, names, levels, interval_names=interval_names, std_names=std_names)
-    factor, energy = 1.0, None  # x * 1.0 == x: an unscaled output keeps its GP's values bit for bit
-    if consistent:
         factor, energy = bounded_state_one(
             impact[0].tolist(), full["Rn"][0], full["vt_out_ratio"][0], full["omega_out"][0], *low_high
         )
+    else:
+        full = surrogate.predict_one(queries, names, levels, interval_names=interval_names, std_names=std_names)
+        factor, energy = 1.0, None  # x * 1.0 == x: an unscaled output keeps its GP's values bit for bit
     normal_incidence = impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE  # Rt NaN: vt_in ~ 0
     make = np.array if shape == () else functools.partial(np.full, shape)
     fields = {}

@@ -267,20 +267,16 @@ class Surrogate:
         rows = self._one_query(x, learnt, spreads, std_of).tolist()
         if std_of is not None:
             rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
-        if levels:
-            bounds = rows[4:]
-            result = {
-                name: (
-                    rows[2][k],
-                    rows[3][k],
-                    {level: (bounds[2 * i][k], bounds[2 * i + 1][k]) for i, level in enumerate(levels)}
-                    if name in wanted
-                    else {},
-                )
-                for k, name in enumerate(learnt)
-            }
-        else:
-            result = {name: (median, std, {}) for name, median, std in zip(learnt, rows[2], rows[3])}
+        result = {
+            name: (
+                rows[2][k],
+                rows[3][k],
+                {level: (rows[4 + 2 * i][k], rows[5 + 2 * i][k]) for i, level in enumerate(levels)}
+                if name in wanted
+                else {},
+            )
+            for k, name in enumerate(learnt)
+        }
         return self._with_derived(result, names, x, min, max)
 
     def _one_query_plan(self, names, levels, interval_names, std_names) -> tuple:
