@@ -40,8 +40,8 @@ VARIANTS = {"Rn learnt": "Rn", "vn_out_ratio learnt, Rn derived": "vn_out_ratio"
 
 
 def split_parser(description: str) -> argparse.ArgumentParser:
-    """The options of a comparison on the training campaign's own split (this script's and
-    ``heteroscedastic_noise.py``'s): the campaign, how many last runs are scored, the sparse GP's fit."""
+    """The options of a comparison on the training campaign's own split (this script's and the other
+    comparisons' that import it): the campaign, how many last runs are scored, the sparse GP's fit."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--campaign", default=str(DATA / "embankment_train.nc"))
     parser.add_argument("--test", type=int, default=300, help="the last ok runs, in run order, scored")

@@ -24,7 +24,7 @@ from common import machine, write_json
 from rn_parametrisation import split_parser
 
 from rockbounce.surrogate import fit
-from rockbounce.surrogate.fitting import explained_variance
+from rockbounce.surrogate.fitting import model_explained_variance
 from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.validation import COVERAGE_LEVELS, metrics
 
@@ -73,13 +73,9 @@ def main() -> None:
                 "omega_out"
             ].items()
         }
-        keep, transform = model.trained["omega_out"], model.transforms["omega_out"]
-        z = transform.standardise(transform.to_unbounded(model.training_outputs["omega_out"][keep]))
         rows[label] = {
             "fit_seconds": seconds,
-            "explained_variance": explained_variance(
-                model.processes["omega_out"], model.scale_inputs(model.inputs[keep]), z
-            ),
+            "explained_variance": model_explained_variance(model, "omega_out"),
             "scores": metrics(target[test], median * factor, std * factor, intervals),
         }
         scores = rows[label]["scores"]

@@ -740,11 +740,9 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
 def test_every_gp_of_a_shipped_model_explains_its_training_runs(name):
     """No output of a shipped model is a GP collapsed to its training mean (``fit`` warns of one;
     the embankment model's omega_out found its optimum in one of its three starts)."""
-    from rockbounce.surrogate.fitting import EXPLAINED_VARIANCE_WARNING, explained_variance
+    from rockbounce.surrogate.fitting import EXPLAINED_VARIANCE_WARNING, model_explained_variance
 
     model = resolve_model(name)
-    for output, process in model.processes.items():
-        keep, transform = model.trained[output], model.transforms[output]
-        z = transform.standardise(transform.to_unbounded(model.training_outputs[output][keep]))
-        explained = explained_variance(process, model.scale_inputs(model.inputs[keep]), z)
+    for output in model.processes:
+        explained = model_explained_variance(model, output)
         assert explained >= EXPLAINED_VARIANCE_WARNING, (output, explained)

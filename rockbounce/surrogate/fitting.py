@@ -15,8 +15,8 @@ from ..space import INPUT_NAMES, domain_of
 from .artifact import AUXILIARY_OUTPUTS, LOG_SCALED_INPUTS, Surrogate
 from .scaling import InputScaling, domain_bounds
 from .gp import train
-from .kernels import check_kernel, kernel_matrix
-from .process import SparseGaussianProcess, replicate_groups
+from .kernels import check_kernel
+from .process import SparseGaussianProcess, posterior_mean, replicate_groups
 from .transforms import OUTPUT_TRANSFORMS, fit_transform
 
 # A GP whose posterior mean explains less than this fraction of its training runs' variance
@@ -31,9 +31,14 @@ def explained_variance(process, x: np.ndarray, z: np.ndarray) -> float:
     variance = np.var(z)
     if variance == 0.0:
         return 1.0
-    h = process.hyperparameters
-    mean = kernel_matrix(x, process.x, h.amplitude, h.lengthscales, process.kernel) @ process.alpha
-    return float(1.0 - np.var(z - mean) / variance)
+    return float(1.0 - np.var(z - posterior_mean(process, x)) / variance)
+
+
+def model_explained_variance(model: Surrogate, name: str) -> float:
+    """``explained_variance`` of a fitted model's output ``name`` on the runs its GP was trained on."""
+    keep, transform = model.trained[name], model.transforms[name]
+    z = transform.standardise(transform.to_unbounded(model.training_outputs[name][keep]))
+    return explained_variance(model.processes[name], model.scale_inputs(model.inputs[keep]), z)
 
 
 def fit(
@@ -80,11 +85,11 @@ def fit(
         raise ValueError("X must be finite")
     if not Y:
         raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
-    if auxiliary_runs is not None and (
-        isinstance(auxiliary_runs, bool) or not isinstance(auxiliary_runs, int) or auxiliary_runs < 1
+    for key, value in (
+        ("auxiliary_runs", auxiliary_runs),
+        ("inducing_points", inducing_points),
+        ("auxiliary_inducing_points", auxiliary_inducing_points),
     ):
-        raise ValueError(f"auxiliary_runs={auxiliary_runs!r} is invalid: allowed None or an integer >= 1")
-    for key, value in (("inducing_points", inducing_points), ("auxiliary_inducing_points", auxiliary_inducing_points)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
             raise ValueError(f"{key}={value!r} is invalid: allowed None or an integer >= 1")
     provenance = dict(provenance or {})

@@ -166,10 +166,21 @@ class GaussianProcess:
         return _posterior_covariance(self, a, b)
 
 
+def _cross(process, x: np.ndarray) -> np.ndarray:
+    """k(x, X): the kernel between rows of ``x`` in [0, 1] and the process's own inputs."""
+    h = process.hyperparameters
+    return kernel_matrix(np.asarray(x, dtype=np.float64), process.x, h.amplitude, h.lengthscales, process.kernel)
+
+
+def posterior_mean(process, x: np.ndarray) -> np.ndarray:
+    """Standardised posterior mean at rows of ``x`` in [0, 1] (no std: no triangle solve)."""
+    return _cross(process, x) @ process.alpha
+
+
 def _predict(process, x: np.ndarray, noise_gradient) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std of a new observation for a process with ``x``, ``alpha``, ``explained_factor``."""
     h = process.hyperparameters
-    cross = kernel_matrix(np.asarray(x, dtype=np.float64), process.x, h.amplitude, h.lengthscales, process.kernel)
+    cross = _cross(process, x)
     v = process.explained_factor.T @ cross.T
     variance = h.amplitude**2 + h.noise_variance(noise_gradient) - np.einsum("ij,ij->j", v, v)
     return cross @ process.alpha, np.sqrt(np.maximum(variance, 0.0))
