@@ -3,12 +3,13 @@
 omega_out spans two orders of magnitude over the embankment domain (it scales with |v_in| / R),
 and its sparse GP collapses to its training mean (``auxiliary_inducing.json``). The spin relative
 to rolling, omega_out R / |v_in|, is dimensionless and of order one everywhere, as the tangential
-ratio vt_out / |v_in| is; omega_out = ratio |v_in| / R is then derived. Both are fitted (sparse GPs
+ratio vt_out / |v_in| is; omega_out = ratio |v_in| / R is then derived (``fit`` of ``spin_out_ratio``,
+``rockbounce train --spin spin_out_ratio``). Both are fitted (sparse GPs
 through ``--inducing`` points, seed 0) on the training campaign's own split
 (``rn_parametrisation.split_parser``: its last ``--test`` ok runs scored; no held-out campaign is
 read), with an exact GP of omega_out on 200 space-filling runs beside them; every score is of
-omega_out in rad/s (RMSE, Q2, coverage of the model's own intervals, their bounds scaled by
-|v_in| / R for the ratio), with the share of its training variance each GP explains.
+omega_out in rad/s as the model answers it (RMSE, Q2, coverage of the model's own intervals),
+with the share of its training variance each GP explains.
 
 Run: ``.venv/bin/python benchmarks/spin_parametrisation.py``; writes
 ``benchmarks/results/spin_parametrisation.json``.
@@ -19,7 +20,6 @@ from __future__ import annotations
 import time
 import warnings
 
-import numpy as np
 from common import machine, write_json
 from rn_parametrisation import split_parser
 
@@ -31,52 +31,36 @@ from rockbounce.surrogate.validation import COVERAGE_LEVELS, metrics
 EXACT_SUBSET = 200
 
 
-def rolling_scale(x: np.ndarray, input_names: tuple[str, ...]) -> np.ndarray:
-    """|v_in| / R [1/s] of the runs ``x``: omega_out = (omega_out R / |v_in|) times this."""
-    return x[:, input_names.index("velocity")] / x[:, input_names.index("radius")]
-
-
 def main() -> None:
     args = split_parser(__doc__.splitlines()[0]).parse_args()
     started = machine()
     x, y, provenance = read_campaign(args.campaign)
+    ratio = read_campaign(args.campaign, spin="spin_out_ratio")[1]["spin_out_ratio"]
     input_names = tuple(provenance["input_names"])
     n_train = len(x) - args.test
     train, test = slice(0, n_train), slice(n_train, len(x))
-    scale = rolling_scale(x, input_names)
     target = y["omega_out"]
-    variants = {
-        "omega_out learnt, sparse": (target, {"inducing_points": args.inducing}, 1.0),
-        "omega_out R / |v_in| learnt, sparse": (target / scale, {"inducing_points": args.inducing}, scale),
-        f"omega_out learnt, exact on {EXACT_SUBSET} runs": (target, {"auxiliary_runs": EXACT_SUBSET}, 1.0),
+    variants = {  # label: (what the GP learns, its values, fit settings)
+        "omega_out learnt, sparse": ("omega_out", target, {"inducing_points": args.inducing}),
+        "omega_out R / |v_in| learnt, sparse": ("spin_out_ratio", ratio, {"inducing_points": args.inducing}),
+        f"omega_out learnt, exact on {EXACT_SUBSET} runs": ("omega_out", target, {"auxiliary_runs": EXACT_SUBSET}),
     }
     rows = {}
-    for label, (learnt, settings, multiplier) in variants.items():
+    for label, (learnt, values, settings) in variants.items():
         start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a collapse is scored below
-            # the ratio is learnt under omega_out's name: the same (identity) transform
             model = fit(
-                x[train],
-                {"omega_out": learnt[train]},
-                restarts=args.restarts,
-                seed=0,
-                input_names=input_names,
-                **settings,
+                x[train], {learnt: values[train]}, restarts=args.restarts, seed=0, input_names=input_names, **settings
             )
         seconds = time.perf_counter() - start
-        factor = np.broadcast_to(multiplier, target.shape)[test]
+        # omega_out as the model answers it: learnt, or derived from the ratio (times |v_in| / R)
         median, std = model.predict(x[test], ("omega_out",))["omega_out"]
-        intervals = {
-            level: (low * factor, high * factor)
-            for level, (low, high) in model.predict_intervals(x[test], COVERAGE_LEVELS, ("omega_out",))[
-                "omega_out"
-            ].items()
-        }
+        intervals = model.predict_intervals(x[test], COVERAGE_LEVELS, ("omega_out",))["omega_out"]
         rows[label] = {
             "fit_seconds": seconds,
-            "explained_variance": model_explained_variance(model, "omega_out"),
-            "scores": metrics(target[test], median * factor, std * factor, intervals),
+            "explained_variance": model_explained_variance(model, learnt),
+            "scores": metrics(target[test], median, std, intervals),
         }
         scores = rows[label]["scores"]
         print(

@@ -27,7 +27,7 @@ from rockbounce.cli import SHIPPED_HOLDOUTS
 from rockbounce.space import domain_of
 from rockbounce.surrogate import NearestNeighbourBaseline, validate
 from rockbounce.surrogate.process import GaussianProcess
-from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z, holdout, with_derived_rn
+from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z, holdout, with_derived
 from rockbounce.surrogate.training import read_campaigns
 
 HOLDOUTS = tuple(DATA.parent / path for path in SHIPPED_HOLDOUTS)  # what ``rockbounce validate`` pools
@@ -145,9 +145,9 @@ def main() -> None:
     parser.add_argument("--folds", type=int, default=5, help="k-fold refits (0: none; they are long for a large model)")
     args = parser.parse_args()
     model = resolve_model(args.model)
-    x, y, provenance = read_campaigns(args.holdout, normal=model.normal_output)
-    y = with_derived_rn(model, x, y)  # Rn, where the model derives it from vn_out_ratio
-    training_outputs = with_derived_rn(model, model.inputs, model.training_outputs)
+    x, y, provenance = read_campaigns(args.holdout, normal=model.normal_output, spin=model.spin_output)
+    y = with_derived(model, x, y)  # Rn and omega_out, where the model derives them
+    training_outputs = with_derived(model, model.inputs, model.training_outputs)
     report = validate(model, model.inputs, model.training_outputs, x, y, k=args.folds)
     report["targets"] = targets(report)
     report["coverage_interval"] = coverage_intervals(report["holdout"], len(x))

@@ -1014,7 +1014,8 @@ def spin_parametrisation_section(comparison: dict | None) -> list[str]:
         "## What the spin GP learns",
         "",
         f"`benchmarks/spin_parametrisation.py` (`spin_parametrisation.json`, {ran(comparison)}): omega_out in "
-        "rad/s, or the spin relative to rolling omega_out R / |v_in| with omega_out derived, sparse GPs through "
+        "rad/s, or the spin relative to rolling omega_out R / |v_in| with omega_out derived (`rockbounce train "
+        "--spin spin_out_ratio`), sparse GPs through "
         f"{settings['inducing']} inducing impacts ({settings['restarts']} starts), and an exact GP of omega_out "
         f"on a space-filling subset; fitted on the first {comparison['n_train']} ok runs of "
         f"`{comparison['campaign']}`, scored in rad/s on its last {comparison['n_test']} (neither held-out "

@@ -9,7 +9,7 @@ import os
 import sys
 
 from rockbounce.shipped import SHIPPED_HOLDOUTS, SHIPPED_TRAINING  # noqa: F401  (named here since 0.2.0)
-from rockbounce.space import DEFAULT_DENSITY, NORMAL_OUTPUTS, SUPPORT_LAWS, ParameterError
+from rockbounce.space import DEFAULT_DENSITY, NORMAL_OUTPUTS, SPIN_OUTPUTS, SUPPORT_LAWS, ParameterError
 
 
 def _json_default(value):
@@ -141,7 +141,7 @@ def cmd_train(args) -> int:
     from rockbounce.surrogate.process import replicate_groups
     from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
-    x, y, provenances = read_campaigns(args.campaign, normal=args.normal)
+    x, y, provenances = read_campaigns(args.campaign, normal=args.normal, spin=args.spin)
     provenance = merged_provenance(provenances)
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
@@ -190,7 +190,7 @@ def cmd_validate(args) -> int:
             )
     xh = yh = None
     if holdout_paths:
-        xh, yh, _ = read_campaigns(holdout_paths, normal=model.normal_output)
+        xh, yh, _ = read_campaigns(holdout_paths, normal=model.normal_output, spin=model.spin_output)
     # k-fold on the model's own training runs, which the model file holds.
     report = validate(model, model.inputs, model.training_outputs, xh, yh, k=args.k)
     if args.json:
@@ -467,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         metavar="M",
-        help="the same for omega_out, force_max, penetration_max and contact_duration (a query of every "
+        help="the same for the spin, force_max, penetration_max and contact_duration (a query of every "
         "output with its std then reads less); default: --inducing-points",
     )
     train.add_argument(
@@ -476,6 +476,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="Rn",
         help="what the normal GP learns: Rn, or vn_out/|v_in| with Rn = vn_out_ratio / sin(angle) derived "
         "(bounded and smooth at grazing incidence, where Rn divides by a small normal speed)",
+    )
+    train.add_argument(
+        "--spin",
+        choices=SPIN_OUTPUTS,
+        default="omega_out",
+        help="what the spin GP learns: omega_out [rad/s], or spin_out_ratio = omega_out R / |v_in| (the "
+        "rebound spin relative to rolling, of order one everywhere) with omega_out derived",
     )
     train.set_defaults(handler=cmd_train)
 

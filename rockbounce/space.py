@@ -288,3 +288,12 @@ OUTPUTS: dict[str, Output] = {name: Output(name, units, long) for name, units, l
 # What a surrogate's normal GP may learn: Rn itself, or vn_out / |v_in| with Rn = vn_out_ratio / sin(angle)
 # derived (benchmarks/rn_parametrisation.py compares them).
 NORMAL_OUTPUTS = ("Rn", "vn_out_ratio")
+# Outputs a surrogate may learn that a store does not record: computed from the recorded ones when training.
+LEARNT_ONLY_OUTPUTS: dict[str, Output] = {
+    "spin_out_ratio": Output(
+        "spin_out_ratio", "1", "omega_out R / |v_in|: the rebound spin relative to rolling at the incident speed"
+    ),
+}
+# What a surrogate's spin GP may learn: omega_out itself, or spin_out_ratio with omega_out derived
+# (benchmarks/spin_parametrisation.py compares them).
+SPIN_OUTPUTS = ("omega_out", "spin_out_ratio")

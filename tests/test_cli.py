@@ -107,6 +107,39 @@ def test_train_can_learn_vn_out_ratio_and_validate_scores_the_derived_rn(trained
     assert "invalid choice: 'Rt'" in capsys.readouterr().err
 
 
+def test_train_can_learn_the_spin_relative_to_rolling_and_the_model_answers_in_rad_per_s(trained, tmp_path, capsys):
+    """``--spin spin_out_ratio``: the spin GP learns omega_out R / |v_in|; validate scores the derived
+    omega_out against the runs' own, and predict and rebound answer omega_out in rad/s from it."""
+    import rockbounce
+    from rockbounce.surrogate import load
+
+    folder, default_model, holdout = trained
+    assert load(default_model).spin_output == "omega_out"  # the default learns omega_out (and not both)
+    model = tmp_path / "spin.nc"
+    assert (
+        cli(["train", str(folder / "train.h5"), "-o", str(model), "--restarts", "1", "--spin", "spin_out_ratio"]) == 0
+    )
+    loaded = load(model)
+    assert "spin_out_ratio" in loaded.learnt_outputs and "omega_out" not in loaded.learnt_outputs
+    capsys.readouterr()
+    assert cli(["validate", str(model), "--holdout", str(holdout), "-k", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    with xr.open_dataset(holdout) as ds:
+        spread = float(np.std(ds["omega_out"].values))
+    for section in ("holdout", "kfold"):
+        assert {"omega_out", "spin_out_ratio"} <= set(report[section])
+        assert report[section]["omega_out"]["rmse"] < 0.3 * spread  # the synthetic spin is smooth in the ratio
+    radius, velocity = 1.0, 12.0
+    answer = rockbounce.predict(radius, velocity, 45.0, 5.0, model=str(model), outputs=("omega_out",), consistent=False)
+    ratio = loaded.predict_mean(np.array([[radius, velocity, 45.0, 5.0]]), ("spin_out_ratio",))["spin_out_ratio"]
+    np.testing.assert_allclose(answer["omega_out"], ratio[0] * velocity / radius, rtol=1e-12)
+    v_out, omega_out = rockbounce.rebound([12.0, 0.0, -12.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=str(model))
+    assert np.all(np.isfinite(v_out)) and np.all(np.isfinite(omega_out)) and np.linalg.norm(omega_out) > 0
+    with pytest.raises(SystemExit):
+        cli(["train", str(folder / "train.h5"), "-o", str(model), "--spin", "R_omega"])
+    assert "invalid choice: 'R_omega'" in capsys.readouterr().err
+
+
 def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):
     from rockbounce.surrogate import load
     from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS

@@ -894,3 +894,50 @@ def test_a_model_of_vn_out_ratio_derives_rn_its_intervals_draws_and_scores():
     assert report["holdout"]["Rn"]["rmse"] < report["baselines"]["constant"]["Rn"]["rmse"]
     with pytest.raises(KeyError, match="unknown output"):
         model.predict(queries, ("force_max",))
+
+
+def test_a_model_of_spin_out_ratio_derives_omega_out_and_r_omega_and_keeps_them_in_its_file(tmp_path):
+    """The spin GP learns omega_out R / |v_in|: omega_out = spin_out_ratio |v_in| / R and R_omega =
+    spin_out_ratio / (omega_in R / |v_in|), their std and intervals scaled alike, one query as the
+    batch, scored by ``validate`` against the runs' omega_out, and kept by the model file."""
+    from rockbounce.surrogate.training import spin_out_ratio
+
+    rng = np.random.default_rng(6)
+    X = sample_inputs(40, rng)
+    Y = analytic_outputs(X)
+    Y["spin_out_ratio"] = spin_out_ratio(Y.pop("omega_out"), X, INPUT_NAMES)
+    del Y["force_max"]
+    model = fit(X, Y, restarts=1, seed=0)
+    assert model.spin_output == "spin_out_ratio" and {"omega_out", "R_omega"} <= set(model.derived_outputs)
+    queries = sample_inputs(6, rng)
+    rolling = queries[:, 1] / queries[:, 0]  # |v_in| / R [1/s]
+    got = model.predict_with_intervals(queries, ("spin_out_ratio", "omega_out", "R_omega"), (0.95,))
+    learnt, omega_out, r_omega = got["spin_out_ratio"], got["omega_out"], got["R_omega"]
+    for k in (0, 1):
+        np.testing.assert_allclose(omega_out[k], learnt[k] * rolling, rtol=1e-12)
+    np.testing.assert_allclose(r_omega[0], omega_out[0] / queries[:, 3], rtol=1e-10)
+    np.testing.assert_allclose(r_omega[1], omega_out[1] / np.abs(queries[:, 3]), rtol=1e-10)
+    for bound in (0, 1):
+        np.testing.assert_allclose(omega_out[2][0.95][bound], learnt[2][0.95][bound] * rolling, rtol=1e-12)
+    low, high = r_omega[2][0.95]
+    assert np.all(low <= r_omega[0]) and np.all(r_omega[0] <= high)  # a negative omega_in swaps the bounds
+    for i in (0, 3):
+        one = model.predict(queries[i], ("omega_out", "R_omega"))
+        np.testing.assert_allclose(one["omega_out"][0][0], omega_out[0][i], rtol=1e-10)
+        np.testing.assert_allclose(one["R_omega"][0][0], r_omega[0][i], rtol=1e-10)
+    test = sample_inputs(20, rng)
+    Y_test = analytic_outputs(test)
+    report = validate(
+        model, X, Y, test, {"spin_out_ratio": spin_out_ratio(Y_test["omega_out"], test, INPUT_NAMES)}, k=0
+    )
+    assert set(report["holdout"]) == {"spin_out_ratio", "omega_out"}
+    np.testing.assert_allclose(  # scored against the runs' own omega_out
+        report["holdout"]["omega_out"]["rmse"],
+        np.sqrt(np.mean((model.predict_mean(test, ("omega_out",))["omega_out"] - Y_test["omega_out"]) ** 2)),
+        rtol=1e-9,
+    )
+    assert report["holdout"]["omega_out"]["rmse"] < report["baselines"]["constant"]["omega_out"]["rmse"]
+    model.save(tmp_path / "spin.nc")
+    loaded = load(tmp_path / "spin.nc")
+    assert loaded.spin_output == "spin_out_ratio"
+    np.testing.assert_allclose(loaded.predict_mean(queries, ("omega_out",))["omega_out"], omega_out[0], rtol=1e-12)

@@ -14,8 +14,11 @@ Outputs (physical units, see ``rockbounce.space.OUTPUTS``):
   ``Rt = vt_out_ratio / cos(angle)`` (|vt_in| = |v_in| cos(angle); the cosine is
   clipped to ``>= RT_MIN_COS`` where it is smaller, i.e. only near normal
   incidence, so Rt is never NaN there but meaningless: callers mask it), and
-  ``R_omega = omega_out / omega_in`` (NaN where ``omega_in == 0``).  Their std
-  follows linearly from the std of the learnt output (exact for this ratio).
+  ``omega_out = spin_out_ratio |v_in| / R`` where the model learns the rebound spin relative
+  to rolling instead of omega_out, and
+  ``R_omega = omega_out / omega_in`` (NaN where ``omega_in == 0``; from spin_out_ratio, its ratio to
+  the incident omega_in R / |v_in|).  Their std follows linearly from the std of the learnt
+  output (exact for these ratios).
 
 Means are medians on the physical scale and stds are 68.3 % half-widths (see
 ``transforms``).  The std is that of a new run's output: GP noise included, its
@@ -51,13 +54,19 @@ from .scaling import InputScaling, domain_bounds  # noqa: F401  (domain_bounds: 
 from .transforms import Transform, TransformStack
 
 RT_MIN_COS = 1e-6
-# derived output -> the learnt output it is computed from (only where the derived one is not learnt itself)
-DERIVED_OUTPUTS: dict[str, str] = {"Rn": "vn_out_ratio", "Rt": "vt_out_ratio", "R_omega": "omega_out"}
+# derived output -> the learnt outputs it may be computed from, the first one a model learns (only where
+# the derived one is not learnt itself)
+DERIVED_OUTPUTS: dict[str, tuple[str, ...]] = {
+    "Rn": ("vn_out_ratio",),
+    "Rt": ("vt_out_ratio",),
+    "omega_out": ("spin_out_ratio",),
+    "R_omega": ("omega_out", "spin_out_ratio"),
+}
 # Outputs beside the restitution coefficients (the outgoing spin and the contact's diagnostics):
 # ``fit(auxiliary_runs=N)`` trains them on a space-filling subset of at most N impacts, so that a
 # query of every output reads fewer covariance entries (benchmarks/auxiliary_runs.py: with all 336
 # impacts for omega_out the covariance triangles of one query no longer fit a core's L2 cache).
-AUXILIARY_OUTPUTS = ("omega_out", "force_max", "penetration_max", "contact_duration")
+AUXILIARY_OUTPUTS = ("omega_out", "spin_out_ratio", "force_max", "penetration_max", "contact_duration")
 # Inputs the GPs see on a log scale (then scaled to [0, 1] between the log bounds): the marginal
 # likelihood and the k-fold error on the training runs prefer it for six of the seven outputs
 # (benchmarks/input_scaling.py). Radius and speed span factors of 6.7 and 5.
@@ -161,9 +170,13 @@ class Surrogate:
         self.version = version
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
-        self.derived_outputs = tuple(
-            name for name, base in DERIVED_OUTPUTS.items() if base in self.processes and name not in self.processes
-        )
+        # derived output -> the learnt output it is computed from
+        self._derived_from = {
+            name: next(base for base in bases if base in self.processes)
+            for name, bases in DERIVED_OUTPUTS.items()
+            if name not in self.processes and any(base in self.processes for base in bases)
+        }
+        self.derived_outputs = tuple(self._derived_from)
         self.input_names = tuple(input_names)
         self._angle = self.input_names.index("angle")
         self._spin = self.input_names.index("omega" if "omega" in self.input_names else "spin_ratio")
@@ -179,6 +192,12 @@ class Surrogate:
     def normal_output(self) -> str:
         """What the normal GP learnt (one of ``space.NORMAL_OUTPUTS``): Rn, or vn_out_ratio with Rn derived."""
         return "vn_out_ratio" if "vn_out_ratio" in self.processes else "Rn"
+
+    @property
+    def spin_output(self) -> str:
+        """What the spin GP learnt (one of ``space.SPIN_OUTPUTS``): omega_out, or spin_out_ratio with
+        omega_out derived."""
+        return "spin_out_ratio" if "spin_out_ratio" in self.processes else "omega_out"
 
     @property
     def outputs(self) -> tuple[str, ...]:
@@ -298,7 +317,7 @@ class Surrogate:
         bounds: ``smaller``/``larger`` are numpy's for arrays, Python's for one query's floats)."""
         for name in names:
             if name in self.derived_outputs:
-                median, std, intervals = result[DERIVED_OUTPUTS[name]]
+                median, std, intervals = result[self._derived_from[name]]
                 divisor = self._derived_divisor(name, x)
                 result[name] = (
                     median / divisor,
@@ -324,7 +343,7 @@ class Surrogate:
         means = {name: medians[k] for k, name in enumerate(learnt)}
         return {
             name: (
-                means[DERIVED_OUTPUTS[name]] / self._derived_divisor(name, x)
+                means[self._derived_from[name]] / self._derived_divisor(name, x)
                 if name in self.derived_outputs
                 else means[name]
             )
@@ -351,7 +370,7 @@ class Surrogate:
 
     def _base(self, name: str) -> str:
         """The learnt output that output ``name`` is (itself) or is derived from."""
-        return DERIVED_OUTPUTS[name] if name in self.derived_outputs else name
+        return self._derived_from.get(name, name)
 
     def predict_latent(self, x, names: Iterable[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Gaussian predictive (mean, std) of learnt outputs on the unbounded scale ``u``.
@@ -364,7 +383,7 @@ class Surrogate:
 
     def sample(self, x, names: Iterable[str], rng: np.random.Generator) -> dict[str, np.ndarray]:
         """One draw per query from the predictive distribution of each output ``names`` (learnt, or
-        Rn derived from vn_out_ratio), physical units: drawn on the unbounded scale (so bounds
+        derived from one learnt output), physical units: drawn on the unbounded scale (so bounds
         hold), output by output in the order of the learnt outputs they come from."""
         x = self._as_queries(x)
         names = tuple(names)
@@ -394,20 +413,31 @@ class Surrogate:
         return x
 
     def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
-        """What the learnt output is divided by: (m,), or a float for one query (no numpy calls)."""
+        """What the learnt output is divided by: (m,), or a float for one query (no numpy calls).
+        R_omega's is omega_in, or omega_in R / |v_in| where it comes from spin_out_ratio."""
         if len(x) == 1:
             row = x[0].tolist()
             if name == "Rn":
                 return max(math.sin(math.radians(row[self._angle])), RT_MIN_COS)
             if name == "Rt":
                 return max(math.cos(math.radians(row[self._angle])), RT_MIN_COS)
+            rolling = row[self._radius] / row[self._velocity]  # [s]: omega R / |v_in| per rad/s
+            if name == "omega_out":
+                return rolling
             omega_in = self._spin_from(row[self._spin], row[self._velocity], row[self._radius])
+            if self._derived_from[name] == "spin_out_ratio":
+                omega_in *= rolling
             return omega_in if omega_in != 0.0 else math.nan
         if name == "Rn":
             return np.maximum(np.sin(np.radians(x[:, self._angle])), RT_MIN_COS)
         if name == "Rt":
             return np.maximum(np.cos(np.radians(x[:, self._angle])), RT_MIN_COS)
+        rolling = x[:, self._radius] / x[:, self._velocity]
+        if name == "omega_out":
+            return rolling
         omega_in = self.incident_spin(x)
+        if self._derived_from[name] == "spin_out_ratio":
+            omega_in = omega_in * rolling
         return np.where(omega_in != 0.0, omega_in, np.nan)
 
     def incident_spin(self, x: np.ndarray) -> np.ndarray:

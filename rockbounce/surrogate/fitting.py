@@ -137,7 +137,13 @@ def fit(
             warnings.warn(
                 f"the GP of {name} explains {explained:.2f} of its {int(keep.sum())} training runs' variance: "
                 "it predicts little but their mean"
-                + (f" (a sparse GP through {len(processes[name].x)} inducing impacts: try more)" if sparse else ""),
+                + (f" (a sparse GP through {len(processes[name].x)} inducing impacts: try more)" if sparse else "")
+                + (
+                    "; learn the spin relative to rolling instead (spin_out_ratio = omega_out R / |v_in|; "
+                    "rockbounce train --spin spin_out_ratio)"
+                    if name == "omega_out"
+                    else ""
+                ),
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -18,7 +18,7 @@ import os
 import h5py
 import numpy as np
 
-from ..space import INPUT_NAMES, OUTPUTS
+from ..space import INPUT_NAMES, LEARNT_ONLY_OUTPUTS, OUTPUTS
 from .scaling import InputScaling
 from .process import GaussianProcess, Hyperparameters, SparseGaussianProcess, TrainingReport
 from .transforms import Transform
@@ -37,7 +37,7 @@ def write(model, path: str | os.PathLike) -> None:
     processes = [model.processes[name] for name in names]
     transforms = [model.transforms[name] for name in names]
     reports = [model.reports[name] for name in names]
-    output_units = [OUTPUTS[name].units for name in names]
+    output_units = [{**OUTPUTS, **LEARNT_ONLY_OUTPUTS}[name].units for name in names]
     x01 = model.scaling.unit(model.inputs)
     inducing = [_inducing_runs(model, name, x01) for name in names]
     width = max([len(runs) for runs in inducing] + [0])

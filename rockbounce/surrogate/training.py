@@ -9,29 +9,39 @@ import json
 import numpy as np
 import xarray as xr
 
-from ..space import INPUT_NAMES, NORMAL_OUTPUTS, ParameterError
+from ..space import INPUT_NAMES, NORMAL_OUTPUTS, SPIN_OUTPUTS, ParameterError
 from .transforms import OUTPUT_TRANSFORMS
 
 
-def read_campaign(path, normal: str = "Rn") -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
+def read_campaign(path, normal: str = "Rn", spin: str = "omega_out") -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     """(X (n, d), outputs name -> (n,), provenance) of the ok runs of ``path``; X's columns are the
     campaign's design parameters, ``provenance["input_names"]`` (the thesis' four for a store of
     the thesis domain).  The outputs are the learnable ones (``OUTPUT_TRANSFORMS``) with one of
-    ``NORMAL_OUTPUTS``, ``normal``.
+    ``NORMAL_OUTPUTS``, ``normal``, and one of ``SPIN_OUTPUTS``, ``spin`` (spin_out_ratio =
+    omega_out R / |v_in| [1], computed from the runs' omega_out, radius and velocity).
 
     Runs with any other status (pending, unstable, not_separated, ...) never train
     a model; the provenance counts them.
     """
     if normal not in NORMAL_OUTPUTS:
         raise ParameterError("normal", normal, f"one of {NORMAL_OUTPUTS}")
+    if spin not in SPIN_OUTPUTS:
+        raise ParameterError("spin", spin, f"one of {SPIN_OUTPUTS}")
     path = Path(path)
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         status = ds["status"].values.astype(str)
         ok = status == "ok"
         names = tuple(json.loads(ds.attrs["design_parameters"])) if "design_parameters" in ds.attrs else INPUT_NAMES
         x = np.column_stack([ds[name].values.astype(float)[ok] for name in names])
-        learnable = [name for name in OUTPUT_TRANSFORMS if name not in NORMAL_OUTPUTS or name == normal]
+        learnable = [
+            name
+            for name in OUTPUT_TRANSFORMS
+            if (name not in NORMAL_OUTPUTS or name == normal) and name not in SPIN_OUTPUTS
+        ]
         y = {name: ds[name].values.astype(float)[ok] for name in learnable if name in ds}
+        if "omega_out" in ds:
+            omega_out = ds["omega_out"].values.astype(float)[ok]
+            y[spin] = omega_out if spin == "omega_out" else spin_out_ratio(omega_out, x, names)
         versions = sorted(set(ds["yade_version"].values.astype(str)[ok])) if "yade_version" in ds else []
         fidelities = sorted(set(ds["fidelity"].values.astype(str)[ok])) if "fidelity" in ds else []
         provenance = {
@@ -49,13 +59,22 @@ def read_campaign(path, normal: str = "Rn") -> tuple[np.ndarray, dict[str, np.nd
     return x, y, provenance
 
 
-def read_campaigns(paths, normal: str = "Rn") -> tuple[np.ndarray, dict[str, np.ndarray], list[dict]]:
+def spin_out_ratio(omega_out: np.ndarray, x: np.ndarray, input_names) -> np.ndarray:
+    """omega_out R / |v_in| [1] of runs with outgoing spin ``omega_out`` [rad/s] at inputs ``x`` (n, d),
+    columns ``input_names``: the rebound spin relative to rolling."""
+    names = tuple(input_names)
+    return omega_out * x[:, names.index("radius")] / x[:, names.index("velocity")]
+
+
+def read_campaigns(
+    paths, normal: str = "Rn", spin: str = "omega_out"
+) -> tuple[np.ndarray, dict[str, np.ndarray], list[dict]]:
     """The ok runs of several campaign files pooled, in the order given: (X, outputs, provenances);
-    ``normal`` as in ``read_campaign``.
+    ``normal`` and ``spin`` as in ``read_campaign``.
 
     An output a campaign lacks is NaN for its runs (the scores skip NaN).
     """
-    parts = [read_campaign(path, normal) for path in paths]
+    parts = [read_campaign(path, normal, spin) for path in paths]
     if not parts:
         raise ValueError("read_campaigns needs at least one campaign file")
     names = {tuple(part[2]["input_names"]) for part in parts}

@@ -11,6 +11,7 @@ Rn, RTE            ``logit``       logit(clip(y, eps, 1 - eps))
 vn_out_ratio       ``logit``       the same (vn_out / |v_in| in [0, 1])
 vt_out_ratio       ``scaled_logit`` logit(clip((y / B + 1) / 2, eps, 1 - eps)), B = TANGENTIAL_BOUND
 omega_out          ``identity``    y
+spin_out_ratio     ``identity``    the same (omega_out R / |v_in|)
 force_max, ...     ``log``         log(y), y > 0 required
 =================  ==============  ==========================================
 
@@ -50,6 +51,7 @@ OUTPUT_TRANSFORMS: dict[str, str] = {
     "RTE": "logit",
     "vt_out_ratio": "scaled_logit",
     "omega_out": "identity",
+    "spin_out_ratio": "identity",
     "force_max": "log",
     "penetration_max": "log",
     "contact_duration": "log",

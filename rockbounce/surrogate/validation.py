@@ -1,7 +1,8 @@
 """Accuracy of a surrogate: metrics, k-fold cross-validation, hold-out, baselines.
 
-Validated outputs are the learnt ones (``Surrogate.learnt_outputs``), and Rn where a model
-derives it from vn_out_ratio (its runs' Rn is vn_out_ratio / sin(angle)).  The
+Validated outputs are the learnt ones (``Surrogate.learnt_outputs``), Rn where a model
+derives it from vn_out_ratio (its runs' Rn is vn_out_ratio / sin(angle)), and omega_out where
+it derives it from spin_out_ratio (omega_out = spin_out_ratio |v_in| / R).  The
 tangential coefficient is validated as ``vt_out_ratio`` = vt_out / |v_in| and
 named so: Rt = vt_out / vt_in is undefined near normal incidence.
 
@@ -138,7 +139,8 @@ def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, learnt=None
 
     Folds are a random partition of the distinct inputs (replicates stay together); ``seed``
     seeds it and each fold's ``fit``.  ``learnt``: the outputs of ``Y`` each fold fits (default:
-    all); the others are scored as the fitted model derives them (Rn from vn_out_ratio).
+    all); the others are scored as the fitted model derives them (Rn from vn_out_ratio, omega_out
+    from spin_out_ratio).
     """
     learnt = tuple(Y) if learnt is None else tuple(learnt)
     return cross_validate(
@@ -150,13 +152,22 @@ def kfold(X, Y: Mapping[str, np.ndarray], k: int = 5, seed: int = 0, learnt=None
     )
 
 
-def with_derived_rn(model: Surrogate, X, Y: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``Y`` and, where ``model`` derives Rn from vn_out_ratio, the runs' Rn = vn_out_ratio / sin(angle)
-    (vn_in = |v_in| sin(angle): the campaign's own Rn) unless ``Y`` has it."""
+# outputs scored where a model derives them, beside the learnt ones
+SCORED_DERIVED_OUTPUTS = ("Rn", "omega_out")
+
+
+def with_derived(model: Surrogate, X, Y: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``Y`` and, unless ``Y`` has them, the runs' own values of the outputs of
+    ``SCORED_DERIVED_OUTPUTS`` that ``model`` derives: Rn = |vn_out_ratio| / sin(angle) (vn_in =
+    |v_in| sin(angle)), omega_out = spin_out_ratio |v_in| / R [rad/s]."""
     Y = dict(Y)
+    X = np.atleast_2d(np.asarray(X, dtype=np.float64))
     if "Rn" in model.derived_outputs and "Rn" not in Y and "vn_out_ratio" in Y:
-        angle = np.atleast_2d(np.asarray(X, dtype=np.float64))[:, model.input_names.index("angle")]
+        angle = X[:, model.input_names.index("angle")]
         Y["Rn"] = np.abs(np.asarray(Y["vn_out_ratio"], dtype=np.float64)) / np.sin(np.radians(angle))
+    if "omega_out" in model.derived_outputs and "omega_out" not in Y and "spin_out_ratio" in Y:
+        rolling = X[:, model.input_names.index("velocity")] / X[:, model.input_names.index("radius")]
+        Y["omega_out"] = np.asarray(Y["spin_out_ratio"], dtype=np.float64) * rolling
     return Y
 
 
@@ -178,8 +189,8 @@ def validate(
             "k", k, "an integer >= 1 without hold-out runs (k = 0 skips the k-fold: nothing would be scored)"
         )
     learnt = tuple(name for name in model.learnt_outputs if name in Y_train)
-    scored = learnt + (("Rn",) if "Rn" in model.derived_outputs else ())
-    Y_train = with_derived_rn(model, X_train, {name: np.asarray(Y_train[name], dtype=np.float64) for name in learnt})
+    scored = learnt + tuple(name for name in SCORED_DERIVED_OUTPUTS if name in model.derived_outputs)
+    Y_train = with_derived(model, X_train, {name: np.asarray(Y_train[name], dtype=np.float64) for name in learnt})
     settings = {
         "kernel": model.kernel,
         "restarts": model.fit_settings["restarts"],
@@ -195,7 +206,7 @@ def validate(
         "nearest": lambda X, Y: NearestNeighbourBaseline(X, Y, input_names=model.input_names),
     }
     if X_holdout is not None:
-        Y_holdout = with_derived_rn(model, X_holdout, Y_holdout)
+        Y_holdout = with_derived(model, X_holdout, Y_holdout)
         Y_holdout = {name: np.asarray(Y_holdout[name], dtype=np.float64) for name in scored if name in Y_holdout}
         holdout_scores = holdout(model, X_holdout, Y_holdout)
         baseline_scores = {key: holdout(cls(X_train, Y_train), X_holdout, Y_holdout) for key, cls in baselines.items()}
