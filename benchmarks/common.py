@@ -36,15 +36,17 @@ def scene_fingerprint() -> str:
     return hashlib.sha256(SCENE.read_bytes()).hexdigest()[:12]
 
 
-def best_of(function, repeats: int = 3) -> float:
-    """Shortest wall time [s] of ``repeats`` calls of ``function``."""
+def best_of(function, repeats: int = 3, timer=None) -> float:
+    """Shortest time [s] of ``repeats`` calls of ``function``: wall time, or ``timer``'s (e.g.
+    ``time.process_time``: this process' CPU time, which the machine's other work counts less in)."""
     import time
 
+    timer = timer or time.perf_counter
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = timer()
         function()
-        times.append(time.perf_counter() - start)
+        times.append(timer() - start)
     return min(times)
 
 

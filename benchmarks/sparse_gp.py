@@ -54,7 +54,8 @@ def parse_arguments() -> argparse.Namespace:
 
 def query_cost(model, input_names) -> dict:
     """Single-call latency [us] (best of 3 loops of 200 calls) and batched rates [1/s] of
-    ``rockbounce.predict`` and ``rockbounce.rebound`` on ``model``."""
+    ``rockbounce.predict`` and ``rockbounce.rebound`` on ``model``, in this process' CPU time
+    (``time.process_time``: a shared machine's other work slows it less than the wall clock)."""
     domain = domain_of(input_names)
     rng = np.random.default_rng(0)
     n = 100_000
@@ -69,6 +70,7 @@ def query_cost(model, input_names) -> dict:
     spin = np.column_stack([np.zeros(n), omega, np.zeros(n)])
     up = np.array([0.0, 0.0, 1.0])
     calls = {
+        "predict every output with std": lambda: rockbounce.predict(1.0, 12.0, 45.0, 5.0, model=model, **one),
         "predict Rn Rt RTE with std": lambda: rockbounce.predict(
             1.0, 12.0, 45.0, 5.0, model=model, outputs=QUERY_OUTPUTS, **one
         ),
@@ -83,7 +85,7 @@ def query_cost(model, input_names) -> dict:
     single_us = {}
     for label, call in calls.items():
         call()
-        single_us[label] = best_of(lambda: [call() for _ in range(200)]) / 200 * 1e6
+        single_us[label] = best_of(lambda: [call() for _ in range(200)], timer=time.process_time) / 200 * 1e6
 
     def batched_predict(count, with_std, consistent):
         return lambda: rockbounce.predict(
@@ -104,8 +106,8 @@ def query_cost(model, input_names) -> dict:
         "predict with std": (10_000, batched_predict(10_000, True, True)),
         "rebound": (n, lambda: rockbounce.rebound(v_in, spin, up, queries["radius"], model=model, **properties)),
     }
-    rates = {label: count / best_of(call, repeats=2) for label, (count, call) in batches.items()}
-    return {"single_call_us": single_us, "batched_per_second": rates}
+    rates = {label: count / best_of(call, 2, time.process_time) for label, (count, call) in batches.items()}
+    return {"timer": "process_time", "single_call_us": single_us, "batched_per_second": rates}
 
 
 def fitted(x, y, restarts, inducing, input_names) -> tuple:

@@ -393,8 +393,15 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
         rows += [[f"`{name}` per second", number(value, 2)] for name, value in shipped["batched_per_second"].items()]
         parts += [
             f"The shipped `{shipped['model']}` model ({shipped['training_runs']} runs, "
-            f"{shipped['inducing_points']} inducing impacts per output) through the public API, one core "
-            f"(`benchmarks/model_query_speed.py`, `model_query_speed.json`, {ran(shipped)}):",
+            f"{shipped['inducing_points']} inducing impacts per output"
+            + (
+                f", {shipped['auxiliary_inducing_points']} for the auxiliary outputs"
+                if shipped.get("auxiliary_inducing_points")
+                else ""
+            )
+            + ") through the public API, one core, "
+            + ("CPU time of its process" if shipped.get("timer") == "process_time" else "wall time")
+            + f" (`benchmarks/model_query_speed.py`, `model_query_speed.json`, {ran(shipped)}):",
             "",
             table(["query", "value"], rows),
             "",
