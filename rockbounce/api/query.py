@@ -87,8 +87,8 @@ def resolve_model(model: Surrogate | str | os.PathLike | None) -> Surrogate:
         path = default_model_path()
     elif isinstance(model, str) and model in SHIPPED_MODELS:
         path = _SHIPPED_PATHS[model]
-    else:
-        path = Path(model).resolve()
+    else:  # absolute, not resolved: a trajectory code's call should not pay a realpath per impact
+        path = os.path.abspath(model)
     try:
         status = os.stat(path)
         found = stat.S_ISREG(status.st_mode)
