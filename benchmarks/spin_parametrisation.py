@@ -5,7 +5,8 @@ and its sparse GP collapses to its training mean (``auxiliary_inducing.json``). 
 to rolling, omega_out R / |v_in|, is dimensionless and of order one everywhere, as the tangential
 ratio vt_out / |v_in| is; omega_out = ratio |v_in| / R is then derived (``fit`` of ``spin_out_ratio``,
 ``rockbounce train --spin spin_out_ratio``). Both are fitted (sparse GPs
-through ``--inducing`` points, seed 0) on the training campaign's own split
+through ``--inducing`` points, seed 0; the ratio's also through ``--auxiliary-inducing``, as
+``fit(auxiliary_inducing_points=...)`` would train it) on the training campaign's own split
 (``rn_parametrisation.split_parser``: its last ``--test`` ok runs scored; no held-out campaign is
 read), with an exact GP of omega_out on 200 space-filling runs beside them; every score is of
 omega_out in rad/s as the model answers it (RMSE, Q2, coverage of the model's own intervals),
@@ -32,7 +33,14 @@ EXACT_SUBSET = 200
 
 
 def main() -> None:
-    args = split_parser(__doc__.splitlines()[0]).parse_args()
+    parser = split_parser(__doc__.splitlines()[0])
+    parser.add_argument(
+        "--auxiliary-inducing",
+        type=int,
+        default=200,
+        help="the ratio's GP also through this many inducing impacts (fit(auxiliary_inducing_points=...))",
+    )
+    args = parser.parse_args()
     started = machine()
     x, y, provenance = read_campaign(args.campaign)
     ratio = read_campaign(args.campaign, spin="spin_out_ratio")[1]["spin_out_ratio"]
@@ -41,8 +49,11 @@ def main() -> None:
     train, test = slice(0, n_train), slice(n_train, len(x))
     target = y["omega_out"]
     variants = {  # label: (what the GP learns, its values, fit settings)
-        "omega_out learnt, sparse": ("omega_out", target, {"inducing_points": args.inducing}),
-        "omega_out R / |v_in| learnt, sparse": ("spin_out_ratio", ratio, {"inducing_points": args.inducing}),
+        f"omega_out learnt, sparse, M = {args.inducing}": ("omega_out", target, {"inducing_points": args.inducing}),
+        **{
+            f"omega_out R / |v_in| learnt, sparse, M = {size}": ("spin_out_ratio", ratio, {"inducing_points": size})
+            for size in (args.inducing, args.auxiliary_inducing)
+        },
         f"omega_out learnt, exact on {EXACT_SUBSET} runs": ("omega_out", target, {"auxiliary_runs": EXACT_SUBSET}),
     }
     rows = {}

@@ -1022,8 +1022,8 @@ def spin_parametrisation_section(comparison: dict | None) -> list[str]:
         "",
         f"`benchmarks/spin_parametrisation.py` (`spin_parametrisation.json`, {ran(comparison)}): omega_out in "
         "rad/s, or the spin relative to rolling omega_out R / |v_in| with omega_out derived (`rockbounce train "
-        "--spin spin_out_ratio`), sparse GPs through "
-        f"{settings['inducing']} inducing impacts ({settings['restarts']} starts), and an exact GP of omega_out "
+        "--spin spin_out_ratio`), sparse GPs through M inducing impacts "
+        f"({settings['restarts']} starts), and an exact GP of omega_out "
         f"on a space-filling subset; fitted on the first {comparison['n_train']} ok runs of "
         f"`{comparison['campaign']}`, scored in rad/s on its last {comparison['n_test']} (neither held-out "
         "campaign read). The share of its training variance each GP explains shows a fit collapsed to its mean:",
