@@ -760,14 +760,26 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
             "",
         ]
     if table6:
-        rows = []
-        for source, result in table6:
+        rows, differences = [], []
+        speeds = sorted({row["velocity"] for _, result in table6 for row in result["rows"]})
+        first_source, first = table6[0]
+        first_force = {row["velocity"]: row["ensemble"]["force_max"] for row in first["rows"]}
+        for speed, (source, result) in itertools.product(speeds, table6):
             overrides = ", ".join(f"{key} {value}" for key, value in result["setting_overrides"].items())
-            for row in result["rows"]:
+            label = f"`{result['fidelity']}`" + (f" with {overrides}" if overrides else "")
+            for row in (row for row in result["rows"] if row["velocity"] == speed):
+                if source != first_source and speed in first_force:
+                    mine, theirs = row["ensemble"]["force_max"], first_force[speed]
+                    spread = math.hypot(mine["standard_error"], theirs["standard_error"])
+                    difference = mine["mean"] - theirs["mean"]
+                    differences.append(
+                        f"{label} at {number(speed)} m/s: {difference * 1e-6:+.2f} ± {number(spread * 1e-6, 2)} MN "
+                        f"({difference / spread:+.1f} standard errors)"
+                    )
                 cells = [
                     f"{number(row['velocity'])} m/s",
                     f"`{source}`",
-                    f"`{result['fidelity']}`" + (f" with {overrides}" if overrides else ""),
+                    label,
                     f"{row['ensemble']['ok']} of {row['landings']}",
                 ]
                 for key, scale in (("penetration_max", 1.0), ("force_max", 1e-6), ("time_to_max_penetration", 1e3)):
@@ -810,6 +822,13 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
             ),
             "",
         ]
+        if differences:
+            parts += [
+                f"The ensemble-mean peak force against `{first_source}`'s (± the two standard errors combined): "
+                + "; ".join(differences)
+                + ".",
+                "",
+            ]
     if slow:
         rows = []
         for case in slow["cases"]:
@@ -1358,7 +1377,14 @@ def domains_table() -> str:
 def pages() -> dict[Path, str]:
     validation = load("validation.json")
     table6 = [
-        (name, result) for name in ("thesis_table6.json", "thesis_table6_yade_verlet.json") if (result := load(name))
+        (name, result)
+        for name in (
+            "thesis_table6.json",
+            "thesis_table6_yade_verlet.json",
+            "thesis_table6_lean_uniform.json",
+            "thesis_table6_fine_zone_1.5.json",
+        )
+        if (result := load(name))
     ]
     built = {
         DOCS / "index.md": index_page(),
