@@ -637,7 +637,7 @@ def _rebound_one(
     _, speed, angle, _, _, spin_about_axis = frame
     impacts = np.array([[radius, speed, angle, spin_about_axis]])
     if facing is None:
-        outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
+        outputs, inside = _rebound_outputs(surrogate, impacts, None, rng, out_of_domain, with_inside)
     elif out_of_domain == "extrapolate":  # the model's own inputs in floats: nothing to clip
         columns = _model_columns(radius, speed, angle, spin_about_axis, facing)
         row = [columns[name] for name in surrogate.input_names]
@@ -650,8 +650,8 @@ def _rebound_one(
             else None
         )
     else:
-        outputs, inside = _embankment_rebound_outputs(
-            surrogate, impacts, {name: np.array([value]) for name, value in facing.items()}, rng, out_of_domain
+        outputs, inside = _rebound_outputs(
+            surrogate, impacts, {name: np.array([value]) for name, value in facing.items()}, rng, out_of_domain, True
         )
         inside = inside if with_inside else None
     components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
@@ -788,12 +788,9 @@ def _rebound(
     _, speed, angle, _, _, spin_about_axis = frame
 
     impacts = np.stack([radius, speed, angle, spin_about_axis], axis=1)
-    if embankment:
-        facing = {name: np.broadcast_to(a, shape).ravel() for name, a in facing.items()}
-        outputs, inside = _embankment_rebound_outputs(surrogate, impacts, facing, rng, out_of_domain)
-        inside = inside if with_inside else None
-    else:
-        outputs, inside = _rebound_outputs(surrogate, impacts, rng, out_of_domain, with_inside)
+    facing = {name: np.broadcast_to(a, shape).ravel() for name, a in facing.items()} if embankment else None
+    outputs, inside = _rebound_outputs(surrogate, impacts, facing, rng, out_of_domain, with_inside)
+    inside = inside if with_inside else None
     v_out, omega_out = _outgoing(
         velocity, spin, normal, frame, [outputs[name] for name in REBOUND_OUTPUTS], radius, density
     )
@@ -805,50 +802,23 @@ def _rebound(
 
 
 def _rebound_outputs(
-    surrogate: Surrogate, X: np.ndarray, rng, out_of_domain: str, with_inside: bool
+    surrogate: Surrogate, impacts: np.ndarray, facing: Mapping | None, rng, out_of_domain: str, with_inside: bool
 ) -> tuple[dict, np.ndarray | None]:
-    """Rn, vt_out_ratio and omega_out at face-frame inputs ``X`` (n, 4) under the policy
-    ``out_of_domain`` (see ``rebound``), and where ``X`` lies in the trained domain (n, 4; None
-    when neither ``with_inside`` nor the policy needs it: extrapolation costs no check)."""
+    """Rn, vt_out_ratio and omega_out at the face-frame impacts (n, 4) under the policy
+    ``out_of_domain`` (see ``rebound``), and where the model's inputs of them lie in the trained
+    domain (n, d; None when neither ``with_inside`` nor the policy needs it: extrapolating a model
+    of the thesis domain costs no check).  ``facing``: the embankment's properties ({name: (n,)})
+    for a model of the embankment domain, whose inputs are the impact with the spin relative to
+    rolling and those properties; None for a model of the thesis domain, whose inputs are the impacts.
+    Clamping clips the model's inputs with the spin relative to rolling kept (then clipped) and
+    scales omega_out back by the ratio of |v| / R."""
     missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.outputs))
     if missing:
         raise ValueError(f"rebound needs a surrogate that predicts {REBOUND_OUTPUTS}; this one lacks {missing}")
-    if out_of_domain == "extrapolate" and not with_inside:
-        return _rebound_draw(surrogate, X, rng), None
-    queries, spin_scale = X, None
-    low, high = surrogate.domain_low, surrogate.domain_high
-    inside = (X >= low) & (X <= high)
-    outside = ~inside.all(axis=1)
-    if outside.any() and out_of_domain == "error":
-        row, column = np.argwhere(~inside)[0]
-        raise ParameterError(
-            INPUT_NAMES[column],
-            float(X[row, column]),
-            f"[{low[column]:g}, {high[column]:g}] {DOMAIN[INPUT_NAMES[column]].units} "
-            "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)",
-        )
-    if outside.any() and out_of_domain == "clamp":
-        queries = X.copy()
-        moved = X[outside]
-        clamped = np.clip(moved, low, high)
-        rolling = moved[:, OMEGA] * moved[:, RADIUS] / moved[:, VELOCITY]  # omega R / |v|, kept
-        clamped[:, OMEGA] = np.clip(rolling * clamped[:, VELOCITY] / clamped[:, RADIUS], low[OMEGA], high[OMEGA])
-        queries[outside] = clamped
-        spin_scale = (moved[:, VELOCITY] / moved[:, RADIUS]) / (clamped[:, VELOCITY] / clamped[:, RADIUS])
-    outputs = _rebound_draw(surrogate, queries, rng)
-    if spin_scale is not None:
-        outputs["omega_out"][outside] *= spin_scale
-    return outputs, inside
-
-
-def _embankment_rebound_outputs(
-    surrogate: Surrogate, impacts: np.ndarray, facing: Mapping, rng, out_of_domain: str
-) -> tuple[dict, np.ndarray]:
-    """``_rebound_outputs`` for a model of the embankment domain: its inputs are the impact with the
-    spin relative to rolling, and the embankment's properties; clamping clips them all (the spin
-    ratio kept, then clipped) and scales omega_out back by the ratio of |v| / R."""
+    if facing is None and out_of_domain == "extrapolate" and not with_inside:
+        return _rebound_draw(surrogate, impacts, rng), None
     names = surrogate.input_names
-    queries = _model_queries(surrogate, impacts, facing)
+    queries = impacts if facing is None else _model_queries(surrogate, impacts, facing)
     low, high = surrogate.domain_low, surrogate.domain_high
     inside = (queries >= low) & (queries <= high)
     outside = ~inside.all(axis=1)
@@ -864,20 +834,26 @@ def _embankment_rebound_outputs(
     if outside.any() and out_of_domain == "clamp":
         moved = queries[outside]
         clamped = np.clip(moved, low, high)
+        velocity, radius = names.index("velocity"), names.index("radius")
+        if facing is None:  # the spin in rad/s: omega R / |v| kept, then clipped
+            rolling = moved[:, OMEGA] * moved[:, radius] / moved[:, velocity]
+            clamped[:, OMEGA] = np.clip(rolling * clamped[:, velocity] / clamped[:, radius], low[OMEGA], high[OMEGA])
         queries = queries.copy()
         queries[outside] = clamped
-        velocity, radius = names.index("velocity"), names.index("radius")
         spin_scale = (moved[:, velocity] / moved[:, radius]) / (clamped[:, velocity] / clamped[:, radius])
-    model_impacts = np.stack(
-        [
-            queries[:, names.index("radius")],
-            queries[:, names.index("velocity")],
-            queries[:, names.index("angle")],
-            surrogate.incident_spin(queries),
-        ],
-        axis=1,
-    )
-    outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
+    if facing is None:
+        outputs = _rebound_draw(surrogate, queries, rng)
+    else:
+        model_impacts = np.stack(
+            [
+                queries[:, names.index("radius")],
+                queries[:, names.index("velocity")],
+                queries[:, names.index("angle")],
+                surrogate.incident_spin(queries),
+            ],
+            axis=1,
+        )
+        outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
     if spin_scale is not None:
         outputs["omega_out"][outside] *= spin_scale
     return outputs, inside
