@@ -1055,6 +1055,36 @@ def spin_parametrisation_section(comparison: dict | None) -> list[str]:
     ]
 
 
+def grazing_scatter_section(scatter: dict | None, thesis_scatter: dict | None) -> list[str]:
+    """Grid landings of grazing training impacts: the simulator's own scatter where Rn is hardest."""
+    if not scatter:
+        return []
+    settings = scatter["settings"]
+    header = ["output", "pooled std", "largest std of one impact"]
+    if thesis_scatter:
+        header.append("pooled std, thesis domain's held-out impacts at 10-90° (`holdout_grid_repeats.json`)")
+    rows = [
+        [LABELS[name], number(scatter["pooled_std"][name]), number(scatter["largest_std"][name])]
+        + ([number(thesis_scatter["scatter"][name]["pooled_std"])] if thesis_scatter else [])
+        for name in scatter["pooled_std"]
+    ]
+    return [
+        "## The simulator's scatter at grazing impacts",
+        "",
+        f"`benchmarks/grazing_scatter.py` (`grazing_scatter.json`, {ran(scatter)}): the first "
+        f"{settings['impacts']} ok impacts of `{scatter['campaign']}` at angles up to {number(settings['max_angle'])}° "
+        f"run again with the membrane grid shifted {settings['shifts']} times (stores "
+        + ", ".join(f"`{name}`" for name in scatter["stores"])
+        + f"; {scatter['runs_ok']} ok runs with the campaign's own): the std of each impact's runs, pooled "
+        "(the RMSE no predictor of single runs can beat there):",
+        "",
+        table(header, rows),
+        "",
+        "![Grazing scatter](../benchmarks/results/grazing_scatter.png)",
+        "",
+    ]
+
+
 def heteroscedastic_section(result: dict | None) -> list[str]:
     """Rn's physical noise constant against log-linear in the inputs, on the training campaign's own split."""
     if not result:
@@ -1196,6 +1226,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         ]
     parts += normal_parametrisation_section(load("rn_parametrisation.json"))
     parts += spin_parametrisation_section(load("spin_parametrisation.json"))
+    parts += grazing_scatter_section(load("grazing_scatter.json"), load("holdout_grid_repeats.json"))
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     parts += embankment_model_section(load("validation_embankment.json"))
     parts += previous_model_section(load("validation_embankment_model1.json"))
