@@ -1,18 +1,21 @@
-"""The simulator's own scatter at grazing impacts of the embankment domain: where Rn is hardest to learn.
+"""The simulator's own scatter at grazing impacts of the embankment domain, where Rn is hardest to learn.
 
 On the training campaign's own split the Rn GP's largest errors are grazing impacts whose run
 gave Rn near 0 where its neighbours gave 0.2-0.4. Is that the inputs' doing, or where the block
 landed in a membrane cell? The first ``--impacts`` impacts of the training campaign (in run
 order) at angles up to ``--max-angle`` whose run is ok are run again ``--shifts`` times with the
 membrane grid shifted within a cell (``common.grid_shifts``, one resumable store per shift:
-``data/<campaign>_grazing_grid_<k>.h5``, with the campaign's recorded settings; they are
+``data/<campaign>_<label>_grid_<k>.h5``, with the campaign's recorded settings; they are
 replicates of training impacts, never held-out runs). Per impact the std over its runs (the
 campaign's, unshifted, and the shifted ones) of Rn, vt_out / |v_in| and RTE; pooled
 (sqrt of the mean variance): the RMSE no predictor of single runs can beat there.
 
+``--label domain --max-angle 90`` measures the same over the whole domain (the first impacts at
+any angle), for the floor of a held-out RMSE there.
+
 Run: ``.venv/bin/python benchmarks/grazing_scatter.py [--campaign data/embankment_train_2.h5]
-[--max-angle 20] [--impacts 12] [--shifts 3] [--workers 1]``; writes
-``benchmarks/results/grazing_scatter.json`` and ``grazing_scatter.png``.
+[--max-angle 20] [--impacts 12] [--shifts 3] [--workers 1] [--label grazing]``; writes
+``benchmarks/results/<label>_scatter.json`` and ``<label>_scatter.png``.
 """
 
 from __future__ import annotations
@@ -40,12 +43,14 @@ def chosen_runs(store: Store, max_angle: float, impacts: int) -> np.ndarray:
     return grazing[:impacts]
 
 
-def shifted_stores(campaign: Path, design: np.ndarray, settings: dict, parameters, shifts: int) -> list[Path]:
+def shifted_stores(
+    campaign: Path, label: str, design: np.ndarray, settings: dict, parameters, shifts: int
+) -> list[Path]:
     """Create (or find) one store per grid shift of the chosen impacts, with the campaign's settings."""
     space = space_from_dict(settings["space"])
     paths = []
     for k, (along, across) in enumerate(grid_shifts(shifts), start=1):
-        path = DATA / f"{campaign.stem}_grazing_grid_{k}.h5"
+        path = DATA / f"{campaign.stem}_{label}_grid_{k}.h5"
         if not path.exists():
             overrides = {**recorded_overrides(settings), "grid_shift_t": float(along), "grid_shift_b": float(across)}
             Store.create(
@@ -81,7 +86,10 @@ def plot(payload: dict, path: Path) -> None:
         axis.set_xlabel("angle [deg]")
         axis.set_title(f"{name}: pooled std {payload['pooled_std'][name]:.3f}")
     axes[0].set_ylabel("value of each run (unshifted and grid-shifted)")
-    fig.suptitle(f"Grid landings of {len(payload['impacts'])} grazing training impacts ({payload['campaign']})")
+    fig.suptitle(
+        f"Grid landings of {len(payload['impacts'])} training impacts at angles up to "
+        f"{payload['settings']['max_angle']:g} deg ({payload['campaign']})"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -93,12 +101,13 @@ def main() -> None:
     parser.add_argument("--impacts", type=int, default=12)
     parser.add_argument("--shifts", type=int, default=3, help="grid-shifted runs per impact")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--label", default="grazing", help="names the stores and the results file")
     args = parser.parse_args()
     started = machine()
     store = Store.open(args.campaign)
     runs = chosen_runs(store, args.max_angle, args.impacts)
     parameters = store.parameters
-    paths = shifted_stores(args.campaign, store.design[runs], store.settings, parameters, args.shifts)
+    paths = shifted_stores(args.campaign, args.label, store.design[runs], store.settings, parameters, args.shifts)
     for path in paths:
         run_campaign(path, workers=args.workers, progress=False)
     original = store.dataset().isel(run=runs)
@@ -129,8 +138,8 @@ def main() -> None:
         "impacts": impacts,
     }
     print({key: payload[key] for key in ("pooled_std", "largest_std", "runs_ok")})
-    write_json("grazing_scatter.json", payload)
-    plot(payload, RESULTS / "grazing_scatter.png")
+    write_json(f"{args.label}_scatter.json", payload)
+    plot(payload, RESULTS / f"{args.label}_scatter.png")
 
 
 if __name__ == "__main__":

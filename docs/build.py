@@ -1055,11 +1055,16 @@ def spin_parametrisation_section(comparison: dict | None) -> list[str]:
     ]
 
 
-def grazing_scatter_section(scatter: dict | None, thesis_scatter: dict | None) -> list[str]:
-    """Grid landings of grazing training impacts: the simulator's own scatter where Rn is hardest."""
+def scatter_section(title: str, source: str, scatter: dict | None, thesis_scatter: dict | None) -> list[str]:
+    """Grid landings of training impacts (``benchmarks/grazing_scatter.py``): the simulator's own scatter."""
     if not scatter:
         return []
     settings = scatter["settings"]
+
+    def span(name: str, unit: str) -> str:
+        values = [impact["inputs"][name] for impact in scatter["impacts"]]
+        return f"{number(min(values))}–{number(max(values))}{unit}"
+
     header = ["output", "pooled std", "largest std of one impact"]
     if thesis_scatter:
         header.append("pooled std, thesis domain's held-out impacts at 10-90° (`holdout_grid_repeats.json`)")
@@ -1069,10 +1074,11 @@ def grazing_scatter_section(scatter: dict | None, thesis_scatter: dict | None) -
         for name in scatter["pooled_std"]
     ]
     return [
-        "## The simulator's scatter at grazing impacts",
+        f"## {title}",
         "",
-        f"`benchmarks/grazing_scatter.py` (`grazing_scatter.json`, {ran(scatter)}): the first "
+        f"`benchmarks/grazing_scatter.py` (`{source}`, {ran(scatter)}): the first "
         f"{settings['impacts']} ok impacts of `{scatter['campaign']}` at angles up to {number(settings['max_angle'])}° "
+        f"(in run order; they span {span('velocity', ' m/s')} and {span('angle', '°')}) "
         f"run again with the membrane grid shifted {settings['shifts']} times (stores "
         + ", ".join(f"`{name}`" for name in scatter["stores"])
         + f"; {scatter['runs_ok']} ok runs with the campaign's own): the std of each impact's runs, pooled "
@@ -1080,7 +1086,7 @@ def grazing_scatter_section(scatter: dict | None, thesis_scatter: dict | None) -
         "",
         table(header, rows),
         "",
-        "![Grazing scatter](../benchmarks/results/grazing_scatter.png)",
+        f"![{title}](../benchmarks/results/{source.replace('.json', '.png')})",
         "",
     ]
 
@@ -1226,7 +1232,11 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         ]
     parts += normal_parametrisation_section(load("rn_parametrisation.json"))
     parts += spin_parametrisation_section(load("spin_parametrisation.json"))
-    parts += grazing_scatter_section(load("grazing_scatter.json"), load("holdout_grid_repeats.json"))
+    for title, source in (
+        ("The simulator's scatter at grazing impacts", "grazing_scatter.json"),
+        ("The simulator's scatter at the campaign's first impacts", "domain_scatter.json"),
+    ):
+        parts += scatter_section(title, source, load(source), load("holdout_grid_repeats.json"))
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     parts += embankment_model_section(load("validation_embankment.json"))
     parts += previous_model_section(load("validation_embankment_model1.json"))
