@@ -30,6 +30,28 @@ def grid_shifts(count: int, seed: int = GRID_SEED) -> np.ndarray:
     return qmc.LatinHypercube(d=2, seed=seed).random(count)
 
 
+def create_grid_shifted_store(path: Path, design: np.ndarray, settings: dict, shift, parameters) -> None:
+    """A new store of the campaign impacts ``design`` (columns ``parameters``) at the campaign's
+    recorded ``settings`` (its numerics even if its level changed since), with the membrane grid
+    shifted by ``shift`` = (along t, across) in cells: replicates of those impacts landing elsewhere."""
+    from rockbounce.campaign import campaign_settings, recorded_overrides
+    from rockbounce.dataset import Store
+    from rockbounce.sampler import space_from_dict
+
+    space = space_from_dict(settings["space"])
+    overrides = {**recorded_overrides(settings), "grid_shift_t": float(shift[0]), "grid_shift_b": float(shift[1])}
+    Store.create(
+        path,
+        design,
+        seed=None,
+        space=space,
+        parameters=parameters,
+        settings=campaign_settings(
+            settings["fidelity"], settings["support"], settings["pfacets"], settings["density"], space, overrides
+        ),
+    )
+
+
 def scene_fingerprint() -> str:
     """First 12 hex digits of the SHA-256 of the YADE scene script: which scene a result
     (or a cached run) comes from."""

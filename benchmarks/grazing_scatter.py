@@ -24,11 +24,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from common import DATA, RESULTS, grid_shifts, machine, write_json
+from common import DATA, RESULTS, create_grid_shifted_store, grid_shifts, machine, write_json
 
-from rockbounce.campaign import campaign_settings, recorded_overrides, run_campaign
+from rockbounce.campaign import run_campaign
 from rockbounce.dataset import Store
-from rockbounce.sampler import space_from_dict
 
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 
@@ -47,27 +46,11 @@ def shifted_stores(
     campaign: Path, label: str, design: np.ndarray, settings: dict, parameters, shifts: int
 ) -> list[Path]:
     """Create (or find) one store per grid shift of the chosen impacts, with the campaign's settings."""
-    space = space_from_dict(settings["space"])
     paths = []
-    for k, (along, across) in enumerate(grid_shifts(shifts), start=1):
+    for k, shift in enumerate(grid_shifts(shifts), start=1):
         path = DATA / f"{campaign.stem}_{label}_grid_{k}.h5"
         if not path.exists():
-            overrides = {**recorded_overrides(settings), "grid_shift_t": float(along), "grid_shift_b": float(across)}
-            Store.create(
-                path,
-                design,
-                seed=None,
-                space=space,
-                parameters=parameters,
-                settings=campaign_settings(
-                    settings["fidelity"],
-                    settings["support"],
-                    settings["pfacets"],
-                    settings["density"],
-                    space,
-                    overrides,
-                ),
-            )
+            create_grid_shifted_store(path, design, settings, shift, parameters)
         paths.append(path)
     return paths
 

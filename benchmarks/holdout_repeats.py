@@ -40,12 +40,11 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from common import DATA, GRID_SEED, RESULTS, grid_shifts, machine, write_json
+from common import DATA, GRID_SEED, RESULTS, create_grid_shifted_store, grid_shifts, machine, write_json
 
 from rockbounce.api.query import resolve_model
-from rockbounce.campaign import campaign_settings, run_campaign
+from rockbounce.campaign import run_campaign
 from rockbounce.dataset import Store
-from rockbounce.sampler import space_from_dict
 from rockbounce.space import DOMAIN, INPUT_NAMES
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
 from rockbounce.surrogate.validation import COVERAGE_Z
@@ -76,31 +75,11 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
             Store.create(path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
         paths = [path]
     else:
-        settings = holdout.settings
-        space = space_from_dict(settings["space"])
         paths = []
-        for k, (along, across) in enumerate(grid_shifts(repeats), start=1):
+        for k, shift in enumerate(grid_shifts(repeats), start=1):
             path = DATA / f"{holdout_path.stem}_grid_{k}.h5"
             if not path.exists():
-                overrides = {
-                    **(settings.get("fidelity_overrides") or {}),
-                    "grid_shift_t": float(along),
-                    "grid_shift_b": float(across),
-                }
-                Store.create(
-                    path,
-                    holdout.design,
-                    seed=None,
-                    space=space,
-                    settings=campaign_settings(
-                        settings["fidelity"],
-                        settings["support"],
-                        settings["pfacets"],
-                        settings["density"],
-                        space,
-                        overrides,
-                    ),
-                )
+                create_grid_shifted_store(path, holdout.design, holdout.settings, shift, INPUT_NAMES)
             paths.append(path)
     for path in paths:
         run_campaign(path, workers=workers)
