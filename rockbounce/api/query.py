@@ -841,10 +841,11 @@ def _rebound_outputs(
         queries = queries.copy()
         queries[outside] = clamped
         spin_scale = (moved[:, velocity] / moved[:, radius]) / (clamped[:, velocity] / clamped[:, radius])
-    if facing is None:
-        outputs = _rebound_draw(surrogate, queries, rng)
-    else:
-        model_impacts = np.stack(
+    # the face-frame impacts of the (clamped) model inputs: a thesis model's inputs are those already
+    model_impacts = (
+        queries
+        if facing is None
+        else np.stack(
             [
                 queries[:, names.index("radius")],
                 queries[:, names.index("velocity")],
@@ -853,7 +854,8 @@ def _rebound_outputs(
             ],
             axis=1,
         )
-        outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
+    )
+    outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
     if spin_scale is not None:
         outputs["omega_out"][outside] *= spin_scale
     return outputs, inside
