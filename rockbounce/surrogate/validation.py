@@ -159,15 +159,14 @@ SCORED_DERIVED_OUTPUTS = ("Rn", "omega_out")
 def with_derived(model: Surrogate, X, Y: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """``Y`` and, unless ``Y`` has them, the runs' own values of the outputs of
     ``SCORED_DERIVED_OUTPUTS`` that ``model`` derives: Rn = |vn_out_ratio| / sin(angle) (vn_in =
-    |v_in| sin(angle)), omega_out = spin_out_ratio |v_in| / R [rad/s]."""
+    |v_in| sin(angle)), omega_out = spin_out_ratio |v_in| / R [rad/s] (as the model derives it)."""
     Y = dict(Y)
     X = np.atleast_2d(np.asarray(X, dtype=np.float64))
     if "Rn" in model.derived_outputs and "Rn" not in Y and "vn_out_ratio" in Y:
         angle = X[:, model.input_names.index("angle")]
         Y["Rn"] = np.abs(np.asarray(Y["vn_out_ratio"], dtype=np.float64)) / np.sin(np.radians(angle))
     if "omega_out" in model.derived_outputs and "omega_out" not in Y and "spin_out_ratio" in Y:
-        rolling = X[:, model.input_names.index("velocity")] / X[:, model.input_names.index("radius")]
-        Y["omega_out"] = np.asarray(Y["spin_out_ratio"], dtype=np.float64) * rolling
+        Y["omega_out"] = np.asarray(Y["spin_out_ratio"], dtype=np.float64) / model._derived_divisor("omega_out", X)
     return Y
 
 
