@@ -1,7 +1,7 @@
 """Does noise that depends on the inputs bring the model's own intervals to their nominal coverage?
 
 The shipped embankment model's intervals are too wide in the core and too narrow in the tails
-(``validation_embankment.json``: 68 % and 99 % coverages off by more than 0.03): each GP has one
+(``validation_embankment_model2.json``: 68 % and 99 % coverages off by more than 0.03): each GP has one
 physical noise, while the simulator's scatter depends on the impact (grid repeats: larger at
 grazing angles, ``train_grid_repeats.json``).  Here the Rn GP's physical noise standard deviation
 becomes ``physical_noise * exp(beta . (x - 1/2))`` on the GP's [0, 1] inputs ``x``: a log-linear

@@ -1,7 +1,7 @@
 """Which normal quantity should the embankment model learn: Rn itself, or vn_out / |v_in| with Rn derived?
 
 The shipped embankment model learns Rn = |vn_out / vn_in| and misses its held-out targets at
-grazing incidence (``validation_embankment.json``): Rn divides by the small normal speed
+grazing incidence (``validation_embankment_model2.json``): Rn divides by the small normal speed
 |v_in| sin(angle), so its runs scatter most where the GP has least to go on, and its logit
 bounds it below 1 where grazing runs exceed 1.  vn_out / |v_in| (``vn_out_ratio``) is bounded,
 small and smooth at grazing angles (it is Rn sin(angle)); Rn = vn_out_ratio / sin(angle) is then

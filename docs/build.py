@@ -1130,24 +1130,28 @@ def heteroscedastic_section(result: dict | None) -> list[str]:
     ]
 
 
-def previous_model_section(previous: dict | None) -> list[str]:
-    """The first shipped model of the embankment domain on the held-out campaign it spent."""
+def previous_models_section(current: dict | None, previous: list[tuple[str, dict]]) -> list[str]:
+    """The earlier shipped models of the embankment domain, each on the held-out campaign it spent."""
     if not previous:
         return []
-    held_out = " + ".join(f"`{campaign['campaign']}`" for campaign in previous["holdout_provenance"])
-    scores = "; ".join(
-        f"{LABELS[name]} RMSE {number(previous['holdout'][name]['rmse'])}, Q² {number(previous['holdout'][name]['q2'])}"
-        for name in TARGETS
-    )
-    return [
-        "### The first model of this domain",
-        "",
-        f"Trained on {previous['n_train']} ok runs of the same campaign before it was finished, and scored on the "
-        f"{previous['n_holdout']} ok runs of {held_out} (`validation_embankment_model1.json`, "
-        f"{ran(previous)}): {scores}. That campaign is spent: it showed where Rn fails, which chose what was tried "
-        "next.",
-        "",
-    ]
+    current_level = (current or {}).get("model_provenance", {}).get("campaign_attrs", {}).get("fidelity_settings")
+    parts = ["### Earlier models of this domain", ""]
+    for file_name, model in previous:
+        provenance = model["model_provenance"]
+        held_out = " + ".join(f"`{campaign['campaign']}`" for campaign in model["holdout_provenance"])
+        scores = "; ".join(
+            f"{LABELS[name]} RMSE {number(model['holdout'][name]['rmse'])}, Q² {number(model['holdout'][name]['q2'])}"
+            for name in TARGETS
+        )
+        level = provenance.get("campaign_attrs", {}).get("fidelity_settings")
+        earlier_level = " (run at an earlier `lean` level than today's)" if current_level and level != current_level else ""
+        parts += [
+            f"- Trained on {model['n_train']} ok runs of `{provenance.get('campaign', 'its training campaign')}`"
+            f"{earlier_level}, scored on the {model['n_holdout']} ok runs of {held_out} (`{file_name}`, "
+            f"{ran(model)}): {scores}. That held-out campaign is spent: it showed where the model failed, which "
+            "chose what was tried next.",
+        ]
+    return parts + [""]
 
 
 def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
@@ -1238,8 +1242,16 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     ):
         parts += scatter_section(title, source, load(source), load("holdout_grid_repeats.json"))
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
-    parts += embankment_model_section(load("validation_embankment.json"))
-    parts += previous_model_section(load("validation_embankment_model1.json"))
+    validation_embankment = load("validation_embankment.json")
+    parts += embankment_model_section(validation_embankment)
+    parts += previous_models_section(
+        validation_embankment,
+        [
+            (name, result)
+            for name in ("validation_embankment_model2.json", "validation_embankment_model1.json")
+            if (result := load(name))
+        ],
+    )
     return "\n".join(parts)
 
 

@@ -720,10 +720,11 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
 
     surrogate = resolve_model("embankment")
     assert surrogate.input_names == tuple(EMBANKMENT_DOMAIN)
-    assert surrogate.fit_settings["inducing_points"] and surrogate.provenance["campaign"] == "embankment_train.nc"
+    assert surrogate.fit_settings["inducing_points"] and surrogate.provenance["campaign"] == "embankment_train_2.nc"
     root = Path(__file__).resolve().parent.parent
-    x, _, _ = read_campaign(root / "data" / "embankment_train.nc")  # it may have grown since the fit
+    x, _, _ = read_campaign(root / "data" / "embankment_train_2.nc")
     assert len(surrogate.inputs) == surrogate.provenance["runs_ok"] <= len(x)
+    assert surrogate.spin_output == "spin_out_ratio"
     assert (surrogate.inputs[:, None, :] == x[None, :, :]).all(axis=2).any(axis=1).all()
     for campaign in ("embankment_holdout.nc", "embankment_holdout_2.nc", "embankment_holdout_3.nc"):
         held_out, _, _ = read_campaign(root / "data" / campaign)
@@ -739,7 +740,7 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
 @pytest.mark.parametrize("name", sorted(query.SHIPPED_MODELS))
 def test_every_gp_of_a_shipped_model_explains_its_training_runs(name):
     """No output of a shipped model is a GP collapsed to its training mean (``fit`` warns of one;
-    the embankment model's omega_out found its optimum in one of its three starts)."""
+    the embankment model learns its spin relative to rolling, whose sparse GP does not collapse)."""
     from rockbounce.surrogate.fitting import EXPLAINED_VARIANCE_WARNING, model_explained_variance
 
     model = resolve_model(name)
