@@ -26,7 +26,7 @@ From the original run and its repeats this script measures
   out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m);
 * the same scatter and errors against the means by band of impact angle (``by_angle``).
 
-Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid] [--holdout
+Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid] [--model M] [--holdout
 data/campaign_X.h5]`` (resumes interrupted stores: ``data/campaign_X_repeats.h5`` for
 ``angle``, ``data/campaign_X_grid_<k>.h5`` for ``grid``; X = holdout by default). Writes
 ``benchmarks/results/X_repeats.json`` (``angle``) or ``X_grid_repeats.json`` (``grid``) and a
@@ -45,7 +45,7 @@ from common import DATA, GRID_SEED, RESULTS, create_grid_shifted_store, grid_shi
 from rockbounce.api.query import resolve_model
 from rockbounce.campaign import run_campaign
 from rockbounce.dataset import Store
-from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.space import domain_of
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
 from rockbounce.surrogate.validation import COVERAGE_Z
 
@@ -53,10 +53,11 @@ SHIFT = 1e-6  # degrees
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
 
 
-def repeat_design(design: np.ndarray, repeats: int) -> np.ndarray:
-    """``repeats`` copies of every point, copy k with its angle moved by k x SHIFT away from the nearer bound."""
-    angle = INPUT_NAMES.index("angle")
-    low, high = DOMAIN["angle"].low, DOMAIN["angle"].high
+def repeat_design(design: np.ndarray, parameters: tuple[str, ...], repeats: int) -> np.ndarray:
+    """``repeats`` copies of every point (columns ``parameters``), copy k with its angle moved by
+    k x SHIFT away from the domain's nearer bound."""
+    angle = parameters.index("angle")
+    low, high = domain_of(parameters)["angle"].low, domain_of(parameters)["angle"].high
     sign = np.where(design[:, angle] - low > high - design[:, angle], -1.0, 1.0)
     copies = []
     for k in range(1, repeats + 1):
@@ -72,14 +73,20 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
     if perturb == "angle":
         path = DATA / f"{holdout_path.stem}_repeats.h5"
         if not path.exists():
-            Store.create(path, repeat_design(holdout.design, repeats), settings=holdout.settings, seed=None)
+            Store.create(
+                path,
+                repeat_design(holdout.design, holdout.parameters, repeats),
+                settings=holdout.settings,
+                seed=None,
+                parameters=holdout.parameters,
+            )
         paths = [path]
     else:
         paths = []
         for k, shift in enumerate(grid_shifts(repeats), start=1):
             path = DATA / f"{holdout_path.stem}_grid_{k}.h5"
             if not path.exists():
-                create_grid_shifted_store(path, holdout.design, holdout.settings, shift, INPUT_NAMES)
+                create_grid_shifted_store(path, holdout.design, holdout.settings, shift, holdout.parameters)
             paths.append(path)
     for path in paths:
         run_campaign(path, workers=workers)
@@ -87,7 +94,7 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
 
 
 def runs_per_point(holdout_path: Path, store_paths: list[Path]) -> tuple[np.ndarray, dict]:
-    """Held-out inputs (N, 4) and, per output, (N, 1 + repeats) values: column 0 the shipped
+    """Held-out inputs (N, d), the campaign's parameters, and, per output, (N, 1 + repeats) values: column 0 the shipped
     held-out run, then the repeats (a store of k x N runs holds k repeats, repeat-major);
     NaN where a run is not ok. N is at most the smallest store's size: runs added to the
     campaign after its repeats were made have none."""
@@ -98,7 +105,7 @@ def runs_per_point(holdout_path: Path, store_paths: list[Path]) -> tuple[np.ndar
     for path, ds in zip(store_paths, stores):
         if ds.sizes["run"] % n:
             raise ValueError(f"{path} has {ds.sizes['run']} runs, not a multiple of the {n} held-out runs")
-    X = np.column_stack([original[name].values for name in INPUT_NAMES])
+    X = np.column_stack([original[name].values for name in Store.open(holdout_path).parameters])
     values = {}
     for name in OUTPUTS:
         columns = [
@@ -119,10 +126,9 @@ def interval_for_means(model, X: np.ndarray, name: str, runs: np.ndarray) -> tup
     return tuple(transform.from_unbounded(u_mean + k * COVERAGE_Z * transform.scale * z_std) for k in (-1, 1))
 
 
-def analyse(X: np.ndarray, values: dict) -> dict:
-    """The shipped model and the two baselines, fitted on the model's own training runs, against
-    the runs ``values`` (name -> (points, runs)) at ``X``."""
-    model = resolve_model(None)
+def analyse(model, X: np.ndarray, values: dict) -> dict:
+    """The model and the two baselines, fitted on the model's own training runs, against the runs
+    ``values`` (name -> (points, runs)) at ``X`` (columns: the model's inputs)."""
     X_train, Y_train = model.inputs, model.training_outputs
     predictors = {
         "surrogate": model,
@@ -164,16 +170,16 @@ def analyse(X: np.ndarray, values: dict) -> dict:
             name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"]
             for name in OUTPUTS
         }
-    result["by_angle"] = by_angle(X, values, predictions)
+    result["by_angle"] = by_angle(X, model.input_names, values, predictions)
     return result
 
 
-def by_angle(X: np.ndarray, values: dict, predictions: dict, bands: int = 4) -> list[dict]:
+def by_angle(X: np.ndarray, names: tuple[str, ...], values: dict, predictions: dict, bands: int = 4) -> list[dict]:
     """Per band of impact angle (equal widths over the domain): the simulator's pooled scatter
     and the RMSE of the surrogate and the 1-NN lookup against the means of the runs, so that
     where the model misses can be told from where the simulator scatters."""
-    angle = X[:, INPUT_NAMES.index("angle")]
-    edges = np.linspace(DOMAIN["angle"].low, DOMAIN["angle"].high, bands + 1)
+    angle = X[:, names.index("angle")]
+    edges = np.linspace(domain_of(names)["angle"].low, domain_of(names)["angle"].high, bands + 1)
     rows = []
     for low, high in zip(edges[:-1], edges[1:]):
         inside = (angle >= low) & ((angle < high) if high < edges[-1] else (angle <= high))
@@ -194,13 +200,13 @@ def by_angle(X: np.ndarray, values: dict, predictions: dict, bands: int = 4) -> 
     return rows
 
 
-def plot(X: np.ndarray, result: dict, title: str, path: Path) -> None:
+def plot(X: np.ndarray, names: tuple[str, ...], result: dict, title: str, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    angle = X[:, INPUT_NAMES.index("angle")]
+    angle = X[:, names.index("angle")]
     fig, axes = plt.subplots(1, len(OUTPUTS), figsize=(13, 4), sharex=True)
     for ax, name in zip(axes, OUTPUTS):
         ax.plot(angle, result["scatter"][name]["per_point_std"], "o", label="simulator scatter (std of the runs)")
@@ -223,10 +229,17 @@ def main() -> None:
     parser.add_argument("--perturb", choices=("angle", "grid"), default="angle")
     parser.add_argument("--repeats", type=int, default=4, help="extra runs per held-out impact")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--model", help="a model file or a shipped model's name (default: the default model)")
     args = parser.parse_args()
+    started = machine()
+    model = resolve_model(args.model)
+    if Store.open(args.holdout).parameters != model.input_names:
+        raise SystemExit(
+            f"{args.holdout} has the inputs {Store.open(args.holdout).parameters}, the model {model.input_names}"
+        )
     paths = run_repeats(args.holdout, args.perturb, args.repeats, args.workers)
     X, values = runs_per_point(args.holdout, paths)
-    result = analyse(X, values)
+    result = analyse(model, X, values)
     summary = {
         name: {
             "scatter": round(result["scatter"][name]["pooled_std"], 4),
@@ -252,7 +265,8 @@ def main() -> None:
     write_json(
         f"{name}.json",
         {
-            "machine": machine(),
+            "machine": started,
+            "model": args.model or "thesis",
             "perturbation": args.perturb,
             **perturbation,
             "repeats": args.repeats,
@@ -261,7 +275,7 @@ def main() -> None:
             **result,
         },
     )
-    plot(X, result, title, RESULTS / f"{name}.png")
+    plot(X, model.input_names, result, title, RESULTS / f"{name}.png")
 
 
 if __name__ == "__main__":

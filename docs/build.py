@@ -1144,7 +1144,9 @@ def previous_models_section(current: dict | None, previous: list[tuple[str, dict
             for name in TARGETS
         )
         level = provenance.get("campaign_attrs", {}).get("fidelity_settings")
-        earlier_level = " (run at an earlier `lean` level than today's)" if current_level and level != current_level else ""
+        earlier_level = (
+            " (run at an earlier `lean` level than today's)" if current_level and level != current_level else ""
+        )
         parts += [
             f"- Trained on {model['n_train']} ok runs of `{provenance.get('campaign', 'its training campaign')}`"
             f"{earlier_level}, scored on the {model['n_holdout']} ok runs of {held_out} (`{file_name}`, "
