@@ -23,6 +23,7 @@ import math
 
 from common import RESULTS, machine, write_json
 
+from rockbounce.report import STATUS_COLOURS
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
 CASES = [(0.3, 20.0, 30.0, 20.0), (1.0, 25.0, 90.0, 0.0), (2.0, 5.0, 70.0, -30.0)]
@@ -56,22 +57,12 @@ def plot(payload, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {
-        "ok": "tab:green",
-        "unstable": "tab:red",
-        "not_separated": "tab:orange",
-        "no_contact": "tab:grey",
-        "timeout": "tab:purple",
-        "crashed": "black",
-    }
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(12, 8.5), sharex=True)
     labels = []
     for case in payload["cases"]:
         for sweep, marker in (("guarded", "o"), ("unguarded", "D")):
             for run in case[f"{sweep}_runs"]:
-                top.scatter(
-                    run["dt_factor"], len(labels), color=colours.get(run["status"], "black"), marker=marker, s=70
-                )
+                top.scatter(run["dt_factor"], len(labels), color=STATUS_COLOURS[run["status"]], marker=marker, s=70)
             labels.append("R={0}, v={1}, {2}°, ω={3}: {4}".format(*case["impact"], sweep))
         label = "R={0} m, v={1} m/s, {2}°, ω={3} rad/s".format(*case["impact"])
         ok = [r for r in case["unguarded_runs"] if r["status"] == "ok"]
@@ -92,8 +83,9 @@ def plot(payload, path) -> None:
                     )
     top.set_yticks(range(len(labels)))
     top.set_yticklabels(labels, fontsize=7)
-    for status, colour in colours.items():
-        top.scatter([], [], color=colour, label=status)
+    for status, colour in STATUS_COLOURS.items():
+        if status != "pending":  # every run here has run
+            top.scatter([], [], color=colour, label=status)
     top.axvline(1.0, color="grey", linestyle=":", label="default (K = 1)")
     top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     top.set_title(

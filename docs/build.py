@@ -1130,6 +1130,60 @@ def heteroscedastic_section(result: dict | None) -> list[str]:
     ]
 
 
+def held_out_means_section(repeats: dict | None) -> list[str]:
+    """The shipped embankment model against the means of its held-out impacts' grid landings: how
+    much of its held-out error against single runs is the simulator's scatter."""
+    if not repeats:
+        return []
+    header = [
+        "output",
+        "simulator's pooled std",
+        "model RMSE vs single runs",
+        "model RMSE vs the means",
+        "RMSE floor vs the means",
+        "1-NN RMSE vs the means",
+        "95 % coverage of the means",
+    ]
+    rows = [
+        [
+            LABELS[name],
+            number(repeats["scatter"][name]["pooled_std"]),
+            number(repeats["single_runs"]["surrogate"][name]["rmse"]),
+            number(repeats["point_means"]["surrogate"][name]["rmse"]),
+            number(repeats["scatter"][name]["rmse_floor_point_means"]),
+            number(repeats["point_means"]["nearest"][name]["rmse"]),
+            number(repeats["coverage95_of_means"][name]),
+        ]
+        for name in TARGETS
+    ]
+    angle_rows = [
+        [f"{number(row['range'][0], 2)}–{number(row['range'][1], 2)}° ({row['n']})"]
+        + [f"{number(row[name]['pooled_std'])} / {number(row[name]['surrogate_rmse_vs_means'])}" for name in TARGETS]
+        for row in repeats["by_angle"]
+    ]
+    runs = 1 + repeats["repeats"]
+    return [
+        "### Against the means of the held-out impacts' grid landings",
+        "",
+        f"`benchmarks/holdout_repeats.py --perturb grid --repeats {repeats['repeats']} --model embankment "
+        f"--holdout data/embankment_holdout_3.h5` (`embankment_holdout_3_grid_repeats.json`, {ran(repeats)}): "
+        f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
+        f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
+        "nothing. Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
+        "rest is the model's own error (the floor: what a predictor of the simulator's exact mean would score "
+        "against means of this many landings):",
+        "",
+        table(header, rows),
+        "",
+        "By band of impact angle, the simulator's pooled std / the model's RMSE against the means:",
+        "",
+        table(["angle (impacts)", *(LABELS[name] for name in TARGETS)], angle_rows),
+        "",
+        "![Held-out grid landings](../benchmarks/results/embankment_holdout_3_grid_repeats.png)",
+        "",
+    ]
+
+
 def previous_models_section(current: dict | None, previous: list[tuple[str, dict]]) -> list[str]:
     """The earlier shipped models of the embankment domain, each on the held-out campaign it spent."""
     if not previous:
@@ -1246,6 +1300,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     validation_embankment = load("validation_embankment.json")
     parts += embankment_model_section(validation_embankment)
+    parts += held_out_means_section(load("embankment_holdout_3_grid_repeats.json"))
     parts += previous_models_section(
         validation_embankment,
         [
