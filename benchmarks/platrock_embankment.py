@@ -3,8 +3,13 @@
 The same 2-D and 3-D scenario, with the embankment's uphill face modelled three ways, each run by
 PlatRock's own engines:
 
-* ``rockbounce``: the shipped surrogate (``rockbounce.api.platrock.register``), rebounds drawn from
-  its predictive distribution with PlatRock's seeded generator, out-of-domain impacts clamped;
+* ``rockbounce``: the shipped default surrogate (``rockbounce.api.platrock.register``), rebounds
+  drawn from its predictive distribution with PlatRock's seeded generator, out-of-domain impacts
+  clamped;
+* ``rockbounce-embankment``: the same with the shipped ``embankment`` model (its wider domain, the
+  facing's properties as inputs) on the thesis' facing, and ``rockbounce-embankment-soft`` on a
+  soft, smooth facing (``SOFT_FACING``: the trained ranges' lowest Young's modulus, friction and
+  support tension modulus), written on the face's segments and faces (``facing=``);
 * ``classical``: PlatRock's Classical with constant R_n, R_t fitted to the shipped training runs
   (their means; Rt where the angle is below 80 deg), no roughness on the face;
 * ``bourrier``: PlatRock's Bourrier with (R_t, v_half, phi) fitted to the same runs by least squares
@@ -35,12 +40,22 @@ from rockbounce.api import platrock as adapter
 from rockbounce.api.platrock_terrains import Embankment, write_profile, write_terrain_3d
 from rockbounce.surrogate.baselines import BourrierBaseline
 from rockbounce.shipped import SHIPPED_TRAINING
+from rockbounce.space import EMBANKMENT_DOMAIN
 from rockbounce.surrogate.training import read_campaigns
 
 GRAVITY = 9.8  # m/s2, PlatRock's default
 EMBANKMENT = Embankment()
 SEED = 2026
-MODELS = ("rockbounce", "classical", "bourrier")
+# The face models backed by rockbounce: (the shipped model, the facing's properties).
+SURROGATES = {
+    "rockbounce": (None, None),
+    "rockbounce-embankment": ("embankment", None),
+    "rockbounce-embankment-soft": (
+        "embankment",
+        {name: EMBANKMENT_DOMAIN[name].low for name in ("facing_young", "facing_friction", "support_tension_modulus")},
+    ),
+}
+MODELS = (*SURROGATES, "classical", "bourrier")
 RT_MAX_ANGLE = 80.0  # degree: above it vt_in ~ 0 and Rt = vt_out / vt_in is noise
 
 
@@ -78,11 +93,12 @@ def probe(base: type, face: tuple[float, float]) -> type:
 def run_scenario(dimension: int, name: str, parameters: dict, rocks: int, directory: Path) -> dict:
     from platrock.Common import BounceModels
 
-    number = {"rockbounce": adapter.DEFAULT_NUMBER, "classical": 0, "bourrier": 2}[name]
+    number = adapter.DEFAULT_NUMBER if name in SURROGATES else {"classical": 0, "bourrier": 2}[name]
     face_soil = parameters.get(name)
-    registered = adapter.register(adapter.DEFAULT_NUMBER)
+    surrogate, facing = SURROGATES.get(name, (None, None))
+    registered = adapter.register(adapter.DEFAULT_NUMBER, model=surrogate)
     original = BounceModels.number_to_model_correspondance[number]
-    probed = probe(registered if name == "rockbounce" else original, EMBANKMENT.face)
+    probed = probe(registered if name in SURROGATES else original, EMBANKMENT.face)
     probed.records = []
     BounceModels.number_to_model_correspondance[number] = probed
     try:
@@ -91,7 +107,13 @@ def run_scenario(dimension: int, name: str, parameters: dict, rocks: int, direct
             import platrock.TwoD.Simulations as simulations
 
             terrain = objects.Terrain(
-                write_profile(directory / f"{name}.csv", EMBANKMENT, bounce_model_number=number, face_soil=face_soil)
+                write_profile(
+                    directory / f"{name}.csv",
+                    EMBANKMENT,
+                    bounce_model_number=number,
+                    face_soil=face_soil,
+                    facing=facing,
+                )
             )
             simulation = simulations.Simulation(
                 terrain=terrain,
@@ -117,7 +139,12 @@ def run_scenario(dimension: int, name: str, parameters: dict, rocks: int, direct
             import platrock.ThreeD.Simulations as simulations
 
             paths = write_terrain_3d(
-                directory / f"3d-{name}", EMBANKMENT, bounce_model_number=number, face_soil=face_soil, rocks=rocks
+                directory / f"3d-{name}",
+                EMBANKMENT,
+                bounce_model_number=number,
+                face_soil=face_soil,
+                facing=facing,
+                rocks=rocks,
             )
             terrain = objects.Terrain(DEM_asc=paths["dem"], soil_params_geojson=paths["soil"])
             simulation = simulations.Simulation(
@@ -154,8 +181,9 @@ def run_scenario(dimension: int, name: str, parameters: dict, rocks: int, direct
         else None,
         "rebound_heights_m": heights.tolist(),
     }
-    if name == "rockbounce":
+    if name in SURROGATES:
         result["rockbounce"] = simulation.number_to_bounce_model_instance[number].summary()
+        result["facing"] = facing
     return result
 
 
@@ -165,7 +193,13 @@ def chart(payload: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"rockbounce": "tab:blue", "classical": "tab:orange", "bourrier": "tab:red"}
+    colours = {
+        "rockbounce": "tab:blue",
+        "rockbounce-embankment": "tab:green",
+        "rockbounce-embankment-soft": "tab:olive",
+        "classical": "tab:orange",
+        "bourrier": "tab:red",
+    }
     dimensions = [key for key in ("2d", "3d") if key in payload["scenarios"]]
     figure, axes = plt.subplots(2, len(dimensions), figsize=(6 * len(dimensions), 8), squeeze=False)
     for column, key in enumerate(dimensions):
@@ -196,6 +230,7 @@ def chart(payload: dict, path: Path) -> None:
                 ha="center",
                 va="bottom",
             )
+        axes[1, column].tick_params(axis="x", labelrotation=20)
         axes[1, column].set_ylim(0.0, 1.0)
         axes[1, column].set_ylabel("fraction of blocks beyond the crest")
         axes[1, column].set_title(f"{scenario['rockbounce']['rocks']} blocks, random_seed {SEED}")

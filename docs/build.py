@@ -878,7 +878,15 @@ def platrock_page(scenario: dict | None) -> str:
                     "–"
                     if not summary
                     else f"{summary['out_of_domain_impacts']} "
-                    f"({100 * summary['out_of_domain_impacts'] / max(1, result['face_impacts']):.0f} %)",
+                    f"({100 * summary['out_of_domain_impacts'] / max(1, result['face_impacts']):.0f} %)"
+                    + (
+                        ": "
+                        + ", ".join(
+                            f"{name} {count}" for name, count in summary["out_of_domain_by_input"].items() if count
+                        )
+                        if summary["out_of_domain_impacts"]
+                        else ""
+                    ),
                 ]
             )
     return "\n".join(
@@ -887,7 +895,18 @@ def platrock_page(scenario: dict | None) -> str:
             "",
             f"`benchmarks/platrock_embankment.py` (`platrock_embankment.json`, {ran(scenario)}): one slope and "
             "embankment (`rockbounce.api.platrock_terrains.Embankment`), run by PlatRock's own 2-D and 3-D engines with "
-            "the uphill face modelled by rockbounce, by Classical with the training runs' mean coefficients "
+            "the uphill face modelled by rockbounce (`rockbounce`: the default model; `rockbounce-embankment`: the "
+            "embankment model on the thesis' facing; `-soft`: on "
+            + (
+                ", ".join(
+                    f"{name} {number(value)}"
+                    for name, value in (
+                        scenario["scenarios"]["2d"].get("rockbounce-embankment-soft", {}).get("facing") or {}
+                    ).items()
+                )
+                or "a soft facing"
+            )
+            + "), by Classical with the default model's training runs' mean coefficients "
             f"(R_n {number(fitted['classical']['R_n'])}, R_t {number(fitted['classical']['R_t'])}) and by Bourrier fitted "
             f"to them (R_t {number(fitted['bourrier']['R_t'])}, v_half {number(fitted['bourrier']['v_half'])} m/s, "
             f"phi {number(fitted['bourrier']['phi'])}°), one `random_seed`.",

@@ -46,14 +46,15 @@ class Recording:
                     "vel_out": np.array(rock.vel, float),
                     "spin_out": np.array(rock.angVel, float),
                     "normal": np.array(element.normal, float),
+                    "facing_young": getattr(element, "facing_young", None),
                     "mass": rock.mass,
                     "I": rock.I,
                 }
             )
 
 
-def _recording() -> type:
-    registered = adapter.register(NUMBER)
+def _recording(model=None) -> type:
+    registered = adapter.register(NUMBER, model=model)
     spy = type("RecordingModel", (Recording, registered), {"calls": []})
     BounceModels.number_to_model_correspondance[NUMBER] = spy
     return spy
@@ -74,12 +75,12 @@ def _check_impacts(calls):
         assert _energy(call, "out") <= _energy(call, "in") * (1.0 + 1e-12)
 
 
-def _run_2d(tmp_path, seed, rocks=12):
+def _run_2d(tmp_path, seed, rocks=12, model=None, facing=None):
     import platrock.TwoD.Objects as objects
     import platrock.TwoD.Simulations as simulations
 
-    spy = _recording()
-    terrain = objects.Terrain(write_profile(tmp_path / "profile.csv", EMBANKMENT, NUMBER))
+    spy = _recording(model)
+    terrain = objects.Terrain(write_profile(tmp_path / "profile.csv", EMBANKMENT, NUMBER, facing=facing))
     simulation = simulations.Simulation(
         terrain=terrain,
         random_seed=seed,
@@ -160,6 +161,28 @@ def test_platrock_3d_embankment_impacts_go_through_rockbounce(tmp_path, monkeypa
     np.testing.assert_array_equal(*outputs)
 
 
+def test_platrock_2d_face_segments_carry_the_embankments_properties_to_the_embankment_model(tmp_path, monkeypatch):
+    """With ``model="embankment"``, the face segment's properties (``write_profile(facing=...)``)
+    reach the surrogate at every impact: the same seeded run on a soft and on a stiff facing
+    rebounds differently, and a facing outside the trained range is clamped and counted."""
+    monkeypatch.chdir(tmp_path)
+    outputs = {}
+    for young in (20.0, 80.0):
+        simulation, spy = _run_2d(tmp_path, seed=7, model="embankment", facing={"facing_young": young})
+        model = simulation.number_to_bounce_model_instance[NUMBER]
+        assert model.surrogate.input_names[-3:] == ("facing_friction", "facing_young", "support_tension_modulus")
+        _check_impacts(spy.calls)
+        assert {call["facing_young"] for call in spy.calls} == {young}
+        assert model.summary()["out_of_domain_by_input"]["facing_young"] == 0
+        outputs[young] = spy.calls[0]["vel_out"]  # the first face impact: the same block, the same approach
+    assert not np.allclose(outputs[20.0], outputs[80.0])
+    simulation, spy = _run_2d(tmp_path, seed=7, model="embankment", facing={"facing_young": 120.0})
+    summary = simulation.number_to_bounce_model_instance[NUMBER].summary()
+    assert summary["out_of_domain_by_input"]["facing_young"] == summary["impacts"] == len(spy.calls) > 0
+    with pytest.raises(ValueError, match="facing_young"):
+        write_profile(tmp_path / "bad.csv", EMBANKMENT, NUMBER, facing={"young": 20.0})
+
+
 def test_platrock_validates_the_models_own_parameters(tmp_path):
     import platrock.TwoD.Objects as objects
     import platrock.TwoD.Simulations as simulations
@@ -169,6 +192,10 @@ def test_platrock_validates_the_models_own_parameters(tmp_path):
     simulation = simulations.Simulation(terrain=terrain, random_seed=1, enable_forest=False)
     messages = [text for kind, text in simulation.get_parameters_verification_report().messages if kind == "E"]
     assert any("rockbounce_draw" in text for text in messages), messages
+    terrain = objects.Terrain(write_profile(tmp_path / "soft.csv", EMBANKMENT, NUMBER, facing={"facing_young": -5.0}))
+    simulation = simulations.Simulation(terrain=terrain, random_seed=1, enable_forest=False)
+    messages = [text for kind, text in simulation.get_parameters_verification_report().messages if kind == "E"]
+    assert any("facing_young" in text for text in messages), messages
 
 
 def test_2d_spin_is_counter_clockwise_in_x_z():

@@ -13,7 +13,10 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
+
+from ..space import EMBANKMENT, KEPT_PROPERTIES
 
 # PlatRock's Classical soil on the slope and around the embankment (its parameters for every model).
 SOIL = {"R_n": 0.6, "R_t": 0.95, "roughness": 0.02, "mu_r": 0.3, "v_half": 10.0, "phi": 30.0}
@@ -73,6 +76,16 @@ def _face_soil(soil: dict, face_soil: dict | None) -> dict:
     return {**soil, **(face_soil or {})}
 
 
+def _facing(facing: Mapping | None) -> dict[str, float]:
+    """The embankment's properties of the uphill face (``space.KEPT_PROPERTIES``), the thesis'
+    values where not given: every element carries them (PlatRock reads a column or a soil
+    property for every element), and only the face's bounce model reads them."""
+    unknown = sorted(set(facing or {}) - set(KEPT_PROPERTIES))
+    if unknown:
+        raise ValueError(f"facing: {unknown[0]!r} is not an embankment property: allowed names {list(KEPT_PROPERTIES)}")
+    return {name: float((facing or {}).get(name, EMBANKMENT[name].default)) for name in KEPT_PROPERTIES}
+
+
 def write_profile(
     path: str | os.PathLike,
     embankment: Embankment = Embankment(),
@@ -80,18 +93,24 @@ def write_profile(
     draw: int = 1,
     soil: dict = SOIL,
     face_soil: dict | None = None,
+    facing: Mapping | None = None,
 ) -> str:
     """Write the 2-D profile as PlatRock's terrain CSV (``platrock.TwoD.Objects.Terrain(path)``).
 
     Each line holds a point and the parameters of the segment that starts there; ``draw`` is the
     uphill face's ``rockbounce_draw`` (1: drawn rebounds, 0: medians), ``face_soil`` what differs
-    from ``soil`` on it (e.g. the fitted R_n and R_t of a Classical face).  Returns the path."""
+    from ``soil`` on it (e.g. the fitted R_n and R_t of a Classical face), ``facing`` the
+    embankment's properties of the face (``facing_friction`` [degree], ``facing_young`` [MPa],
+    ``support_tension_modulus`` [MPa]; the thesis' values where not given), which a model of the
+    embankment domain answers for.  Returns the path."""
     face = _face_soil(soil, face_soil)
-    columns = ["X", "Z", "bounce_model_number", *soil, "rockbounce_draw"]
+    properties = _facing(facing)
+    columns = ["X", "Z", "bounce_model_number", *soil, "rockbounce_draw", *properties]
     lines = [" ".join(columns)]
     for index, (x, z) in enumerate(embankment.points):
         number, parameters = (bounce_model_number, face) if index == 2 else (0, soil)
-        lines.append(" ".join(str(value) for value in [x, z, number, *(parameters[k] for k in soil), draw]))
+        values = [x, z, number, *(parameters[k] for k in soil), draw, *properties.values()]
+        lines.append(" ".join(str(value) for value in values))
     with open(path, "w") as file:
         file.write("\n".join(lines) + "\n")
     return os.fspath(path)
@@ -110,13 +129,14 @@ def write_terrain_3d(
     draw: int = 1,
     soil: dict = SOIL,
     face_soil: dict | None = None,
+    facing: Mapping | None = None,
     rocks: int = 10,
     volumes: tuple[float, float] = (0.1, 3.0),
     drop_height: float = 3.0,
     density: float = 2650.0,
 ) -> dict[str, str]:
     """Write the 3-D terrain: the profile extruded over ``width`` along y on a grid of ``cell``,
-    its soil polygons (``face_soil`` as in ``write_profile``), and a start zone of ``rocks`` blocks
+    its soil polygons (``face_soil`` and ``facing`` as in ``write_profile``), and a start zone of ``rocks`` blocks
     near the top of the slope.
 
     Returns the paths: ``dem`` (``DEM_asc``), ``soil`` (``soil_params_geojson``) and ``rocks``
@@ -134,12 +154,13 @@ def write_terrain_3d(
         file.write("\n".join([row] * ny) + "\n")
     foot, top = embankment.face
     face = _face_soil(soil, face_soil)
+    properties = _facing(facing)
     features = [(0.0 - cell, foot, 0, soil), (foot, top, bounce_model_number, face), (top, length + cell, 0, soil)]
     soil_features = [
         {
             "type": "Feature",
             "geometry": _strip(x0, x1, -cell, width + cell),
-            "properties": {"bounce_model_number": number, **parameters, "rockbounce_draw": draw},
+            "properties": {"bounce_model_number": number, **parameters, "rockbounce_draw": draw, **properties},
         }
         for x0, x1, number, parameters in features
     ]
