@@ -261,7 +261,10 @@ def main() -> None:
         perturbation = {"angle_shift_deg": SHIFT}
     else:
         name, title = f"{prefix}_grid_repeats", "grid shifted within a cell"
-        perturbation = {"grid_shifts": grid_shifts(args.repeats).tolist(), "grid_seed": GRID_SEED}
+        # each store's own shift, as recorded (a store made for more repeats keeps the shift it was made with)
+        recorded = [Store.open(path).settings["fidelity_overrides"] for path in paths]
+        shifts = [[overrides["grid_shift_t"], overrides["grid_shift_b"]] for overrides in recorded]
+        perturbation = {"grid_shifts": shifts, "grid_seed": GRID_SEED}
     write_json(
         f"{name}.json",
         {
