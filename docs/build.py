@@ -1203,6 +1203,63 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
     ]
 
 
+def residual_tails_section(tails: dict | None) -> list[str]:
+    """The shape of the shipped embankment model's training residuals and of the simulator's
+    noise between grid landings: what a Gaussian interval cannot cover."""
+    if not tails:
+        return []
+    rows = []
+    for source, label in (("training", "training runs, model's z"), ("replicates", "grid landings, simulator")):
+        for name, entry in tails[source].items():
+            coverage = " / ".join(number(entry["coverage"][str(level)]) for level in (0.68, 0.95, 0.99))
+            rows.append(
+                [
+                    LABELS.get(name, name),
+                    label,
+                    entry["n"],
+                    coverage,
+                    number(entry["skewness"], 2),
+                    number(entry["excess_kurtosis"], 2),
+                    number(entry["student_t"]["degrees_of_freedom"], 2),
+                ]
+            )
+    return [
+        "### The shape of the residuals",
+        "",
+        f"`benchmarks/residual_tails.py` (`residual_tails.json`, {ran(tails)}), on training data only: the "
+        f"standardised residuals of the shipped model's {tails['training_runs']} training runs (each output's "
+        "unbounded scale, the model's own predictive std), and, model-free, each grid landing of a replicated "
+        "training impact against the mean of its other landings (physical scale, in units of their pooled std). "
+        "A Gaussian has coverage 0.68 / 0.95 / 0.99 of its own intervals, skewness 0 and excess kurtosis 0; a "
+        "Student-t with few degrees of freedom has heavy tails:",
+        "",
+        table(
+            [
+                "output",
+                "residuals of",
+                "n",
+                "coverage of the Gaussian 68 / 95 / 99 % intervals",
+                "skewness",
+                "excess kurtosis",
+                "Student-t degrees of freedom",
+            ],
+            rows,
+        ),
+        "",
+        "![Residual tails](../benchmarks/results/residual_tails.png)",
+        "",
+    ] + (
+        [
+            "The simulator's own noise between grid landings is heavy-tailed for every output here, so no "
+            "Gaussian noise, constant or varying with the inputs, covers both the core and the tails of new runs: "
+            "a heavy-tailed (and, for Rn, skewed) predictive distribution is what the intervals need.",
+            "",
+        ]
+        if tails["replicates"] and all(entry["excess_kurtosis"] > 1.0 for entry in tails["replicates"].values())
+        else []
+    )
+
+
 def previous_models_section(current: dict | None, previous: list[tuple[str, dict]]) -> list[str]:
     """The earlier shipped models of the embankment domain, each on the held-out campaign it spent."""
     if not previous:
@@ -1320,6 +1377,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     validation_embankment = load("validation_embankment.json")
     parts += embankment_model_section(validation_embankment)
     parts += held_out_means_section(load("embankment_holdout_3_grid_repeats.json"))
+    parts += residual_tails_section(load("residual_tails.json"))
     parts += previous_models_section(
         validation_embankment,
         [
