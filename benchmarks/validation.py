@@ -182,6 +182,7 @@ def main() -> None:
     report["holdout_by_quarter"] = scores_by_quarter(gp, bands, nearest.predict(x), x, y, model.input_names)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
+    report["calibrated_intervals"] = sorted(model.residual_quantiles)  # outputs whose intervals are not Gaussian
     report["machine"] = machine()
     for name, checks in report["targets"].items():
         print(name, report["holdout"][name], checks)

@@ -145,6 +145,14 @@ def cmd_train(args) -> int:
     provenance = merged_provenance(provenances)
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
+    if args.calibrate_intervals:
+        from rockbounce.surrogate.calibration import PROBABILITIES
+
+        needed = round(1 / min(PROBABILITIES))
+        if len(x) < needed:  # before the fit: the tails' quantiles need that many residuals
+            raise ParameterError(
+                "--calibrate-intervals", f"{len(x)} ok runs", f"a campaign of at least {needed} ok runs"
+            )
     model = fit(
         x,
         y,
@@ -154,6 +162,7 @@ def cmd_train(args) -> int:
         auxiliary_runs=args.auxiliary_runs,
         inducing_points=args.inducing_points,
         auxiliary_inducing_points=args.auxiliary_inducing_points,
+        calibrate_intervals=args.calibrate_intervals,
         provenance=provenance,
         input_names=provenance["input_names"],
     )
@@ -483,6 +492,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="omega_out",
         help="what the spin GP learns: omega_out [rad/s], or spin_out_ratio = omega_out R / |v_in| (the "
         "rebound spin relative to rolling, of order one everywhere) with omega_out derived",
+    )
+    train.add_argument(
+        "--calibrate-intervals",
+        action="store_true",
+        help="intervals and draws that follow the shape of each output's out-of-fold residuals (the "
+        "simulator's heavy tails) instead of a Gaussian; the mean and std stay the GP's",
     )
     train.set_defaults(handler=cmd_train)
 

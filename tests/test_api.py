@@ -725,6 +725,9 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
     x, _, _ = read_campaign(root / "data" / "embankment_train_2.nc")
     assert len(surrogate.inputs) == surrogate.provenance["runs_ok"] <= len(x)
     assert surrogate.spin_output == "spin_out_ratio"
+    # its intervals follow its out-of-fold residuals; the thesis model's file (format 6) loads Gaussian ones
+    assert set(surrogate.residual_quantiles) == set(surrogate.learnt_outputs)
+    assert resolve_model("thesis").residual_quantiles == {}
     assert (surrogate.inputs[:, None, :] == x[None, :, :]).all(axis=2).any(axis=1).all()
     for campaign in ("embankment_holdout.nc", "embankment_holdout_2.nc", "embankment_holdout_3.nc"):
         held_out, _, _ = read_campaign(root / "data" / campaign)

@@ -140,6 +140,17 @@ def test_train_can_learn_the_spin_relative_to_rolling_and_the_model_answers_in_r
     assert "invalid choice: 'R_omega'" in capsys.readouterr().err
 
 
+def test_train_refuses_to_calibrate_intervals_on_too_few_runs(trained, tmp_path, capsys):
+    """``--calibrate-intervals`` needs enough runs to pin the 0.1 % quantiles of the residuals: a
+    small campaign is refused before any fit, naming the option and what it needs."""
+    folder, _, _ = trained
+    model = tmp_path / "calibrated.nc"
+    assert cli(["train", str(folder / "train.h5"), "-o", str(model), "--calibrate-intervals"]) == 2
+    error = capsys.readouterr().err
+    assert "--calibrate-intervals" in error and "at least 1000 ok runs" in error
+    assert not model.exists()
+
+
 def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):
     from rockbounce.surrogate import load
     from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS

@@ -595,7 +595,7 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         np.zeros((1, 4, 3)),
         np.zeros((1, 3)),
     )
-    packed, sizes, spreads = np.zeros(6), np.array([3]), np.array([1.96])
+    packed, sizes, spreads = np.zeros(6), np.array([3]), np.array([[[-1.96], [1.96]]])  # (levels, low/high, p)
 
     def one_query(parameters=parameters, offsets=np.array([0]), out=np.empty((6, 1))):
         return _kernels.one_query(0, query, parameters, train3, weights, packed, offsets, sizes, spreads, out, 1, 3, 4)
@@ -608,6 +608,9 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         one_query(parameters=parameters[:, 1:].copy())
     with pytest.raises(ValueError, match="buffer sizes"):  # no room for the one interval's bounds
         one_query(out=np.empty((4, 1)))
+    with pytest.raises(ValueError, match="buffer sizes"):  # one multiplier per level, not a low and a high
+        _kernels.one_query(0, query, parameters, train3, weights, packed, np.array([0]), sizes, np.array([1.96]),
+                           np.empty((6, 1)), 1, 3, 4)  # fmt: skip
     one_query()  # the same buffers, sized right: accepted
     with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
         read_only = np.empty((1, 3, 5))
@@ -941,3 +944,53 @@ def test_a_model_of_spin_out_ratio_derives_omega_out_and_r_omega_and_keeps_them_
     loaded = load(tmp_path / "spin.nc")
     assert loaded.spin_output == "spin_out_ratio"
     np.testing.assert_allclose(loaded.predict_mean(queries, ("omega_out",))["omega_out"], omega_out[0], rtol=1e-12)
+
+
+def test_calibrated_intervals_follow_a_heavy_tailed_noise_where_gaussian_ones_miss(tmp_path):
+    """Runs scattered by a heavy-tailed noise, skewed low (the simulator's shape:
+    benchmarks/residual_tails.py): the GP's Gaussian intervals cover too much in the core and too
+    little in the tails of fresh runs; calibrated on its out-of-fold residuals they cover their
+    nominal fraction; one query, a batch and a save/load agree; draws follow the same shape; too
+    few runs to pin the tails are refused."""
+    from rockbounce.surrogate.calibration import PROBABILITIES
+    from rockbounce.surrogate.fitting import calibrated
+
+    rng = np.random.default_rng(8)
+
+    def truth(X):
+        return 3.0 * np.sin(2.0 * X[:, 2] / 90.0) + 0.2 * X[:, 1]
+
+    def noise(n):
+        t = rng.standard_t(2.5, n)
+        return 0.1 * np.where(t < 0.0, 1.6 * t, t)
+
+    X = sample_inputs(1500, rng)
+    gaussian = fit(X, {"omega_out": truth(X) + noise(len(X))}, restarts=1, inducing_points=40)
+    model = calibrated(gaussian)
+    assert set(model.residual_quantiles) == {"omega_out"} and not gaussian.residual_quantiles
+    X_new = sample_inputs(4000, rng)
+    fresh = truth(X_new) + noise(len(X_new))
+    coverage = {}
+    for label, surrogate in (("gaussian", gaussian), ("calibrated", model)):
+        intervals = surrogate.predict_intervals(X_new, (0.68, 0.95, 0.99))["omega_out"]
+        coverage[label] = {level: np.mean((low <= fresh) & (fresh <= high)) for level, (low, high) in intervals.items()}
+    assert max(abs(value - level) for level, value in coverage["gaussian"].items()) > 0.05, coverage
+    assert all(abs(value - level) < 0.02 for level, value in coverage["calibrated"].items()), coverage
+    np.testing.assert_array_equal(model.predict(X_new)["omega_out"][0], gaussian.predict(X_new)["omega_out"][0])
+    one = model.predict_intervals(X_new[:1], (0.95,))["omega_out"][0.95]
+    batch = model.predict_intervals(X_new[:2], (0.95,))["omega_out"][0.95]
+    np.testing.assert_allclose([one[0][0], one[1][0]], [batch[0][0], batch[1][0]], rtol=1e-12)
+    path = tmp_path / "calibrated.nc"
+    model.save(path)
+    loaded = load(path)
+    np.testing.assert_array_equal(loaded.residual_quantiles["omega_out"], model.residual_quantiles["omega_out"])
+    before, after = (surrogate.predict_intervals(X_new[:50])["omega_out"][0.95] for surrogate in (model, loaded))
+    for a, b in zip(before, after):
+        np.testing.assert_array_equal(a, b)
+    draws = model.sample(np.repeat(X_new[:1], 40000, axis=0), ["omega_out"], np.random.default_rng(9))["omega_out"]
+    low, high = (bound[0] for bound in one)
+    assert abs(np.mean(draws < low) - 0.025) < 0.004 and abs(np.mean(draws > high) - 0.025) < 0.004
+    with pytest.raises(ValueError, match=f"omega_out: calibration needs at least {round(1 / min(PROBABILITIES))}"):
+        calibrated(fit(X[:200], {"omega_out": truth(X[:200])}, restarts=1))
+    with pytest.raises(ValueError, match="non-decreasing"):
+        gaussian.with_residual_quantiles({"omega_out": np.arange(len(PROBABILITIES))[::-1]})

@@ -324,8 +324,9 @@ static double squared_norm(const double *column, const double *c, Py_ssize_t ord
 /* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, d):
  * the whole prediction of one physical query (d,) for p outputs, as Surrogate._latent and
  * TransformStack.half_width compute it for a batch: out (4 + 2 L, p) = unbounded mean, unbounded
- * std, median, 68.3 % half-width, then for each of the L normal quantiles z of spreads (L,) the
- * physical bounds g^-1(u - z std), g^-1(u + z std) (the central intervals of predict_intervals).
+ * std, median, 68.3 % half-width, then for each of the L levels of spreads (L, 2, p) (each output's
+ * signed multipliers of its std, low then high) the physical bounds g^-1(u + low std),
+ * g^-1(u + high std) (the central intervals of predict_intervals).
  * The std's triangle W_k (upper, order sizes[k]) is packed by columns (column j: its j + 1
  * upper entries) from packed[offsets[k]]. */
 static PyObject *one_query(PyObject *self, PyObject *args)
@@ -343,14 +344,14 @@ static PyObject *one_query(PyObject *self, PyObject *args)
         return NULL;
     const long *offsets = views[5].buf, *sizes = views[6].buf;
     const Py_ssize_t d = sizeof(double), columns = 2 * dimensions + TRANSFORM_COLUMNS;
-    const Py_ssize_t levels = views[7].len / d;
+    const Py_ssize_t levels = p > 0 ? views[7].len / (2 * p * d) : 0;
     int ok = 1;
     if (check_kind(kind) < 0 || check_dimensions(dimensions) < 0) {
         ok = 0;
     } else if (p < 0 || n < 0 || views[0].len != d * dimensions || views[1].len != d * p * columns
                || views[2].len != d * p * dimensions * n || views[3].len != d * p * n
                || views[5].len != (Py_ssize_t)sizeof(long) * p || views[6].len != views[5].len
-               || views[8].len != d * (4 + 2 * levels) * p) {
+               || views[7].len != d * 2 * levels * p || views[8].len != d * (4 + 2 * levels) * p) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
         ok = 0;
     }
@@ -383,8 +384,8 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             out[2 * p + k] = physical(q, u);
             out[3 * p + k] = q[KIND] == 2.0 ? std : 0.5 * (physical(q, u + std) - physical(q, u - std));
             for (Py_ssize_t l = 0; l < levels; l++) {
-                out[(4 + 2 * l) * p + k] = physical(q, u - spreads[l] * std);
-                out[(5 + 2 * l) * p + k] = physical(q, u + spreads[l] * std);
+                out[(4 + 2 * l) * p + k] = physical(q, u + spreads[2 * l * p + k] * std);
+                out[(5 + 2 * l) * p + k] = physical(q, u + spreads[(2 * l + 1) * p + k] * std);
             }
         }
         Py_END_ALLOW_THREADS

@@ -39,6 +39,7 @@ from scipy.special import ndtri
 
 from ..space import INPUT_NAMES
 from . import modelfile
+from .calibration import PROBABILITIES, calibrated_scores
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     DISTANCE_FACTOR,
@@ -110,19 +111,27 @@ def _checked_levels(levels: Iterable[float]) -> tuple[float, ...]:
     return levels
 
 
-@functools.lru_cache(maxsize=16)
-def _spreads(levels: tuple[float, ...]) -> np.ndarray:
-    """The normal quantiles of central intervals at ``levels``, as ``fast_one_query`` takes them."""
-    return np.array([_normal_quantile(level) for level in levels], dtype=np.float64)
+def _checked_quantiles(name: str, values, learnt: tuple[str, ...]) -> np.ndarray:
+    """``values`` as the residual quantiles of learnt output ``name`` (len(PROBABILITIES),), finite and
+    non-decreasing, else ValueError."""
+    if name not in learnt:
+        raise ValueError(f"residual_quantiles: {name!r} is not a learnt output: allowed among {learnt}")
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape != (len(PROBABILITIES),) or not np.all(np.isfinite(values)) or np.any(np.diff(values) < 0):
+        raise ValueError(
+            f"residual_quantiles[{name!r}]: allowed {len(PROBABILITIES)} finite non-decreasing values, got {values}"
+        )
+    return values
 
 
-def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, level: float) -> np.ndarray:
-    """The central ``level`` interval of the latent Gaussians, (2,) + their shape (``np.stack``'s
+def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
+    """The central interval u_mean + (low, high) multipliers x u_std of each output's latent
+    predictive, (2,) + the shape (p, m) of ``u_mean``; ``multipliers`` (2, p) (``np.stack``'s
     per-call cost would dominate one query's)."""
-    spread = _normal_quantile(level) * u_std
     bounds = np.empty((2,) + np.shape(u_mean))
-    np.subtract(u_mean, spread, out=bounds[0])
-    np.add(u_mean, spread, out=bounds[1])
+    np.multiply(multipliers[0][:, None], u_std, out=bounds[0])
+    np.multiply(multipliers[1][:, None], u_std, out=bounds[1])
+    bounds += u_mean
     return bounds
 
 
@@ -136,7 +145,10 @@ class Surrogate:
     (name -> ``TrainingReport``), ``domain_low``/``domain_high``, ``scaling`` (``InputScaling``:
     the log-scaled inputs and the map to [0, 1]), ``provenance``,
     ``version``, ``fit_settings``, ``input_names`` (the columns of ``inputs`` and of every query:
-    the thesis' four, or the embankment domain's with the spin relative to rolling).
+    the thesis' four, or the embankment domain's with the spin relative to rolling),
+    ``residual_quantiles`` (learnt name -> the quantiles of its standardised out-of-fold residuals at
+    ``calibration.PROBABILITIES``: its intervals and draws follow them, see ``calibration``; the
+    others' are Gaussian).
     """
 
     def __init__(
@@ -156,6 +168,7 @@ class Surrogate:
         version: str,
         fit_settings: Mapping,
         input_names=INPUT_NAMES,
+        residual_quantiles: Mapping[str, np.ndarray] | None = None,
     ):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
@@ -170,6 +183,11 @@ class Surrogate:
         self.version = version
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
+        self.residual_quantiles = {
+            name: _checked_quantiles(name, values, self.learnt_outputs)
+            for name, values in (residual_quantiles or {}).items()
+        }
+        self._multiplier_memo: dict[tuple, np.ndarray] = {}
         # derived output -> the learnt output it is computed from
         self._derived_from = {
             name: next(base for base in bases if base in self.processes)
@@ -242,7 +260,10 @@ class Surrogate:
         u_mean, u_std, median = self._latent(x, learnt, with_std=True)
         half_width = stack.transforms.half_width(u_mean, u_std)
         # every learnt output's bounds at a level in one pass: (2, outputs, queries)
-        bounds = {level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, level)) for level in levels}
+        bounds = {
+            level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, self._multipliers(level, learnt)))
+            for level in levels
+        }
         wanted = set(names if interval_names is None else interval_names)
         wanted = {self._base(name) for name in wanted}
         result = {}
@@ -309,7 +330,44 @@ class Surrogate:
         wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
         if std_of is not None:
             wanted &= std_of
-        return names, levels, learnt, _spreads(levels), std_of, frozenset(wanted)
+        spreads = np.stack([self._multipliers(level, learnt) for level in levels]) if levels else NO_SPREADS
+        return names, levels, learnt, spreads, std_of, frozenset(wanted)
+
+    def _multipliers(self, level: float, learnt: tuple[str, ...]) -> np.ndarray:
+        """(2, len(learnt)): the central ``level`` interval of each learnt output in units of its
+        latent std about its latent mean, (T(-q), T(q)) (``calibration``; -q, q for a Gaussian one)."""
+        key = (level, learnt)
+        multipliers = self._multiplier_memo.get(key)
+        if multipliers is None:
+            q = _normal_quantile(level)
+            multipliers = np.empty((2, len(learnt)))
+            for k, name in enumerate(learnt):
+                quantiles = self.residual_quantiles.get(name)
+                multipliers[:, k] = (-q, q) if quantiles is None else calibrated_scores(quantiles, np.array([-q, q]))
+            if len(self._multiplier_memo) >= _MAX_PLANS:
+                self._multiplier_memo.clear()
+            self._multiplier_memo[key] = multipliers
+        return multipliers
+
+    def with_residual_quantiles(self, residual_quantiles: Mapping[str, np.ndarray]) -> "Surrogate":
+        """This surrogate (its GPs shared) with calibrated intervals (``calibration``)."""
+        return Surrogate(
+            kernel=self.kernel,
+            inputs=self.inputs,
+            training_outputs=self.training_outputs,
+            trained=self.trained,
+            transforms=self.transforms,
+            processes=self.processes,
+            reports=self.reports,
+            domain_low=self.domain_low,
+            domain_high=self.domain_high,
+            log_inputs=self.scaling.log_inputs,
+            provenance=self.provenance,
+            version=self.version,
+            fit_settings=self.fit_settings,
+            input_names=self.input_names,
+            residual_quantiles=residual_quantiles,
+        )
 
     def _with_derived(self, result: dict, names: tuple[str, ...], x: np.ndarray, smaller, larger) -> dict:
         """``result`` (learnt name -> (median, std, {level: (low, high)})) for ``names``, the derived
@@ -390,7 +448,11 @@ class Surrogate:
         derived = {name for name in names if name in self.derived_outputs}
         learnt = self._check_learnt(tuple(self._base(name) for name in names))
         u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
-        draws = self._stack(learnt).transforms.from_unbounded(u_mean + u_std * rng.standard_normal(u_mean.shape))
+        scores = rng.standard_normal(u_mean.shape)
+        for k, name in enumerate(learnt):  # a calibrated output's draw: its residuals' shape (``calibration``)
+            if name in self.residual_quantiles:
+                scores[k] = calibrated_scores(self.residual_quantiles[name], scores[k])
+        draws = self._stack(learnt).transforms.from_unbounded(u_mean + u_std * scores)
         return {
             name: draws[k] / self._derived_divisor(name, x) if name in derived else draws[k]
             for k, name in enumerate(names)

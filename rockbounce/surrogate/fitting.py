@@ -16,7 +16,8 @@ from .artifact import AUXILIARY_OUTPUTS, LOG_SCALED_INPUTS, Surrogate
 from .scaling import InputScaling, domain_bounds
 from .gp import train
 from .kernels import check_kernel
-from .process import SparseGaussianProcess, posterior_mean, replicate_groups
+from .calibration import CALIBRATION_FOLDS, CALIBRATION_SEED, residual_quantiles
+from .process import GaussianProcess, SparseGaussianProcess, posterior_mean, replicate_groups
 from .transforms import OUTPUT_TRANSFORMS, fit_transform
 
 # A GP whose posterior mean explains less than this fraction of its training runs' variance
@@ -54,6 +55,7 @@ def fit(
     input_names=INPUT_NAMES,
     inducing_points: int | None = None,
     auxiliary_inducing_points: int | None = None,
+    calibrate_intervals: bool = False,
 ) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
@@ -73,7 +75,8 @@ def fit(
     ``AUXILIARY_OUTPUTS`` (None: ``inducing_points``), so that a query of every output with its std
     reads smaller triangles for the outputs a trajectory code does not step with.  An output whose
     GP explains less than ``EXPLAINED_VARIANCE_WARNING`` of its training runs' variance is warned
-    of (RuntimeWarning).
+    of (RuntimeWarning).  ``calibrate_intervals``: every output's intervals and draws follow its
+    out-of-fold residuals (``calibrated``), not a Gaussian.
     """
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
@@ -148,7 +151,7 @@ def fit(
                 stacklevel=2,
             )
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
-    return Surrogate(
+    model = Surrogate(
         kernel=kernel,
         inputs=X,
         training_outputs=training_outputs,
@@ -169,6 +172,76 @@ def fit(
             "inducing_points": inducing_points,
             "auxiliary_inducing_points": auxiliary_inducing_points,
         },
+    )
+    return calibrated(model) if calibrate_intervals else model
+
+
+def calibrated(model: Surrogate, folds: int = CALIBRATION_FOLDS, seed: int = CALIBRATION_SEED) -> Surrogate:
+    """``model`` with calibrated intervals (``calibration``): for each learnt output, the
+    standardised residual z = (u - mean) / std of every training run predicted by the output's GP
+    conditioned on the other ``folds`` - 1 folds of its runs (its hyperparameters and inducing inputs
+    kept: no refit; an impact's replicates in one fold), and their quantiles.  Needs at least
+    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it)."""
+    x01 = model.scale_inputs(model.inputs)
+    quantiles = {}
+    for name in model.learnt_outputs:
+        rows = np.flatnonzero(model.trained[name])
+        transform, process = model.transforms[name], model.processes[name]
+        y = model.training_outputs[name][rows]
+        u = transform.to_unbounded(y)
+        z, gradient = transform.standardise(u), transform.noise_gradient(y)
+        first, group = replicate_groups(x01[rows])
+        if len(first) < folds:
+            raise ValueError(f"{name}: {len(first)} distinct training inputs, fewer than {folds} folds")
+        assignment = np.random.default_rng(seed).permutation(len(first)) % folds
+        residuals = np.full(len(rows), np.nan)
+        for fold in range(folds):
+            test = assignment[group] == fold
+            if isinstance(process, SparseGaussianProcess):
+                part = SparseGaussianProcess(
+                    x01[rows[~test]],
+                    z[~test],
+                    model.kernel,
+                    process.hyperparameters,
+                    process.x,
+                    gradient[~test],
+                    jitter=process.jitter,
+                )
+            else:
+                part = GaussianProcess(
+                    x01[rows[~test]],
+                    z[~test],
+                    model.kernel,
+                    process.hyperparameters,
+                    gradient[~test],
+                    jitter=process.jitter,
+                )
+            mean, std = _fold_model(model, name, part).predict_latent(model.inputs[rows[test]], [name])[name]
+            residuals[test] = (u[test] - mean) / std
+        try:
+            quantiles[name] = residual_quantiles(residuals)
+        except ValueError as error:
+            raise ValueError(f"{name}: {error}") from None
+    return model.with_residual_quantiles(quantiles)
+
+
+def _fold_model(model: Surrogate, name: str, process) -> Surrogate:
+    """A surrogate of output ``name`` alone with ``process`` as its GP (the rest ``model``'s)."""
+    return Surrogate(
+        kernel=model.kernel,
+        inputs=model.inputs,
+        training_outputs={name: model.training_outputs[name]},
+        trained={name: model.trained[name]},
+        transforms={name: model.transforms[name]},
+        processes={name: process},
+        reports={name: model.reports[name]},
+        domain_low=model.domain_low,
+        domain_high=model.domain_high,
+        log_inputs=model.scaling.log_inputs,
+        provenance=model.provenance,
+        version=model.version,
+        fit_settings=model.fit_settings,
+        input_names=model.input_names,
     )
 
 

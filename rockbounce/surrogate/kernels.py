@@ -127,8 +127,9 @@ def fast_one_query(
     sizes: np.ndarray,
     spreads: np.ndarray = NO_SPREADS,
 ) -> np.ndarray:
-    """Unbounded mean, unbounded std, median and 68.3 % half-width, then for each normal quantile
-    z of ``spreads`` (L,) the physical bounds g^-1(u -+ z std): (4 + 2 L, p), of one physical
+    """Unbounded mean, unbounded std, median and 68.3 % half-width, then for each level of
+    ``spreads`` (L, 2, p: each output's signed multipliers of its std, low then high) the physical
+    bounds g^-1(u + low std), g^-1(u + high std): (4 + 2 L, p), of one physical
     query (d,) in one compiled call: ``Surrogate._latent``, ``TransformStack.half_width`` and the
     central intervals for a single query, without their numpy calls on (p, 1) arrays.
 

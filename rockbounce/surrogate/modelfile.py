@@ -19,14 +19,16 @@ import h5py
 import numpy as np
 
 from ..space import INPUT_NAMES, LEARNT_ONLY_OUTPUTS, OUTPUTS
+from .calibration import PROBABILITIES
 from .scaling import InputScaling
 from .process import GaussianProcess, Hyperparameters, SparseGaussianProcess, TrainingReport
 from .transforms import Transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 6  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
-# 4: trained runs per output; 5: log-scaled inputs; 6: sparse GPs (their inducing runs)
-READABLE_VERSIONS = (5, 6)  # a version-5 file has exact GPs only
+FILE_FORMAT_VERSION = 7  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
+# 4: trained runs per output; 5: log-scaled inputs; 6: sparse GPs (their inducing runs); 7: calibrated
+# intervals (residual quantiles)
+READABLE_VERSIONS = (5, 6, 7)  # a version-5 file has exact GPs only, a version-6 one Gaussian intervals
 
 
 def write(model, path: str | os.PathLike) -> None:
@@ -44,6 +46,10 @@ def write(model, path: str | os.PathLike) -> None:
     inducing_run = np.full((len(names), width), -1, dtype=np.int64)
     for i, runs in enumerate(inducing):
         inducing_run[i, : len(runs)] = runs
+    residual_quantile = np.full((len(names), len(PROBABILITIES)), np.nan)
+    for i, name in enumerate(names):
+        if name in model.residual_quantiles:
+            residual_quantile[i] = model.residual_quantiles[name]
     dataset = xr.Dataset(
         {
             "inputs": (("run", "input"), model.inputs, {"long_name": "training impact inputs, physical units"}),
@@ -106,6 +112,14 @@ def write(model, path: str | os.PathLike) -> None:
                 inducing_run,
                 {"long_name": "the runs whose inputs are the sparse GP's inducing inputs (-1: none; all -1: exact GP)"},
             ),
+            "residual_quantile": (
+                ("output", "probability"),
+                residual_quantile,
+                {
+                    "long_name": "quantiles of the output's standardised out-of-fold residuals on its unbounded "
+                    "scale, its intervals' and draws' shape (NaN: Gaussian)"
+                },
+            ),
             "restart_nll": (
                 ("output", "restart"),
                 np.stack([r.negative_log_likelihood for r in reports]),
@@ -117,7 +131,7 @@ def write(model, path: str | os.PathLike) -> None:
                 {"long_name": "1 where the optimiser start ended at a non-finite likelihood"},
             ),
         },
-        coords={"input": list(model.input_names), "output": names},
+        coords={"input": list(model.input_names), "output": names, "probability": list(PROBABILITIES)},
         attrs={
             "format": FILE_FORMAT,
             "format_version": FILE_FORMAT_VERSION,
@@ -173,7 +187,7 @@ def read(path: str | os.PathLike) -> dict:
     log_inputs = json.loads(_text(attrs["log_inputs"]))
     input_names = tuple(_text(name) for name in data["input"]) if "input" in data else INPUT_NAMES
     x01 = InputScaling(low, high, log_inputs, input_names).unit(inputs)
-    training_outputs, trained, transforms, processes, reports = {}, {}, {}, {}, {}
+    training_outputs, trained, transforms, processes, reports, residual_quantiles = {}, {}, {}, {}, {}, {}
     for i, name in enumerate(_text(n) for n in data["output"]):
         y = data["training_outputs"][i]
         transform = Transform(
@@ -202,6 +216,12 @@ def read(path: str | os.PathLike) -> dict:
             processes[name] = GaussianProcess(x01[keep], z, kernel, hyperparameters, noise_gradient, jitter=jitter)
         reports[name] = TrainingReport(data["restart_nll"][i].copy(), data["restart_failed"][i].astype(bool))
         training_outputs[name], trained[name], transforms[name] = y, keep, transform
+        if "residual_quantile" in data and np.all(np.isfinite(data["residual_quantile"][i])):
+            if not np.allclose(data["probability"], PROBABILITIES):
+                raise ValueError(
+                    f"{os.fspath(path)!r}: its residual quantiles are at other probabilities than {PROBABILITIES}"
+                )
+            residual_quantiles[name] = data["residual_quantile"][i].astype(np.float64)
     return dict(
         kernel=kernel,
         inputs=inputs,
@@ -214,6 +234,7 @@ def read(path: str | os.PathLike) -> dict:
         domain_high=high,
         log_inputs=log_inputs,
         input_names=input_names,
+        residual_quantiles=residual_quantiles,
         provenance=json.loads(_text(attrs["provenance"])),
         version=_text(attrs["rockbounce_version"]),
         fit_settings={

@@ -1,0 +1,66 @@
+"""Calibrated intervals: the shape of a new run's standardised residual, learnt from the training runs.
+
+Each GP's predictive distribution of a new run is Gaussian on the output's unbounded scale, u ~
+N(mean, std^2). The simulator's scatter is not: single grid landings fall far from the others
+(heavy tails, and for Rn mostly below: ``benchmarks/residual_tails.py``), so Gaussian intervals are
+too wide in the core and too narrow in the tails. A calibrated output keeps its GP's mean and std
+and replaces the standard normal of z = (u - mean) / std by the distribution of the training runs'
+own z, each predicted by the GP conditioned on the other folds (out-of-fold, with the fitted
+hyperparameters and inducing inputs: the GP never sees the run it predicts). That distribution is
+kept as a monotone map T of normal scores, s -> T(s), through its quantiles at ``PROBABILITIES``
+(linear between them and beyond the last ones): the central ``level`` interval is
+mean + std (T(-q), T(q)) with q the normal quantile of the level, and a draw is mean + std T(g)
+with g standard normal. Without calibration T is the identity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import ndtri
+
+# Probabilities of the stored quantiles: the central 68, 95 and 99 % intervals' ends among them.
+PROBABILITIES = (
+    0.001,
+    0.0025,
+    0.005,
+    0.01,
+    0.025,
+    0.05,
+    0.1,
+    0.16,
+    0.25,
+    0.5,
+    0.75,
+    0.84,
+    0.9,
+    0.95,
+    0.975,
+    0.99,
+    0.995,
+    0.9975,
+    0.999,
+)
+NORMAL_SCORES = ndtri(np.asarray(PROBABILITIES))
+CALIBRATION_FOLDS = 5
+CALIBRATION_SEED = 0
+
+
+def residual_quantiles(z: np.ndarray) -> np.ndarray:
+    """The quantiles (len(PROBABILITIES),) of standardised residuals ``z`` (finite ones), at least
+    one per tail beyond the outermost probabilities, else ValueError."""
+    z = np.asarray(z, dtype=np.float64)
+    z = z[np.isfinite(z)]
+    if len(z) * min(PROBABILITIES) < 1.0:
+        raise ValueError(f"calibration needs at least {int(np.ceil(1.0 / min(PROBABILITIES)))} residuals, got {len(z)}")
+    return np.quantile(z, PROBABILITIES)
+
+
+def calibrated_scores(quantiles: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """T(``scores``): the normal scores mapped through the stored ``quantiles`` (linear between the
+    knots ``NORMAL_SCORES`` and along the outermost segments beyond them)."""
+    scores = np.asarray(scores, dtype=np.float64)
+    mapped = np.interp(scores, NORMAL_SCORES, quantiles)
+    low_slope = (quantiles[1] - quantiles[0]) / (NORMAL_SCORES[1] - NORMAL_SCORES[0])
+    high_slope = (quantiles[-1] - quantiles[-2]) / (NORMAL_SCORES[-1] - NORMAL_SCORES[-2])
+    mapped = np.where(scores < NORMAL_SCORES[0], quantiles[0] + low_slope * (scores - NORMAL_SCORES[0]), mapped)
+    return np.where(scores > NORMAL_SCORES[-1], quantiles[-1] + high_slope * (scores - NORMAL_SCORES[-1]), mapped)
