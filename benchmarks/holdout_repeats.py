@@ -47,7 +47,7 @@ from rockbounce.campaign import run_campaign
 from rockbounce.dataset import Store
 from rockbounce.space import domain_of
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
-from rockbounce.surrogate.validation import COVERAGE_Z
+from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z
 
 SHIFT = 1e-6  # degrees
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE")
@@ -133,10 +133,24 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
     predictors = {
         "surrogate": model,
         "constant": ConstantBaseline(X_train, Y_train),
-        "nearest": NearestNeighbourBaseline(X_train, Y_train),
+        "nearest": NearestNeighbourBaseline(X_train, Y_train, input_names=model.input_names),
     }
+    if model.residual_quantiles:  # the same GPs with Gaussian intervals, for their coverage of the new runs
+        predictors["surrogate_gaussian_intervals"] = model.with_residual_quantiles({})
     predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
-    result = {"scatter": {}, "first_run": {}, "single_runs": {}, "point_means": {}, "coverage95_of_means": {}}
+    intervals = {
+        key: predictor.predict_intervals(X, COVERAGE_LEVELS, names=OUTPUTS)
+        for key, predictor in predictors.items()
+        if hasattr(predictor, "predict_intervals")
+    }
+    result = {
+        "scatter": {},
+        "first_run": {},
+        "single_runs": {},
+        "repeat_runs": {},
+        "point_means": {},
+        "coverage95_of_means": {},
+    }
     for name in OUTPUTS:
         runs = values[name]
         ok = np.isfinite(runs)
@@ -155,9 +169,26 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
         }
         for key, predicted in predictions.items():
             mean, sd = predicted[name]
-            single = metrics(runs, np.broadcast_to(mean[:, None], runs.shape), np.broadcast_to(sd[:, None], runs.shape))
-            result["first_run"].setdefault(key, {})[name] = metrics(runs[:, 0], mean, sd)
-            result["single_runs"].setdefault(key, {})[name] = single
+            bounds = intervals.get(key, {}).get(name)
+
+            def scores(columns, bounds=bounds, mean=mean, sd=sd):
+                """Metrics against the runs in ``columns`` of each point, with the model's own intervals."""
+                shape = runs[:, columns].shape
+                spread = {
+                    level: tuple(np.broadcast_to(bound[:, None], shape) for bound in pair)
+                    for level, pair in (bounds or {}).items()
+                }
+                return metrics(
+                    runs[:, columns],
+                    np.broadcast_to(mean[:, None], shape),
+                    np.broadcast_to(sd[:, None], shape),
+                    intervals=spread or None,
+                )
+
+            result["first_run"].setdefault(key, {})[name] = scores(slice(0, 1))
+            result["single_runs"].setdefault(key, {})[name] = scores(slice(None))
+            # the repeats alone: runs nothing had read when the model was committed
+            result["repeat_runs"].setdefault(key, {})[name] = scores(slice(1, None))
             result["point_means"].setdefault(key, {})[name] = metrics(means, mean, np.full_like(mean, np.nan))
         low, high = interval_for_means(model, X, name, np.maximum(count, 1))
         inside = (means >= low) & (means <= high)
@@ -165,7 +196,7 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
         result["point_means"]["surrogate"][name]["abs_error"] = np.abs(
             means - predictions["surrogate"][name][0]
         ).tolist()
-    for target in ("first_run", "single_runs", "point_means"):
+    for target in ("first_run", "single_runs", "repeat_runs", "point_means"):
         result[target]["rmse_ratio_nearest_to_surrogate"] = {
             name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"]
             for name in OUTPUTS

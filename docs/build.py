@@ -977,6 +977,7 @@ def embankment_model_section(validation: dict | None) -> list[str]:
             "Targets (`targets`): " + "; ".join(met) + ".",
             "",
         ]
+        + calibration_note(validation, load("validation_embankment_gaussian_intervals.json"))
         + quarter_tables
         + [
             f"The largest Rn miss: a run at {worst_inputs} whose Rn is {number(worst['value'], 3)} (the model: "
@@ -1149,6 +1150,31 @@ def heteroscedastic_section(result: dict | None) -> list[str]:
     ]
 
 
+def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
+    """Where the shipped model's intervals are calibrated: when, and its coverage with Gaussian ones."""
+    if not validation.get("calibrated_intervals"):
+        return []
+    rows = [
+        [
+            LABELS[name],
+            coverage_cells(gaussian["holdout"][name]) if gaussian else "–",
+            coverage_cells(validation["holdout"][name]),
+        ]
+        for name in TARGETS
+    ]
+    return [
+        "Its intervals are calibrated (`rockbounce.surrogate.calibration`): each output's follow the quantiles of "
+        "its training runs' standardised out-of-fold residuals instead of a Gaussian (the simulator's noise is "
+        "heavy-tailed, below); its means and stds are its GPs'. They were calibrated from the training runs "
+        "alone, after these held-out runs had scored the same GPs with Gaussian intervals "
+        "(`validation_embankment_gaussian_intervals.json`), so the coverages here are a second look at them; the "
+        "grid landings below are new runs, read only after the calibrated model was committed:",
+        "",
+        table(["output", "Gaussian intervals: 68 / 95 / 99 %", "calibrated: 68 / 95 / 99 %"], rows),
+        "",
+    ]
+
+
 def held_out_means_section(repeats: dict | None) -> list[str]:
     """The shipped embankment model against the means of its held-out impacts' grid landings: how
     much of its held-out error against single runs is the simulator's scatter."""
@@ -1181,26 +1207,51 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
         for row in repeats["by_angle"]
     ]
     runs = 1 + repeats["repeats"]
-    return [
-        "### Against the means of the held-out impacts' grid landings",
-        "",
-        f"`benchmarks/holdout_repeats.py --perturb grid --repeats {repeats['repeats']} --model embankment "
-        f"--holdout data/embankment_holdout_3.h5` (`embankment_holdout_3_grid_repeats.json`, {ran(repeats)}): "
-        f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
-        f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
-        "nothing. Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
-        "rest is the model's own error (the floor: what a predictor of the simulator's exact mean would score "
-        "against means of this many landings):",
-        "",
-        table(header, rows),
-        "",
-        "By band of impact angle, the simulator's pooled std / the model's RMSE against the means:",
-        "",
-        table(["angle (impacts)", *(LABELS[name] for name in TARGETS)], angle_rows),
-        "",
-        "![Held-out grid landings](../benchmarks/results/embankment_holdout_3_grid_repeats.png)",
-        "",
+    fresh = repeats.get("repeat_runs", {})
+    coverage_rows = [
+        [LABELS[name]]
+        + [
+            coverage_cells(fresh[key][name]) if key in fresh else "–"
+            for key in ("surrogate_gaussian_intervals", "surrogate")
+        ]
+        for name in TARGETS
     ]
+    coverage_part = (
+        [
+            "The new landings alone (runs nothing had read when the calibrated model was committed), inside the "
+            "model's own intervals:",
+            "",
+            table(["output", "Gaussian intervals: 68 / 95 / 99 %", "calibrated: 68 / 95 / 99 %"], coverage_rows),
+            "",
+        ]
+        if "surrogate" in fresh
+        else []
+    )
+    return (
+        [
+            "### Against the means of the held-out impacts' grid landings",
+            "",
+            f"`benchmarks/holdout_repeats.py --perturb grid --repeats {repeats['repeats']} --model embankment "
+            f"--holdout data/embankment_holdout_3.h5` (`embankment_holdout_3_grid_repeats.json`, {ran(repeats)}): "
+            f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
+            f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
+            "nothing. Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
+            "rest is the model's own error (the floor: what a predictor of the simulator's exact mean would score "
+            "against means of this many landings):",
+            "",
+            table(header, rows),
+            "",
+        ]
+        + coverage_part
+        + [
+            "By band of impact angle, the simulator's pooled std / the model's RMSE against the means:",
+            "",
+            table(["angle (impacts)", *(LABELS[name] for name in TARGETS)], angle_rows),
+            "",
+            "![Held-out grid landings](../benchmarks/results/embankment_holdout_3_grid_repeats.png)",
+            "",
+        ]
+    )
 
 
 def residual_tails_section(tails: dict | None) -> list[str]:
