@@ -282,11 +282,15 @@ def test_rebound_matches_predict_in_the_face_frame(model):
     assert omega_out[1] / omega_out[2] == pytest.approx(p.omega_out / 2.0, rel=1e-9)  # spin about n kept, same factor
 
 
-def test_rebound_never_gains_energy_and_leaves_the_face(model):
+@pytest.mark.parametrize("shipped", [False, True], ids=["fitted", "embankment"])
+def test_rebound_never_gains_energy_and_leaves_the_face(model, shipped):
+    """Also with the shipped embankment model, whose draws follow its residuals' heavy tails."""
     rng = np.random.default_rng(12)
     v_in, omega_in, normal, radius, density = random_impacts(10_000, rng)
     for draws in (None, np.random.default_rng(5)):
-        v_out, omega_out = rebound(v_in, omega_in, normal, radius, density, model=model, rng=draws)
+        v_out, omega_out = rebound(
+            v_in, omega_in, normal, radius, density, model="embankment" if shipped else model, rng=draws
+        )
         assert v_out.shape == omega_out.shape == (10_000, 3)
         assert np.all(np.isfinite(v_out)) and np.all(np.isfinite(omega_out))
         assert np.all(np.einsum("ij,ij->i", v_out, normal) > 0.0)
