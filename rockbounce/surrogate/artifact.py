@@ -350,8 +350,12 @@ class Surrogate:
         return multipliers
 
     def with_residual_quantiles(self, residual_quantiles: Mapping[str, np.ndarray]) -> "Surrogate":
-        """This surrogate (its GPs shared) with calibrated intervals (``calibration``)."""
-        return Surrogate(
+        """This surrogate (its GPs shared) with calibrated intervals (``calibration``; {}: Gaussian)."""
+        return self.replaced(residual_quantiles=residual_quantiles)
+
+    def replaced(self, **changes) -> "Surrogate":
+        """A surrogate of this one's constructor arguments, ``changes`` replacing some of them."""
+        arguments = dict(
             kernel=self.kernel,
             inputs=self.inputs,
             training_outputs=self.training_outputs,
@@ -366,8 +370,9 @@ class Surrogate:
             version=self.version,
             fit_settings=self.fit_settings,
             input_names=self.input_names,
-            residual_quantiles=residual_quantiles,
+            residual_quantiles=self.residual_quantiles,
         )
+        return Surrogate(**{**arguments, **changes})
 
     def _with_derived(self, result: dict, names: tuple[str, ...], x: np.ndarray, smaller, larger) -> dict:
         """``result`` (learnt name -> (median, std, {level: (low, high)})) for ``names``, the derived

@@ -227,21 +227,13 @@ def calibrated(model: Surrogate, folds: int = CALIBRATION_FOLDS, seed: int = CAL
 
 def _fold_model(model: Surrogate, name: str, process) -> Surrogate:
     """A surrogate of output ``name`` alone with ``process`` as its GP (the rest ``model``'s)."""
-    return Surrogate(
-        kernel=model.kernel,
-        inputs=model.inputs,
+    return model.replaced(
         training_outputs={name: model.training_outputs[name]},
         trained={name: model.trained[name]},
         transforms={name: model.transforms[name]},
         processes={name: process},
         reports={name: model.reports[name]},
-        domain_low=model.domain_low,
-        domain_high=model.domain_high,
-        log_inputs=model.scaling.log_inputs,
-        provenance=model.provenance,
-        version=model.version,
-        fit_settings=model.fit_settings,
-        input_names=model.input_names,
+        residual_quantiles={},
     )
 
 
