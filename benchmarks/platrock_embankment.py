@@ -225,10 +225,11 @@ def chart(payload: dict, path: Path) -> None:
         for bar, name in zip(bars, MODELS):
             cost = scenario[name]["face_impact_cost_us_median"]
             axes[1, column].annotate(
-                f"{cost:.0f} µs / impact" if cost else "no impact",
+                f"{cost:.0f} µs\n/ impact" if cost else "no impact",
                 (bar.get_x() + bar.get_width() / 2, bar.get_height()),
                 ha="center",
                 va="bottom",
+                fontsize=8,
             )
         axes[1, column].tick_params(axis="x", labelrotation=20)
         axes[1, column].set_ylim(0.0, 1.0)
