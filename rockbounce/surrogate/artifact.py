@@ -39,7 +39,7 @@ from scipy.special import ndtri
 
 from ..space import INPUT_NAMES
 from . import modelfile
-from .calibration import PROBABILITIES, calibrated_scores
+from .calibration import PROBABILITIES, calibrated_scores, score_map
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     DISTANCE_FACTOR,
@@ -187,6 +187,7 @@ class Surrogate:
             name: _checked_quantiles(name, values, self.learnt_outputs)
             for name, values in (residual_quantiles or {}).items()
         }
+        self._score_maps = {name: score_map(values) for name, values in self.residual_quantiles.items()}
         self._multiplier_memo: dict[tuple, np.ndarray] = {}
         # derived output -> the learnt output it is computed from
         self._derived_from = {
@@ -455,8 +456,8 @@ class Surrogate:
         u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
         scores = rng.standard_normal(u_mean.shape)
         for k, name in enumerate(learnt):  # a calibrated output's draw: its residuals' shape (``calibration``)
-            if name in self.residual_quantiles:
-                scores[k] = calibrated_scores(self.residual_quantiles[name], scores[k])
+            if name in self._score_maps:
+                scores[k] = np.interp(scores[k], *self._score_maps[name])
         draws = self._stack(learnt).transforms.from_unbounded(u_mean + u_std * scores)
         return {
             name: draws[k] / self._derived_divisor(name, x) if name in derived else draws[k]

@@ -55,12 +55,28 @@ def residual_quantiles(z: np.ndarray) -> np.ndarray:
     return np.quantile(z, PROBABILITIES)
 
 
+# T beyond the outermost knots continues along their segments; np.interp does it in one call through two
+# far knots (a standard normal score never reaches them: its largest finite quantile in float64 is ~38).
+_FAR_SCORE = 40.0
+
+
 def calibrated_scores(quantiles: np.ndarray, scores: np.ndarray) -> np.ndarray:
     """T(``scores``): the normal scores mapped through the stored ``quantiles`` (linear between the
     knots ``NORMAL_SCORES`` and along the outermost segments beyond them)."""
-    scores = np.asarray(scores, dtype=np.float64)
-    mapped = np.interp(scores, NORMAL_SCORES, quantiles)
+    return np.interp(scores, *score_map(quantiles))
+
+
+def score_map(quantiles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """T as ``np.interp``'s knots and values: the stored quantiles at ``NORMAL_SCORES`` and one far knot
+    at each end, on the outermost segments (a draw's hot path keeps it)."""
     low_slope = (quantiles[1] - quantiles[0]) / (NORMAL_SCORES[1] - NORMAL_SCORES[0])
     high_slope = (quantiles[-1] - quantiles[-2]) / (NORMAL_SCORES[-1] - NORMAL_SCORES[-2])
-    mapped = np.where(scores < NORMAL_SCORES[0], quantiles[0] + low_slope * (scores - NORMAL_SCORES[0]), mapped)
-    return np.where(scores > NORMAL_SCORES[-1], quantiles[-1] + high_slope * (scores - NORMAL_SCORES[-1]), mapped)
+    knots = np.concatenate([[-_FAR_SCORE], NORMAL_SCORES, [_FAR_SCORE]])
+    values = np.concatenate(
+        [
+            [quantiles[0] + low_slope * (-_FAR_SCORE - NORMAL_SCORES[0])],
+            quantiles,
+            [quantiles[-1] + high_slope * (_FAR_SCORE - NORMAL_SCORES[-1])],
+        ]
+    )
+    return knots, values
