@@ -146,12 +146,11 @@ def cmd_train(args) -> int:
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
     if args.calibrate_intervals:
-        from rockbounce.surrogate.calibration import PROBABILITIES
+        from rockbounce.surrogate.calibration import MIN_RESIDUALS
 
-        needed = round(1 / min(PROBABILITIES))
-        if len(x) < needed:  # before the fit: the tails' quantiles need that many residuals
+        if len(x) < MIN_RESIDUALS:  # before the fit: the tails' quantiles need that many residuals
             raise ParameterError(
-                "--calibrate-intervals", f"{len(x)} ok runs", f"a campaign of at least {needed} ok runs"
+                "--calibrate-intervals", f"{len(x)} ok runs", f"a campaign of at least {MIN_RESIDUALS} ok runs"
             )
     model = fit(
         x,

@@ -952,7 +952,7 @@ def test_calibrated_intervals_follow_a_heavy_tailed_noise_where_gaussian_ones_mi
     little in the tails of fresh runs; calibrated on its out-of-fold residuals they cover their
     nominal fraction; one query, a batch and a save/load agree; draws follow the same shape; too
     few runs to pin the tails are refused."""
-    from rockbounce.surrogate.calibration import PROBABILITIES
+    from rockbounce.surrogate.calibration import MIN_RESIDUALS, PROBABILITIES
     from rockbounce.surrogate.fitting import calibrated
 
     rng = np.random.default_rng(8)
@@ -990,7 +990,7 @@ def test_calibrated_intervals_follow_a_heavy_tailed_noise_where_gaussian_ones_mi
     draws = model.sample(np.repeat(X_new[:1], 40000, axis=0), ["omega_out"], np.random.default_rng(9))["omega_out"]
     low, high = (bound[0] for bound in one)
     assert abs(np.mean(draws < low) - 0.025) < 0.004 and abs(np.mean(draws > high) - 0.025) < 0.004
-    with pytest.raises(ValueError, match=f"omega_out: calibration needs at least {round(1 / min(PROBABILITIES))}"):
+    with pytest.raises(ValueError, match=f"omega_out: calibration needs at least {MIN_RESIDUALS} residuals"):
         calibrated(fit(X[:200], {"omega_out": truth(X[:200])}, restarts=1))
     with pytest.raises(ValueError, match="non-decreasing"):
         gaussian.with_residual_quantiles({"omega_out": np.arange(len(PROBABILITIES))[::-1]})

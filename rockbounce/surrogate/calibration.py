@@ -15,6 +15,8 @@ with g standard normal. Without calibration T is the identity.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.special import ndtri
 
@@ -41,6 +43,8 @@ PROBABILITIES = (
     0.999,
 )
 NORMAL_SCORES = ndtri(np.asarray(PROBABILITIES))
+# Residuals a calibration needs: at least one beyond each outermost probability.
+MIN_RESIDUALS = math.ceil(1.0 / min(PROBABILITIES))
 CALIBRATION_FOLDS = 5
 CALIBRATION_SEED = 0
 
@@ -50,8 +54,8 @@ def residual_quantiles(z: np.ndarray) -> np.ndarray:
     one per tail beyond the outermost probabilities, else ValueError."""
     z = np.asarray(z, dtype=np.float64)
     z = z[np.isfinite(z)]
-    if len(z) * min(PROBABILITIES) < 1.0:
-        raise ValueError(f"calibration needs at least {int(np.ceil(1.0 / min(PROBABILITIES)))} residuals, got {len(z)}")
+    if len(z) < MIN_RESIDUALS:
+        raise ValueError(f"calibration needs at least {MIN_RESIDUALS} residuals, got {len(z)}")
     return np.quantile(z, PROBABILITIES)
 
 
