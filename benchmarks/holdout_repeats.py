@@ -94,18 +94,19 @@ def run_repeats(holdout_path: Path, perturb: str, repeats: int, workers: int) ->
 
 
 def runs_per_point(holdout_path: Path, store_paths: list[Path]) -> tuple[np.ndarray, dict]:
-    """Held-out inputs (N, d), the campaign's parameters, and, per output, (N, 1 + repeats) values: column 0 the shipped
+    """Held-out inputs (N, d) (columns: the campaign's parameters) and, per output, (N, 1 + repeats) values: column 0 the shipped
     held-out run, then the repeats (a store of k x N runs holds k repeats, repeat-major);
     NaN where a run is not ok. N is at most the smallest store's size: runs added to the
     campaign after its repeats were made have none."""
-    original = Store.open(holdout_path).dataset()
+    holdout = Store.open(holdout_path)
+    original = holdout.dataset()
     stores = [Store.open(path).dataset() for path in store_paths]
     n = min([original.sizes["run"]] + [ds.sizes["run"] for ds in stores])
     original = original.isel(run=slice(0, n))
     for path, ds in zip(store_paths, stores):
         if ds.sizes["run"] % n:
             raise ValueError(f"{path} has {ds.sizes['run']} runs, not a multiple of the {n} held-out runs")
-    X = np.column_stack([original[name].values for name in Store.open(holdout_path).parameters])
+    X = np.column_stack([original[name].values for name in holdout.parameters])
     values = {}
     for name in OUTPUTS:
         columns = [
@@ -264,10 +265,9 @@ def main() -> None:
     args = parser.parse_args()
     started = machine()
     model = resolve_model(args.model)
-    if Store.open(args.holdout).parameters != model.input_names:
-        raise SystemExit(
-            f"{args.holdout} has the inputs {Store.open(args.holdout).parameters}, the model {model.input_names}"
-        )
+    parameters = Store.open(args.holdout).parameters
+    if parameters != model.input_names:
+        raise SystemExit(f"{args.holdout} has the inputs {parameters}, the model {model.input_names}")
     paths = run_repeats(args.holdout, args.perturb, args.repeats, args.workers)
     X, values = runs_per_point(args.holdout, paths)
     result = analyse(model, X, values)

@@ -39,7 +39,7 @@ from scipy.special import ndtri
 
 from ..space import INPUT_NAMES
 from . import modelfile
-from .calibration import PROBABILITIES, calibrated_scores, score_map
+from .calibration import PROBABILITIES, score_map
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     DISTANCE_FACTOR,
@@ -343,8 +343,8 @@ class Surrogate:
             q = _normal_quantile(level)
             multipliers = np.empty((2, len(learnt)))
             for k, name in enumerate(learnt):
-                quantiles = self.residual_quantiles.get(name)
-                multipliers[:, k] = (-q, q) if quantiles is None else calibrated_scores(quantiles, np.array([-q, q]))
+                score_map_of = self._score_maps.get(name)
+                multipliers[:, k] = (-q, q) if score_map_of is None else np.interp([-q, q], *score_map_of)
             if len(self._multiplier_memo) >= _MAX_PLANS:
                 self._multiplier_memo.clear()
             self._multiplier_memo[key] = multipliers

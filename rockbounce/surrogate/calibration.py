@@ -64,15 +64,10 @@ def residual_quantiles(z: np.ndarray) -> np.ndarray:
 _FAR_SCORE = 40.0
 
 
-def calibrated_scores(quantiles: np.ndarray, scores: np.ndarray) -> np.ndarray:
-    """T(``scores``): the normal scores mapped through the stored ``quantiles`` (linear between the
-    knots ``NORMAL_SCORES`` and along the outermost segments beyond them)."""
-    return np.interp(scores, *score_map(quantiles))
-
-
 def score_map(quantiles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """T as ``np.interp``'s knots and values: the stored quantiles at ``NORMAL_SCORES`` and one far knot
-    at each end, on the outermost segments (a draw's hot path keeps it)."""
+    """T as ``np.interp``'s knots and values: the stored ``quantiles`` at ``NORMAL_SCORES`` (linear
+    between them) and one far knot at each end, on the outermost segments; ``np.interp(scores,
+    *score_map(quantiles))`` is T(scores) (a surrogate keeps the map: a draw's hot path)."""
     low_slope = (quantiles[1] - quantiles[0]) / (NORMAL_SCORES[1] - NORMAL_SCORES[0])
     high_slope = (quantiles[-1] - quantiles[-2]) / (NORMAL_SCORES[-1] - NORMAL_SCORES[-2])
     knots = np.concatenate([[-_FAR_SCORE], NORMAL_SCORES, [_FAR_SCORE]])
