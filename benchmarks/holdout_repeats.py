@@ -24,7 +24,8 @@ From the original run and its repeats this script measures
   against the single runs (as ``rockbounce validate``) and against the mean of
   the runs at each point (the simulator's response with its scatter averaged
   out); the 95 % interval for a mean of m runs is mean +- 1.96 sqrt(var_f + var_noise / m);
-* the same scatter and errors against the means by band of impact angle (``by_angle``).
+* the same scatter and errors against the means, and the share of the repeats inside the model's
+  own 95 % interval, by band of impact angle (``by_angle``) and of speed (``by_velocity``).
 
 Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid] [--model M] [--holdout
 data/campaign_X.h5]`` (resumes interrupted stores: ``data/campaign_X_repeats.h5`` for
@@ -202,31 +203,47 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
             name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"]
             for name in OUTPUTS
         }
-    result["by_angle"] = by_angle(X, model.input_names, values, predictions)
+    for key, parameter in (("by_angle", "angle"), ("by_velocity", "velocity")):
+        result[key] = by_band(X, model.input_names, parameter, values, predictions, intervals["surrogate"])
     return result
 
 
-def by_angle(X: np.ndarray, names: tuple[str, ...], values: dict, predictions: dict, bands: int = 4) -> list[dict]:
-    """Per band of impact angle (equal widths over the domain): the simulator's pooled scatter
-    and the RMSE of the surrogate and the 1-NN lookup against the means of the runs, so that
-    where the model misses can be told from where the simulator scatters."""
-    angle = X[:, names.index("angle")]
-    edges = np.linspace(domain_of(names)["angle"].low, domain_of(names)["angle"].high, bands + 1)
+def by_band(
+    X: np.ndarray,
+    names: tuple[str, ...],
+    parameter: str,
+    values: dict,
+    predictions: dict,
+    intervals: dict,
+    bands: int = 4,
+) -> list[dict]:
+    """Per band of ``parameter`` (equal widths over the domain): the simulator's pooled scatter,
+    the RMSE of the surrogate and the 1-NN lookup against the means of the runs (where the model
+    misses, told from where the simulator scatters), and the share of the repeats (runs nothing had
+    read) inside the surrogate's own 95 % interval (does its coverage hold across the inputs?)."""
+    column = X[:, names.index(parameter)]
+    edges = np.linspace(domain_of(names)[parameter].low, domain_of(names)[parameter].high, bands + 1)
     rows = []
     for low, high in zip(edges[:-1], edges[1:]):
-        inside = (angle >= low) & ((angle < high) if high < edges[-1] else (angle <= high))
+        inside = (column >= low) & ((column < high) if high < edges[-1] else (column <= high))
         row = {"range": [float(low), float(high)], "n": int(inside.sum())}
         for name in OUTPUTS:
             runs = values[name][inside]
             count = np.isfinite(runs).sum(axis=1)
             means = np.where(count >= 2, np.nanmean(runs, axis=1), np.nan)
             std = np.where(count >= 2, np.nanstd(runs, axis=1, ddof=1), np.nan)
+            repeats = runs[:, 1:]
+            low95, high95 = (bound[inside][:, None] for bound in intervals[name][0.95])
+            finite = np.isfinite(repeats)
+            covered = (repeats >= low95) & (repeats <= high95)
             row[name] = {
                 "pooled_std": float(np.sqrt(np.nanmean(std**2))),
                 **{
                     f"{key}_rmse_vs_means": float(np.sqrt(np.nanmean((predictions[key][name][0][inside] - means) ** 2)))
                     for key in ("surrogate", "nearest")
                 },
+                "surrogate_coverage95_repeat_runs": float(covered[finite].mean()) if finite.any() else None,
+                "repeat_runs": int(finite.sum()),
             }
         rows.append(row)
     return rows
@@ -280,12 +297,9 @@ def main() -> None:
         for name in OUTPUTS
     }
     print(summary)
-    for row in result["by_angle"]:
-        print(
-            "angle",
-            row["range"],
-            {name: {key: round(value, 4) for key, value in row[name].items()} for name in OUTPUTS},
-        )
+    for key in ("by_angle", "by_velocity"):
+        for row in result[key]:
+            print(key, row["range"], {name: {k: round(v, 4) for k, v in row[name].items()} for name in OUTPUTS})
     prefix = args.holdout.stem.removeprefix("campaign_")
     if args.perturb == "angle":
         name, title = f"{prefix}_repeats", f"angle + k x {SHIFT:g} deg"

@@ -1201,11 +1201,19 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
         ]
         for name in TARGETS
     ]
-    angle_rows = [
-        [f"{number(row['range'][0], 2)}–{number(row['range'][1], 2)}° ({row['n']})"]
-        + [f"{number(row[name]['pooled_std'])} / {number(row[name]['surrogate_rmse_vs_means'])}" for name in TARGETS]
-        for row in repeats["by_angle"]
+
+    def band_cell(entry: dict) -> str:
+        cell = f"{number(entry['pooled_std'])} / {number(entry['surrogate_rmse_vs_means'])}"
+        coverage = entry.get("surrogate_coverage95_repeat_runs")
+        return cell if coverage is None else f"{cell} / {number(coverage)}"
+
+    band_rows = [
+        [f"{label} {number(row['range'][0], 2)}–{number(row['range'][1], 2)}{unit} ({row['n']})"]
+        + [band_cell(row[name]) for name in TARGETS]
+        for key, label, unit in (("by_angle", "angle", "°"), ("by_velocity", "speed", " m/s"))
+        for row in repeats.get(key, [])
     ]
+    with_coverage = "surrogate_coverage95_repeat_runs" in repeats["by_angle"][0][TARGETS[0]]
     runs = 1 + repeats["repeats"]
     fresh = repeats.get("repeat_runs", {})
     coverage_rows = [
@@ -1244,9 +1252,15 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
         ]
         + coverage_part
         + [
-            "By band of impact angle, the simulator's pooled std / the model's RMSE against the means:",
+            "By band of impact angle and of speed, the simulator's pooled std / the model's RMSE against the means"
+            + (
+                " / the share of the new landings inside the model's own 95 % interval (one calibration per output: "
+                "where the scatter is larger than its average, the interval is too narrow):"
+                if with_coverage
+                else ":"
+            ),
             "",
-            table(["angle (impacts)", *(LABELS[name] for name in TARGETS)], angle_rows),
+            table(["band (impacts)", *(LABELS[name] for name in TARGETS)], band_rows),
             "",
             "![Held-out grid landings](../benchmarks/results/embankment_holdout_3_grid_repeats.png)",
             "",
