@@ -90,7 +90,8 @@ COARSE_NAME = "lean-uniform with dt × 2"
 # name -> (base level, overrides, mode). The named levels run on the whole panel; the
 # single-lever variants (thesis + one lever, lean - one lever) on LEVER_CASES, the
 # convergence variants on CONVERGENCE_CASES (VARIANT_CASES).
-LEVELS_RUN = ("thesis", UNIFORM, "lean", "smoke")
+PREVIOUS_DEFAULT = "lean"  # the graded membrane at lean-uniform's step, the default before lean-long-step
+LEVELS_RUN = ("thesis", UNIFORM, PREVIOUS_DEFAULT, DEFAULT_LEVEL, "smoke")
 # The default before this one: its fine zone stretched as far as the membrane along the slide (once
 # the expected slide), YADE's own Verlet distance. Grazing runs of the embankment campaign touch its
 # coarse cells most, their contacts lasting longer than contact_time_scale sqrt(R) (coarse_contacts.json).
@@ -98,8 +99,11 @@ GRADED_BEFORE = "graded lean with the fine zone × 1 along the slide"
 GRADED_BEFORE_OVERRIDES = {"fine_slide_allowance": None, "verlet_distance": None}
 # It with the membrane and its fine zone stretched twice as far: the first candidate for today's lean.
 SLIDE_CANDIDATE = "lean with slide allowance × 2"
+# lean at lean-long-step's step at every speed: on the slow corners it moved Rn past 0.02 of the
+# reference, so lean-long-step keeps lean's step below its slow_speed (its panel rows are lean-long-step's).
+STEP_CANDIDATE = "lean with dt × 4/3"
 # Levels judged by grid-landing ensembles on every case they run.
-ENSEMBLE_LEVELS = (UNIFORM, DEFAULT_LEVEL, GRADED_BEFORE, SLIDE_CANDIDATE)
+ENSEMBLE_LEVELS = (UNIFORM, PREVIOUS_DEFAULT, GRADED_BEFORE, SLIDE_CANDIDATE, STEP_CANDIDATE, DEFAULT_LEVEL)
 LEVER_CASES = (0, 1, 3)
 # The four cases where lean at dt x 2 missed the reference by more than 0.02: which lever,
 # dt or extent, closes the gap, and is the miss more than the scatter?
@@ -115,7 +119,8 @@ VARIANTS = {
         "full",
     ),
     UNIFORM: (UNIFORM, {}, "full"),
-    "lean": ("lean", {}, "full"),
+    PREVIOUS_DEFAULT: (PREVIOUS_DEFAULT, {}, "full"),
+    DEFAULT_LEVEL: (DEFAULT_LEVEL, {}, "full"),
     "smoke": ("smoke", {}, "full"),
     COARSE_NAME: (UNIFORM, COARSE, "full"),
     "lean-uniform with dt / 2": (UNIFORM, {"dt_safety": LEAN["dt_safety"] / 2}, "full"),
@@ -126,8 +131,9 @@ VARIANTS = {
     ),
     # Is the reference converged in its step? Its ensembles at half its final step.
     "reference with dt / 2": (UNIFORM, {**REFERENCE_OVERRIDES, "dt_safety": REFERENCE_START_SAFETY / 4}, "full"),
-    GRADED_BEFORE: ("lean", GRADED_BEFORE_OVERRIDES, "full"),
-    SLIDE_CANDIDATE: ("lean", {**GRADED_BEFORE_OVERRIDES, "slide_allowance": 2.0}, "full"),
+    GRADED_BEFORE: (PREVIOUS_DEFAULT, GRADED_BEFORE_OVERRIDES, "full"),
+    SLIDE_CANDIDATE: (PREVIOUS_DEFAULT, {**GRADED_BEFORE_OVERRIDES, "slide_allowance": 2.0}, "full"),
+    STEP_CANDIDATE: (PREVIOUS_DEFAULT, {"dt_safety": 1 / 12}, "full"),
 }
 ALL_CASES = tuple(range(len(PANEL)))
 VARIANT_CASES = {
@@ -137,6 +143,7 @@ VARIANT_CASES = {
     "reference with dt / 2": (5, 6),
     GRADED_BEFORE: ALL_CASES,
     SLIDE_CANDIDATE: ALL_CASES,
+    STEP_CANDIDATE: (),  # the corners only (--corners --variants)
 }
 ENSEMBLE_SIZE = 5
 ENSEMBLE_SHIFT = 1e-6  # degrees
@@ -324,11 +331,11 @@ def plot_scatter(ax, grid_scatter) -> None:
     """Grid-landing ensemble mean minus the reference's, +- one paired standard error, per case and
     coefficient, for every ENSEMBLE_LEVELS level (one marker each)."""
     colours = {"Rn": "tab:blue", "Rt": "tab:green", "RTE": "tab:red"}
-    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D", "^", "o")))
+    markers = dict(zip(ENSEMBLE_LEVELS, ("s", "D", "^", "o", "v", "P")))
     cases = sorted({tuple(entry["case"]) for entry in grid_scatter}, key=(PANEL + CORNERS).index)
     for entry in grid_scatter:
         row = cases.index(tuple(entry["case"]))
-        offset = 0.2 * (ENSEMBLE_LEVELS.index(entry["level"]) - 1.5)
+        offset = 0.16 * (ENSEMBLE_LEVELS.index(entry["level"]) - (len(ENSEMBLE_LEVELS) - 1) / 2)
         for step, name in zip((-0.08, 0.0, 0.08), COEFFICIENTS):
             difference, error = entry["mean_difference"][name], entry["paired_standard_error"][name]
             if difference is not None and math.isfinite(difference):  # None: Rt at normal incidence, from JSON
@@ -353,7 +360,7 @@ def plot_scatter(ax, grid_scatter) -> None:
     ax.set_xlabel("ensemble mean − reference's, ± one standard error of the landing-by-landing differences [-]")
     ax.set_title(f"Ensembles of {grid_scatter[0]['ensemble_size']} landings, the grid shifted in a cell", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
 
 
 def plot(payload, path) -> None:
@@ -629,6 +636,7 @@ def main() -> None:
     # lever_ensembles.py compares
     for key, name in (
         ("default_summary", DEFAULT_LEVEL),
+        ("previous_default_summary", PREVIOUS_DEFAULT),
         ("uniform_summary", UNIFORM),
         ("coarse_summary", COARSE_NAME),
     ):

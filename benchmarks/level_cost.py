@@ -4,15 +4,17 @@ Every variant runs the fidelity ladder's panel (member 0 of its grid ensembles, 
 ``--landings`` - 1 grid shifts), interleaved case by case so that the machine's load falls on
 all variants alike:
 
-- ``lean-uniform``: the previous default, one YADE process per impact (as campaigns ran it);
+- ``lean-uniform``: the default when the cost was first measured, one YADE process per impact (as
+  campaigns ran it then);
 - ``lean-uniform, reused process``: the same scenes in one persistent YADE process per thread;
-- ``lean, new process``: the graded membrane, one process per impact;
-- ``lean``: the graded membrane in a persistent process (the default as campaigns run it);
-- ``lean with YADE's Verlet distance``, ``lean with energy tracking``: YADE's own engine settings
-  (the default runs the collider once bodies moved an element radius, and tracks no energy);
-- the default before it (its fine zone stretched once the expected slide, YADE's Verlet distance),
-  and the ladder's first candidate, membrane and fine zone stretched twice the slide, in a
-  persistent process.
+- ``lean-long-step, new process``: the default, the graded membrane at a third longer step, one
+  process per impact;
+- ``lean-long-step``: the same in a persistent process (the default as campaigns run it);
+- ``lean-long-step with YADE's Verlet distance``, ``... with energy tracking``: YADE's own engine
+  settings (the default runs the collider once bodies moved an element radius, and tracks no energy);
+- ``lean``, the default before it (the graded membrane at lean-uniform's step), the graded membrane
+  before that (its fine zone stretched once the expected slide, YADE's Verlet distance), and the
+  ladder's first candidate, membrane and fine zone stretched twice the slide, in a persistent process.
 
 Reports per variant the median wall time per impact, the median of its ratio to
 ``lean-uniform`` on the same landing, the median time per step and the bodies. Accuracy is not
@@ -29,7 +31,7 @@ import statistics
 from concurrent.futures import ThreadPoolExecutor
 
 from common import RESULTS, machine, write_json
-from fidelity_ladder import GRADED_BEFORE, PANEL, SLIDE_CANDIDATE, UNIFORM, grid_member_shifts
+from fidelity_ladder import GRADED_BEFORE, PANEL, PREVIOUS_DEFAULT, SLIDE_CANDIDATE, UNIFORM, grid_member_shifts
 from fidelity_ladder import VARIANTS as VARIANTS_OF_LADDER
 
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
@@ -42,6 +44,7 @@ VARIANTS = {
     DEFAULT_LEVEL: (DEFAULT_LEVEL, {}, True),
     f"{DEFAULT_LEVEL} with YADE's Verlet distance": (DEFAULT_LEVEL, {"verlet_distance": None}, True),
     f"{DEFAULT_LEVEL} with energy tracking": (DEFAULT_LEVEL, {"track_energy": True}, True),
+    PREVIOUS_DEFAULT: (PREVIOUS_DEFAULT, {}, True),
     GRADED_BEFORE: (*VARIANTS_OF_LADDER[GRADED_BEFORE][:2], True),
     SLIDE_CANDIDATE: (*VARIANTS_OF_LADDER[SLIDE_CANDIDATE][:2], True),
 }

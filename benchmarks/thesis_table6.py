@@ -19,7 +19,7 @@ wire modulus; the script's 2e8 is the default) or ``pfacet.density=3500`` (Table
 ``--setting NAME=VALUE`` overrides one setting of the level (a JSON value, ``null`` for None), e.g.
 ``verlet_distance=null``.
 
-Run: ``.venv/bin/python benchmarks/thesis_table6.py [--fidelity lean] [--landings 9] [--dt-factor 0.5]
+Run: ``.venv/bin/python benchmarks/thesis_table6.py [--fidelity lean-uniform] [--landings 9] [--dt-factor 0.5]
 [--unbreakable-wires] [--material ELEMENT.KEY=VALUE] [--setting NAME=VALUE] [--output NAME.json]``
 """
 
@@ -32,7 +32,7 @@ import statistics
 
 from common import grid_shifts, machine, write_json
 
-from rockbounce.runner import level_settings, simulate
+from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 
 THESIS = {  # Table 6, system with PFacets
     10.0: {"penetration_max": 0.39, "force_max": 5.2e6, "time_to_max_penetration": 0.058},
@@ -67,7 +67,7 @@ def ensemble_summary(members: list[dict], thesis: dict) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--fidelity", default="lean")
+    parser.add_argument("--fidelity", default=DEFAULT_LEVEL)
     parser.add_argument("--landings", type=int, default=9, help="runs per speed, the first on the unshifted grid")
     parser.add_argument("--dt-factor", type=float, default=1.0)
     parser.add_argument("--output", default="thesis_table6.json", help="file name under benchmarks/results")

@@ -611,7 +611,8 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
             table(["level or lever", "panel cases", "median wall time [s]", "worst single-run error"], rows),
             "",
             "Single runs scatter (the outcome is chaotic at the 0.01 level), so a level is judged by ensembles of "
-            "grid landings (the membrane shifted within a cell):",
+            "grid landings (the membrane shifted within a cell; the slow corners, whose landings scatter most, by "
+            "25 landings where the corners have 9):",
             "",
         ]
         judged = [("the panel", ladder)] + [
@@ -621,10 +622,16 @@ def fidelity_page(ladder: dict | None, table6: list[tuple[str, dict]], slow: dic
                 ("the slow corners", "fidelity_ladder_slow_corners.json"),
             )
         ]
-        levels = (("default_summary", ladder["default"]), ("uniform_summary", "lean-uniform"))
-        for (where, result), (key, name) in itertools.product(judged, levels):
+        summaries = ("default_summary", "previous_default_summary", "uniform_summary")
+        for (where, result), key in itertools.product(judged, summaries):
             worst = result and (result.get(key) or {}).get("worst_grid_ensemble_mean_difference")
             if worst:
+                # each file's own default: a file written before lean-long-step judged lean
+                name = {
+                    "default_summary": result["default"],
+                    "previous_default_summary": "lean",
+                    "uniform_summary": "lean-uniform",
+                }[key]
                 parts.append(
                     f"- `{name}` on {where}: worst ensemble-mean difference from the reference "
                     f"{number(worst['value'], 2)} ± {number(worst.get('paired_standard_error', worst['standard_error']), 2)} "
@@ -1546,6 +1553,34 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
             "membrane was graded instead of shrunk.",
             "",
         ]
+    slow = load("fidelity_ladder_slow_corners.json")
+    longer = [
+        entry for entry in (slow or {}).get("grid_scatter", []) if entry["level"] in ("lean", "lean with dt × 4/3")
+    ]
+    if longer:
+        rows = [
+            [
+                "{0:g} m, {1:g} m/s, {2:g}°, {3:g} rad/s".format(*entry["case"]),
+                f"`{entry['level']}`" if entry["level"] == "lean" else entry["level"],
+                entry["ensemble_size"],
+                *(
+                    f"{number(entry['mean_difference'][c], 2)} ± {number(entry['paired_standard_error'][c], 2)}"
+                    for c in ("Rn", "Rt", "RTE")
+                ),
+            ]
+            for entry in longer
+        ]
+        parts += [
+            "## The longer step below 5 m/s",
+            "",
+            f"`benchmarks/fidelity_ladder.py --corners` (`fidelity_ladder_slow_corners.json`, {ran(slow)}): the "
+            "slow corners' ensemble means minus the reference's (± the paired standard error), at `lean`'s step and "
+            "a third longer (target |Δ| <= 0.02). The longer step held on the panel (5-25 m/s) and was dropped below "
+            "5 m/s: `lean-long-step` steps as `lean` there.",
+            "",
+            table(["impact", "step", "landings", "Rn", "Rt", "RTE"], rows),
+            "",
+        ]
     parts += [
         "## Also dropped",
         "",
@@ -1632,6 +1667,7 @@ def pages() -> dict[Path, str]:
         (name, result)
         for name in (
             "thesis_table6.json",
+            "thesis_table6_lean.json",
             "thesis_table6_yade_verlet.json",
             "thesis_table6_lean_uniform.json",
             "thesis_table6_fine_zone_1.5.json",

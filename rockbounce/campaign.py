@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rockbounce.dataset import Store
-from rockbounce.runner import level_settings
+from rockbounce.runner import DEFAULT_LEVEL, level_settings
 from rockbounce.runner.fidelity import recorded_settings
 from rockbounce.runner.pool import default_workers, run_impacts
 from rockbounce.sampler import (
@@ -245,7 +245,7 @@ def open_campaign(
         if n is None or seed is None:
             raise ParameterError("n", n, f"an integer >= 1 together with --seed to create {path}")
         space = narrow_space(fix, ranges, CAMPAIGN_DOMAINS[domain or "thesis"])
-        settings = campaign_settings(fidelity or "lean", support, pfacets, density, space, fidelity_overrides)
+        settings = campaign_settings(fidelity or DEFAULT_LEVEL, support, pfacets, density, space, fidelity_overrides)
         design = latin_hypercube(n, space, seed)
         return Store.create(path, design, settings=settings, seed=seed, space=space, parameters=tuple(space))
     store = Store.open(path)

@@ -16,7 +16,7 @@ from rockbounce.campaign import campaign_settings, extension_space, run_campaign
 from rockbounce.cli import main as cli
 from rockbounce.dataset import Store
 from rockbounce.sampler import latin_hypercube, narrow_space, space_to_dict
-from rockbounce.runner import simulate
+from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
 from rockbounce.space import EMBANKMENT_DOMAIN, INPUT_NAMES, ParameterError, run_arguments
 
 pytestmark = pytest.mark.yade
@@ -397,3 +397,17 @@ def test_the_loops_steps_compose_by_hand(tmp_path):
     run_campaign(at_once, n=1, seed=4, extend=1, workers=2, **QUICK)
     design = Store.open(at_once).design
     assert len(design) == 2 and np.all(design[:, INPUT_NAMES.index("radius")] <= 0.4)
+
+
+def test_a_new_campaign_records_the_default_level_lean_at_a_third_longer_step(tmp_path):
+    """A campaign created without a level runs the default, lean stepped a third longer except for
+    slow impacts (stores made at lean, the default before, resume at lean:
+    test_a_campaign_resumes_with_the_settings_it_recorded_...)."""
+    from rockbounce.campaign import open_campaign
+
+    default, lean = level_settings(DEFAULT_LEVEL), level_settings("lean")
+    assert {key for key in default if default[key] != lean[key]} == {"dt_safety", "slow_speed", "slow_dt_safety"}
+    assert default["dt_safety"] == pytest.approx(4 / 3 * lean["dt_safety"])
+    assert default["slow_dt_safety"] == lean["dt_safety"]
+    new = open_campaign(tmp_path / "new.h5", n=1, seed=3, ranges=QUICK["ranges"])
+    assert new.settings["fidelity"] == DEFAULT_LEVEL and new.settings["fidelity_settings"] == default

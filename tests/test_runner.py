@@ -6,7 +6,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from rockbounce.runner import level_settings, restitution, simulate
+from rockbounce.runner import LEVELS, level_settings, restitution, simulate
 from rockbounce.space import OUTPUTS, ParameterError
 
 pytestmark = pytest.mark.yade
@@ -71,7 +71,7 @@ def test_absurd_time_step_is_reported_unstable(overrides, cause):
     assert "Rn" not in result.outputs and math.isnan(result.to_dict()["Rn"])
 
 
-@pytest.mark.parametrize("level", ["thesis", "lean", "smoke"])
+@pytest.mark.parametrize("level", sorted(LEVELS))
 def test_level_settings_are_strict_json(level):  # a campaign store keeps them as JSON without NaN/inf
     json.dumps(level_settings(level), allow_nan=False)
 
@@ -248,4 +248,29 @@ def test_embankment_properties_are_run_inputs_and_their_defaults_are_the_thesis_
 def test_bad_embankment_properties_are_refused_before_launch(embankment, support, field):
     with pytest.raises(ParameterError) as error:
         simulate(*OBLIQUE, **SMOKE, support=support, embankment=embankment)
+    assert error.value.field == field
+
+
+def test_an_impact_slower_than_the_levels_slow_speed_steps_at_its_slow_dt_safety(normal_impact):
+    """The default level keeps lean's finer step below 5 m/s: the run itself takes it."""
+    slower = {"slow_speed": 10.0, "slow_dt_safety": 0.25}  # smoke steps at 0.5
+    slow = simulate(0.3, 8.0, 90.0, 0.0, **SMOKE, fidelity_overrides=slower)
+    fast = simulate(0.3, 8.0, 90.0, 0.0, **SMOKE, fidelity_overrides={**slower, "slow_speed": 8.0})
+    assert slow.status == fast.status == "ok", (slow.message, fast.message)
+    assert slow.outputs["dt"] == pytest.approx(0.5 * normal_impact.outputs["dt"], rel=1e-12)
+    assert fast.outputs["dt"] == normal_impact.outputs["dt"] and fast.outputs["Rn"] == normal_impact.outputs["Rn"]
+
+
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        ({"slow_speed": -1.0, "slow_dt_safety": 0.1}, "slow_speed"),
+        ({"slow_speed": float("inf"), "slow_dt_safety": 0.1}, "slow_speed"),
+        ({"slow_speed": 3.0}, "slow_dt_safety"),  # a slow speed without its step
+        ({"slow_speed": 3.0, "slow_dt_safety": 0.0}, "slow_dt_safety"),
+    ],
+)
+def test_a_bad_slow_step_is_refused_naming_the_field(overrides, field):
+    with pytest.raises(ParameterError) as error:
+        level_settings("lean", **overrides)
     assert error.value.field == field

@@ -21,6 +21,8 @@ Settings (lengths relative to the block radius R unless a unit is given):
     self_contacts         detect contacts between membrane elements (thesis: yes)
     dt                    "stable" (safety x the critical estimate) or a fixed value in s
     dt_safety             fraction of the critical time step when dt = "stable"
+    slow_speed            m/s: an impact slower than this steps at slow_dt_safety instead (None: never)
+    slow_dt_safety        fraction of the critical time step for impacts slower than slow_speed
     sample_period         s, how often the block is sampled and end conditions checked
     max_time              s, simulated time after which the run is "not_separated"
     separation_hold       s, how long the block must be free and moving away
@@ -67,6 +69,8 @@ _COMMON = {
     "fine_half_extent": None,
     "fine_slide_allowance": None,
     "verlet_distance": None,
+    "slow_speed": None,
+    "slow_dt_safety": None,
 }
 
 _LEAN_UNIFORM = {
@@ -79,6 +83,15 @@ _LEAN_UNIFORM = {
     "dt": "stable",
     "dt_safety": 0.0625,
     "sample_period": 5e-4,
+}
+
+_LEAN = {
+    **_LEAN_UNIFORM,
+    "coarse_cell_max": 4,
+    "fine_half_extent": 1.0,
+    "fine_slide_allowance": 2.0,
+    "verlet_distance": 1.0,
+    "track_energy": False,
 }
 
 LEVELS = MappingProxyType(
@@ -102,22 +115,19 @@ LEVELS = MappingProxyType(
         # stability limit (1/16 of it, benchmarks/results/lever_ensembles_50members.json),
         # membrane stretched along the slide: the default until the graded membrane replaced it.
         "lean-uniform": MappingProxyType(_LEAN_UNIFORM),
-        # The default: lean-uniform with its membrane graded, the thesis' cells and PFacets within
-        # one block radius of the landing and of twice the expected slide (a grazing block slides
-        # farther than contact_time_scale says: fidelity_ladder_corners.json), cells up to 4 x
-        # coarser farther out (benchmarks/results/fidelity_ladder.json), YADE's collider run once
-        # bodies have moved an element radius, and no energy bookkeeping: it changes no answer and
-        # costs time every step (level_cost.json); energy_plastic is then not recorded.
-        "lean": MappingProxyType(
-            {
-                **_LEAN_UNIFORM,
-                "coarse_cell_max": 4,
-                "fine_half_extent": 1.0,
-                "fine_slide_allowance": 2.0,
-                "verlet_distance": 1.0,
-                "track_energy": False,
-            }
-        ),
+        # The default before lean-long-step (the embankment model's campaigns ran at it): lean-uniform
+        # with its membrane graded, the thesis' cells and PFacets within one block radius of the
+        # landing and of twice the expected slide (a grazing block slides farther than
+        # contact_time_scale says: fidelity_ladder_corners.json), cells up to 4 x coarser farther out
+        # (benchmarks/results/fidelity_ladder.json), YADE's collider run once bodies have moved an
+        # element radius, and no energy bookkeeping: it changes no answer and costs time every step
+        # (level_cost.json); energy_plastic is then not recorded.
+        "lean": MappingProxyType(_LEAN),
+        # The default: lean with a third longer step (1/12 of the stability limit), the same graded
+        # membrane in fewer steps (level_cost.json); impacts slower than 5 m/s keep lean's step: at
+        # 1 and 3 m/s the longer one moved the ensemble-mean Rn past 0.02 of the reference, at 5 m/s
+        # and above it stayed inside (fidelity_ladder.json, fidelity_ladder_slow_corners.json).
+        "lean-long-step": MappingProxyType({**_LEAN, "dt_safety": 1 / 12, "slow_speed": 5.0, "slow_dt_safety": 1 / 16}),
         # Tests only: seconds a run, physics not converged, never used for training.
         "smoke": MappingProxyType(
             {
@@ -137,13 +147,20 @@ LEVELS = MappingProxyType(
         ),
     }
 )
-DEFAULT_LEVEL = "lean"
+DEFAULT_LEVEL = "lean-long-step"
 
 
 # What a setting added after a store was created meant in that store: the value reproducing the
 # scene it ran (``rockbounce.campaign.recorded_overrides``).
 BEFORE_ADDED = MappingProxyType(
-    {"coarse_cell_max": 1, "fine_half_extent": None, "verlet_distance": None, "fine_slide_allowance": None}
+    {
+        "coarse_cell_max": 1,
+        "fine_half_extent": None,
+        "verlet_distance": None,
+        "fine_slide_allowance": None,
+        "slow_speed": None,
+        "slow_dt_safety": None,
+    }
 )
 # A setting removed since (no level used it): the value a store must have recorded for the scene of
 # today to reproduce its runs.
@@ -172,9 +189,15 @@ def level_settings(name: str, **overrides) -> dict:
     if unknown:
         raise ParameterError(unknown[0], overrides[unknown[0]], f"one of the fidelity settings {sorted(settings)}")
     settings.update(overrides)
-    safety = settings["dt_safety"]
-    if isinstance(safety, bool) or not isinstance(safety, (int, float)) or not 0.0 < safety < math.inf:
-        raise ParameterError("dt_safety", safety, "a finite fraction > 0 of the critical time step")
+    for key in ("dt_safety", "slow_dt_safety"):
+        safety = settings[key]
+        if key == "slow_dt_safety" and settings["slow_speed"] is None:
+            continue
+        if isinstance(safety, bool) or not isinstance(safety, (int, float)) or not 0.0 < safety < math.inf:
+            raise ParameterError(key, safety, "a finite fraction > 0 of the critical time step")
+    slow = settings["slow_speed"]
+    if slow is not None and (isinstance(slow, bool) or not isinstance(slow, (int, float)) or not 0.0 < slow < math.inf):
+        raise ParameterError("slow_speed", slow, "None or a finite impact speed > 0 in m/s")
     cells = settings["coarse_cell_max"]
     if isinstance(cells, bool) or not isinstance(cells, int) or cells < 1 or cells & (cells - 1):
         raise ParameterError("coarse_cell_max", cells, "a power of two >= 1 (1: the uniform membrane)")
@@ -202,8 +225,11 @@ def scene_settings(settings: dict, radius: float, velocity: float, angle: float)
     ``slide_allowance`` times that extra length on the +t side (``offset_t`` shifts its
     centre, in R), and a graded membrane's fine zone (``coarse_cell_max`` > 1)
     ``fine_slide_allowance`` times it (``fine_extra_t``, in R; a uniform membrane has none).
+    An impact slower than ``slow_speed`` [m/s] steps at ``slow_dt_safety``.
     """
     scene = dict(settings)
+    if settings["slow_speed"] is not None and velocity < settings["slow_speed"]:
+        scene["dt_safety"] = settings["slow_dt_safety"]
     slide = velocity * math.cos(math.radians(angle)) * settings["contact_time_scale"] * math.sqrt(radius)
     extra = settings["slide_allowance"] * slide / radius
     fine = settings["fine_slide_allowance"]

@@ -21,7 +21,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import rockbounce
-from rockbounce.runner.fidelity import level_settings, scene_settings
+from rockbounce.runner.fidelity import DEFAULT_LEVEL, level_settings, scene_settings
 from rockbounce.runner.worker import thread_worker
 from rockbounce.space import (
     DEFAULT_DENSITY,
@@ -190,7 +190,7 @@ def simulate(
     density: float = DEFAULT_DENSITY,
     support: str = "elastoplastic",
     pfacets: bool = True,
-    fidelity: str = "lean",
+    fidelity: str = DEFAULT_LEVEL,
     fidelity_overrides: dict | None = None,
     dt_factor: float = 1.0,
     embankment: dict | None = None,
