@@ -253,7 +253,11 @@ def open_campaign(
     if fidelity is not None and fidelity != settings["fidelity"]:
         raise ParameterError("fidelity", fidelity, f"{settings['fidelity']!r}, the fidelity of {path}")
     recorded = settings.get("fidelity_overrides") or {}
-    if fidelity_overrides is not None and dict(fidelity_overrides) != recorded:
+    # the same scene asked again: overrides compared by what they make of the level
+    level = settings["fidelity"]
+    if fidelity_overrides is not None and level_settings(level, **fidelity_overrides) != level_settings(
+        level, **recorded
+    ):
         raise ParameterError("fidelity_overrides", fidelity_overrides, f"{recorded}, the overrides of {path}")
     if n is not None and n != len(store) and not extending:
         raise ParameterError("n", n, f"{len(store)} (the size of {path}) or use --extend")

@@ -101,7 +101,8 @@ def cmd_campaign_run(args) -> int:
         extend=args.extend,
         timeout=args.timeout,
         progress=not args.quiet,
-        fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety},
+        # every impact at the asked step, the slow ones too
+        fidelity_overrides=None if args.dt_safety is None else {"dt_safety": args.dt_safety, "slow_speed": None},
         adaptive=args.adaptive,
         domain=args.domain,
     )
@@ -419,9 +420,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--dt-safety",
         type=float,
         metavar="F",
-        help=f"fraction of the critical time step instead of the level's "
-        f"({DEFAULT_LEVEL}: {LEVELS[DEFAULT_LEVEL]['dt_safety']:g}); recorded "
-        "with a new campaign, and must match on an existing one",
+        help=f"fraction of the critical time step for every impact instead of the level's "
+        f"({DEFAULT_LEVEL}: {LEVELS[DEFAULT_LEVEL]['dt_safety']:g}, {LEVELS[DEFAULT_LEVEL]['slow_dt_safety']:g} "
+        f"below {LEVELS[DEFAULT_LEVEL]['slow_speed']:g} m/s); recorded with a new campaign, and must match on an "
+        "existing one",
     )
     run.add_argument("--support", choices=SUPPORT_LAWS, default="elastoplastic")
     run.add_argument("--no-pfacets", action="store_true")

@@ -17,6 +17,7 @@ from rockbounce.cli import main as cli
 from rockbounce.dataset import Store
 from rockbounce.sampler import latin_hypercube, narrow_space, space_to_dict
 from rockbounce.runner import DEFAULT_LEVEL, level_settings, simulate
+from rockbounce.runner.fidelity import scene_settings
 from rockbounce.space import EMBANKMENT_DOMAIN, INPUT_NAMES, ParameterError, run_arguments
 
 pytestmark = pytest.mark.yade
@@ -105,7 +106,10 @@ def test_a_new_campaign_records_its_dt_safety_and_keeps_it(tmp_path, capsys):
     )
     with xr.open_dataset(store, engine="h5netcdf") as ds:
         used = json.loads(ds["fidelity"].values.astype(str)[0])["settings"]
-    assert used["dt_safety"] == 0.25 and Store.open(store).settings["fidelity_overrides"] == {"dt_safety": 0.25}
+    recorded = Store.open(store).settings["fidelity_overrides"]
+    assert used["dt_safety"] == 0.25 and recorded == {"dt_safety": 0.25, "slow_speed": None}
+    # the asked step for every impact: at the default level a slow one steps at it too
+    assert scene_settings(level_settings(DEFAULT_LEVEL, **recorded), 1.0, 2.0, 45.0)["dt_safety"] == 0.25
     with pytest.raises(ParameterError, match="fidelity_overrides"):  # a different step is not mixed in
         run_campaign(store, fidelity_overrides={"dt_safety": 0.5}, progress=False)
     run_campaign(store, fidelity_overrides={"dt_safety": 0.25}, progress=False)  # the same one resumes
