@@ -28,7 +28,7 @@ From the original run and its repeats this script measures
   own 95 % interval, by band of impact angle (``by_angle``) and of speed (``by_velocity``).
 
 Run: ``.venv/bin/python benchmarks/holdout_repeats.py [--perturb angle|grid] [--model M] [--holdout
-data/campaign_X.h5]`` (resumes interrupted stores: ``data/campaign_X_repeats.h5`` for
+data/campaign_X.h5] [--run-only]`` (resumes interrupted stores: ``data/campaign_X_repeats.h5`` for
 ``angle``, ``data/campaign_X_grid_<k>.h5`` for ``grid``; X = holdout by default). Writes
 ``benchmarks/results/X_repeats.json`` (``angle``) or ``X_grid_repeats.json`` (``grid``) and a
 PNG of the same name. Given the training campaign (``--holdout data/campaign_train.h5``) it
@@ -279,6 +279,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=4, help="extra runs per held-out impact")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--model", help="a model file or a shipped model's name (default: the default model)")
+    parser.add_argument(
+        "--run-only",
+        action="store_true",
+        help="create and run the repeats' stores, read nothing: runs kept unread for a model fitted later",
+    )
     args = parser.parse_args()
     started = machine()
     model = resolve_model(args.model)
@@ -286,6 +291,9 @@ def main() -> None:
     if parameters != model.input_names:
         raise SystemExit(f"{args.holdout} has the inputs {parameters}, the model {model.input_names}")
     paths = run_repeats(args.holdout, args.perturb, args.repeats, args.workers)
+    if args.run_only:
+        print("ran", [path.name for path in paths])
+        return
     X, values = runs_per_point(args.holdout, paths)
     result = analyse(model, X, values)
     summary = {
