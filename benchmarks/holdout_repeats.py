@@ -48,6 +48,7 @@ from rockbounce.campaign import run_campaign
 from rockbounce.dataset import Store
 from rockbounce.space import domain_of
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
+from rockbounce.surrogate.fitting import calibrated
 from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z
 
 SHIFT = 1e-6  # degrees
@@ -139,6 +140,8 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
     }
     if model.residual_quantiles:  # the same GPs with Gaussian intervals, for their coverage of the new runs
         predictors["surrogate_gaussian_intervals"] = model.with_residual_quantiles({})
+    if model.residual_bands is not None:  # and calibrated without bands (the same folds), for the bands' worth
+        predictors["surrogate_unbanded_calibration"] = calibrated(model.with_residual_quantiles({}))
     predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
     intervals = {
         key: predictor.predict_intervals(X, COVERAGE_LEVELS, names=OUTPUTS)
@@ -204,7 +207,7 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
             for name in OUTPUTS
         }
     for key, parameter in (("by_angle", "angle"), ("by_velocity", "velocity")):
-        result[key] = by_band(X, model.input_names, parameter, values, predictions, intervals["surrogate"])
+        result[key] = by_band(X, model.input_names, parameter, values, predictions, intervals)
     return result
 
 
@@ -220,7 +223,8 @@ def by_band(
     """Per band of ``parameter`` (equal widths over the domain): the simulator's pooled scatter,
     the RMSE of the surrogate and the 1-NN lookup against the means of the runs (where the model
     misses, told from where the simulator scatters), and the share of the repeats (runs nothing had
-    read) inside the surrogate's own 95 % interval (does its coverage hold across the inputs?)."""
+    read) inside each predictor's own 95 % interval (``intervals``: key -> its intervals; does the
+    coverage hold across the inputs?)."""
     column = X[:, names.index(parameter)]
     edges = np.linspace(domain_of(names)[parameter].low, domain_of(names)[parameter].high, bands + 1)
     rows = []
@@ -233,18 +237,19 @@ def by_band(
             means = np.where(count >= 2, np.nanmean(runs, axis=1), np.nan)
             std = np.where(count >= 2, np.nanstd(runs, axis=1, ddof=1), np.nan)
             repeats = runs[:, 1:]
-            low95, high95 = (bound[inside][:, None] for bound in intervals[name][0.95])
             finite = np.isfinite(repeats)
-            covered = (repeats >= low95) & (repeats <= high95)
             row[name] = {
                 "pooled_std": float(np.sqrt(np.nanmean(std**2))),
                 **{
                     f"{key}_rmse_vs_means": float(np.sqrt(np.nanmean((predictions[key][name][0][inside] - means) ** 2)))
                     for key in ("surrogate", "nearest")
                 },
-                "surrogate_coverage95_repeat_runs": float(covered[finite].mean()) if finite.any() else None,
                 "repeat_runs": int(finite.sum()),
             }
+            for key, bounds in intervals.items():
+                low95, high95 = (bound[inside][:, None] for bound in bounds[name][0.95])
+                covered = (repeats >= low95) & (repeats <= high95)
+                row[name][f"{key}_coverage95_repeat_runs"] = float(covered[finite].mean()) if finite.any() else None
         rows.append(row)
     return rows
 
@@ -280,6 +285,14 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--model", help="a model file or a shipped model's name (default: the default model)")
     parser.add_argument(
+        "--stores",
+        type=int,
+        nargs="+",
+        metavar="K",
+        help="read only these repeats' stores (1 .. --repeats; default all): e.g. the ones run after a model",
+    )
+    parser.add_argument("--output", help="result file stem under benchmarks/results (default from the held-out's name)")
+    parser.add_argument(
         "--run-only",
         action="store_true",
         help="create and run the repeats' stores, read nothing: runs kept unread for a model fitted later",
@@ -294,6 +307,10 @@ def main() -> None:
     if args.run_only:
         print("ran", [path.name for path in paths])
         return
+    if args.stores:
+        if not set(args.stores) <= set(range(1, len(paths) + 1)):
+            raise SystemExit(f"--stores: allowed among 1 .. {len(paths)}, got {args.stores}")
+        paths = [paths[k - 1] for k in args.stores]
     X, values = runs_per_point(args.holdout, paths)
     result = analyse(model, X, values)
     summary = {
@@ -307,7 +324,7 @@ def main() -> None:
     print(summary)
     for key in ("by_angle", "by_velocity"):
         for row in result[key]:
-            print(key, row["range"], {name: {k: round(v, 4) for k, v in row[name].items()} for name in OUTPUTS})
+            print(key, row["range"], {name: {k: v and round(v, 4) for k, v in row[name].items()} for name in OUTPUTS})
     prefix = args.holdout.stem.removeprefix("campaign_")
     if args.perturb == "angle":
         name, title = f"{prefix}_repeats", f"angle + k x {SHIFT:g} deg"
@@ -318,6 +335,7 @@ def main() -> None:
         recorded = [Store.open(path).settings["fidelity_overrides"] for path in paths]
         shifts = [[overrides["grid_shift_t"], overrides["grid_shift_b"]] for overrides in recorded]
         perturbation = {"grid_shifts": shifts, "grid_seed": GRID_SEED}
+    name = args.output or name
     write_json(
         f"{name}.json",
         {
@@ -325,7 +343,7 @@ def main() -> None:
             "model": args.model or "thesis",
             "perturbation": args.perturb,
             **perturbation,
-            "repeats": args.repeats,
+            "repeats": len(paths),  # the repeats read
             "stores": [path.name for path in paths],
             "n_points": len(X),
             **result,

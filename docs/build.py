@@ -1275,6 +1275,46 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
     )
 
 
+def banded_calibration_section(fresh: dict | None) -> list[str]:
+    """The shipped model's calibration banded along the speed, scored on a fourth grid landing of
+    the held-out impacts run before it was calibrated and read only after it was committed."""
+    if not fresh:
+        return []
+    keys = (
+        ("surrogate_gaussian_intervals", "Gaussian"),
+        ("surrogate_unbanded_calibration", "one calibration"),
+        ("surrogate", "banded along the speed"),
+    )
+    fresh_runs = fresh["repeat_runs"]
+    overall = [
+        [LABELS[name]] + [coverage_cells(fresh_runs[key][name]) if key in fresh_runs else "–" for key, _ in keys]
+        for name in TARGETS
+    ]
+    bands = [
+        [f"{number(row['range'][0], 2)}–{number(row['range'][1], 2)} m/s ({row['n']})"]
+        + [" / ".join(number(row[name].get(f"{key}_coverage95_repeat_runs")) for key, _ in keys) for name in TARGETS]
+        for row in fresh["by_velocity"]
+    ]
+    labels = " / ".join(label for _, label in keys)
+    return [
+        "### Intervals banded along the speed",
+        "",
+        f"The shipped model's calibration in bands of the impact speed (`rockbounce train --calibrate-intervals "
+        f"--calibrate-along velocity`, from its training runs' out-of-fold residuals alone), scored on "
+        f"`{', '.join(fresh['stores'])}`: the {fresh['n_points']} held-out impacts landing once more on a shifted grid, "
+        "run before the bands were fitted and read only after the banded model was committed "
+        f"(`benchmarks/holdout_repeats.py --stores`, `embankment_holdout_3_grid_4.json`, {ran(fresh)}). "
+        "The share of those runs inside the intervals at 68 / 95 / 99 %:",
+        "",
+        table(["output", *(label for _, label in keys)], overall),
+        "",
+        f"Inside the 95 % interval by band of speed ({labels}):",
+        "",
+        table(["speed (impacts)", *(LABELS[name] for name in TARGETS)], bands),
+        "",
+    ]
+
+
 def residual_tails_section(tails: dict | None) -> list[str]:
     """The shape of the shipped embankment model's training residuals and of the simulator's
     noise between grid landings: what a Gaussian interval cannot cover."""
@@ -1449,6 +1489,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     validation_embankment = load("validation_embankment.json")
     parts += embankment_model_section(validation_embankment)
     parts += held_out_means_section(load("embankment_holdout_3_grid_repeats.json"))
+    parts += banded_calibration_section(load("embankment_holdout_3_grid_4.json"))
     parts += residual_tails_section(load("residual_tails.json"))
     parts += previous_models_section(
         validation_embankment,

@@ -146,13 +146,18 @@ def cmd_train(args) -> int:
     provenance = merged_provenance(provenances)
     if len(x) == 0:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
+    if args.calibrate_along is not None and not args.calibrate_intervals:
+        raise ParameterError("--calibrate-along", args.calibrate_along, "given with --calibrate-intervals only")
     if args.calibrate_intervals:
-        from rockbounce.surrogate.calibration import MIN_RESIDUALS
+        from rockbounce.surrogate.calibration import MIN_BAND_RESIDUALS, MIN_RESIDUALS
 
-        if len(x) < MIN_RESIDUALS:  # before the fit: the tails' quantiles need that many residuals
+        needed = MIN_RESIDUALS if args.calibrate_along is None else max(MIN_RESIDUALS, 2 * MIN_BAND_RESIDUALS)
+        if len(x) < needed:  # before the fit: the tails' quantiles need that many residuals
             raise ParameterError(
-                "--calibrate-intervals", f"{len(x)} ok runs", f"a campaign of at least {MIN_RESIDUALS} ok runs"
+                "--calibrate-intervals", f"{len(x)} ok runs", f"a campaign of at least {needed} ok runs"
             )
+        if args.calibrate_along is not None and args.calibrate_along not in provenance["input_names"]:
+            raise ParameterError("--calibrate-along", args.calibrate_along, f"one of {provenance['input_names']}")
     model = fit(
         x,
         y,
@@ -163,6 +168,7 @@ def cmd_train(args) -> int:
         inducing_points=args.inducing_points,
         auxiliary_inducing_points=args.auxiliary_inducing_points,
         calibrate_intervals=args.calibrate_intervals,
+        calibrate_along=args.calibrate_along,
         provenance=provenance,
         input_names=provenance["input_names"],
     )
@@ -499,6 +505,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="intervals and draws that follow the shape of each output's out-of-fold residuals (the "
         "simulator's heavy tails) instead of a Gaussian; the mean and std stay the GP's",
+    )
+    train.add_argument(
+        "--calibrate-along",
+        metavar="INPUT",
+        help="with --calibrate-intervals: that shape in equal-count bands of this input (e.g. velocity: "
+        "slow impacts scatter most), interpolated between them",
     )
     train.set_defaults(handler=cmd_train)
 

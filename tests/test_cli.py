@@ -149,6 +149,8 @@ def test_train_refuses_to_calibrate_intervals_on_too_few_runs(trained, tmp_path,
     error = capsys.readouterr().err
     assert "--calibrate-intervals" in error and "at least 1000 ok runs" in error
     assert not model.exists()
+    assert cli(["train", str(folder / "train.h5"), "-o", str(model), "--calibrate-along", "velocity"]) == 2
+    assert "--calibrate-along" in capsys.readouterr().err and not model.exists()  # without --calibrate-intervals
 
 
 def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):

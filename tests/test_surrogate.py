@@ -994,3 +994,58 @@ def test_calibrated_intervals_follow_a_heavy_tailed_noise_where_gaussian_ones_mi
         calibrated(fit(X[:200], {"omega_out": truth(X[:200])}, restarts=1))
     with pytest.raises(ValueError, match="non-decreasing"):
         gaussian.with_residual_quantiles({"omega_out": np.arange(len(PROBABILITIES))[::-1]})
+
+
+def test_a_calibration_banded_along_an_input_covers_where_the_scatter_changes_along_it(tmp_path):
+    """Runs whose scatter falls with the speed (the simulator's: slow impacts scatter most,
+    benchmarks/holdout_repeats.py by_velocity): one calibration per output covers too little of
+    the slow thirds' fresh runs and too much of the fast ones'; banded along the speed, every third
+    is covered within 0.03 of nominal; one query, a batch and a save/load agree; draws follow the
+    band's shape; a band input that is not an input, or too few runs for two bands, are refused."""
+    from rockbounce.surrogate.calibration import MIN_BAND_RESIDUALS
+    from rockbounce.surrogate.fitting import calibrated
+
+    rng = np.random.default_rng(11)
+    speed = INPUT_NAMES.index("velocity")
+
+    def truth(X):
+        return 3.0 * np.sin(2.0 * X[:, 2] / 90.0) + 0.2 * X[:, 1]
+
+    def noise(X):
+        return 0.3 * (X[:, speed].min() / X[:, speed]) * rng.standard_normal(len(X))
+
+    X = sample_inputs(1500, rng)
+    gaussian = fit(X, {"omega_out": truth(X) + noise(X)}, restarts=1, inducing_points=40)
+    single, banded = calibrated(gaussian), calibrated(gaussian, along="velocity")
+    assert banded.residual_bands[0] == "velocity" and banded.residual_quantiles["omega_out"].shape[0] == 3
+    X_new = sample_inputs(6000, rng)
+    fresh = truth(X_new) + noise(X_new)
+    thirds = np.digitize(X_new[:, speed], np.quantile(X_new[:, speed], [1 / 3, 2 / 3]))
+    coverage = {}
+    for label, surrogate in (("single", single), ("banded", banded)):
+        low, high = surrogate.predict_intervals(X_new, (0.95,))["omega_out"][0.95]
+        inside = (low <= fresh) & (fresh <= high)
+        coverage[label] = [float(np.mean(inside[thirds == k])) for k in range(3)]
+    assert max(abs(value - 0.95) for value in coverage["single"]) > 0.04, coverage
+    assert all(abs(value - 0.95) < 0.03 for value in coverage["banded"]), coverage
+    one = banded.predict_intervals(X_new[:1], (0.95,))["omega_out"][0.95]
+    batch = banded.predict_intervals(X_new[:3], (0.95,))["omega_out"][0.95]
+    np.testing.assert_allclose([one[0][0], one[1][0]], [batch[0][0], batch[1][0]], rtol=1e-12)
+    path = tmp_path / "banded.nc"
+    banded.save(path)
+    loaded = load(path)
+    np.testing.assert_array_equal(loaded.residual_bands[1], banded.residual_bands[1])
+    for a, b in zip(
+        banded.predict_intervals(X_new[:50])["omega_out"][0.95], loaded.predict_intervals(X_new[:50])["omega_out"][0.95]
+    ):
+        np.testing.assert_array_equal(a, b)
+    slow = X_new[np.argmin(X_new[:, speed])][None, :]
+    low, high = (bound[0] for bound in banded.predict_intervals(slow, (0.95,))["omega_out"][0.95])
+    draws = banded.sample(np.repeat(slow, 40000, axis=0), ["omega_out"], np.random.default_rng(12))["omega_out"]
+    assert abs(np.mean(draws < low) - 0.025) < 0.004 and abs(np.mean(draws > high) - 0.025) < 0.004
+    with pytest.raises(ValueError, match="along: 'speed' is not an input"):
+        calibrated(gaussian, along="speed")
+    few = X[: 2 * MIN_BAND_RESIDUALS - 1]
+    model_of_few = fit(few, {"omega_out": truth(few) + noise(few)}, restarts=1, inducing_points=40)
+    with pytest.raises(ValueError, match=f"at least {2 * MIN_BAND_RESIDUALS} residuals"):
+        calibrated(model_of_few, along="velocity")

@@ -27,6 +27,8 @@ physical part (see ``gp``) evaluated at the predicted median.
 
 from __future__ import annotations
 
+import bisect
+
 import functools
 import math
 import os
@@ -39,7 +41,7 @@ from scipy.special import ndtri
 
 from ..space import INPUT_NAMES
 from . import modelfile
-from .calibration import PROBABILITIES, score_map
+from .calibration import PROBABILITIES, band_weights, score_map
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     DISTANCE_FACTOR,
@@ -111,26 +113,47 @@ def _checked_levels(levels: Iterable[float]) -> tuple[float, ...]:
     return levels
 
 
-def _checked_quantiles(name: str, values, learnt: tuple[str, ...]) -> np.ndarray:
-    """``values`` as the residual quantiles of learnt output ``name`` (len(PROBABILITIES),), finite and
-    non-decreasing, else ValueError."""
+def _checked_quantiles(name: str, values, learnt: tuple[str, ...], bands: int) -> np.ndarray:
+    """``values`` as the residual quantiles of learnt output ``name``: (len(PROBABILITIES),), or one
+    such row per band (``bands`` > 1), finite and non-decreasing, else ValueError."""
     if name not in learnt:
         raise ValueError(f"residual_quantiles: {name!r} is not a learnt output: allowed among {learnt}")
     values = np.asarray(values, dtype=np.float64)
-    if values.shape != (len(PROBABILITIES),) or not np.all(np.isfinite(values)) or np.any(np.diff(values) < 0):
+    shape = (len(PROBABILITIES),) if bands == 1 else (bands, len(PROBABILITIES))
+    if values.shape != shape or not np.all(np.isfinite(values)) or np.any(np.diff(values, axis=-1) < 0):
         raise ValueError(
-            f"residual_quantiles[{name!r}]: allowed {len(PROBABILITIES)} finite non-decreasing values, got {values}"
+            f"residual_quantiles[{name!r}]: allowed {shape} finite values non-decreasing along the "
+            f"probabilities, got {values}"
         )
     return values
 
 
+def _checked_bands(bands, input_names: tuple[str, ...]) -> tuple[str, np.ndarray] | None:
+    """``bands`` as (the input a calibration is banded along, its bands' centres (B,) increasing,
+    B >= 2), or None, else ValueError."""
+    if bands is None:
+        return None
+    name, centres = bands
+    centres = np.asarray(centres, dtype=np.float64)
+    if name not in input_names:
+        raise ValueError(f"residual_bands: {name!r} is not an input: allowed among {input_names}")
+    if centres.ndim != 1 or len(centres) < 2 or not np.all(np.isfinite(centres)) or np.any(np.diff(centres) <= 0):
+        raise ValueError(f"residual_bands: allowed at least 2 finite increasing band centres, got {centres}")
+    return name, centres
+
+
 def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
     """The central interval u_mean + (low, high) multipliers x u_std of each output's latent
-    predictive, (2,) + the shape (p, m) of ``u_mean``; ``multipliers`` (2, p) (``np.stack``'s
-    per-call cost would dominate one query's)."""
+    predictive, (2,) + the shape (p, m) of ``u_mean``; ``multipliers`` (2, p), or (2, p, m) where they
+    change with the query (a banded calibration) (``np.stack``'s per-call cost would dominate one query's)."""
     bounds = np.empty((2,) + np.shape(u_mean))
-    np.multiply(multipliers[0][:, None], u_std, out=bounds[0])
-    np.multiply(multipliers[1][:, None], u_std, out=bounds[1])
+    low, high = (
+        (multipliers[0], multipliers[1])
+        if multipliers.ndim == 3
+        else (multipliers[0][:, None], multipliers[1][:, None])
+    )
+    np.multiply(low, u_std, out=bounds[0])
+    np.multiply(high, u_std, out=bounds[1])
     bounds += u_mean
     return bounds
 
@@ -148,7 +171,8 @@ class Surrogate:
     the thesis' four, or the embankment domain's with the spin relative to rolling),
     ``residual_quantiles`` (learnt name -> the quantiles of its standardised out-of-fold residuals at
     ``calibration.PROBABILITIES``: its intervals and draws follow them, see ``calibration``; the
-    others' are Gaussian).
+    others' are Gaussian; one row per band where ``residual_bands`` = (input name, band centres) bands
+    the calibration along that input).
     """
 
     def __init__(
@@ -169,6 +193,7 @@ class Surrogate:
         fit_settings: Mapping,
         input_names=INPUT_NAMES,
         residual_quantiles: Mapping[str, np.ndarray] | None = None,
+        residual_bands: tuple[str, np.ndarray] | None = None,
     ):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
@@ -183,11 +208,17 @@ class Surrogate:
         self.version = version
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
+        self.input_names = tuple(input_names)
+        self.residual_bands = _checked_bands(residual_bands, self.input_names)
+        bands = 1 if self.residual_bands is None else len(self.residual_bands[1])
         self.residual_quantiles = {
-            name: _checked_quantiles(name, values, self.learnt_outputs)
+            name: _checked_quantiles(name, values, self.learnt_outputs, bands)
             for name, values in (residual_quantiles or {}).items()
         }
-        self._score_maps = {name: score_map(values) for name, values in self.residual_quantiles.items()}
+        # per calibrated output, one score map per band
+        self._score_maps = {
+            name: [score_map(row) for row in np.atleast_2d(values)] for name, values in self.residual_quantiles.items()
+        }
         self._multiplier_memo: dict[tuple, np.ndarray] = {}
         # derived output -> the learnt output it is computed from
         self._derived_from = {
@@ -196,7 +227,8 @@ class Surrogate:
             if name not in self.processes and any(base in self.processes for base in bases)
         }
         self.derived_outputs = tuple(self._derived_from)
-        self.input_names = tuple(input_names)
+        self._band_input = None if self.residual_bands is None else self.input_names.index(self.residual_bands[0])
+        self._band_centres = None if self.residual_bands is None else self.residual_bands[1].tolist()
         self._angle = self.input_names.index("angle")
         self._spin = self.input_names.index("omega" if "omega" in self.input_names else "spin_ratio")
         self._velocity, self._radius = self.input_names.index("velocity"), self.input_names.index("radius")
@@ -262,7 +294,9 @@ class Surrogate:
         half_width = stack.transforms.half_width(u_mean, u_std)
         # every learnt output's bounds at a level in one pass: (2, outputs, queries)
         bounds = {
-            level: stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, self._multipliers(level, learnt)))
+            level: stack.transforms.from_unbounded(
+                _latent_bounds(u_mean, u_std, self._multipliers_at(level, learnt, x))
+            )
             for level in levels
         }
         wanted = set(names if interval_names is None else interval_names)
@@ -305,6 +339,8 @@ class Surrogate:
                 self._one_query_plans.clear()
             plan = self._one_query_plans[key] = self._one_query_plan(*key)
         names, levels, learnt, spreads, std_of, wanted = plan
+        if spreads.ndim == 4:  # a banded calibration's spreads (B, levels, 2, p): those at this query
+            spreads = self._spreads_at(float(x[0, self._band_input]), spreads)
         rows = self._one_query(x, learnt, spreads, std_of).tolist()
         if std_of is not None:
             rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
@@ -331,28 +367,63 @@ class Surrogate:
         wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
         if std_of is not None:
             wanted &= std_of
-        spreads = np.stack([self._multipliers(level, learnt) for level in levels]) if levels else NO_SPREADS
+        if not levels:
+            spreads = NO_SPREADS
+        else:  # (levels, 2, p), or (B, levels, 2, p) for a banded calibration
+            spreads = np.stack([self._band_multipliers(level, learnt) for level in levels], axis=-3)
+            if spreads.shape[0] == 1:
+                spreads = spreads[0]
         return names, levels, learnt, spreads, std_of, frozenset(wanted)
 
-    def _multipliers(self, level: float, learnt: tuple[str, ...]) -> np.ndarray:
-        """(2, len(learnt)): the central ``level`` interval of each learnt output in units of its
-        latent std about its latent mean, (T(-q), T(q)) (``calibration``; -q, q for a Gaussian one)."""
+    def _band_multipliers(self, level: float, learnt: tuple[str, ...]) -> np.ndarray:
+        """(B, 2, len(learnt)): the central ``level`` interval of each learnt output in units of its
+        latent std about its latent mean, (T(-q), T(q)) in each band of a banded calibration (B = 1
+        without) (``calibration``; -q, q for a Gaussian output)."""
         key = (level, learnt)
         multipliers = self._multiplier_memo.get(key)
         if multipliers is None:
             q = _normal_quantile(level)
-            multipliers = np.empty((2, len(learnt)))
+            bands = 1 if self.residual_bands is None else len(self.residual_bands[1])
+            multipliers = np.empty((bands, 2, len(learnt)))
             for k, name in enumerate(learnt):
-                score_map_of = self._score_maps.get(name)
-                multipliers[:, k] = (-q, q) if score_map_of is None else np.interp([-q, q], *score_map_of)
+                maps = self._score_maps.get(name)
+                for b in range(bands):
+                    multipliers[b, :, k] = (-q, q) if maps is None else np.interp([-q, q], *maps[b])
             if len(self._multiplier_memo) >= _MAX_PLANS:
                 self._multiplier_memo.clear()
             self._multiplier_memo[key] = multipliers
         return multipliers
 
-    def with_residual_quantiles(self, residual_quantiles: Mapping[str, np.ndarray]) -> "Surrogate":
-        """This surrogate (its GPs shared) with calibrated intervals (``calibration``; {}: Gaussian)."""
-        return self.replaced(residual_quantiles=residual_quantiles)
+    def _multipliers_at(self, level: float, learnt: tuple[str, ...], x: np.ndarray) -> np.ndarray:
+        """``_band_multipliers`` at the queries ``x`` (m, d): (2, len(learnt)), or (2, len(learnt), m)
+        interpolated between the bands' centres for a banded calibration."""
+        multipliers = self._band_multipliers(level, learnt)
+        if self.residual_bands is None:
+            return multipliers[0]
+        return np.einsum("mb,bkp->kpm", self._band_weights(x), multipliers)
+
+    def _spreads_at(self, value: float, band_spreads: np.ndarray) -> np.ndarray:
+        """One query's spreads from the bands' (B, ...) at its band input ``value``: as
+        ``calibration.band_weights``, in Python floats (numpy's per-call cost would dominate one query's)."""
+        centres = self._band_centres
+        if value <= centres[0]:
+            return band_spreads[0]
+        if value >= centres[-1]:
+            return band_spreads[-1]
+        b = bisect.bisect_right(centres, value) - 1
+        weight = (value - centres[b]) / (centres[b + 1] - centres[b])
+        return band_spreads[b] + weight * (band_spreads[b + 1] - band_spreads[b])
+
+    def _band_weights(self, x: np.ndarray) -> np.ndarray:
+        """(m, B): each query's weights of the bands of a banded calibration (``calibration.band_weights``)."""
+        return band_weights(x[:, self._band_input], self.residual_bands[1])
+
+    def with_residual_quantiles(
+        self, residual_quantiles: Mapping[str, np.ndarray], residual_bands: tuple[str, np.ndarray] | None = None
+    ) -> "Surrogate":
+        """This surrogate (its GPs shared) with calibrated intervals (``calibration``; {}: Gaussian),
+        banded along an input where ``residual_bands`` = (input name, band centres)."""
+        return self.replaced(residual_quantiles=residual_quantiles, residual_bands=residual_bands)
 
     def replaced(self, **changes) -> "Surrogate":
         """A surrogate of this one's constructor arguments, ``changes`` replacing some of them."""
@@ -372,6 +443,7 @@ class Surrogate:
             fit_settings=self.fit_settings,
             input_names=self.input_names,
             residual_quantiles=self.residual_quantiles,
+            residual_bands=self.residual_bands,
         )
         return Surrogate(**{**arguments, **changes})
 
@@ -455,9 +527,13 @@ class Surrogate:
         learnt = self._check_learnt(tuple(self._base(name) for name in names))
         u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
         scores = rng.standard_normal(u_mean.shape)
+        weights = None if self.residual_bands is None else self._band_weights(x)
         for k, name in enumerate(learnt):  # a calibrated output's draw: its residuals' shape (``calibration``)
-            if name in self._score_maps:
-                scores[k] = np.interp(scores[k], *self._score_maps[name])
+            maps = self._score_maps.get(name)
+            if maps is not None and weights is None:
+                scores[k] = np.interp(scores[k], *maps[0])
+            elif maps is not None:  # each band's map, blended at the query
+                scores[k] = np.sum(weights.T * np.stack([np.interp(scores[k], *m) for m in maps]), axis=0)
         draws = self._stack(learnt).transforms.from_unbounded(u_mean + u_std * scores)
         return {
             name: draws[k] / self._derived_divisor(name, x) if name in derived else draws[k]

@@ -11,6 +11,11 @@ kept as a monotone map T of normal scores, s -> T(s), through its quantiles at `
 (linear between them and beyond the last ones): the central ``level`` interval is
 mean + std (T(-q), T(q)) with q the normal quantile of the level, and a draw is mean + std T(g)
 with g standard normal. Without calibration T is the identity.
+
+A banded calibration keeps one T per equal-count band of one input (the scatter changes along it: a
+model's intervals otherwise too narrow where its runs scatter most and too wide elsewhere), each from
+the residuals of its band; between the bands' centres (medians of the input) T is interpolated
+linearly, beyond them it is the outer band's.
 """
 
 from __future__ import annotations
@@ -47,16 +52,50 @@ NORMAL_SCORES = ndtri(np.asarray(PROBABILITIES))
 MIN_RESIDUALS = math.ceil(1.0 / min(PROBABILITIES))
 CALIBRATION_FOLDS = 5
 CALIBRATION_SEED = 0
+# A band's residuals: its 0.5 % and 99.5 % quantiles (the 99 % interval's ends) still between runs.
+MIN_BAND_RESIDUALS = 500
+MAX_BANDS = 4
 
 
-def residual_quantiles(z: np.ndarray) -> np.ndarray:
+def residual_quantiles(z: np.ndarray, minimum: int = MIN_RESIDUALS) -> np.ndarray:
     """The quantiles (len(PROBABILITIES),) of standardised residuals ``z`` (finite ones), at least
-    one per tail beyond the outermost probabilities, else ValueError."""
+    ``minimum`` of them, else ValueError."""
     z = np.asarray(z, dtype=np.float64)
     z = z[np.isfinite(z)]
-    if len(z) < MIN_RESIDUALS:
-        raise ValueError(f"calibration needs at least {MIN_RESIDUALS} residuals, got {len(z)}")
+    if len(z) < minimum:
+        raise ValueError(f"calibration needs at least {minimum} residuals, got {len(z)}")
     return np.quantile(z, PROBABILITIES)
+
+
+def residual_bands(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(edges (B + 1,), centres (B,)) of B = min(MAX_BANDS, n // MIN_BAND_RESIDUALS) equal-count
+    bands of the input ``values`` (n,) of the runs, their centres the medians; ValueError below 2."""
+    values = np.asarray(values, dtype=np.float64)
+    count = min(MAX_BANDS, len(values) // MIN_BAND_RESIDUALS)
+    if count < 2:
+        raise ValueError(f"a banded calibration needs at least {2 * MIN_BAND_RESIDUALS} residuals, got {len(values)}")
+    edges = np.quantile(values, np.linspace(0.0, 1.0, count + 1))
+    band = band_of(values, edges)
+    centres = np.array([np.median(values[band == b]) for b in range(count)])
+    return edges, centres
+
+
+def band_of(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The band index of each of ``values`` (the outer edges close the outer bands)."""
+    return np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
+
+
+def banded_residual_quantiles(z: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(B, len(PROBABILITIES)): ``residual_quantiles`` of the residuals ``z`` of each band of ``values``."""
+    band = band_of(np.asarray(values, dtype=np.float64), edges)
+    return np.stack([residual_quantiles(z[band == b], MIN_BAND_RESIDUALS) for b in range(len(edges) - 1)])
+
+
+def band_weights(values: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """(n, B) weights of the bands at the input ``values`` (n,): linear between the centres, the
+    outer band's beyond them; a row sums to 1."""
+    values = np.asarray(values, dtype=np.float64)
+    return np.stack([np.interp(values, centres, column) for column in np.eye(len(centres))], axis=1)
 
 
 # T beyond the outermost knots continues along their segments; np.interp does it in one call through two

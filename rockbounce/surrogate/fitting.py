@@ -16,7 +16,13 @@ from .artifact import AUXILIARY_OUTPUTS, LOG_SCALED_INPUTS, Surrogate
 from .scaling import InputScaling, domain_bounds
 from .gp import train
 from .kernels import check_kernel
-from .calibration import CALIBRATION_FOLDS, CALIBRATION_SEED, residual_quantiles
+from .calibration import (
+    CALIBRATION_FOLDS,
+    CALIBRATION_SEED,
+    banded_residual_quantiles,
+    residual_bands,
+    residual_quantiles,
+)
 from .process import GaussianProcess, SparseGaussianProcess, posterior_mean, replicate_groups
 from .transforms import OUTPUT_TRANSFORMS, fit_transform
 
@@ -56,6 +62,7 @@ def fit(
     inducing_points: int | None = None,
     auxiliary_inducing_points: int | None = None,
     calibrate_intervals: bool = False,
+    calibrate_along: str | None = None,
 ) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
@@ -76,8 +83,10 @@ def fit(
     reads smaller triangles for the outputs a trajectory code does not step with.  An output whose
     GP explains less than ``EXPLAINED_VARIANCE_WARNING`` of its training runs' variance is warned
     of (RuntimeWarning).  ``calibrate_intervals``: every output's intervals and draws follow its
-    out-of-fold residuals (``calibrated``), not a Gaussian.
+    out-of-fold residuals (``calibrated``), not a Gaussian; ``calibrate_along``: in bands of this input.
     """
+    if calibrate_along is not None and not calibrate_intervals:
+        raise ValueError(f"calibrate_along: {calibrate_along!r} is invalid: allowed with calibrate_intervals only")
     check_kernel(kernel)
     X = np.asarray(X, dtype=np.float64)
     input_names = tuple(input_names)
@@ -173,16 +182,26 @@ def fit(
             "auxiliary_inducing_points": auxiliary_inducing_points,
         },
     )
-    return calibrated(model) if calibrate_intervals else model
+    return calibrated(model, along=calibrate_along) if calibrate_intervals else model
 
 
-def calibrated(model: Surrogate, folds: int = CALIBRATION_FOLDS, seed: int = CALIBRATION_SEED) -> Surrogate:
+def calibrated(
+    model: Surrogate, folds: int = CALIBRATION_FOLDS, seed: int = CALIBRATION_SEED, along: str | None = None
+) -> Surrogate:
     """``model`` with calibrated intervals (``calibration``): for each learnt output, the
     standardised residual z = (u - mean) / std of every training run predicted by the output's GP
     conditioned on the other ``folds`` - 1 folds of its runs (its hyperparameters and inducing inputs
     kept: no refit; an impact's replicates in one fold), and their quantiles.  Needs at least
-    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it)."""
+    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it).  ``along``: an input name, the
+    quantiles taken in equal-count bands of it (``calibration.residual_bands`` of the training runs:
+    ``2 * MIN_BAND_RESIDUALS`` runs per output at least)."""
     x01 = model.scale_inputs(model.inputs)
+    bands = None
+    if along is not None:
+        if along not in model.input_names:
+            raise ValueError(f"along: {along!r} is not an input: allowed among {model.input_names}")
+        edges, centres = residual_bands(model.inputs[:, model.input_names.index(along)])
+        bands = (along, centres)
     quantiles = {}
     for name in model.learnt_outputs:
         rows = np.flatnonzero(model.trained[name])
@@ -219,10 +238,14 @@ def calibrated(model: Surrogate, folds: int = CALIBRATION_FOLDS, seed: int = CAL
             mean, std = _fold_model(model, name, part).predict_latent(model.inputs[rows[test]], [name])[name]
             residuals[test] = (u[test] - mean) / std
         try:
-            quantiles[name] = residual_quantiles(residuals)
+            if bands is None:
+                quantiles[name] = residual_quantiles(residuals)
+            else:
+                band_values = model.inputs[rows, model.input_names.index(along)]
+                quantiles[name] = banded_residual_quantiles(residuals, band_values, edges)
         except ValueError as error:
             raise ValueError(f"{name}: {error}") from None
-    return model.with_residual_quantiles(quantiles)
+    return model.with_residual_quantiles(quantiles, bands)
 
 
 def _fold_model(model: Surrogate, name: str, process) -> Surrogate:

@@ -25,10 +25,10 @@ from .process import GaussianProcess, Hyperparameters, SparseGaussianProcess, Tr
 from .transforms import Transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 7  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
+FILE_FORMAT_VERSION = 8  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
 # 4: trained runs per output; 5: log-scaled inputs; 6: sparse GPs (their inducing runs); 7: calibrated
-# intervals (residual quantiles)
-READABLE_VERSIONS = (5, 6, 7)  # a version-5 file has exact GPs only, a version-6 one Gaussian intervals
+# intervals (residual quantiles); 8: calibrations banded along an input (quantiles per band)
+READABLE_VERSIONS = (5, 6, 7, 8)  # a version-5 file has exact GPs only, a version-6 one Gaussian intervals
 
 
 def write(model, path: str | os.PathLike) -> None:
@@ -46,7 +46,8 @@ def write(model, path: str | os.PathLike) -> None:
     inducing_run = np.full((len(names), width), -1, dtype=np.int64)
     for i, runs in enumerate(inducing):
         inducing_run[i, : len(runs)] = runs
-    residual_quantile = np.full((len(names), len(PROBABILITIES)), np.nan)
+    band_centres = np.zeros(1) if model.residual_bands is None else model.residual_bands[1]
+    residual_quantile = np.full((len(names), len(band_centres), len(PROBABILITIES)), np.nan)
     for i, name in enumerate(names):
         if name in model.residual_quantiles:
             residual_quantile[i] = model.residual_quantiles[name]
@@ -113,12 +114,17 @@ def write(model, path: str | os.PathLike) -> None:
                 {"long_name": "the runs whose inputs are the sparse GP's inducing inputs (-1: none; all -1: exact GP)"},
             ),
             "residual_quantile": (
-                ("output", "probability"),
+                ("output", "band", "probability"),
                 residual_quantile,
                 {
                     "long_name": "quantiles of the output's standardised out-of-fold residuals on its unbounded "
-                    "scale, its intervals' and draws' shape (NaN: Gaussian)"
+                    "scale, its intervals' and draws' shape, per band of residual_band_input (NaN: Gaussian)"
                 },
+            ),
+            "residual_band_centre": (
+                ("band",),
+                band_centres,
+                {"long_name": "centres of the calibration's bands of residual_band_input (one band: unbanded)"},
             ),
             "restart_nll": (
                 ("output", "restart"),
@@ -144,6 +150,7 @@ def write(model, path: str | os.PathLike) -> None:
             "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
             "fit_inducing_points": json.dumps(model.fit_settings.get("inducing_points")),
             "fit_auxiliary_inducing_points": json.dumps(model.fit_settings.get("auxiliary_inducing_points")),
+            "residual_band_input": "" if model.residual_bands is None else model.residual_bands[0],
         },
     )
     dataset.to_netcdf(path, engine="h5netcdf")
@@ -221,7 +228,10 @@ def read(path: str | os.PathLike) -> dict:
                 raise ValueError(
                     f"{os.fspath(path)!r}: its residual quantiles are at other probabilities than {PROBABILITIES}"
                 )
-            residual_quantiles[name] = data["residual_quantile"][i].astype(np.float64)
+            # a version-7 file: one unbanded row per output; version 8: (bands, probabilities)
+            quantiles = data["residual_quantile"][i].astype(np.float64)
+            residual_quantiles[name] = quantiles[0] if quantiles.ndim == 2 and len(quantiles) == 1 else quantiles
+    band_input = _text(attrs.get("residual_band_input", ""))
     return dict(
         kernel=kernel,
         inputs=inputs,
@@ -235,6 +245,7 @@ def read(path: str | os.PathLike) -> dict:
         log_inputs=log_inputs,
         input_names=input_names,
         residual_quantiles=residual_quantiles,
+        residual_bands=(band_input, data["residual_band_centre"].astype(np.float64)) if band_input else None,
         provenance=json.loads(_text(attrs["provenance"])),
         version=_text(attrs["rockbounce_version"]),
         fit_settings={
