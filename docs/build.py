@@ -1174,10 +1174,11 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
         "its training runs' standardised out-of-fold residuals instead of a Gaussian (the simulator's noise is "
         "heavy-tailed, below); its means and stds are its GPs'. They were calibrated from the training runs "
         "alone, after these held-out runs had scored the same GPs with Gaussian intervals "
-        "(`validation_embankment_gaussian_intervals.json`), so the coverages here are a second look at them; the "
-        "grid landings below are new runs, read only after the calibrated model was committed:",
+        "(`validation_embankment_gaussian_intervals.json`), then calibrated again in bands of the speed, so the "
+        "coverages here are a later look at them; the grid landings below are new runs, each read only after the "
+        "model it scores was committed:",
         "",
-        table(["output", "Gaussian intervals: 68 / 95 / 99 %", "calibrated: 68 / 95 / 99 %"], rows),
+        table(["output", "Gaussian intervals: 68 / 95 / 99 %", "as shipped: 68 / 95 / 99 %"], rows),
         "",
     ]
 
@@ -1236,7 +1237,10 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
             "The new landings alone (runs nothing had read when the calibrated model was committed), inside the "
             "model's own intervals:",
             "",
-            table(["output", "Gaussian intervals: 68 / 95 / 99 %", "calibrated: 68 / 95 / 99 %"], coverage_rows),
+            table(
+                ["output", "Gaussian intervals: 68 / 95 / 99 %", "one calibration per output: 68 / 95 / 99 %"],
+                coverage_rows,
+            ),
             "",
         ]
         if "surrogate" in fresh
@@ -1311,6 +1315,10 @@ def banded_calibration_section(fresh: dict | None) -> list[str]:
         f"Inside the 95 % interval by band of speed ({labels}):",
         "",
         table(["speed (impacts)", *(LABELS[name] for name in TARGETS)], bands),
+        "",
+        f"A band of {min(row['n'] for row in fresh['by_velocity'])} runs counts a 95 % coverage to within a "
+        f"binomial standard error of {number(math.sqrt(0.95 * 0.05 / min(row['n'] for row in fresh['by_velocity'])), 2)}: "
+        "one landing tells the calibrations apart only where they differ by more.",
         "",
     ]
 
