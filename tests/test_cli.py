@@ -151,6 +151,10 @@ def test_train_refuses_to_calibrate_intervals_on_too_few_runs(trained, tmp_path,
     assert not model.exists()
     assert cli(["train", str(folder / "train.h5"), "-o", str(model), "--calibrate-along", "velocity"]) == 2
     assert "--calibrate-along" in capsys.readouterr().err and not model.exists()  # without --calibrate-intervals
+    along_speed = ["--calibrate-intervals", "--calibrate-along", "speed"]
+    assert cli(["train", str(folder / "train.h5"), "-o", str(model), *along_speed]) == 2
+    error = capsys.readouterr().err
+    assert "--calibrate-along" in error and "'velocity'" in error and not model.exists()  # not an input
 
 
 def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):
