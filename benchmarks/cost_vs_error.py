@@ -1,7 +1,8 @@
 """Every rebound model: cost per rebound against held-out error, on one chart.
 
 The YADE levels (the fidelity ladder's named levels, error = RMSE to its reference over the
-panel), the shipped GP and its learning curve (``surrogate_fit.json``), a 1-NN look-up in the
+panel; cost = their median wall time in ``level_cost.json``, measured side by side, where it has the
+level, else the ladder's single runs, measured on different days), the shipped GP and its learning curve (``surrogate_fit.json``), a 1-NN look-up in the
 campaign, constant coefficients and PlatRock's Bourrier model fitted to the same runs. The
 error of a model fitted on runs is the worst of its held-out RMSE of Rn and of RTE on the
 shipped held-out campaigns; costs are seconds per rebound: YADE's median wall time per impact,
@@ -29,7 +30,7 @@ from rockbounce.surrogate.baselines import BourrierBaseline
 from rockbounce.surrogate.training import read_campaigns
 
 ERROR_OUTPUTS = ("Rn", "RTE")  # a model's error: the worst of their RMSEs
-NAMED_LEVELS = ("thesis", "lean-uniform", "lean", "smoke")
+NAMED_LEVELS = ("thesis", "lean-uniform", "lean", "lean-long-step", "smoke")
 TIMING_QUERIES = 100_000
 ROOT = DATA.parent
 
@@ -44,8 +45,10 @@ def worst_rmse(scores: dict) -> float:
     return max(values) if values else math.nan
 
 
-def ladder_points(ladder: dict) -> tuple[list[dict], float]:
-    """The named levels' (cost, error) and the reference's cost."""
+def ladder_points(ladder: dict, side_by_side: dict | None) -> tuple[list[dict], float]:
+    """The named levels' (cost, error) and the reference's cost; a level's cost from
+    ``side_by_side`` (``level_cost.json``'s variants) where it has it."""
+    variants = (side_by_side or {}).get("variants", {})
     reference = next(level for level in ladder["levels"] if level["name"] == ladder["reference"])
     impact = lambda case: (case["radius"], case["velocity"], case["angle"], case["omega"])  # noqa: E731
     references = {impact(case): case for case in reference["cases"]}
@@ -66,11 +69,15 @@ def ladder_points(ladder: dict) -> tuple[list[dict], float]:
             ]
             if deltas:
                 rmses.append(math.sqrt(sum(d * d for d in deltas) / len(deltas)))
+        measured = variants.get(level["name"])
         points.append(
             {
                 "family": "YADE",
                 "label": level["name"],
-                "cost": statistics.median(case["wall_time"] for case in level["cases"]),
+                "cost": measured["median_wall_time"]
+                if measured
+                else statistics.median(case["wall_time"] for case in level["cases"]),
+                "cost_source": "level_cost.json" if measured else "fidelity_ladder.json",
                 "error": math.nan if extrapolated else max(rmses, default=math.nan),
                 "extrapolated": extrapolated,
             }
@@ -117,7 +124,7 @@ def main() -> None:
     ]
     reference_cost = math.nan
     if ladder:
-        yade, reference_cost = ladder_points(ladder)
+        yade, reference_cost = ladder_points(ladder, load("level_cost.json"))
         points += yade
     if fit_curve:
         for entry in fit_curve["learning_curve"]:

@@ -324,7 +324,12 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
     cost = load("cost_vs_error.json")
     if cost:
         rows = [
-            [point["family"], point["label"], number(point["cost"], 3), number(point["error"], 3)]
+            [
+                point["family"],
+                point["label"],
+                number(point["cost"], 3) + (" (side by side)" if point.get("cost_source") == "level_cost.json" else ""),
+                number(point["error"], 3),
+            ]
             for point in cost["points"]
         ]
         parts += [
@@ -333,7 +338,8 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             f"`benchmarks/cost_vs_error.py` (`cost_vs_error.json`, {ran(cost)}): error = the worst held-out "
             f"RMSE of {' and '.join(cost['error_outputs'])} ({cost['holdout_runs']} held-out runs; for a YADE "
             "level, its RMSE to the fidelity ladder's reference over the panel, single runs); cost = seconds "
-            "per rebound.",
+            "per rebound (a YADE level's: its median in `level_cost.json`, side by side, where that has it; else "
+            "the ladder's single runs, of other days).",
             "",
             table(["model", "variant", "cost per rebound [s]", "error [-]"], rows),
             "",
