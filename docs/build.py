@@ -1306,6 +1306,7 @@ def banded_calibration_section(fresh: dict | None) -> list[str]:
         for row in fresh["by_velocity"]
     ]
     labels = " / ".join(label for _, label in keys)
+    smallest = min(row["n"] for row in fresh["by_velocity"])
     return [
         "### Intervals banded along the speed",
         "",
@@ -1322,8 +1323,8 @@ def banded_calibration_section(fresh: dict | None) -> list[str]:
         "",
         table(["speed (impacts)", *(LABELS[name] for name in TARGETS)], bands),
         "",
-        f"A band of {min(row['n'] for row in fresh['by_velocity'])} runs counts a 95 % coverage to within a "
-        f"binomial standard error of {number(math.sqrt(0.95 * 0.05 / min(row['n'] for row in fresh['by_velocity'])), 2)}: "
+        f"A band of {smallest} runs counts a 95 % coverage to within a "
+        f"binomial standard error of {number(math.sqrt(0.95 * 0.05 / smallest), 2)}: "
         "one landing tells the calibrations apart only where they differ by more.",
         "",
     ]

@@ -153,7 +153,7 @@ def cmd_train(args) -> int:
 
         if args.calibrate_along is not None and args.calibrate_along not in provenance["input_names"]:
             raise ParameterError("--calibrate-along", args.calibrate_along, f"one of {provenance['input_names']}")
-        needed = MIN_RESIDUALS if args.calibrate_along is None else max(MIN_RESIDUALS, 2 * MIN_BAND_RESIDUALS)
+        needed = MIN_RESIDUALS if args.calibrate_along is None else 2 * MIN_BAND_RESIDUALS  # two bands at least
         if len(x) < needed:  # before the fit: the tails' quantiles need that many residuals
             raise ParameterError(
                 "--calibrate-intervals", f"{len(x)} ok runs", f"a campaign of at least {needed} ok runs"

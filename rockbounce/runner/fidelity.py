@@ -189,10 +189,9 @@ def level_settings(name: str, **overrides) -> dict:
     if unknown:
         raise ParameterError(unknown[0], overrides[unknown[0]], f"one of the fidelity settings {sorted(settings)}")
     settings.update(overrides)
-    for key in ("dt_safety", "slow_dt_safety"):
+    # slow_dt_safety is used, and checked, only with a slow_speed
+    for key in ("dt_safety",) if settings["slow_speed"] is None else ("dt_safety", "slow_dt_safety"):
         safety = settings[key]
-        if key == "slow_dt_safety" and settings["slow_speed"] is None:
-            continue
         if isinstance(safety, bool) or not isinstance(safety, (int, float)) or not 0.0 < safety < math.inf:
             raise ParameterError(key, safety, "a finite fraction > 0 of the critical time step")
     slow = settings["slow_speed"]

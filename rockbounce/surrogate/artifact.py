@@ -28,7 +28,6 @@ physical part (see ``gp``) evaluated at the predicted median.
 from __future__ import annotations
 
 import bisect
-
 import functools
 import math
 import os
@@ -210,9 +209,9 @@ class Surrogate:
         self.learnt_outputs = tuple(self.processes)
         self.input_names = tuple(input_names)
         self.residual_bands = _checked_bands(residual_bands, self.input_names)
-        bands = 1 if self.residual_bands is None else len(self.residual_bands[1])
+        self._band_count = 1 if self.residual_bands is None else len(self.residual_bands[1])
         self.residual_quantiles = {
-            name: _checked_quantiles(name, values, self.learnt_outputs, bands)
+            name: _checked_quantiles(name, values, self.learnt_outputs, self._band_count)
             for name, values in (residual_quantiles or {}).items()
         }
         # per calibrated output, one score map per band
@@ -383,11 +382,10 @@ class Surrogate:
         multipliers = self._multiplier_memo.get(key)
         if multipliers is None:
             q = _normal_quantile(level)
-            bands = 1 if self.residual_bands is None else len(self.residual_bands[1])
-            multipliers = np.empty((bands, 2, len(learnt)))
+            multipliers = np.empty((self._band_count, 2, len(learnt)))
             for k, name in enumerate(learnt):
                 maps = self._score_maps.get(name)
-                for b in range(bands):
+                for b in range(self._band_count):
                     multipliers[b, :, k] = (-q, q) if maps is None else np.interp([-q, q], *maps[b])
             if len(self._multiplier_memo) >= _MAX_PLANS:
                 self._multiplier_memo.clear()

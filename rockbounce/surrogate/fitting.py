@@ -200,7 +200,8 @@ def calibrated(
     if along is not None:
         if along not in model.input_names:
             raise ValueError(f"along: {along!r} is not an input: allowed among {model.input_names}")
-        edges, centres = residual_bands(model.inputs[:, model.input_names.index(along)])
+        band_input = model.inputs[:, model.input_names.index(along)]
+        edges, centres = residual_bands(band_input)
         bands = (along, centres)
     quantiles = {}
     for name in model.learnt_outputs:
@@ -241,8 +242,7 @@ def calibrated(
             if bands is None:
                 quantiles[name] = residual_quantiles(residuals)
             else:
-                band_values = model.inputs[rows, model.input_names.index(along)]
-                quantiles[name] = banded_residual_quantiles(residuals, band_values, edges)
+                quantiles[name] = banded_residual_quantiles(residuals, band_input[rows], edges)
         except ValueError as error:
             raise ValueError(f"{name}: {error}") from None
     return model.with_residual_quantiles(quantiles, bands)
