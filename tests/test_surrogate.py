@@ -212,7 +212,8 @@ def test_replicates_condition_the_gp_exactly_as_all_their_runs_do(kernel):
     factor = np.linalg.cholesky(covariance)
     w = np.linalg.solve(factor, z)
     dense_nll = 0.5 * w @ w + np.sum(np.log(np.diag(factor))) + 0.5 * len(z) * np.log(2 * np.pi)
-    nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, gradient), kernel=kernel)
+    arguments = gp._likelihood_arguments(x, z, gradient)  # switches JAX to 64-bit before theta exists
+    nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *arguments, kernel=kernel)
     assert float(nll) == pytest.approx(dense_nll, rel=1e-9)
 
     process = gp.GaussianProcess(x, z, kernel, h, gradient)
@@ -239,14 +240,14 @@ def test_replicates_pin_the_noise_down_and_stay_together_in_subsets_and_folds():
     assert len(process.x) == 6 and model.trained["force_max"].sum() == 60
     assert transform.scale * process.hyperparameters.noise == pytest.approx(0.1, rel=0.2)
 
-    from rockbounce.surrogate import validation
+    from rockbounce.surrogate.process import replicate_folds
 
-    folds = validation._fold_indices(X, 5, seed=0)
+    folds = replicate_folds(X, 5, seed=0)
     assert sorted(np.concatenate(folds).tolist()) == list(range(len(X)))
     for fold in folds:
         assert len(fold) == 30 and not set(map(tuple, X[fold])) & set(map(tuple, np.delete(X, fold, axis=0)))
     with pytest.raises(ValueError, match=r"k=16 is invalid: allowed an integer in \[2, 15\]"):
-        validation._fold_indices(X, 16, seed=0)
+        replicate_folds(X, 16, seed=0)
 
 
 def test_nearest_neighbour_baseline_averages_an_impacts_replicates():
@@ -713,9 +714,8 @@ def test_a_sparse_gp_through_every_distinct_input_is_the_exact_gp(kernel):
     np.testing.assert_allclose(
         sparse.posterior_covariance(queries, queries), exact.posterior_covariance(queries, queries), atol=1e-9
     )
-    exact_nll = gp._negative_log_likelihood(
-        jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, gradient), kernel=kernel
-    )
+    arguments = gp._likelihood_arguments(x, z, gradient)  # switches JAX to 64-bit before theta exists
+    exact_nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *arguments, kernel=kernel)
     rows = np.arange(len(x))
     elbo = gp._negative_elbo(jnp.asarray(h.to_log()), exact.x, x[rows], z, gradient, np.ones(len(x)), kernel=kernel)
     assert float(elbo) == pytest.approx(float(exact_nll), rel=1e-6)
@@ -734,9 +734,8 @@ def test_a_sparse_gp_is_a_bound_below_the_exact_one_with_few_inducing_inputs():
     z = np.sin(3.0 * x[:, 0]) + x[:, 1] * x[:, 2] + 0.05 * rng.standard_normal(60)
     h = gp.Hyperparameters(1.0, np.array([0.5, 0.6, 0.8, 1.0]), 0.05, 1e-6)
     inducing = x[space_filling_subset(x, 12)]
-    exact_nll = gp._negative_log_likelihood(
-        jnp.asarray(h.to_log()), *gp._likelihood_arguments(x, z, np.zeros(60)), kernel="matern52"
-    )
+    arguments = gp._likelihood_arguments(x, z, np.zeros(60))  # switches JAX to 64-bit before theta exists
+    exact_nll = gp._negative_log_likelihood(jnp.asarray(h.to_log()), *arguments, kernel="matern52")
     elbo = gp._negative_elbo(jnp.asarray(h.to_log()), inducing, x, z, np.zeros(60), np.ones(60), kernel="matern52")
     assert float(elbo) > float(exact_nll) + 1.0
     queries = rng.uniform(size=(50, 4))
@@ -975,7 +974,10 @@ def test_calibrated_intervals_follow_a_heavy_tailed_noise_where_gaussian_ones_mi
         intervals = surrogate.predict_intervals(X_new, (0.68, 0.95, 0.99))["omega_out"]
         coverage[label] = {level: np.mean((low <= fresh) & (fresh <= high)) for level, (low, high) in intervals.items()}
     assert max(abs(value - level) for level, value in coverage["gaussian"].items()) > 0.05, coverage
-    assert all(abs(value - level) < 0.02 for level, value in coverage["calibrated"].items()), coverage
+    # within 3 standard errors: of the two tail quantiles of the training residuals, and of the fresh share
+    tail = {level: (1.0 - level) / 2.0 for level in coverage["calibrated"]}
+    error = {level: np.sqrt(2 * p * (1 - p) / len(X) + level * (1 - level) / len(X_new)) for level, p in tail.items()}
+    assert all(abs(value - level) < 3 * error[level] for level, value in coverage["calibrated"].items()), coverage
     np.testing.assert_array_equal(model.predict(X_new)["omega_out"][0], gaussian.predict(X_new)["omega_out"][0])
     one = model.predict_intervals(X_new[:1], (0.95,))["omega_out"][0.95]
     batch = model.predict_intervals(X_new[:2], (0.95,))["omega_out"][0.95]

@@ -23,7 +23,7 @@ from .calibration import (
     residual_bands,
     residual_quantiles,
 )
-from .process import GaussianProcess, SparseGaussianProcess, posterior_mean, replicate_groups
+from .process import GaussianProcess, SparseGaussianProcess, posterior_mean, replicate_folds, replicate_groups
 from .transforms import OUTPUT_TRANSFORMS, fit_transform
 
 # A GP whose posterior mean explains less than this fraction of its training runs' variance
@@ -210,13 +210,14 @@ def calibrated(
         y = model.training_outputs[name][rows]
         u = transform.to_unbounded(y)
         z, gradient = transform.standardise(u), transform.noise_gradient(y)
-        first, group = replicate_groups(x01[rows])
-        if len(first) < folds:
-            raise ValueError(f"{name}: {len(first)} distinct training inputs, fewer than {folds} folds")
-        assignment = np.random.default_rng(seed).permutation(len(first)) % folds
+        try:
+            folds_of_rows = replicate_folds(x01[rows], folds, seed)
+        except ValueError as error:
+            raise ValueError(f"{name}: {error}") from None
         residuals = np.full(len(rows), np.nan)
-        for fold in range(folds):
-            test = assignment[group] == fold
+        for fold_rows in folds_of_rows:
+            test = np.zeros(len(rows), dtype=bool)
+            test[fold_rows] = True
             if isinstance(process, SparseGaussianProcess):
                 part = SparseGaussianProcess(
                     x01[rows[~test]],

@@ -85,6 +85,17 @@ def replicate_groups(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first[order], position[inverse.ravel()]
 
 
+def replicate_folds(x: np.ndarray, k: int, seed: int) -> list[np.ndarray]:
+    """A seeded random partition of the distinct rows of ``x`` into ``k`` folds, as row indices:
+    replicates stay in one fold, so no fold is scored on an impact it trained on.  The one partition
+    of cross-validation and of the calibration's out-of-fold residuals."""
+    first, group = replicate_groups(x)
+    if not 2 <= k <= len(first):
+        raise ValueError(f"k={k!r} is invalid: allowed an integer in [2, {len(first)}] (the number of distinct inputs)")
+    folds = np.array_split(np.random.default_rng(seed).permutation(len(first)), k)
+    return [np.flatnonzero(np.isin(group, fold)) for fold in folds]
+
+
 def replicate_means(
     z: np.ndarray, row_variance: np.ndarray, group: np.ndarray, groups: int
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from .artifact import Surrogate
 from ..space import ParameterError
 from .baselines import ConstantBaseline, NearestNeighbourBaseline
 from .fitting import fit
-from .process import replicate_groups
+from .process import replicate_folds
 
 COVERAGE_Z = 1.959963984540054  # two-sided 95 % normal quantile
 COVERAGE_LEVELS = (0.68, 0.95, 0.99)  # nominal probabilities of the scored central intervals
@@ -97,23 +97,13 @@ def holdout(model, X_test, Y_test: Mapping[str, np.ndarray]) -> dict[str, dict]:
     return _scores(predictions, Y_test, names, _intervals(model, X_test, names))
 
 
-def _fold_indices(X: np.ndarray, k: int, seed: int) -> list[np.ndarray]:
-    """A seeded random partition of the distinct inputs of ``X`` into ``k`` folds, as run indices:
-    replicates stay in one fold, so no fold is scored on an impact it trained on."""
-    first, group = replicate_groups(X)
-    if not 2 <= k <= len(first):
-        raise ValueError(f"k={k!r} is invalid: allowed an integer in [2, {len(first)}] (the number of distinct inputs)")
-    folds = np.array_split(np.random.default_rng(seed).permutation(len(first)), k)
-    return [np.flatnonzero(np.isin(group, fold)) for fold in folds]
-
-
 def cross_validate(X, Y, k: int, seed: int, make_model) -> dict[str, dict]:
     """Pooled out-of-fold metrics of any model (``baselines``' interface: ``predict(X)`` -> {name: (mean, std)},
     optionally ``predict_intervals``) built by ``make_model(X_train, Y_train)``; folds keep an impact's
     replicates together."""
     X = np.asarray(X, dtype=np.float64)
     Y = {name: np.asarray(y, dtype=np.float64) for name, y in Y.items()}
-    folds = _fold_indices(X, k, seed)
+    folds = replicate_folds(X, k, seed)
     pooled = {name: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for name in Y}
     bounds = {
         name: {level: (np.full(len(X), np.nan), np.full(len(X), np.nan)) for level in COVERAGE_LEVELS} for name in Y
