@@ -131,6 +131,26 @@ def scores_by_quarter(gp: dict, bands: dict, nearest: dict, x, y, input_names) -
     return table
 
 
+def training_batches(model) -> list[dict] | None:
+    """The design batches of the model's training campaign (``data/<campaign>``): how each was chosen,
+    the ranges it narrowed (against the first batch's space) and its ok runs the model trained on."""
+    import json
+
+    import xarray as xr
+
+    path = DATA / model.provenance.get("campaign", "")
+    if not path.is_file():
+        return None
+    with xr.open_dataset(path) as campaign:
+        spaces, methods = json.loads(campaign.attrs["design_spaces"]), json.loads(campaign.attrs["design_methods"])
+        index, ok = campaign["design_index"].values, campaign["status"].values == "ok"
+    batches = []
+    for batch, (space, method) in enumerate(zip(spaces, methods)):
+        narrowed = {name: bounds for name, bounds in space.items() if bounds != spaces[0].get(name)}
+        batches.append({"method": method, "narrowed": narrowed, "runs_ok": int(np.sum(ok & (index == batch)))})
+    return batches
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", type=Path, help="a model file (default: the shipped model)")
@@ -183,6 +203,8 @@ def main() -> None:
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["calibrated_intervals"] = sorted(model.residual_quantiles)  # outputs whose intervals are not Gaussian
+    report["calibrated_along"] = None if model.residual_bands is None else model.residual_bands[0]
+    report["training_batches"] = training_batches(model)
     report["machine"] = machine()
     for name, checks in report["targets"].items():
         print(name, report["holdout"][name], checks)

@@ -946,8 +946,35 @@ def platrock_page(scenario: dict | None) -> str:
 # -- the embankment's properties and adaptive designs -------------------------------------------------
 
 
-def embankment_model_section(validation: dict | None) -> list[str]:
-    """The shipped model of the embankment domain on its untouched held-out campaign."""
+def training_description(validation: dict) -> str:
+    """The model's training runs by design batch (``training_batches``), where it has more than one."""
+    batches = validation.get("training_batches") or []
+    if len(batches) < 2:
+        return ""
+    from rockbounce.space import EMBANKMENT_DOMAIN
+
+    methods = {"lhs": "space-filling", "adaptive-imse": "adaptive (IMSE)"}
+
+    def where(batch: dict) -> str:
+        ranges = [
+            f"{name} {number(low, 2)}–{number(high, 2)} {EMBANKMENT_DOMAIN[name].units}"
+            for name, (low, high) in batch["narrowed"].items()
+        ]
+        return " at " + ", ".join(ranges) if ranges else " over the domain"
+
+    parts = [f"{batches[0]['runs_ok']} of its Latin hypercube"] + [
+        f"{batch['runs_ok']} of a {methods.get(batch['method'], batch['method'])} extension{where(batch)}"
+        for batch in batches[1:]
+    ]
+    return " (" + "; ".join(parts) + ")"
+
+
+def embankment_model_section(
+    validation: dict | None, file_name: str, shipped: bool, first_look: dict | None
+) -> list[str]:
+    """A model of the embankment domain on its untouched held-out campaign: the shipped one, or
+    (``shipped`` False) the one before it; ``first_look``: its scores with Gaussian intervals where its
+    held-out runs were read before it was calibrated."""
     if not validation:
         return []
     provenance = validation["model_provenance"]
@@ -975,14 +1002,19 @@ def embankment_model_section(validation: dict | None) -> list[str]:
     worst_inputs = ", ".join(
         f"{name} {number(worst[name], 3)}" for name in ("radius", "velocity", "angle", "spin_ratio") if name in worst
     )
+    what = (
+        '`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`)'
+        if shipped
+        else "The embankment model shipped before it"
+    )
     return (
         [
-            "## The shipped model of this domain",
+            "## The shipped model of this domain" if shipped else "## The model before it",
             "",
-            f'`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`): trained on '
-            f"{validation['n_train']} ok runs of `{provenance.get('campaign', 'the training campaign')}`, sparse GPs "
+            f"{what}: trained on {validation['n_train']} ok runs of "
+            f"`{provenance.get('campaign', 'the training campaign')}`{training_description(validation)}, sparse GPs "
             f"through {validation['inducing_points']} inducing impacts per output. `benchmarks/validation.py` "
-            f"(`validation_embankment.json`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs "
+            f"(`{file_name}`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs "
             f"of {held_out}, run before the model was fitted and read only after the model was committed:",
             "",
             accuracy_table(validation),
@@ -990,7 +1022,7 @@ def embankment_model_section(validation: dict | None) -> list[str]:
             "Targets (`targets`): " + "; ".join(met) + ".",
             "",
         ]
-        + calibration_note(validation, load("validation_embankment_gaussian_intervals.json"))
+        + calibration_note(validation, first_look)
         + quarter_tables
         + [
             f"The largest Rn miss: a run at {worst_inputs} whose Rn is {number(worst['value'], 3)} (the model: "
@@ -1164,9 +1196,21 @@ def heteroscedastic_section(result: dict | None) -> list[str]:
 
 
 def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
-    """Where the shipped model's intervals are calibrated: when, and its coverage with Gaussian ones."""
+    """Where a model's intervals are calibrated: when, and (``gaussian``: its held-out runs scored
+    before it was calibrated) its coverage with Gaussian ones."""
     if not validation.get("calibrated_intervals"):
         return []
+    if gaussian is None:
+        along = validation.get("calibrated_along")
+        return [
+            "Its intervals are calibrated (`rockbounce.surrogate.calibration`): each output's follow the quantiles "
+            "of its training runs' standardised out-of-fold residuals"
+            + (f", in bands of the {along}," if along else "")
+            + " instead of a Gaussian (the simulator's noise is heavy-tailed, below); its means and stds are its "
+            "GPs'. They were calibrated from the training runs alone, before the model was committed: the "
+            "coverages above are their first look at held-out runs.",
+            "",
+        ]
     rows = [
         [
             LABELS[name],
@@ -1190,7 +1234,7 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
 
 
 def held_out_means_section(repeats: dict | None) -> list[str]:
-    """The shipped embankment model against the means of its held-out impacts' grid landings: how
+    """The previous embankment model against the means of its held-out impacts' grid landings: how
     much of its held-out error against single runs is the simulator's scatter."""
     if not repeats:
         return []
@@ -1286,8 +1330,8 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
 
 
 def banded_calibration_section(fresh: dict | None) -> list[str]:
-    """The shipped model's calibration banded along the speed, scored on a fourth grid landing of
-    the held-out impacts run before it was calibrated and read only after it was committed."""
+    """The previous model's calibration banded along the speed, scored on a fourth grid landing of
+    its held-out impacts run before it was calibrated and read only after it was committed."""
     if not fresh:
         return []
     keys = (
@@ -1310,7 +1354,7 @@ def banded_calibration_section(fresh: dict | None) -> list[str]:
     return [
         "### Intervals banded along the speed",
         "",
-        f"The shipped model's calibration in bands of the impact speed (`rockbounce train --calibrate-intervals "
+        f"That model's calibration in bands of the impact speed (`rockbounce train --calibrate-intervals "
         f"--calibrate-along velocity`, from its training runs' out-of-fold residuals alone), scored on "
         f"`{', '.join(fresh['stores'])}`: the {fresh['n_points']} held-out impacts landing once more on a shifted grid, "
         "run before the bands were fitted and read only after the banded model was committed "
@@ -1331,7 +1375,7 @@ def banded_calibration_section(fresh: dict | None) -> list[str]:
 
 
 def residual_tails_section(tails: dict | None) -> list[str]:
-    """The shape of the shipped embankment model's training residuals and of the simulator's
+    """The shape of the previous embankment model's training residuals and of the simulator's
     noise between grid landings: what a Gaussian interval cannot cover."""
     if not tails:
         return []
@@ -1354,7 +1398,7 @@ def residual_tails_section(tails: dict | None) -> list[str]:
         "### The shape of the residuals",
         "",
         f"`benchmarks/residual_tails.py` (`residual_tails.json`, {ran(tails)}), on training data only: the "
-        f"standardised residuals of the shipped model's {tails['training_runs']} training runs (each output's "
+        f"standardised residuals of that model's {tails['training_runs']} training runs (each output's "
         "unbounded scale, the model's own predictive std), and, model-free, each grid landing of a replicated "
         "training impact against the mean of its other landings (physical scale, in units of their pooled std). "
         "A Gaussian has coverage 0.68 / 0.95 / 0.99 of its own intervals, skewness 0 and excess kurtosis 0; a "
@@ -1502,7 +1546,15 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         parts += scatter_section(title, source, load(source), load("holdout_grid_repeats.json"))
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     validation_embankment = load("validation_embankment.json")
-    parts += embankment_model_section(validation_embankment)
+    parts += embankment_model_section(validation_embankment, "validation_embankment.json", True, None)
+    # the model before it: its held-out campaign read before its intervals were calibrated, then the
+    # grid landings of those impacts (its scores' noise floor) and the calibration banded along the speed
+    parts += embankment_model_section(
+        load("validation_embankment_model3.json"),
+        "validation_embankment_model3.json",
+        False,
+        load("validation_embankment_gaussian_intervals.json"),
+    )
     parts += held_out_means_section(load("embankment_holdout_3_grid_repeats.json"))
     parts += banded_calibration_section(load("embankment_holdout_3_grid_4.json"))
     parts += residual_tails_section(load("residual_tails.json"))
@@ -1518,6 +1570,55 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
 
 
 # -- tried and dropped -----------------------------------------------------------------------------
+
+
+def inducing_selection_section(selection: dict | None) -> list[str]:
+    """Rn's sparse GP through inducing impacts space-filling in the unit box, in its lengthscales'
+    metric, or twice as many: the training campaign's own split."""
+    if not selection:
+        return []
+    settings = selection["settings"]
+    (_, shipped), *rest = selection["variants"].items()
+    baseline, others = shipped["rmse"], dict(rest)
+    edges = shipped["rmse_by_angle_quarter"]
+    rows = [
+        [
+            label,
+            number(v["fit_cpu_s"]),
+            number(v["rmse"]),
+            number(v["q2"]),
+            coverage_cells(v),
+            *(number(q["rmse"]) for q in v["rmse_by_angle_quarter"]),
+        ]
+        for label, v in selection["variants"].items()
+    ]
+    return [
+        "## Where a sparse GP's inducing impacts go",
+        "",
+        f"`benchmarks/inducing_selection.py` (`inducing_selection.json`, {ran(selection)}): Rn's sparse GP "
+        f"trained on the first {settings['n_train']} ok runs of the first design batch of "
+        f"`{Path(settings['campaign']).name}` and scored on its last {settings['n_test']} (no held-out campaign read; "
+        "Gaussian intervals): inducing impacts space-filling in the unit box of the inputs (shipped), in the "
+        "metric of the lengthscales of that first fit (then fitted again), or twice as many in the unit box "
+        "(the single query then reads a triangle four times larger):",
+        "",
+        table(
+            [
+                "inducing impacts",
+                "fit CPU [s]",
+                "Rn RMSE",
+                "Q²",
+                "68 / 95 / 99 % coverage",
+                *(f"RMSE {number(q['range'][0], 2)}–{number(q['range'][1], 2)}° ({q['n']})" for q in edges),
+            ],
+            rows,
+        ),
+        "",
+        "Against the unit box's: "
+        + ", ".join(f"{label} {100 * (v['rmse'] / baseline - 1):+.1f} %" for label, v in others.items())
+        + f" in Rn's RMSE on {settings['n_test']} runs; the unit box's {settings['inducing']} stayed.",
+        "",
+    ]
 
 
 def tried_page(variants: dict | None, scaling: dict | None) -> str:
@@ -1556,6 +1657,7 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
             table(["inputs on a log scale", "total −log likelihood"], rows),
             "",
         ]
+    parts += inducing_selection_section(load("inducing_selection.json"))
     repeats = load("holdout_grid_repeats.json")
     if repeats:
         rows = [

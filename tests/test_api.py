@@ -733,7 +733,12 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
     assert set(surrogate.residual_quantiles) == set(surrogate.learnt_outputs)
     assert resolve_model("thesis").residual_quantiles == {}
     assert (surrogate.inputs[:, None, :] == x[None, :, :]).all(axis=2).any(axis=1).all()
-    for campaign in ("embankment_holdout.nc", "embankment_holdout_2.nc", "embankment_holdout_3.nc"):
+    for campaign in (
+        "embankment_holdout.nc",
+        "embankment_holdout_2.nc",
+        "embankment_holdout_3.nc",
+        "embankment_holdout_4.nc",
+    ):
         held_out, _, _ = read_campaign(root / "data" / campaign)
         assert not (held_out[:, None, :] == surrogate.inputs[None, :, :]).all(axis=2).any()
     soft, hard = (
