@@ -1546,15 +1546,20 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         parts += scatter_section(title, source, load(source), load("holdout_grid_repeats.json"))
     parts += heteroscedastic_section(load("heteroscedastic_noise.json"))
     validation_embankment = load("validation_embankment.json")
-    parts += embankment_model_section(validation_embankment, "validation_embankment.json", True, None)
+    gaussian_first_look = load("validation_embankment_gaussian_intervals.json")
+
+    def first_look_of(validation: dict | None) -> dict | None:
+        """The Gaussian-interval first look at a model's held-out runs, where it was that model's."""
+        same = validation and gaussian_first_look
+        return gaussian_first_look if same and same["model_provenance"] == validation["model_provenance"] else None
+
+    parts += embankment_model_section(
+        validation_embankment, "validation_embankment.json", True, first_look_of(validation_embankment)
+    )
     # the model before it: its held-out campaign read before its intervals were calibrated, then the
     # grid landings of those impacts (its scores' noise floor) and the calibration banded along the speed
-    parts += embankment_model_section(
-        load("validation_embankment_model3.json"),
-        "validation_embankment_model3.json",
-        False,
-        load("validation_embankment_gaussian_intervals.json"),
-    )
+    previous = load("validation_embankment_model3.json")
+    parts += embankment_model_section(previous, "validation_embankment_model3.json", False, first_look_of(previous))
     parts += held_out_means_section(load("embankment_holdout_3_grid_repeats.json"))
     parts += banded_calibration_section(load("embankment_holdout_3_grid_4.json"))
     parts += residual_tails_section(load("residual_tails.json"))
