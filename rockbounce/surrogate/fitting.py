@@ -195,7 +195,6 @@ def calibrated(
     ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it).  ``along``: an input name, the
     quantiles taken in equal-count bands of it (``calibration.residual_bands`` of the training runs:
     ``2 * MIN_BAND_RESIDUALS`` runs per output at least)."""
-    x01 = model.scale_inputs(model.inputs)
     bands = None
     if along is not None:
         if along not in model.input_names:
@@ -205,40 +204,7 @@ def calibrated(
         bands = (along, centres)
     quantiles = {}
     for name in model.learnt_outputs:
-        rows = np.flatnonzero(model.trained[name])
-        transform, process = model.transforms[name], model.processes[name]
-        y = model.training_outputs[name][rows]
-        u = transform.to_unbounded(y)
-        z, gradient = transform.standardise(u), transform.noise_gradient(y)
-        try:
-            folds_of_rows = replicate_folds(x01[rows], folds, seed)
-        except ValueError as error:
-            raise ValueError(f"{name}: {error}") from None
-        residuals = np.full(len(rows), np.nan)
-        for fold_rows in folds_of_rows:
-            test = np.zeros(len(rows), dtype=bool)
-            test[fold_rows] = True
-            if isinstance(process, SparseGaussianProcess):
-                part = SparseGaussianProcess(
-                    x01[rows[~test]],
-                    z[~test],
-                    model.kernel,
-                    process.hyperparameters,
-                    process.x,
-                    gradient[~test],
-                    jitter=process.jitter,
-                )
-            else:
-                part = GaussianProcess(
-                    x01[rows[~test]],
-                    z[~test],
-                    model.kernel,
-                    process.hyperparameters,
-                    gradient[~test],
-                    jitter=process.jitter,
-                )
-            mean, std = _fold_model(model, name, part).predict_latent(model.inputs[rows[test]], [name])[name]
-            residuals[test] = (u[test] - mean) / std
+        rows, residuals = out_of_fold_residuals(model, name, folds, seed)
         try:
             if bands is None:
                 quantiles[name] = residual_quantiles(residuals)
@@ -247,6 +213,52 @@ def calibrated(
         except ValueError as error:
             raise ValueError(f"{name}: {error}") from None
     return model.with_residual_quantiles(quantiles, bands)
+
+
+def out_of_fold_residuals(
+    model: Surrogate, name: str, folds: int = CALIBRATION_FOLDS, seed: int = CALIBRATION_SEED
+) -> tuple[np.ndarray, np.ndarray]:
+    """(the training rows of learnt output ``name``, the standardised residual z = (u - mean) / std of
+    each on the unbounded scale, predicted by the output's GP conditioned on the other ``folds`` - 1
+    folds (``replicate_folds``) of its runs, its hyperparameters and inducing inputs kept): what
+    ``calibrated`` takes the quantiles of.  ValueError naming the output where it has fewer distinct
+    inputs than folds."""
+    x01 = model.scale_inputs(model.inputs)
+    rows = np.flatnonzero(model.trained[name])
+    transform, process = model.transforms[name], model.processes[name]
+    y = model.training_outputs[name][rows]
+    u = transform.to_unbounded(y)
+    z, gradient = transform.standardise(u), transform.noise_gradient(y)
+    try:
+        folds_of_rows = replicate_folds(x01[rows], folds, seed)
+    except ValueError as error:
+        raise ValueError(f"{name}: {error}") from None
+    residuals = np.full(len(rows), np.nan)
+    for fold_rows in folds_of_rows:
+        test = np.zeros(len(rows), dtype=bool)
+        test[fold_rows] = True
+        if isinstance(process, SparseGaussianProcess):
+            part = SparseGaussianProcess(
+                x01[rows[~test]],
+                z[~test],
+                model.kernel,
+                process.hyperparameters,
+                process.x,
+                gradient[~test],
+                jitter=process.jitter,
+            )
+        else:
+            part = GaussianProcess(
+                x01[rows[~test]],
+                z[~test],
+                model.kernel,
+                process.hyperparameters,
+                gradient[~test],
+                jitter=process.jitter,
+            )
+        mean, std = _fold_model(model, name, part).predict_latent(model.inputs[rows[test]], [name])[name]
+        residuals[test] = (u[test] - mean) / std
+    return rows, residuals
 
 
 def _fold_model(model: Surrogate, name: str, process) -> Surrogate:
