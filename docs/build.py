@@ -946,6 +946,32 @@ def platrock_page(scenario: dict | None) -> str:
 # -- the embankment's properties and adaptive designs -------------------------------------------------
 
 
+def residual_spread_section(spread: dict | None) -> list[str]:
+    """Along which input each output's out-of-fold residuals spread most (training runs only)."""
+    if not spread:
+        return []
+    inputs = list(next(iter(spread["outputs"].values()))["widest_over_narrowest"])
+    rows = [
+        [LABELS.get(name, name), entry["n"], number(entry["width95"]), f"`{entry['most_spread_along']}`"]
+        + [number(entry["widest_over_narrowest"][input_name]) for input_name in inputs]
+        for name, entry in spread["outputs"].items()
+    ]
+    along = spread.get("calibrated_along")
+    return [
+        "### Where its residuals spread",
+        "",
+        f"`benchmarks/residual_spread.py --model {spread['model']}` (`residual_spread.json`, {ran(spread)}), on its "
+        f"{spread['training_runs']} training runs only: each output's standardised out-of-fold residuals (those its "
+        "calibration takes quantiles of) in equal-count quarters of each input, the width of their central 95 % in the "
+        "widest quarter over the narrowest"
+        + (f" (its calibration is banded along the {along} for every output)" if along else "")
+        + ":",
+        "",
+        table(["output", "runs", "central 95 % width", "spreads most along", *(f"`{name}`" for name in inputs)], rows),
+        "",
+    ]
+
+
 def training_description(validation: dict) -> str:
     """The model's training runs by design batch (``training_batches``), where it has more than one."""
     batches = validation.get("training_batches") or []
@@ -1556,6 +1582,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     parts += embankment_model_section(
         validation_embankment, "validation_embankment.json", True, first_look_of(validation_embankment)
     )
+    parts += residual_spread_section(load("residual_spread.json"))
     # the model before it: its held-out campaign read before its intervals were calibrated, then the
     # grid landings of those impacts (its scores' noise floor) and the calibration banded along the speed
     previous = load("validation_embankment_model3.json")
