@@ -1591,7 +1591,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     parts += banded_calibration_section(load("embankment_holdout_3_grid_4.json"))
     parts += residual_tails_section(load("residual_tails.json"))
     parts += previous_models_section(
-        validation_embankment,
+        validation_embankment or previous,
         [
             (name, result)
             for name in ("validation_embankment_model2.json", "validation_embankment_model1.json")
