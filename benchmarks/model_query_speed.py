@@ -4,7 +4,7 @@ One ``rockbounce.predict`` of Rn, Rt and RTE (with std, means only, with std and
 and one ``rockbounce.rebound`` (best of three loops of 200 calls, microseconds), and batched rates (impacts per second): predict's means
 (``std=False``, ``consistent=False`` and ``True``) and rebound on 10^5 impacts, predict with std on
 10^4.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
-[--model embankment]``.  Writes ``benchmarks/results/model_query_speed.json``.
+[--model embankment] [--reference other.nc]``.  Writes ``benchmarks/results/model_query_speed.json``.
 """
 
 from __future__ import annotations
@@ -17,13 +17,34 @@ from sparse_gp import query_cost
 from rockbounce.api.query import resolve_model
 
 
+def best_of_runs(costs: list[dict]) -> dict:
+    """``query_cost`` results of one model merged: the lowest latency and the highest rate of each call."""
+    merged = dict(costs[0])
+    merged["single_call_us"] = {key: min(c["single_call_us"][key] for c in costs) for key in costs[0]["single_call_us"]}
+    merged["batched_per_second"] = {
+        key: max(c["batched_per_second"][key] for c in costs) for key in costs[0]["batched_per_second"]
+    }
+    return merged
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="embankment", help="a model file or a shipped model's name")
+    parser.add_argument(
+        "--reference",
+        help="another model file timed the same way in the same run, in the order model, reference, reference, "
+        "model (the machine's speed varies from run to run: compare the two within one run)",
+    )
     args = parser.parse_args()
     started = machine()
     model = resolve_model(args.model)
-    cost = query_cost(model, model.input_names)
+    if args.reference:  # ABBA: a drift of the machine's speed over the run weighs on both alike
+        reference = resolve_model(args.reference)
+        first = query_cost(model, model.input_names)
+        reference_costs = [query_cost(reference, reference.input_names) for _ in range(2)]
+        cost = best_of_runs([first, query_cost(model, model.input_names)])
+    else:
+        cost = query_cost(model, model.input_names)
     payload = {
         "machine": started,
         "model": args.model,
@@ -33,6 +54,14 @@ def main() -> None:
         **cost,
     }
     print(cost)
+    if args.reference:
+        payload["reference"] = {
+            "model": args.reference,
+            "training_runs": len(reference.inputs),
+            "order": "model, reference, reference, model; each figure the better of its model's two runs",
+            **best_of_runs(reference_costs),
+        }
+        print(payload["reference"])
     write_json("model_query_speed.json", payload)
 
 

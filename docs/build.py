@@ -395,8 +395,25 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
     parts += auxiliary_inducing_section(load("auxiliary_inducing.json"))
     shipped = load("model_query_speed.json")
     if shipped:
-        rows = [[f"one `{name}` [µs]", number(value, 3)] for name, value in shipped["single_call_us"].items()]
-        rows += [[f"`{name}` per second", number(value, 2)] for name, value in shipped["batched_per_second"].items()]
+        reference = shipped.get("reference")
+
+        def cells(kind: str, name: str, digits: int) -> list[str]:
+            return [number(shipped[kind][name], digits)] + (
+                [number(reference[kind][name], digits)] if reference else []
+            )
+
+        rows = [[f"one `{name}` [µs]", *cells("single_call_us", name, 3)] for name in shipped["single_call_us"]]
+        rows += [
+            [f"`{name}` per second", *cells("batched_per_second", name, 2)] for name in shipped["batched_per_second"]
+        ]
+        header = ["query", "value"] + (
+            [f"`{Path(reference['model']).name}` ({reference['training_runs']} runs), same run"] if reference else []
+        )
+        reference_note = (
+            f"; beside it, `{Path(reference['model']).name}` timed in the same run ({reference['order']})"
+            if reference
+            else ""
+        )
         parts += [
             f"The shipped `{shipped['model']}` model ({shipped['training_runs']} runs, "
             f"{shipped['inducing_points']} inducing impacts per output"
@@ -407,9 +424,11 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             )
             + ") through the public API, one core, "
             + ("CPU time of its process" if shipped.get("timer") == "process_time" else "wall time")
-            + f" (`benchmarks/model_query_speed.py`, `model_query_speed.json`, {ran(shipped)}):",
+            + f" (`benchmarks/model_query_speed.py`, `model_query_speed.json`, {ran(shipped)})"
+            + reference_note
+            + ":",
             "",
-            table(["query", "value"], rows),
+            table(header, rows),
             "",
         ]
     if scaling:
