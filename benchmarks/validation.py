@@ -15,10 +15,12 @@ Writes ``benchmarks/results/validation.json`` (or ``--output``).
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg
+import xarray as xr
 from common import DATA, machine, write_json
 from scipy.stats import binomtest
 
@@ -134,20 +136,19 @@ def scores_by_quarter(gp: dict, bands: dict, nearest: dict, x, y, input_names) -
 def training_batches(model) -> list[dict] | None:
     """The design batches of the model's training campaign (``data/<campaign>``): how each was chosen,
     the ranges it narrowed (against the first batch's space) and its ok runs the model trained on."""
-    import json
-
-    import xarray as xr
-
     path = DATA / model.provenance.get("campaign", "")
     if not path.is_file():
         return None
     with xr.open_dataset(path) as campaign:
         spaces, methods = json.loads(campaign.attrs["design_spaces"]), json.loads(campaign.attrs["design_methods"])
-        index, ok = campaign["design_index"].values, campaign["status"].values == "ok"
+        index = campaign["design_index"].values
+        runs = np.stack([campaign[name].values for name in model.input_names], axis=1)
+    trained = {tuple(row) for row in model.inputs}  # the campaign may have grown since the fit
+    used = np.array([tuple(row) in trained for row in runs])
     batches = []
     for batch, (space, method) in enumerate(zip(spaces, methods)):
         narrowed = {name: bounds for name, bounds in space.items() if bounds != spaces[0].get(name)}
-        batches.append({"method": method, "narrowed": narrowed, "runs_ok": int(np.sum(ok & (index == batch)))})
+        batches.append({"method": method, "narrowed": narrowed, "runs_ok": int(np.sum(used & (index == batch)))})
     return batches
 
 
