@@ -38,11 +38,18 @@ def main() -> None:
     args = parser.parse_args()
     started = machine()
     model = resolve_model(args.model)
+    reference_entry = None
     if args.reference:  # ABBA: a drift of the machine's speed over the run weighs on both alike
         reference = resolve_model(args.reference)
         first = query_cost(model, model.input_names)
         reference_costs = [query_cost(reference, reference.input_names) for _ in range(2)]
         cost = best_of_runs([first, query_cost(model, model.input_names)])
+        reference_entry = {
+            "model": args.reference,
+            "training_runs": len(reference.inputs),
+            "order": "model, reference, reference, model; each figure the better of its model's two runs",
+            **best_of_runs(reference_costs),
+        }
     else:
         cost = query_cost(model, model.input_names)
     payload = {
@@ -54,14 +61,9 @@ def main() -> None:
         **cost,
     }
     print(cost)
-    if args.reference:
-        payload["reference"] = {
-            "model": args.reference,
-            "training_runs": len(reference.inputs),
-            "order": "model, reference, reference, model; each figure the better of its model's two runs",
-            **best_of_runs(reference_costs),
-        }
-        print(payload["reference"])
+    if reference_entry:
+        payload["reference"] = reference_entry
+        print(reference_entry)
     write_json("model_query_speed.json", payload)
 
 

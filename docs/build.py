@@ -406,13 +406,12 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
         rows += [
             [f"`{name}` per second", *cells("batched_per_second", name, 2)] for name in shipped["batched_per_second"]
         ]
+        reference_name = Path(reference["model"]).name if reference else None
         header = ["query", "value"] + (
-            [f"`{Path(reference['model']).name}` ({reference['training_runs']} runs), same run"] if reference else []
+            [f"`{reference_name}` ({reference['training_runs']} runs), same run"] if reference else []
         )
         reference_note = (
-            f"; beside it, `{Path(reference['model']).name}` timed in the same run ({reference['order']})"
-            if reference
-            else ""
+            f"; beside it, `{reference_name}` timed in the same run ({reference['order']})" if reference else ""
         )
         parts += [
             f"The shipped `{shipped['model']}` model ({shipped['training_runs']} runs, "
@@ -1245,29 +1244,25 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
     before it was calibrated) its coverage with Gaussian ones."""
     if not validation.get("calibrated_intervals"):
         return []
+    along = validation.get("calibrated_along")
+    what = (
+        "Its intervals are calibrated (`rockbounce.surrogate.calibration`): each output's follow the quantiles of "
+        "its training runs' standardised out-of-fold residuals"
+        + (f", in bands of the {along}," if along else "")
+        + " instead of a Gaussian (the simulator's noise is heavy-tailed, below); its means and stds are its GPs'. "
+    )
     if gaussian is None:
-        along = validation.get("calibrated_along")
         return [
-            "Its intervals are calibrated (`rockbounce.surrogate.calibration`): each output's follow the quantiles "
-            "of its training runs' standardised out-of-fold residuals"
-            + (f", in bands of the {along}," if along else "")
-            + " instead of a Gaussian (the simulator's noise is heavy-tailed, below); its means and stds are its "
-            "GPs'. They were calibrated from the training runs alone, before the model was committed: the "
+            what + "They were calibrated from the training runs alone, before the model was committed: the "
             "coverages above are their first look at held-out runs.",
             "",
         ]
     rows = [
-        [
-            LABELS[name],
-            coverage_cells(gaussian["holdout"][name]) if gaussian else "–",
-            coverage_cells(validation["holdout"][name]),
-        ]
+        [LABELS[name], coverage_cells(gaussian["holdout"][name]), coverage_cells(validation["holdout"][name])]
         for name in TARGETS
     ]
     return [
-        "Its intervals are calibrated (`rockbounce.surrogate.calibration`): each output's follow the quantiles of "
-        "its training runs' standardised out-of-fold residuals instead of a Gaussian (the simulator's noise is "
-        "heavy-tailed, below); its means and stds are its GPs'. They were calibrated from the training runs "
+        what + "They were calibrated from the training runs "
         "alone, after these held-out runs had scored the same GPs with Gaussian intervals "
         "(`validation_embankment_gaussian_intervals.json`), then calibrated again in bands of the speed, so the "
         "coverages here are a later look at them; the grid landings below are new runs, each read only after the "
@@ -1595,8 +1590,10 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
 
     def first_look_of(validation: dict | None) -> dict | None:
         """The Gaussian-interval first look at a model's held-out runs, where it was that model's."""
-        same = validation and gaussian_first_look
-        return gaussian_first_look if same and same["model_provenance"] == validation["model_provenance"] else None
+        if validation and gaussian_first_look:
+            if gaussian_first_look["model_provenance"] == validation["model_provenance"]:
+                return gaussian_first_look
+        return None
 
     parts += embankment_model_section(
         validation_embankment, "validation_embankment.json", True, first_look_of(validation_embankment)
