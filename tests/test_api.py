@@ -715,6 +715,31 @@ def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_
             np.testing.assert_array_equal(one_inside, batch_inside[i])
 
 
+def test_medians_one_gives_predict_ones_medians_and_interval_bit_for_bit():
+    """A single rebound's lean call (``Surrogate.medians_one``) answers what ``predict_one`` does, on
+    the thesis model (omega_out learnt) and on the embankment model (omega_out derived from the spin
+    ratio, intervals banded along the speed), with and without an interval; an unlearnt bound is refused."""
+    rng = np.random.default_rng(7)
+    for surrogate in (resolve_model("thesis"), resolve_model("embankment")):
+        assert surrogate.residual_bands is not None or surrogate.input_names == query.INPUT_NAMES
+        for _ in range(5):
+            x = (
+                surrogate.domain_low
+                + rng.random(len(surrogate.input_names)) * (surrogate.domain_high - surrogate.domain_low)
+            )[None]
+            values, interval = surrogate.medians_one(x, query.REBOUND_OUTPUTS, ("RTE", 0.95))
+            full = surrogate.predict_one(
+                x, query.REBOUND_OUTPUTS + ("RTE",), (0.95,), interval_names=("RTE",), std_names=("RTE",)
+            )
+            assert values == [full[name][0] for name in query.REBOUND_OUTPUTS]
+            assert interval == full["RTE"][2][0.95]
+            alone, no_interval = surrogate.medians_one(x, ("Rt", "Rn"))
+            assert no_interval is None
+            assert alone == [surrogate.predict_one(x, ("Rt", "Rn"), std_names=())[name][0] for name in ("Rt", "Rn")]
+        with pytest.raises(KeyError, match="bound"):
+            surrogate.medians_one(x, ("Rn",), ("Rt", 0.95))
+
+
 def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():
     """model="embankment": sparse GPs over the embankment domain, trained on the shipped training
     campaign's ok runs (none of any held-out campaign's); it answers for another facing, and the

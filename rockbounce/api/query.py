@@ -635,13 +635,20 @@ def _rebound_one(
     embankment's properties as floats for a model of the embankment domain, else None."""
     frame = _face_frame(velocity, spin, n)
     _, speed, angle, _, _, spin_about_axis = frame
-    impacts = np.array([[radius, speed, angle, spin_about_axis]])
+    impact = [radius, speed, angle, spin_about_axis]
     if facing is None:
-        outputs, inside = _rebound_outputs(surrogate, impacts, None, rng, out_of_domain, with_inside)
-    elif out_of_domain == "extrapolate":  # the model's own inputs in floats: nothing to clip
+        row = impact
+    else:
         columns = _model_columns(radius, speed, angle, spin_about_axis, facing)
         row = [columns[name] for name in surrogate.input_names]
-        outputs = _rebound_draw(surrogate, impacts, rng, np.array([row]))
+    if out_of_domain == "extrapolate":  # the model's own inputs in floats: nothing to clip
+        _check_rebound_outputs(surrogate)
+        inputs = np.array([row])
+        if rng is None:
+            components = _rebound_medians_one(surrogate, impact, inputs)
+        else:
+            outputs = _rebound_draw(surrogate, np.array([impact]), rng, inputs)
+            components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
         inside = (
             np.array(
                 [[low <= value <= high for value, low, high in zip(row, surrogate.domain_low, surrogate.domain_high)]]
@@ -651,10 +658,15 @@ def _rebound_one(
         )
     else:
         outputs, inside = _rebound_outputs(
-            surrogate, impacts, {name: np.array([value]) for name, value in facing.items()}, rng, out_of_domain, True
+            surrogate,
+            np.array([impact]),
+            None if facing is None else {name: np.array([value]) for name, value in facing.items()},
+            rng,
+            out_of_domain,
+            True,
         )
         inside = inside if with_inside else None
-    components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
+        components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
     v_out, omega_out = _outgoing(velocity, spin, n, frame, components, radius, density)
     return np.array(v_out), np.array(omega_out), None if inside is None else inside[0]
 
@@ -812,9 +824,7 @@ def _rebound_outputs(
     rolling and those properties; None for a model of the thesis domain, whose inputs are the impacts.
     Clamping clips the model's inputs with the spin relative to rolling kept (then clipped) and
     scales omega_out back by the ratio of |v| / R."""
-    missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.outputs))
-    if missing:
-        raise ValueError(f"rebound needs a surrogate that predicts {REBOUND_OUTPUTS}; this one lacks {missing}")
+    _check_rebound_outputs(surrogate)
     if facing is None and out_of_domain == "extrapolate" and not with_inside:
         return _rebound_draw(surrogate, impacts, rng), None
     names = surrogate.input_names
@@ -861,6 +871,13 @@ def _rebound_outputs(
     return outputs, inside
 
 
+def _check_rebound_outputs(surrogate: Surrogate) -> None:
+    """ValueError unless ``surrogate`` predicts the outputs a rebound is made of."""
+    missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.outputs))
+    if missing:
+        raise ValueError(f"rebound needs a surrogate that predicts {REBOUND_OUTPUTS}; this one lacks {missing}")
+
+
 def _rebound_draw(
     surrogate: Surrogate, queries: np.ndarray, rng, model_queries: np.ndarray | None = None
 ) -> dict[str, np.ndarray]:
@@ -870,7 +887,8 @@ def _rebound_draw(
     inputs of those impacts (default: ``queries``, a model of the thesis domain)."""
     inputs = queries if model_queries is None else model_queries
     if rng is None and len(inputs) == 1:
-        return _rebound_medians_one(surrogate, queries, inputs)
+        components = _rebound_medians_one(surrogate, queries[0].tolist(), inputs)
+        return {name: np.array([value]) for name, value in zip(REBOUND_OUTPUTS, components)}
     if rng is None:
         draws = surrogate.predict_mean(inputs, REBOUND_OUTPUTS)
     else:
@@ -880,13 +898,14 @@ def _rebound_draw(
     return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
 
 
-def _rebound_medians_one(surrogate: Surrogate, queries: np.ndarray, inputs: np.ndarray) -> dict[str, np.ndarray]:
-    """``_rebound_draw``'s medians for one impact (1, 4) from one compiled call at its model inputs
-    (1, d): the components' medians and RTE's interval, RTE's the only covariance triangle read."""
-    full, (low, high) = _predict_one_bounded(surrogate, inputs, REBOUND_OUTPUTS)
-    components = [full[name][0] for name in REBOUND_OUTPUTS]
-    factor, _ = bounded_state_one(queries[0].tolist(), *components, low, high)
-    return {name: np.array([value * factor]) for name, value in zip(REBOUND_OUTPUTS, components)}
+def _rebound_medians_one(surrogate: Surrogate, impact: list[float], inputs: np.ndarray) -> list[float]:
+    """``_rebound_draw``'s medians for one impact (its four face-frame floats) from one compiled call
+    at its model inputs (1, d): the components of the consistent state, RTE's covariance triangle
+    the only one read (for its interval)."""
+    bound = ("RTE", ENERGY_BOUND_LEVEL) if "RTE" in surrogate.learnt_outputs else None
+    components, interval = surrogate.medians_one(inputs, REBOUND_OUTPUTS, bound)
+    factor, _ = bounded_state_one(impact, *components, *(ENERGY_WITHOUT_RTE if interval is None else interval))
+    return [value * factor for value in components]
 
 
 def _predict_one_bounded(

@@ -355,6 +355,40 @@ class Surrogate:
         }
         return self._with_derived(result, names, x, min, max)
 
+    def medians_one(
+        self, x: np.ndarray, names: tuple[str, ...], bound: tuple[str, float] | None = None
+    ) -> tuple[list[float], tuple[float, float] | None]:
+        """The medians of outputs ``names`` (a tuple; learnt or derived) at one query (1, d) as Python
+        floats, and the central ``level`` interval of the learnt output ``bound = (name, level)``
+        (None: no interval), from one compiled call that reads that output's covariance triangle
+        alone: ``predict_one``'s values, bit for bit, without its dictionaries (a trajectory code's
+        one rebound)."""
+        key = ("medians", names, bound)
+        plan = self._one_query_plans.get(key)
+        if plan is None:
+            if bound is not None and bound[0] not in self.learnt_outputs:
+                raise KeyError(f"bound: {bound[0]!r} is not a learnt output: allowed among {self.learnt_outputs}")
+            interval_names = () if bound is None else (bound[0],)
+            extra = () if bound is None or bound[0] in names else interval_names
+            _, _, learnt, spreads, std_of, _ = self._one_query_plan(
+                names + extra, () if bound is None else (bound[1],), interval_names, interval_names
+            )
+            positions = tuple((learnt.index(self._base(name)), name in self.derived_outputs) for name in names)
+            plan = (learnt, spreads, std_of, positions, None if bound is None else learnt.index(bound[0]))
+            if len(self._one_query_plans) >= _MAX_PLANS:
+                self._one_query_plans.clear()
+            self._one_query_plans[key] = plan
+        learnt, spreads, std_of, positions, bounded = plan
+        if spreads.ndim == 4:  # a banded calibration's spreads: those at this query
+            spreads = self._spreads_at(float(x[0, self._band_input]), spreads)
+        rows = self._one_query(x, learnt, spreads, std_of).tolist()
+        medians = rows[2]
+        values = [
+            medians[k] / self._derived_divisor(name, x) if derived else medians[k]
+            for name, (k, derived) in zip(names, positions)
+        ]
+        return values, None if bounded is None else (rows[4][bounded], rows[5][bounded])
+
     def _one_query_plan(self, names, levels, interval_names, std_names) -> tuple:
         """What ``predict_one`` works out from its arguments (tuples or None) before the compiled call:
         (names, levels, the learnt outputs needed, their normal quantiles, the learnt outputs whose
