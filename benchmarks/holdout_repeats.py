@@ -341,6 +341,7 @@ def main() -> None:
         {
             "machine": started,
             "model": args.model or "thesis",
+            "model_provenance": model.provenance,
             "perturbation": args.perturb,
             **perturbation,
             "repeats": len(paths),  # the repeats read

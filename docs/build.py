@@ -1273,11 +1273,12 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
     ]
 
 
-def held_out_means_section(repeats: dict | None) -> list[str]:
-    """The previous embankment model against the means of its held-out impacts' grid landings: how
-    much of its held-out error against single runs is the simulator's scatter."""
+def held_out_means_section(repeats: dict | None, source: str, heading: str) -> list[str]:
+    """An embankment model against the means of its held-out impacts' grid landings (``source``, under
+    ``heading``): how much of its held-out error against single runs is the simulator's scatter."""
     if not repeats:
         return []
+    holdout = repeats["stores"][0].rsplit("_grid_", 1)[0] + ".h5"
     header = [
         "output",
         "simulator's pooled std",
@@ -1338,10 +1339,10 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
     )
     return (
         [
-            "### Against the means of the held-out impacts' grid landings",
+            heading,
             "",
             f"`benchmarks/holdout_repeats.py --perturb grid --repeats {repeats['repeats']} --model embankment "
-            f"--holdout data/embankment_holdout_3.h5` (`embankment_holdout_3_grid_repeats.json`, {ran(repeats)}): "
+            f"--holdout data/{holdout}` (`{source}`, {ran(repeats)}): "
             f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
             f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
             "nothing. Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
@@ -1363,7 +1364,7 @@ def held_out_means_section(repeats: dict | None) -> list[str]:
             "",
             table(["band (impacts)", *(LABELS[name] for name in TARGETS)], band_rows),
             "",
-            "![Held-out grid landings](../benchmarks/results/embankment_holdout_3_grid_repeats.png)",
+            f"![Held-out grid landings](../benchmarks/results/{source.removesuffix('.json')}.png)",
             "",
         ]
     )
@@ -1598,12 +1599,21 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     parts += embankment_model_section(
         validation_embankment, "validation_embankment.json", True, first_look_of(validation_embankment)
     )
+    parts += held_out_means_section(
+        load("embankment_holdout_4_grid_repeats.json"),
+        "embankment_holdout_4_grid_repeats.json",
+        "### Against the means of its held-out impacts' grid landings",
+    )
     parts += residual_spread_section(load("residual_spread.json"))
     # the model before it: its held-out campaign read before its intervals were calibrated, then the
     # grid landings of those impacts (its scores' noise floor) and the calibration banded along the speed
     previous = load("validation_embankment_model3.json")
     parts += embankment_model_section(previous, "validation_embankment_model3.json", False, first_look_of(previous))
-    parts += held_out_means_section(load("embankment_holdout_3_grid_repeats.json"))
+    parts += held_out_means_section(
+        load("embankment_holdout_3_grid_repeats.json"),
+        "embankment_holdout_3_grid_repeats.json",
+        "### Against the means of the held-out impacts' grid landings",
+    )
     parts += banded_calibration_section(load("embankment_holdout_3_grid_4.json"))
     parts += residual_tails_section(load("residual_tails.json"))
     parts += previous_models_section(
