@@ -28,6 +28,7 @@ from rn_parametrisation import angle_quarters, split_parser
 from rockbounce.sampler.subset import space_filling_subset
 from rockbounce.space import EMBANKMENT_DOMAIN
 from rockbounce.surrogate import fit
+from rockbounce.surrogate.fitting import training_targets
 from rockbounce.surrogate.gp import train
 from rockbounce.surrogate.process import replicate_groups
 from rockbounce.surrogate.validation import COVERAGE_LEVELS, metrics
@@ -58,17 +59,14 @@ def metric_inducing(model, name: str, count: int) -> np.ndarray:
 
 def refit_through(model, name: str, inducing: np.ndarray, restarts: int, seed: int):
     """``model`` with output ``name``'s sparse GP fitted again through ``inducing`` (its transform kept)."""
-    rows = np.flatnonzero(model.trained[name])
-    transform = model.transforms[name]
-    y = model.training_outputs[name][rows]
-    z = transform.standardise(transform.to_unbounded(y))
+    rows, _, z, gradient = training_targets(model, name)
     process, report = train(
         model.scale_inputs(model.inputs[rows]),
         z,
         model.kernel,
         restarts,
         np.random.default_rng(seed),
-        noise_gradient=transform.noise_gradient(y),
+        noise_gradient=gradient,
         inducing=inducing,
     )
     return model.replaced(processes={**model.processes, name: process}, reports={**model.reports, name: report})

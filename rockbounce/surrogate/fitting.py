@@ -215,6 +215,17 @@ def calibrated(
     return model.with_residual_quantiles(quantiles, bands)
 
 
+def training_targets(model: Surrogate, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(the training rows of learnt output ``name``, their values u on the unbounded scale, u
+    standardised (what the output's GP is fitted to), and each run's noise gradient
+    d z / d (y / spread) (``Transform.noise_gradient``))."""
+    rows = np.flatnonzero(model.trained[name])
+    transform = model.transforms[name]
+    y = model.training_outputs[name][rows]
+    u = transform.to_unbounded(y)
+    return rows, u, transform.standardise(u), transform.noise_gradient(y)
+
+
 def out_of_fold_residuals(
     model: Surrogate, name: str, folds: int = CALIBRATION_FOLDS, seed: int = CALIBRATION_SEED
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -224,11 +235,8 @@ def out_of_fold_residuals(
     ``calibrated`` takes the quantiles of.  ValueError naming the output where it has fewer distinct
     inputs than folds."""
     x01 = model.scale_inputs(model.inputs)
-    rows = np.flatnonzero(model.trained[name])
-    transform, process = model.transforms[name], model.processes[name]
-    y = model.training_outputs[name][rows]
-    u = transform.to_unbounded(y)
-    z, gradient = transform.standardise(u), transform.noise_gradient(y)
+    rows, u, z, gradient = training_targets(model, name)
+    process = model.processes[name]
     try:
         folds_of_rows = replicate_folds(x01[rows], folds, seed)
     except ValueError as error:
