@@ -740,6 +740,36 @@ def test_medians_one_gives_predict_ones_medians_and_interval_bit_for_bit():
             surrogate.medians_one(x, ("Rn",), ("Rt", 0.95))
 
 
+def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
+    """RTE's nested interval (from its mean, its std at the noise's floor) lies inside its own
+    interval everywhere, contains most states' energy on both shipped models, and the batched
+    consistent state built on it is the one built on the full intervals."""
+    from rockbounce.surrogate.consistency import bounded_state, component_energy, incoming_energy
+
+    rng = np.random.default_rng(11)
+    for name in ("thesis", "embankment"):
+        surrogate = resolve_model(name)
+        x = surrogate.domain_low + rng.random((3000, len(surrogate.input_names))) * (
+            surrogate.domain_high - surrogate.domain_low
+        )
+        exact_low, exact_high = surrogate.predict_intervals(x, (0.95,), ("RTE",))["RTE"][0.95]
+        low, high = surrogate.nested_intervals(x, 0.95, "RTE")
+        assert np.all(low >= exact_low) and np.all(high <= exact_high), name
+        assert np.all(high - low < exact_high - exact_low), name  # narrower: the GP's own variance left out
+        impacts = np.column_stack(
+            [x[:, surrogate._radius], x[:, surrogate._velocity], x[:, surrogate._angle], surrogate.incident_spin(x)]
+        )
+        means = surrogate.predict_mean(x, query.REBOUND_OUTPUTS)
+        components = [means[output] for output in query.REBOUND_OUTPUTS]
+        ratio = component_energy(impacts, *components) / incoming_energy(impacts)
+        assert np.mean((ratio >= low) & (ratio <= high)) > 0.5, name  # the covariance skipped for most
+        factor, energy = query._consistent_state(surrogate, impacts, components, None, x)
+        exact_factor, exact_energy = bounded_state(impacts, *components, exact_low, exact_high)
+        np.testing.assert_allclose(factor, exact_factor, rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(energy, exact_energy, rtol=1e-12, err_msg=name)
+        assert np.any(exact_factor < 1.0), name  # some states are clamped, and alike
+
+
 def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():
     """model="embankment": sparse GPs over the embankment domain, trained on the shipped training
     campaign's ok runs (none of any held-out campaign's); it answers for another facing, and the

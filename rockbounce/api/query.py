@@ -29,7 +29,14 @@ from ..space import (
     domain_of,
 )
 from ..surrogate import RT_MIN_COS, Surrogate, load
-from ..surrogate.consistency import COMPONENTS, ENERGY_BOUND_LEVEL, bounded_state, bounded_state_one
+from ..surrogate.consistency import (
+    COMPONENTS,
+    ENERGY_BOUND_LEVEL,
+    bounded_state,
+    bounded_state_one,
+    component_energy,
+    incoming_energy,
+)
 
 PREDICTED_OUTPUTS = (
     "Rn",
@@ -939,20 +946,33 @@ def _consistent_state(
     (``consistency.bounded_state``; one impact in plain floats), within ``bounds``, RTE's interval
     where already computed, else ``_energy_bounds`` at ``model_queries`` (the surrogate's own
     inputs of those impacts; default: ``queries``, a model of the thesis domain)."""
-    if bounds is None:
-        low, high = _energy_bounds(surrogate, queries if model_queries is None else model_queries)
-    else:
-        low, high = bounds
+    inputs = queries if model_queries is None else model_queries
     if len(queries) == 1:
+        low, high = _energy_bounds(surrogate, inputs) if bounds is None else bounds
         return bounded_state_one(
             queries[0].tolist(), *(float(value[0]) for value in components), float(low[0]), float(high[0])
         )
-    return bounded_state(queries, *components, low, high)
+    if bounds is None:
+        bounds = _energy_bounds(surrogate, inputs, component_energy(queries, *components) / incoming_energy(queries))
+    return bounded_state(queries, *components, *bounds)
 
 
-def _energy_bounds(surrogate: Surrogate, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _energy_bounds(
+    surrogate: Surrogate, queries: np.ndarray, ratio: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """RTE's central ``ENERGY_BOUND_LEVEL`` interval at ``queries`` (its GP's quantiles), or (0, 1)
-    for a surrogate that has not learnt RTE: the energy ratios a consistent state may carry."""
+    for a surrogate that has not learnt RTE: the energy ratios a consistent state may carry.  Given
+    the components' energy ratio (n,), the interval is computed only where it may clamp it: where
+    the ratio (> 0) lies inside RTE's ``Surrogate.nested_intervals`` (from its mean alone), that
+    interval is returned instead, which leaves the ratio as the full one would (k = 1)."""
     if "RTE" not in surrogate.learnt_outputs:
         return tuple(np.full(len(queries), edge) for edge in ENERGY_WITHOUT_RTE)
-    return surrogate.predict_intervals(queries, (ENERGY_BOUND_LEVEL,), ("RTE",))["RTE"][ENERGY_BOUND_LEVEL]
+    if ratio is None:
+        return surrogate.predict_intervals(queries, (ENERGY_BOUND_LEVEL,), ("RTE",))["RTE"][ENERGY_BOUND_LEVEL]
+    low, high = surrogate.nested_intervals(queries, ENERGY_BOUND_LEVEL, "RTE")
+    undecided = ~((ratio > 0.0) & (ratio >= low) & (ratio <= high))
+    if undecided.any():
+        low[undecided], high[undecided] = surrogate.predict_intervals(
+            queries[undecided], (ENERGY_BOUND_LEVEL,), ("RTE",)
+        )["RTE"][ENERGY_BOUND_LEVEL]
+    return low, high

@@ -100,6 +100,9 @@ def _normal_quantile(level: float) -> float:
     return float(ndtri(0.5 + 0.5 * level))
 
 
+# nested_intervals: the share of the prior variance its std's floor leaves out beyond the noise's, so
+# that rounding in amplitude^2 - |k* W|^2 (>= 0 exactly) cannot make the nested interval stick out
+NESTED_MARGIN = 1e-9
 _MAX_PLANS = 256  # predict_one's memo of its argument handling, per surrogate
 
 
@@ -526,6 +529,26 @@ class Surrogate:
         the output's monotone transform, so they are exact for this predictive distribution and
         asymmetric where the transform is.  ``{name: {level: (low, high)}}``, physical units."""
         return {name: intervals for name, (_, _, intervals) in self.predict_with_intervals(x, names, levels).items()}
+
+    def nested_intervals(self, x, level: float, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """An interval inside the model's own central ``level`` interval of learnt output ``name``
+        (``predict_intervals``) at each query ``x`` (m, d), from its mean alone: its std at the floor
+        the noise sets (the GP's own variance amplitude^2 - |k* W|^2, never negative, left out, less
+        ``NESTED_MARGIN`` of the prior variance for rounding), so that no covariance triangle is
+        read.  (low, high), physical units, each (m,); empty (+inf, -inf) where the calibration's
+        multipliers do not straddle 0 (a narrower std would not give a narrower interval there)."""
+        x = self._as_queries(x)
+        (name,) = self._check_learnt((name,))
+        stack = self._stack((name,))
+        u_mean, _, _ = self._latent(x, (name,), with_std=False)
+        _, gradient = stack.transforms.median_and_noise_gradient(u_mean)
+        noise_variance = self.processes[name].hyperparameters.noise ** 2
+        floor = max(noise_variance - NESTED_MARGIN * float(stack.prior_variance[0, 0]), 0.0)
+        u_std = stack.transforms.scale * np.sqrt(floor + stack.physical_variance * np.square(gradient))
+        multipliers = self._multipliers_at(level, (name,), x)
+        low, high = stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, multipliers))[:, 0]
+        nested = (multipliers[0, 0] <= 0.0) & (multipliers[1, 0] >= 0.0)
+        return np.where(nested, low, np.inf), np.where(nested, high, -np.inf)
 
     def _learnt_needed(self, names: tuple[str, ...]) -> tuple[str, ...]:
         """The learnt outputs that ``names`` (learnt or derived) are computed from, memoised."""
