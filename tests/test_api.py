@@ -718,7 +718,8 @@ def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_
 def test_medians_one_gives_predict_ones_medians_and_interval_bit_for_bit():
     """A single rebound's lean call (``Surrogate.medians_one``) answers what ``predict_one`` does, on
     the thesis model (omega_out learnt) and on the embankment model (omega_out derived from the spin
-    ratio, intervals banded along the speed), with and without an interval; an unlearnt bound is refused."""
+    ratio, intervals banded along the speed), with and without an interval, and RTE's nested interval
+    without its triangle; an unlearnt bound is refused."""
     rng = np.random.default_rng(7)
     for surrogate in (resolve_model("thesis"), resolve_model("embankment")):
         assert surrogate.residual_bands is not None or surrogate.input_names == query.INPUT_NAMES
@@ -733,6 +734,10 @@ def test_medians_one_gives_predict_ones_medians_and_interval_bit_for_bit():
             )
             assert values == [full[name][0] for name in query.REBOUND_OUTPUTS]
             assert interval == full["RTE"][2][0.95]
+            same, nested = surrogate.medians_one(x, query.REBOUND_OUTPUTS, ("RTE", 0.95), nested=True)
+            assert same == values
+            np.testing.assert_allclose(nested, np.ravel(surrogate.nested_intervals(x, 0.95, "RTE")), rtol=1e-12)
+            assert interval[0] < nested[0] < nested[1] < interval[1]
             alone, no_interval = surrogate.medians_one(x, ("Rt", "Rn"))
             assert no_interval is None
             assert alone == [surrogate.predict_one(x, ("Rt", "Rn"), std_names=())[name][0] for name in ("Rt", "Rn")]
@@ -768,6 +773,12 @@ def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
         np.testing.assert_allclose(factor, exact_factor, rtol=1e-12, err_msg=name)
         np.testing.assert_allclose(energy, exact_energy, rtol=1e-12, err_msg=name)
         assert np.any(exact_factor < 1.0), name  # some states are clamped, and alike
+        # one impact's state: the nested interval where it decides, RTE's own where it may clamp
+        clamped, free = np.flatnonzero(exact_factor < 1.0)[:3], np.flatnonzero(exact_factor == 1.0)[:3]
+        for i in np.concatenate([clamped, free]):
+            one = query._rebound_medians_one(surrogate, impacts[i].tolist(), x[i : i + 1])
+            expected = [component[i] * exact_factor[i] for component in components]
+            np.testing.assert_allclose(one, expected, rtol=1e-12, err_msg=name)
 
 
 def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():

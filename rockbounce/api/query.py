@@ -35,6 +35,7 @@ from ..surrogate.consistency import (
     bounded_state,
     bounded_state_one,
     component_energy,
+    energy_ratio_one,
     incoming_energy,
 )
 
@@ -906,12 +907,20 @@ def _rebound_draw(
 
 
 def _rebound_medians_one(surrogate: Surrogate, impact: list[float], inputs: np.ndarray) -> list[float]:
-    """``_rebound_draw``'s medians for one impact (its four face-frame floats) from one compiled call
-    at its model inputs (1, d): the components of the consistent state, RTE's covariance triangle
-    the only one read (for its interval)."""
-    bound = ("RTE", ENERGY_BOUND_LEVEL) if "RTE" in surrogate.learnt_outputs else None
-    components, interval = surrogate.medians_one(inputs, REBOUND_OUTPUTS, bound)
-    factor, _ = bounded_state_one(impact, *components, *(ENERGY_WITHOUT_RTE if interval is None else interval))
+    """``_rebound_draw``'s medians for one impact (its four face-frame floats) at its model inputs
+    (1, d): the components of the consistent state, from one compiled call that reads no covariance
+    triangle where their energy lies inside RTE's nested interval (``Surrogate.nested_intervals``),
+    else from a second that reads RTE's for its own interval."""
+    if "RTE" not in surrogate.learnt_outputs:
+        components, _ = surrogate.medians_one(inputs, REBOUND_OUTPUTS)
+        interval = ENERGY_WITHOUT_RTE
+    else:
+        bound = ("RTE", ENERGY_BOUND_LEVEL)
+        components, interval = surrogate.medians_one(inputs, REBOUND_OUTPUTS, bound, nested=True)
+        ratio = energy_ratio_one(impact, *components)
+        if not (ratio > 0.0 and interval[0] <= ratio <= interval[1]):  # it may clamp: RTE's own interval
+            components, interval = surrogate.medians_one(inputs, REBOUND_OUTPUTS, bound)
+    factor, _ = bounded_state_one(impact, *components, *interval)
     return [value * factor for value in components]
 
 

@@ -359,38 +359,60 @@ class Surrogate:
         return self._with_derived(result, names, x, min, max)
 
     def medians_one(
-        self, x: np.ndarray, names: tuple[str, ...], bound: tuple[str, float] | None = None
+        self, x: np.ndarray, names: tuple[str, ...], bound: tuple[str, float] | None = None, nested: bool = False
     ) -> tuple[list[float], tuple[float, float] | None]:
         """The medians of outputs ``names`` (a tuple; learnt or derived) at one query (1, d) as Python
         floats, and the central ``level`` interval of the learnt output ``bound = (name, level)``
         (None: no interval), from one compiled call that reads that output's covariance triangle
         alone: ``predict_one``'s values, bit for bit, without its dictionaries (a trajectory code's
-        one rebound)."""
-        key = ("medians", names, bound)
+        one rebound).  ``nested``: the bound's ``nested_intervals`` interval instead (inside its own,
+        its std at the noise's floor), and no triangle read at all."""
+        key = ("medians", names, bound, nested)
         plan = self._one_query_plans.get(key)
         if plan is None:
-            if bound is not None and bound[0] not in self.learnt_outputs:
-                raise KeyError(f"bound: {bound[0]!r} is not a learnt output: allowed among {self.learnt_outputs}")
-            interval_names = () if bound is None else (bound[0],)
-            extra = () if bound is None or bound[0] in names else interval_names
-            _, _, learnt, spreads, std_of, _ = self._one_query_plan(
-                names + extra, () if bound is None else (bound[1],), interval_names, interval_names
-            )
-            positions = tuple((learnt.index(self._base(name)), name in self.derived_outputs) for name in names)
-            plan = (learnt, spreads, std_of, positions, None if bound is None else learnt.index(bound[0]))
+            plan = self._medians_plan(names, bound, nested)
             if len(self._one_query_plans) >= _MAX_PLANS:
                 self._one_query_plans.clear()
             self._one_query_plans[key] = plan
-        learnt, spreads, std_of, positions, bounded = plan
+        learnt, spreads, std_of, parameters, positions, bounded = plan
         if spreads.ndim == 4:  # a banded calibration's spreads: those at this query
             spreads = self._spreads_at(float(x[0, self._band_input]), spreads)
-        rows = self._one_query(x, learnt, spreads, std_of).tolist()
+        rows = self._one_query(x, learnt, spreads, std_of, parameters).tolist()
         medians = rows[2]
         values = [
             medians[k] / self._derived_divisor(name, x) if derived else medians[k]
             for name, (k, derived) in zip(names, positions)
         ]
         return values, None if bounded is None else (rows[4][bounded], rows[5][bounded])
+
+    def _medians_plan(self, names: tuple[str, ...], bound: tuple[str, float] | None, nested: bool) -> tuple:
+        """What ``medians_one`` works out from its arguments before the compiled call: (the learnt
+        outputs needed, their normal quantiles, those whose triangles are read, the compiled call's
+        parameters (the bound's prior variance at its floor where ``nested``), each name's row and
+        whether it is derived, the bound's row)."""
+        if bound is not None and bound[0] not in self.learnt_outputs:
+            raise KeyError(f"bound: {bound[0]!r} is not a learnt output: allowed among {self.learnt_outputs}")
+        interval_names = () if bound is None else (bound[0],)
+        extra = () if bound is None or bound[0] in names else interval_names
+        _, _, learnt, spreads, std_of, _ = self._one_query_plan(
+            names + extra, () if bound is None else (bound[1],), interval_names, interval_names
+        )
+        parameters = self._stack(learnt).one_query_parameters
+        if nested and bound is not None:
+            k = learnt.index(bound[0])
+            parameters = parameters.copy()
+            parameters[k, one_query_columns(len(self.input_names)).index("prior_variance")] = self._variance_floor(
+                bound[0]
+            )
+            std_of = frozenset()
+        positions = tuple((learnt.index(self._base(name)), name in self.derived_outputs) for name in names)
+        return learnt, spreads, std_of, parameters, positions, None if bound is None else learnt.index(bound[0])
+
+    def _variance_floor(self, name: str) -> float:
+        """The floor of learnt output ``name``'s standardised predictive variance before its physical
+        noise: its noise variance less ``NESTED_MARGIN`` of its prior variance (``nested_intervals``)."""
+        h = self.processes[name].hyperparameters
+        return max(h.noise**2 - NESTED_MARGIN * (h.amplitude**2 + h.noise**2), 0.0)
 
     def _one_query_plan(self, names, levels, interval_names, std_names) -> tuple:
         """What ``predict_one`` works out from its arguments (tuples or None) before the compiled call:
@@ -542,9 +564,9 @@ class Surrogate:
         stack = self._stack((name,))
         u_mean, _, _ = self._latent(x, (name,), with_std=False)
         _, gradient = stack.transforms.median_and_noise_gradient(u_mean)
-        noise_variance = self.processes[name].hyperparameters.noise ** 2
-        floor = max(noise_variance - NESTED_MARGIN * float(stack.prior_variance[0, 0]), 0.0)
-        u_std = stack.transforms.scale * np.sqrt(floor + stack.physical_variance * np.square(gradient))
+        u_std = stack.transforms.scale * np.sqrt(
+            self._variance_floor(name) + stack.physical_variance * np.square(gradient)
+        )
         multipliers = self._multipliers_at(level, (name,), x)
         low, high = stack.transforms.from_unbounded(_latent_bounds(u_mean, u_std, multipliers))[:, 0]
         nested = (multipliers[0, 0] <= 0.0) & (multipliers[1, 0] >= 0.0)
@@ -750,14 +772,20 @@ class Surrogate:
         return variance
 
     def _one_query(
-        self, x: np.ndarray, names: tuple[str, ...], spreads: np.ndarray = NO_SPREADS, std_of: frozenset | None = None
+        self,
+        x: np.ndarray,
+        names: tuple[str, ...],
+        spreads: np.ndarray = NO_SPREADS,
+        std_of: frozenset | None = None,
+        parameters: np.ndarray | None = None,
     ) -> np.ndarray:
         """Unbounded mean, unbounded std, median and half-width, then the physical bounds at each
         normal quantile of ``spreads`` (4 + 2 L, len(names)) of the one physical query ``x`` (1, d):
         ``_latent``, the half-width and the intervals in one compiled call
         (``kernels.fast_one_query``: a trajectory code's single call costs the triangles' reads).
         ``std_of``: the learnt outputs whose triangles are read (None: all); the others' rows but
-        the mean and the median are not the model's."""
+        the mean and the median are not the model's.  ``parameters``: the compiled call's per-output
+        scalars (default: the stack's own)."""
         stack = self._stack(names)
         if std_of is None:
             sizes = stack.packed_sizes
@@ -769,7 +797,7 @@ class Surrogate:
         return fast_one_query(
             self.kernel,
             self.scaling.warp_one(x[0]),
-            stack.one_query_parameters,
+            stack.one_query_parameters if parameters is None else parameters,
             stack.train,
             stack.weights,
             stack.packed_whitening,
