@@ -409,6 +409,12 @@ def test_predict_without_std_gives_the_same_means_and_no_stds(model, consistent)
         assert set(means) == {name for name in full if not name.endswith("_std")}
         for name in means:
             np.testing.assert_allclose(means[name], full[name], rtol=1e-12, atol=1e-14, err_msg=name)
+    # one impact at a time, states that clamp and states that do not: the batch's means
+    batch = predict(*X.T, model=model, consistent=consistent, std=False)
+    for row, impact in enumerate(X):
+        one = predict(*impact, model=model, consistent=consistent, std=False)
+        for name in one:
+            np.testing.assert_allclose(one[name], batch[name][row], rtol=1e-12, atol=1e-14, err_msg=name)
     # a few outputs with their intervals: the state's other components are computed, not returned
     with_interval = predict(*X.T, model=model, std=False, interval=0.95, outputs=("Rn", "RTE"), consistent=consistent)
     assert set(with_interval) == {"Rn", "Rn_lo", "Rn_hi", "RTE", "RTE_lo", "RTE_hi", "in_domain"}
@@ -779,6 +785,13 @@ def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
             one = query._rebound_medians_one(surrogate, impacts[i].tolist(), x[i : i + 1])
             expected = [component[i] * exact_factor[i] for component in components]
             np.testing.assert_allclose(one, expected, rtol=1e-12, err_msg=name)
+        if name == "thesis":  # a single predict of means takes the same two branches: the batch's answer
+            rows = np.concatenate([clamped, free])
+            batch = predict(*impacts[rows].T, model=surrogate, std=False)
+            for row, i in enumerate(rows):
+                single = predict(*impacts[i], model=surrogate, std=False)
+                for output in single:
+                    np.testing.assert_allclose(single[output], batch[output][row], rtol=1e-12, err_msg=output)
 
 
 def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():

@@ -477,7 +477,11 @@ def _predict_one(
     levels = (interval,) if interval is not None else ()
     interval_names = names if interval is not None else ()
     std_names = names if std or interval is not None else ()
-    if consistent:
+    if consistent and not std_names:  # means only: RTE's triangle read only where the state may clamp
+        asked = _components_first(names)
+        values, factor, energy = _consistent_medians_one(surrogate, impact[0].tolist(), queries, asked)
+        full = {name: (value, math.nan, {}) for name, value in zip(asked, values)}
+    elif consistent:
         full, low_high = _predict_one_bounded(
             surrogate, queries, _with_components(names), levels, interval_names, std_names
         )
@@ -519,6 +523,12 @@ def _needs_state(names: tuple[str, ...], predicted: tuple[str, ...]) -> bool:
     """Whether ``names`` include an output of the consistent state and the surrogate predicts its
     components (learnt, or Rn derived)."""
     return any(name in RESCALED_OUTPUTS or name == "RTE" for name in names) and set(REBOUND_OUTPUTS) <= set(predicted)
+
+
+@functools.lru_cache(maxsize=64)
+def _components_first(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The components of the consistent state (``REBOUND_OUTPUTS``), then the rest of ``names``."""
+    return REBOUND_OUTPUTS + tuple(name for name in names if name not in REBOUND_OUTPUTS)
 
 
 @functools.lru_cache(maxsize=64)
@@ -908,20 +918,30 @@ def _rebound_draw(
 
 def _rebound_medians_one(surrogate: Surrogate, impact: list[float], inputs: np.ndarray) -> list[float]:
     """``_rebound_draw``'s medians for one impact (its four face-frame floats) at its model inputs
-    (1, d): the components of the consistent state, from one compiled call that reads no covariance
-    triangle where their energy lies inside RTE's nested interval (``Surrogate.nested_intervals``),
-    else from a second that reads RTE's for its own interval."""
+    (1, d): the components of the consistent state (``_consistent_medians_one``)."""
+    components, factor, _ = _consistent_medians_one(surrogate, impact, inputs, REBOUND_OUTPUTS)
+    return [value * factor for value in components]
+
+
+def _consistent_medians_one(
+    surrogate: Surrogate, impact: list[float], inputs: np.ndarray, names: tuple[str, ...]
+) -> tuple[list[float], float, float]:
+    """The medians of ``names`` (the components first, as ``REBOUND_OUTPUTS``) for one impact (its four
+    face-frame floats) at its model inputs (1, d), the consistent state's factor k and its energy
+    ratio: from one compiled call that reads no covariance triangle where the components' energy
+    lies inside RTE's nested interval (``Surrogate.nested_intervals``), else from a second that
+    reads RTE's for its own interval."""
     if "RTE" not in surrogate.learnt_outputs:
-        components, _ = surrogate.medians_one(inputs, REBOUND_OUTPUTS)
+        values, _ = surrogate.medians_one(inputs, names)
         interval = ENERGY_WITHOUT_RTE
     else:
         bound = ("RTE", ENERGY_BOUND_LEVEL)
-        components, interval = surrogate.medians_one(inputs, REBOUND_OUTPUTS, bound, nested=True)
-        ratio = energy_ratio_one(impact, *components)
+        values, interval = surrogate.medians_one(inputs, names, bound, nested=True)
+        ratio = energy_ratio_one(impact, *values[:3])
         if not (ratio > 0.0 and interval[0] <= ratio <= interval[1]):  # it may clamp: RTE's own interval
-            components, interval = surrogate.medians_one(inputs, REBOUND_OUTPUTS, bound)
-    factor, _ = bounded_state_one(impact, *components, *interval)
-    return [value * factor for value in components]
+            values, interval = surrogate.medians_one(inputs, names, bound)
+    factor, energy = bounded_state_one(impact, *values[:3], *interval)
+    return values, factor, energy
 
 
 def _predict_one_bounded(
