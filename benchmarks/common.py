@@ -9,6 +9,7 @@ import os
 import platform
 import socket
 import subprocess
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -95,6 +96,23 @@ def accepted_scenes() -> set[str]:
     return accepted
 
 
+def yardstick_seconds() -> float:
+    """CPU seconds of a fixed workload (a Python loop and numpy exponentials), the better of three:
+    the machine's speed when a benchmark ran, so that timings of different days compare (this
+    shared machine's speed changes from day to day at the same load)."""
+    values = np.linspace(-5.0, 0.0, 100_000)
+    best = math.inf
+    for _ in range(3):
+        start = time.process_time()
+        total = 0
+        for i in range(1_000_000):
+            total += i
+        for _ in range(50):
+            np.exp(values)
+        best = min(best, time.process_time() - start)
+    return best
+
+
 def machine() -> dict:
     """Where and when a benchmark ran: every timing is only valid with this."""
     try:
@@ -110,6 +128,7 @@ def machine() -> dict:
         "numpy": np.__version__,
         "yade": yade.splitlines()[-1] if yade else "",
         "load_average_at_start": os.getloadavg(),
+        "yardstick_s": yardstick_seconds(),
         "scene_sha256": scene_fingerprint(),
     }
 

@@ -3,16 +3,20 @@
 One ``rockbounce.predict`` of Rn, Rt and RTE (with std, means only, with std and the 95 % interval)
 and one ``rockbounce.rebound`` (best of three loops of 200 calls, microseconds), and batched rates (impacts per second): predict's means
 (``std=False``, ``consistent=False`` and ``True``) and rebound on 10^5 impacts, predict with std on
-10^4.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
+10^4.  And the bound of the batched means: ``Surrogate.predict_mean`` of the outputs they are computed
+from on the same 10^5 impacts, the correlations one query sums (each GP's training or inducing
+impacts, as the kernel computes them) and so the nanoseconds of one correlation.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
 [--model embankment] [--reference other.nc]``.  Writes ``benchmarks/results/model_query_speed.json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
-from common import machine, write_json
-from sparse_gp import query_cost
+import numpy as np
+from common import best_of, machine, write_json
+from sparse_gp import QUERY_OUTPUTS, query_cost
 
 from rockbounce.api.query import resolve_model
 
@@ -25,6 +29,22 @@ def best_of_runs(costs: list[dict]) -> dict:
         key: max(c["batched_per_second"][key] for c in costs) for key in costs[0]["batched_per_second"]
     }
     return merged
+
+
+def means_kernel(model, count: int = 100_000) -> dict:
+    """``Surrogate.predict_mean`` of ``QUERY_OUTPUTS`` on ``count`` random impacts of the model's domain:
+    its rate [1/s], the correlations one query sums and the CPU nanoseconds of one correlation."""
+    rng = np.random.default_rng(1)
+    x = model.domain_low + (model.domain_high - model.domain_low) * rng.random((count, len(model.input_names)))
+    learnt = model.learnt_needed(QUERY_OUTPUTS)
+    correlations = sum(len(model.processes[name].x) for name in learnt)
+    seconds = best_of(lambda: model.predict_mean(x, QUERY_OUTPUTS), 3, time.process_time)
+    return {
+        "outputs": list(learnt),
+        "correlations_per_query": correlations,
+        "per_second": count / seconds,
+        "ns_per_correlation": seconds / (count * correlations) * 1e9,
+    }
 
 
 def main() -> None:
@@ -59,8 +79,9 @@ def main() -> None:
         "inducing_points": model.fit_settings.get("inducing_points"),
         "auxiliary_inducing_points": model.fit_settings.get("auxiliary_inducing_points"),
         **cost,
+        "means_kernel": means_kernel(model),
     }
-    print(cost)
+    print(cost, payload["means_kernel"])
     if reference_entry:
         payload["reference"] = reference_entry
         print(reference_entry)

@@ -58,7 +58,8 @@ def ran(result: dict) -> str:
     """Where and when a result was measured, as its machine record says."""
     machine = result.get("machine", {})
     load = machine.get("load_average_at_start") or [math.nan]
-    return f"{machine.get('date', '?')}, host {machine.get('host', '?')}, load {number(load[0], 2)} at the start"
+    yardstick = f", yardstick {number(machine['yardstick_s'])} s" if "yardstick_s" in machine else ""
+    return f"{machine.get('date', '?')}, host {machine.get('host', '?')}, load {number(load[0], 2)} at the start{yardstick}"
 
 
 def coverage_cells(scores: dict) -> str:
@@ -430,6 +431,20 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             table(header, rows),
             "",
         ]
+        kernel = shipped.get("means_kernel")
+        if kernel:
+            public = shipped["batched_per_second"]["predict means, consistent=False"]
+            parts += [
+                f"The batched means are bound by the kernel: `Surrogate.predict_mean` of "
+                f"{', '.join(kernel['outputs'])} alone answers {number(kernel['per_second'], 2)} impacts a second in "
+                f"the same run (the public `predict`, consistent=False: {number(public / kernel['per_second'], 2)}× "
+                f"that), each impact summing {kernel['correlations_per_query']} kernel correlations (each GP's "
+                f"inducing impacts) at {number(kernel['ns_per_correlation'], 2)} ns a correlation; 10⁶ impacts a "
+                f"second would need {number(1e3 / kernel['correlations_per_query'], 2)} ns a correlation, or fewer "
+                "inducing impacts than the accuracy needs ([sparse GPs](#sparse-gps-a-querys-cost-independent-of-"
+                "the-campaign)).",
+                "",
+            ]
     if scaling:
         overhead = scaling["overhead"]
         threads = scaling["threads_vs_side_by_side"]
@@ -1839,7 +1854,10 @@ def index_page() -> str:
             "## Benchmarks",
             "",
             "Each prints its figures and writes them, with the machine and date, to "
-            "`benchmarks/results/`; run by hand (`.venv/bin/python benchmarks/NAME.py --help`).",
+            "`benchmarks/results/`; run by hand (`.venv/bin/python benchmarks/NAME.py --help`). Where a "
+            "result records a yardstick, it is the CPU seconds of one fixed workload at the start "
+            "(`benchmarks/common.py`): this shared machine's speed changes from day to day, so timings of "
+            "different days compare only through it; ratios within one run need no correction.",
             "",
             table(["script", "what"], rows),
             "",

@@ -290,7 +290,7 @@ class Surrogate:
             }
         names = self.outputs if names is None else tuple(names)
         levels = _checked_levels(levels)
-        learnt = self._learnt_needed(names)
+        learnt = self.learnt_needed(names)
         stack = self._stack(learnt)
         u_mean, u_std, median = self._latent(x, learnt, with_std=True)
         half_width = stack.transforms.half_width(u_mean, u_std)
@@ -420,7 +420,7 @@ class Surrogate:
         triangles are read (None: all), those whose intervals are returned)."""
         names = self.outputs if names is None else names
         levels = _checked_levels(levels)
-        learnt = self._learnt_needed(names)
+        learnt = self.learnt_needed(names)
         std_of = None if std_names is None else frozenset(self._base(name) for name in std_names)
         wanted = {self._base(name) for name in (names if interval_names is None else interval_names)}
         if std_of is not None:
@@ -530,7 +530,7 @@ class Surrogate:
                 name: np.array([median]) for name, (median, _, _) in self.predict_one(x, names, std_names=()).items()
             }
         names = self.outputs if names is None else tuple(names)
-        learnt = self._learnt_needed(names)
+        learnt = self.learnt_needed(names)
         u_mean, _, _ = self._latent(x, learnt, with_std=False)
         medians = self._stack(learnt).transforms.from_unbounded(u_mean)
         means = {name: medians[k] for k, name in enumerate(learnt)}
@@ -572,7 +572,7 @@ class Surrogate:
         nested = (multipliers[0, 0] <= 0.0) & (multipliers[1, 0] >= 0.0)
         return np.where(nested, low, np.inf), np.where(nested, high, -np.inf)
 
-    def _learnt_needed(self, names: tuple[str, ...]) -> tuple[str, ...]:
+    def learnt_needed(self, names: tuple[str, ...]) -> tuple[str, ...]:
         """The learnt outputs that ``names`` (learnt or derived) are computed from, memoised."""
         if names not in self._learnt_for:
             unknown = sorted(set(names) - set(self.outputs))
