@@ -73,7 +73,9 @@ def main() -> None:
             "machine": started,
             "model": args.model,
             "training_runs": int(len(model.inputs)),
-            "calibrated_along": None if model.residual_bands is None else model.residual_bands[0],
+            "calibrated_along": None
+            if model.residual_bands is None
+            else {name: band[0] for name, band in model.residual_bands.items()},
             "outputs": outputs,
         },
     )

@@ -997,7 +997,7 @@ def residual_spread_section(spread: dict | None) -> list[str]:
         f"{spread['training_runs']} training runs only: each output's standardised out-of-fold residuals (those its "
         "calibration takes quantiles of) in equal-count quarters of each input, the width of their central 95 % in the "
         "widest quarter over the narrowest"
-        + (f" (its calibration is banded along the {along} for every output)" if along else "")
+        + (f" (its calibration is banded along {along_phrase(along)})" if along else "")
         + ":",
         "",
         table(["output", "runs", "central 95 % width", "spreads most along", *(f"`{name}`" for name in inputs)], rows),
@@ -1254,6 +1254,25 @@ def heteroscedastic_section(result: dict | None) -> list[str]:
     ]
 
 
+def along_phrase(along) -> str:
+    """What a calibration is banded along, from a result's ``calibrated_along``: one input name (of
+    results before per-output bands) or {output: input}."""
+    if isinstance(along, str):
+        along = {"": along}
+    by_input: dict[str, list[str]] = {}
+    for output, input_name in along.items():
+        by_input.setdefault(input_name, []).append(output)
+    if len(by_input) == 1:
+        return f"the {next(iter(by_input))} for every output"
+    common = max(by_input, key=lambda name: len(by_input[name]))
+    others = [
+        f"{', '.join(LABELS.get(output, output) for output in outputs)} along the {input_name}"
+        for input_name, outputs in by_input.items()
+        if input_name != common
+    ]
+    return f"{'; '.join(others)}; the other outputs along the {common}"
+
+
 def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
     """Where a model's intervals are calibrated: when, and (``gaussian``: its held-out runs scored
     before it was calibrated) its coverage with Gaussian ones."""
@@ -1263,7 +1282,7 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
     what = (
         "Its intervals are calibrated (`rockbounce.surrogate.calibration`): each output's follow the quantiles of "
         "its training runs' standardised out-of-fold residuals"
-        + (f", in bands of the {along}," if along else "")
+        + (f", in bands ({along_phrase(along)})," if along else "")
         + " instead of a Gaussian (the simulator's noise is heavy-tailed, below); its means and stds are its GPs'. "
     )
     if gaussian is None:

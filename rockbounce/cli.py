@@ -137,6 +137,31 @@ def cmd_export(args) -> int:
 DEFAULT_MODEL_HINT = "rockbounce/data/model.nc"
 
 
+def _band_inputs(spec: str, input_names, outputs: tuple[str, ...]) -> str | dict[str, str]:
+    """``--calibrate-along``'s INPUT, or [INPUT,]OUTPUT=INPUT,...: every output's band input (a plain
+    INPUT for the outputs not named), as ``fit``'s ``calibrate_along``; ParameterError naming what is
+    not an input or an output, or the outputs left without one."""
+    default, inputs_of = None, {}
+    for item in spec.split(","):
+        output, _, input_name = item.rpartition("=")
+        if input_name not in input_names:
+            raise ParameterError(
+                "--calibrate-along", spec, f"INPUT or OUTPUT=INPUT items, INPUT one of {list(input_names)}"
+            )
+        if not output:
+            default = input_name
+        elif output in outputs:
+            inputs_of[output] = input_name
+        else:
+            raise ParameterError("--calibrate-along", spec, f"OUTPUT=INPUT items, OUTPUT one of {list(outputs)}")
+    if not inputs_of:
+        return default
+    missing = [output for output in outputs if output not in inputs_of]
+    if missing and default is None:
+        raise ParameterError("--calibrate-along", spec, f"a plain INPUT for the outputs not named ({missing})")
+    return {output: inputs_of.get(output, default) for output in outputs}
+
+
 def cmd_train(args) -> int:
     from rockbounce.surrogate import fit
     from rockbounce.surrogate.process import replicate_groups
@@ -148,11 +173,12 @@ def cmd_train(args) -> int:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
     if args.calibrate_along is not None and not args.calibrate_intervals:
         raise ParameterError("--calibrate-along", args.calibrate_along, "given with --calibrate-intervals only")
+    along = None
     if args.calibrate_intervals:
         from rockbounce.surrogate.calibration import MIN_BAND_RESIDUALS, MIN_RESIDUALS
 
-        if args.calibrate_along is not None and args.calibrate_along not in provenance["input_names"]:
-            raise ParameterError("--calibrate-along", args.calibrate_along, f"one of {provenance['input_names']}")
+        if args.calibrate_along is not None:
+            along = _band_inputs(args.calibrate_along, provenance["input_names"], tuple(y))
         needed = MIN_RESIDUALS if args.calibrate_along is None else 2 * MIN_BAND_RESIDUALS  # two bands at least
         if len(x) < needed:  # before the fit: the tails' quantiles need that many residuals
             raise ParameterError(
@@ -168,7 +194,7 @@ def cmd_train(args) -> int:
         inducing_points=args.inducing_points,
         auxiliary_inducing_points=args.auxiliary_inducing_points,
         calibrate_intervals=args.calibrate_intervals,
-        calibrate_along=args.calibrate_along,
+        calibrate_along=along,
         provenance=provenance,
         input_names=provenance["input_names"],
     )
@@ -508,9 +534,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--calibrate-along",
-        metavar="INPUT",
+        metavar="INPUT[,OUTPUT=INPUT...]",
         help="with --calibrate-intervals: that shape in equal-count bands of this input (e.g. velocity: "
-        "slow impacts scatter most), interpolated between them",
+        "slow impacts scatter most), interpolated between them; OUTPUT=INPUT bands that output along "
+        "its own (e.g. velocity,Rn=angle: Rn scatters most at grazing angles)",
     )
     train.set_defaults(handler=cmd_train)
 

@@ -155,6 +155,44 @@ def test_train_refuses_to_calibrate_intervals_on_too_few_runs(trained, tmp_path,
     assert cli(["train", str(folder / "train.h5"), "-o", str(model), *along_speed]) == 2
     error = capsys.readouterr().err
     assert "--calibrate-along" in error and "'velocity'" in error and not model.exists()  # not an input
+    for spec, named in (
+        ("velocity,Rx=angle", "OUTPUT one of"),
+        ("Rn=angle", "a plain INPUT for the outputs not named"),
+    ):
+        assert (
+            cli(
+                [
+                    "train",
+                    str(folder / "train.h5"),
+                    "-o",
+                    str(model),
+                    "--calibrate-intervals",
+                    "--calibrate-along",
+                    spec,
+                ]
+            )
+            == 2
+        )
+        error = capsys.readouterr().err
+        assert "--calibrate-along" in error and named in error and not model.exists()
+
+
+def test_calibrate_along_gives_each_output_a_band_input():
+    """``--calibrate-along velocity,Rn=angle``: Rn along the angle, every other output along the speed."""
+    from rockbounce.cli import _band_inputs
+
+    inputs, outputs = ("radius", "velocity", "angle", "omega"), ("Rn", "vt_out_ratio", "RTE")
+    assert _band_inputs("velocity", inputs, outputs) == "velocity"
+    assert _band_inputs("velocity,Rn=angle", inputs, outputs) == {
+        "Rn": "angle",
+        "vt_out_ratio": "velocity",
+        "RTE": "velocity",
+    }
+    assert _band_inputs("Rn=angle,RTE=radius,vt_out_ratio=omega", inputs, outputs) == {
+        "Rn": "angle",
+        "RTE": "radius",
+        "vt_out_ratio": "omega",
+    }
 
 
 def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):

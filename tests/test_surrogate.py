@@ -1019,7 +1019,7 @@ def test_a_calibration_banded_along_an_input_covers_where_the_scatter_changes_al
     X = sample_inputs(1500, rng)
     gaussian = fit(X, {"omega_out": truth(X) + noise(X)}, restarts=1, inducing_points=40)
     single, banded = calibrated(gaussian), calibrated(gaussian, along="velocity")
-    assert banded.residual_bands[0] == "velocity" and banded.residual_quantiles["omega_out"].shape[0] == 3
+    assert banded.residual_bands["omega_out"][0] == "velocity" and banded.residual_quantiles["omega_out"].shape[0] == 3
     X_new = sample_inputs(6000, rng)
     fresh = truth(X_new) + noise(X_new)
     thirds = np.digitize(X_new[:, speed], np.quantile(X_new[:, speed], [1 / 3, 2 / 3]))
@@ -1036,7 +1036,8 @@ def test_a_calibration_banded_along_an_input_covers_where_the_scatter_changes_al
     path = tmp_path / "banded.nc"
     banded.save(path)
     loaded = load(path)
-    np.testing.assert_array_equal(loaded.residual_bands[1], banded.residual_bands[1])
+    assert loaded.residual_bands["omega_out"][0] == "velocity"
+    np.testing.assert_array_equal(loaded.residual_bands["omega_out"][1], banded.residual_bands["omega_out"][1])
     for a, b in zip(
         banded.predict_intervals(X_new[:50])["omega_out"][0.95], loaded.predict_intervals(X_new[:50])["omega_out"][0.95]
     ):
@@ -1051,3 +1052,75 @@ def test_a_calibration_banded_along_an_input_covers_where_the_scatter_changes_al
     model_of_few = fit(few, {"omega_out": truth(few) + noise(few)}, restarts=1, inducing_points=40)
     with pytest.raises(ValueError, match=f"at least {2 * MIN_BAND_RESIDUALS} residuals"):
         calibrated(model_of_few, along="velocity")
+
+
+def test_each_output_is_banded_along_its_own_input(tmp_path):
+    """One output scatters less as the speed grows, another more as the angle does (as Rn along the
+    angle, residual_spread.json): each banded along its own input covers every third of it within
+    0.03 of nominal, where one input for both leaves the other's thirds off; one query equals the
+    batch, a save/load round trip keeps every band, draws follow each output's bands; a mapping
+    that leaves out an output or names what is not an input or a learnt output is refused."""
+    from rockbounce.surrogate.fitting import calibrated
+
+    rng = np.random.default_rng(13)
+    speed, angle = INPUT_NAMES.index("velocity"), INPUT_NAMES.index("angle")
+
+    def outputs(X):
+        slow = 0.3 * (X[:, speed].min() / X[:, speed]) * rng.standard_normal(len(X))
+        steep = 0.03 * np.exp(2.0 * X[:, angle] / 90.0) * rng.standard_normal(len(X))
+        return {
+            "omega_out": 3.0 * np.sin(2.0 * X[:, 2] / 90.0) + 0.2 * X[:, 1] + slow,
+            "force_max": np.exp(1.0 + 2.0 * np.sin(2.0 * X[:, angle] / 90.0) + 0.05 * X[:, 1] + steep),
+        }
+
+    X = sample_inputs(1500, rng)
+    gaussian = fit(X, outputs(X), restarts=1, inducing_points=40)
+    own = {"omega_out": "velocity", "force_max": "angle"}
+    banded, common = calibrated(gaussian, along=own), calibrated(gaussian, along="velocity")
+    assert {name: band[0] for name, band in banded.residual_bands.items()} == own
+    X_new = sample_inputs(6000, rng)
+    fresh = outputs(X_new)
+
+    def coverage_by_third(surrogate, name, column):
+        thirds = np.digitize(X_new[:, column], np.quantile(X_new[:, column], [1 / 3, 2 / 3]))
+        low, high = surrogate.predict_intervals(X_new, (0.95,), (name,))[name][0.95]
+        inside = (low <= fresh[name]) & (fresh[name] <= high)
+        return [float(np.mean(inside[thirds == k])) for k in range(3)]
+
+    for name, column in (("omega_out", speed), ("force_max", angle)):
+        covered = coverage_by_third(banded, name, column)
+        assert all(abs(value - 0.95) < 0.03 for value in covered), (name, covered)
+    common_force = coverage_by_third(common, "force_max", angle)
+    assert max(abs(value - 0.95) for value in common_force) > 0.04, common_force
+    for x in X_new[:5]:
+        one = banded.predict_one(x, ("omega_out", "force_max"), (0.95,))
+        batch = banded.predict_intervals(X_new[:5], (0.95,), ("omega_out", "force_max"))
+        row = int(np.flatnonzero((X_new[:5] == x).all(axis=1))[0])
+        for name in ("omega_out", "force_max"):
+            low, high = one[name][2][0.95]
+            np.testing.assert_allclose([low, high], [batch[name][0.95][0][row], batch[name][0.95][1][row]], rtol=1e-12)
+    path = tmp_path / "own_bands.nc"
+    banded.save(path)
+    loaded = load(path)
+    for name in own:
+        assert loaded.residual_bands[name][0] == own[name]
+        np.testing.assert_array_equal(loaded.residual_bands[name][1], banded.residual_bands[name][1])
+        for a, b in zip(
+            banded.predict_intervals(X_new[:50])[name][0.95], loaded.predict_intervals(X_new[:50])[name][0.95]
+        ):
+            np.testing.assert_array_equal(a, b)
+    steepest = X_new[np.argmax(X_new[:, angle])][None, :]
+    low, high = (bound[0] for bound in banded.predict_intervals(steepest, (0.95,))["force_max"][0.95])
+    draws = banded.sample(np.repeat(steepest, 40000, axis=0), ["omega_out", "force_max"], np.random.default_rng(14))
+    assert abs(np.mean(draws["force_max"] < low) - 0.025) < 0.004
+    assert abs(np.mean(draws["force_max"] > high) - 0.025) < 0.004
+    with pytest.raises(ValueError, match="along: 'force_max' has no band input"):
+        calibrated(gaussian, along={"omega_out": "velocity"})
+    with pytest.raises(ValueError, match="along: 'Rn' is not a learnt output"):
+        calibrated(gaussian, along={**own, "Rn": "angle"})
+    with pytest.raises(ValueError, match="along: 'speed' is not an input"):
+        calibrated(gaussian, along={**own, "force_max": "speed"})
+    with pytest.raises(ValueError, match="one number of bands"):
+        banded.with_residual_quantiles(
+            banded.residual_quantiles, {**banded.residual_bands, "force_max": ("angle", np.array([10.0, 50.0]))}
+        )

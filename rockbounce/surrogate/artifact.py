@@ -130,18 +130,51 @@ def _checked_quantiles(name: str, values, learnt: tuple[str, ...], bands: int) -
     return values
 
 
-def _checked_bands(bands, input_names: tuple[str, ...]) -> tuple[str, np.ndarray] | None:
-    """``bands`` as (the input a calibration is banded along, its bands' centres (B,) increasing,
-    B >= 2), or None, else ValueError."""
+def _checked_bands(
+    bands, input_names: tuple[str, ...], learnt: tuple[str, ...]
+) -> dict[str, tuple[str, np.ndarray]] | None:
+    """``bands`` as {learnt output: (the input its calibration is banded along, its bands' centres (B,)
+    increasing, B >= 2)}, one B for every output: from a mapping that names every learnt output, or
+    one (input, centres) for all alike; None, else ValueError."""
     if bands is None:
         return None
-    name, centres = bands
-    centres = np.asarray(centres, dtype=np.float64)
-    if name not in input_names:
-        raise ValueError(f"residual_bands: {name!r} is not an input: allowed among {input_names}")
-    if centres.ndim != 1 or len(centres) < 2 or not np.all(np.isfinite(centres)) or np.any(np.diff(centres) <= 0):
-        raise ValueError(f"residual_bands: allowed at least 2 finite increasing band centres, got {centres}")
-    return name, centres
+    if not isinstance(bands, Mapping):
+        bands = {output: bands for output in learnt}
+    for output in bands:
+        if output not in learnt:
+            raise ValueError(f"residual_bands: {output!r} is not a learnt output: allowed among {learnt}")
+    checked = {}
+    for output in learnt:
+        if output not in bands:
+            raise ValueError(
+                f"residual_bands: {output!r} has no bands: allowed a mapping naming every learnt output "
+                f"{learnt}, or one (input, centres) for all"
+            )
+        name, centres = bands[output]
+        centres = np.asarray(centres, dtype=np.float64)
+        if name not in input_names:
+            raise ValueError(f"residual_bands[{output!r}]: {name!r} is not an input: allowed among {input_names}")
+        if centres.ndim != 1 or len(centres) < 2 or not np.all(np.isfinite(centres)) or np.any(np.diff(centres) <= 0):
+            raise ValueError(
+                f"residual_bands[{output!r}]: allowed at least 2 finite increasing band centres, got {centres}"
+            )
+        checked[output] = (name, centres)
+    counts = sorted({len(centres) for _, centres in checked.values()})
+    if len(counts) > 1:
+        raise ValueError(f"residual_bands: allowed one number of bands for every output, got {counts}")
+    return checked
+
+
+def _interpolated_band(band_spreads: np.ndarray, centres: list[float], value: float) -> np.ndarray:
+    """The bands' (B, ...) values at the band input ``value``: as ``calibration.band_weights``, in
+    Python floats (numpy's per-call cost would dominate one query's)."""
+    if value <= centres[0]:
+        return band_spreads[0]
+    if value >= centres[-1]:
+        return band_spreads[-1]
+    b = bisect.bisect_right(centres, value) - 1
+    weight = (value - centres[b]) / (centres[b + 1] - centres[b])
+    return band_spreads[b] + weight * (band_spreads[b + 1] - band_spreads[b])
 
 
 def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
@@ -173,8 +206,8 @@ class Surrogate:
     the thesis' four, or the embankment domain's with the spin relative to rolling),
     ``residual_quantiles`` (learnt name -> the quantiles of its standardised out-of-fold residuals at
     ``calibration.PROBABILITIES``: its intervals and draws follow them, see ``calibration``; the
-    others' are Gaussian; one row per band where ``residual_bands`` = (input name, band centres) bands
-    the calibration along that input).
+    others' are Gaussian; one row per band where ``residual_bands`` = {learnt output: (input name,
+    band centres)} bands each output's calibration along an input, the same number of bands for all).
     """
 
     def __init__(
@@ -195,7 +228,7 @@ class Surrogate:
         fit_settings: Mapping,
         input_names=INPUT_NAMES,
         residual_quantiles: Mapping[str, np.ndarray] | None = None,
-        residual_bands: tuple[str, np.ndarray] | None = None,
+        residual_bands: Mapping[str, tuple[str, np.ndarray]] | tuple[str, np.ndarray] | None = None,
     ):
         self.kernel = check_kernel(kernel)
         self.inputs = np.asarray(inputs, dtype=np.float64)
@@ -211,8 +244,9 @@ class Surrogate:
         self.fit_settings = dict(fit_settings)
         self.learnt_outputs = tuple(self.processes)
         self.input_names = tuple(input_names)
-        self.residual_bands = _checked_bands(residual_bands, self.input_names)
-        self._band_count = 1 if self.residual_bands is None else len(self.residual_bands[1])
+        self.residual_bands = _checked_bands(residual_bands, self.input_names, self.learnt_outputs)
+        self._band_count = 1 if self.residual_bands is None else len(next(iter(self.residual_bands.values()))[1])
+        self._band_group_memo: dict[tuple[str, ...], tuple] = {}
         self.residual_quantiles = {
             name: _checked_quantiles(name, values, self.learnt_outputs, self._band_count)
             for name, values in (residual_quantiles or {}).items()
@@ -229,8 +263,6 @@ class Surrogate:
             if name not in self.processes and any(base in self.processes for base in bases)
         }
         self.derived_outputs = tuple(self._derived_from)
-        self._band_input = None if self.residual_bands is None else self.input_names.index(self.residual_bands[0])
-        self._band_centres = None if self.residual_bands is None else self.residual_bands[1].tolist()
         self._angle = self.input_names.index("angle")
         self._spin = self.input_names.index("omega" if "omega" in self.input_names else "spin_ratio")
         self._velocity, self._radius = self.input_names.index("velocity"), self.input_names.index("radius")
@@ -342,7 +374,7 @@ class Surrogate:
             plan = self._one_query_plans[key] = self._one_query_plan(*key)
         names, levels, learnt, spreads, std_of, wanted = plan
         if spreads.ndim == 4:  # a banded calibration's spreads (B, levels, 2, p): those at this query
-            spreads = self._spreads_at(float(x[0, self._band_input]), spreads)
+            spreads = self._spreads_at(x[0], spreads, learnt)
         rows = self._one_query(x, learnt, spreads, std_of).tolist()
         if std_of is not None:
             rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
@@ -376,7 +408,7 @@ class Surrogate:
             self._one_query_plans[key] = plan
         learnt, spreads, std_of, parameters, positions, bounded = plan
         if spreads.ndim == 4:  # a banded calibration's spreads: those at this query
-            spreads = self._spreads_at(float(x[0, self._band_input]), spreads)
+            spreads = self._spreads_at(x[0], spreads, learnt)
         rows = self._one_query(x, learnt, spreads, std_of, parameters).tolist()
         medians = rows[2]
         values = [
@@ -457,29 +489,53 @@ class Surrogate:
         multipliers = self._band_multipliers(level, learnt)
         if self.residual_bands is None:
             return multipliers[0]
-        return np.einsum("mb,bkp->kpm", self._band_weights(x), multipliers)
+        return np.einsum("mpb,bkp->kpm", self._band_weights(x, learnt), multipliers)
 
-    def _spreads_at(self, value: float, band_spreads: np.ndarray) -> np.ndarray:
-        """One query's spreads from the bands' (B, ...) at its band input ``value``: as
-        ``calibration.band_weights``, in Python floats (numpy's per-call cost would dominate one query's)."""
-        centres = self._band_centres
-        if value <= centres[0]:
-            return band_spreads[0]
-        if value >= centres[-1]:
-            return band_spreads[-1]
-        b = bisect.bisect_right(centres, value) - 1
-        weight = (value - centres[b]) / (centres[b + 1] - centres[b])
-        return band_spreads[b] + weight * (band_spreads[b + 1] - band_spreads[b])
+    def _band_groups(self, learnt: tuple[str, ...]) -> tuple[tuple[int, list[float], list[int]], ...]:
+        """The outputs ``learnt`` of a banded calibration grouped by their bands: (the band input's
+        column, the centres, their positions in ``learnt``) per group, memoised."""
+        groups = self._band_group_memo.get(learnt)
+        if groups is None:
+            positions: dict[tuple, list[int]] = {}
+            for k, name in enumerate(learnt):
+                input_name, centres = self.residual_bands[name]
+                positions.setdefault((input_name, tuple(centres.tolist())), []).append(k)
+            groups = tuple(
+                (self.input_names.index(input_name), list(centres), members)
+                for (input_name, centres), members in positions.items()
+            )
+            if len(self._band_group_memo) >= _MAX_PLANS:
+                self._band_group_memo.clear()
+            self._band_group_memo[learnt] = groups
+        return groups
 
-    def _band_weights(self, x: np.ndarray) -> np.ndarray:
-        """(m, B): each query's weights of the bands of a banded calibration (``calibration.band_weights``)."""
-        return band_weights(x[:, self._band_input], self.residual_bands[1])
+    def _spreads_at(self, row: np.ndarray, band_spreads: np.ndarray, learnt: tuple[str, ...]) -> np.ndarray:
+        """One query's (its inputs ``row`` (d,)) spreads of the outputs ``learnt`` (the last axis) from
+        the bands' (B, ...), each output's at its own band input (``_interpolated_band``)."""
+        groups = self._band_groups(learnt)
+        if len(groups) == 1:
+            column, centres, _ = groups[0]
+            return _interpolated_band(band_spreads, centres, float(row[column]))
+        spreads = np.empty(band_spreads.shape[1:])
+        for column, centres, members in groups:
+            spreads[..., members] = _interpolated_band(band_spreads[..., members], centres, float(row[column]))
+        return spreads
+
+    def _band_weights(self, x: np.ndarray, learnt: tuple[str, ...]) -> np.ndarray:
+        """(m, len(learnt), B): each query's weights of each output's bands (``calibration.band_weights``)."""
+        weights = np.empty((len(x), len(learnt), self._band_count))
+        for column, centres, members in self._band_groups(learnt):
+            weights[:, members, :] = band_weights(x[:, column], np.asarray(centres))[:, None, :]
+        return weights
 
     def with_residual_quantiles(
-        self, residual_quantiles: Mapping[str, np.ndarray], residual_bands: tuple[str, np.ndarray] | None = None
+        self,
+        residual_quantiles: Mapping[str, np.ndarray],
+        residual_bands: Mapping[str, tuple[str, np.ndarray]] | tuple[str, np.ndarray] | None = None,
     ) -> "Surrogate":
         """This surrogate (its GPs shared) with calibrated intervals (``calibration``; {}: Gaussian),
-        banded along an input where ``residual_bands`` = (input name, band centres)."""
+        each output's banded along an input where ``residual_bands`` = {learnt output: (input name,
+        band centres)} (or one (input name, band centres) for all)."""
         return self.replaced(residual_quantiles=residual_quantiles, residual_bands=residual_bands)
 
     def replaced(self, **changes) -> "Surrogate":
@@ -604,13 +660,13 @@ class Surrogate:
         learnt = self._check_learnt(tuple(self._base(name) for name in names))
         u_mean, u_std, _ = self._latent(x, learnt, with_std=True)
         scores = rng.standard_normal(u_mean.shape)
-        weights = None if self.residual_bands is None else self._band_weights(x)
+        weights = None if self.residual_bands is None else self._band_weights(x, learnt)
         for k, name in enumerate(learnt):  # a calibrated output's draw: its residuals' shape (``calibration``)
             maps = self._score_maps.get(name)
             if maps is not None and weights is None:
                 scores[k] = np.interp(scores[k], *maps[0])
             elif maps is not None:  # each band's map, blended at the query
-                scores[k] = np.sum(weights.T * np.stack([np.interp(scores[k], *m) for m in maps]), axis=0)
+                scores[k] = np.sum(weights[:, k, :].T * np.stack([np.interp(scores[k], *m) for m in maps]), axis=0)
         draws = self._stack(learnt).transforms.from_unbounded(u_mean + u_std * scores)
         return {
             name: draws[k] / self._derived_divisor(name, x) if name in derived else draws[k]

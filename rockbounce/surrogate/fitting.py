@@ -62,7 +62,7 @@ def fit(
     inducing_points: int | None = None,
     auxiliary_inducing_points: int | None = None,
     calibrate_intervals: bool = False,
-    calibrate_along: str | None = None,
+    calibrate_along: str | Mapping[str, str] | None = None,
 ) -> Surrogate:
     """Train one GP per output of ``Y`` on inputs ``X``.
 
@@ -83,7 +83,8 @@ def fit(
     reads smaller triangles for the outputs a trajectory code does not step with.  An output whose
     GP explains less than ``EXPLAINED_VARIANCE_WARNING`` of its training runs' variance is warned
     of (RuntimeWarning).  ``calibrate_intervals``: every output's intervals and draws follow its
-    out-of-fold residuals (``calibrated``), not a Gaussian; ``calibrate_along``: in bands of this input.
+    out-of-fold residuals (``calibrated``), not a Gaussian; ``calibrate_along``: in bands of this input,
+    or of each output's own ({output: input} naming every output of ``Y``).
     """
     if calibrate_along is not None and not calibrate_intervals:
         raise ValueError(f"calibrate_along: {calibrate_along!r} is invalid: allowed with calibrate_intervals only")
@@ -186,33 +187,54 @@ def fit(
 
 
 def calibrated(
-    model: Surrogate, folds: int = CALIBRATION_FOLDS, seed: int = CALIBRATION_SEED, along: str | None = None
+    model: Surrogate,
+    folds: int = CALIBRATION_FOLDS,
+    seed: int = CALIBRATION_SEED,
+    along: str | Mapping[str, str] | None = None,
 ) -> Surrogate:
     """``model`` with calibrated intervals (``calibration``): for each learnt output, the
     standardised residual z = (u - mean) / std of every training run predicted by the output's GP
     conditioned on the other ``folds`` - 1 folds of its runs (its hyperparameters and inducing inputs
     kept: no refit; an impact's replicates in one fold), and their quantiles.  Needs at least
-    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it).  ``along``: an input name, the
-    quantiles taken in equal-count bands of it (``calibration.residual_bands`` of the training runs:
+    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it).  ``along``: an input name, or
+    {learnt output: input name} naming every learnt output; each output's quantiles taken in
+    equal-count bands of its input (``calibration.residual_bands`` of the training runs:
     ``2 * MIN_BAND_RESIDUALS`` runs per output at least)."""
-    bands = None
-    if along is not None:
-        if along not in model.input_names:
-            raise ValueError(f"along: {along!r} is not an input: allowed among {model.input_names}")
-        band_input = model.inputs[:, model.input_names.index(along)]
-        edges, centres = residual_bands(band_input)
-        bands = (along, centres)
+    inputs_of = banded_inputs(model, along)
+    bands, edges = {}, {}
+    for name, input_name in (inputs_of or {}).items():
+        edges[name], centres = residual_bands(model.inputs[:, model.input_names.index(input_name)])
+        bands[name] = (input_name, centres)
     quantiles = {}
     for name in model.learnt_outputs:
         rows, residuals = out_of_fold_residuals(model, name, folds, seed)
         try:
-            if bands is None:
+            if inputs_of is None:
                 quantiles[name] = residual_quantiles(residuals)
             else:
-                quantiles[name] = banded_residual_quantiles(residuals, band_input[rows], edges)
+                band_input = model.inputs[rows, model.input_names.index(inputs_of[name])]
+                quantiles[name] = banded_residual_quantiles(residuals, band_input, edges[name])
         except ValueError as error:
             raise ValueError(f"{name}: {error}") from None
-    return model.with_residual_quantiles(quantiles, bands)
+    return model.with_residual_quantiles(quantiles, bands or None)
+
+
+def banded_inputs(model: Surrogate, along: str | Mapping[str, str] | None) -> dict[str, str] | None:
+    """``calibrated``'s ``along`` as {learnt output: the input its calibration is banded along}, or
+    None (unbanded); ValueError naming what is not an input or not a learnt output, or the output
+    a mapping leaves out."""
+    if along is None:
+        return None
+    inputs_of = {name: along for name in model.learnt_outputs} if isinstance(along, str) else dict(along)
+    for name, input_name in inputs_of.items():
+        if name not in model.learnt_outputs:
+            raise ValueError(f"along: {name!r} is not a learnt output: allowed among {model.learnt_outputs}")
+        if input_name not in model.input_names:
+            raise ValueError(f"along: {input_name!r} is not an input: allowed among {model.input_names}")
+    missing = [name for name in model.learnt_outputs if name not in inputs_of]
+    if missing:
+        raise ValueError(f"along: {missing[0]!r} has no band input: allowed a mapping naming every learnt output")
+    return inputs_of
 
 
 def training_targets(model: Surrogate, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

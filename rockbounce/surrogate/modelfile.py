@@ -25,10 +25,11 @@ from .process import GaussianProcess, Hyperparameters, SparseGaussianProcess, Tr
 from .transforms import Transform
 
 FILE_FORMAT = "rockbounce-surrogate"
-FILE_FORMAT_VERSION = 8  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
+FILE_FORMAT_VERSION = 9  # 2: vt_out_ratio bounded by TANGENTIAL_BOUND = 2, not 1; 3: physical noise;
 # 4: trained runs per output; 5: log-scaled inputs; 6: sparse GPs (their inducing runs); 7: calibrated
-# intervals (residual quantiles); 8: calibrations banded along an input (quantiles per band)
-READABLE_VERSIONS = (5, 6, 7, 8)  # a version-5 file has exact GPs only, a version-6 one Gaussian intervals
+# intervals (residual quantiles); 8: calibrations banded along an input (quantiles per band); 9: each
+# output's calibration banded along an input of its own
+READABLE_VERSIONS = (5, 6, 7, 8, 9)  # a version-5 file has exact GPs only, a version-6 one Gaussian intervals
 
 
 def write(model, path: str | os.PathLike) -> None:
@@ -46,8 +47,9 @@ def write(model, path: str | os.PathLike) -> None:
     inducing_run = np.full((len(names), width), -1, dtype=np.int64)
     for i, runs in enumerate(inducing):
         inducing_run[i, : len(runs)] = runs
-    band_centres = np.zeros(1) if model.residual_bands is None else model.residual_bands[1]
-    residual_quantile = np.full((len(names), len(band_centres), len(PROBABILITIES)), np.nan)
+    bands = model.residual_bands
+    band_centres = np.zeros((len(names), 1)) if bands is None else np.stack([bands[name][1] for name in names])
+    residual_quantile = np.full((len(names), band_centres.shape[1], len(PROBABILITIES)), np.nan)
     for i, name in enumerate(names):
         if name in model.residual_quantiles:
             residual_quantile[i] = model.residual_quantiles[name]
@@ -122,9 +124,11 @@ def write(model, path: str | os.PathLike) -> None:
                 },
             ),
             "residual_band_centre": (
-                ("band",),
+                ("output", "band"),
                 band_centres,
-                {"long_name": "centres of the calibration's bands of residual_band_input (one band: unbanded)"},
+                {
+                    "long_name": "centres of the output's calibration bands of its residual_band_input (one band: unbanded)"
+                },
             ),
             "restart_nll": (
                 ("output", "restart"),
@@ -150,7 +154,8 @@ def write(model, path: str | os.PathLike) -> None:
             "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
             "fit_inducing_points": json.dumps(model.fit_settings.get("inducing_points")),
             "fit_auxiliary_inducing_points": json.dumps(model.fit_settings.get("auxiliary_inducing_points")),
-            "residual_band_input": "" if model.residual_bands is None else model.residual_bands[0],
+            # JSON: each output's band input, in the order of the outputs ("": unbanded)
+            "residual_band_input": "" if bands is None else json.dumps([bands[name][0] for name in names]),
         },
     )
     dataset.to_netcdf(path, engine="h5netcdf")
@@ -232,6 +237,16 @@ def read(path: str | os.PathLike) -> dict:
             quantiles = data["residual_quantile"][i].astype(np.float64)
             residual_quantiles[name] = quantiles[0] if quantiles.ndim == 2 and len(quantiles) == 1 else quantiles
     band_input = _text(attrs.get("residual_band_input", ""))
+    outputs = [_text(n) for n in data["output"]]
+    if not band_input:
+        residual_bands = None
+    elif int(_scalar(attrs["format_version"])) < 9:  # one input and one set of centres for every output
+        residual_bands = (band_input, data["residual_band_centre"].astype(np.float64))
+    else:
+        centres = data["residual_band_centre"].astype(np.float64)
+        residual_bands = {
+            name: (input_name, centres[i]) for i, (name, input_name) in enumerate(zip(outputs, json.loads(band_input)))
+        }
     return dict(
         kernel=kernel,
         inputs=inputs,
@@ -245,7 +260,7 @@ def read(path: str | os.PathLike) -> dict:
         log_inputs=log_inputs,
         input_names=input_names,
         residual_quantiles=residual_quantiles,
-        residual_bands=(band_input, data["residual_band_centre"].astype(np.float64)) if band_input else None,
+        residual_bands=residual_bands,
         provenance=json.loads(_text(attrs["provenance"])),
         version=_text(attrs["rockbounce_version"]),
         fit_settings={
