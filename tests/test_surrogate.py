@@ -1078,6 +1078,9 @@ def test_each_output_is_banded_along_its_own_input(tmp_path):
     own = {"omega_out": "velocity", "force_max": "angle"}
     banded, common = calibrated(gaussian, along=own), calibrated(gaussian, along="velocity")
     assert {name: band[0] for name, band in banded.residual_bands.items()} == own
+    again = calibrated(common, along=own)  # a banded model calibrated anew: its residuals are its GPs'
+    for name in own:
+        np.testing.assert_array_equal(again.residual_quantiles[name], banded.residual_quantiles[name])
     X_new = sample_inputs(6000, rng)
     fresh = outputs(X_new)
 

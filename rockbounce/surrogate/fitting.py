@@ -300,6 +300,7 @@ def _fold_model(model: Surrogate, name: str, process) -> Surrogate:
         processes={name: process},
         reports={name: model.reports[name]},
         residual_quantiles={},
+        residual_bands=None,
     )
 
 
