@@ -129,9 +129,11 @@ def interval_for_means(model, X: np.ndarray, name: str, runs: np.ndarray) -> tup
     return tuple(transform.from_unbounded(u_mean + k * COVERAGE_Z * transform.scale * z_std) for k in (-1, 1))
 
 
-def analyse(model, X: np.ndarray, values: dict) -> dict:
+def analyse(model, X: np.ndarray, values: dict, own_bands: dict[str, str] | None = None) -> dict:
     """The model and the two baselines, fitted on the model's own training runs, against the runs
-    ``values`` (name -> (points, runs)) at ``X`` (columns: the model's inputs)."""
+    ``values`` (name -> (points, runs)) at ``X`` (columns: the model's inputs); ``own_bands``
+    ({output: input}): also the model calibrated anew (its training runs alone) with these outputs
+    banded along these inputs, the others as the model's bands ("surrogate_own_bands")."""
     X_train, Y_train = model.inputs, model.training_outputs
     predictors = {
         "surrogate": model,
@@ -142,6 +144,9 @@ def analyse(model, X: np.ndarray, values: dict) -> dict:
         predictors["surrogate_gaussian_intervals"] = model.with_residual_quantiles({})
     if model.residual_bands is not None:  # and calibrated without bands (the same folds), for the bands' worth
         predictors["surrogate_unbanded_calibration"] = calibrated(model.with_residual_quantiles({}))
+    if own_bands:
+        along = {name: band[0] for name, band in model.residual_bands.items()} | own_bands
+        predictors["surrogate_own_bands"] = calibrated(model, along=along)
     predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
     intervals = {
         key: predictor.predict_intervals(X, COVERAGE_LEVELS, names=OUTPUTS)
@@ -293,6 +298,12 @@ def main() -> None:
     )
     parser.add_argument("--output", help="result file stem under benchmarks/results (default from the held-out's name)")
     parser.add_argument(
+        "--band-along",
+        metavar="OUTPUT=INPUT[,...]",
+        help="also score the model calibrated anew with these outputs banded along these inputs (its "
+        "training runs alone), the others as the model's (e.g. Rn=angle)",
+    )
+    parser.add_argument(
         "--run-only",
         action="store_true",
         help="create and run the repeats' stores, read nothing: runs kept unread for a model fitted later",
@@ -311,8 +322,11 @@ def main() -> None:
         if not set(args.stores) <= set(range(1, len(paths) + 1)):
             raise SystemExit(f"--stores: allowed among 1 .. {len(paths)}, got {args.stores}")
         paths = [paths[k - 1] for k in args.stores]
+    own_bands = dict(item.split("=", 1) for item in args.band_along.split(",")) if args.band_along else None
+    if own_bands and model.residual_bands is None:
+        raise SystemExit("--band-along: the model's calibration is not banded")
     X, values = runs_per_point(args.holdout, paths)
-    result = analyse(model, X, values)
+    result = analyse(model, X, values, own_bands)
     summary = {
         name: {
             "scatter": round(result["scatter"][name]["pooled_std"], 4),
@@ -344,6 +358,10 @@ def main() -> None:
             "model_provenance": model.provenance,
             "perturbation": args.perturb,
             **perturbation,
+            "calibrated_along": None
+            if model.residual_bands is None
+            else {name: band[0] for name, band in model.residual_bands.items()},
+            "own_bands": own_bands,
             "repeats": len(paths),  # the repeats read
             "stores": [path.name for path in paths],
             "n_points": len(X),

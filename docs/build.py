@@ -1335,10 +1335,23 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
         for name in TARGETS
     ]
 
+    along = repeats.get("calibrated_along")
+    shipped = f"banded along {along_phrase(along)}" if along else "one calibration per output"
+    own = repeats.get("own_bands")
+    own_label = (
+        f"anew with {', '.join(f'{LABELS.get(name, name)} along the {input_name}' for name, input_name in own.items())}"
+        if own
+        else None
+    )
+
     def band_cell(entry: dict) -> str:
         cell = f"{number(entry['pooled_std'])} / {number(entry['surrogate_rmse_vs_means'])}"
         coverage = entry.get("surrogate_coverage95_repeat_runs")
-        return cell if coverage is None else f"{cell} / {number(coverage)}"
+        if coverage is None:
+            return cell
+        cell = f"{cell} / {number(coverage)}"
+        own_coverage = entry.get("surrogate_own_bands_coverage95_repeat_runs")
+        return cell if own_coverage is None else f"{cell} ({number(own_coverage)})"
 
     band_rows = [
         [f"{label} {number(row['range'][0], 2)}–{number(row['range'][1], 2)}{unit} ({row['n']})"]
@@ -1349,23 +1362,28 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
     with_coverage = "surrogate_coverage95_repeat_runs" in repeats["by_angle"][0][TARGETS[0]]
     runs = 1 + repeats["repeats"]
     fresh = repeats.get("repeat_runs", {})
+    columns = [("surrogate_gaussian_intervals", "Gaussian intervals"), ("surrogate", f"the model's ({shipped})")]
+    if "surrogate_unbanded_calibration" in fresh:
+        columns.append(("surrogate_unbanded_calibration", "one calibration per output"))
+    if own:
+        columns.append(("surrogate_own_bands", f"calibrated {own_label}"))
     coverage_rows = [
-        [LABELS[name]]
-        + [
-            coverage_cells(fresh[key][name]) if key in fresh else "–"
-            for key in ("surrogate_gaussian_intervals", "surrogate")
-        ]
+        [LABELS[name]] + [coverage_cells(fresh[key][name]) if key in fresh else "–" for key, _ in columns]
         for name in TARGETS
     ]
     coverage_part = (
         [
             "The new landings alone (runs nothing had read when the calibrated model was committed), inside the "
-            "model's own intervals:",
+            "model's own intervals"
+            + (
+                " (the last column's calibration was made after the model was scored, from its training runs "
+                "alone, before these landings were read)"
+                if own
+                else ""
+            )
+            + ":",
             "",
-            table(
-                ["output", "Gaussian intervals: 68 / 95 / 99 %", "one calibration per output: 68 / 95 / 99 %"],
-                coverage_rows,
-            ),
+            table(["output", *(f"{label}: 68 / 95 / 99 %" for _, label in columns)], coverage_rows),
             "",
         ]
         if "surrogate" in fresh
@@ -1390,8 +1408,10 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
         + [
             "By band of impact angle and of speed, the simulator's pooled std / the model's RMSE against the means"
             + (
-                " / the share of the new landings inside the model's own 95 % interval (one calibration per output: "
-                "where the scatter is larger than its average, the interval is too narrow):"
+                f" / the share of the new landings inside the model's own 95 % interval ({shipped}"
+                + (f"; in brackets, calibrated {own_label}" if own else "")
+                + (": where the scatter is larger than its average, the interval is too narrow" if not along else "")
+                + "):"
                 if with_coverage
                 else ":"
             ),
