@@ -1394,7 +1394,9 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
             heading,
             "",
             f"`benchmarks/holdout_repeats.py --perturb grid --repeats {repeats['repeats']} --model embankment "
-            f"--holdout data/{holdout}` (`{source}`, {ran(repeats)}): "
+            f"--holdout data/{holdout}"
+            + (f" --band-along {','.join(f'{name}={value}' for name, value in own.items())}" if own else "")
+            + f"` (`{source}`, {ran(repeats)}): "
             f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
             f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
             "nothing. Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
