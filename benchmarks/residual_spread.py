@@ -3,7 +3,8 @@
 A calibration banded along one input (``rockbounce train --calibrate-along INPUT``) widens the
 intervals where the runs scatter most along that input only. This looks at every learnt output's
 standardised out-of-fold residuals on its own training runs (``fitting.out_of_fold_residuals``, the
-residuals the calibration takes its quantiles of) in equal-count quarters of each input: the width
+residuals the calibration takes its quantiles of) in equal-count quarters of each input and of each
+quantity a calibration may be banded along (``calibration.BAND_QUANTITIES``: the normal speed): the width
 of their central 95 % (97.5 % minus 2.5 % quantile) and their std, and for each input the ratio of
 its widest quarter to its narrowest. Training runs only: no held-out campaign is read.
 
@@ -19,6 +20,7 @@ import numpy as np
 from common import machine, write_json
 
 from rockbounce.api.query import resolve_model
+from rockbounce.surrogate.calibration import BAND_QUANTITIES, band_input_values
 from rockbounce.surrogate.fitting import out_of_fold_residuals
 
 OUTPUTS = ("Rn", "vt_out_ratio", "RTE", "spin_out_ratio", "omega_out")
@@ -53,7 +55,8 @@ def main() -> None:
     for name in (name for name in OUTPUTS if name in model.learnt_outputs):
         rows, residuals = out_of_fold_residuals(model, name)
         quarters = {
-            input_name: by_quarter(residuals, model.inputs[rows, k]) for k, input_name in enumerate(model.input_names)
+            input_name: by_quarter(residuals, band_input_values(input_name, model.input_names, model.inputs[rows]))
+            for input_name in model.input_names + BAND_QUANTITIES
         }
         ratios = {
             input_name: max(q["width95"] for q in entries) / min(q["width95"] for q in entries)

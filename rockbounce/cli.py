@@ -141,13 +141,14 @@ def _band_inputs(spec: str, input_names, outputs: tuple[str, ...]) -> str | dict
     """``--calibrate-along``'s INPUT, or [INPUT,]OUTPUT=INPUT,...: every output's band input (a plain
     INPUT for the outputs not named), as ``fit``'s ``calibrate_along``; ParameterError naming what is
     not an input or an output, or the outputs left without one."""
+    from rockbounce.surrogate.calibration import BAND_QUANTITIES
+
+    allowed = list(input_names) + list(BAND_QUANTITIES)
     default, inputs_of = None, {}
     for item in spec.split(","):
         output, _, input_name = item.rpartition("=")
-        if input_name not in input_names:
-            raise ParameterError(
-                "--calibrate-along", spec, f"INPUT or OUTPUT=INPUT items, INPUT one of {list(input_names)}"
-            )
+        if input_name not in allowed:
+            raise ParameterError("--calibrate-along", spec, f"INPUT or OUTPUT=INPUT items, INPUT one of {allowed}")
         if not output:
             default = input_name
         elif output in outputs:
@@ -537,7 +538,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="INPUT[,OUTPUT=INPUT...]",
         help="with --calibrate-intervals: that shape in equal-count bands of this input (e.g. velocity: "
         "slow impacts scatter most), interpolated between them; OUTPUT=INPUT bands that output along "
-        "its own (e.g. velocity,Rn=angle: Rn scatters most at grazing angles)",
+        "its own, an input or normal_speed = |v_in| sin(angle) (e.g. velocity,Rn=normal_speed: Rn scatters "
+        "most at low normal speeds)",
     )
     train.set_defaults(handler=cmd_train)
 

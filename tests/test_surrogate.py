@@ -1055,9 +1055,10 @@ def test_a_calibration_banded_along_an_input_covers_where_the_scatter_changes_al
 
 
 def test_each_output_is_banded_along_its_own_input(tmp_path):
-    """One output scatters less as the speed grows, another more as the angle does (as Rn along the
-    angle, residual_spread.json): each banded along its own input covers every third of it within
-    0.03 of nominal, where one input for both leaves the other's thirds off; one query equals the
+    """One output scatters less as the speed grows, another more as the angle does, a third less as
+    the normal speed |v_in| sin(angle) grows (as Rn, residual_spread.json): each banded along its own
+    band input covers every third of it within 0.03 of nominal, where the speed's bands leave the
+    others' thirds off; one query equals the
     batch, a save/load round trip keeps every band, draws follow each output's bands; a mapping
     that leaves out an output or names what is not an input or a learnt output is refused."""
     from rockbounce.surrogate.fitting import calibrated
@@ -1068,14 +1069,17 @@ def test_each_output_is_banded_along_its_own_input(tmp_path):
     def outputs(X):
         slow = 0.3 * (X[:, speed].min() / X[:, speed]) * rng.standard_normal(len(X))
         steep = 0.03 * np.exp(2.0 * X[:, angle] / 90.0) * rng.standard_normal(len(X))
+        normal = X[:, speed] * np.sin(np.radians(X[:, angle]))
+        slow_normal = 0.3 * (1.0 + normal.min()) / (1.0 + normal) * rng.standard_normal(len(X))
         return {
             "omega_out": 3.0 * np.sin(2.0 * X[:, 2] / 90.0) + 0.2 * X[:, 1] + slow,
             "force_max": np.exp(1.0 + 2.0 * np.sin(2.0 * X[:, angle] / 90.0) + 0.05 * X[:, 1] + steep),
+            "contact_duration": np.exp(-3.0 + 0.5 * np.cos(2.0 * X[:, angle] / 90.0) + slow_normal),
         }
 
     X = sample_inputs(1500, rng)
     gaussian = fit(X, outputs(X), restarts=1, inducing_points=40)
-    own = {"omega_out": "velocity", "force_max": "angle"}
+    own = {"omega_out": "velocity", "force_max": "angle", "contact_duration": "normal_speed"}
     banded, common = calibrated(gaussian, along=own), calibrated(gaussian, along="velocity")
     assert {name: band[0] for name, band in banded.residual_bands.items()} == own
     again = calibrated(common, along=own)  # a banded model calibrated anew: its residuals are its GPs'
@@ -1084,22 +1088,29 @@ def test_each_output_is_banded_along_its_own_input(tmp_path):
     X_new = sample_inputs(6000, rng)
     fresh = outputs(X_new)
 
-    def coverage_by_third(surrogate, name, column):
-        thirds = np.digitize(X_new[:, column], np.quantile(X_new[:, column], [1 / 3, 2 / 3]))
+    normal_speed = X_new[:, speed] * np.sin(np.radians(X_new[:, angle]))
+
+    def coverage_by_third(surrogate, name, values):
+        thirds = np.digitize(values, np.quantile(values, [1 / 3, 2 / 3]))
         low, high = surrogate.predict_intervals(X_new, (0.95,), (name,))[name][0.95]
         inside = (low <= fresh[name]) & (fresh[name] <= high)
         return [float(np.mean(inside[thirds == k])) for k in range(3)]
 
-    for name, column in (("omega_out", speed), ("force_max", angle)):
-        covered = coverage_by_third(banded, name, column)
+    for name, values in (
+        ("omega_out", X_new[:, speed]),
+        ("force_max", X_new[:, angle]),
+        ("contact_duration", normal_speed),
+    ):
+        covered = coverage_by_third(banded, name, values)
         assert all(abs(value - 0.95) < 0.03 for value in covered), (name, covered)
-    common_force = coverage_by_third(common, "force_max", angle)
-    assert max(abs(value - 0.95) for value in common_force) > 0.04, common_force
+        if name != "omega_out":  # banded along the speed, its thirds are off
+            along_speed = coverage_by_third(common, name, values)
+            assert max(abs(value - 0.95) for value in along_speed) > 0.04, (name, along_speed)
     for x in X_new[:5]:
-        one = banded.predict_one(x, ("omega_out", "force_max"), (0.95,))
-        batch = banded.predict_intervals(X_new[:5], (0.95,), ("omega_out", "force_max"))
+        one = banded.predict_one(x, ("omega_out", "force_max", "contact_duration"), (0.95,))
+        batch = banded.predict_intervals(X_new[:5], (0.95,), ("omega_out", "force_max", "contact_duration"))
         row = int(np.flatnonzero((X_new[:5] == x).all(axis=1))[0])
-        for name in ("omega_out", "force_max"):
+        for name in ("omega_out", "force_max", "contact_duration"):
             low, high = one[name][2][0.95]
             np.testing.assert_allclose([low, high], [batch[name][0.95][0][row], batch[name][0.95][1][row]], rtol=1e-12)
     path = tmp_path / "own_bands.nc"

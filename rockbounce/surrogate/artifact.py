@@ -40,7 +40,14 @@ from scipy.special import ndtri
 
 from ..space import INPUT_NAMES
 from . import modelfile
-from .calibration import PROBABILITIES, band_weights, score_map
+from .calibration import (
+    BAND_QUANTITIES,
+    PROBABILITIES,
+    band_input_value_one,
+    band_input_values,
+    band_weights,
+    score_map,
+)
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     DISTANCE_FACTOR,
@@ -152,8 +159,10 @@ def _checked_bands(
             )
         name, centres = bands[output]
         centres = np.asarray(centres, dtype=np.float64)
-        if name not in input_names:
-            raise ValueError(f"residual_bands[{output!r}]: {name!r} is not an input: allowed among {input_names}")
+        if name not in input_names + BAND_QUANTITIES:
+            raise ValueError(
+                f"residual_bands[{output!r}]: {name!r} is not a band input: allowed among {input_names + BAND_QUANTITIES}"
+            )
         if centres.ndim != 1 or len(centres) < 2 or not np.all(np.isfinite(centres)) or np.any(np.diff(centres) <= 0):
             raise ValueError(
                 f"residual_bands[{output!r}]: allowed at least 2 finite increasing band centres, got {centres}"
@@ -491,19 +500,16 @@ class Surrogate:
             return multipliers[0]
         return np.einsum("mpb,bkp->kpm", self._band_weights(x, learnt), multipliers)
 
-    def _band_groups(self, learnt: tuple[str, ...]) -> tuple[tuple[int, list[float], list[int]], ...]:
-        """The outputs ``learnt`` of a banded calibration grouped by their bands: (the band input's
-        column, the centres, their positions in ``learnt``) per group, memoised."""
+    def _band_groups(self, learnt: tuple[str, ...]) -> tuple[tuple[str, list[float], list[int]], ...]:
+        """The outputs ``learnt`` of a banded calibration grouped by their bands: (the band input,
+        the centres, their positions in ``learnt``) per group, memoised."""
         groups = self._band_group_memo.get(learnt)
         if groups is None:
             positions: dict[tuple, list[int]] = {}
             for k, name in enumerate(learnt):
                 input_name, centres = self.residual_bands[name]
                 positions.setdefault((input_name, tuple(centres.tolist())), []).append(k)
-            groups = tuple(
-                (self.input_names.index(input_name), list(centres), members)
-                for (input_name, centres), members in positions.items()
-            )
+            groups = tuple((input_name, list(centres), members) for (input_name, centres), members in positions.items())
             if len(self._band_group_memo) >= _MAX_PLANS:
                 self._band_group_memo.clear()
             self._band_group_memo[learnt] = groups
@@ -514,18 +520,20 @@ class Surrogate:
         the bands' (B, ...), each output's at its own band input (``_interpolated_band``)."""
         groups = self._band_groups(learnt)
         if len(groups) == 1:
-            column, centres, _ = groups[0]
-            return _interpolated_band(band_spreads, centres, float(row[column]))
+            name, centres, _ = groups[0]
+            return _interpolated_band(band_spreads, centres, band_input_value_one(name, self.input_names, row))
         spreads = np.empty(band_spreads.shape[1:])
-        for column, centres, members in groups:
-            spreads[..., members] = _interpolated_band(band_spreads[..., members], centres, float(row[column]))
+        for name, centres, members in groups:
+            value = band_input_value_one(name, self.input_names, row)
+            spreads[..., members] = _interpolated_band(band_spreads[..., members], centres, value)
         return spreads
 
     def _band_weights(self, x: np.ndarray, learnt: tuple[str, ...]) -> np.ndarray:
         """(m, len(learnt), B): each query's weights of each output's bands (``calibration.band_weights``)."""
         weights = np.empty((len(x), len(learnt), self._band_count))
-        for column, centres, members in self._band_groups(learnt):
-            weights[:, members, :] = band_weights(x[:, column], np.asarray(centres))[:, None, :]
+        for name, centres, members in self._band_groups(learnt):
+            values = band_input_values(name, self.input_names, x)
+            weights[:, members, :] = band_weights(values, np.asarray(centres))[:, None, :]
         return weights
 
     def with_residual_quantiles(

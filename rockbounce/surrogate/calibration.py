@@ -80,6 +80,28 @@ def residual_bands(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return edges, centres
 
 
+# Band inputs beyond a model's own: a quantity of the impact computed from its inputs, by name.
+# The normal speed |v_in| sin(angle) [m/s] is what Rn divides by: its scatter falls along it more
+# than along the speed or the angle alone (residual_spread.json).
+NORMAL_SPEED = "normal_speed"
+BAND_QUANTITIES = (NORMAL_SPEED,)
+
+
+def band_input_values(name: str, input_names: tuple[str, ...], x: np.ndarray) -> np.ndarray:
+    """The values (m,) of band input ``name`` at the inputs ``x`` (m, d), columns ``input_names``: a
+    column of ``x``, or a quantity of ``BAND_QUANTITIES``."""
+    if name == NORMAL_SPEED:
+        return x[:, input_names.index("velocity")] * np.sin(np.radians(x[:, input_names.index("angle")]))
+    return x[:, input_names.index(name)]
+
+
+def band_input_value_one(name: str, input_names: tuple[str, ...], row) -> float:
+    """``band_input_values`` of one query's inputs ``row`` (d,), in Python floats."""
+    if name == NORMAL_SPEED:
+        return float(row[input_names.index("velocity")]) * math.sin(math.radians(row[input_names.index("angle")]))
+    return float(row[input_names.index(name)])
+
+
 def band_of(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """The band index of each of ``values`` (the outer edges close the outer bands)."""
     return np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)

@@ -17,8 +17,10 @@ from .scaling import InputScaling, domain_bounds
 from .gp import train
 from .kernels import check_kernel
 from .calibration import (
+    BAND_QUANTITIES,
     CALIBRATION_FOLDS,
     CALIBRATION_SEED,
+    band_input_values,
     banded_residual_quantiles,
     residual_bands,
     residual_quantiles,
@@ -203,7 +205,7 @@ def calibrated(
     inputs_of = banded_inputs(model, along)
     bands, edges = {}, {}
     for name, input_name in (inputs_of or {}).items():
-        edges[name], centres = residual_bands(model.inputs[:, model.input_names.index(input_name)])
+        edges[name], centres = residual_bands(band_input_values(input_name, model.input_names, model.inputs))
         bands[name] = (input_name, centres)
     quantiles = {}
     for name in model.learnt_outputs:
@@ -212,7 +214,7 @@ def calibrated(
             if inputs_of is None:
                 quantiles[name] = residual_quantiles(residuals)
             else:
-                band_input = model.inputs[rows, model.input_names.index(inputs_of[name])]
+                band_input = band_input_values(inputs_of[name], model.input_names, model.inputs[rows])
                 quantiles[name] = banded_residual_quantiles(residuals, band_input, edges[name])
         except ValueError as error:
             raise ValueError(f"{name}: {error}") from None
@@ -229,8 +231,10 @@ def banded_inputs(model: Surrogate, along: str | Mapping[str, str] | None) -> di
     for name, input_name in inputs_of.items():
         if name not in model.learnt_outputs:
             raise ValueError(f"along: {name!r} is not a learnt output: allowed among {model.learnt_outputs}")
-        if input_name not in model.input_names:
-            raise ValueError(f"along: {input_name!r} is not an input: allowed among {model.input_names}")
+        if input_name not in model.input_names + BAND_QUANTITIES:
+            raise ValueError(
+                f"along: {input_name!r} is not an input: allowed among {model.input_names + BAND_QUANTITIES}"
+            )
     missing = [name for name in model.learnt_outputs if name not in inputs_of]
     if missing:
         raise ValueError(f"along: {missing[0]!r} has no band input: allowed a mapping naming every learnt output")
