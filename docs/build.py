@@ -1399,7 +1399,12 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
             + f"` (`{source}`, {ran(repeats)}): "
             f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
             f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
-            "nothing. Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
+            + (
+                "nothing for it (they have since compared the calibrations below, and so chose one for a later model)."
+                if own
+                else "nothing."
+            )
+            + " Against the mean of an impact's landings, the simulator's scatter is averaged out, and the "
             "rest is the model's own error (the floor: what a predictor of the simulator's exact mean would score "
             "against means of this many landings):",
             "",
