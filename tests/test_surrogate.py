@@ -1046,7 +1046,7 @@ def test_a_calibration_banded_along_an_input_covers_where_the_scatter_changes_al
     low, high = (bound[0] for bound in banded.predict_intervals(slow, (0.95,))["omega_out"][0.95])
     draws = banded.sample(np.repeat(slow, 40000, axis=0), ["omega_out"], np.random.default_rng(12))["omega_out"]
     assert abs(np.mean(draws < low) - 0.025) < 0.004 and abs(np.mean(draws > high) - 0.025) < 0.004
-    with pytest.raises(ValueError, match="along: 'speed' is not an input"):
+    with pytest.raises(ValueError, match="along: 'speed' is not a band input"):
         calibrated(gaussian, along="speed")
     few = X[: 2 * MIN_BAND_RESIDUALS - 1]
     model_of_few = fit(few, {"omega_out": truth(few) + noise(few)}, restarts=1, inducing_points=40)
@@ -1132,7 +1132,7 @@ def test_each_output_is_banded_along_its_own_input(tmp_path):
         calibrated(gaussian, along={"omega_out": "velocity"})
     with pytest.raises(ValueError, match="along: 'Rn' is not a learnt output"):
         calibrated(gaussian, along={**own, "Rn": "angle"})
-    with pytest.raises(ValueError, match="along: 'speed' is not an input"):
+    with pytest.raises(ValueError, match="along: 'speed' is not a band input"):
         calibrated(gaussian, along={**own, "force_max": "speed"})
     with pytest.raises(ValueError, match="one number of bands"):
         banded.with_residual_quantiles(

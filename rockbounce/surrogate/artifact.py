@@ -140,9 +140,10 @@ def _checked_quantiles(name: str, values, learnt: tuple[str, ...], bands: int) -
 def _checked_bands(
     bands, input_names: tuple[str, ...], learnt: tuple[str, ...]
 ) -> dict[str, tuple[str, np.ndarray]] | None:
-    """``bands`` as {learnt output: (the input its calibration is banded along, its bands' centres (B,)
-    increasing, B >= 2)}, one B for every output: from a mapping that names every learnt output, or
-    one (input, centres) for all alike; None, else ValueError."""
+    """``bands`` as {learnt output: (the band input its calibration is banded along: an input or a
+    ``calibration.BAND_QUANTITIES`` quantity, its bands' centres (B,) increasing, B >= 2)}, one B for
+    every output: from a mapping that names every learnt output, or one (band input, centres) for all
+    alike; None, else ValueError."""
     if bands is None:
         return None
     if not isinstance(bands, Mapping):
@@ -215,8 +216,9 @@ class Surrogate:
     the thesis' four, or the embankment domain's with the spin relative to rolling),
     ``residual_quantiles`` (learnt name -> the quantiles of its standardised out-of-fold residuals at
     ``calibration.PROBABILITIES``: its intervals and draws follow them, see ``calibration``; the
-    others' are Gaussian; one row per band where ``residual_bands`` = {learnt output: (input name,
-    band centres)} bands each output's calibration along an input, the same number of bands for all).
+    others' are Gaussian; one row per band where ``residual_bands`` = {learnt output: (band input,
+    band centres)} bands each output's calibration along an input or a quantity of the impact
+    (``calibration.BAND_QUANTITIES``), the same number of bands for all).
     """
 
     def __init__(
@@ -542,8 +544,8 @@ class Surrogate:
         residual_bands: Mapping[str, tuple[str, np.ndarray]] | tuple[str, np.ndarray] | None = None,
     ) -> "Surrogate":
         """This surrogate (its GPs shared) with calibrated intervals (``calibration``; {}: Gaussian),
-        each output's banded along an input where ``residual_bands`` = {learnt output: (input name,
-        band centres)} (or one (input name, band centres) for all)."""
+        each output's banded where ``residual_bands`` = {learnt output: (band input, band centres)}
+        (or one (band input, band centres) for all; ``_checked_bands``)."""
         return self.replaced(residual_quantiles=residual_quantiles, residual_bands=residual_bands)
 
     def replaced(self, **changes) -> "Surrogate":

@@ -198,9 +198,9 @@ def calibrated(
     standardised residual z = (u - mean) / std of every training run predicted by the output's GP
     conditioned on the other ``folds`` - 1 folds of its runs (its hyperparameters and inducing inputs
     kept: no refit; an impact's replicates in one fold), and their quantiles.  Needs at least
-    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it).  ``along``: an input name, or
-    {learnt output: input name} naming every learnt output; each output's quantiles taken in
-    equal-count bands of its input (``calibration.residual_bands`` of the training runs:
+    ``1 / min(PROBABILITIES)`` runs per output (ValueError naming it).  ``along``: a band input (an
+    input or a ``calibration.BAND_QUANTITIES`` quantity), or {learnt output: band input} naming every
+    learnt output; each output's quantiles taken in equal-count bands of its band input (``calibration.residual_bands`` of the training runs:
     ``2 * MIN_BAND_RESIDUALS`` runs per output at least)."""
     inputs_of = banded_inputs(model, along)
     bands, edges = {}, {}
@@ -222,9 +222,9 @@ def calibrated(
 
 
 def banded_inputs(model: Surrogate, along: str | Mapping[str, str] | None) -> dict[str, str] | None:
-    """``calibrated``'s ``along`` as {learnt output: the input its calibration is banded along}, or
-    None (unbanded); ValueError naming what is not an input or not a learnt output, or the output
-    a mapping leaves out."""
+    """``calibrated``'s ``along`` as {learnt output: the band input its calibration is banded along},
+    or None (unbanded); ValueError naming what is not a band input or not a learnt output, or the
+    output a mapping leaves out."""
     if along is None:
         return None
     inputs_of = {name: along for name in model.learnt_outputs} if isinstance(along, str) else dict(along)
@@ -233,7 +233,7 @@ def banded_inputs(model: Surrogate, along: str | Mapping[str, str] | None) -> di
             raise ValueError(f"along: {name!r} is not a learnt output: allowed among {model.learnt_outputs}")
         if input_name not in model.input_names + BAND_QUANTITIES:
             raise ValueError(
-                f"along: {input_name!r} is not an input: allowed among {model.input_names + BAND_QUANTITIES}"
+                f"along: {input_name!r} is not a band input: allowed among {model.input_names + BAND_QUANTITIES}"
             )
     missing = [name for name in model.learnt_outputs if name not in inputs_of]
     if missing:
