@@ -48,6 +48,7 @@ from rockbounce.campaign import run_campaign
 from rockbounce.dataset import Store
 from rockbounce.space import domain_of
 from rockbounce.surrogate import ConstantBaseline, NearestNeighbourBaseline, metrics
+from rockbounce.surrogate.calibration import NORMAL_SPEED, band_input_values
 from rockbounce.surrogate.fitting import calibrated
 from rockbounce.surrogate.validation import COVERAGE_LEVELS, COVERAGE_Z
 
@@ -211,7 +212,7 @@ def analyse(model, X: np.ndarray, values: dict, own_bands: dict[str, str] | None
             name: result[target]["nearest"][name]["rmse"] / result[target]["surrogate"][name]["rmse"]
             for name in OUTPUTS
         }
-    for key, parameter in (("by_angle", "angle"), ("by_velocity", "velocity")):
+    for key, parameter in (("by_angle", "angle"), ("by_velocity", "velocity"), ("by_normal_speed", NORMAL_SPEED)):
         result[key] = by_band(X, model.input_names, parameter, values, predictions, intervals)
     return result
 
@@ -225,13 +226,17 @@ def by_band(
     intervals: dict,
     bands: int = 4,
 ) -> list[dict]:
-    """Per band of ``parameter`` (equal widths over the domain): the simulator's pooled scatter,
+    """Per band of ``parameter`` (equal widths over the domain; equal counts for a band quantity such as
+    the normal speed, which has no domain of its own): the simulator's pooled scatter,
     the RMSE of the surrogate and the 1-NN lookup against the means of the runs (where the model
     misses, told from where the simulator scatters), and the share of the repeats (runs nothing had
     read) inside each predictor's own 95 % interval (``intervals``: key -> its intervals; does the
     coverage hold across the inputs?)."""
-    column = X[:, names.index(parameter)]
-    edges = np.linspace(domain_of(names)[parameter].low, domain_of(names)[parameter].high, bands + 1)
+    column = band_input_values(parameter, names, X)
+    if parameter in names:
+        edges = np.linspace(domain_of(names)[parameter].low, domain_of(names)[parameter].high, bands + 1)
+    else:
+        edges = np.quantile(column, np.linspace(0.0, 1.0, bands + 1))
     rows = []
     for low, high in zip(edges[:-1], edges[1:]):
         inside = (column >= low) & ((column < high) if high < edges[-1] else (column <= high))
@@ -336,7 +341,7 @@ def main() -> None:
         for name in OUTPUTS
     }
     print(summary)
-    for key in ("by_angle", "by_velocity"):
+    for key in ("by_angle", "by_velocity", "by_normal_speed"):
         for row in result[key]:
             print(key, row["range"], {name: {k: v and round(v, 4) for k, v in row[name].items()} for name in OUTPUTS})
     prefix = args.holdout.stem.removeprefix("campaign_")

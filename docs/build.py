@@ -1356,7 +1356,11 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
     band_rows = [
         [f"{label} {number(row['range'][0], 2)}–{number(row['range'][1], 2)}{unit} ({row['n']})"]
         + [band_cell(row[name]) for name in TARGETS]
-        for key, label, unit in (("by_angle", "angle", "°"), ("by_velocity", "speed", " m/s"))
+        for key, label, unit in (
+            ("by_angle", "angle", "°"),
+            ("by_velocity", "speed", " m/s"),
+            ("by_normal_speed", "normal speed", " m/s"),
+        )
         for row in repeats.get(key, [])
     ]
     with_coverage = "surrogate_coverage95_repeat_runs" in repeats["by_angle"][0][TARGETS[0]]
@@ -1413,7 +1417,8 @@ def held_out_means_section(repeats: dict | None, source: str, heading: str) -> l
         ]
         + coverage_part
         + [
-            "By band of impact angle and of speed, the simulator's pooled std / the model's RMSE against the means"
+            "By band of impact angle, of speed and of normal speed |v_in| sin(angle) (its quarters), the "
+            "simulator's pooled std / the model's RMSE against the means"
             + (
                 f" / the share of the new landings inside the model's own 95 % interval ({shipped}"
                 + (f"; in brackets, calibrated {own_label}" if own else "")
