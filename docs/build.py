@@ -1745,6 +1745,35 @@ def inducing_selection_section(selection: dict | None) -> list[str]:
     ]
 
 
+def lowrank_section(lowrank: dict | None) -> list[str]:
+    """A single query's std through a low-rank projector instead of its covariance triangle."""
+    if not lowrank:
+        return []
+    ranks = [row["rank"] for row in next(iter(lowrank["outputs"].values()))["ranks"]]
+    rows = [
+        [LABELS.get(name, name), f"{entry['triangle_entries']:,}"]
+        + [
+            f"{row['entries_read']:,}: {number(row['median_relative_error'], 2)} / {number(row['max_relative_error'], 2)}"
+            for row in entry["ranks"]
+        ]
+        for name, entry in lowrank["outputs"].items()
+    ]
+    return [
+        "## A single query's std from a low-rank projector",
+        "",
+        f"`benchmarks/lowrank_std.py --model {lowrank['model']}` (`lowrank_std.json`, {ran(lowrank)}): the "
+        "latent variance's |W^T k*|^2 through the top singular directions of W^T K* over "
+        f"{lowrank['samples']} sampled queries, scored on {lowrank['fresh_queries']} others. Entries read, then "
+        "the relative error of the latent variance (median / largest), against the triangle's entries:",
+        "",
+        table(["output", "triangle entries", *(f"rank {rank}" for rank in ranks)], rows),
+        "",
+        "Where it reads fewer entries than the triangle it misses the variance by far more than an interval "
+        "can carry (near the noise floor the variance is a small difference of large terms): the triangle stayed.",
+        "",
+    ]
+
+
 def tried_page(variants: dict | None, scaling: dict | None) -> str:
     parts = ["# Tried and dropped", "", "What was measured and not kept, with the result that decided it.", ""]
     if variants:
@@ -1782,6 +1811,7 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
             "",
         ]
     parts += inducing_selection_section(load("inducing_selection.json"))
+    parts += lowrank_section(load("lowrank_std.json"))
     repeats = load("holdout_grid_repeats.json")
     if repeats:
         rows = [
