@@ -166,7 +166,9 @@ def test_a_store_that_recorded_a_removed_setting_resumes_only_where_it_was_moot(
 
 def test_a_worker_whose_host_dies_stops_within_its_impact(tmp_path):
     """A host killed mid-impact (kill -9: no clean-up) leaves no YADE process running: the worker
-    stops within 3 s, long before that impact would have ended."""
+    stops within 10 s, long before that impact would have ended (it checks at every sample of the
+    impact, whose wall-clock period stretches with the machine's load: 3 s failed with two campaign
+    workers beside the test suite on two cores)."""
     import os
     import signal
     import subprocess
@@ -188,7 +190,7 @@ def test_a_worker_whose_host_dies_stops_within_its_impact(tmp_path):
     time.sleep(1.0)  # the lean impact has started
     host.send_signal(signal.SIGKILL)
     host.wait()
-    for _ in range(30):
+    for _ in range(100):
         try:
             os.kill(worker_pid, 0)
         except ProcessLookupError:
@@ -196,4 +198,4 @@ def test_a_worker_whose_host_dies_stops_within_its_impact(tmp_path):
         time.sleep(0.1)
     else:
         os.kill(worker_pid, signal.SIGKILL)
-        raise AssertionError("the worker outlived its host by 3 s")
+        raise AssertionError("the worker outlived its host by 10 s")
