@@ -32,6 +32,7 @@ from ..surrogate import RT_MIN_COS, Surrogate, load
 from ..surrogate.consistency import (
     COMPONENTS,
     ENERGY_BOUND_LEVEL,
+    bounded_ratio_one,
     bounded_state,
     bounded_state_one,
     component_energy,
@@ -933,14 +934,14 @@ def _consistent_medians_one(
     reads RTE's for its own interval."""
     if "RTE" not in surrogate.learnt_outputs:
         values, _ = surrogate.medians_one(inputs, names)
-        interval = ENERGY_WITHOUT_RTE
-    else:
-        bound = ("RTE", ENERGY_BOUND_LEVEL)
-        values, interval = surrogate.medians_one(inputs, names, bound, nested=True)
-        ratio = energy_ratio_one(impact, *values[:3])
-        if not (ratio > 0.0 and interval[0] <= ratio <= interval[1]):  # it may clamp: RTE's own interval
-            values, interval = surrogate.medians_one(inputs, names, bound)
-    factor, energy = bounded_state_one(impact, *values[:3], *interval)
+        factor, energy = bounded_state_one(impact, *values[:3], *ENERGY_WITHOUT_RTE)
+        return values, factor, energy
+    bound = ("RTE", ENERGY_BOUND_LEVEL)
+    values, interval = surrogate.medians_one(inputs, names, bound, nested=True)
+    ratio = energy_ratio_one(impact, *values[:3])
+    if not (ratio > 0.0 and interval[0] <= ratio <= interval[1]):  # it may clamp: RTE's own interval
+        _, interval = surrogate.medians_one(inputs, names, bound)  # its medians are the nested call's
+    factor, energy = bounded_ratio_one(ratio, *interval)
     return values, factor, energy
 
 

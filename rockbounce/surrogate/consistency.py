@@ -69,6 +69,10 @@ def bounded_state_one(
 ) -> tuple[float, float]:
     """``bounded_state`` of one impact in plain floats (a trajectory code's single call, where
     numpy's per-call cost would dominate); ``x`` the four inputs."""
-    ratio = energy_ratio_one(x, rn, vt_ratio, omega_out)
+    return bounded_ratio_one(energy_ratio_one(x, rn, vt_ratio, omega_out), rte_low, rte_high)
+
+
+def bounded_ratio_one(ratio: float, rte_low: float, rte_high: float) -> tuple[float, float]:
+    """``bounded_state_one`` from the components' energy ratio ``ratio`` (``energy_ratio_one``)."""
     energy = min(max(ratio, rte_low), rte_high)
     return math.sqrt(energy / (ratio if ratio > 0.0 else energy)), energy
