@@ -146,7 +146,7 @@ def analyse(model, X: np.ndarray, values: dict, own_bands: dict[str, str] | None
     if model.residual_bands is not None:  # and calibrated without bands (the same folds), for the bands' worth
         predictors["surrogate_unbanded_calibration"] = calibrated(model.with_residual_quantiles({}))
     if own_bands:
-        along = {name: band[0] for name, band in model.residual_bands.items()} | own_bands
+        along = model.band_inputs | own_bands
         predictors["surrogate_own_bands"] = calibrated(model, along=along)
     predictions = {key: predictor.predict(X) for key, predictor in predictors.items()}
     intervals = {
@@ -363,9 +363,7 @@ def main() -> None:
             "model_provenance": model.provenance,
             "perturbation": args.perturb,
             **perturbation,
-            "calibrated_along": None
-            if model.residual_bands is None
-            else {name: band[0] for name, band in model.residual_bands.items()},
+            "calibrated_along": model.band_inputs,
             "own_bands": own_bands,
             "repeats": len(paths),  # the repeats read
             "stores": [path.name for path in paths],

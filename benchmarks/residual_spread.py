@@ -76,9 +76,7 @@ def main() -> None:
             "machine": started,
             "model": args.model,
             "training_runs": int(len(model.inputs)),
-            "calibrated_along": None
-            if model.residual_bands is None
-            else {name: band[0] for name, band in model.residual_bands.items()},
+            "calibrated_along": model.band_inputs,
             "outputs": outputs,
         },
     )

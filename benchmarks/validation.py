@@ -204,9 +204,7 @@ def main() -> None:
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance
     report["calibrated_intervals"] = sorted(model.residual_quantiles)  # outputs whose intervals are not Gaussian
-    report["calibrated_along"] = (
-        None if model.residual_bands is None else {name: band[0] for name, band in model.residual_bands.items()}
-    )
+    report["calibrated_along"] = model.band_inputs
     report["training_batches"] = training_batches(model)
     report["machine"] = machine()
     for name, checks in report["targets"].items():

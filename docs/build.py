@@ -1307,9 +1307,11 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
     ]
 
 
-def held_out_means_section(repeats: dict | None, source: str, heading: str) -> list[str]:
-    """An embankment model against the means of its held-out impacts' grid landings (``source``, under
-    ``heading``): how much of its held-out error against single runs is the simulator's scatter."""
+def held_out_means_section(source: str, heading: str) -> list[str]:
+    """An embankment model against the means of its held-out impacts' grid landings (the results file
+    ``source``, under ``heading``): how much of its held-out error against single runs is the
+    simulator's scatter."""
+    repeats = load(source)
     if not repeats:
         return []
     holdout = repeats["stores"][0].rsplit("_grid_", 1)[0] + ".h5"
@@ -1666,7 +1668,6 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         validation_embankment, "validation_embankment.json", True, first_look_of(validation_embankment)
     )
     parts += held_out_means_section(
-        load("embankment_holdout_4_grid_repeats.json"),
         "embankment_holdout_4_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
@@ -1676,7 +1677,6 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     previous = load("validation_embankment_model3.json")
     parts += embankment_model_section(previous, "validation_embankment_model3.json", False, first_look_of(previous))
     parts += held_out_means_section(
-        load("embankment_holdout_3_grid_repeats.json"),
         "embankment_holdout_3_grid_repeats.json",
         "### Against the means of the held-out impacts' grid landings",
     )

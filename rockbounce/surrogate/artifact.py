@@ -296,6 +296,11 @@ class Surrogate:
         return "spin_out_ratio" if "spin_out_ratio" in self.processes else "omega_out"
 
     @property
+    def band_inputs(self) -> dict[str, str] | None:
+        """{learnt output: the band input its calibration is banded along}, or None (unbanded)."""
+        return None if self.residual_bands is None else {name: band[0] for name, band in self.residual_bands.items()}
+
+    @property
     def outputs(self) -> tuple[str, ...]:
         """Every output ``predict`` returns: learnt then derived."""
         return self.learnt_outputs + self.derived_outputs

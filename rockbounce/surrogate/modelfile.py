@@ -237,7 +237,6 @@ def read(path: str | os.PathLike) -> dict:
             quantiles = data["residual_quantile"][i].astype(np.float64)
             residual_quantiles[name] = quantiles[0] if quantiles.ndim == 2 and len(quantiles) == 1 else quantiles
     band_input = _text(attrs.get("residual_band_input", ""))
-    outputs = [_text(n) for n in data["output"]]
     if not band_input:
         residual_bands = None
     elif int(_scalar(attrs["format_version"])) < 9:  # one input and one set of centres for every output
@@ -245,7 +244,8 @@ def read(path: str | os.PathLike) -> dict:
     else:
         centres = data["residual_band_centre"].astype(np.float64)
         residual_bands = {
-            name: (input_name, centres[i]) for i, (name, input_name) in enumerate(zip(outputs, json.loads(band_input)))
+            name: (input_name, centres[i])
+            for i, (name, input_name) in enumerate(zip(processes, json.loads(band_input)))
         }
     return dict(
         kernel=kernel,
