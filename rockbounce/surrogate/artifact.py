@@ -175,16 +175,41 @@ def _checked_bands(
     return checked
 
 
-def _interpolated_band(band_spreads: np.ndarray, centres: list[float], value: float) -> np.ndarray:
-    """The bands' (B, ...) values at the band input ``value``: as ``calibration.band_weights``, in
-    Python floats (numpy's per-call cost would dominate one query's)."""
-    if value <= centres[0]:
-        return band_spreads[0]
-    if value >= centres[-1]:
-        return band_spreads[-1]
-    b = bisect.bisect_right(centres, value) - 1
-    weight = (value - centres[b]) / (centres[b + 1] - centres[b])
-    return band_spreads[b] + weight * (band_spreads[b + 1] - band_spreads[b])
+class BandedSpreads:
+    """A banded calibration's spreads of one query plan's learnt outputs (the last axis of the bands'
+    (B, ...) values), each output's interpolated at its own band input as
+    ``calibration.band_weights`` does, in Python floats where numpy's per-call cost would dominate
+    one query's: each group of outputs sharing a band input keeps its bands' values and their
+    differences, so a query costs one multiply and one add per group."""
+
+    def __init__(self, band_spreads: np.ndarray, groups, input_names: tuple[str, ...]):
+        self.shape = band_spreads.shape[1:]
+        self.input_names = input_names
+        whole = len(groups) == 1
+        self.groups = []
+        for name, centres, members in groups:
+            values = band_spreads if whole else band_spreads[..., members]
+            self.groups.append((name, list(centres), members, values, np.diff(values, axis=0)))
+
+    def at(self, row: np.ndarray) -> np.ndarray:
+        """The spreads at the query whose inputs are ``row`` (d,)."""
+        if len(self.groups) == 1:
+            name, centres, _, values, slopes = self.groups[0]
+            return self._interpolated(centres, values, slopes, band_input_value_one(name, self.input_names, row))
+        spreads = np.empty(self.shape)
+        for name, centres, members, values, slopes in self.groups:
+            value = band_input_value_one(name, self.input_names, row)
+            spreads[..., members] = self._interpolated(centres, values, slopes, value)
+        return spreads
+
+    @staticmethod
+    def _interpolated(centres: list[float], values: np.ndarray, slopes: np.ndarray, value: float) -> np.ndarray:
+        if value <= centres[0]:
+            return values[0]
+        if value >= centres[-1]:
+            return values[-1]
+        b = bisect.bisect_right(centres, value) - 1
+        return values[b] + ((value - centres[b]) / (centres[b + 1] - centres[b])) * slopes[b]
 
 
 def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
@@ -389,8 +414,8 @@ class Surrogate:
                 self._one_query_plans.clear()
             plan = self._one_query_plans[key] = self._one_query_plan(*key)
         names, levels, learnt, spreads, std_of, wanted = plan
-        if spreads.ndim == 4:  # a banded calibration's spreads (B, levels, 2, p): those at this query
-            spreads = self._spreads_at(x[0], spreads, learnt)
+        if isinstance(spreads, BandedSpreads):  # a banded calibration's: those at this query
+            spreads = spreads.at(x[0])
         rows = self._one_query(x, learnt, spreads, std_of).tolist()
         if std_of is not None:
             rows[3] = [std if name in std_of else math.nan for name, std in zip(learnt, rows[3])]
@@ -423,8 +448,8 @@ class Surrogate:
                 self._one_query_plans.clear()
             self._one_query_plans[key] = plan
         learnt, spreads, std_of, parameters, positions, bounded = plan
-        if spreads.ndim == 4:  # a banded calibration's spreads: those at this query
-            spreads = self._spreads_at(x[0], spreads, learnt)
+        if isinstance(spreads, BandedSpreads):  # a banded calibration's: those at this query
+            spreads = spreads.at(x[0])
         rows = self._one_query(x, learnt, spreads, std_of, parameters).tolist()
         medians = rows[2]
         values = [
@@ -435,7 +460,7 @@ class Surrogate:
 
     def _medians_plan(self, names: tuple[str, ...], bound: tuple[str, float] | None, nested: bool) -> tuple:
         """What ``medians_one`` works out from its arguments before the compiled call: (the learnt
-        outputs needed, their normal quantiles, those whose triangles are read, the compiled call's
+        outputs needed, their spreads (``_one_query_plan``), those whose triangles are read, the compiled call's
         parameters (the bound's prior variance at its floor where ``nested``), each name's row and
         whether it is derived, the bound's row)."""
         if bound is not None and bound[0] not in self.learnt_outputs:
@@ -464,7 +489,8 @@ class Surrogate:
 
     def _one_query_plan(self, names, levels, interval_names, std_names) -> tuple:
         """What ``predict_one`` works out from its arguments (tuples or None) before the compiled call:
-        (names, levels, the learnt outputs needed, their normal quantiles, the learnt outputs whose
+        (names, levels, the learnt outputs needed, their intervals' spreads about the latent mean in
+        latent stds (an array, or ``BandedSpreads`` for a banded calibration), the learnt outputs whose
         triangles are read (None: all), those whose intervals are returned)."""
         names = self.outputs if names is None else names
         levels = _checked_levels(levels)
@@ -475,10 +501,12 @@ class Surrogate:
             wanted &= std_of
         if not levels:
             spreads = NO_SPREADS
-        else:  # (levels, 2, p), or (B, levels, 2, p) for a banded calibration
+        else:  # (levels, 2, p), or for a banded calibration each band's (B, levels, 2, p)
             spreads = np.stack([self._band_multipliers(level, learnt) for level in levels], axis=-3)
             if spreads.shape[0] == 1:
                 spreads = spreads[0]
+            else:
+                spreads = BandedSpreads(spreads, self._band_groups(learnt), self.input_names)
         return names, levels, learnt, spreads, std_of, frozenset(wanted)
 
     def _band_multipliers(self, level: float, learnt: tuple[str, ...]) -> np.ndarray:
@@ -521,19 +549,6 @@ class Surrogate:
                 self._band_group_memo.clear()
             self._band_group_memo[learnt] = groups
         return groups
-
-    def _spreads_at(self, row: np.ndarray, band_spreads: np.ndarray, learnt: tuple[str, ...]) -> np.ndarray:
-        """One query's (its inputs ``row`` (d,)) spreads of the outputs ``learnt`` (the last axis) from
-        the bands' (B, ...), each output's at its own band input (``_interpolated_band``)."""
-        groups = self._band_groups(learnt)
-        if len(groups) == 1:
-            name, centres, _ = groups[0]
-            return _interpolated_band(band_spreads, centres, band_input_value_one(name, self.input_names, row))
-        spreads = np.empty(band_spreads.shape[1:])
-        for name, centres, members in groups:
-            value = band_input_value_one(name, self.input_names, row)
-            spreads[..., members] = _interpolated_band(band_spreads[..., members], centres, value)
-        return spreads
 
     def _band_weights(self, x: np.ndarray, learnt: tuple[str, ...]) -> np.ndarray:
         """(m, len(learnt), B): each query's weights of each output's bands (``calibration.band_weights``)."""
