@@ -512,8 +512,13 @@ def sparse_section(sparse: dict | None) -> list[str]:
         "",
         f"`benchmarks/sparse_gp.py` (`sparse_gp.json`, {ran(sparse)}: timings under load are upper bounds) "
         f"on the embankment domain's training campaign ({sparse['campaign_ok_runs']} ok runs then): the "
-        f"first n runs train, the last {settings['test']} are scored (the held-out campaign is not read); "
-        f"{settings['restarts']} optimiser start(s) per output, outputs {', '.join(settings['trained_outputs'])}. "
+        + (
+            f"first n runs train, the {sparse['test_runs']} ok runs of `{Path(settings['test_campaign']).name}` "
+            "(a held-out campaign already spent on an earlier model) are scored; "
+            if settings.get("test_campaign")
+            else f"first n runs train, the last {settings['test']} are scored (the held-out campaign is not read); "
+        )
+        + f"{settings['restarts']} optimiser start(s) per output, outputs {', '.join(settings['trained_outputs'])}. "
         "Queries: one `predict` of Rn, Rt, RTE with std [µs]; batched means (`std=False`) and `rebound` "
         "per second on 10⁵ impacts.",
         "",
@@ -1028,12 +1033,21 @@ def training_description(validation: dict) -> str:
     return " (" + "; ".join(parts) + ")"
 
 
-def embankment_model_section(
-    validation: dict | None, file_name: str, shipped: bool, first_look: dict | None
-) -> list[str]:
-    """A model of the embankment domain on its untouched held-out campaign: the shipped one, or
-    (``shipped`` False) the one before it; ``first_look``: its scores with Gaussian intervals where its
-    held-out runs were read before it was calibrated."""
+# each role of an embankment model's section: its heading, and what the model is
+MODEL_ROLES = {
+    "shipped": (
+        "## The shipped model of this domain",
+        '`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`)',
+    ),
+    "before": ("## The model before it", "The embankment model shipped before it"),
+    "before that": ("## The model before that", "The embankment model shipped before that one"),
+}
+
+
+def embankment_model_section(validation: dict | None, file_name: str, role: str, first_look: dict | None) -> list[str]:
+    """A model of the embankment domain on its untouched held-out campaign, in its ``role`` (a key of
+    ``MODEL_ROLES``: the shipped one, the one before it, ...); ``first_look``: its scores with
+    Gaussian intervals where its held-out runs were read before it was calibrated."""
     if not validation:
         return []
     provenance = validation["model_provenance"]
@@ -1061,14 +1075,10 @@ def embankment_model_section(
     worst_inputs = ", ".join(
         f"{name} {number(worst[name], 3)}" for name in ("radius", "velocity", "angle", "spin_ratio") if name in worst
     )
-    what = (
-        '`rockbounce/data/model_embankment.nc` (`predict(..., model="embankment")`)'
-        if shipped
-        else "The embankment model shipped before it"
-    )
+    heading, what = MODEL_ROLES[role]
     return (
         [
-            "## The shipped model of this domain" if shipped else "## The model before it",
+            heading,
             "",
             f"{what}: trained on {validation['n_train']} ok runs of "
             f"`{provenance.get('campaign', 'the training campaign')}`{training_description(validation)}, sparse GPs "
@@ -1540,6 +1550,58 @@ def residual_tails_section(tails: dict | None) -> list[str]:
     )
 
 
+def same_holdout_section(shipped: dict | None, before: dict | None, file_name: str) -> list[str]:
+    """The model before the shipped one scored on the shipped one's held-out runs (``file_name``),
+    after the shipped one was committed and scored: what its new training runs changed there."""
+    if not shipped or not before:
+        return []
+    rows = [
+        [LABELS[name]]
+        + [
+            cell
+            for validation in (before, shipped)
+            for cell in (number(validation["holdout"][name]["rmse"]), coverage_cells(validation["holdout"][name]))
+        ]
+        for name in TARGETS
+    ]
+    slowest = [
+        [LABELS[name]]
+        + [
+            number(validation["holdout_by_quarter"][parameter][0][f"{name}_gp_rmse"])
+            for validation in (before, shipped)
+            for parameter in ("velocity", "angle")
+        ]
+        for name in TARGETS
+    ]
+    speeds, angles = (shipped["holdout_by_quarter"][parameter][0]["range"] for parameter in ("velocity", "angle"))
+    return [
+        "### The model before it on the same held-out runs",
+        "",
+        f"The model before it (trained on {before['n_train']} ok runs) scored on the same {shipped['n_holdout']} "
+        f"held-out runs after the shipped one was committed and scored (`{file_name}`, {ran(before)}): what "
+        "the shipped one's new training runs changed there.",
+        "",
+        table(
+            [
+                "output",
+                "before: RMSE",
+                "before: 68 / 95 / 99 %",
+                "shipped: RMSE",
+                "shipped: 68 / 95 / 99 %",
+            ],
+            rows,
+        ),
+        "",
+        f"RMSE in the slowest quarter of the speed ({number(speeds[0], 2)}–{number(speeds[1], 2)} m/s) and the "
+        f"lowest quarter of the angle ({number(angles[0], 2)}–{number(angles[1], 2)}°):",
+        "",
+        table(
+            ["output", "before: slowest", "before: lowest angle", "shipped: slowest", "shipped: lowest angle"], slowest
+        ),
+        "",
+    ]
+
+
 def previous_models_section(current: dict | None, previous: list[tuple[str, dict]]) -> list[str]:
     """The earlier shipped models of the embankment domain, each on the held-out campaign it spent."""
     if not previous:
@@ -1665,17 +1727,28 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         return None
 
     parts += embankment_model_section(
-        validation_embankment, "validation_embankment.json", True, first_look_of(validation_embankment)
+        validation_embankment, "validation_embankment.json", "shipped", first_look_of(validation_embankment)
     )
+    parts += same_holdout_section(
+        validation_embankment,
+        load("validation_embankment_model4_on_holdout_5.json"),
+        "validation_embankment_model4_on_holdout_5.json",
+    )
+    # the model before it: its untouched held-out campaign, then the grid landings of those impacts (its
+    # scores' noise floor), on which the shipped model's calibration bands were chosen
+    before = load("validation_embankment_model4.json")
+    parts += embankment_model_section(before, "validation_embankment_model4.json", "before", first_look_of(before))
     parts += held_out_means_section(
         "embankment_holdout_4_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
     parts += residual_spread_section(load("residual_spread.json"))
-    # the model before it: its held-out campaign read before its intervals were calibrated, then the
-    # grid landings of those impacts (its scores' noise floor) and the calibration banded along the speed
+    # the one before that: its held-out campaign read before its intervals were calibrated, then the
+    # grid landings of those impacts and the calibration banded along the speed
     previous = load("validation_embankment_model3.json")
-    parts += embankment_model_section(previous, "validation_embankment_model3.json", False, first_look_of(previous))
+    parts += embankment_model_section(
+        previous, "validation_embankment_model3.json", "before that", first_look_of(previous)
+    )
     parts += held_out_means_section(
         "embankment_holdout_3_grid_repeats.json",
         "### Against the means of the held-out impacts' grid landings",
