@@ -1,11 +1,12 @@
 """Sparse against exact GP as the campaign grows: accuracy, intervals, fit time, query cost.
 
-* **Accuracy** on the embankment domain's training campaign (``data/embankment_train.h5``): the
-  last ``--test`` ok runs in run order are the test set, the first n the training set, for n in
-  ``--sizes``; exact GPs up to ``--exact-max`` runs, sparse GPs (``fit(inducing_points=M)``) for
-  each M of ``--inducing`` below n.  Scores (``validation.metrics``) of Rn, vt_out_ratio and RTE:
-  RMSE, Q2 and the coverage of the model's own 68/95/99 % intervals.  The embankment domain's
-  held-out campaign is not read: it is kept untouched for the shipped model.
+* **Accuracy** on the embankment domain's training campaign (``--campaign``): the first n ok runs
+  are the training set, for n in ``--sizes``, and the test set is the last ``--test`` ok runs in run
+  order or, with ``--test-campaign``, the ok runs of another campaign (a held-out campaign already
+  spent: never the shipped model's untouched one); exact GPs up to ``--exact-max`` runs, sparse GPs
+  (``fit(inducing_points=M)``) for each M of ``--inducing`` below n.  Scores
+  (``validation.metrics``) of Rn, vt_out_ratio and RTE: RMSE, Q2 and the coverage of the model's own
+  68/95/99 % intervals.
 * **Fit time** of the same fits (wall, ``--restarts`` starts per output), and of sparse GPs on a
   synthetic 7-D campaign (analytic outputs over the embankment domain) at ``--synthetic-sizes``,
   so that sizes beyond the real campaign are timed too; fit time depends on n and M, not on the
@@ -34,8 +35,10 @@ from rockbounce.surrogate.training import read_campaign
 from rockbounce.surrogate.validation import COVERAGE_LEVELS, metrics
 
 SCORED = ("Rn", "vt_out_ratio", "RTE")
-# the outputs a consistent Rn, Rt, RTE query needs: the state's components and RTE
-TRAINED = ("Rn", "vt_out_ratio", "omega_out", "RTE")
+# the outputs a consistent Rn, Rt, RTE query needs: the state's components and RTE, the spin
+# learnt relative to rolling as the shipped model does (omega_out's sparse GP collapses to its mean)
+SPIN = "spin_out_ratio"
+TRAINED = ("Rn", "vt_out_ratio", SPIN, "RTE")
 QUERY_OUTPUTS = ("Rn", "Rt", "RTE")
 
 
@@ -43,6 +46,7 @@ def parse_arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--campaign", default=str(DATA / "embankment_train.h5"))
     parser.add_argument("--test", type=int, default=300, help="the last ok runs, in run order, scored")
+    parser.add_argument("--test-campaign", help="a spent held-out campaign scored instead of the last --test runs")
     parser.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000])
     parser.add_argument("--exact-max", type=int, default=1000, help="largest training set of an exact GP")
     parser.add_argument("--inducing", type=int, nargs="+", default=[100, 200, 400])
@@ -122,13 +126,20 @@ def scores(model, x, y) -> dict:
     return {name: metrics(y[name], *prediction[name], intervals[name]) for name in SCORED}
 
 
-def real_campaign(args) -> tuple[list[dict], int, tuple[str, ...]]:
-    x, y, provenance = read_campaign(args.campaign)
+def real_campaign(args) -> tuple[list[dict], int, int, tuple[str, ...]]:
+    x, y, provenance = read_campaign(args.campaign, spin=SPIN)
     input_names = tuple(provenance["input_names"])
-    test = slice(len(x) - args.test, len(x))
-    x_test, y_test = x[test], {name: y[name][test] for name in SCORED}
+    if args.test_campaign:
+        x_test, y_test, test_provenance = read_campaign(args.test_campaign, spin=SPIN)
+        if tuple(test_provenance["input_names"]) != input_names:
+            raise SystemExit(f"--test-campaign: its inputs {test_provenance['input_names']} are not {input_names}")
+        training_runs = len(x)
+    else:
+        test = slice(len(x) - args.test, len(x))
+        x_test, y_test = x[test], {name: y[name][test] for name in SCORED}
+        training_runs = len(x) - args.test
     rows = []
-    for n in [size for size in args.sizes if size <= len(x) - args.test]:
+    for n in [size for size in args.sizes if size <= training_runs]:
         y_train = {name: y[name][:n] for name in TRAINED}
         variants = ([None] if n <= args.exact_max else []) + [m for m in args.inducing if m < n]
         for inducing in variants:
@@ -148,7 +159,7 @@ def real_campaign(args) -> tuple[list[dict], int, tuple[str, ...]]:
                 + f"one predict {row['query']['single_call_us']['predict Rn Rt RTE with std']:.0f} us",
                 flush=True,
             )
-    return rows, len(x), input_names
+    return rows, len(x), len(x_test), input_names
 
 
 def synthetic_campaign(n: int, seed: int = 0) -> tuple[np.ndarray, dict, tuple[str, ...]]:
@@ -167,7 +178,7 @@ def synthetic_campaign(n: int, seed: int = 0) -> tuple[np.ndarray, dict, tuple[s
         {
             "Rn": np.clip(rn + noise[0], 0.01, 0.99),
             "vt_out_ratio": vt + noise[1],
-            "omega_out": 5.0 * vt * x[:, 1] / x[:, 0] + noise[2],
+            SPIN: 0.5 * vt + 0.2 * u[:, 3] + noise[2],
             "RTE": np.clip((rn * np.sin(np.radians(x[:, 2]))) ** 2 + vt**2, 0.01, 0.99),
         },
         names,
@@ -229,11 +240,12 @@ def chart(payload: dict) -> None:
 def main() -> None:
     args = parse_arguments()
     started = machine()
-    rows, available, input_names = real_campaign(args)
+    rows, available, tested, input_names = real_campaign(args)
     payload = {
         "machine": started,
         "settings": {**vars(args), "scored_outputs": SCORED, "trained_outputs": TRAINED},
         "campaign_ok_runs": available,
+        "test_runs": tested,
         "input_names": input_names,
         "real_campaign": rows,
         "synthetic_fit_time": synthetic_fit_times(args),

@@ -476,6 +476,29 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
     return "\n".join(parts)
 
 
+def sparse_against_exact(rows: list[dict]) -> list[str]:
+    """Each sparse GP's RMSE over the exact GP's on the same runs, at the largest training set an
+    exact GP was fitted on (the criterion: within 5 %)."""
+    exact = [row for row in rows if row["inducing_points"] is None]
+    if not exact:
+        return []
+    largest = max(exact, key=lambda row: row["n_train"])
+    ratios = [
+        f"M = {row['inducing_points']}: "
+        + ", ".join(
+            f"{LABELS[name]} {100 * (row['scores'][name]['rmse'] / largest['scores'][name]['rmse'] - 1):+.1f} %"
+            for name in ("Rn", "vt_out_ratio", "RTE")
+        )
+        for row in rows
+        if row["n_train"] == largest["n_train"] and row["inducing_points"] is not None
+    ]
+    return [
+        f"At {largest['n_train']} runs, the largest with an exact GP, each sparse GP's RMSE against the exact "
+        f"one's (within 5 % is the aim): {'; '.join(ratios)}.",
+        "",
+    ]
+
+
 def sparse_section(sparse: dict | None) -> list[str]:
     """Sparse against exact GPs as the campaign grows (``benchmarks/sparse_gp.py``)."""
     if not sparse:
@@ -539,6 +562,7 @@ def sparse_section(sparse: dict | None) -> list[str]:
             rows,
         ),
         "",
+        *sparse_against_exact(sparse["real_campaign"]),
         "Fit time beyond the campaign, on a synthetic 7-D campaign of the same shape (fit time depends on "
         "the runs and the inducing points, not on the values):",
         "",
@@ -1728,6 +1752,10 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
 
     parts += embankment_model_section(
         validation_embankment, "validation_embankment.json", "shipped", first_look_of(validation_embankment)
+    )
+    parts += held_out_means_section(
+        "embankment_holdout_5_grid_repeats.json",
+        "### Against the means of its held-out impacts' grid landings",
     )
     parts += same_holdout_section(
         validation_embankment,
