@@ -1341,6 +1341,11 @@ def calibration_note(validation: dict, gaussian: dict | None) -> list[str]:
     ]
 
 
+def more_times(count: int) -> str:
+    """'once more', or 'k more times'."""
+    return "once more" if count == 1 else f"{count} more times"
+
+
 def held_out_means_section(source: str, heading: str) -> list[str]:
     """An embankment model against the means of its held-out impacts' grid landings (the results file
     ``source``, under ``heading``): how much of its held-out error against single runs is the
@@ -1437,7 +1442,7 @@ def held_out_means_section(source: str, heading: str) -> list[str]:
             f"--holdout data/{holdout}"
             + (f" --band-along {','.join(f'{name}={value}' for name, value in own.items())}" if own else "")
             + f"` (`{source}`, {ran(repeats)}): "
-            f"each of the {repeats['n_points']} held-out impacts run {repeats['repeats']} more times with the "
+            f"each of the {repeats['n_points']} held-out impacts run {more_times(repeats['repeats'])} with the "
             f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
             + (
                 "nothing for it (they have since compared the calibrations below, and so chose one for a later model)."
@@ -1928,7 +1933,7 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
             "## The simulator's own scatter",
             "",
             f"`benchmarks/holdout_repeats.py --perturb grid` (`holdout_grid_repeats.json`, {ran(repeats)}): every "
-            f"impact of a held-out campaign run {repeats['repeats']} more times with the membrane grid shifted "
+            f"impact of a held-out campaign run {more_times(repeats['repeats'])} with the membrane grid shifted "
             "within a cell. No predictor of single runs can score below this scatter:",
             "",
             table(["output", "pooled std", "largest std of one impact", "RMSE floor against the means"], rows),
