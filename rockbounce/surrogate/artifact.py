@@ -179,37 +179,44 @@ class BandedSpreads:
     """A banded calibration's spreads of one query plan's learnt outputs (the last axis of the bands'
     (B, ...) values), each output's interpolated at its own band input as
     ``calibration.band_weights`` does, in Python floats where numpy's per-call cost would dominate
-    one query's: each group of outputs sharing a band input keeps its bands' values and their
-    differences, so a query costs one multiply and one add per group."""
+    one query's: the bands' values and their differences are kept with the plan, so one band input
+    costs one multiply and one add in numpy, several a loop over the few spreads in Python floats."""
 
     def __init__(self, band_spreads: np.ndarray, groups, input_names: tuple[str, ...]):
         self.shape = band_spreads.shape[1:]
         self.input_names = input_names
-        whole = len(groups) == 1
-        self.groups = []
-        for name, centres, members in groups:
-            values = band_spreads if whole else band_spreads[..., members]
-            self.groups.append((name, list(centres), members, values, np.diff(values, axis=0)))
+        self.bands = [(name, list(centres)) for name, centres, _ in groups]
+        self.values = band_spreads
+        # the differences to the next band; the last band's are zero (a query beyond it takes its values)
+        self.slopes = np.concatenate([np.diff(band_spreads, axis=0), np.zeros((1,) + self.shape)])
+        if len(groups) > 1:
+            group_of = {k: g for g, (_, _, members) in enumerate(groups) for k in members}
+            self.flat_values = band_spreads.reshape(len(band_spreads), -1).tolist()
+            self.flat_slopes = self.slopes.reshape(len(band_spreads), -1).tolist()
+            self.element_groups = [group_of[j % self.shape[-1]] for j in range(len(self.flat_values[0]))]
 
     def at(self, row: np.ndarray) -> np.ndarray:
         """The spreads at the query whose inputs are ``row`` (d,)."""
-        if len(self.groups) == 1:
-            name, centres, _, values, slopes = self.groups[0]
-            return self._interpolated(centres, values, slopes, band_input_value_one(name, self.input_names, row))
-        spreads = np.empty(self.shape)
-        for name, centres, members, values, slopes in self.groups:
-            value = band_input_value_one(name, self.input_names, row)
-            spreads[..., members] = self._interpolated(centres, values, slopes, value)
-        return spreads
+        if len(self.bands) == 1:
+            name, centres = self.bands[0]
+            b, weight = self._band(centres, band_input_value_one(name, self.input_names, row))
+            return self.values[b] if weight == 0.0 else self.values[b] + weight * self.slopes[b]
+        bands = [self._band(centres, band_input_value_one(name, self.input_names, row)) for name, centres in self.bands]
+        spreads = []
+        for j, g in enumerate(self.element_groups):
+            b, weight = bands[g]
+            spreads.append(self.flat_values[b][j] + weight * self.flat_slopes[b][j])
+        return np.array(spreads).reshape(self.shape)
 
     @staticmethod
-    def _interpolated(centres: list[float], values: np.ndarray, slopes: np.ndarray, value: float) -> np.ndarray:
+    def _band(centres: list[float], value: float) -> tuple[int, float]:
+        """The band below ``value`` and the weight of the next one (0 beyond the outer centres)."""
         if value <= centres[0]:
-            return values[0]
+            return 0, 0.0
         if value >= centres[-1]:
-            return values[-1]
+            return len(centres) - 1, 0.0
         b = bisect.bisect_right(centres, value) - 1
-        return values[b] + ((value - centres[b]) / (centres[b + 1] - centres[b])) * slopes[b]
+        return b, (value - centres[b]) / (centres[b + 1] - centres[b])
 
 
 def _latent_bounds(u_mean: np.ndarray, u_std: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
