@@ -1579,9 +1579,11 @@ def residual_tails_section(tails: dict | None) -> list[str]:
     )
 
 
-def same_holdout_section(shipped: dict | None, before: dict | None, file_name: str) -> list[str]:
-    """The model before the shipped one scored on the shipped one's held-out runs (``file_name``),
-    after the shipped one was committed and scored: what its new training runs changed there."""
+def same_holdout_section(shipped: dict | None, file_name: str) -> list[str]:
+    """The model before the shipped one scored on the shipped one's held-out runs (the results file
+    ``file_name``), after the shipped one was committed and scored: what its new training runs
+    changed there."""
+    before = load(file_name)
     if not shipped or not before:
         return []
     rows = [
@@ -1762,11 +1764,7 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         "embankment_holdout_5_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
-    parts += same_holdout_section(
-        validation_embankment,
-        load("validation_embankment_model4_on_holdout_5.json"),
-        "validation_embankment_model4_on_holdout_5.json",
-    )
+    parts += same_holdout_section(validation_embankment, "validation_embankment_model4_on_holdout_5.json")
     # the model before it: its untouched held-out campaign, then the grid landings of those impacts (its
     # scores' noise floor), on which the shipped model's calibration bands were chosen
     before = load("validation_embankment_model4.json")
