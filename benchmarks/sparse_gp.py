@@ -4,7 +4,10 @@
   are the training set, for n in ``--sizes``, and the test set is the last ``--test`` ok runs in run
   order or, with ``--test-campaign``, the ok runs of another campaign (a held-out campaign already
   spent: never the shipped model's untouched one); exact GPs up to ``--exact-max`` runs, sparse GPs
-  (``fit(inducing_points=M)``) for each M of ``--inducing`` below n.  Scores
+  (``fit(inducing_points=M)``) for each M of ``--inducing`` below n, their hyperparameters maximising
+  the evidence bound on all n runs, and with each H of ``--hyperparameter-runs`` below n the same
+  sparse GPs with the exact GP's hyperparameters on H space-filling runs
+  (``fit(hyperparameter_runs=H)``).  Scores
   (``validation.metrics``) of Rn, vt_out_ratio and RTE: RMSE, Q2 and the coverage of the model's own
   68/95/99 % intervals.
 * **Fit time** of the same fits (wall, ``--restarts`` starts per output), and of sparse GPs on a
@@ -50,6 +53,13 @@ def parse_arguments() -> argparse.Namespace:
     parser.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000])
     parser.add_argument("--exact-max", type=int, default=1000, help="largest training set of an exact GP")
     parser.add_argument("--inducing", type=int, nargs="+", default=[100, 200, 400])
+    parser.add_argument(
+        "--hyperparameter-runs",
+        type=int,
+        nargs="*",
+        default=[],
+        help="each sparse GP again with the hyperparameters of the exact GP on this many space-filling runs",
+    )
     parser.add_argument("--synthetic-sizes", type=int, nargs="+", default=[500, 1000, 2000, 4000])
     parser.add_argument("--synthetic-inducing", type=int, default=200)
     parser.add_argument("--restarts", type=int, default=1)
@@ -114,10 +124,30 @@ def query_cost(model, input_names) -> dict:
     return {"timer": "process_time", "single_call_us": single_us, "batched_per_second": rates}
 
 
-def fitted(x, y, restarts, inducing, input_names) -> tuple:
+def fitted(x, y, restarts, inducing, input_names, hyperparameter_runs=None) -> tuple:
     start = time.perf_counter()
-    model = fit(x, y, restarts=restarts, seed=0, inducing_points=inducing, input_names=input_names)
+    model = fit(
+        x,
+        y,
+        restarts=restarts,
+        seed=0,
+        inducing_points=inducing,
+        hyperparameter_runs=hyperparameter_runs,
+        input_names=input_names,
+    )
     return model, time.perf_counter() - start
+
+
+def sparse_variants(n: int, inducing: list[int], hyperparameter_runs: list[int]) -> list[tuple[int, int | None]]:
+    """(M, H) of the sparse GPs fitted on n runs: each M below n with its evidence bound's
+    hyperparameters (H None), then with those of the exact GP on each H below n runs."""
+    return [(m, h) for m in inducing if m < n for h in [None] + [h for h in hyperparameter_runs if h < n]]
+
+
+def label(inducing: int | None, hyperparameter_runs: int | None) -> str:
+    if inducing is None:
+        return "exact"
+    return f"M={inducing}" + ("" if hyperparameter_runs is None else f", H={hyperparameter_runs}")
 
 
 def scores(model, x, y) -> dict:
@@ -141,19 +171,22 @@ def real_campaign(args) -> tuple[list[dict], int, int, tuple[str, ...]]:
     rows = []
     for n in [size for size in args.sizes if size <= training_runs]:
         y_train = {name: y[name][:n] for name in TRAINED}
-        variants = ([None] if n <= args.exact_max else []) + [m for m in args.inducing if m < n]
-        for inducing in variants:
-            model, seconds = fitted(x[:n], y_train, args.restarts, inducing, input_names)
+        variants = ([(None, None)] if n <= args.exact_max else []) + sparse_variants(
+            n, args.inducing, args.hyperparameter_runs
+        )
+        for inducing, hyperparameter_runs in variants:
+            model, seconds = fitted(x[:n], y_train, args.restarts, inducing, input_names, hyperparameter_runs)
             row = {
                 "n_train": n,
                 "inducing_points": inducing,
+                "hyperparameter_runs": hyperparameter_runs,
                 "fit_seconds": seconds,
                 "scores": scores(model, x_test, y_test),
                 "query": query_cost(model, input_names),
             }
             rows.append(row)
             print(
-                f"n={n:5d} {'exact' if inducing is None else f'M={inducing}':>6}: fit {seconds:6.1f} s, "
+                f"n={n:5d} {label(inducing, hyperparameter_runs):>13}: fit {seconds:6.1f} s, "
                 + ", ".join(f"{name} RMSE {row['scores'][name]['rmse']:.4f}" for name in SCORED)
                 + f", Rn 95% {row['scores']['Rn']['coverage95']:.3f}, "
                 + f"one predict {row['query']['single_call_us']['predict Rn Rt RTE with std']:.0f} us",
@@ -189,16 +222,18 @@ def synthetic_fit_times(args) -> list[dict]:
     rows = []
     for n in args.synthetic_sizes:
         x, y, names = synthetic_campaign(n)
-        model, seconds = fitted(x, y, args.restarts, args.synthetic_inducing, names)
-        rows.append(
-            {
-                "n_train": n,
-                "inducing_points": args.synthetic_inducing,
-                "fit_seconds": seconds,
-                "query": query_cost(model, names),
-            }
-        )
-        print(f"synthetic n={n:5d} M={args.synthetic_inducing}: fit {seconds:6.1f} s", flush=True)
+        for inducing, hyperparameter_runs in sparse_variants(n, [args.synthetic_inducing], args.hyperparameter_runs):
+            model, seconds = fitted(x, y, args.restarts, inducing, names, hyperparameter_runs)
+            rows.append(
+                {
+                    "n_train": n,
+                    "inducing_points": inducing,
+                    "hyperparameter_runs": hyperparameter_runs,
+                    "fit_seconds": seconds,
+                    "query": query_cost(model, names),
+                }
+            )
+            print(f"synthetic n={n:5d} {label(inducing, hyperparameter_runs)}: fit {seconds:6.1f} s", flush=True)
     return rows
 
 
@@ -209,25 +244,26 @@ def chart(payload: dict) -> None:
     import matplotlib.pyplot as plt
 
     rows = payload["real_campaign"]
-    variants = sorted({row["inducing_points"] or 0 for row in rows})
+    labels = list(dict.fromkeys(label(row["inducing_points"], row.get("hyperparameter_runs")) for row in rows))
     figure, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for variant in variants:
-        chosen = [row for row in rows if (row["inducing_points"] or 0) == variant]
+    for variant in labels:
+        chosen = [row for row in rows if label(row["inducing_points"], row.get("hyperparameter_runs")) == variant]
         n = [row["n_train"] for row in chosen]
-        label = "exact" if variant == 0 else f"sparse M={variant}"
-        axes[0].plot(n, [row["scores"]["Rn"]["rmse"] for row in chosen], "o-", label=label)
-        axes[1].plot(n, [row["fit_seconds"] for row in chosen], "o-", label=label)
+        axes[0].plot(n, [row["scores"]["RTE"]["rmse"] for row in chosen], "o-", label=variant)
+        axes[1].plot(n, [row["fit_seconds"] for row in chosen], "o-", label=variant)
         axes[2].plot(
-            n, [row["query"]["single_call_us"]["predict Rn Rt RTE with std"] for row in chosen], "o-", label=label
+            n, [row["query"]["single_call_us"]["predict Rn Rt RTE with std"] for row in chosen], "o-", label=variant
         )
     synthetic = payload["synthetic_fit_time"]
-    axes[1].plot(
-        [row["n_train"] for row in synthetic],
-        [row["fit_seconds"] for row in synthetic],
-        "k--",
-        label=f"sparse M={payload['settings']['synthetic_inducing']} (synthetic)",
-    )
-    for axis, title in zip(axes, ("Rn RMSE on the test runs", "fit time [s]", "one predict, Rn Rt RTE + std [us]")):
+    for variant in dict.fromkeys(label(row["inducing_points"], row.get("hyperparameter_runs")) for row in synthetic):
+        chosen = [row for row in synthetic if label(row["inducing_points"], row.get("hyperparameter_runs")) == variant]
+        axes[1].plot(
+            [row["n_train"] for row in chosen],
+            [row["fit_seconds"] for row in chosen],
+            "--",
+            label=f"{variant} (synthetic)",
+        )
+    for axis, title in zip(axes, ("RTE RMSE on the test runs", "fit time [s]", "one predict, Rn Rt RTE + std [us]")):
         axis.set_xlabel("training runs")
         axis.set_title(title)
         axis.set_xscale("log")

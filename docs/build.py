@@ -484,7 +484,7 @@ def sparse_against_exact(rows: list[dict]) -> list[str]:
         return []
     largest = max(exact, key=lambda row: row["n_train"])
     ratios = [
-        f"M = {row['inducing_points']}: "
+        f"{sparse_label(row)}: "
         + ", ".join(
             f"{LABELS[name]} {100 * (row['scores'][name]['rmse'] / largest['scores'][name]['rmse'] - 1):+.1f} %"
             for name in ("Rn", "vt_out_ratio", "RTE")
@@ -499,6 +499,15 @@ def sparse_against_exact(rows: list[dict]) -> list[str]:
     ]
 
 
+def sparse_label(row: dict) -> str:
+    """A sparse GP of ``sparse_gp.json`` by its inducing impacts M and, where its hyperparameters are
+    an exact GP's on H runs, H."""
+    hyperparameter_runs = row.get("hyperparameter_runs")
+    return f"M = {row['inducing_points']}" + (
+        "" if hyperparameter_runs is None else f", hyperparameters from H = {hyperparameter_runs} runs"
+    )
+
+
 def sparse_section(sparse: dict | None) -> list[str]:
     """Sparse against exact GPs as the campaign grows (``benchmarks/sparse_gp.py``)."""
     if not sparse:
@@ -510,7 +519,7 @@ def sparse_section(sparse: dict | None) -> list[str]:
         rows.append(
             [
                 row["n_train"],
-                "exact" if row["inducing_points"] is None else f"sparse, M = {row['inducing_points']}",
+                "exact" if row["inducing_points"] is None else f"sparse, {sparse_label(row)}",
                 number(row["fit_seconds"], 3),
                 *(number(scores[name]["rmse"], 3) for name in ("Rn", "vt_out_ratio", "RTE")),
                 coverage_cells(scores["Rn"]),
@@ -524,6 +533,7 @@ def sparse_section(sparse: dict | None) -> list[str]:
         [
             row["n_train"],
             row["inducing_points"],
+            row.get("hyperparameter_runs") or "–",
             number(row["fit_seconds"], 3),
             number(row["query"]["single_call_us"]["predict Rn Rt RTE with std"], 3),
             number(row["query"]["batched_per_second"]["rebound"], 2),
@@ -541,7 +551,9 @@ def sparse_section(sparse: dict | None) -> list[str]:
             if settings.get("test_campaign")
             else f"first n runs train, the last {settings['test']} are scored (the held-out campaign is not read); "
         )
-        + f"{settings['restarts']} optimiser start(s) per output, outputs {', '.join(settings['trained_outputs'])}. "
+        + f"{settings['restarts']} optimiser start(s) per output, outputs {', '.join(settings['trained_outputs'])}; "
+        "a sparse GP's hyperparameters maximise its evidence bound on all n runs, or (H) are those of the "
+        "exact GP on H space-filling runs. "
         "Queries: one `predict` of Rn, Rt, RTE with std [µs]; batched means (`std=False`) and `rebound` "
         "per second on 10⁵ impacts.",
         "",
@@ -566,7 +578,7 @@ def sparse_section(sparse: dict | None) -> list[str]:
         "Fit time beyond the campaign, on a synthetic 7-D campaign of the same shape (fit time depends on "
         "the runs and the inducing points, not on the values):",
         "",
-        table(["runs", "M", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
+        table(["runs", "M", "H", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
         "",
         "![Sparse against exact](../benchmarks/results/sparse_gp.png)",
         "",

@@ -194,6 +194,7 @@ def cmd_train(args) -> int:
         auxiliary_runs=args.auxiliary_runs,
         inducing_points=args.inducing_points,
         auxiliary_inducing_points=args.auxiliary_inducing_points,
+        hyperparameter_runs=args.hyperparameter_runs,
         calibrate_intervals=args.calibrate_intervals,
         calibrate_along=along,
         provenance=provenance,
@@ -512,6 +513,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="the same for the spin, force_max, penetration_max and contact_duration (a query of every "
         "output with its std then reads less); default: --inducing-points",
+    )
+    train.add_argument(
+        "--hyperparameter-runs",
+        type=_positive_int,
+        default=None,
+        metavar="H",
+        help="with --inducing-points: each sparse GP's hyperparameters from the exact GP on a space-filling "
+        "subset of at most H of its impacts, its posterior on all of them; default: the sparse GP's own "
+        "evidence bound on all runs",
     )
     train.add_argument(
         "--normal",

@@ -202,11 +202,12 @@ def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tm
     folder, _, _ = trained
     model = tmp_path / "sparse.nc"
     argv = ["train", str(folder / "train.h5"), "-o", str(model), "--restarts", "1", "--inducing-points", "12"]
-    assert cli(argv + ["--auxiliary-inducing-points", "6"]) == 0
+    assert cli(argv + ["--auxiliary-inducing-points", "6", "--hyperparameter-runs", "15"]) == 0
     loaded = load(model)
     sizes = {name: len(process.x) for name, process in loaded.processes.items()}
     assert sizes == {name: 6 if name in AUXILIARY_OUTPUTS else 12 for name in sizes}
     assert loaded.fit_settings["auxiliary_inducing_points"] == 6
+    assert loaded.fit_settings["hyperparameter_runs"] == 15
 
 
 def test_validate_reports_holdout_and_baselines(trained, capsys):

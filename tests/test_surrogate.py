@@ -832,6 +832,50 @@ def test_auxiliary_outputs_take_their_own_inducing_points_and_keep_them_through_
         fit(X, Y, auxiliary_inducing_points=0)
 
 
+def test_a_sparse_gp_can_take_the_hyperparameters_of_an_exact_gp_on_a_subset_of_its_runs(tmp_path):
+    """``hyperparameter_runs``: each sparse GP's hyperparameters are the exact GP's on a space-filling
+    subset of that many of its runs (not the evidence bound's optimum on all of them), and its
+    posterior is the sparse one through the inducing inputs on every run; the setting survives a
+    save/load, a file without it loads it as None, and it is refused without inducing points."""
+    from rockbounce.surrogate import gp
+    from rockbounce.surrogate.fitting import space_filling_rows
+    from rockbounce.surrogate.process import SparseGaussianProcess
+
+    X = sample_inputs(120, np.random.default_rng(41))
+    Y = {name: y for name, y in analytic_outputs(X).items() if name in ("Rn", "RTE")}
+    Y = {name: y + 0.01 * np.std(y) * np.random.default_rng(42).standard_normal(len(y)) for name, y in Y.items()}
+    model = fit(X, Y, restarts=1, seed=0, inducing_points=40, hyperparameter_runs=60)
+    bound = fit(X, Y, restarts=1, seed=0, inducing_points=40)
+    x01 = model.scale_inputs(X)
+    queries = sample_inputs(20, np.random.default_rng(43))
+    for name, y in Y.items():
+        transform, process = model.transforms[name], model.processes[name]
+        z, gradient = transform.standardise(transform.to_unbounded(y)), transform.noise_gradient(y)
+        rows = space_filling_rows(x01, 60)
+        assert len(rows) == 60
+        exact, _ = gp.train(x01[rows], z[rows], "matern52", 1, np.random.default_rng(0), gradient[rows])
+        assert np.array_equal(process.hyperparameters.to_log(), exact.hyperparameters.to_log()), name
+        assert not np.array_equal(process.hyperparameters.to_log(), bound.processes[name].hyperparameters.to_log())
+        assert isinstance(process, SparseGaussianProcess) and np.array_equal(process.x, bound.processes[name].x)
+        expected = SparseGaussianProcess(x01, z, "matern52", exact.hyperparameters, process.x, gradient)
+        for a, b in zip(process.predict(model.scale_inputs(queries)), expected.predict(model.scale_inputs(queries))):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    path = tmp_path / "subset_hyperparameters.nc"
+    model.save(path)
+    assert load(path).fit_settings["hyperparameter_runs"] == 60
+    import h5py
+
+    with h5py.File(path, "a") as handle:  # as a file written before the setting existed
+        del handle.attrs["fit_hyperparameter_runs"]
+    assert load(path).fit_settings["hyperparameter_runs"] is None
+    with pytest.raises(ValueError, match="hyperparameter_runs=60 is invalid: allowed with inducing_points"):
+        fit(X, Y, restarts=1, hyperparameter_runs=60)
+    with pytest.raises(ValueError, match="hyperparameter_runs=0 is invalid"):
+        fit(X, Y, inducing_points=40, hyperparameter_runs=0)
+    with pytest.raises(ValueError, match="hyperparameter_rows: allowed with inducing inputs only"):
+        gp.train(x01, z, "matern52", 1, np.random.default_rng(0), hyperparameter_rows=rows)
+
+
 def test_kfold_of_a_sparse_model_refits_sparse_models(monkeypatch):
     """validate's k-fold refits with the model's own settings: a sparse model's folds are sparse."""
     from rockbounce.surrogate import validation

@@ -63,6 +63,7 @@ def fit(
     input_names=INPUT_NAMES,
     inducing_points: int | None = None,
     auxiliary_inducing_points: int | None = None,
+    hyperparameter_runs: int | None = None,
     calibrate_intervals: bool = False,
     calibrate_along: str | Mapping[str, str] | None = None,
 ) -> Surrogate:
@@ -82,12 +83,21 @@ def fit(
     space-filling subset of that many of them, so that a query costs the same however many runs
     it was trained on; None: exact GPs.  ``auxiliary_inducing_points``: the same for the outputs of
     ``AUXILIARY_OUTPUTS`` (None: ``inducing_points``), so that a query of every output with its std
-    reads smaller triangles for the outputs a trajectory code does not step with.  An output whose
+    reads smaller triangles for the outputs a trajectory code does not step with.
+    ``hyperparameter_runs``: a sparse GP's hyperparameters are those of the exact GP on a
+    space-filling subset of at most this many of its distinct inputs (with their replicates), its
+    posterior conditioned on all its runs through the inducing impacts; None: they maximise the
+    sparse GP's evidence lower bound on all its runs (which smooths RTE: ``sparse_gp.json``).  An output whose
     GP explains less than ``EXPLAINED_VARIANCE_WARNING`` of its training runs' variance is warned
     of (RuntimeWarning).  ``calibrate_intervals``: every output's intervals and draws follow its
     out-of-fold residuals (``calibrated``), not a Gaussian; ``calibrate_along``: in bands of this input,
     or of each output's own ({output: input} naming every output of ``Y``).
     """
+    if hyperparameter_runs is not None and inducing_points is None and auxiliary_inducing_points is None:
+        raise ValueError(
+            f"hyperparameter_runs={hyperparameter_runs!r} is invalid: allowed with inducing_points or "
+            "auxiliary_inducing_points only (the hyperparameters of a sparse GP)"
+        )
     if calibrate_along is not None and not calibrate_intervals:
         raise ValueError(f"calibrate_along: {calibrate_along!r} is invalid: allowed with calibrate_intervals only")
     check_kernel(kernel)
@@ -104,6 +114,7 @@ def fit(
         ("auxiliary_runs", auxiliary_runs),
         ("inducing_points", inducing_points),
         ("auxiliary_inducing_points", auxiliary_inducing_points),
+        ("hyperparameter_runs", hyperparameter_runs),
     ):
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
             raise ValueError(f"{key}={value!r} is invalid: allowed None or an integer >= 1")
@@ -126,12 +137,16 @@ def fit(
             raise ValueError(f"Y[{name!r}] has no finite value")
         if name in AUXILIARY_OUTPUTS and auxiliary_runs is not None:
             rows = np.flatnonzero(keep)
-            first, group = replicate_groups(x01[rows])
-            if len(first) > auxiliary_runs:  # chosen among the distinct inputs, with all their replicates
-                keep = np.zeros(len(X), dtype=bool)
-                keep[rows[np.isin(group, space_filling_subset(x01[rows[first]], auxiliary_runs))]] = True
+            keep = np.zeros(len(X), dtype=bool)
+            keep[rows[space_filling_rows(x01[rows], auxiliary_runs)]] = True
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
+        inducing = inducing_subset(
+            x01[keep],
+            auxiliary_inducing_points
+            if name in AUXILIARY_OUTPUTS and auxiliary_inducing_points is not None
+            else inducing_points,
+        )
         processes[name], reports[name] = train(
             x01[keep],
             z,
@@ -139,11 +154,11 @@ def fit(
             restarts,
             rng,
             noise_gradient=transform.noise_gradient(y[keep]),
-            inducing=inducing_subset(
-                x01[keep],
-                auxiliary_inducing_points
-                if name in AUXILIARY_OUTPUTS and auxiliary_inducing_points is not None
-                else inducing_points,
+            inducing=inducing,
+            hyperparameter_rows=(
+                None
+                if inducing is None or hyperparameter_runs is None
+                else space_filling_rows(x01[keep], hyperparameter_runs)
             ),
         )
         explained = explained_variance(processes[name], x01[keep], z)
@@ -183,6 +198,7 @@ def fit(
             "auxiliary_runs": auxiliary_runs,
             "inducing_points": inducing_points,
             "auxiliary_inducing_points": auxiliary_inducing_points,
+            "hyperparameter_runs": hyperparameter_runs,
         },
     )
     return calibrated(model, along=calibrate_along) if calibrate_intervals else model
@@ -306,6 +322,16 @@ def _fold_model(model: Surrogate, name: str, process) -> Surrogate:
         residual_quantiles={},
         residual_bands=None,
     )
+
+
+def space_filling_rows(x: np.ndarray, count: int) -> np.ndarray:
+    """The rows of runs ``x`` (n, d) in [0, 1] at a space-filling subset of ``count`` of their
+    distinct inputs (``space_filling_subset``), with all their replicates; every row where there
+    are no more distinct inputs than that."""
+    first, group = replicate_groups(x)
+    if len(first) <= count:
+        return np.arange(len(x))
+    return np.flatnonzero(np.isin(group, space_filling_subset(x[first], count)))
 
 
 def inducing_subset(x: np.ndarray, inducing_points: int | None) -> np.ndarray | None:

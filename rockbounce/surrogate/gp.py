@@ -183,11 +183,15 @@ def train(
     rng: np.random.Generator,
     noise_gradient: np.ndarray | None = None,
     inducing: np.ndarray | None = None,
+    hyperparameter_rows: np.ndarray | None = None,
 ) -> tuple[GaussianProcess | SparseGaussianProcess, TrainingReport]:
     """Maximum-marginal-likelihood GP on runs ``x`` (n, d) in [0, 1] and standardised ``z`` (n,),
     with ``noise_gradient`` (n,) per run (default 0: the physical noise has no effect); runs at
     identical inputs are replicates.  ``inducing`` (m, d): a sparse GP through these inputs,
     its hyperparameters maximising the evidence lower bound instead; None: the exact GP.
+    ``hyperparameter_rows`` (indices into the runs), with ``inducing``: the sparse GP's
+    hyperparameters are instead those of the exact GP on these runs alone (its likelihood, its
+    report), and its posterior conditions on every run through the inducing inputs.
 
     ``restarts`` optimiser starts: the default one (for a sparse GP: the exact GP's optimum on
     the runs at the inducing inputs), then ``restarts - 1`` random ones.
@@ -200,6 +204,12 @@ def train(
     x = np.asarray(x, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
     noise_gradient = np.zeros(len(x)) if noise_gradient is None else np.asarray(noise_gradient, dtype=np.float64)
+    if hyperparameter_rows is not None:
+        if inducing is None:
+            raise ValueError("hyperparameter_rows: allowed with inducing inputs only (a sparse GP)")
+        rows = np.asarray(hyperparameter_rows)
+        exact, report = train(x[rows], z[rows], kernel, restarts, rng, noise_gradient[rows])
+        return SparseGaussianProcess(x, z, kernel, exact.hyperparameters, inducing, noise_gradient), report
     if inducing is None:
         arguments, value_and_grad = _likelihood_arguments(x, z, noise_gradient), _value_and_grad
     else:

@@ -154,6 +154,7 @@ def write(model, path: str | os.PathLike) -> None:
             "fit_auxiliary_runs": json.dumps(model.fit_settings["auxiliary_runs"]),
             "fit_inducing_points": json.dumps(model.fit_settings.get("inducing_points")),
             "fit_auxiliary_inducing_points": json.dumps(model.fit_settings.get("auxiliary_inducing_points")),
+            "fit_hyperparameter_runs": json.dumps(model.fit_settings.get("hyperparameter_runs")),
             # JSON: each output's band input, in the order of the outputs ("": unbanded)
             "residual_band_input": "" if bands is None else json.dumps([bands[name][0] for name in names]),
         },
@@ -269,5 +270,6 @@ def read(path: str | os.PathLike) -> dict:
             "auxiliary_runs": json.loads(_text(attrs["fit_auxiliary_runs"])),
             "inducing_points": json.loads(_text(attrs.get("fit_inducing_points", "null"))),
             "auxiliary_inducing_points": json.loads(_text(attrs.get("fit_auxiliary_inducing_points", "null"))),
+            "hyperparameter_runs": json.loads(_text(attrs.get("fit_hyperparameter_runs", "null"))),
         },
     )
