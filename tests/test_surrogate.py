@@ -844,8 +844,8 @@ def test_a_sparse_gp_can_take_the_hyperparameters_of_an_exact_gp_on_a_subset_of_
     X = sample_inputs(120, np.random.default_rng(41))
     Y = {name: y for name, y in analytic_outputs(X).items() if name in ("Rn", "RTE")}
     Y = {name: y + 0.01 * np.std(y) * np.random.default_rng(42).standard_normal(len(y)) for name, y in Y.items()}
-    model = fit(X, Y, restarts=1, seed=0, inducing_points=40, hyperparameter_runs=60)
-    bound = fit(X, Y, restarts=1, seed=0, inducing_points=40)
+    model = fit(X, Y, restarts=1, seed=0, inducing_points=50, hyperparameter_runs=60)
+    bound = fit(X, Y, restarts=1, seed=0, inducing_points=50)
     x01 = model.scale_inputs(X)
     queries = sample_inputs(20, np.random.default_rng(43))
     for name, y in Y.items():
@@ -871,7 +871,7 @@ def test_a_sparse_gp_can_take_the_hyperparameters_of_an_exact_gp_on_a_subset_of_
     with pytest.raises(ValueError, match="hyperparameter_runs=60 is invalid: allowed with inducing_points"):
         fit(X, Y, restarts=1, hyperparameter_runs=60)
     with pytest.raises(ValueError, match="hyperparameter_runs=0 is invalid"):
-        fit(X, Y, inducing_points=40, hyperparameter_runs=0)
+        fit(X, Y, inducing_points=50, hyperparameter_runs=0)
     with pytest.raises(ValueError, match="hyperparameter_rows: allowed with inducing inputs only"):
         gp.train(x01, z, "matern52", 1, np.random.default_rng(0), hyperparameter_rows=rows)
 
