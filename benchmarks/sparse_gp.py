@@ -20,7 +20,7 @@
   with std on 10^4.
 
 Run: ``.venv/bin/python benchmarks/sparse_gp.py`` (a shared machine: the load average is recorded).
-Writes ``benchmarks/results/sparse_gp.json`` and ``sparse_gp.png``.
+Writes ``benchmarks/results/sparse_gp.json`` and ``sparse_gp.png`` (``--output NAME``: ``NAME.json``, ``NAME.png``).
 """
 
 from __future__ import annotations
@@ -63,6 +63,7 @@ def parse_arguments() -> argparse.Namespace:
     parser.add_argument("--synthetic-sizes", type=int, nargs="+", default=[500, 1000, 2000, 4000])
     parser.add_argument("--synthetic-inducing", type=int, default=200)
     parser.add_argument("--restarts", type=int, default=1)
+    parser.add_argument("--output", default="sparse_gp", help="the results' name: NAME.json and NAME.png")
     return parser.parse_args()
 
 
@@ -237,7 +238,7 @@ def synthetic_fit_times(args) -> list[dict]:
     return rows
 
 
-def chart(payload: dict) -> None:
+def chart(payload: dict, name: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -270,7 +271,7 @@ def chart(payload: dict) -> None:
         axis.legend(fontsize=7)
     axes[1].set_yscale("log")
     figure.tight_layout()
-    figure.savefig(RESULTS / "sparse_gp.png", dpi=110)
+    figure.savefig(RESULTS / f"{name}.png", dpi=110)
 
 
 def main() -> None:
@@ -287,8 +288,8 @@ def main() -> None:
         "synthetic_fit_time": synthetic_fit_times(args),
         "load_average_at_end": list(np.round(np.array(__import__("os").getloadavg()), 2)),
     }
-    write_json("sparse_gp.json", payload)
-    chart(payload)
+    write_json(f"{args.output}.json", payload)
+    chart(payload, args.output)
 
 
 if __name__ == "__main__":

@@ -392,7 +392,8 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
             f"{number(speed['predictions_per_yade_impact'], 2)} mean predictions.",
             "",
         ]
-    parts += sparse_section(load("sparse_gp.json"))
+    parts += sparse_section("sparse_gp_growth", "Sparse GPs: a query's cost independent of the campaign")
+    parts += sparse_section("sparse_gp", "A sparse GP's hyperparameters from an exact GP on a subset of its runs")
     parts += auxiliary_inducing_section(load("auxiliary_inducing.json"))
     shipped = load("model_query_speed.json")
     if shipped:
@@ -500,7 +501,7 @@ def sparse_against_exact(rows: list[dict]) -> list[str]:
 
 
 def sparse_label(row: dict) -> str:
-    """A sparse GP of ``sparse_gp.json`` by its inducing impacts M and, where its hyperparameters are
+    """A sparse GP of ``sparse_gp.py``'s results by its inducing impacts M and, where its hyperparameters are
     an exact GP's on H runs, H."""
     hyperparameter_runs = row.get("hyperparameter_runs")
     return f"M = {row['inducing_points']}" + (
@@ -508,8 +509,9 @@ def sparse_label(row: dict) -> str:
     )
 
 
-def sparse_section(sparse: dict | None) -> list[str]:
-    """Sparse against exact GPs as the campaign grows (``benchmarks/sparse_gp.py``)."""
+def sparse_section(name: str, heading: str) -> list[str]:
+    """Sparse against exact GPs (``benchmarks/sparse_gp.py --output name``: ``name.json``, ``name.png``)."""
+    sparse = load(f"{name}.json")
     if not sparse:
         return []
     settings = sparse["settings"]
@@ -541,9 +543,9 @@ def sparse_section(sparse: dict | None) -> list[str]:
         for row in sparse["synthetic_fit_time"]
     ]
     return [
-        "## Sparse GPs: a query's cost independent of the campaign",
+        f"## {heading}",
         "",
-        f"`benchmarks/sparse_gp.py` (`sparse_gp.json`, {ran(sparse)}: timings under load are upper bounds) "
+        f"`benchmarks/sparse_gp.py` (`{name}.json`, {ran(sparse)}: timings under load are upper bounds) "
         f"on the embankment domain's training campaign ({sparse['campaign_ok_runs']} ok runs then): the "
         + (
             f"first n runs train, the {sparse['test_runs']} ok runs of `{Path(settings['test_campaign']).name}` "
@@ -580,7 +582,7 @@ def sparse_section(sparse: dict | None) -> list[str]:
         "",
         table(["runs", "M", "H", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
         "",
-        "![Sparse against exact](../benchmarks/results/sparse_gp.png)",
+        f"![Sparse against exact](../benchmarks/results/{name}.png)",
         "",
     ]
 
