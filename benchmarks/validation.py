@@ -200,6 +200,7 @@ def main() -> None:
     report["distinct_impacts"] = {name: int(len(process.x)) for name, process in model.processes.items()}
     report["inducing_points"] = model.fit_settings.get("inducing_points")
     report["auxiliary_inducing_points"] = model.fit_settings.get("auxiliary_inducing_points")
+    report["hyperparameter_runs"] = model.fit_settings.get("hyperparameter_runs")
     report["holdout_by_quarter"] = scores_by_quarter(gp, bands, nearest.predict(x), x, y, model.input_names)
     report["holdout_provenance"] = provenance
     report["model_provenance"] = model.provenance

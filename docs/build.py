@@ -1079,7 +1079,17 @@ MODEL_ROLES = {
     ),
     "before": ("## The model before it", "The embankment model shipped before it"),
     "before that": ("## The model before that", "The embankment model shipped before that one"),
+    "earlier": ("## An earlier model", "The embankment model shipped before those three"),
 }
+
+
+def hyperparameter_description(validation: dict) -> str:
+    """How a model's sparse GPs got their hyperparameters: from their evidence bound (files of before
+    ``hyperparameter_runs`` was recorded), or from the exact GP on H space-filling runs."""
+    runs = validation.get("hyperparameter_runs")
+    if runs is None:
+        return ", their hyperparameters from each one's evidence bound"
+    return f", their hyperparameters from the exact GP on {runs} space-filling runs (`--hyperparameter-runs {runs}`)"
 
 
 def embankment_model_section(validation: dict | None, file_name: str, role: str, first_look: dict | None) -> list[str]:
@@ -1120,7 +1130,8 @@ def embankment_model_section(validation: dict | None, file_name: str, role: str,
             "",
             f"{what}: trained on {validation['n_train']} ok runs of "
             f"`{provenance.get('campaign', 'the training campaign')}`{training_description(validation)}, sparse GPs "
-            f"through {validation['inducing_points']} inducing impacts per output. `benchmarks/validation.py` "
+            f"through {validation['inducing_points']} inducing impacts per output{hyperparameter_description(validation)}. "
+            "`benchmarks/validation.py` "
             f"(`{file_name}`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs "
             f"of {held_out}, run before the model was fitted and read only after the model was committed:",
             "",
@@ -1593,18 +1604,18 @@ def residual_tails_section(tails: dict | None) -> list[str]:
     )
 
 
-def same_holdout_section(shipped: dict | None, file_name: str) -> list[str]:
-    """The model before the shipped one scored on the shipped one's held-out runs (the results file
-    ``file_name``), after the shipped one was committed and scored: what its new training runs
-    changed there."""
+def same_holdout_section(later: dict | None, file_name: str, later_role: str = "shipped") -> list[str]:
+    """The model before ``later`` (the one in ``later_role``: shipped, or the one before it) scored on
+    ``later``'s held-out runs (the results file ``file_name``), after ``later`` was committed and scored:
+    what its new training runs, or its new fit of the same runs, changed there."""
     before = load(file_name)
-    if not shipped or not before:
+    if not later or not before:
         return []
     rows = [
         [LABELS[name]]
         + [
             cell
-            for validation in (before, shipped)
+            for validation in (before, later)
             for cell in (number(validation["holdout"][name]["rmse"]), coverage_cells(validation["holdout"][name]))
         ]
         for name in TARGETS
@@ -1613,26 +1624,37 @@ def same_holdout_section(shipped: dict | None, file_name: str) -> list[str]:
         [LABELS[name]]
         + [
             number(validation["holdout_by_quarter"][parameter][0][f"{name}_gp_rmse"])
-            for validation in (before, shipped)
+            for validation in (before, later)
             for parameter in ("velocity", "angle")
         ]
         for name in TARGETS
     ]
-    speeds, angles = (shipped["holdout_by_quarter"][parameter][0]["range"] for parameter in ("velocity", "angle"))
+    speeds, angles = (later["holdout_by_quarter"][parameter][0]["range"] for parameter in ("velocity", "angle"))
+    # the model scored above this section: the shipped one, or the one before it
+    later_name, label = ("the shipped one", "shipped") if later_role == "shipped" else ("the model above", "above")
+    if before["n_train"] == later["n_train"] and before["model_provenance"].get("campaign") == later[
+        "model_provenance"
+    ].get("campaign"):
+        change = (
+            f"fitting the same runs differently changed there (before{hyperparameter_description(before)}; "
+            f"{later_name}{hyperparameter_description(later)})"
+        )
+    else:
+        change = f"{later_name}'s new training runs changed there"
     return [
         "### The model before it on the same held-out runs",
         "",
-        f"The model before it (trained on {before['n_train']} ok runs) scored on the same {shipped['n_holdout']} "
-        f"held-out runs after the shipped one was committed and scored (`{file_name}`, {ran(before)}): what "
-        "the shipped one's new training runs changed there.",
+        f"The model before it (trained on {before['n_train']} ok runs) scored on the same {later['n_holdout']} "
+        f"held-out runs after {later_name} was committed and scored (`{file_name}`, {ran(before)}): "
+        f"what {change}.",
         "",
         table(
             [
                 "output",
                 "before: RMSE",
                 "before: 68 / 95 / 99 %",
-                "shipped: RMSE",
-                "shipped: 68 / 95 / 99 %",
+                f"{label}: RMSE",
+                f"{label}: 68 / 95 / 99 %",
             ],
             rows,
         ),
@@ -1641,7 +1663,8 @@ def same_holdout_section(shipped: dict | None, file_name: str) -> list[str]:
         f"lowest quarter of the angle ({number(angles[0], 2)}–{number(angles[1], 2)}°):",
         "",
         table(
-            ["output", "before: slowest", "before: lowest angle", "shipped: slowest", "shipped: lowest angle"], slowest
+            ["output", "before: slowest", "before: lowest angle", f"{label}: slowest", f"{label}: lowest angle"],
+            slowest,
         ),
         "",
     ]
@@ -1774,26 +1797,30 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     parts += embankment_model_section(
         validation_embankment, "validation_embankment.json", "shipped", first_look_of(validation_embankment)
     )
+    parts += same_holdout_section(validation_embankment, "validation_embankment_model5_on_holdout_6.json")
+    # the model before it: its untouched held-out campaign, the grid landings of those impacts (its
+    # scores' noise floor), and the model before it on the same runs
+    before = load("validation_embankment_model5.json")
+    parts += embankment_model_section(before, "validation_embankment_model5.json", "before", first_look_of(before))
     parts += held_out_means_section(
         "embankment_holdout_5_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
-    parts += same_holdout_section(validation_embankment, "validation_embankment_model4_on_holdout_5.json")
-    # the model before it: its untouched held-out campaign, then the grid landings of those impacts (its
-    # scores' noise floor), on which the shipped model's calibration bands were chosen
-    before = load("validation_embankment_model4.json")
-    parts += embankment_model_section(before, "validation_embankment_model4.json", "before", first_look_of(before))
+    parts += same_holdout_section(before, "validation_embankment_model4_on_holdout_5.json", "before")
+    # the one before that: the grid landings of its held-out impacts chose model 5's calibration bands
+    before_that = load("validation_embankment_model4.json")
+    parts += embankment_model_section(
+        before_that, "validation_embankment_model4.json", "before that", first_look_of(before_that)
+    )
     parts += held_out_means_section(
         "embankment_holdout_4_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
     parts += residual_spread_section(load("residual_spread.json"))
-    # the one before that: its held-out campaign read before its intervals were calibrated, then the
-    # grid landings of those impacts and the calibration banded along the speed
+    # an earlier one: its held-out campaign read before its intervals were calibrated, then the grid
+    # landings of those impacts and the calibration banded along the speed
     previous = load("validation_embankment_model3.json")
-    parts += embankment_model_section(
-        previous, "validation_embankment_model3.json", "before that", first_look_of(previous)
-    )
+    parts += embankment_model_section(previous, "validation_embankment_model3.json", "earlier", first_look_of(previous))
     parts += held_out_means_section(
         "embankment_holdout_3_grid_repeats.json",
         "### Against the means of the held-out impacts' grid landings",
