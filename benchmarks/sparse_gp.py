@@ -5,7 +5,7 @@
   order or, with ``--test-campaign``, the ok runs of another campaign (a held-out campaign already
   spent: never the shipped model's untouched one); exact GPs up to ``--exact-max`` runs, sparse GPs
   (``fit(inducing_points=M)``) for each M of ``--inducing`` below n, their hyperparameters maximising
-  the evidence bound on all n runs, and with each H of ``--hyperparameter-runs`` below n the same
+  the evidence bound on all n runs, and with each H of ``--hyperparameter-runs`` up to n (n: the exact GP's own) the same
   sparse GPs with the exact GP's hyperparameters on H space-filling runs
   (``fit(hyperparameter_runs=H)``).  Scores
   (``validation.metrics``) of Rn, vt_out_ratio and RTE: RMSE, Q2 and the coverage of the model's own
@@ -60,7 +60,9 @@ def parse_arguments() -> argparse.Namespace:
         default=[],
         help="each sparse GP again with the hyperparameters of the exact GP on this many space-filling runs",
     )
-    parser.add_argument("--synthetic-sizes", type=int, nargs="+", default=[500, 1000, 2000, 4000])
+    parser.add_argument(
+        "--synthetic-sizes", type=int, nargs="*", default=[500, 1000, 2000, 4000], help="none: no synthetic fits"
+    )
     parser.add_argument("--synthetic-inducing", type=int, default=200)
     parser.add_argument("--restarts", type=int, default=1)
     parser.add_argument("--output", default="sparse_gp", help="the results' name: NAME.json and NAME.png")
@@ -141,8 +143,9 @@ def fitted(x, y, restarts, inducing, input_names, hyperparameter_runs=None) -> t
 
 def sparse_variants(n: int, inducing: list[int], hyperparameter_runs: list[int]) -> list[tuple[int, int | None]]:
     """(M, H) of the sparse GPs fitted on n runs: each M below n with its evidence bound's
-    hyperparameters (H None), then with those of the exact GP on each H below n runs."""
-    return [(m, h) for m in inducing if m < n for h in [None] + [h for h in hyperparameter_runs if h < n]]
+    hyperparameters (H None), then with those of the exact GP on each H up to n runs (H = n: the exact
+    GP's own, so that the sparse GP differs from it by its inducing impacts alone)."""
+    return [(m, h) for m in inducing if m < n for h in [None] + [h for h in hyperparameter_runs if h <= n]]
 
 
 def label(inducing: int | None, hyperparameter_runs: int | None) -> str:

@@ -394,6 +394,11 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
         ]
     parts += sparse_section("sparse_gp_growth", "Sparse GPs: a query's cost independent of the campaign")
     parts += sparse_section("sparse_gp", "A sparse GP's hyperparameters from an exact GP on a subset of its runs")
+    parts += sparse_section(
+        "sparse_gp_nystrom",
+        "A sparse GP with the exact GP's own hyperparameters: the inducing impacts' share",
+        "sparse_gp",
+    )
     parts += auxiliary_inducing_section(load("auxiliary_inducing.json"))
     shipped = load("model_query_speed.json")
     if shipped:
@@ -477,9 +482,10 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
     return "\n".join(parts)
 
 
-def sparse_against_exact(rows: list[dict]) -> list[str]:
+def sparse_against_exact(rows: list[dict], exact_source: str | None = None) -> list[str]:
     """Each sparse GP's RMSE over the exact GP's on the same runs, at the largest training set an
-    exact GP was fitted on (the criterion: within 5 %)."""
+    exact GP was fitted on (the criterion: within 5 %); ``exact_source``: the results file the exact
+    GP's rows come from, where not the sparse GPs' own."""
     exact = [row for row in rows if row["inducing_points"] is None]
     if not exact:
         return []
@@ -495,7 +501,9 @@ def sparse_against_exact(rows: list[dict]) -> list[str]:
     ]
     return [
         f"At {largest['n_train']} runs, the largest with an exact GP, each sparse GP's RMSE against the exact "
-        f"one's (within 5 % is the aim): {'; '.join(ratios)}.",
+        "one's (within 5 % is the aim"
+        + (f"; the exact GP's scores from `{exact_source}`, the same runs and test set" if exact_source else "")
+        + f"): {'; '.join(ratios)}.",
         "",
     ]
 
@@ -509,12 +517,21 @@ def sparse_label(row: dict) -> str:
     )
 
 
-def sparse_section(name: str, heading: str) -> list[str]:
-    """Sparse against exact GPs (``benchmarks/sparse_gp.py --output name``: ``name.json``, ``name.png``)."""
+def sparse_section(name: str, heading: str, exact_from: str | None = None) -> list[str]:
+    """Sparse against exact GPs (``benchmarks/sparse_gp.py --output name``: ``name.json``, ``name.png``);
+    ``exact_from``: the results of a run whose exact GP the sparse GPs of ``name`` are set against,
+    where ``name`` fitted none (an exact fit is the long one) on the same runs and test set."""
     sparse = load(f"{name}.json")
     if not sparse:
         return []
     settings = sparse["settings"]
+    exact_rows, exact_source = [], None
+    if exact_from and not any(row["inducing_points"] is None for row in sparse["real_campaign"]):
+        reference = load(f"{exact_from}.json")
+        same = ("campaign", "test", "test_campaign", "restarts", "trained_outputs")
+        if reference and all(reference["settings"].get(key) == settings.get(key) for key in same):
+            exact_rows = [row for row in reference["real_campaign"] if row["inducing_points"] is None]
+            exact_source = f"{exact_from}.json"
     rows = []
     for row in sparse["real_campaign"]:
         scores, query = row["scores"], row["query"]
@@ -576,12 +593,18 @@ def sparse_section(name: str, heading: str) -> list[str]:
             rows,
         ),
         "",
-        *sparse_against_exact(sparse["real_campaign"]),
-        "Fit time beyond the campaign, on a synthetic 7-D campaign of the same shape (fit time depends on "
-        "the runs and the inducing points, not on the values):",
-        "",
-        table(["runs", "M", "H", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
-        "",
+        *sparse_against_exact(sparse["real_campaign"] + exact_rows, exact_source),
+        *(
+            [
+                "Fit time beyond the campaign, on a synthetic 7-D campaign of the same shape (fit time depends "
+                "on the runs and the inducing points, not on the values):",
+                "",
+                table(["runs", "M", "H", "fit [s]", "one predict [µs]", "rebound/s"], synthetic),
+                "",
+            ]
+            if synthetic
+            else []
+        ),
         f"![Sparse against exact](../benchmarks/results/{name}.png)",
         "",
     ]
@@ -1796,6 +1819,10 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
 
     parts += embankment_model_section(
         validation_embankment, "validation_embankment.json", "shipped", first_look_of(validation_embankment)
+    )
+    parts += held_out_means_section(
+        "embankment_holdout_6_grid_repeats.json",
+        "### Against the means of its held-out impacts' grid landings",
     )
     parts += same_holdout_section(validation_embankment, "validation_embankment_model5_on_holdout_6.json")
     # the model before it: its untouched held-out campaign, the grid landings of those impacts (its
