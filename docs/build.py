@@ -399,6 +399,7 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
         "A sparse GP with the exact GP's own hyperparameters: the inducing impacts' share",
         "sparse_gp",
     )
+    parts += sparse_section("sparse_gp_m800", "Twice the inducing impacts", "sparse_gp")
     parts += auxiliary_inducing_section(load("auxiliary_inducing.json"))
     shipped = load("model_query_speed.json")
     if shipped:
