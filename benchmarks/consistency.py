@@ -10,25 +10,29 @@ Three ways to turn the shipped model's GPs into an outgoing state (``rockbounce.
 * ``consistent`` (shipped, ``predict``'s default): the components' GPs, scaled together only where
   their energy leaves the RTE GP's 95 % interval; RTE is the state's energy.
 
-On a grid of ``--grid``^4 impacts over the domain: the fraction where the outgoing energy of Rn,
+On a grid of ``--grid``^4 impacts over the model's domain (radius, speed, angle and spin; for a
+model of the embankment domain the spin relative to rolling, each impact with its embankment
+properties drawn uniformly in their ranges, seeded): the fraction where the outgoing energy of Rn,
 vt_out and omega_out exceeds the incoming one, and where it differs from the returned RTE by more
-than 0.01.  On the pooled held-out campaigns: RMSE and the coverage of the 95 % intervals of Rn,
-vt_out/|v_in|, omega_out and RTE.
+than 0.01.  On held-out campaigns (the shipped ones pooled, or ``--holdout``): RMSE and the coverage
+of the 95 % intervals of Rn, vt_out/|v_in|, omega_out and RTE.
 
-Run: ``.venv/bin/python benchmarks/consistency.py [--grid 20]``
-Writes ``benchmarks/results/consistency.json``.
+Run: ``.venv/bin/python benchmarks/consistency.py [--grid 20] [--model embankment --holdout H.nc
+--output NAME.json]``.  Writes ``benchmarks/results/consistency.json`` (or ``--output``).
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 from common import DATA, machine, write_json
 
 import rockbounce
+from rockbounce.api.query import resolve_model
 from rockbounce.shipped import SHIPPED_HOLDOUTS
-from rockbounce.space import DOMAIN, INPUT_NAMES
+from rockbounce.space import EMBANKMENT, INPUT_NAMES, domain_of
 from rockbounce.surrogate.consistency import component_energy, incoming_energy
 from rockbounce.surrogate.training import read_campaigns
 
@@ -37,11 +41,16 @@ METHODS = ("independent", "components, capped", "RTE as magnitude", "consistent"
 VIOLATION = 1e-12  # relative: rounding of a state scaled to exactly the incoming energy
 
 
-def states(X: np.ndarray, interval: float | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """Each method's outputs (and ``<name>_lo``/``_hi`` with ``interval``) at inputs ``X``."""
+def states(
+    model, X: np.ndarray, properties: dict[str, np.ndarray], interval: float | None = None
+) -> dict[str, dict[str, np.ndarray]]:
+    """Each method's outputs (and ``<name>_lo``/``_hi`` with ``interval``) at the impacts ``X`` (n, 4:
+    radius, speed, angle, omega in rad/s) on an embankment of ``properties`` ({name: (n,)}; empty: the
+    thesis' calibration)."""
     columns = [X[:, k] for k in range(len(INPUT_NAMES))]
-    independent = rockbounce.predict(*columns, outputs=OUTPUTS, consistent=False, interval=interval)
-    consistent = rockbounce.predict(*columns, outputs=OUTPUTS, interval=interval)
+    asked = {"model": model, "outputs": OUTPUTS, "interval": interval, **properties}
+    independent = rockbounce.predict(*columns, consistent=False, **asked)
+    consistent = rockbounce.predict(*columns, **asked)
     result = {"independent": dict(independent), "consistent": dict(consistent)}
     energy = component_energy(X, independent["Rn"], independent["vt_out_ratio"], independent["omega_out"])
     ratio = energy / incoming_energy(X)
@@ -68,14 +77,26 @@ def states(X: np.ndarray, interval: float | None = None) -> dict[str, dict[str, 
     return result
 
 
-def grid_check(size: int) -> dict:
+def grid_check(model, size: int) -> dict:
+    """The energy checks on ``size``^4 impacts of ``model``'s domain (see the module)."""
+    domain = domain_of(model.input_names)
+    impact_names = [name for name in model.input_names if name not in EMBANKMENT]
     axes = []
-    for name in INPUT_NAMES:
-        low, high = DOMAIN[name].low, DOMAIN[name].high
+    for name in impact_names:
+        low, high = domain[name].low, domain[name].high
         axes.append(np.geomspace(low, high, size) if name in ("radius", "velocity") else np.linspace(low, high, size))
-    X = np.stack([a.ravel() for a in np.meshgrid(*axes, indexing="ij")], axis=1)
+    grid = dict(zip(impact_names, (a.ravel() for a in np.meshgrid(*axes, indexing="ij"))))
+    if "spin_ratio" in grid:  # the spin relative to rolling, in rad/s for predict
+        grid["omega"] = grid.pop("spin_ratio") * grid["velocity"] / grid["radius"]
+    X = np.stack([grid[name] for name in INPUT_NAMES], axis=1)
+    rng = np.random.default_rng(0)
+    properties = {
+        name: rng.uniform(domain[name].low, domain[name].high, len(X))
+        for name in model.input_names
+        if name in EMBANKMENT
+    }
     report = {}
-    for method, out in states(X).items():
+    for method, out in states(model, X, properties).items():
         energy = component_energy(X, out["Rn"], out["vt_out_ratio"], out["omega_out"]) / incoming_energy(X)
         mismatch = np.abs(energy - out["RTE"])
         report[method] = {
@@ -88,27 +109,47 @@ def grid_check(size: int) -> dict:
     return report
 
 
-def holdout_scores() -> dict:
-    x, y, _ = read_campaigns([DATA.parent / path for path in SHIPPED_HOLDOUTS])
+def holdout_scores(model, paths: list[Path]) -> dict:
+    """Each method's RMSE and 95 % coverage on the held-out campaigns ``paths``, pooled."""
+    x, y, provenances = read_campaigns(paths)  # of one domain (read_campaigns refuses a mix)
+    names = list(provenances[0]["input_names"])
+    impacts = {name: x[:, names.index(name)] for name in names}
+    if "spin_ratio" in impacts:
+        impacts["omega"] = impacts.pop("spin_ratio") * impacts["velocity"] / impacts["radius"]
+    X = np.stack([impacts[name] for name in INPUT_NAMES], axis=1)
+    properties = {name: impacts[name] for name in names if name in EMBANKMENT}
     report = {}
-    for method, out in states(x, interval=0.95).items():
+    for method, out in states(model, X, properties, interval=0.95).items():
         report[method] = {}
         for name in OUTPUTS:
             keep = np.isfinite(y[name])
             error = out[name][keep] - y[name][keep]
             inside = (out[f"{name}_lo"][keep] <= y[name][keep]) & (y[name][keep] <= out[f"{name}_hi"][keep])
             report[method][name] = {"rmse": float(np.sqrt(np.mean(error**2))), "coverage95": float(np.mean(inside))}
-    return {"n_holdout": int(len(x)), "scores": report}
+    return {"n_holdout": int(len(x)), "campaigns": [path.name for path in paths], "scores": report}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--grid", type=int, default=20)
+    parser.add_argument("--model", help="a model file or a shipped model's name (default: the default model)")
+    parser.add_argument(
+        "--holdout", type=Path, nargs="+", help="held-out campaigns (default: the shipped ones, of the thesis domain)"
+    )
+    parser.add_argument("--output", default="consistency.json", help="results file under benchmarks/results")
     args = parser.parse_args()
-    payload = {"machine": machine(), "grid": grid_check(args.grid), "holdout": holdout_scores()}
+    model = resolve_model(args.model)
+    holdouts = args.holdout or [DATA.parent / path for path in SHIPPED_HOLDOUTS]
+    payload = {
+        "machine": machine(),
+        "model": args.model or "default",
+        "model_provenance": model.provenance,
+        "grid": grid_check(model, args.grid),
+        "holdout": holdout_scores(model, holdouts),
+    }
     for method in METHODS:
         print(method, payload["grid"][method], payload["holdout"]["scores"][method])
-    write_json("consistency.json", payload)
+    write_json(args.output, payload)
 
 
 if __name__ == "__main__":

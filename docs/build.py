@@ -97,8 +97,15 @@ def accuracy_table(validation: dict) -> str:
     )
 
 
-def consistency_section(consistency: dict | None) -> list[str]:
-    """What ``predict`` returns: one physical state, against the GPs taken one by one."""
+def consistency_section(
+    consistency: dict | None,
+    file_name: str = "consistency.json",
+    heading: str = "## One physical rebound per query",
+    domain: str = "the domain",
+    closing: str = "These held-out runs chose the construction, so for it they are no longer untouched.",
+) -> list[str]:
+    """What ``predict`` returns: one physical state, against the GPs taken one by one (the results
+    ``file_name`` of ``benchmarks/consistency.py`` on a model; ``domain``: where its grid lies)."""
     if not consistency:
         return []
     grid = consistency["grid"]
@@ -118,10 +125,10 @@ def consistency_section(consistency: dict | None) -> list[str]:
     ]
     any_method = next(iter(grid.values()))
     return [
-        "## One physical rebound per query",
+        heading,
         "",
-        f"`benchmarks/consistency.py` (`consistency.json`, {ran(consistency)}): on a grid of {any_method['impacts']:,} "
-        "impacts over the domain, how often the outgoing energy of Rn, vt_out and ω_out exceeds the incoming one, and "
+        f"`benchmarks/consistency.py` (`{file_name}`, {ran(consistency)}): on a grid of {any_method['impacts']:,} "
+        f"impacts over {domain}, how often the outgoing energy of Rn, vt_out and ω_out exceeds the incoming one, and "
         "how often it differs from the returned RTE by more than 0.01; on the "
         f"{consistency['holdout']['n_holdout']} held-out runs, RMSE (and 95 % coverage) of each way of building the "
         "outgoing state (`rockbounce.surrogate.consistency`; `consistent` is what `predict` and `rebound` return):",
@@ -140,7 +147,7 @@ def consistency_section(consistency: dict | None) -> list[str]:
             rows,
         ),
         "",
-        "These held-out runs chose the construction, so for it they are no longer untouched.",
+        closing,
         "",
     ]
 
@@ -1826,6 +1833,15 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         "### Against the means of its held-out impacts' grid landings",
     )
     parts += same_holdout_section(validation_embankment, "validation_embankment_model5_on_holdout_6.json")
+    parts += consistency_section(
+        load("consistency_embankment.json"),
+        "consistency_embankment.json",
+        "### One physical rebound per query",
+        "the domain's radius, speed, angle and spin relative to rolling (each impact on an embankment drawn "
+        "in the properties' ranges)",
+        "The construction was chosen on the default model's held-out runs; these were read after the model "
+        "was scored on them.",
+    )
     # the model before it: its untouched held-out campaign, the grid landings of those impacts (its
     # scores' noise floor), and the model before it on the same runs
     before = load("validation_embankment_model5.json")
