@@ -77,6 +77,16 @@ def states(
     return result
 
 
+def model_impacts(model, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The impacts (n, 4: radius, speed, angle, omega in rad/s) of ``model``'s own inputs ``x`` (n, d),
+    its spin in rad/s from ``Surrogate.incident_spin``, and the embankment properties among them."""
+    names = model.input_names
+    X = np.stack(
+        [x[:, names.index(name)] for name in ("radius", "velocity", "angle")] + [model.incident_spin(x)], axis=1
+    )
+    return X, {name: x[:, k] for k, name in enumerate(names) if name in EMBANKMENT}
+
+
 def grid_check(model, size: int) -> dict:
     """The energy checks on ``size``^4 impacts of ``model``'s domain (see the module)."""
     domain = domain_of(model.input_names)
@@ -85,16 +95,13 @@ def grid_check(model, size: int) -> dict:
     for name in impact_names:
         low, high = domain[name].low, domain[name].high
         axes.append(np.geomspace(low, high, size) if name in ("radius", "velocity") else np.linspace(low, high, size))
-    grid = dict(zip(impact_names, (a.ravel() for a in np.meshgrid(*axes, indexing="ij"))))
-    if "spin_ratio" in grid:  # the spin relative to rolling, in rad/s for predict
-        grid["omega"] = grid.pop("spin_ratio") * grid["velocity"] / grid["radius"]
-    X = np.stack([grid[name] for name in INPUT_NAMES], axis=1)
+    columns = dict(zip(impact_names, (a.ravel() for a in np.meshgrid(*axes, indexing="ij"))))
+    count = len(next(iter(columns.values())))
     rng = np.random.default_rng(0)
-    properties = {
-        name: rng.uniform(domain[name].low, domain[name].high, len(X))
-        for name in model.input_names
-        if name in EMBANKMENT
-    }
+    for name in model.input_names:
+        if name in EMBANKMENT:
+            columns[name] = rng.uniform(domain[name].low, domain[name].high, count)
+    X, properties = model_impacts(model, np.stack([columns[name] for name in model.input_names], axis=1))
     report = {}
     for method, out in states(model, X, properties).items():
         energy = component_energy(X, out["Rn"], out["vt_out_ratio"], out["omega_out"]) / incoming_energy(X)
@@ -112,12 +119,11 @@ def grid_check(model, size: int) -> dict:
 def holdout_scores(model, paths: list[Path]) -> dict:
     """Each method's RMSE and 95 % coverage on the held-out campaigns ``paths``, pooled."""
     x, y, provenances = read_campaigns(paths)  # of one domain (read_campaigns refuses a mix)
-    names = list(provenances[0]["input_names"])
-    impacts = {name: x[:, names.index(name)] for name in names}
-    if "spin_ratio" in impacts:
-        impacts["omega"] = impacts.pop("spin_ratio") * impacts["velocity"] / impacts["radius"]
-    X = np.stack([impacts[name] for name in INPUT_NAMES], axis=1)
-    properties = {name: impacts[name] for name in names if name in EMBANKMENT}
+    if tuple(provenances[0]["input_names"]) != model.input_names:
+        raise SystemExit(
+            f"--holdout: its inputs {provenances[0]['input_names']} are not the model's {model.input_names}"
+        )
+    X, properties = model_impacts(model, x)
     report = {}
     for method, out in states(model, X, properties, interval=0.95).items():
         report[method] = {}
