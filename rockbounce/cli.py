@@ -137,6 +137,30 @@ def cmd_export(args) -> int:
 DEFAULT_MODEL_HINT = "rockbounce/data/model.nc"
 
 
+def _inducing_points(spec: str, outputs: tuple[str, ...], covered: tuple[str, ...]) -> int | dict[str, int]:
+    """``--inducing-points``' M, or [M,]OUTPUT=M,...: each output's number of inducing impacts (the plain
+    M for the outputs not named, but those of ``covered``, which ``--auxiliary-inducing-points``
+    sets), as ``fit``'s ``inducing_points``; ParameterError naming an item that is not a positive
+    integer or an output being trained."""
+    default, of = None, {}
+    for item in spec.split(","):
+        output, _, count = item.rpartition("=")
+        if not count.isdigit() or int(count) < 1:
+            raise ParameterError("--inducing-points", spec, "M or OUTPUT=M items, M an integer >= 1")
+        if not output:
+            default = int(count)
+        elif output in outputs:
+            of[output] = int(count)
+        else:
+            raise ParameterError("--inducing-points", spec, f"OUTPUT=M items, OUTPUT one of {list(outputs)}")
+    if not of:
+        return default
+    unnamed = [output for output in outputs if output not in of and output not in covered]
+    if unnamed and default is None:
+        raise ParameterError("--inducing-points", spec, f"a plain M for the outputs not named ({unnamed})")
+    return {output: of.get(output, default) for output in outputs if output in of or output not in covered}
+
+
 def _band_inputs(spec: str, input_names, outputs: tuple[str, ...]) -> str | dict[str, str]:
     """``--calibrate-along``'s INPUT, or [INPUT,]OUTPUT=INPUT,...: every output's band input (a plain
     INPUT for the outputs not named), as ``fit``'s ``calibrate_along``; ParameterError naming what is
@@ -165,6 +189,7 @@ def _band_inputs(spec: str, input_names, outputs: tuple[str, ...]) -> str | dict
 
 def cmd_train(args) -> int:
     from rockbounce.surrogate import fit
+    from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
     from rockbounce.surrogate.process import replicate_groups
     from rockbounce.surrogate.training import merged_provenance, read_campaigns
 
@@ -174,6 +199,10 @@ def cmd_train(args) -> int:
         raise ParameterError("campaign", " ".join(args.campaign), "campaigns with at least one run of status ok")
     if args.calibrate_along is not None and not args.calibrate_intervals:
         raise ParameterError("--calibrate-along", args.calibrate_along, "given with --calibrate-intervals only")
+    inducing_points = None
+    if args.inducing_points is not None:
+        covered = AUXILIARY_OUTPUTS if args.auxiliary_inducing_points else ()
+        inducing_points = _inducing_points(args.inducing_points, tuple(y), covered)
     along = None
     if args.calibrate_intervals:
         from rockbounce.surrogate.calibration import MIN_BAND_RESIDUALS, MIN_RESIDUALS
@@ -192,7 +221,7 @@ def cmd_train(args) -> int:
         restarts=args.restarts,
         seed=args.seed,
         auxiliary_runs=args.auxiliary_runs,
-        inducing_points=args.inducing_points,
+        inducing_points=inducing_points,
         auxiliary_inducing_points=args.auxiliary_inducing_points,
         hyperparameter_runs=args.hyperparameter_runs,
         calibrate_intervals=args.calibrate_intervals,
@@ -500,11 +529,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--inducing-points",
-        type=_positive_int,
         default=None,
-        metavar="M",
+        metavar="M|[M,]OUTPUT=M,...",
         help="a sparse GP through M space-filling inducing impacts for each output trained on more "
-        "(a query then costs the same however large the campaign); default: exact GPs",
+        "(a query then costs the same however large the campaign), or each named OUTPUT its own M; "
+        "default: exact GPs",
     )
     train.add_argument(
         "--auxiliary-inducing-points",

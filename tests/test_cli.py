@@ -195,6 +195,37 @@ def test_calibrate_along_gives_each_output_a_band_input():
     }
 
 
+def test_inducing_points_gives_each_named_output_its_own_m():
+    """``--inducing-points 400,RTE=800``: RTE through 800, every other output through 400, but the
+    auxiliary outputs when ``--auxiliary-inducing-points`` sets theirs; a bad item is refused naming
+    the option and what it allows."""
+    from rockbounce.cli import _inducing_points
+    from rockbounce.space import ParameterError
+
+    outputs = ("Rn", "vt_out_ratio", "RTE", "spin_out_ratio")
+    assert _inducing_points("400", outputs, ()) == 400
+    assert _inducing_points("400,RTE=800", outputs, ()) == {
+        "Rn": 400,
+        "vt_out_ratio": 400,
+        "RTE": 800,
+        "spin_out_ratio": 400,
+    }
+    assert _inducing_points("400,RTE=800", outputs, ("spin_out_ratio",)) == {
+        "Rn": 400,
+        "vt_out_ratio": 400,
+        "RTE": 800,
+    }
+    for spec, allowed in (
+        ("RTE=800", "a plain M for the outputs not named"),
+        ("400,Rx=800", "OUTPUT one of"),
+        ("400,RTE=0", "M an integer >= 1"),
+        ("many", "M an integer >= 1"),
+    ):
+        with pytest.raises(ParameterError, match="--inducing-points") as error:
+            _inducing_points(spec, outputs, ())
+        assert allowed in str(error.value), (spec, str(error.value))
+
+
 def test_train_gives_the_auxiliary_outputs_their_own_inducing_points(trained, tmp_path):
     from rockbounce.surrogate import load
     from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS

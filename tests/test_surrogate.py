@@ -781,6 +781,31 @@ def test_fit_with_inducing_points_is_sparse_fast_and_survives_save_load(tmp_path
         fit(X, Y, inducing_points=0)
 
 
+def test_each_output_can_take_its_own_inducing_points(tmp_path):
+    """``inducing_points={output: M}``: each named output a sparse GP through its own M (the auxiliary
+    ones through ``auxiliary_inducing_points`` where not named), kept by the model file; a mapping
+    that leaves an output without M, or names one not trained, is refused naming it."""
+    from rockbounce.surrogate.artifact import AUXILIARY_OUTPUTS
+
+    X = sample_inputs(90, np.random.default_rng(28))
+    Y = {name: y + 0.01 * np.std(y) for name, y in analytic_outputs(X).items()}
+    main = [name for name in Y if name not in AUXILIARY_OUTPUTS]
+    assert len(main) >= 2 and len(main) < len(Y), "the test needs two main outputs and an auxiliary one"
+    sizes = {name: 20 + 10 * i for i, name in enumerate(main)}
+    model = fit(X, Y, restarts=1, seed=0, inducing_points=sizes, auxiliary_inducing_points=15)
+    expected = {name: sizes.get(name, 15) for name in Y}
+    assert {name: len(process.x) for name, process in model.processes.items()} == expected
+    path = tmp_path / "per_output.nc"
+    model.save(path)
+    assert load(path).fit_settings["inducing_points"] == sizes
+    with pytest.raises(ValueError, match=rf"inducing_points names no M for \['{main[1]}'\]"):
+        fit(X, Y, inducing_points={main[0]: 20}, auxiliary_inducing_points=15)
+    with pytest.raises(ValueError, match=r"inducing_points names \['Rx'\], not outputs being trained"):
+        fit(X, Y, inducing_points={**sizes, "Rx": 20}, auxiliary_inducing_points=15)
+    with pytest.raises(ValueError, match=rf"inducing_points\['{main[0]}'\]=0 is invalid"):
+        fit(X, Y, inducing_points={**sizes, main[0]: 0}, auxiliary_inducing_points=15)
+
+
 def test_a_gp_that_learns_nothing_but_the_mean_is_warned_of():
     """A sparse GP through too few inducing impacts for its output's wiggles collapses to the mean:
     fit warns, naming the output and its inducing impacts; the smooth outputs beside it are not

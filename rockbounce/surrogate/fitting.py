@@ -61,7 +61,7 @@ def fit(
     log_inputs: Iterable[str] = LOG_SCALED_INPUTS,
     provenance: Mapping | None = None,
     input_names=INPUT_NAMES,
-    inducing_points: int | None = None,
+    inducing_points: int | Mapping[str, int] | None = None,
     auxiliary_inducing_points: int | None = None,
     hyperparameter_runs: int | None = None,
     calibrate_intervals: bool = False,
@@ -81,7 +81,9 @@ def fit(
     JSON-serialisable dict stored with the model.  ``inducing_points``: an output trained on
     more distinct inputs than this gets a sparse GP (``process.SparseGaussianProcess``) through a
     space-filling subset of that many of them, so that a query costs the same however many runs
-    it was trained on; None: exact GPs.  ``auxiliary_inducing_points``: the same for the outputs of
+    it was trained on; None: exact GPs; {output: M}: each output its own M (naming every output of ``Y``
+    but the auxiliary ones that ``auxiliary_inducing_points`` covers), so that the inducing impacts go
+    where an output needs them (``sparse_gp_m800.json``).  ``auxiliary_inducing_points``: the same for the outputs of
     ``AUXILIARY_OUTPUTS`` (None: ``inducing_points``), so that a query of every output with its std
     reads smaller triangles for the outputs a trajectory code does not step with.
     ``hyperparameter_runs``: a sparse GP's hyperparameters are those of the exact GP on a
@@ -110,9 +112,14 @@ def fit(
         raise ValueError("X must be finite")
     if not Y:
         raise ValueError(f"Y is empty: give at least one of {sorted(OUTPUT_TRANSFORMS)}")
+    inducing_of = inducing_points_of(Y, inducing_points, auxiliary_inducing_points)
     for key, value in (
         ("auxiliary_runs", auxiliary_runs),
-        ("inducing_points", inducing_points),
+        *(
+            ((f"inducing_points[{name!r}]", m) for name, m in inducing_points.items())
+            if isinstance(inducing_points, Mapping)
+            else (("inducing_points", inducing_points),)
+        ),
         ("auxiliary_inducing_points", auxiliary_inducing_points),
         ("hyperparameter_runs", hyperparameter_runs),
     ):
@@ -141,12 +148,7 @@ def fit(
             keep[rows[space_filling_rows(x01[rows], auxiliary_runs)]] = True
         transform = fit_transform(name, y[keep])
         z = transform.standardise(transform.to_unbounded(y[keep]))
-        inducing = inducing_subset(
-            x01[keep],
-            auxiliary_inducing_points
-            if name in AUXILIARY_OUTPUTS and auxiliary_inducing_points is not None
-            else inducing_points,
-        )
+        inducing = inducing_subset(x01[keep], inducing_of[name])
         processes[name], reports[name] = train(
             x01[keep],
             z,
@@ -196,7 +198,7 @@ def fit(
             "restarts": restarts,
             "seed": seed,
             "auxiliary_runs": auxiliary_runs,
-            "inducing_points": inducing_points,
+            "inducing_points": dict(inducing_points) if isinstance(inducing_points, Mapping) else inducing_points,
             "auxiliary_inducing_points": auxiliary_inducing_points,
             "hyperparameter_runs": hyperparameter_runs,
         },
@@ -332,6 +334,29 @@ def space_filling_rows(x: np.ndarray, count: int) -> np.ndarray:
     if len(first) <= count:
         return np.arange(len(x))
     return np.flatnonzero(np.isin(group, space_filling_subset(x[first], count)))
+
+
+def inducing_points_of(
+    Y: Mapping[str, np.ndarray], inducing_points: int | Mapping[str, int] | None, auxiliary_inducing_points: int | None
+) -> dict[str, int | None]:
+    """Each output of ``Y``'s number of inducing impacts (None: an exact GP) under ``fit``'s
+    ``inducing_points`` and ``auxiliary_inducing_points``; ValueError naming an output a mapping
+    leaves without one, or one it names that ``Y`` lacks."""
+    auxiliary = auxiliary_inducing_points is not None
+    if not isinstance(inducing_points, Mapping):
+        return {
+            name: auxiliary_inducing_points if auxiliary and name in AUXILIARY_OUTPUTS else inducing_points
+            for name in Y
+        }
+    unknown = sorted(set(inducing_points) - set(Y))
+    if unknown:
+        raise ValueError(f"inducing_points names {unknown}, not outputs being trained (allowed: {sorted(Y)})")
+    missing = [name for name in Y if name not in inducing_points and not (auxiliary and name in AUXILIARY_OUTPUTS)]
+    if missing:
+        raise ValueError(
+            f"inducing_points names no M for {missing}: name every output or give auxiliary_inducing_points"
+        )
+    return {name: inducing_points[name] if name in inducing_points else auxiliary_inducing_points for name in Y}
 
 
 def inducing_subset(x: np.ndarray, inducing_points: int | None) -> np.ndarray | None:
