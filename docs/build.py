@@ -18,6 +18,7 @@ import math
 import re
 import statistics
 import sys
+from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -430,7 +431,7 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
         )
         parts += [
             f"The shipped `{shipped['model']}` model ({shipped['training_runs']} runs, "
-            f"{shipped['inducing_points']} inducing impacts per output"
+            f"{inducing_description(shipped['inducing_points'])}"
             + (
                 f", {shipped['auxiliary_inducing_points']} for the auxiliary outputs"
                 if shipped.get("auxiliary_inducing_points")
@@ -1114,6 +1115,17 @@ MODEL_ROLES = {
 }
 
 
+def inducing_description(inducing_points) -> str:
+    """A model's ``fit_settings["inducing_points"]`` in words: "400 inducing impacts per output", or,
+    for a per-output setting ({output: M}), the commonest M per output and the others by name."""
+    if not isinstance(inducing_points, dict):
+        return f"{inducing_points} inducing impacts per output"
+    counts = Counter(inducing_points.values())
+    common = counts.most_common(1)[0][0]
+    others = [f"{m} for {LABELS.get(name, name)}" for name, m in inducing_points.items() if m != common]
+    return f"{common} inducing impacts per output" + "".join(f", {other}" for other in others)
+
+
 def hyperparameter_description(validation: dict) -> str:
     """How a model's sparse GPs got their hyperparameters: from their evidence bound (files of before
     ``hyperparameter_runs`` was recorded), or from the exact GP on H space-filling runs."""
@@ -1161,7 +1173,7 @@ def embankment_model_section(validation: dict | None, file_name: str, role: str,
             "",
             f"{what}: trained on {validation['n_train']} ok runs of "
             f"`{provenance.get('campaign', 'the training campaign')}`{training_description(validation)}, sparse GPs "
-            f"through {validation['inducing_points']} inducing impacts per output{hyperparameter_description(validation)}. "
+            f"through {inducing_description(validation['inducing_points'])}{hyperparameter_description(validation)}. "
             "`benchmarks/validation.py` "
             f"(`{file_name}`, {ran(validation)}) scores it on the {validation['n_holdout']} ok runs "
             f"of {held_out}, run before the model was fitted and read only after the model was committed:",
