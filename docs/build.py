@@ -1112,6 +1112,7 @@ MODEL_ROLES = {
     "before": ("## The model before it", "The embankment model shipped before it"),
     "before that": ("## The model before that", "The embankment model shipped before that one"),
     "earlier": ("## An earlier model", "The embankment model shipped before those three"),
+    "earlier still": ("## An earlier model still", "The embankment model shipped before those four"),
 }
 
 
@@ -1679,8 +1680,9 @@ def same_holdout_section(later: dict | None, file_name: str, later_role: str = "
         "model_provenance"
     ].get("campaign"):
         change = (
-            f"fitting the same runs differently changed there (before{hyperparameter_description(before)}; "
-            f"{later_name}{hyperparameter_description(later)})"
+            "fitting the same runs differently changed there (before: "
+            f"{inducing_description(before['inducing_points'])}{hyperparameter_description(before)}; "
+            f"{later_name}: {inducing_description(later['inducing_points'])}{hyperparameter_description(later)})"
         )
     else:
         change = f"{later_name}'s new training runs changed there"
@@ -1841,10 +1843,10 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         validation_embankment, "validation_embankment.json", "shipped", first_look_of(validation_embankment)
     )
     parts += held_out_means_section(
-        "embankment_holdout_6_grid_repeats.json",
+        "embankment_holdout_7_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
-    parts += same_holdout_section(validation_embankment, "validation_embankment_model5_on_holdout_6.json")
+    parts += same_holdout_section(validation_embankment, "validation_embankment_model6_on_holdout_7.json")
     parts += consistency_section(
         load("consistency_embankment.json"),
         "consistency_embankment.json",
@@ -1854,20 +1856,27 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         "The construction was chosen on the default model's held-out runs; these were read after the model "
         "was scored on them.",
     )
-    # the model before it: its untouched held-out campaign, the grid landings of those impacts (its
-    # scores' noise floor), and the model before it on the same runs
-    before = load("validation_embankment_model5.json")
-    parts += embankment_model_section(before, "validation_embankment_model5.json", "before", first_look_of(before))
+    # the models before it: each one's untouched held-out campaign, the grid landings of those impacts
+    # (its scores' noise floor), and the model before it on the same runs
+    before = load("validation_embankment_model6.json")
+    parts += embankment_model_section(before, "validation_embankment_model6.json", "before", first_look_of(before))
+    parts += held_out_means_section(
+        "embankment_holdout_6_grid_repeats.json",
+        "### Against the means of its held-out impacts' grid landings",
+    )
+    parts += same_holdout_section(before, "validation_embankment_model5_on_holdout_6.json", "before")
+    before_that = load("validation_embankment_model5.json")
+    parts += embankment_model_section(
+        before_that, "validation_embankment_model5.json", "before that", first_look_of(before_that)
+    )
     parts += held_out_means_section(
         "embankment_holdout_5_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
     )
-    parts += same_holdout_section(before, "validation_embankment_model4_on_holdout_5.json", "before")
-    # the one before that: the grid landings of its held-out impacts chose model 5's calibration bands
-    before_that = load("validation_embankment_model4.json")
-    parts += embankment_model_section(
-        before_that, "validation_embankment_model4.json", "before that", first_look_of(before_that)
-    )
+    parts += same_holdout_section(before_that, "validation_embankment_model4_on_holdout_5.json", "before that")
+    # the one before those: the grid landings of its held-out impacts chose model 5's calibration bands
+    earlier = load("validation_embankment_model4.json")
+    parts += embankment_model_section(earlier, "validation_embankment_model4.json", "earlier", first_look_of(earlier))
     parts += held_out_means_section(
         "embankment_holdout_4_grid_repeats.json",
         "### Against the means of its held-out impacts' grid landings",
@@ -1876,7 +1885,9 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
     # an earlier one: its held-out campaign read before its intervals were calibrated, then the grid
     # landings of those impacts and the calibration banded along the speed
     previous = load("validation_embankment_model3.json")
-    parts += embankment_model_section(previous, "validation_embankment_model3.json", "earlier", first_look_of(previous))
+    parts += embankment_model_section(
+        previous, "validation_embankment_model3.json", "earlier still", first_look_of(previous)
+    )
     parts += held_out_means_section(
         "embankment_holdout_3_grid_repeats.json",
         "### Against the means of the held-out impacts' grid landings",
