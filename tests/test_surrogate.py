@@ -583,13 +583,17 @@ def test_compiled_kernels_refuse_mismatched_buffers():
     with pytest.raises(ValueError, match="buffer sizes"):
         _kernels.correlations(0, queries, train, np.empty((1, 3, 4)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="buffer sizes"):
-        _kernels.means(0, queries, train, np.zeros((1, 4)), np.empty((1, 3)), 1, 3, 5, 4)
+        _kernels.means(0, queries, train, np.zeros((1, 4)), np.array([5]), np.empty((1, 3)), 1, 3, 5, 4)
+    with pytest.raises(ValueError, match="lengths must be p integers 0 .. n"):  # more points than the stack has
+        _kernels.means(0, queries, train, np.zeros((1, 5)), np.array([6]), np.empty((1, 3)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="kind=7"):
         _kernels.correlations(7, queries, train, np.empty((1, 3, 5)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="train must be a C-contiguous float64"):  # refused, not misread
         _kernels.correlations(0, queries, np.zeros((1, 5, 4)).transpose(0, 2, 1), np.empty((1, 3, 5)), 1, 3, 5, 4)
     with pytest.raises(ValueError, match="queries must be a C-contiguous float64"):  # int64: same size, not read
-        _kernels.means(0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.empty((1, 3)), 1, 3, 5, 4)
+        _kernels.means(
+            0, np.zeros((1, 3, 4), dtype=np.int64), train, np.zeros((1, 5)), np.array([5]), np.empty((1, 3)), 1, 3, 5, 4
+        )
     query, parameters, train3, weights = (
         np.zeros(4),
         np.zeros((1, len(one_query_columns(4)))),
@@ -598,20 +602,24 @@ def test_compiled_kernels_refuse_mismatched_buffers():
     )
     packed, sizes, spreads = np.zeros(6), np.array([3]), np.array([[[-1.96], [1.96]]])  # (levels, low/high, p)
 
-    def one_query(parameters=parameters, offsets=np.array([0]), out=np.empty((6, 1))):
-        return _kernels.one_query(0, query, parameters, train3, weights, packed, offsets, sizes, spreads, out, 1, 3, 4)
+    def one_query(parameters=parameters, offsets=np.array([0]), out=np.empty((6, 1)), lengths=np.array([3])):
+        return _kernels.one_query(
+            0, query, parameters, train3, weights, lengths, packed, offsets, sizes, spreads, out, 1, 3, 4
+        )
 
     with pytest.raises(ValueError, match="offsets must be a C-contiguous int64"):
         one_query(offsets=np.zeros(1))
     with pytest.raises(ValueError, match="outside packed"):  # a triangle of order 3 from entry 1 of 6
         one_query(offsets=np.array([1]))
+    with pytest.raises(ValueError, match="exceeds its output's length"):  # a triangle of order 3 over 2 points
+        one_query(lengths=np.array([2]))
     with pytest.raises(ValueError, match="buffer sizes"):  # one parameter column short
         one_query(parameters=parameters[:, 1:].copy())
     with pytest.raises(ValueError, match="buffer sizes"):  # no room for the one interval's bounds
         one_query(out=np.empty((4, 1)))
     with pytest.raises(ValueError, match="buffer sizes"):  # one multiplier per level, not a low and a high
-        _kernels.one_query(0, query, parameters, train3, weights, packed, np.array([0]), sizes, np.array([1.96]),
-                           np.empty((6, 1)), 1, 3, 4)  # fmt: skip
+        _kernels.one_query(0, query, parameters, train3, weights, np.array([3]), packed, np.array([0]), sizes,
+                           np.array([1.96]), np.empty((6, 1)), 1, 3, 4)  # fmt: skip
     one_query()  # the same buffers, sized right: accepted
     with pytest.raises(ValueError, match="out must be a C-contiguous writable float64"):
         read_only = np.empty((1, 3, 5))
@@ -649,10 +657,14 @@ def test_compiled_kernels_in_any_dimension_match_numpy(dimensions):
             kernel, np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor)
         )
         np.testing.assert_allclose(correlations, expected, rtol=1e-12)
-        means = fast_means(
-            kernel, np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor), weights
-        )
+        scaled_queries, scaled_train = np.ascontiguousarray(queries * factor), np.ascontiguousarray(train * factor)
+        means = fast_means(kernel, scaled_queries, scaled_train, weights, np.array([6, 6]))
         np.testing.assert_allclose(means, np.einsum("kmn,kn->km", expected, weights), rtol=1e-12)
+        # the second output's own 4 points of the 6 its row holds: the padding beyond them is not read
+        padded_train, padded_weights = scaled_train.copy(), weights.copy()
+        padded_train[1, :, 4:], padded_weights[1, 4:] = np.nan, np.nan
+        means = fast_means(kernel, scaled_queries, padded_train, padded_weights, np.array([6, 4]))
+        np.testing.assert_allclose(means[1], np.einsum("mn,n->m", expected[1][:, :4], weights[1, :4]), rtol=1e-12)
 
 
 def test_compiled_kernels_refuse_a_dimension_out_of_range():

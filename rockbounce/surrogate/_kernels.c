@@ -10,7 +10,8 @@
  * with the weights: numpy needs seven passes over an (m, n) array for this.
  *
  * correlations(kind, queries, train, out, p, m, n, d): out[k, i, j] = corr(queries[k, i], train[k, :, j])
- * means(kind, queries, train, weights, out, p, m, n, d): out[k, i] = sum_j weights[k, j] corr(...)
+ * means(kind, queries, train, weights, lengths, out, p, m, n, d): out[k, i] = sum_{j < lengths[k]}
+ *   weights[k, j] corr(...) (an output's points beyond its length are a stack's padding: not summed)
  * one_query(...): everything one query's prediction needs, transforms included (see below).
  * queries (p, m, d), train (p, d, n) (transposed: one row per input), weights (p, n), out:
  * C-contiguous float64 buffers (anything else is refused); the GIL is released while they run.
@@ -36,23 +37,26 @@ static inline double from_squared_distance(int kind, double q)
 }
 
 /* The thesis domain's four inputs, unrolled (the shipped model's query path). */
-static inline double correlation4(int kind, const double *a, const double *b, Py_ssize_t n, Py_ssize_t j)
+static inline double correlation4(int kind, const double *a, const double *b, Py_ssize_t stride, Py_ssize_t j)
 {
-    double t0 = a[0] - b[j], t1 = a[1] - b[n + j], t2 = a[2] - b[2 * n + j], t3 = a[3] - b[3 * n + j];
+    double t0 = a[0] - b[j], t1 = a[1] - b[stride + j], t2 = a[2] - b[2 * stride + j], t3 = a[3] - b[3 * stride + j];
     return from_squared_distance(kind, t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3);
 }
 
-static void correlation_row(int kind, const double *a, const double *b, Py_ssize_t n, Py_ssize_t d, double *out)
+/* The correlations of a with the first n training points of b, whose rows (one per input) are
+ * stride doubles apart (an output's points in a stack padded to its largest output). */
+static void correlation_row(int kind, const double *a, const double *b, Py_ssize_t stride, Py_ssize_t n,
+                            Py_ssize_t d, double *out)
 {
     if (d == 4) {
         if (kind == 0) {
 #pragma omp simd
             for (Py_ssize_t j = 0; j < n; j++)
-                out[j] = correlation4(0, a, b, n, j);
+                out[j] = correlation4(0, a, b, stride, j);
         } else {
 #pragma omp simd
             for (Py_ssize_t j = 0; j < n; j++)
-                out[j] = correlation4(1, a, b, n, j);
+                out[j] = correlation4(1, a, b, stride, j);
         }
         return;
     }
@@ -60,7 +64,7 @@ static void correlation_row(int kind, const double *a, const double *b, Py_ssize
     for (Py_ssize_t j = 0; j < n; j++)
         out[j] = 0.0;
     for (Py_ssize_t i = 0; i < d; i++) {
-        const double *row = b + i * n, ai = a[i];
+        const double *row = b + i * stride, ai = a[i];
 #pragma omp simd
         for (Py_ssize_t j = 0; j < n; j++) {
             double t = ai - row[j];
@@ -78,12 +82,13 @@ static void correlation_row(int kind, const double *a, const double *b, Py_ssize
     }
 }
 
-/* sum_j w[j] corr(a, b_j), the correlations left in c (n doubles): the one sum both the batch
- * means and one_query form, so that one query's mean is a batch's, bit for bit. */
-static double weighted_sum(int kind, const double *a, const double *b, const double *w, Py_ssize_t n, Py_ssize_t d,
-                           double *c)
+/* sum_j w[j] corr(a, b_j) over the first n points (rows stride apart), the correlations left in c
+ * (n doubles): the one sum both the batch means and one_query form, so that one query's mean is a
+ * batch's, bit for bit. */
+static double weighted_sum(int kind, const double *a, const double *b, const double *w, Py_ssize_t stride,
+                           Py_ssize_t n, Py_ssize_t d, double *c)
 {
-    correlation_row(kind, a, b, n, d, c);
+    correlation_row(kind, a, b, stride, n, d, c);
     double sum = 0.0;
 #pragma omp simd reduction(+ : sum)
     for (Py_ssize_t j = 0; j < n; j++)
@@ -202,7 +207,7 @@ static PyObject *correlations(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
-                correlation_row(kind, a + (k * m + i) * d, b + k * d * n, n, d, c + (k * m + i) * n);
+                correlation_row(kind, a + (k * m + i) * d, b + k * d * n, n, n, d, c + (k * m + i) * n);
         Py_END_ALLOW_THREADS
     }
     release_buffers(views, 3);
@@ -211,31 +216,48 @@ static PyObject *correlations(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* 0 if lengths (p int64) are each 0 .. n, else -1 with ValueError set. */
+static int check_lengths(const Py_buffer *lengths, Py_ssize_t p, Py_ssize_t n)
+{
+    const long *values = lengths->buf;
+    int ok = lengths->len == (Py_ssize_t)sizeof(long) * p;
+    for (Py_ssize_t k = 0; ok && k < p; k++)
+        ok = values[k] >= 0 && values[k] <= n;
+    if (!ok) {
+        PyErr_SetString(PyExc_ValueError, "lengths must be p integers 0 .. n (each output's training points)");
+        return -1;
+    }
+    return 0;
+}
+
 static PyObject *means(PyObject *self, PyObject *args)
 {
-    static const BufferSpec specs[4] = {{"queries", 0, 0}, {"train", 0, 0}, {"weights", 0, 0}, {"out", 1, 0}};
-    PyObject *objects[4];
-    Py_buffer views[4];
+    static const BufferSpec specs[5] = {
+        {"queries", 0, 0}, {"train", 0, 0}, {"weights", 0, 0}, {"lengths", 0, 1}, {"out", 1, 0}};
+    PyObject *objects[5];
+    Py_buffer views[5];
     int kind;
     Py_ssize_t p, m, n, d;
-    if (!PyArg_ParseTuple(args, "iOOOOnnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3], &p, &m, &n,
-                          &d)
-        || get_buffers(objects, views, specs, 4) < 0)
+    if (!PyArg_ParseTuple(args, "iOOOOOnnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3], &objects[4],
+                          &p, &m, &n, &d)
+        || get_buffers(objects, views, specs, 5) < 0)
         return NULL;
-    int ok = check_sizes(kind, p, m, n, d, &views[0], &views[1], &views[2], &views[3], p * m) == 0;
+    int ok = check_sizes(kind, p, m, n, d, &views[0], &views[1], &views[2], &views[4], p * m) == 0
+             && check_lengths(&views[3], p, n) == 0;
     double *c = ok ? scratch(n) : NULL; /* one row of correlations */
     ok = ok && c;
     if (ok) {
         const double *a = views[0].buf, *b = views[1].buf, *w = views[2].buf;
-        double *y = views[3].buf;
+        const long *lengths = views[3].buf;
+        double *y = views[4].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
-                y[k * m + i] = weighted_sum(kind, a + (k * m + i) * d, b + k * d * n, w + k * n, n, d, c);
+                y[k * m + i] = weighted_sum(kind, a + (k * m + i) * d, b + k * d * n, w + k * n, n, lengths[k], d, c);
         Py_END_ALLOW_THREADS
     }
     PyMem_RawFree(c);
-    release_buffers(views, 4);
+    release_buffers(views, 5);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -321,7 +343,7 @@ static double squared_norm(const double *column, const double *c, Py_ssize_t ord
     return squares;
 }
 
-/* one_query(kind, query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, d):
+/* one_query(kind, query, parameters, train, weights, lengths, packed, offsets, sizes, spreads, out, p, n, d):
  * the whole prediction of one physical query (d,) for p outputs, as Surrogate._latent and
  * TransformStack.half_width compute it for a batch: out (4 + 2 L, p) = unbounded mean, unbounded
  * std, median, 68.3 % half-width, then for each of the L levels of spreads (L, 2, p) (each output's
@@ -331,18 +353,20 @@ static double squared_norm(const double *column, const double *c, Py_ssize_t ord
  * upper entries) from packed[offsets[k]]. */
 static PyObject *one_query(PyObject *self, PyObject *args)
 {
-    static const BufferSpec specs[9] = {{"query", 0, 0},   {"parameters", 0, 0}, {"train", 0, 0},
-                                        {"weights", 0, 0}, {"packed", 0, 0},     {"offsets", 0, 1},
-                                        {"sizes", 0, 1},   {"spreads", 0, 0},    {"out", 1, 0}};
-    PyObject *objects[9];
-    Py_buffer views[9];
+    static const BufferSpec specs[10] = {{"query", 0, 0},   {"parameters", 0, 0}, {"train", 0, 0},
+                                         {"weights", 0, 0}, {"packed", 0, 0},     {"offsets", 0, 1},
+                                         {"sizes", 0, 1},   {"spreads", 0, 0},    {"out", 1, 0},
+                                         {"lengths", 0, 1}};
+    PyObject *objects[10];
+    Py_buffer views[10];
     int kind;
     Py_ssize_t p, n, dimensions;
-    if (!PyArg_ParseTuple(args, "iOOOOOOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
-                          &objects[4], &objects[5], &objects[6], &objects[7], &objects[8], &p, &n, &dimensions)
-        || get_buffers(objects, views, specs, 9) < 0)
+    if (!PyArg_ParseTuple(args, "iOOOOOOOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
+                          &objects[9], &objects[4], &objects[5], &objects[6], &objects[7], &objects[8], &p, &n,
+                          &dimensions)
+        || get_buffers(objects, views, specs, 10) < 0)
         return NULL;
-    const long *offsets = views[5].buf, *sizes = views[6].buf;
+    const long *offsets = views[5].buf, *sizes = views[6].buf, *lengths = views[9].buf;
     const Py_ssize_t d = sizeof(double), columns = 2 * dimensions + TRANSFORM_COLUMNS;
     const Py_ssize_t levels = p > 0 ? views[7].len / (2 * p * d) : 0;
     int ok = 1;
@@ -354,11 +378,13 @@ static PyObject *one_query(PyObject *self, PyObject *args)
                || views[7].len != d * 2 * levels * p || views[8].len != d * (4 + 2 * levels) * p) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
         ok = 0;
+    } else if (check_lengths(&views[9], p, n) < 0) {
+        ok = 0;
     }
     for (Py_ssize_t k = 0; ok && k < p; k++)
-        if (sizes[k] < 0 || sizes[k] > n || offsets[k] < 0
+        if (sizes[k] < 0 || sizes[k] > lengths[k] || offsets[k] < 0
             || (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) * d > views[4].len) {
-            PyErr_SetString(PyExc_ValueError, "a triangle runs outside packed or exceeds n");
+            PyErr_SetString(PyExc_ValueError, "a triangle runs outside packed or exceeds its output's length");
             ok = 0;
         }
     double *c = ok ? scratch(n) : NULL; /* the correlations of one output */
@@ -374,7 +400,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             double a[MAX_DIMENSIONS];
             for (Py_ssize_t i = 0; i < dimensions; i++)
                 a[i] = x[i] * scale[i] - offset[i];
-            double mean = weighted_sum(kind, a, b, w, n, dimensions, c);
+            double mean = weighted_sum(kind, a, b, w, n, lengths[k], dimensions, c);
             double u = mean + q[LOC], variance = q[PRIOR] - squared_norm(packed + offsets[k], c, sizes[k]);
             double gradient = noise_gradient(q, u);
             variance = (variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient;
@@ -391,7 +417,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
         Py_END_ALLOW_THREADS
     }
     PyMem_RawFree(c);
-    release_buffers(views, 9);
+    release_buffers(views, 10);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -401,9 +427,10 @@ static PyMethodDef methods[] = {
     {"correlations", correlations, METH_VARARGS,
      "correlations(kind, queries, train, out, p, m, n, d): kernel correlations into out (p, m, n)"},
     {"means", means, METH_VARARGS,
-     "means(kind, queries, train, weights, out, p, m, n, d): weighted sums of the correlations into out (p, m)"},
+     "means(kind, queries, train, weights, lengths, out, p, m, n, d): weighted sums of each output's first "
+     "lengths[k] correlations into out (p, m)"},
     {"one_query", one_query, METH_VARARGS,
-     "one_query(kind, query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, d): "
+     "one_query(kind, query, parameters, train, weights, lengths, packed, offsets, sizes, spreads, out, p, n, d): "
      "unbounded mean and std, median, half-width and the bounds at each quantile of spreads (4 + 2 L, p) "
      "of one query"},
     {NULL, NULL, 0, NULL},

@@ -73,12 +73,16 @@ def fast_correlations(kernel: str, queries: np.ndarray, train: np.ndarray) -> np
     return out
 
 
-def fast_means(kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """``sum_j weights[k, j] * correlation`` (p, m) for queries (p, m, d), training points
-    (p, d, n) in kernel units and weights (p, n), C-contiguous float64: no (m, n) array is formed."""
+def fast_means(
+    kernel: str, queries: np.ndarray, train: np.ndarray, weights: np.ndarray, lengths: np.ndarray
+) -> np.ndarray:
+    """``sum_{j < lengths[k]} weights[k, j] * correlation`` (p, m) for queries (p, m, d), training
+    points (p, d, n) in kernel units and weights (p, n), C-contiguous float64, ``lengths`` (p,) int64:
+    each output's own points (the rest of a row pads it to the stack's largest output, unread); no
+    (m, n) array is formed."""
     p, m, d = queries.shape
     out = np.empty((p, m))
-    _kernels.means(KERNEL_CODES[kernel], queries, train, weights, out, p, m, train.shape[2], d)
+    _kernels.means(KERNEL_CODES[kernel], queries, train, weights, lengths, out, p, m, train.shape[2], d)
     return out
 
 
@@ -122,6 +126,7 @@ def fast_one_query(
     parameters: np.ndarray,
     train: np.ndarray,
     weights: np.ndarray,
+    lengths: np.ndarray,
     packed: np.ndarray,
     offsets: np.ndarray,
     sizes: np.ndarray,
@@ -133,13 +138,26 @@ def fast_one_query(
     query (d,) in one compiled call: ``Surrogate._latent``, ``TransformStack.half_width`` and the
     central intervals for a single query, without their numpy calls on (p, 1) arrays.
 
-    parameters (p, len(one_query_columns(d))); train (p, d, n) and weights (p, n) as for
-    ``fast_means``; the std's triangles ``W_k`` (upper, order ``sizes[k]``) packed
+    parameters (p, len(one_query_columns(d))); train (p, d, n), weights (p, n) and lengths (p,) as
+    for ``fast_means``; the std's triangles ``W_k`` (upper, order ``sizes[k]``) packed
     (``packed_upper``) from ``packed[offsets[k]]``.  offsets, sizes int64, the rest
     C-contiguous float64."""
     p, n = weights.shape
     out = np.empty((4 + 2 * len(spreads), p))
     _kernels.one_query(
-        KERNEL_CODES[kernel], query, parameters, train, weights, packed, offsets, sizes, spreads, out, p, n, len(query)
+        KERNEL_CODES[kernel],
+        query,
+        parameters,
+        train,
+        weights,
+        lengths,
+        packed,
+        offsets,
+        sizes,
+        spreads,
+        out,
+        p,
+        n,
+        len(query),
     )
     return out
