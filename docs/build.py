@@ -125,6 +125,13 @@ def consistency_section(
         for method in grid
     ]
     any_method = next(iter(grid.values()))
+    rte = {method: scores[method]["RTE"]["rmse"] for method in ("independent", "consistent")}
+    change = rte["consistent"] / rte["independent"] - 1.0
+    cost = (
+        f"The consistent state's RTE is the energy of its components wherever that lies inside RTE's interval: on "
+        f"these held-out runs its RMSE is {number(rte['consistent'])} against {number(rte['independent'])} for RTE's "
+        f"own GP ({100 * change:+.0f} %); `predict(..., consistent=False)` returns the GP's."
+    )
     return [
         heading,
         "",
@@ -148,7 +155,7 @@ def consistency_section(
             rows,
         ),
         "",
-        closing,
+        cost + " " + closing,
         "",
     ]
 
