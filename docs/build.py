@@ -1993,6 +1993,46 @@ def lowrank_section(lowrank: dict | None) -> list[str]:
     ]
 
 
+def energy_level_section(results: list[tuple[str, dict]]) -> list[str]:
+    """The consistent state's energy bound at other levels of RTE's interval, on spent held-out runs
+    (``benchmarks/energy_bound_level.py``): one table per model."""
+    if not results:
+        return []
+    parts = [
+        "## How tightly the consistent state follows RTE's GP",
+        "",
+        "The consistent state scales the components into RTE's central interval at one level; towards 0 every "
+        "state carries RTE's median, towards 1 the components stay as their GPs give them. "
+        "`benchmarks/energy_bound_level.py` scores the state at other levels on spent held-out runs (RMSE):",
+        "",
+    ]
+    for name, result in results:
+        rows = [
+            [
+                ("0 (RTE's median)" if row["level"] == 0 else number(row["level"], 3))
+                + (" (shipped)" if row["level"] == result["shipped_level"] else ""),
+                f"{100 * row['scaled_fraction']:.0f} %",
+                *(number(row["rmse"][output]) for output in ("Rn", "vt_out_ratio", "omega_out", "RTE")),
+            ]
+            for row in result["levels"]
+        ]
+        campaigns = ", ".join(f"`{campaign}`" for campaign in result["holdout"])
+        parts += [
+            f"The `{result['model']}` model on {result['n_holdout']} runs of {campaigns} (`{name}`, {ran(result)}; "
+            f"RTE's own GP: {number(result['rte_gp_rmse'])}):",
+            "",
+            table(["level", "states scaled", "Rn", "vt_out/|v_in|", "ω_out [rad/s]", "RTE"], rows),
+            "",
+        ]
+    parts += [
+        "No level is better for every output on both models: a tighter bound moves RTE towards its GP and the "
+        "components away from theirs, so the shipped level, which leaves the components a trajectory code steps "
+        "with nearly as their GPs give them, stayed.",
+        "",
+    ]
+    return parts
+
+
 def tried_page(variants: dict | None, scaling: dict | None) -> str:
     parts = ["# Tried and dropped", "", "What was measured and not kept, with the result that decided it.", ""]
     if variants:
@@ -2031,6 +2071,13 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
         ]
     parts += inducing_selection_section(load("inducing_selection.json"))
     parts += lowrank_section(load("lowrank_std.json"))
+    parts += energy_level_section(
+        [
+            (name, result)
+            for name in ("energy_bound_level.json", "energy_bound_level_embankment.json")
+            if (result := load(name))
+        ]
+    )
     repeats = load("holdout_grid_repeats.json")
     if repeats:
         rows = [
