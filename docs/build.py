@@ -1519,7 +1519,7 @@ def held_out_means_section(source: str, heading: str) -> list[str]:
             + (f" --band-along {','.join(f'{name}={value}' for name, value in own.items())}" if own else "")
             + f"` (`{source}`, {ran(repeats)}): "
             f"each of the {repeats['n_points']} held-out impacts run {more_times(repeats['repeats'])} with the "
-            f"membrane grid shifted within a cell ({runs} landings each), after the model was scored, choosing "
+            f"membrane grid shifted within a cell ({runs} landings each), read only after the model was scored, choosing "
             + (
                 "nothing for it (they have since compared the calibrations below, and so chose one for a later model)."
                 if own
