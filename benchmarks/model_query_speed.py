@@ -6,7 +6,8 @@ and one ``rockbounce.rebound`` (best of three loops of 200 calls, microseconds),
 10^4.  And the bound of the batched means: ``Surrogate.predict_mean`` of the outputs they are computed
 from on the same 10^5 impacts, the correlations one query sums (each GP's training or inducing
 impacts, as the kernel computes them) and so the nanoseconds of one correlation.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
-[--model embankment] [--reference other.nc]``.  Writes ``benchmarks/results/model_query_speed.json``.
+[--model embankment] [--reference other.nc] [--output NAME.json]``.  Writes
+``benchmarks/results/model_query_speed.json`` (or ``--output``: a candidate's, the shipped model's file left alone).
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ def main() -> None:
         help="another model file timed the same way in the same run, in the order model, reference, reference, "
         "model (the machine's speed varies from run to run: compare the two within one run)",
     )
+    parser.add_argument(
+        "--output", default="model_query_speed.json", help="results file under benchmarks/results (a candidate's)"
+    )
     args = parser.parse_args()
     started = machine()
     model = resolve_model(args.model)
@@ -85,7 +89,7 @@ def main() -> None:
     if reference_entry:
         payload["reference"] = reference_entry
         print(reference_entry)
-    write_json("model_query_speed.json", payload)
+    write_json(args.output, payload)
 
 
 if __name__ == "__main__":

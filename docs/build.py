@@ -1993,6 +1993,43 @@ def lowrank_section(lowrank: dict | None) -> list[str]:
     ]
 
 
+def inducing_candidate_section(shipped: dict | None, candidate: dict | None, speed: dict | None) -> list[str]:
+    """The shipped embankment model against a candidate with more inducing impacts, on spent held-out
+    runs (``benchmarks/validation.py``) and in one query's cost (``benchmarks/model_query_speed.py``,
+    the candidate with the shipped model beside it in the same run)."""
+    if not (shipped and candidate and speed):
+        return []
+    rows = [
+        [LABELS[name]]
+        + [number(result["holdout"][name][key]) for result in (shipped, candidate) for key in ("rmse", "q2")]
+        for name in TARGETS
+    ]
+    query = "predict Rn Rt RTE with std"
+    by_campaign = ", ".join(
+        f"`{campaign}` {100 * (candidate['holdout_by_campaign'][campaign]['holdout']['Rn']['rmse'] / entry['holdout']['Rn']['rmse'] - 1):+.1f} %"
+        for campaign, entry in shipped["holdout_by_campaign"].items()
+    )
+    held_out = ", ".join(f"`{campaign['campaign']}`" for campaign in candidate["holdout_provenance"])
+    return [
+        "## More inducing impacts for Rn",
+        "",
+        f"The shipped embankment model ({inducing_description(shipped['inducing_points'])}) against the same fit "
+        f"with {inducing_description(candidate['inducing_points'])}, on the {candidate['n_holdout']} ok runs of "
+        f"{held_out}, all spent (`rn_inducing_400_spent.json`, `rn_inducing_800_spent.json`, {ran(candidate)}):",
+        "",
+        table(["output", "shipped: RMSE", "shipped: Q²", "candidate: RMSE", "candidate: Q²"], rows),
+        "",
+        f"One `{query}` costs {number(speed['single_call_us'][query])} µs with the candidate against "
+        f"{number(speed['reference']['single_call_us'][query])} µs with the shipped model in the same run "
+        f"(`model_query_speed_rn800.json`, {ran(speed)}): Rn's RMSE "
+        f"{100 * (candidate['holdout']['Rn']['rmse'] / shipped['holdout']['Rn']['rmse'] - 1):+.1f} % for "
+        f"{100 * (speed['single_call_us'][query] / speed['reference']['single_call_us'][query] - 1):+.0f} % a "
+        f"query (by campaign: {by_campaign}). Not shipped: a change of Rn this small does not pay for the longer "
+        "query, and an untouched held-out campaign is kept for a change that earns it.",
+        "",
+    ]
+
+
 def energy_level_section(results: list[tuple[str, dict]]) -> list[str]:
     """The consistent state's energy bound at other levels of RTE's interval, on spent held-out runs
     (``benchmarks/energy_bound_level.py``): one table per model."""
@@ -2071,6 +2108,9 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
         ]
     parts += inducing_selection_section(load("inducing_selection.json"))
     parts += lowrank_section(load("lowrank_std.json"))
+    parts += inducing_candidate_section(
+        load("rn_inducing_400_spent.json"), load("rn_inducing_800_spent.json"), load("model_query_speed_rn800.json")
+    )
     parts += energy_level_section(
         [
             (name, result)
