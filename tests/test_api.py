@@ -820,6 +820,7 @@ def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_fac
         "embankment_holdout_5.nc",
         "embankment_holdout_6.nc",
         "embankment_holdout_7.nc",
+        "embankment_holdout_8.nc",
     ):
         held_out, _, _ = read_campaign(root / "data" / campaign)
         assert not (held_out[:, None, :] == surrogate.inputs[None, :, :]).all(axis=2).any()
