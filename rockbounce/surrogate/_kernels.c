@@ -353,46 +353,46 @@ static double squared_norm(const double *column, const double *c, Py_ssize_t ord
  * upper entries) from packed[offsets[k]]. */
 static PyObject *one_query(PyObject *self, PyObject *args)
 {
-    static const BufferSpec specs[10] = {{"query", 0, 0},   {"parameters", 0, 0}, {"train", 0, 0},
-                                         {"weights", 0, 0}, {"packed", 0, 0},     {"offsets", 0, 1},
-                                         {"sizes", 0, 1},   {"spreads", 0, 0},    {"out", 1, 0},
-                                         {"lengths", 0, 1}};
-    PyObject *objects[10];
-    Py_buffer views[10];
+    enum { QUERY, PARAMETERS, TRAIN, WEIGHTS, LENGTHS, PACKED, OFFSETS, SIZES, SPREADS, OUT, BUFFERS };
+    static const BufferSpec specs[BUFFERS] = {
+        {"query", 0, 0},  {"parameters", 0, 0}, {"train", 0, 0}, {"weights", 0, 0}, {"lengths", 0, 1},
+        {"packed", 0, 0}, {"offsets", 0, 1},    {"sizes", 0, 1}, {"spreads", 0, 0}, {"out", 1, 0}};
+    PyObject *objects[BUFFERS];
+    Py_buffer views[BUFFERS];
     int kind;
     Py_ssize_t p, n, dimensions;
-    if (!PyArg_ParseTuple(args, "iOOOOOOOOOOnnn", &kind, &objects[0], &objects[1], &objects[2], &objects[3],
-                          &objects[9], &objects[4], &objects[5], &objects[6], &objects[7], &objects[8], &p, &n,
-                          &dimensions)
-        || get_buffers(objects, views, specs, 10) < 0)
+    if (!PyArg_ParseTuple(args, "iOOOOOOOOOOnnn", &kind, &objects[QUERY], &objects[PARAMETERS], &objects[TRAIN],
+                          &objects[WEIGHTS], &objects[LENGTHS], &objects[PACKED], &objects[OFFSETS], &objects[SIZES],
+                          &objects[SPREADS], &objects[OUT], &p, &n, &dimensions)
+        || get_buffers(objects, views, specs, BUFFERS) < 0)
         return NULL;
-    const long *offsets = views[5].buf, *sizes = views[6].buf, *lengths = views[9].buf;
+    const long *offsets = views[OFFSETS].buf, *sizes = views[SIZES].buf, *lengths = views[LENGTHS].buf;
     const Py_ssize_t d = sizeof(double), columns = 2 * dimensions + TRANSFORM_COLUMNS;
-    const Py_ssize_t levels = p > 0 ? views[7].len / (2 * p * d) : 0;
+    const Py_ssize_t levels = p > 0 ? views[SPREADS].len / (2 * p * d) : 0;
     int ok = 1;
     if (check_kind(kind) < 0 || check_dimensions(dimensions) < 0) {
         ok = 0;
-    } else if (p < 0 || n < 0 || views[0].len != d * dimensions || views[1].len != d * p * columns
-               || views[2].len != d * p * dimensions * n || views[3].len != d * p * n
-               || views[5].len != (Py_ssize_t)sizeof(long) * p || views[6].len != views[5].len
-               || views[7].len != d * 2 * levels * p || views[8].len != d * (4 + 2 * levels) * p) {
+    } else if (p < 0 || n < 0 || views[QUERY].len != d * dimensions || views[PARAMETERS].len != d * p * columns
+               || views[TRAIN].len != d * p * dimensions * n || views[WEIGHTS].len != d * p * n
+               || views[OFFSETS].len != (Py_ssize_t)sizeof(long) * p || views[SIZES].len != views[OFFSETS].len
+               || views[SPREADS].len != d * 2 * levels * p || views[OUT].len != d * (4 + 2 * levels) * p) {
         PyErr_SetString(PyExc_ValueError, "buffer sizes do not match p outputs and n training points");
         ok = 0;
-    } else if (check_lengths(&views[9], p, n) < 0) {
+    } else if (check_lengths(&views[LENGTHS], p, n) < 0) {
         ok = 0;
     }
     for (Py_ssize_t k = 0; ok && k < p; k++)
         if (sizes[k] < 0 || sizes[k] > lengths[k] || offsets[k] < 0
-            || (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) * d > views[4].len) {
+            || (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) * d > views[PACKED].len) {
             PyErr_SetString(PyExc_ValueError, "a triangle runs outside packed or exceeds its output's length");
             ok = 0;
         }
     double *c = ok ? scratch(n) : NULL; /* the correlations of one output */
     ok = ok && c;
     if (ok) {
-        const double *x = views[0].buf, *parameters = views[1].buf, *train = views[2].buf, *weights = views[3].buf;
-        const double *packed = views[4].buf, *spreads = views[7].buf;
-        double *out = views[8].buf;
+        const double *x = views[QUERY].buf, *parameters = views[PARAMETERS].buf, *train = views[TRAIN].buf;
+        const double *weights = views[WEIGHTS].buf, *packed = views[PACKED].buf, *spreads = views[SPREADS].buf;
+        double *out = views[OUT].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++) {
             const double *scale = parameters + k * columns, *offset = scale + dimensions, *q = offset + dimensions;
@@ -417,7 +417,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
         Py_END_ALLOW_THREADS
     }
     PyMem_RawFree(c);
-    release_buffers(views, 10);
+    release_buffers(views, BUFFERS);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;

@@ -91,11 +91,10 @@ class _Stack:
     query_offset: np.ndarray  # (p, 1, 4): so that a = x * query_scale - query_offset, centred on the box
     train: np.ndarray  # (p, 4, n): the training points in kernel units, centred on the box, one row per input
     weights: np.ndarray  # (p, n): transform scale * amplitude^2 * alpha (unbounded-scale mean - loc)
-    lengths: np.ndarray  # (p,) int64: each output's training points n_k (the rest of its row: padding, unread)
     whitening: tuple[np.ndarray, ...]  # per output (n_k, n_k), Fortran, upper: amplitude^2 * explained_factor
     packed_whitening: np.ndarray  # the same triangles packed by columns, one after the other (one query's path)
     packed_offsets: np.ndarray  # (p,) int64: where each output's triangle starts in packed_whitening
-    packed_sizes: np.ndarray  # (p,) int64: n_k
+    packed_sizes: np.ndarray  # (p,) int64: n_k, each output's training points (the rest of its row in train: padding)
     prior_variance: np.ndarray  # (p, 1): amplitude^2 + noise^2, C-contiguous
     physical_variance: np.ndarray  # (p, 1): physical_noise^2
     transforms: TransformStack
@@ -770,7 +769,7 @@ class Surrogate:
         (``kernels.fast_means``, ``fast_correlations``) on each output's training
         inputs, centred on the [0, 1] box and scaled to kernel units.  Padding rows
         repeat a training point with zero weight; the compiled sums stop at each output's own
-        points (``lengths``), so that an output with fewer costs less than the largest.
+        points (``packed_sizes``), so that an output with fewer costs less than the largest.
         """
         if names in self._stacks:
             return self._stacks[names]
@@ -807,7 +806,6 @@ class Surrogate:
             query_offset,
             train,
             weights,
-            np.array([len(self.processes[name].x) for name in names], dtype=np.int64),
             tuple(whitening),
             np.concatenate([packed_upper(w) for w in whitening]),
             np.cumsum([0] + [len(w) * (len(w) + 1) // 2 for w in whitening[:-1]]).astype(np.int64),
@@ -838,7 +836,7 @@ class Surrogate:
         stack = self._stack(names)
         # (p, m, 4) in kernel units; C order whatever the layout of x (the compiled kernels need it)
         queries = np.ascontiguousarray(self.scaling.warp(x)[None] * stack.query_scale - stack.query_offset)
-        u_mean = fast_means(self.kernel, queries, stack.train, stack.weights, stack.lengths) + stack.transforms.loc
+        u_mean = fast_means(self.kernel, queries, stack.train, stack.weights, stack.packed_sizes) + stack.transforms.loc
         if not with_std:
             return u_mean, None, None
         chunk = max(1, _CHUNK_ELEMENTS // stack.weights.size)
@@ -896,7 +894,7 @@ class Surrogate:
             stack.one_query_parameters if parameters is None else parameters,
             stack.train,
             stack.weights,
-            stack.lengths,
+            stack.packed_sizes,
             stack.packed_whitening,
             stack.packed_offsets,
             sizes,
