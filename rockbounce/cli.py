@@ -137,28 +137,41 @@ def cmd_export(args) -> int:
 DEFAULT_MODEL_HINT = "rockbounce/data/model.nc"
 
 
+def _per_output(option: str, spec: str, outputs: tuple[str, ...], word: str, parse, constraint: str, covered=()):
+    """``option``'s VALUE, or [VALUE,]OUTPUT=VALUE,... (VALUE spelt ``word`` in messages): the plain
+    value alone, or each output's (the plain one for the outputs not named, but those of ``covered``,
+    which another option sets).  ``parse(text)``: the value, or None where it breaks ``constraint``.
+    ParameterError naming the option and what it allows, or the outputs left without a value."""
+    default, of = None, {}
+    for item in spec.split(","):
+        output, _, text = item.rpartition("=")
+        value = parse(text)
+        if value is None:
+            raise ParameterError(option, spec, f"{word} or OUTPUT={word} items, {word} {constraint}")
+        if not output:
+            default = value
+        elif output in outputs:
+            of[output] = value
+        else:
+            raise ParameterError(option, spec, f"OUTPUT={word} items, OUTPUT one of {list(outputs)}")
+    if not of:
+        return default
+    unnamed = [output for output in outputs if output not in of and output not in covered]
+    if unnamed and default is None:
+        raise ParameterError(option, spec, f"a plain {word} for the outputs not named ({unnamed})")
+    return {output: of.get(output, default) for output in outputs if output in of or output not in covered}
+
+
 def _inducing_points(spec: str, outputs: tuple[str, ...], covered: tuple[str, ...]) -> int | dict[str, int]:
     """``--inducing-points``' M, or [M,]OUTPUT=M,...: each output's number of inducing impacts (the plain
     M for the outputs not named, but those of ``covered``, which ``--auxiliary-inducing-points``
     sets), as ``fit``'s ``inducing_points``; ParameterError naming an item that is not a positive
     integer or an output being trained."""
-    default, of = None, {}
-    for item in spec.split(","):
-        output, _, count = item.rpartition("=")
-        if not count.isdigit() or int(count) < 1:
-            raise ParameterError("--inducing-points", spec, "M or OUTPUT=M items, M an integer >= 1")
-        if not output:
-            default = int(count)
-        elif output in outputs:
-            of[output] = int(count)
-        else:
-            raise ParameterError("--inducing-points", spec, f"OUTPUT=M items, OUTPUT one of {list(outputs)}")
-    if not of:
-        return default
-    unnamed = [output for output in outputs if output not in of and output not in covered]
-    if unnamed and default is None:
-        raise ParameterError("--inducing-points", spec, f"a plain M for the outputs not named ({unnamed})")
-    return {output: of.get(output, default) for output in outputs if output in of or output not in covered}
+
+    def count(text: str) -> int | None:
+        return int(text) if text.isdigit() and int(text) >= 1 else None
+
+    return _per_output("--inducing-points", spec, outputs, "M", count, "an integer >= 1", covered)
 
 
 def _band_inputs(spec: str, input_names, outputs: tuple[str, ...]) -> str | dict[str, str]:
@@ -168,23 +181,9 @@ def _band_inputs(spec: str, input_names, outputs: tuple[str, ...]) -> str | dict
     from rockbounce.surrogate.calibration import BAND_QUANTITIES
 
     allowed = list(input_names) + list(BAND_QUANTITIES)
-    default, inputs_of = None, {}
-    for item in spec.split(","):
-        output, _, input_name = item.rpartition("=")
-        if input_name not in allowed:
-            raise ParameterError("--calibrate-along", spec, f"INPUT or OUTPUT=INPUT items, INPUT one of {allowed}")
-        if not output:
-            default = input_name
-        elif output in outputs:
-            inputs_of[output] = input_name
-        else:
-            raise ParameterError("--calibrate-along", spec, f"OUTPUT=INPUT items, OUTPUT one of {list(outputs)}")
-    if not inputs_of:
-        return default
-    missing = [output for output in outputs if output not in inputs_of]
-    if missing and default is None:
-        raise ParameterError("--calibrate-along", spec, f"a plain INPUT for the outputs not named ({missing})")
-    return {output: inputs_of.get(output, default) for output in outputs}
+    return _per_output(
+        "--calibrate-along", spec, outputs, "INPUT", lambda text: text if text in allowed else None, f"one of {allowed}"
+    )
 
 
 def cmd_train(args) -> int:
