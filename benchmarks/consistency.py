@@ -116,14 +116,20 @@ def grid_check(model, size: int) -> dict:
     return report
 
 
-def holdout_scores(model, paths: list[Path]) -> dict:
-    """Each method's RMSE and 95 % coverage on the held-out campaigns ``paths``, pooled."""
+def holdout_impacts(model, paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """``model_impacts`` of the ok runs of the held-out campaigns ``paths``, pooled, and their outputs;
+    SystemExit where the campaigns vary other inputs than the model's."""
     x, y, provenances = read_campaigns(paths)  # of one domain (read_campaigns refuses a mix)
     if tuple(provenances[0]["input_names"]) != model.input_names:
         raise SystemExit(
             f"--holdout: its inputs {provenances[0]['input_names']} are not the model's {model.input_names}"
         )
-    X, properties = model_impacts(model, x)
+    return *model_impacts(model, x), y
+
+
+def holdout_scores(model, paths: list[Path]) -> dict:
+    """Each method's RMSE and 95 % coverage on the held-out campaigns ``paths``, pooled."""
+    X, properties, y = holdout_impacts(model, paths)
     report = {}
     for method, out in states(model, X, properties, interval=0.95).items():
         report[method] = {}
@@ -132,7 +138,7 @@ def holdout_scores(model, paths: list[Path]) -> dict:
             error = out[name][keep] - y[name][keep]
             inside = (out[f"{name}_lo"][keep] <= y[name][keep]) & (y[name][keep] <= out[f"{name}_hi"][keep])
             report[method][name] = {"rmse": float(np.sqrt(np.mean(error**2))), "coverage95": float(np.mean(inside))}
-    return {"n_holdout": int(len(x)), "campaigns": [path.name for path in paths], "scores": report}
+    return {"n_holdout": int(len(X)), "campaigns": [path.name for path in paths], "scores": report}
 
 
 def main() -> None:

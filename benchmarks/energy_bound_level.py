@@ -25,13 +25,12 @@ from pathlib import Path
 
 import numpy as np
 from common import machine, write_json
-from consistency import OUTPUTS, model_impacts
+from consistency import OUTPUTS, holdout_impacts
 
 import rockbounce
 from rockbounce.api.query import resolve_model
 from rockbounce.space import INPUT_NAMES
 from rockbounce.surrogate.consistency import ENERGY_BOUND_LEVEL, bounded_state
-from rockbounce.surrogate.training import read_campaigns
 
 LEVELS = (0.0, 0.2, 0.38, 0.5, 0.68, 0.8, 0.9, 0.95, 0.99, 0.999)
 
@@ -68,10 +67,7 @@ def main() -> None:
     if any(not 0.0 <= level < 1.0 for level in args.levels):
         raise SystemExit(f"--levels {args.levels}: each must be in [0, 1)")
     model = resolve_model(args.model)
-    x, y, provenances = read_campaigns(args.holdout)
-    if tuple(provenances[0]["input_names"]) != model.input_names:
-        raise SystemExit(f"--holdout: inputs {provenances[0]['input_names']} are not the model's {model.input_names}")
-    X, properties = model_impacts(model, x)
+    X, properties, y = holdout_impacts(model, args.holdout)
     rows = []
     for level, state in level_states(model, X, properties, args.levels).items():
         scores = {}
@@ -94,7 +90,7 @@ def main() -> None:
             "model": args.model or "default",
             "model_provenance": model.provenance,
             "holdout": [path.name for path in args.holdout],
-            "n_holdout": int(len(x)),
+            "n_holdout": int(len(X)),
             "shipped_level": ENERGY_BOUND_LEVEL,
             "rte_gp_rmse": rte_gp,
             "levels": rows,
