@@ -12,7 +12,7 @@ from rockbounce.api import query
 from rockbounce.api.platrock import RockbounceBounceModel
 from rockbounce.api.query import rebound_in_domain
 from rockbounce.runner import level_settings
-from rockbounce.space import ParameterError
+from rockbounce.space import EMBANKMENT, KEPT_PROPERTIES, ParameterError
 from rockbounce.surrogate import fit
 from rockbounce.surrogate.scaling import domain_bounds
 from rockbounce.surrogate.training import read_campaign, read_campaigns
@@ -719,6 +719,104 @@ def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_
             np.testing.assert_allclose(one_v, batch_v[i], rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-12, atol=1e-12)
             np.testing.assert_array_equal(one_inside, batch_inside[i])
+
+
+@pytest.mark.parametrize("name", ["thesis", "embankment"])
+def test_one_rebound_in_one_compiled_call_is_the_array_paths_state(name):
+    """``_kernels.rebound_one`` (the face frame, the model's inputs, clamping, the components'
+    medians, their energy inside RTE's banded interval, the energy cap) gives a single impact the
+    array path's answer on both shipped models, under both policies, inside and outside the domain
+    (slow, fast, spinning, at normal incidence), on impacts where RTE's interval moves the state
+    (its triangle read) and where it does not; and one seeded draw the batch of one's."""
+    surrogate = resolve_model(name)
+    rng = np.random.default_rng(23)
+    n = 60
+    v_in, spin, normal, radius, density = random_impacts(n, rng)
+    v_in[:10] *= 0.15  # 0.75-3.75 m/s
+    v_in[10:20] *= 1.6  # up to 40 m/s
+    spin[20:30] *= 4.0
+    v_in[30] = -7.0 * normal[30]  # exactly normal
+    properties = {} if name == "thesis" else {"facing_friction": rng.uniform(10.0, 45.0, n)}
+    for policy in ("extrapolate", "clamp"):
+        batch_v, batch_w, batch_inside = rebound_in_domain(
+            v_in, spin, normal, radius, density, model=surrogate, out_of_domain=policy, **properties
+        )
+        assert not batch_inside.all(axis=1).all() and batch_inside.all(axis=1).any()
+        for i in range(n):
+            one_v, one_w, one_inside = rebound_in_domain(
+                v_in[i],
+                spin[i].tolist(),
+                tuple(normal[i]),
+                radius[i],
+                float(density[i]),
+                model=surrogate,
+                out_of_domain=policy,
+                **{key: float(value[i]) for key, value in properties.items()},
+            )
+            np.testing.assert_allclose(one_v, batch_v[i], rtol=1e-10, atol=1e-10, err_msg=f"{policy} {i}")
+            np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-10, atol=1e-10, err_msg=f"{policy} {i}")
+            np.testing.assert_array_equal(one_inside, batch_inside[i])
+            # one draw (three triangles read, each calibrated score through its band's map): the
+            # batch of one's, from the same seeded generator
+            drawn = [
+                rebound(
+                    impact[0],
+                    impact[1],
+                    impact[2],
+                    impact[3],
+                    model=surrogate,
+                    rng=np.random.default_rng(i),
+                    out_of_domain=policy,
+                    **{key: value[i] if j else value[i : i + 1] for key, value in properties.items()},
+                )
+                for j, impact in enumerate(
+                    [
+                        (v_in[i : i + 1], spin[i : i + 1], normal[i : i + 1], radius[i : i + 1]),
+                        (v_in[i], spin[i], normal[i], float(radius[i])),
+                    ]
+                )
+            ]
+            np.testing.assert_allclose(drawn[1][0], drawn[0][0][0], rtol=1e-10, atol=1e-10, err_msg=f"draw {i}")
+            np.testing.assert_allclose(drawn[1][1], drawn[0][1][0], rtol=1e-10, atol=1e-10, err_msg=f"draw {i}")
+            assert not np.allclose(drawn[1][0], one_v, rtol=1e-6)
+    # both branches of the energy bound ran: k != 1 (RTE's own interval) on some impacts, k = 1 on most
+    _, speed, angle, _, _, spin_about_axis = query._face_frame(v_in.T, spin.T, normal.T)
+    impacts = np.stack([radius, speed, angle, spin_about_axis], axis=1)
+    facing = (
+        None
+        if name == "thesis"
+        else {key: properties.get(key, np.full(n, EMBANKMENT[key].default)) for key in KEPT_PROPERTIES}
+    )
+    states, _ = query._rebound_outputs(surrogate, impacts, facing, None, "extrapolate", False)
+    queries = impacts if facing is None else query._model_queries(surrogate, impacts, facing)
+    factor = states["Rn"] / surrogate.predict_mean(queries, ("Rn",))["Rn"]
+    moved = np.abs(factor - 1.0) > 1e-12
+    assert 0 < moved.sum() < n // 2, moved.sum()
+
+
+def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(model):
+    """Where RTE's calibrated multipliers do not straddle 0 (its residuals all above the median), an
+    interval at the std's floor is not inside the model's own: one impact's energy bound (predict and
+    the compiled rebound) then reads RTE's triangle, as the batch's does, and answers the batch's."""
+    from rockbounce.surrogate.calibration import PROBABILITIES
+
+    shifted = model.with_residual_quantiles({"RTE": np.linspace(0.2, 3.0, len(PROBABILITIES))})
+    X = LOW + (HIGH - LOW) * np.random.default_rng(8).random((20, 4))
+    _, nested = shifted.medians_one(X[:1], query.REBOUND_OUTPUTS, ("RTE", 0.95), nested=True)
+    assert nested == (np.inf, -np.inf)
+    np.testing.assert_array_equal(np.ravel(shifted.nested_intervals(X[:1], 0.95, "RTE")), [np.inf, -np.inf])
+    batch = predict(*X.T, model=shifted, std=False)
+    v_in, spin, normal, radius, _ = random_impacts(20, np.random.default_rng(9))
+    batch_v, batch_w = rebound(v_in, spin, normal, radius, model=shifted)
+    for i in range(20):
+        one = predict(*X[i], model=shifted, std=False)
+        for name in one:
+            np.testing.assert_allclose(one[name], batch[name][i], rtol=1e-12, err_msg=name)
+        one_v, one_w = rebound(v_in[i], spin[i], normal[i], float(radius[i]), model=shifted)
+        np.testing.assert_allclose(one_v, batch_v[i], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-10, atol=1e-10)
+    # the shifted interval lies above the median: the states' energy is pushed up to its bottom
+    assert np.any(batch["RTE"] > predict(*X.T, model=model, std=False)["RTE"] + 1e-6)
 
 
 def test_medians_one_gives_predict_ones_medians_and_interval_bit_for_bit():

@@ -556,42 +556,33 @@ def _in_plane_axis(normal: np.ndarray) -> np.ndarray:
 
 
 def _dot3(a, b):
-    """Dot product of two 3-vectors given as their components: Python floats (one vector) or
-    arrays (n,) (n vectors)."""
+    """Dot products of n 3-vectors given as their components, arrays (n,) each."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _sqrt(x):
-    return math.sqrt(x) if isinstance(x, float) else np.sqrt(x)
-
-
 def _face_frame(velocity, spin, n) -> tuple:
-    """The impact in the face frame, from the components of v_in, omega_in and the unit normal:
-    Python floats (one impact, no numpy call on its common path) or arrays (n,) (n impacts).
-
-    Returns (vn, |v_in|, angle [deg], t, the rolling axis n x t, the spin about it), t and the axis
-    as components: t is the direction of the tangential velocity, at normal incidence the coordinate
-    axis least aligned with n projected on the face (``_in_plane_axis``)."""
+    """The impacts in the face frame, from the components of v_in, omega_in and the unit normal
+    (arrays (n,) each): (vn, |v_in|, angle [deg], t, the rolling axis n x t, the spin about it), t
+    and the axis as components: t is the direction of the tangential velocity, at normal incidence
+    the coordinate axis least aligned with n projected on the face (``_in_plane_axis``).  One
+    impact's rebound computes the same in ``_kernels.rebound_one``."""
     vn = _dot3(velocity, n)
     tangential = [v - vn * c for v, c in zip(velocity, n)]
-    vt, speed = _sqrt(_dot3(tangential, tangential)), _sqrt(_dot3(velocity, velocity))
+    vt, speed = np.sqrt(_dot3(tangential, tangential)), np.sqrt(_dot3(velocity, velocity))
     oblique = vt > NORMAL_INCIDENCE_TOLERANCE * speed
-    if oblique is True or (oblique is not False and oblique.all()):
+    if oblique.all():
         t = [c / vt for c in tangential]
-    elif oblique is False:  # one impact at normal incidence
-        t, vt = _in_plane_axis(np.array([n]))[0].tolist(), 0.0
     else:
         axis = _in_plane_axis(np.stack(n, axis=1))
         scale = np.where(oblique, vt, 1.0)
         t = [np.where(oblique, c / scale, axis[:, k]) for k, c in enumerate(tangential)]
         vt = np.where(oblique, vt, 0.0)
     rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
-    angle = math.degrees(math.atan2(-vn, vt)) if isinstance(vn, float) else np.degrees(np.arctan2(-vn, vt))
-    return vn, speed, angle, t, rolling_axis, _dot3(spin, rolling_axis)
+    return vn, speed, np.degrees(np.arctan2(-vn, vt)), t, rolling_axis, _dot3(spin, rolling_axis)
 
 
 def _outgoing(velocity, spin, n, frame, outputs, radius, density) -> tuple[list, list]:
-    """v_out and omega_out (components, as ``_face_frame``'s) of the impact ``frame`` from the
+    """v_out and omega_out (components, as ``_face_frame``'s) of the impacts ``frame`` from the
     surrogate's Rn, vt_out_ratio and omega_out: v_out = Rn |vn| n + vt_out_ratio |v_in| t,
     omega_out = omega_out (n x t) + the part of omega_in off that axis; both scaled down by one
     common factor where their kinetic energy (m = density 4/3 pi R^3, I = 2/5 m R^2) would exceed
@@ -604,90 +595,30 @@ def _outgoing(velocity, spin, n, frame, outputs, radius, density) -> tuple[list,
     inertia = 0.4 * mass * radius**2
     energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
     energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
-    kept = energy_in / energy_out
-    factor = math.sqrt(min(1.0, kept)) if isinstance(kept, float) else np.sqrt(np.minimum(1.0, kept))
+    factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))
     return [c * factor for c in v_out], [c * factor for c in omega_out]
 
 
-def _as_three_floats(value) -> list[float] | None:
-    """``value`` as 3 finite Python floats if it is one 3-vector, else None."""
-    if isinstance(value, np.ndarray):
-        if value.shape != (3,):
-            return None
-        value = value.tolist()
-    elif not (isinstance(value, (list, tuple)) and len(value) == 3):
-        return None
-    try:
-        x, y, z = float(value[0]), float(value[1]), float(value[2])
-    except (TypeError, ValueError):
-        return None
-    return [x, y, z] if math.isfinite(x) and math.isfinite(y) and math.isfinite(z) else None
-
-
-def _single_impact(v_in, omega_in, normal, radius, density):
-    """The arguments of one valid impact as plain floats, or None (then the array path decides,
-    and raises its errors)."""
-    if (
-        isinstance(radius, bool)
-        or isinstance(density, bool)
-        or not (isinstance(radius, (int, float)) and isinstance(density, (int, float)))
-    ):
-        return None
-    velocity, spin, n = _as_three_floats(v_in), _as_three_floats(omega_in), _as_three_floats(normal)
-    if velocity is None or spin is None or n is None:
-        return None
-    radius, density = float(radius), float(density)
-    if not (math.isfinite(radius) and radius > 0.0 and PHYSICAL_LIMITS["density"].contains(density)):
-        return None
-    if abs(math.sqrt(_dot3(n, n)) - 1.0) > UNIT_NORMAL_TOLERANCE:
-        return None
-    if not _dot3(velocity, n) < 0.0:
-        return None
-    return velocity, spin, n, radius, density
-
-
 def _rebound_one(
-    velocity, spin, n, radius, density, surrogate, rng, out_of_domain: str, with_inside: bool, facing
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """``rebound`` of one valid impact in plain floats: the steps of the array path without
-    numpy's per-call cost (a trajectory code calls it once per impact); ``facing``: the
-    embankment's properties as floats for a model of the embankment domain, else None."""
-    frame = _face_frame(velocity, spin, n)
-    _, speed, angle, _, _, spin_about_axis = frame
-    impact = [radius, speed, angle, spin_about_axis]
-    if facing is None:
-        row = impact
-    else:
-        columns = _model_columns(radius, speed, angle, spin_about_axis, facing)
-        row = [columns[name] for name in surrogate.input_names]
-    if out_of_domain == "extrapolate":  # the model's own inputs in floats: nothing to clip
-        _check_rebound_outputs(surrogate)
-        inputs = np.array([row])
-        if rng is None:
-            components = _rebound_medians_one(surrogate, impact, inputs)
-        else:
-            outputs = _rebound_draw(surrogate, np.array([impact]), rng, inputs)
-            components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
-        inside = (
-            np.array(
-                [[low <= value <= high for value, low, high in zip(row, surrogate.domain_low, surrogate.domain_high)]]
-            )
-            if with_inside
-            else None
-        )
-    else:
-        outputs, inside = _rebound_outputs(
-            surrogate,
-            np.array([impact]),
-            None if facing is None else {name: np.array([value]) for name, value in facing.items()},
-            rng,
-            out_of_domain,
-            True,
-        )
-        inside = inside if with_inside else None
-        components = [float(outputs[name][0]) for name in REBOUND_OUTPUTS]
-    v_out, omega_out = _outgoing(velocity, spin, n, frame, components, radius, density)
-    return np.array(v_out), np.array(omega_out), None if inside is None else inside[0]
+    v_in, omega_in, normal, radius, density, surrogate: Surrogate, rng, out_of_domain: str, with_inside: bool, facing
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """``rebound`` of one impact in one compiled call (``Surrogate.rebound_plan``: a trajectory
+    code's single call, where numpy's per-call cost would dominate), its median or (``rng``) one
+    draw, or None where the arguments are not one valid impact, or one outside the domain under
+    ``"error"``: the array path then answers or raises naming the field.  ``facing``: the
+    embankment's properties for a model of the embankment domain (``_scalar_facing``), else None."""
+    plan = surrogate.rebound_plan(
+        () if facing is None else KEPT_PROPERTIES, UNIT_NORMAL_TOLERANCE, NORMAL_INCIDENCE_TOLERANCE
+    )
+    facing = () if facing is None else tuple(facing.values())
+    state = plan.one(v_in, omega_in, normal, radius, density, facing, out_of_domain == "clamp", rng)
+    if state is None:
+        return None
+    inside, dimensions = state[6], len(surrogate.input_names)
+    if out_of_domain == "error" and inside != (1 << dimensions) - 1:
+        return None
+    mask = np.array([bool(inside >> k & 1) for k in range(dimensions)]) if with_inside else None
+    return np.array(state[:3]), np.array(state[3:6]), mask
 
 
 def rebound(
@@ -774,10 +705,11 @@ def _rebound(
     embankment = surrogate.input_names != INPUT_NAMES
     if properties and not embankment:
         _thesis_properties(properties)
-    single = _single_impact(v_in, omega_in, normal, radius, density)
-    scalar_facing = _scalar_facing(properties) if embankment and single is not None else None
-    if single is not None and (scalar_facing is not None or not embankment):
-        return _rebound_one(*single, surrogate, rng, out_of_domain, with_inside, scalar_facing)
+    facing = _scalar_facing(properties) if embankment else None
+    if facing is not None or not embankment:
+        one = _rebound_one(v_in, omega_in, normal, radius, density, surrogate, rng, out_of_domain, with_inside, facing)
+        if one is not None:
+            return one
     velocity, spin, normal = _vectors("v_in", v_in), _vectors("omega_in", omega_in), _vectors("normal", normal)
     radius = _positive("radius", radius)
     density = _as_float_array("density", density)

@@ -423,6 +423,472 @@ static PyObject *one_query(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* ---- One rebound in one call (rebound_plan, rebound_one) -------------------------------------
+ *
+ * A trajectory code asks for one rebound per impact; numpy's per-call cost, not the GPs', made
+ * most of that call's time.  rebound_plan(arrays, integers, doubles) holds, in a capsule, a
+ * surrogate's compiled stack of the outputs a rebound is made of (the normal GP, vt_out_ratio, the
+ * spin out, and RTE where learnt) with their calibrations and everything the query needs (see
+ * kernels.ReboundPlan and Surrogate.rebound_plan, which build it); rebound_one(plan, v_in,
+ * omega_in, normal, radius, density, facing, clamp, rng) then does what the array path of
+ * api.query.rebound does for one impact: the face frame, the model's inputs, their place in the
+ * trained domain (clamped with clamp), the components' medians (or, with a generator rng, one draw
+ * of each from its calibrated predictive, from rng.standard_normal(3) as the batch of one draws), their consistent state (energy inside RTE's
+ * central interval, consistency.py) and the outgoing state with its energy cap.  It returns
+ * (vx, vy, vz, wx, wy, wz, inside bits), or None where the arguments are not one valid impact (the
+ * array path then answers, or raises naming the field). */
+
+enum {
+    P_PARAMETERS, P_TRAIN, P_WEIGHTS, P_LENGTHS, P_PACKED, P_OFFSETS, P_SIZES, P_INPUT_CODES, P_LOG_INPUTS,
+    P_DOMAIN_LOW, P_DOMAIN_HIGH, P_BAND_INPUTS, P_CENTRES, P_MAPPED, P_MAPS, PLAN_BUFFERS
+};
+/* the integers: kernel kind, p, n, d, bands B, knots K of a score map, the stack's rows of the
+ * normal GP, vt_out_ratio, the spin out and RTE (-1: not learnt), whether the normal GP is
+ * vn_out / |v_in| (Rn = it / max(sin(angle), rt_min_cos)) and whether the spin out is the spin
+ * ratio (omega_out = it / (R / |v|)) */
+enum { I_KIND, I_P, I_N, I_D, I_BANDS, I_KNOTS, I_RN, I_TANGENTIAL, I_SPIN, I_RTE, I_NORMAL_RATIO, I_SPIN_RATIO,
+       INTEGERS };
+/* the doubles: RTE's standardised variance at its nested floor, the normal score of RTE's central
+ * interval's top, the density's limits (low, high, each inclusive or not), |normal| - 1 tolerated,
+ * |vt| / |v| below which the impact is normal, the floor of sin(angle) a derived Rn divides by */
+enum { D_RTE_FLOOR, D_BOUND_SCORE, D_DENSITY_LOW, D_DENSITY_HIGH, D_DENSITY_LOW_INCLUSIVE, D_DENSITY_HIGH_INCLUSIVE,
+       D_UNIT_TOLERANCE, D_NORMAL_TOLERANCE, D_RT_MIN_COS, DOUBLES };
+/* the input codes: what each model input is, from the impact in the face frame */
+enum { CODE_RADIUS, CODE_SPEED, CODE_ANGLE, CODE_OMEGA, CODE_SPIN_RATIO, CODE_FACING };
+/* an output's band input: an input column, or one of these */
+#define NO_BAND (-1)
+#define BAND_NORMAL_SPEED (-2)
+#define RADIANS_PER_DEGREE (M_PI / 180.0) /* Python's math.radians and math.degrees */
+#define DEGREES_PER_RADIAN (180.0 / M_PI)
+#define SPHERE_INERTIA 0.4 /* I / (m R^2) */
+
+typedef struct {
+    Py_buffer views[PLAN_BUFFERS];
+    long integers[INTEGERS];
+    double doubles[DOUBLES];
+    Py_ssize_t columns, radius, velocity, angle, spin; /* the facing's values; the impact's input columns */
+    double *scratch;                                    /* one output's correlations (n) */
+} ReboundPlan;
+
+static const char PLAN_NAME[] = "rockbounce.rebound_plan";
+
+static void free_plan(PyObject *capsule)
+{
+    ReboundPlan *plan = PyCapsule_GetPointer(capsule, PLAN_NAME);
+    if (!plan)
+        return;
+    release_buffers(plan->views, PLAN_BUFFERS);
+    PyMem_RawFree(plan->scratch);
+    PyMem_RawFree(plan);
+}
+
+static Py_ssize_t items(const ReboundPlan *plan, int buffer)
+{
+    return plan->views[buffer].len / plan->views[buffer].itemsize;
+}
+
+#define PLAN_DOUBLES(plan, buffer) ((const double *)(plan)->views[buffer].buf)
+#define PLAN_LONGS(plan, buffer) ((const long *)(plan)->views[buffer].buf)
+
+/* 0 if the plan's buffers and integers agree, else -1 with ValueError set. */
+static int check_plan(ReboundPlan *plan)
+{
+    const long *g = plan->integers, p = g[I_P], n = g[I_N], d = g[I_D], bands = g[I_BANDS], knots = g[I_KNOTS];
+    if (check_kind((int)g[I_KIND]) < 0 || check_dimensions(d) < 0)
+        return -1;
+    int ok = p > 0 && n > 0 && bands > 0 && knots > 1 && items(plan, P_PARAMETERS) == p * (2 * d + TRANSFORM_COLUMNS)
+             && items(plan, P_TRAIN) == p * d * n && items(plan, P_WEIGHTS) == p * n && items(plan, P_LENGTHS) == p
+             && items(plan, P_OFFSETS) == p && items(plan, P_SIZES) == p && items(plan, P_INPUT_CODES) == d
+             && items(plan, P_LOG_INPUTS) == d && items(plan, P_DOMAIN_LOW) == d && items(plan, P_DOMAIN_HIGH) == d
+             && items(plan, P_BAND_INPUTS) == p && items(plan, P_CENTRES) == p * bands && items(plan, P_MAPPED) == p
+             && items(plan, P_MAPS) == p * bands * 2 * knots;
+    for (int row = I_RN; ok && row <= I_RTE; row++)
+        ok = g[row] >= (row == I_RTE ? -1 : 0) && g[row] < p;
+    const long *lengths = PLAN_LONGS(plan, P_LENGTHS), *offsets = PLAN_LONGS(plan, P_OFFSETS);
+    const long *sizes = PLAN_LONGS(plan, P_SIZES), *codes = PLAN_LONGS(plan, P_INPUT_CODES);
+    const long *band_inputs = PLAN_LONGS(plan, P_BAND_INPUTS);
+    for (long k = 0; ok && k < p; k++)
+        ok = lengths[k] >= 0 && lengths[k] <= n && sizes[k] >= 0 && sizes[k] <= lengths[k] && offsets[k] >= 0
+             && (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) <= items(plan, P_PACKED)
+             && band_inputs[k] >= BAND_NORMAL_SPEED && band_inputs[k] < d;
+    plan->radius = plan->velocity = plan->angle = plan->spin = -1;
+    plan->columns = 0;
+    for (long i = 0; ok && i < d; i++) {
+        ok = codes[i] >= CODE_RADIUS;
+        if (codes[i] == CODE_RADIUS)
+            plan->radius = i;
+        else if (codes[i] == CODE_SPEED)
+            plan->velocity = i;
+        else if (codes[i] == CODE_ANGLE)
+            plan->angle = i;
+        else if (codes[i] == CODE_OMEGA || codes[i] == CODE_SPIN_RATIO)
+            plan->spin = i;
+        else if (codes[i] - CODE_FACING + 1 > plan->columns)
+            plan->columns = codes[i] - CODE_FACING + 1;
+    }
+    if (!ok || plan->radius < 0 || plan->velocity < 0 || plan->angle < 0 || plan->spin < 0) {
+        PyErr_SetString(PyExc_ValueError,
+                        "rebound_plan: its arrays do not match p outputs, n points, d inputs (one each of "
+                        "radius, speed, angle and a spin among them), B bands and K knots");
+        return -1;
+    }
+    return 0;
+}
+
+/* rebound_plan(arrays (PLAN_BUFFERS), integers (INTEGERS), doubles (DOUBLES)) -> a capsule. */
+static PyObject *rebound_plan(PyObject *self, PyObject *args)
+{
+    static const BufferSpec specs[PLAN_BUFFERS] = {
+        {"parameters", 0, 0},  {"train", 0, 0},       {"weights", 0, 0},     {"lengths", 0, 1},
+        {"packed", 0, 0},      {"offsets", 0, 1},     {"sizes", 0, 1},       {"input_codes", 0, 1},
+        {"log_inputs", 0, 1},  {"domain_low", 0, 0},  {"domain_high", 0, 0}, {"band_inputs", 0, 1},
+        {"centres", 0, 0},     {"mapped", 0, 1},      {"maps", 0, 0}};
+    PyObject *arrays, *integers, *doubles;
+    if (!PyArg_ParseTuple(args, "O!O!O!", &PyTuple_Type, &arrays, &PyTuple_Type, &integers, &PyTuple_Type, &doubles))
+        return NULL;
+    if (PyTuple_GET_SIZE(arrays) != PLAN_BUFFERS || PyTuple_GET_SIZE(integers) != INTEGERS
+        || PyTuple_GET_SIZE(doubles) != DOUBLES) {
+        PyErr_Format(PyExc_ValueError, "rebound_plan takes %d arrays, %d integers and %d doubles", PLAN_BUFFERS,
+                     INTEGERS, DOUBLES);
+        return NULL;
+    }
+    ReboundPlan *plan = PyMem_RawCalloc(1, sizeof(ReboundPlan));
+    if (!plan)
+        return PyErr_NoMemory();
+    for (int i = 0; i < INTEGERS; i++)
+        plan->integers[i] = PyLong_AsLong(PyTuple_GET_ITEM(integers, i));
+    for (int i = 0; i < DOUBLES; i++)
+        plan->doubles[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(doubles, i));
+    if (PyErr_Occurred() || get_buffers(&PyTuple_GET_ITEM(arrays, 0), plan->views, specs, PLAN_BUFFERS) < 0) {
+        PyMem_RawFree(plan);
+        return NULL;
+    }
+    if (check_plan(plan) < 0 || !(plan->scratch = scratch(plan->integers[I_N]))) {
+        release_buffers(plan->views, PLAN_BUFFERS);
+        PyMem_RawFree(plan);
+        return NULL;
+    }
+    PyObject *capsule = PyCapsule_New(plan, PLAN_NAME, free_plan);
+    if (!capsule) {
+        release_buffers(plan->views, PLAN_BUFFERS);
+        PyMem_RawFree(plan->scratch);
+        PyMem_RawFree(plan);
+    }
+    return capsule;
+}
+
+/* 1 with the value of a Python int or float (not a bool), else 0 (no error left set). */
+static int real_scalar(PyObject *obj, double *value)
+{
+    if (PyBool_Check(obj) || !(PyFloat_Check(obj) || PyLong_Check(obj)))
+        return 0;
+    *value = PyFloat_AsDouble(obj);
+    if (*value == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        return 0;
+    }
+    return 1;
+}
+
+/* 1 with the three finite components of a 3-vector (a list or tuple of 3 numbers, or a 1-D float64
+ * array of 3), else 0 (no error left set): anything else is left to the array path. */
+static int three_floats(PyObject *obj, double *out)
+{
+    if (PyList_Check(obj) || PyTuple_Check(obj)) {
+        if (PySequence_Fast_GET_SIZE(obj) != 3)
+            return 0;
+        PyObject **item = PySequence_Fast_ITEMS(obj);
+        for (int i = 0; i < 3; i++) {
+            out[i] = PyFloat_AsDouble(item[i]);
+            if (out[i] == -1.0 && PyErr_Occurred()) {
+                PyErr_Clear();
+                return 0;
+            }
+        }
+    } else if (PyObject_CheckBuffer(obj)) {
+        Py_buffer view;
+        if (PyObject_GetBuffer(obj, &view, PyBUF_RECORDS_RO) < 0) {
+            PyErr_Clear();
+            return 0;
+        }
+        int ok = view.ndim == 1 && view.shape[0] == 3 && view.format && strcmp(view.format, "d") == 0;
+        for (int i = 0; ok && i < 3; i++)
+            memcpy(&out[i], (const char *)view.buf + i * view.strides[0], sizeof(double));
+        PyBuffer_Release(&view);
+        if (!ok)
+            return 0;
+    } else {
+        return 0;
+    }
+    return isfinite(out[0]) && isfinite(out[1]) && isfinite(out[2]);
+}
+
+static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+/* Output row k's transform parameters (TRANSFORM_COLUMNS). */
+static const double *transform_of(const ReboundPlan *plan, long k)
+{
+    const long d = plan->integers[I_D];
+    return PLAN_DOUBLES(plan, P_PARAMETERS) + k * (2 * d + TRANSFORM_COLUMNS) + 2 * d;
+}
+
+/* The unbounded mean u of output row k at the warped query xw (its correlations left in scratch). */
+static double output_mean(ReboundPlan *plan, long k, const double *xw)
+{
+    const long *g = plan->integers, d = g[I_D], n = g[I_N];
+    const double *scale = PLAN_DOUBLES(plan, P_PARAMETERS) + k * (2 * d + TRANSFORM_COLUMNS), *offset = scale + d;
+    double a[MAX_DIMENSIONS];
+    for (long i = 0; i < d; i++)
+        a[i] = xw[i] * scale[i] - offset[i];
+    return weighted_sum((int)g[I_KIND], a, PLAN_DOUBLES(plan, P_TRAIN) + k * d * n,
+                        PLAN_DOUBLES(plan, P_WEIGHTS) + k * n, n, PLAN_LONGS(plan, P_LENGTHS)[k], d, plan->scratch)
+           + transform_of(plan, k)[LOC];
+}
+
+/* The unbounded std of output row k about its mean u: from its standardised variance before the
+ * noise `floor` where floor >= 0 (no triangle read), else its own (k's correlations in scratch). */
+static double output_std(ReboundPlan *plan, long k, double u, double floor)
+{
+    const double *q = transform_of(plan, k);
+    double variance = floor >= 0.0 ? floor
+                                   : q[PRIOR] - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k],
+                                                             plan->scratch, PLAN_LONGS(plan, P_SIZES)[k]);
+    double gradient = noise_gradient(q, u);
+    return q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
+}
+
+/* np.interp(z, knots, values) of a finite z */
+static double interpolate(const double *knots, const double *values, long count, double z)
+{
+    if (z <= knots[0])
+        return values[0];
+    if (z >= knots[count - 1])
+        return values[count - 1];
+    long j = 0;
+    while (knots[j + 1] <= z)
+        j++;
+    double slope = (values[j + 1] - values[j]) / (knots[j + 1] - knots[j]);
+    return slope * (z - knots[j]) + values[j];
+}
+
+/* T_k(z): the normal score z through output row k's calibration at the queried inputs row, its
+ * bands' maps blended linearly between their centres (calibration.band_weights); z itself for an
+ * output without one. */
+static double calibrated_score(const ReboundPlan *plan, long k, const double *row, double z)
+{
+    const long *g = plan->integers, bands = g[I_BANDS], knots = g[I_KNOTS];
+    if (!PLAN_LONGS(plan, P_MAPPED)[k])
+        return z;
+    const double *centres = PLAN_DOUBLES(plan, P_CENTRES) + k * bands;
+    const double *maps = PLAN_DOUBLES(plan, P_MAPS) + k * bands * 2 * knots; /* band b: knots, then values */
+    long band_input = PLAN_LONGS(plan, P_BAND_INPUTS)[k], b = 0;
+    double weight = 0.0;
+    if (band_input != NO_BAND) {
+        double value = band_input == BAND_NORMAL_SPEED
+                           ? row[plan->velocity] * sin(row[plan->angle] * RADIANS_PER_DEGREE)
+                           : row[band_input];
+        if (value >= centres[bands - 1]) {
+            b = bands - 1;
+        } else if (value > centres[0]) {
+            while (centres[b + 1] <= value)
+                b++;
+            weight = (value - centres[b]) / (centres[b + 1] - centres[b]);
+        }
+    }
+    const double *map = maps + b * 2 * knots;
+    double score = interpolate(map, map + knots, knots, z);
+    if (weight == 0.0)
+        return score;
+    return (1.0 - weight) * score + weight * interpolate(map + 2 * knots, map + 3 * knots, knots, z);
+}
+
+/* RTE's central interval at the query, from its unbounded mean u: where nested, with its std at
+ * the floor of its variance (no triangle read: an interval inside the model's own, or empty
+ * (+inf, -inf) where the multipliers do not straddle 0), else its own. */
+static void rte_interval(ReboundPlan *plan, const double *xw, const double *row, double u, int nested, double *low,
+                         double *high)
+{
+    const long k = plan->integers[I_RTE];
+    const double score = plan->doubles[D_BOUND_SCORE];
+    double multiplier_low = calibrated_score(plan, k, row, -score), multiplier_high = calibrated_score(plan, k, row, score);
+    if (nested && !(multiplier_low <= 0.0 && multiplier_high >= 0.0)) {
+        *low = INFINITY;
+        *high = -INFINITY;
+        return;
+    }
+    if (!nested)
+        output_mean(plan, k, xw); /* its correlations, for its triangle */
+    double std = output_std(plan, k, u, nested ? plan->doubles[D_RTE_FLOOR] : -1.0);
+    *low = physical(transform_of(plan, k), u + multiplier_low * std);
+    *high = physical(transform_of(plan, k), u + multiplier_high * std);
+}
+
+/* Output row k's median at the query, or with a normal score z (not NaN) one draw from its
+ * calibrated predictive: g^-1(u + std T_k(z)). */
+static double component(ReboundPlan *plan, long k, const double *xw, const double *row, const double *z)
+{
+    double u = output_mean(plan, k, xw);
+    if (!z)
+        return physical(transform_of(plan, k), u);
+    return physical(transform_of(plan, k), u + output_std(plan, k, u, -1.0) * calibrated_score(plan, k, row, *z));
+}
+
+static PyObject *rebound_one(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, "
+                                         "rng) takes 9 arguments");
+        return NULL;
+    }
+    ReboundPlan *plan = PyCapsule_GetPointer(args[0], PLAN_NAME);
+    if (!plan)
+        return NULL;
+    PyObject *facing = args[6];
+    if (!PyTuple_Check(facing) || PyTuple_GET_SIZE(facing) != plan->columns) {
+        PyErr_Format(PyExc_ValueError, "facing must be a tuple of %zd floats", plan->columns);
+        return NULL;
+    }
+    int clamp = PyObject_IsTrue(args[7]);
+    if (clamp < 0)
+        return NULL;
+    const double *limits = plan->doubles;
+    double v[3], w[3], normal[3], radius, density;
+    if (!three_floats(args[1], v) || !three_floats(args[2], w) || !three_floats(args[3], normal)
+        || !real_scalar(args[4], &radius) || !real_scalar(args[5], &density) || !isfinite(radius) || !(radius > 0.0)
+        || !(limits[D_DENSITY_LOW_INCLUSIVE] != 0.0 ? density >= limits[D_DENSITY_LOW] : density > limits[D_DENSITY_LOW])
+        || !(limits[D_DENSITY_HIGH_INCLUSIVE] != 0.0 ? density <= limits[D_DENSITY_HIGH]
+                                                      : density < limits[D_DENSITY_HIGH])
+        || fabs(sqrt(dot3(normal, normal)) - 1.0) > limits[D_UNIT_TOLERANCE] || !(dot3(v, normal) < 0.0))
+        Py_RETURN_NONE;
+    const long *g = plan->integers, d = g[I_D];
+    /* the face frame (api.query.rebound's docstring): t along the tangential velocity, at normal
+     * incidence the coordinate axis least aligned with the normal projected on the face */
+    double vn = dot3(v, normal), tangential[3], t[3];
+    for (int i = 0; i < 3; i++)
+        tangential[i] = v[i] - vn * normal[i];
+    double vt = sqrt(dot3(tangential, tangential)), speed = sqrt(dot3(v, v));
+    if (vt > limits[D_NORMAL_TOLERANCE] * speed) {
+        for (int i = 0; i < 3; i++)
+            t[i] = tangential[i] / vt;
+    } else {
+        int least = 0;
+        for (int i = 1; i < 3; i++)
+            if (fabs(normal[i]) < fabs(normal[least]))
+                least = i;
+        double along = normal[least];
+        for (int i = 0; i < 3; i++)
+            t[i] = (i == least ? 1.0 : 0.0) - along * normal[i];
+        double norm = sqrt(dot3(t, t));
+        for (int i = 0; i < 3; i++)
+            t[i] /= norm;
+        vt = 0.0;
+    }
+    double axis[3] = {normal[1] * t[2] - normal[2] * t[1], normal[2] * t[0] - normal[0] * t[2],
+                      normal[0] * t[1] - normal[1] * t[0]};
+    double angle = atan2(-vn, vt) * DEGREES_PER_RADIAN, spin_about_axis = dot3(w, axis);
+
+    /* the model's inputs, where they lie in the trained domain, and (clamp) the nearest similar
+     * impact inside it: the spin relative to rolling kept where the model takes it in rad/s */
+    const long *codes = PLAN_LONGS(plan, P_INPUT_CODES), *log_inputs = PLAN_LONGS(plan, P_LOG_INPUTS);
+    const double *low = PLAN_DOUBLES(plan, P_DOMAIN_LOW), *high = PLAN_DOUBLES(plan, P_DOMAIN_HIGH);
+    double row[MAX_DIMENSIONS] = {0.0}, xw[MAX_DIMENSIONS];
+    long inside = 0;
+    for (long i = 0; i < d; i++) {
+        switch (codes[i]) {
+        case CODE_RADIUS: row[i] = radius; break;
+        case CODE_SPEED: row[i] = speed; break;
+        case CODE_ANGLE: row[i] = angle; break;
+        case CODE_OMEGA: row[i] = spin_about_axis; break;
+        case CODE_SPIN_RATIO: row[i] = spin_about_axis * radius / speed; break;
+        default: {
+            PyObject *value = PyTuple_GET_ITEM(facing, codes[i] - CODE_FACING);
+            if (!PyFloat_CheckExact(value)) {
+                PyErr_SetString(PyExc_ValueError, "facing must be a tuple of floats");
+                return NULL;
+            }
+            row[i] = PyFloat_AS_DOUBLE(value);
+        }
+        }
+        if (row[i] >= low[i] && row[i] <= high[i])
+            inside |= 1L << i;
+    }
+    double spin_scale = 1.0;
+    if (clamp && inside != (1L << d) - 1) {
+        double rolling = row[plan->spin] * row[plan->radius] / row[plan->velocity];
+        double moved = row[plan->velocity] / row[plan->radius];
+        for (long i = 0; i < d; i++)
+            row[i] = row[i] < low[i] ? low[i] : (row[i] > high[i] ? high[i] : row[i]);
+        if (codes[plan->spin] == CODE_OMEGA) {
+            double s = rolling * row[plan->velocity] / row[plan->radius];
+            row[plan->spin] = s < low[plan->spin] ? low[plan->spin] : (s > high[plan->spin] ? high[plan->spin] : s);
+        }
+        spin_scale = moved / (row[plan->velocity] / row[plan->radius]);
+    }
+    for (long i = 0; i < d; i++) {
+        if (log_inputs[i] && !(row[i] > 0.0)) /* the array path refuses it naming the input */
+            Py_RETURN_NONE;
+        xw[i] = log_inputs[i] ? log(row[i]) : row[i];
+    }
+
+    double scores[3]; /* a draw's standard normal scores, drawn once the impact is known to be valid */
+    const int drawn = args[8] != Py_None;
+    if (drawn) {
+        PyObject *drawn_scores = PyObject_CallMethod(args[8], "standard_normal", "(n)", (Py_ssize_t)3);
+        if (!drawn_scores)
+            return NULL;
+        int ok = three_floats(drawn_scores, scores);
+        Py_DECREF(drawn_scores);
+        if (!ok) {
+            PyErr_SetString(PyExc_ValueError, "rng.standard_normal(3) must give 3 finite float64 scores");
+            return NULL;
+        }
+    }
+
+    /* the components (medians or draws) and their consistent state (consistency.py) at the queried impact */
+    double rn = component(plan, g[I_RN], xw, row, drawn ? &scores[0] : NULL);
+    double ratio_out = component(plan, g[I_TANGENTIAL], xw, row, drawn ? &scores[1] : NULL);
+    double spin_out = component(plan, g[I_SPIN], xw, row, drawn ? &scores[2] : NULL);
+    double sine = sin(row[plan->angle] * RADIANS_PER_DEGREE);
+    if (g[I_NORMAL_RATIO])
+        rn /= sine > limits[D_RT_MIN_COS] ? sine : limits[D_RT_MIN_COS];
+    double r = row[plan->radius], velocity = row[plan->velocity], rolling = r / velocity;
+    if (g[I_SPIN_RATIO])
+        spin_out /= rolling;
+    double spin_in = codes[plan->spin] == CODE_OMEGA ? row[plan->spin] : row[plan->spin] * velocity / r;
+    double s_in = spin_in * rolling, s_out = spin_out * rolling, normal_part = rn * sine;
+    double ratio = (normal_part * normal_part + ratio_out * ratio_out + SPHERE_INERTIA * s_out * s_out)
+                   / (1.0 + SPHERE_INERTIA * s_in * s_in);
+    double bottom = 0.0, top = 1.0;
+    if (g[I_RTE] >= 0) {
+        double u = output_mean(plan, g[I_RTE], xw);
+        rte_interval(plan, xw, row, u, 1, &bottom, &top);
+        if (!(ratio > 0.0 && bottom <= ratio && ratio <= top))
+            rte_interval(plan, xw, row, u, 0, &bottom, &top);
+    }
+    double energy = ratio;
+    if (bottom > energy)
+        energy = bottom;
+    if (top < energy)
+        energy = top;
+    double factor = sqrt(energy / (ratio > 0.0 ? ratio : energy));
+    rn *= factor;
+    ratio_out *= factor;
+    spin_out *= factor * spin_scale;
+
+    /* the outgoing state, scaled down by one factor where it would carry more energy than came in */
+    double v_out[3], w_out[3];
+    for (int i = 0; i < 3; i++) {
+        v_out[i] = rn * -vn * normal[i] + ratio_out * speed * t[i];
+        w_out[i] = spin_out * axis[i] + (w[i] - spin_about_axis * axis[i]);
+    }
+    double mass = density * 4.0 / 3.0 * M_PI * radius * radius * radius, inertia = SPHERE_INERTIA * mass * radius * radius;
+    double kept = (0.5 * mass * dot3(v, v) + 0.5 * inertia * dot3(w, w))
+                  / (0.5 * mass * dot3(v_out, v_out) + 0.5 * inertia * dot3(w_out, w_out));
+    double cap = sqrt(kept < 1.0 ? kept : 1.0);
+    return Py_BuildValue("(ddddddl)", v_out[0] * cap, v_out[1] * cap, v_out[2] * cap, w_out[0] * cap, w_out[1] * cap,
+                         w_out[2] * cap, inside);
+}
+
 static PyMethodDef methods[] = {
     {"correlations", correlations, METH_VARARGS,
      "correlations(kind, queries, train, out, p, m, n, d): kernel correlations into out (p, m, n)"},
@@ -433,6 +899,11 @@ static PyMethodDef methods[] = {
      "one_query(kind, query, parameters, train, weights, lengths, packed, offsets, sizes, spreads, out, p, n, d): "
      "unbounded mean and std, median, half-width and the bounds at each quantile of spreads (4 + 2 L, p) "
      "of one query"},
+    {"rebound_plan", rebound_plan, METH_VARARGS,
+     "rebound_plan(arrays, integers, doubles): a capsule of what rebound_one reads (see fast_rebound.py)"},
+    {"rebound_one", (PyCFunction)(void (*)(void))rebound_one, METH_FASTCALL,
+     "rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, rng): (vx, vy, vz, wx, wy, wz, "
+     "inside bits) of one impact, or None where the arguments are not one valid impact"},
     {NULL, NULL, 0, NULL},
 };
 

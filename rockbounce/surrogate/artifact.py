@@ -38,9 +38,10 @@ import numpy as np
 from scipy.linalg.blas import dtrmm
 from scipy.special import ndtri
 
-from ..space import INPUT_NAMES
+from ..space import INPUT_NAMES, PHYSICAL_LIMITS
 from . import modelfile
 from .calibration import (
+    NORMAL_SPEED,
     BAND_QUANTITIES,
     PROBABILITIES,
     band_input_value_one,
@@ -48,8 +49,12 @@ from .calibration import (
     band_weights,
     score_map,
 )
+from .consistency import COMPONENTS, ENERGY_BOUND_LEVEL
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
+    BAND_NORMAL_SPEED,
+    NO_BAND,
+    ReboundPlan,
     DISTANCE_FACTOR,
     NO_SPREADS,
     check_kernel,
@@ -446,7 +451,8 @@ class Surrogate:
         (None: no interval), from one compiled call that reads that output's covariance triangle
         alone: ``predict_one``'s values, bit for bit, without its dictionaries (a trajectory code's
         one rebound).  ``nested``: the bound's ``nested_intervals`` interval instead (inside its own,
-        its std at the noise's floor), and no triangle read at all."""
+        its std at the noise's floor; empty where the multipliers do not straddle 0), and no
+        triangle read at all."""
         key = ("medians", names, bound, nested)
         plan = self._one_query_plans.get(key)
         if plan is None:
@@ -463,7 +469,73 @@ class Surrogate:
             medians[k] / self._derived_divisor(name, x) if derived else medians[k]
             for name, (k, derived) in zip(names, positions)
         ]
-        return values, None if bounded is None else (rows[4][bounded], rows[5][bounded])
+        if bounded is None:
+            return values, None
+        if nested and not spreads[0, 0, bounded] <= 0.0 <= spreads[0, 1, bounded]:
+            return values, (math.inf, -math.inf)  # as nested_intervals: a narrower std is not inside
+        return values, (rows[4][bounded], rows[5][bounded])
+
+    def rebound_plan(
+        self, facing_names: tuple[str, ...], unit_tolerance: float, normal_tolerance: float
+    ) -> ReboundPlan:
+        """The compiled plan of one rebound on this surrogate (``kernels.ReboundPlan``; ``api.query.rebound``
+        of one impact): its components' GPs (``consistency.COMPONENTS``), calibrated and banded as
+        they are, and RTE's (where learnt) for its ``ENERGY_BOUND_LEVEL`` interval; ``facing_names``:
+        the embankment properties among its inputs, in the order ``ReboundPlan.one`` takes them;
+        the face frame's tolerances of a unit normal and of normal incidence.  Memoised."""
+        key = ("rebound", facing_names, unit_tolerance, normal_tolerance)
+        plan = self._one_query_plans.get(key)
+        if plan is not None:
+            return plan
+        missing = sorted(set(COMPONENTS) - set(self.outputs))
+        if missing:
+            raise ValueError(f"rebound needs a surrogate that predicts {COMPONENTS}; this one lacks {missing}")
+        learnt = self.learnt_needed(COMPONENTS + (("RTE",) if "RTE" in self.learnt_outputs else ()))
+        stack = self._stack(learnt)
+        knots = len(PROBABILITIES) + 2  # score_map's: one far knot at each end
+        band_inputs = np.full(len(learnt), NO_BAND)
+        centres = np.zeros((len(learnt), self._band_count))
+        maps = np.zeros((len(learnt), self._band_count, 2, knots))
+        for k, name in enumerate(learnt):
+            if name in self._score_maps:
+                maps[k] = np.array(self._score_maps[name])
+            if self.residual_bands is not None and name in self.residual_bands:
+                band_input, centres[k] = self.residual_bands[name]
+                band_inputs[k] = BAND_NORMAL_SPEED if band_input == NORMAL_SPEED else self.input_names.index(band_input)
+        density = PHYSICAL_LIMITS["density"]
+        plan = ReboundPlan(
+            self.kernel,
+            self.input_names,
+            facing_names,
+            np.array([name in self.scaling.log_inputs for name in self.input_names]),
+            (self.domain_low, self.domain_high),
+            (
+                stack.one_query_parameters,
+                stack.train,
+                stack.weights,
+                stack.packed_sizes,
+                stack.packed_whitening,
+                stack.packed_offsets,
+                stack.packed_sizes,
+            ),
+            tuple(learnt.index(self._base(name)) for name in COMPONENTS)
+            + (learnt.index("RTE") if "RTE" in learnt else -1,),
+            (self._base("Rn") != "Rn", self._base("omega_out") != "omega_out"),
+            (band_inputs, centres, np.array([name in self._score_maps for name in learnt]), maps),
+            (
+                self._variance_floor("RTE") if "RTE" in learnt else 0.0,
+                _normal_quantile(ENERGY_BOUND_LEVEL),
+                density.low,
+                density.high,
+                density.low_inclusive,
+                density.high_inclusive,
+                unit_tolerance,
+                normal_tolerance,
+                RT_MIN_COS,
+            ),
+        )
+        self._one_query_plans[key] = plan
+        return plan
 
     def _medians_plan(self, names: tuple[str, ...], bound: tuple[str, float] | None, nested: bool) -> tuple:
         """What ``medians_one`` works out from its arguments before the compiled call: (the learnt

@@ -161,3 +161,77 @@ def fast_one_query(
         len(query),
     )
     return out
+
+
+# What each model input is, from one impact in the face frame (``_kernels.c``'s input codes); an
+# input not named here is the next of the facing's properties, in the order the plan is given them.
+REBOUND_INPUT_CODES: dict[str, int] = {"radius": 0, "velocity": 1, "angle": 2, "omega": 3, "spin_ratio": 4}
+FACING_CODE = 5
+NO_BAND, BAND_NORMAL_SPEED = -1, -2
+
+
+class ReboundPlan:
+    """What ``_kernels.rebound_one`` reads for one surrogate, held by the compiled side (a capsule):
+    built once (``Surrogate.rebound_plan``), then ``one`` answers a rebound in one compiled call."""
+
+    def __init__(
+        self,
+        kernel: str,
+        input_names: tuple[str, ...],
+        facing_names: tuple[str, ...],
+        log_inputs: np.ndarray,
+        domain: tuple[np.ndarray, np.ndarray],
+        stack: tuple[np.ndarray, ...],
+        rows: tuple[int, int, int, int],
+        derived: tuple[bool, bool],
+        calibration: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        constants: tuple[float, ...],
+    ):
+        """``stack``: (parameters, train, weights, lengths, packed, offsets, sizes) as ``fast_one_query``
+        takes them, p outputs; ``rows``: the stack's rows of the normal GP, vt_out_ratio, the spin out
+        and RTE (-1: none); ``derived``: whether the normal GP is vn_out_ratio and the spin out the
+        spin ratio; ``calibration``: each output's band input (p,) (an input column,
+        ``BAND_NORMAL_SPEED`` or ``NO_BAND``), its bands' centres (p, B), whether it is calibrated
+        (p,) and its bands' score maps (p, B, 2, K) (``calibration.score_map``'s knots, then values);
+        ``constants``: RTE's variance floor, the normal score of the top of the consistent state's
+        interval, the density's (low, high, low inclusive, high inclusive), the unit normal's
+        tolerance, the normal incidence's, ``RT_MIN_COS``."""
+        codes = [
+            REBOUND_INPUT_CODES[name] if name in REBOUND_INPUT_CODES else FACING_CODE + facing_names.index(name)
+            for name in input_names
+        ]
+        band_inputs, centres, mapped, maps = calibration
+        arrays = (
+            *stack,
+            np.array(codes, dtype=np.int64),
+            np.ascontiguousarray(log_inputs, dtype=np.int64),
+            *(np.ascontiguousarray(edge, dtype=np.float64) for edge in domain),
+            np.ascontiguousarray(band_inputs, dtype=np.int64),
+            np.ascontiguousarray(centres, dtype=np.float64),
+            np.ascontiguousarray(mapped, dtype=np.int64),
+            np.ascontiguousarray(maps, dtype=np.float64),
+        )
+        p, n = stack[2].shape
+        integers = (
+            KERNEL_CODES[kernel],
+            p,
+            n,
+            len(input_names),
+            maps.shape[1],
+            maps.shape[3],
+            *rows,
+            *map(int, derived),
+        )
+        self.facing_names = facing_names
+        self._capsule = _kernels.rebound_plan(arrays, integers, tuple(map(float, constants)))
+
+    def one(self, v_in, omega_in, normal, radius, density, facing: tuple[float, ...], clamp: bool, rng=None):
+        """(v_out's 3 components, omega_out's 3, the inputs inside the trained domain as bits (input
+        k: bit k)) of one impact, or None where the arguments are not one valid impact (3-vectors as
+        lists, tuples or float64 arrays, a positive radius and a density within its limits, a unit
+        normal, v_in toward the face; then ``rng`` is left as it was); ``facing``: the values of
+        ``facing_names``; ``clamp``: answer an impact outside the domain with its nearest similar
+        impact inside it; ``rng``: None for the components' medians, or a generator whose
+        ``standard_normal(3)`` gives the scores of one draw of each (Rn, vt_out_ratio, the spin out)
+        from its calibrated predictive."""
+        return _kernels.rebound_one(self._capsule, v_in, omega_in, normal, radius, density, facing, clamp, rng)
