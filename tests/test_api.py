@@ -721,77 +721,129 @@ def test_one_rebound_on_an_embankment_model_takes_the_float_path_with_the_array_
             np.testing.assert_array_equal(one_inside, batch_inside[i])
 
 
+def reference_rebound(surrogate, v_in, omega_in, normal, radius, density, properties, policy, rng=None):
+    """One rebound as ``rebound``'s docstring defines it, built here in numpy from ``predict``'s
+    consistent state (an implementation independent of the compiled one): the face frame, the
+    model's inputs clamped (the spin relative to rolling kept, then clipped) under ``"clamp"``,
+    v_out = Rn |vn| n + vt_out_ratio |v| t, omega_out about n x t plus the rest of omega_in, the
+    energy cap; with ``rng``, the components drawn by ``Surrogate.sample`` and their energy kept
+    inside RTE's 95 % interval (``consistency.bounded_state``).  Returns (v_out, omega_out, the
+    consistent factor k)."""
+    vn = v_in @ normal
+    tangential = v_in - vn * normal
+    speed, vt = np.linalg.norm(v_in), np.linalg.norm(tangential)
+    if vt > query.NORMAL_INCIDENCE_TOLERANCE * speed:
+        t = tangential / vt
+    else:
+        t = np.eye(3)[np.argmin(np.abs(normal))]
+        t = t - (t @ normal) * normal
+        t, vt = t / np.linalg.norm(t), 0.0
+    axis = np.cross(normal, t)
+    spin = omega_in @ axis
+    names = surrogate.input_names
+    row = {"radius": radius, "velocity": speed, "angle": np.degrees(np.arctan2(-vn, vt))}
+    row["omega" if "omega" in names else "spin_ratio"] = spin if "omega" in names else spin * radius / speed
+    row.update({key: properties.get(key, EMBANKMENT[key].default) for key in names if key in KEPT_PROPERTIES})
+    x = np.array([row[key] for key in names])
+    spin_scale = 1.0
+    low, high = surrogate.domain_low, surrogate.domain_high
+    if policy == "clamp" and not np.all((x >= low) & (x <= high)):
+        clamped = np.clip(x, low, high)
+        r, v = names.index("radius"), names.index("velocity")
+        if "omega" in names:
+            k = names.index("omega")
+            clamped[k] = np.clip(x[k] * x[r] / x[v] * clamped[v] / clamped[r], low[k], high[k])
+        spin_scale = (x[v] / x[r]) / (clamped[v] / clamped[r])
+        x = clamped
+    point = dict(zip(names, x))
+    omega = point["omega"] if "omega" in names else point["spin_ratio"] * point["velocity"] / point["radius"]
+    facing = {key: point[key] for key in names if key in KEPT_PROPERTIES}
+    outputs = ("Rn", "vt_out_ratio", "omega_out")
+    state = predict(point["radius"], point["velocity"], point["angle"], omega, model=surrogate, std=False, **facing)
+    alone = predict(
+        point["radius"],
+        point["velocity"],
+        point["angle"],
+        omega,
+        model=surrogate,
+        std=False,
+        consistent=False,
+        **facing,
+    )
+    rn, ratio, omega_out = (float(state[key]) for key in outputs)
+    factor = rn / float(alone["Rn"])
+    if rng is not None:
+        from rockbounce.surrogate.consistency import bounded_state
+
+        draws = surrogate.sample(x[None], outputs, rng)
+        low, high = surrogate.predict_intervals(x[None], (0.95,), ("RTE",))["RTE"][0.95]
+        impact = np.array([[point["radius"], point["velocity"], point["angle"], omega]])
+        factor = float(bounded_state(impact, *(draws[key] for key in outputs), low, high)[0][0])
+        rn, ratio, omega_out = (float(draws[key][0]) * factor for key in outputs)
+    v_out = rn * -vn * normal + ratio * speed * t
+    w_out = omega_out * spin_scale * axis + (omega_in - spin * axis)
+    kept = kinetic_energy(v_in, omega_in, radius, density) / kinetic_energy(v_out, w_out, radius, density)
+    cap = np.sqrt(min(1.0, kept))
+    return v_out * cap, w_out * cap, factor
+
+
 @pytest.mark.parametrize("name", ["thesis", "embankment"])
-def test_one_rebound_in_one_compiled_call_is_the_array_paths_state(name):
-    """``_kernels.rebound_one`` (the face frame, the model's inputs, clamping, the components'
-    medians, their energy inside RTE's banded interval, the energy cap) gives a single impact the
-    array path's answer on both shipped models, under both policies, inside and outside the domain
-    (slow, fast, spinning, at normal incidence), on impacts where RTE's interval moves the state
-    (its triangle read) and where it does not; and one seeded draw the batch of one's."""
+def test_one_rebound_is_predicts_consistent_state_in_the_face_frame(name):
+    """``rebound`` of one impact and of a batch (one compiled core: the face frame, the model's
+    inputs, clamping, the components, their energy inside RTE's banded interval, the energy cap)
+    against the same rebound built in numpy from ``predict``'s consistent state, on both shipped
+    models, under both policies, inside and outside the domain (slow, fast, spinning, at normal
+    incidence), on impacts where RTE's interval moves the state (its triangle read) and where it
+    does not; and a seeded draw, one impact's and a batch of one's, is the one ``Surrogate.sample``
+    gives with the same generator, its energy inside RTE's interval."""
     surrogate = resolve_model(name)
     rng = np.random.default_rng(23)
-    n = 60
+    n = 40
     v_in, spin, normal, radius, density = random_impacts(n, rng)
-    v_in[:10] *= 0.15  # 0.75-3.75 m/s
-    v_in[10:20] *= 1.6  # up to 40 m/s
-    spin[20:30] *= 4.0
-    v_in[30] = -7.0 * normal[30]  # exactly normal
+    v_in[:8] *= 0.15  # 0.75-3.75 m/s
+    v_in[8:16] *= 1.6  # up to 40 m/s
+    spin[16:24] *= 4.0
+    v_in[24] = -7.0 * normal[24]  # exactly normal
     properties = {} if name == "thesis" else {"facing_friction": rng.uniform(10.0, 45.0, n)}
+    factors = []
     for policy in ("extrapolate", "clamp"):
         batch_v, batch_w, batch_inside = rebound_in_domain(
             v_in, spin, normal, radius, density, model=surrogate, out_of_domain=policy, **properties
         )
         assert not batch_inside.all(axis=1).all() and batch_inside.all(axis=1).any()
         for i in range(n):
+            given = {key: float(value[i]) for key, value in properties.items()}
             one_v, one_w, one_inside = rebound_in_domain(
-                v_in[i],
-                spin[i].tolist(),
-                tuple(normal[i]),
-                radius[i],
-                float(density[i]),
-                model=surrogate,
-                out_of_domain=policy,
-                **{key: float(value[i]) for key, value in properties.items()},
+                v_in[i], spin[i].tolist(), tuple(normal[i]), radius[i], float(density[i]),
+                model=surrogate, out_of_domain=policy, **given,
+            )  # fmt: skip
+            expected_v, expected_w, factor = reference_rebound(
+                surrogate, v_in[i], spin[i], normal[i], radius[i], density[i], given, policy
             )
-            np.testing.assert_allclose(one_v, batch_v[i], rtol=1e-10, atol=1e-10, err_msg=f"{policy} {i}")
-            np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-10, atol=1e-10, err_msg=f"{policy} {i}")
+            factors.append(factor)
+            for got in ((one_v, one_w), (batch_v[i], batch_w[i])):
+                np.testing.assert_allclose(got[0], expected_v, rtol=1e-9, atol=1e-9, err_msg=f"{policy} {i}")
+                np.testing.assert_allclose(got[1], expected_w, rtol=1e-9, atol=1e-9, err_msg=f"{policy} {i}")
             np.testing.assert_array_equal(one_inside, batch_inside[i])
-            # one draw (three triangles read, each calibrated score through its band's map): the
-            # batch of one's, from the same seeded generator
             drawn = [
-                rebound(
-                    impact[0],
-                    impact[1],
-                    impact[2],
-                    impact[3],
-                    model=surrogate,
-                    rng=np.random.default_rng(i),
-                    out_of_domain=policy,
-                    **{key: value[i] if j else value[i : i + 1] for key, value in properties.items()},
-                )
-                for j, impact in enumerate(
-                    [
+                rebound(*impact, model=surrogate, rng=np.random.default_rng(i), out_of_domain=policy, **facing)
+                for impact, facing in (
+                    (
                         (v_in[i : i + 1], spin[i : i + 1], normal[i : i + 1], radius[i : i + 1]),
-                        (v_in[i], spin[i], normal[i], float(radius[i])),
-                    ]
+                        {k: [v] for k, v in given.items()},
+                    ),
+                    ((v_in[i], spin[i], normal[i], float(radius[i])), given),
                 )
             ]
-            np.testing.assert_allclose(drawn[1][0], drawn[0][0][0], rtol=1e-10, atol=1e-10, err_msg=f"draw {i}")
-            np.testing.assert_allclose(drawn[1][1], drawn[0][1][0], rtol=1e-10, atol=1e-10, err_msg=f"draw {i}")
+            expected_v, expected_w, _ = reference_rebound(
+                surrogate, v_in[i], spin[i], normal[i], radius[i], 2650.0, given, policy, np.random.default_rng(i)
+            )
+            for got in (drawn[1], (drawn[0][0][0], drawn[0][1][0])):
+                np.testing.assert_allclose(got[0], expected_v, rtol=1e-9, atol=1e-9, err_msg=f"draw {i}")
+                np.testing.assert_allclose(got[1], expected_w, rtol=1e-9, atol=1e-9, err_msg=f"draw {i}")
             assert not np.allclose(drawn[1][0], one_v, rtol=1e-6)
-    # both branches of the energy bound ran: k != 1 (RTE's own interval) on some impacts, k = 1 on most
-    _, speed, angle, _, _, spin_about_axis = query._face_frame(v_in.T, spin.T, normal.T)
-    impacts = np.stack([radius, speed, angle, spin_about_axis], axis=1)
-    facing = (
-        None
-        if name == "thesis"
-        else {key: properties.get(key, np.full(n, EMBANKMENT[key].default)) for key in KEPT_PROPERTIES}
-    )
-    states, _ = query._rebound_outputs(surrogate, impacts, facing, None, "extrapolate", False)
-    queries = impacts if facing is None else query._model_queries(surrogate, impacts, facing)
-    factor = states["Rn"] / surrogate.predict_mean(queries, ("Rn",))["Rn"]
-    moved = np.abs(factor - 1.0) > 1e-12
-    assert 0 < moved.sum() < n // 2, moved.sum()
+    moved = np.abs(np.array(factors) - 1.0) > 1e-12  # both branches of the energy bound ran
+    assert 0 < moved.sum() < len(factors) // 2, moved.sum()
 
 
 def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(model):
@@ -880,7 +932,10 @@ def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
         # one impact's state: the nested interval where it decides, RTE's own where it may clamp
         clamped, free = np.flatnonzero(exact_factor < 1.0)[:3], np.flatnonzero(exact_factor == 1.0)[:3]
         for i in np.concatenate([clamped, free]):
-            one = query._rebound_medians_one(surrogate, impacts[i].tolist(), x[i : i + 1])
+            values, factor_one, _ = query._consistent_medians_one(
+                surrogate, impacts[i].tolist(), x[i : i + 1], query.REBOUND_OUTPUTS
+            )
+            one = [value * factor_one for value in values]
             expected = [component[i] * exact_factor[i] for component in components]
             np.testing.assert_allclose(one, expected, rtol=1e-12, err_msg=name)
         if name == "thesis":  # a single predict of means takes the same two branches: the batch's answer

@@ -546,59 +546,6 @@ def _vectors(name: str, value) -> np.ndarray:
     return values
 
 
-def _in_plane_axis(normal: np.ndarray) -> np.ndarray:
-    """A deterministic unit vector perpendicular to each normal: the coordinate axis least
-    aligned with it, projected on the face plane."""
-    axis = np.zeros_like(normal)
-    axis[np.arange(len(normal)), np.argmin(np.abs(normal), axis=1)] = 1.0
-    axis -= np.einsum("ij,ij->i", axis, normal)[:, None] * normal
-    return axis / np.linalg.norm(axis, axis=1, keepdims=True)
-
-
-def _dot3(a, b):
-    """Dot products of n 3-vectors given as their components, arrays (n,) each."""
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _face_frame(velocity, spin, n) -> tuple:
-    """The impacts in the face frame, from the components of v_in, omega_in and the unit normal
-    (arrays (n,) each): (vn, |v_in|, angle [deg], t, the rolling axis n x t, the spin about it), t
-    and the axis as components: t is the direction of the tangential velocity, at normal incidence
-    the coordinate axis least aligned with n projected on the face (``_in_plane_axis``).  One
-    impact's rebound computes the same in ``_kernels.rebound_one``."""
-    vn = _dot3(velocity, n)
-    tangential = [v - vn * c for v, c in zip(velocity, n)]
-    vt, speed = np.sqrt(_dot3(tangential, tangential)), np.sqrt(_dot3(velocity, velocity))
-    oblique = vt > NORMAL_INCIDENCE_TOLERANCE * speed
-    if oblique.all():
-        t = [c / vt for c in tangential]
-    else:
-        axis = _in_plane_axis(np.stack(n, axis=1))
-        scale = np.where(oblique, vt, 1.0)
-        t = [np.where(oblique, c / scale, axis[:, k]) for k, c in enumerate(tangential)]
-        vt = np.where(oblique, vt, 0.0)
-    rolling_axis = [n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]]
-    return vn, speed, np.degrees(np.arctan2(-vn, vt)), t, rolling_axis, _dot3(spin, rolling_axis)
-
-
-def _outgoing(velocity, spin, n, frame, outputs, radius, density) -> tuple[list, list]:
-    """v_out and omega_out (components, as ``_face_frame``'s) of the impacts ``frame`` from the
-    surrogate's Rn, vt_out_ratio and omega_out: v_out = Rn |vn| n + vt_out_ratio |v_in| t,
-    omega_out = omega_out (n x t) + the part of omega_in off that axis; both scaled down by one
-    common factor where their kinetic energy (m = density 4/3 pi R^3, I = 2/5 m R^2) would exceed
-    the energy in."""
-    vn, speed, _, t, rolling_axis, spin_about_axis = frame
-    rn, ratio, omega = outputs
-    v_out = [rn * -vn * a + ratio * speed * b for a, b in zip(n, t)]
-    omega_out = [omega * a + (w - spin_about_axis * a) for a, w in zip(rolling_axis, spin)]
-    mass = density * 4.0 / 3.0 * math.pi * radius**3
-    inertia = 0.4 * mass * radius**2
-    energy_in = 0.5 * mass * _dot3(velocity, velocity) + 0.5 * inertia * _dot3(spin, spin)
-    energy_out = 0.5 * mass * _dot3(v_out, v_out) + 0.5 * inertia * _dot3(omega_out, omega_out)
-    factor = np.sqrt(np.minimum(1.0, energy_in / energy_out))
-    return [c * factor for c in v_out], [c * factor for c in omega_out]
-
-
 def _rebound_one(
     v_in, omega_in, normal, radius, density, surrogate: Surrogate, rng, out_of_domain: str, with_inside: bool, facing
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
@@ -743,48 +690,27 @@ def _rebound(
     )
     radius, density = (a.ravel() if a.shape == shape else np.broadcast_to(a, shape).ravel() for a in (radius, density))
 
-    velocity, spin, normal = velocity.T, spin.T, normal.T  # components, each (n,)
-    unit = np.abs(np.sqrt(_dot3(normal, normal)) - 1.0) <= UNIT_NORMAL_TOLERANCE
-    _require("normal", normal.T, unit, f"a unit vector (|normal| = 1 within {UNIT_NORMAL_TOLERANCE:g})")
-    _require("v_in", velocity.T, _dot3(velocity, normal) < 0.0, "a velocity toward the face: v_in . normal < 0")
-    frame = _face_frame(velocity, spin, normal)
-    _, speed, angle, _, _, spin_about_axis = frame
-
-    impacts = np.stack([radius, speed, angle, spin_about_axis], axis=1)
-    facing = {name: np.broadcast_to(a, shape).ravel() for name, a in facing.items()} if embankment else None
-    outputs, inside = _rebound_outputs(surrogate, impacts, facing, rng, out_of_domain, with_inside)
-    inside = inside if with_inside else None
-    v_out, omega_out = _outgoing(
-        velocity, spin, normal, frame, [outputs[name] for name in REBOUND_OUTPUTS], radius, density
+    unit = np.abs(np.sqrt(np.einsum("ij,ij->i", normal, normal)) - 1.0) <= UNIT_NORMAL_TOLERANCE
+    _require("normal", normal, unit, f"a unit vector (|normal| = 1 within {UNIT_NORMAL_TOLERANCE:g})")
+    toward = np.einsum("ij,ij->i", velocity, normal) < 0.0
+    _require("v_in", velocity, toward, "a velocity toward the face: v_in . normal < 0")
+    columns = [np.broadcast_to(a, shape).ravel() for a in facing.values()]
+    plan = surrogate.rebound_plan(
+        KEPT_PROPERTIES if embankment else (), UNIT_NORMAL_TOLERANCE, NORMAL_INCIDENCE_TOLERANCE
     )
-    return (
-        np.stack(v_out, axis=-1).reshape(shape + (3,)),
-        np.stack(omega_out, axis=-1).reshape(shape + (3,)),
-        None if inside is None else inside.reshape(shape + (inside.shape[1],)),
+    outgoing, queries = plan.many(
+        velocity,
+        spin,
+        normal,
+        radius,
+        density,
+        np.stack(columns, axis=1) if columns else np.empty((len(radius), 0)),
+        out_of_domain == "clamp",
+        None if rng is None else rng.standard_normal((len(REBOUND_OUTPUTS), len(radius))),
     )
-
-
-def _rebound_outputs(
-    surrogate: Surrogate, impacts: np.ndarray, facing: Mapping | None, rng, out_of_domain: str, with_inside: bool
-) -> tuple[dict, np.ndarray | None]:
-    """Rn, vt_out_ratio and omega_out at the face-frame impacts (n, 4) under the policy
-    ``out_of_domain`` (see ``rebound``), and where the model's inputs of them lie in the trained
-    domain (n, d; None when neither ``with_inside`` nor the policy needs it: extrapolating a model
-    of the thesis domain costs no check).  ``facing``: the embankment's properties ({name: (n,)})
-    for a model of the embankment domain, whose inputs are the impact with the spin relative to
-    rolling and those properties; None for a model of the thesis domain, whose inputs are the impacts.
-    Clamping clips the model's inputs with the spin relative to rolling kept (then clipped) and
-    scales omega_out back by the ratio of |v| / R."""
-    _check_rebound_outputs(surrogate)
-    if facing is None and out_of_domain == "extrapolate" and not with_inside:
-        return _rebound_draw(surrogate, impacts, rng), None
-    names = surrogate.input_names
-    queries = impacts if facing is None else _model_queries(surrogate, impacts, facing)
-    low, high = surrogate.domain_low, surrogate.domain_high
-    inside = (queries >= low) & (queries <= high)
-    outside = ~inside.all(axis=1)
-    spin_scale = None
-    if outside.any() and out_of_domain == "error":
+    inside = (queries >= surrogate.domain_low) & (queries <= surrogate.domain_high)
+    if out_of_domain == "error" and not inside.all():
+        names, low, high = surrogate.input_names, surrogate.domain_low, surrogate.domain_high
         row, column = np.argwhere(~inside)[0]
         raise ParameterError(
             names[column],
@@ -792,68 +718,11 @@ def _rebound_outputs(
             f"[{low[column]:g}, {high[column]:g}] {domain_of(names)[names[column]].units} "
             "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)",
         )
-    if outside.any() and out_of_domain == "clamp":
-        moved = queries[outside]
-        clamped = np.clip(moved, low, high)
-        velocity, radius = names.index("velocity"), names.index("radius")
-        if facing is None:  # the spin in rad/s: omega R / |v| kept, then clipped
-            rolling = moved[:, OMEGA] * moved[:, radius] / moved[:, velocity]
-            clamped[:, OMEGA] = np.clip(rolling * clamped[:, velocity] / clamped[:, radius], low[OMEGA], high[OMEGA])
-        queries = queries.copy()
-        queries[outside] = clamped
-        spin_scale = (moved[:, velocity] / moved[:, radius]) / (clamped[:, velocity] / clamped[:, radius])
-    # the face-frame impacts of the (clamped) model inputs: a thesis model's inputs are those already
-    model_impacts = (
-        queries
-        if facing is None
-        else np.stack(
-            [
-                queries[:, names.index("radius")],
-                queries[:, names.index("velocity")],
-                queries[:, names.index("angle")],
-                surrogate.incident_spin(queries),
-            ],
-            axis=1,
-        )
+    return (
+        outgoing[:, :3].reshape(shape + (3,)),
+        outgoing[:, 3:].reshape(shape + (3,)),
+        inside.reshape(shape + (inside.shape[1],)) if with_inside else None,
     )
-    outputs = _rebound_draw(surrogate, model_impacts, rng, queries)
-    if spin_scale is not None:
-        outputs["omega_out"][outside] *= spin_scale
-    return outputs, inside
-
-
-def _check_rebound_outputs(surrogate: Surrogate) -> None:
-    """ValueError unless ``surrogate`` predicts the outputs a rebound is made of."""
-    missing = sorted(set(REBOUND_OUTPUTS) - set(surrogate.outputs))
-    if missing:
-        raise ValueError(f"rebound needs a surrogate that predicts {REBOUND_OUTPUTS}; this one lacks {missing}")
-
-
-def _rebound_draw(
-    surrogate: Surrogate, queries: np.ndarray, rng, model_queries: np.ndarray | None = None
-) -> dict[str, np.ndarray]:
-    """Rn, vt_out_ratio and omega_out of one consistent outgoing state (``surrogate.consistency``:
-    the components, their energy kept inside RTE's interval) from their medians at the impacts
-    ``queries`` (n, 4), or from one draw of each with ``rng``; ``model_queries``: the model's own
-    inputs of those impacts (default: ``queries``, a model of the thesis domain)."""
-    inputs = queries if model_queries is None else model_queries
-    if rng is None and len(inputs) == 1:
-        components = _rebound_medians_one(surrogate, queries[0].tolist(), inputs)
-        return {name: np.array([value]) for name, value in zip(REBOUND_OUTPUTS, components)}
-    if rng is None:
-        draws = surrogate.predict_mean(inputs, REBOUND_OUTPUTS)
-    else:
-        draws = surrogate.sample(inputs, REBOUND_OUTPUTS, rng)
-    components = [draws[name] for name in REBOUND_OUTPUTS]
-    factor, _ = _consistent_state(surrogate, queries, components, None, model_queries)
-    return {name: value * factor for name, value in zip(REBOUND_OUTPUTS, components)}
-
-
-def _rebound_medians_one(surrogate: Surrogate, impact: list[float], inputs: np.ndarray) -> list[float]:
-    """``_rebound_draw``'s medians for one impact (its four face-frame floats) at its model inputs
-    (1, d): the components of the consistent state (``_consistent_medians_one``)."""
-    components, factor, _ = _consistent_medians_one(surrogate, impact, inputs, REBOUND_OUTPUTS)
-    return [value * factor for value in components]
 
 
 def _consistent_medians_one(

@@ -13,6 +13,7 @@
  * means(kind, queries, train, weights, lengths, out, p, m, n, d): out[k, i] = sum_{j < lengths[k]}
  *   weights[k, j] corr(...) (an output's points beyond its length are a stack's padding: not summed)
  * one_query(...): everything one query's prediction needs, transforms included (see below).
+ * rebound_plan, rebound_one, rebound_many: the rebound of one impact or n (see "The rebound").
  * queries (p, m, d), train (p, d, n) (transposed: one row per input), weights (p, n), out:
  * C-contiguous float64 buffers (anything else is refused); the GIL is released while they run.
  */
@@ -310,36 +311,54 @@ static double noise_gradient(const double *q, double u)
     return slope * q[NOISE_UNIT];
 }
 
-/* |W^T c|^2 for W upper triangular of order `order` packed by columns.  Four columns at a time:
- * four independent sums share the loads of c, and the loop stays bound by reading W once. */
-static double squared_norm(const double *column, const double *c, Py_ssize_t order)
+/* |W^T c_m|^2 into out[m] for each of count vectors c_m (stride doubles apart), W upper triangular
+ * of order `order` packed by columns.  Four columns at a time: four independent sums share the
+ * loads of c_m, and those four columns stay in L1 while every c_m passes: W is read once for all
+ * the vectors (one query's std is count = 1; a block of rebounds reads RTE's once for the block).
+ * Always inlined: one query's call, count = 1, is then as fast as a loop written for it. */
+static inline __attribute__((always_inline)) void squared_norms(const double *column, const double *cs,
+                                                                Py_ssize_t stride, Py_ssize_t order, Py_ssize_t count,
+                                                                double *out)
 {
-    double squares = 0.0;
+    for (Py_ssize_t m = 0; m < count; m++)
+        out[m] = 0.0;
     Py_ssize_t j = 0;
     for (; j + 3 < order; j += 4) {
         const double *c0 = column, *c1 = c0 + j + 1, *c2 = c1 + j + 2, *c3 = c2 + j + 3;
-        double v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0;
+        for (Py_ssize_t m = 0; m < count; m++) {
+            const double *c = cs + m * stride;
+            double v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0;
 #pragma omp simd reduction(+ : v0, v1, v2, v3)
-        for (Py_ssize_t i = 0; i <= j; i++) {
-            v0 += c0[i] * c[i];
-            v1 += c1[i] * c[i];
-            v2 += c2[i] * c[i];
-            v3 += c3[i] * c[i];
+            for (Py_ssize_t i = 0; i <= j; i++) {
+                v0 += c0[i] * c[i];
+                v1 += c1[i] * c[i];
+                v2 += c2[i] * c[i];
+                v3 += c3[i] * c[i];
+            }
+            v1 += c1[j + 1] * c[j + 1];
+            v2 += c2[j + 1] * c[j + 1] + c2[j + 2] * c[j + 2];
+            v3 += c3[j + 1] * c[j + 1] + c3[j + 2] * c[j + 2] + c3[j + 3] * c[j + 3];
+            out[m] += v0 * v0 + v1 * v1 + v2 * v2 + v3 * v3;
         }
-        v1 += c1[j + 1] * c[j + 1];
-        v2 += c2[j + 1] * c[j + 1] + c2[j + 2] * c[j + 2];
-        v3 += c3[j + 1] * c[j + 1] + c3[j + 2] * c[j + 2] + c3[j + 3] * c[j + 3];
-        squares += v0 * v0 + v1 * v1 + v2 * v2 + v3 * v3;
         column = c3 + j + 4;
     }
     for (; j < order; j++) {
-        double v = 0.0;
+        for (Py_ssize_t m = 0; m < count; m++) {
+            const double *c = cs + m * stride;
+            double v = 0.0;
 #pragma omp simd reduction(+ : v)
-        for (Py_ssize_t i = 0; i <= j; i++)
-            v += column[i] * c[i];
-        squares += v * v;
+            for (Py_ssize_t i = 0; i <= j; i++)
+                v += column[i] * c[i];
+            out[m] += v * v;
+        }
         column += j + 1;
     }
+}
+
+static double squared_norm(const double *column, const double *c, Py_ssize_t order)
+{
+    double squares;
+    squared_norms(column, c, 0, order, 1, &squares);
     return squares;
 }
 
@@ -423,20 +442,20 @@ static PyObject *one_query(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* ---- One rebound in one call (rebound_plan, rebound_one) -------------------------------------
+/* ---- The rebound (rebound_plan, rebound_one, rebound_many) ------------------------------------
  *
- * A trajectory code asks for one rebound per impact; numpy's per-call cost, not the GPs', made
- * most of that call's time.  rebound_plan(arrays, integers, doubles) holds, in a capsule, a
- * surrogate's compiled stack of the outputs a rebound is made of (the normal GP, vt_out_ratio, the
- * spin out, and RTE where learnt) with their calibrations and everything the query needs (see
- * kernels.ReboundPlan and Surrogate.rebound_plan, which build it); rebound_one(plan, v_in,
- * omega_in, normal, radius, density, facing, clamp, rng) then does what the array path of
- * api.query.rebound does for one impact: the face frame, the model's inputs, their place in the
- * trained domain (clamped with clamp), the components' medians (or, with a generator rng, one draw
- * of each from its calibrated predictive, from rng.standard_normal(3) as the batch of one draws), their consistent state (energy inside RTE's
- * central interval, consistency.py) and the outgoing state with its energy cap.  It returns
- * (vx, vy, vz, wx, wy, wz, inside bits), or None where the arguments are not one valid impact (the
- * array path then answers, or raises naming the field). */
+ * api.query.rebound's whole computation, once, for one impact or n: the face frame, the model's
+ * inputs, their place in the trained domain (clamped under "clamp"), the components' medians (or
+ * one draw of each from its calibrated predictive), their consistent state (energy inside RTE's
+ * central interval, consistency.py) and the outgoing state with its energy cap.
+ * rebound_plan(arrays, integers, doubles) holds, in a capsule, a surrogate's compiled stack of the
+ * outputs a rebound is made of (the normal GP, vt_out_ratio, the spin out, and RTE where learnt)
+ * with their calibrations and what the query needs (kernels.ReboundPlan and Surrogate.rebound_plan
+ * build it).  rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, rng): one
+ * impact given as Python objects, without numpy's per-call cost (a trajectory code's call; rng:
+ * None, or a generator drawn from as the batch of one is); (vx, vy, vz, wx, wy, wz, inside bits),
+ * or None where the arguments are not one valid impact (the array path then answers, or raises
+ * naming the field).  rebound_many(...): n impacts the array path has validated and broadcast. */
 
 enum {
     P_PARAMETERS, P_TRAIN, P_WEIGHTS, P_LENGTHS, P_PACKED, P_OFFSETS, P_SIZES, P_INPUT_CODES, P_LOG_INPUTS,
@@ -446,6 +465,8 @@ enum {
  * normal GP, vt_out_ratio, the spin out and RTE (-1: not learnt), whether the normal GP is
  * vn_out / |v_in| (Rn = it / max(sin(angle), rt_min_cos)) and whether the spin out is the spin
  * ratio (omega_out = it / (R / |v|)) */
+#define MAX_REBOUND_ROWS 4 /* the components' GPs and RTE's */
+#define REBOUND_BLOCK 32   /* impacts whose outputs are summed one output at a time: its points stay in cache */
 enum { I_KIND, I_P, I_N, I_D, I_BANDS, I_KNOTS, I_RN, I_TANGENTIAL, I_SPIN, I_RTE, I_NORMAL_RATIO, I_SPIN_RATIO,
        INTEGERS };
 /* the doubles: RTE's standardised variance at its nested floor, the normal score of RTE's central
@@ -467,7 +488,7 @@ typedef struct {
     long integers[INTEGERS];
     double doubles[DOUBLES];
     Py_ssize_t columns, radius, velocity, angle, spin; /* the facing's values; the impact's input columns */
-    double *scratch;                                    /* one output's correlations (n) */
+    double *scratch;                                    /* rebound_one's: one output's correlations (n) */
 } ReboundPlan;
 
 static const char PLAN_NAME[] = "rockbounce.rebound_plan";
@@ -496,7 +517,7 @@ static int check_plan(ReboundPlan *plan)
     const long *g = plan->integers, p = g[I_P], n = g[I_N], d = g[I_D], bands = g[I_BANDS], knots = g[I_KNOTS];
     if (check_kind((int)g[I_KIND]) < 0 || check_dimensions(d) < 0)
         return -1;
-    int ok = p > 0 && n > 0 && bands > 0 && knots > 1 && items(plan, P_PARAMETERS) == p * (2 * d + TRANSFORM_COLUMNS)
+    int ok = p > 0 && p <= MAX_REBOUND_ROWS && n > 0 && bands > 0 && knots > 1 && items(plan, P_PARAMETERS) == p * (2 * d + TRANSFORM_COLUMNS)
              && items(plan, P_TRAIN) == p * d * n && items(plan, P_WEIGHTS) == p * n && items(plan, P_LENGTHS) == p
              && items(plan, P_OFFSETS) == p && items(plan, P_SIZES) == p && items(plan, P_INPUT_CODES) == d
              && items(plan, P_LOG_INPUTS) == d && items(plan, P_DOMAIN_LOW) == d && items(plan, P_DOMAIN_HIGH) == d
@@ -563,7 +584,7 @@ static PyObject *rebound_plan(PyObject *self, PyObject *args)
         PyMem_RawFree(plan);
         return NULL;
     }
-    if (check_plan(plan) < 0 || !(plan->scratch = scratch(plan->integers[I_N]))) {
+    if (check_plan(plan) < 0 || !(plan->scratch = scratch(REBOUND_BLOCK * plan->integers[I_N]))) {
         release_buffers(plan->views, PLAN_BUFFERS);
         PyMem_RawFree(plan);
         return NULL;
@@ -633,7 +654,7 @@ static const double *transform_of(const ReboundPlan *plan, long k)
 }
 
 /* The unbounded mean u of output row k at the warped query xw (its correlations left in scratch). */
-static double output_mean(ReboundPlan *plan, long k, const double *xw)
+static double output_mean(const ReboundPlan *plan, long k, const double *xw, double *c)
 {
     const long *g = plan->integers, d = g[I_D], n = g[I_N];
     const double *scale = PLAN_DOUBLES(plan, P_PARAMETERS) + k * (2 * d + TRANSFORM_COLUMNS), *offset = scale + d;
@@ -641,18 +662,16 @@ static double output_mean(ReboundPlan *plan, long k, const double *xw)
     for (long i = 0; i < d; i++)
         a[i] = xw[i] * scale[i] - offset[i];
     return weighted_sum((int)g[I_KIND], a, PLAN_DOUBLES(plan, P_TRAIN) + k * d * n,
-                        PLAN_DOUBLES(plan, P_WEIGHTS) + k * n, n, PLAN_LONGS(plan, P_LENGTHS)[k], d, plan->scratch)
+                        PLAN_DOUBLES(plan, P_WEIGHTS) + k * n, n, PLAN_LONGS(plan, P_LENGTHS)[k], d, c)
            + transform_of(plan, k)[LOC];
 }
 
-/* The unbounded std of output row k about its mean u: from its standardised variance before the
- * noise `floor` where floor >= 0 (no triangle read), else its own (k's correlations in scratch). */
-static double output_std(ReboundPlan *plan, long k, double u, double floor)
+/* The unbounded std of output row k about its mean u (k's correlations in c: its triangle read). */
+static double output_std(const ReboundPlan *plan, long k, double u, const double *c)
 {
     const double *q = transform_of(plan, k);
-    double variance = floor >= 0.0 ? floor
-                                   : q[PRIOR] - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k],
-                                                             plan->scratch, PLAN_LONGS(plan, P_SIZES)[k]);
+    double variance = q[PRIOR] - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c,
+                                              PLAN_LONGS(plan, P_SIZES)[k]);
     double gradient = noise_gradient(q, u);
     return q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
 }
@@ -702,72 +721,53 @@ static double calibrated_score(const ReboundPlan *plan, long k, const double *ro
     return (1.0 - weight) * score + weight * interpolate(map + 2 * knots, map + 3 * knots, knots, z);
 }
 
-/* RTE's central interval at the query, from its unbounded mean u: where nested, with its std at
- * the floor of its variance (no triangle read: an interval inside the model's own, or empty
- * (+inf, -inf) where the multipliers do not straddle 0), else its own. */
-static void rte_interval(ReboundPlan *plan, const double *xw, const double *row, double u, int nested, double *low,
-                         double *high)
+/* RTE's central interval (low, high) at the query (its inputs row) from its unbounded mean u and
+ * its standardised variance before the noise: its own, or (nested) the floor of it, an interval
+ * inside its own (empty, (+inf, -inf), where the multipliers do not straddle 0). */
+static void rte_bounds(const ReboundPlan *plan, const double *row, double u, double variance, int nested, double *low,
+                       double *high)
 {
     const long k = plan->integers[I_RTE];
-    const double score = plan->doubles[D_BOUND_SCORE];
+    const double score = plan->doubles[D_BOUND_SCORE], *q = transform_of(plan, k);
     double multiplier_low = calibrated_score(plan, k, row, -score), multiplier_high = calibrated_score(plan, k, row, score);
     if (nested && !(multiplier_low <= 0.0 && multiplier_high >= 0.0)) {
         *low = INFINITY;
         *high = -INFINITY;
         return;
     }
-    if (!nested)
-        output_mean(plan, k, xw); /* its correlations, for its triangle */
-    double std = output_std(plan, k, u, nested ? plan->doubles[D_RTE_FLOOR] : -1.0);
-    *low = physical(transform_of(plan, k), u + multiplier_low * std);
-    *high = physical(transform_of(plan, k), u + multiplier_high * std);
+    double gradient = noise_gradient(q, u);
+    double std = q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
+    *low = physical(q, u + multiplier_low * std);
+    *high = physical(q, u + multiplier_high * std);
 }
 
-/* Output row k's median at the query, or with a normal score z (not NaN) one draw from its
- * calibrated predictive: g^-1(u + std T_k(z)). */
-static double component(ReboundPlan *plan, long k, const double *xw, const double *row, const double *z)
-{
-    double u = output_mean(plan, k, xw);
-    if (!z)
-        return physical(transform_of(plan, k), u);
-    return physical(transform_of(plan, k), u + output_std(plan, k, u, -1.0) * calibrated_score(plan, k, row, *z));
-}
+#define REBOUND_NOT_POSITIVE (-1) /* a log-scaled model input is not > 0 */
+#define REBOUND_FAILED (-2)       /* rng's draw failed (a Python error is set) */
 
-static PyObject *rebound_one(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* One impact between the stages of rebound_block. */
+typedef struct {
+    double vn, speed, t[3], axis[3], spin_about_axis, spin_scale, u[MAX_REBOUND_ROWS], component[3];
+    double ratio, bottom, top; /* the components' energy ratio, the interval it is kept in */
+    double row[MAX_DIMENSIONS], xw[MAX_DIMENSIONS];
+} ImpactState;
+
+/* Stage 1: the face frame of the valid impact v, w, normal (3 each), radius on the facing's values
+ * (api.query.rebound's docstring: t along the tangential velocity, at normal incidence the
+ * coordinate axis least aligned with the normal projected on the face), the model's inputs
+ * (model_inputs, d) and where they lie in the trained domain, (clamp) the nearest similar impact
+ * inside it (the spin relative to rolling kept where the model takes it in rad/s), warped.
+ * Returns the inside bits (input k: bit k), or REBOUND_NOT_POSITIVE. */
+static long face_frame(const ReboundPlan *plan, const double *v, const double *w, const double *normal, double radius,
+                       const double *facing, int clamp, ImpactState *s, double *model_inputs)
 {
-    if (nargs != 9) {
-        PyErr_SetString(PyExc_TypeError, "rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, "
-                                         "rng) takes 9 arguments");
-        return NULL;
-    }
-    ReboundPlan *plan = PyCapsule_GetPointer(args[0], PLAN_NAME);
-    if (!plan)
-        return NULL;
-    PyObject *facing = args[6];
-    if (!PyTuple_Check(facing) || PyTuple_GET_SIZE(facing) != plan->columns) {
-        PyErr_Format(PyExc_ValueError, "facing must be a tuple of %zd floats", plan->columns);
-        return NULL;
-    }
-    int clamp = PyObject_IsTrue(args[7]);
-    if (clamp < 0)
-        return NULL;
-    const double *limits = plan->doubles;
-    double v[3], w[3], normal[3], radius, density;
-    if (!three_floats(args[1], v) || !three_floats(args[2], w) || !three_floats(args[3], normal)
-        || !real_scalar(args[4], &radius) || !real_scalar(args[5], &density) || !isfinite(radius) || !(radius > 0.0)
-        || !(limits[D_DENSITY_LOW_INCLUSIVE] != 0.0 ? density >= limits[D_DENSITY_LOW] : density > limits[D_DENSITY_LOW])
-        || !(limits[D_DENSITY_HIGH_INCLUSIVE] != 0.0 ? density <= limits[D_DENSITY_HIGH]
-                                                      : density < limits[D_DENSITY_HIGH])
-        || fabs(sqrt(dot3(normal, normal)) - 1.0) > limits[D_UNIT_TOLERANCE] || !(dot3(v, normal) < 0.0))
-        Py_RETURN_NONE;
-    const long *g = plan->integers, d = g[I_D];
-    /* the face frame (api.query.rebound's docstring): t along the tangential velocity, at normal
-     * incidence the coordinate axis least aligned with the normal projected on the face */
-    double vn = dot3(v, normal), tangential[3], t[3];
+    const long d = plan->integers[I_D];
+    double tangential[3], *t = s->t;
+    s->vn = dot3(v, normal);
     for (int i = 0; i < 3; i++)
-        tangential[i] = v[i] - vn * normal[i];
-    double vt = sqrt(dot3(tangential, tangential)), speed = sqrt(dot3(v, v));
-    if (vt > limits[D_NORMAL_TOLERANCE] * speed) {
+        tangential[i] = v[i] - s->vn * normal[i];
+    double vt = sqrt(dot3(tangential, tangential));
+    s->speed = sqrt(dot3(v, v));
+    if (vt > plan->doubles[D_NORMAL_TOLERANCE] * s->speed) {
         for (int i = 0; i < 3; i++)
             t[i] = tangential[i] / vt;
     } else {
@@ -783,110 +783,280 @@ static PyObject *rebound_one(PyObject *self, PyObject *const *args, Py_ssize_t n
             t[i] /= norm;
         vt = 0.0;
     }
-    double axis[3] = {normal[1] * t[2] - normal[2] * t[1], normal[2] * t[0] - normal[0] * t[2],
-                      normal[0] * t[1] - normal[1] * t[0]};
-    double angle = atan2(-vn, vt) * DEGREES_PER_RADIAN, spin_about_axis = dot3(w, axis);
+    s->axis[0] = normal[1] * t[2] - normal[2] * t[1];
+    s->axis[1] = normal[2] * t[0] - normal[0] * t[2];
+    s->axis[2] = normal[0] * t[1] - normal[1] * t[0];
+    s->spin_about_axis = dot3(w, s->axis);
+    double angle = atan2(-s->vn, vt) * DEGREES_PER_RADIAN;
 
-    /* the model's inputs, where they lie in the trained domain, and (clamp) the nearest similar
-     * impact inside it: the spin relative to rolling kept where the model takes it in rad/s */
     const long *codes = PLAN_LONGS(plan, P_INPUT_CODES), *log_inputs = PLAN_LONGS(plan, P_LOG_INPUTS);
     const double *low = PLAN_DOUBLES(plan, P_DOMAIN_LOW), *high = PLAN_DOUBLES(plan, P_DOMAIN_HIGH);
-    double row[MAX_DIMENSIONS] = {0.0}, xw[MAX_DIMENSIONS];
+    double *row = s->row;
     long inside = 0;
     for (long i = 0; i < d; i++) {
         switch (codes[i]) {
         case CODE_RADIUS: row[i] = radius; break;
-        case CODE_SPEED: row[i] = speed; break;
+        case CODE_SPEED: row[i] = s->speed; break;
         case CODE_ANGLE: row[i] = angle; break;
-        case CODE_OMEGA: row[i] = spin_about_axis; break;
-        case CODE_SPIN_RATIO: row[i] = spin_about_axis * radius / speed; break;
-        default: {
-            PyObject *value = PyTuple_GET_ITEM(facing, codes[i] - CODE_FACING);
-            if (!PyFloat_CheckExact(value)) {
-                PyErr_SetString(PyExc_ValueError, "facing must be a tuple of floats");
-                return NULL;
-            }
-            row[i] = PyFloat_AS_DOUBLE(value);
+        case CODE_OMEGA: row[i] = s->spin_about_axis; break;
+        case CODE_SPIN_RATIO: row[i] = s->spin_about_axis * radius / s->speed; break;
+        default: row[i] = facing[codes[i] - CODE_FACING];
         }
-        }
+        model_inputs[i] = row[i];
         if (row[i] >= low[i] && row[i] <= high[i])
             inside |= 1L << i;
     }
-    double spin_scale = 1.0;
+    s->spin_scale = 1.0;
     if (clamp && inside != (1L << d) - 1) {
         double rolling = row[plan->spin] * row[plan->radius] / row[plan->velocity];
         double moved = row[plan->velocity] / row[plan->radius];
         for (long i = 0; i < d; i++)
             row[i] = row[i] < low[i] ? low[i] : (row[i] > high[i] ? high[i] : row[i]);
         if (codes[plan->spin] == CODE_OMEGA) {
-            double s = rolling * row[plan->velocity] / row[plan->radius];
-            row[plan->spin] = s < low[plan->spin] ? low[plan->spin] : (s > high[plan->spin] ? high[plan->spin] : s);
+            double spin = rolling * row[plan->velocity] / row[plan->radius];
+            row[plan->spin] = spin < low[plan->spin] ? low[plan->spin] : (spin > high[plan->spin] ? high[plan->spin] : spin);
         }
-        spin_scale = moved / (row[plan->velocity] / row[plan->radius]);
+        s->spin_scale = moved / (row[plan->velocity] / row[plan->radius]);
     }
     for (long i = 0; i < d; i++) {
-        if (log_inputs[i] && !(row[i] > 0.0)) /* the array path refuses it naming the input */
-            Py_RETURN_NONE;
-        xw[i] = log_inputs[i] ? log(row[i]) : row[i];
+        if (log_inputs[i] && !(row[i] > 0.0))
+            return REBOUND_NOT_POSITIVE;
+        s->xw[i] = log_inputs[i] ? log(row[i]) : row[i];
     }
+    return inside;
+}
 
-    double scores[3]; /* a draw's standard normal scores, drawn once the impact is known to be valid */
-    const int drawn = args[8] != Py_None;
-    if (drawn) {
-        PyObject *drawn_scores = PyObject_CallMethod(args[8], "standard_normal", "(n)", (Py_ssize_t)3);
-        if (!drawn_scores)
-            return NULL;
-        int ok = three_floats(drawn_scores, scores);
-        Py_DECREF(drawn_scores);
-        if (!ok) {
-            PyErr_SetString(PyExc_ValueError, "rng.standard_normal(3) must give 3 finite float64 scores");
-            return NULL;
-        }
-    }
-
-    /* the components (medians or draws) and their consistent state (consistency.py) at the queried impact */
-    double rn = component(plan, g[I_RN], xw, row, drawn ? &scores[0] : NULL);
-    double ratio_out = component(plan, g[I_TANGENTIAL], xw, row, drawn ? &scores[1] : NULL);
-    double spin_out = component(plan, g[I_SPIN], xw, row, drawn ? &scores[2] : NULL);
+/* Stage 3: the components in physical units (Rn and omega_out divided from what their GPs learnt),
+ * their energy ratio (consistency.py) and, where RTE is learnt, its nested interval (no triangle
+ * read); returns whether that decides the consistent state (the ratio inside it, or no RTE). */
+static int energy_state(const ReboundPlan *plan, ImpactState *s)
+{
+    const long *g = plan->integers, *codes = PLAN_LONGS(plan, P_INPUT_CODES);
+    const double *row = s->row;
     double sine = sin(row[plan->angle] * RADIANS_PER_DEGREE);
     if (g[I_NORMAL_RATIO])
-        rn /= sine > limits[D_RT_MIN_COS] ? sine : limits[D_RT_MIN_COS];
+        s->component[0] /= sine > plan->doubles[D_RT_MIN_COS] ? sine : plan->doubles[D_RT_MIN_COS];
     double r = row[plan->radius], velocity = row[plan->velocity], rolling = r / velocity;
     if (g[I_SPIN_RATIO])
-        spin_out /= rolling;
+        s->component[2] /= rolling;
     double spin_in = codes[plan->spin] == CODE_OMEGA ? row[plan->spin] : row[plan->spin] * velocity / r;
-    double s_in = spin_in * rolling, s_out = spin_out * rolling, normal_part = rn * sine;
-    double ratio = (normal_part * normal_part + ratio_out * ratio_out + SPHERE_INERTIA * s_out * s_out)
-                   / (1.0 + SPHERE_INERTIA * s_in * s_in);
-    double bottom = 0.0, top = 1.0;
-    if (g[I_RTE] >= 0) {
-        double u = output_mean(plan, g[I_RTE], xw);
-        rte_interval(plan, xw, row, u, 1, &bottom, &top);
-        if (!(ratio > 0.0 && bottom <= ratio && ratio <= top))
-            rte_interval(plan, xw, row, u, 0, &bottom, &top);
-    }
-    double energy = ratio;
-    if (bottom > energy)
-        energy = bottom;
-    if (top < energy)
-        energy = top;
-    double factor = sqrt(energy / (ratio > 0.0 ? ratio : energy));
-    rn *= factor;
-    ratio_out *= factor;
-    spin_out *= factor * spin_scale;
+    double s_in = spin_in * rolling, s_out = s->component[2] * rolling, normal_part = s->component[0] * sine;
+    s->ratio = (normal_part * normal_part + s->component[1] * s->component[1] + SPHERE_INERTIA * s_out * s_out)
+               / (1.0 + SPHERE_INERTIA * s_in * s_in);
+    s->bottom = 0.0;
+    s->top = 1.0;
+    if (g[I_RTE] < 0)
+        return 1;
+    rte_bounds(plan, row, s->u[g[I_RTE]], plan->doubles[D_RTE_FLOOR], 1, &s->bottom, &s->top);
+    return s->ratio > 0.0 && s->bottom <= s->ratio && s->ratio <= s->top;
+}
 
-    /* the outgoing state, scaled down by one factor where it would carry more energy than came in */
+/* Stage 4: the consistent state (the components' energy kept in [bottom, top]) and the outgoing
+ * state out (6: v_out, omega_out), scaled down by one factor where it would carry more energy
+ * than came in. */
+static void outgoing_state(const ImpactState *s, const double *v, const double *w, const double *normal,
+                           double radius, double density, double *out)
+{
+    double energy = s->ratio;
+    if (s->bottom > energy)
+        energy = s->bottom;
+    if (s->top < energy)
+        energy = s->top;
+    double factor = sqrt(energy / (s->ratio > 0.0 ? s->ratio : energy));
+    double rn = s->component[0] * factor, ratio_out = s->component[1] * factor;
+    double spin_out = s->component[2] * factor * s->spin_scale;
     double v_out[3], w_out[3];
     for (int i = 0; i < 3; i++) {
-        v_out[i] = rn * -vn * normal[i] + ratio_out * speed * t[i];
-        w_out[i] = spin_out * axis[i] + (w[i] - spin_about_axis * axis[i]);
+        v_out[i] = rn * -s->vn * normal[i] + ratio_out * s->speed * s->t[i];
+        w_out[i] = spin_out * s->axis[i] + (w[i] - s->spin_about_axis * s->axis[i]);
     }
     double mass = density * 4.0 / 3.0 * M_PI * radius * radius * radius, inertia = SPHERE_INERTIA * mass * radius * radius;
     double kept = (0.5 * mass * dot3(v, v) + 0.5 * inertia * dot3(w, w))
                   / (0.5 * mass * dot3(v_out, v_out) + 0.5 * inertia * dot3(w_out, w_out));
     double cap = sqrt(kept < 1.0 ? kept : 1.0);
-    return Py_BuildValue("(ddddddl)", v_out[0] * cap, v_out[1] * cap, v_out[2] * cap, w_out[0] * cap, w_out[1] * cap,
-                         w_out[2] * cap, inside);
+    for (int i = 0; i < 3; i++) {
+        out[i] = v_out[i] * cap;
+        out[3 + i] = w_out[i] * cap;
+    }
+}
+
+/* The rebounds out (n, 6: v_out, omega_out) of n valid impacts v, w, normal (n, 3 each), radius,
+ * density (n) on the facing (n, plan->columns), clamped where clamp, from the components' medians,
+ * or one draw of each from the normal scores (3, n; NULL: medians) or (n = 1, under the GIL) from
+ * rng.standard_normal(3) once the impact is known to be valid: a single call's draw, the batch of
+ * one's; c: REBOUND_BLOCK x n_train doubles of scratch; model_inputs (n, d): each impact's model inputs before any
+ * clamping, inside (n): their bits inside the trained domain.  Impacts go in blocks: the face
+ * frames, then each output's sums over the block, then the states (RTE's triangle read once for
+ * those its nested interval does not decide).  Returns 0, or
+ * REBOUND_NOT_POSITIVE, REBOUND_FAILED. */
+static long rebound_block(const ReboundPlan *plan, Py_ssize_t n, const double *v, const double *w,
+                          const double *normal, const double *radius, const double *density, const double *facing,
+                          int clamp, const double *scores, PyObject *rng, double *c, double *out, double *model_inputs,
+                          long *inside)
+{
+    const long *g = plan->integers, d = g[I_D], p = g[I_P];
+    ImpactState states[REBOUND_BLOCK];
+    double drawn[3];
+    for (Py_ssize_t start = 0; start < n; start += REBOUND_BLOCK) {
+        const Py_ssize_t count = n - start < REBOUND_BLOCK ? n - start : REBOUND_BLOCK;
+        for (Py_ssize_t j = 0; j < count; j++) {
+            Py_ssize_t i = start + j;
+            inside[i] = face_frame(plan, v + 3 * i, w + 3 * i, normal + 3 * i, radius[i], facing + plan->columns * i,
+                                   clamp, &states[j], model_inputs + d * i);
+            if (inside[i] < 0)
+                return REBOUND_NOT_POSITIVE;
+        }
+        if (rng) {
+            PyObject *values = PyObject_CallMethod(rng, "standard_normal", "(n)", (Py_ssize_t)3);
+            if (!values)
+                return REBOUND_FAILED;
+            int ok = n == 1 && three_floats(values, drawn);
+            Py_DECREF(values);
+            if (!ok) {
+                PyErr_SetString(PyExc_ValueError, "one impact's rng.standard_normal(3): 3 finite float64 scores");
+                return REBOUND_FAILED;
+            }
+        }
+        for (long k = 0; k < p; k++) {
+            long which = -1; /* the component this row is, if one */
+            for (int m = 0; m < 3; m++)
+                if (g[I_RN + m] == k)
+                    which = m;
+            for (Py_ssize_t j = 0; j < count; j++) {
+                ImpactState *s = &states[j];
+                double u = s->u[k] = output_mean(plan, k, s->xw, c);
+                if (which < 0)
+                    continue;
+                const double *z = rng ? &drawn[which] : (scores ? &scores[which * n + start + j] : NULL);
+                s->component[which] = physical(transform_of(plan, k),
+                                               z ? u + output_std(plan, k, u, c)
+                                                           * calibrated_score(plan, k, s->row, *z)
+                                                 : u);
+            }
+        }
+        /* RTE's own interval where its nested one does not decide: its triangle read once for them all */
+        Py_ssize_t undecided[REBOUND_BLOCK], open = 0;
+        for (Py_ssize_t j = 0; j < count; j++)
+            if (!energy_state(plan, &states[j]))
+                undecided[open++] = j;
+        if (open) {
+            const long k = g[I_RTE], n_train = g[I_N];
+            double norms[REBOUND_BLOCK];
+            for (Py_ssize_t m = 0; m < open; m++)
+                output_mean(plan, k, states[undecided[m]].xw, c + m * n_train);
+            squared_norms(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c, n_train,
+                          PLAN_LONGS(plan, P_SIZES)[k], open, norms);
+            for (Py_ssize_t m = 0; m < open; m++) {
+                ImpactState *s = &states[undecided[m]];
+                rte_bounds(plan, s->row, s->u[k], transform_of(plan, k)[PRIOR] - norms[m], 0, &s->bottom, &s->top);
+            }
+        }
+        for (Py_ssize_t j = 0; j < count; j++) {
+            Py_ssize_t i = start + j;
+            outgoing_state(&states[j], v + 3 * i, w + 3 * i, normal + 3 * i, radius[i], density[i], out + 6 * i);
+        }
+    }
+    return 0;
+}
+
+static PyObject *rebound_one(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, "
+                                         "rng) takes 9 arguments");
+        return NULL;
+    }
+    ReboundPlan *plan = PyCapsule_GetPointer(args[0], PLAN_NAME);
+    if (!plan)
+        return NULL;
+    PyObject *facing = args[6];
+    double facing_values[MAX_DIMENSIONS];
+    if (!PyTuple_Check(facing) || PyTuple_GET_SIZE(facing) != plan->columns) {
+        PyErr_Format(PyExc_ValueError, "facing must be a tuple of %zd floats", plan->columns);
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < plan->columns; i++) {
+        PyObject *value = PyTuple_GET_ITEM(facing, i);
+        if (!PyFloat_CheckExact(value)) {
+            PyErr_SetString(PyExc_ValueError, "facing must be a tuple of floats");
+            return NULL;
+        }
+        facing_values[i] = PyFloat_AS_DOUBLE(value);
+    }
+    int clamp = PyObject_IsTrue(args[7]);
+    if (clamp < 0)
+        return NULL;
+    const double *limits = plan->doubles;
+    double v[3], w[3], normal[3], radius, density, out[6], model_inputs[MAX_DIMENSIONS];
+    if (!three_floats(args[1], v) || !three_floats(args[2], w) || !three_floats(args[3], normal)
+        || !real_scalar(args[4], &radius) || !real_scalar(args[5], &density) || !isfinite(radius) || !(radius > 0.0)
+        || !(limits[D_DENSITY_LOW_INCLUSIVE] != 0.0 ? density >= limits[D_DENSITY_LOW] : density > limits[D_DENSITY_LOW])
+        || !(limits[D_DENSITY_HIGH_INCLUSIVE] != 0.0 ? density <= limits[D_DENSITY_HIGH]
+                                                      : density < limits[D_DENSITY_HIGH])
+        || fabs(sqrt(dot3(normal, normal)) - 1.0) > limits[D_UNIT_TOLERANCE] || !(dot3(v, normal) < 0.0))
+        Py_RETURN_NONE;
+    long inside, status = rebound_block(plan, 1, v, w, normal, &radius, &density, facing_values, clamp, NULL,
+                                        args[8] == Py_None ? NULL : args[8], plan->scratch, out, model_inputs, &inside);
+    if (status == REBOUND_FAILED)
+        return NULL;
+    if (status == REBOUND_NOT_POSITIVE) /* the array path refuses it naming the input */
+        Py_RETURN_NONE;
+    return Py_BuildValue("(ddddddl)", out[0], out[1], out[2], out[3], out[4], out[5], inside);
+}
+
+/* rebound_many(plan, v_in, omega_in, normal (n, 3 each), radius, density (n), facing (n, columns),
+ * clamp, scores (3, n) or (0,): medians, out (n, 6), model_inputs (n, d), n): the rebounds of n
+ * impacts the caller has validated (a positive radius, a unit normal, v_in toward
+ * the face), each as rebound_one's; ValueError where a log-scaled input is not positive. */
+static PyObject *rebound_many(PyObject *self, PyObject *args)
+{
+    enum { VELOCITY, SPIN, NORMAL, RADIUS, DENSITY, FACING, SCORES, OUT, MODEL_INPUTS, BUFFERS };
+    static const BufferSpec specs[BUFFERS] = {{"v_in", 0, 0},   {"omega_in", 0, 0}, {"normal", 0, 0},
+                                              {"radius", 0, 0}, {"density", 0, 0},  {"facing", 0, 0},
+                                              {"scores", 0, 0}, {"out", 1, 0},      {"model_inputs", 1, 0}};
+    PyObject *capsule, *objects[BUFFERS];
+    Py_buffer views[BUFFERS];
+    int clamp;
+    Py_ssize_t n;
+    if (!PyArg_ParseTuple(args, "OOOOOOOpOOOn", &capsule, &objects[VELOCITY], &objects[SPIN], &objects[NORMAL],
+                          &objects[RADIUS], &objects[DENSITY], &objects[FACING], &clamp, &objects[SCORES],
+                          &objects[OUT], &objects[MODEL_INPUTS], &n))
+        return NULL;
+    ReboundPlan *plan = PyCapsule_GetPointer(capsule, PLAN_NAME);
+    if (!plan || get_buffers(objects, views, specs, BUFFERS) < 0)
+        return NULL;
+    const Py_ssize_t item = sizeof(double), d = plan->integers[I_D], columns = plan->columns;
+    const int drawn = views[SCORES].len > 0;
+    int ok = n >= 0 && views[VELOCITY].len == item * 3 * n && views[SPIN].len == item * 3 * n
+             && views[NORMAL].len == item * 3 * n && views[RADIUS].len == item * n && views[DENSITY].len == item * n
+             && views[FACING].len == item * columns * n && (!drawn || views[SCORES].len == item * 3 * n)
+             && views[OUT].len == item * 6 * n && views[MODEL_INPUTS].len == item * d * n;
+    if (!ok)
+        PyErr_SetString(PyExc_ValueError, "rebound_many: buffer sizes do not match n impacts");
+    double *c = ok ? scratch(REBOUND_BLOCK * plan->integers[I_N]) : NULL; /* this call's: the GIL is released */
+    long *inside = ok && c ? PyMem_RawMalloc(sizeof(long) * (n > 0 ? n : 1)) : NULL;
+    if (ok && c && !inside)
+        PyErr_NoMemory();
+    ok = ok && c && inside;
+    long failed = 0;
+    if (ok) {
+        const double *v = views[VELOCITY].buf, *w = views[SPIN].buf, *normal = views[NORMAL].buf;
+        const double *radius = views[RADIUS].buf, *density = views[DENSITY].buf, *facing = views[FACING].buf;
+        const double *scores = views[SCORES].buf;
+        double *out = views[OUT].buf, *model_inputs = views[MODEL_INPUTS].buf;
+        Py_BEGIN_ALLOW_THREADS
+        failed = rebound_block(plan, n, v, w, normal, radius, density, facing, clamp, drawn ? scores : NULL, NULL, c,
+                               out, model_inputs, inside) < 0;
+        Py_END_ALLOW_THREADS
+    }
+    PyMem_RawFree(c);
+    PyMem_RawFree(inside);
+    release_buffers(views, BUFFERS);
+    if (ok && failed)
+        PyErr_SetString(PyExc_ValueError, "rebound_many: a log-scaled model input is not > 0");
+    if (!ok || failed)
+        return NULL;
+    Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {
@@ -904,6 +1074,9 @@ static PyMethodDef methods[] = {
     {"rebound_one", (PyCFunction)(void (*)(void))rebound_one, METH_FASTCALL,
      "rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, rng): (vx, vy, vz, wx, wy, wz, "
      "inside bits) of one impact, or None where the arguments are not one valid impact"},
+    {"rebound_many", rebound_many, METH_VARARGS,
+     "rebound_many(plan, v_in, omega_in, normal, radius, density, facing, clamp, scores, out, model_inputs, n): "
+     "the rebounds of n validated impacts into out (n, 6)"},
     {NULL, NULL, 0, NULL},
 };
 

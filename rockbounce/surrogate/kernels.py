@@ -171,8 +171,9 @@ NO_BAND, BAND_NORMAL_SPEED = -1, -2
 
 
 class ReboundPlan:
-    """What ``_kernels.rebound_one`` reads for one surrogate, held by the compiled side (a capsule):
-    built once (``Surrogate.rebound_plan``), then ``one`` answers a rebound in one compiled call."""
+    """What the compiled rebound (``_kernels.rebound_one``, ``rebound_many``) reads for one surrogate,
+    held by the compiled side (a capsule): built once (``Surrogate.rebound_plan``), then ``one``
+    answers one impact and ``many`` n, each in one compiled call."""
 
     def __init__(
         self,
@@ -223,6 +224,7 @@ class ReboundPlan:
             *map(int, derived),
         )
         self.facing_names = facing_names
+        self.dimensions = len(input_names)
         self._capsule = _kernels.rebound_plan(arrays, integers, tuple(map(float, constants)))
 
     def one(self, v_in, omega_in, normal, radius, density, facing: tuple[float, ...], clamp: bool, rng=None):
@@ -235,3 +237,15 @@ class ReboundPlan:
         ``standard_normal(3)`` gives the scores of one draw of each (Rn, vt_out_ratio, the spin out)
         from its calibrated predictive."""
         return _kernels.rebound_one(self._capsule, v_in, omega_in, normal, radius, density, facing, clamp, rng)
+
+    def many(self, v_in, omega_in, normal, radius, density, facing: np.ndarray, clamp: bool, scores=None):
+        """(v_out and omega_out (n, 6), the model's inputs of each impact before any clamping (n, d))
+        of n impacts the caller has validated (``one``'s conditions): v_in, omega_in, normal (n, 3),
+        radius, density (n,), ``facing`` (n, len(facing_names)); ``scores``: None for the medians, or
+        (3, n) standard normal scores of one draw of each component (the rows of ``one``'s)."""
+        n = len(radius)
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (v_in, omega_in, normal, radius, density, facing)]
+        scores = np.empty(0) if scores is None else np.ascontiguousarray(scores, dtype=np.float64)
+        outgoing, queries = np.empty((n, 6)), np.empty((n, self.dimensions))
+        _kernels.rebound_many(self._capsule, *arrays, clamp, scores, outgoing, queries, n)
+        return outgoing, queries
