@@ -1993,6 +1993,40 @@ def lowrank_section(lowrank: dict | None) -> list[str]:
     ]
 
 
+def triangle_precision_section(result: dict | None) -> list[str]:
+    """The std's covariance triangles stored and multiplied in float32 (``benchmarks/triangle_precision.py``)."""
+    if not result:
+        return []
+    rows = [
+        [
+            LABELS.get(name, name),
+            entry["inducing_or_training_impacts"],
+            number(entry["gemv_float64_us"], 2),
+            number(entry["gemv_float32_us"], 2),
+            number(entry["max_relative_std_error"]["random"], 2),
+            number(entry["max_relative_std_error"]["near_training"], 2),
+        ]
+        for name, entry in result["outputs"].items()
+    ]
+    total = result["all_outputs_gemv_us"]
+    rows.append(["every output", "", number(total["float64"], 2), number(total["float32"], 2), "", ""])
+    return [
+        "## The std's triangles in float32",
+        "",
+        f"`benchmarks/triangle_precision.py --model {result['model']}` (`triangle_precision.json`, {ran(result)}): "
+        "one query's k* W (numpy's gemv, a read of W as the compiled loop's) in float64 and in float32 [µs], "
+        "and the largest relative error float32 puts on the latent std (before the physical noise) at "
+        f"{result['queries']['random']} random queries and at {result['queries']['near_training']} next to "
+        "training impacts:",
+        "",
+        table(["output", "impacts", "float64 [µs]", "float32 [µs]", "error, random", "error, near training"], rows),
+        "",
+        "The read halves; not shipped: the std would move by up to the last columns' share, and one query's "
+        "answer would no longer be the batch's to rounding (`predict` promises both).",
+        "",
+    ]
+
+
 def inducing_candidate_section(shipped: dict | None, candidate: dict | None, speed: dict | None) -> list[str]:
     """The shipped embankment model against a candidate with more inducing impacts, on spent held-out
     runs (``benchmarks/validation.py``) and in one query's cost (``benchmarks/model_query_speed.py``,
@@ -2108,6 +2142,7 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
         ]
     parts += inducing_selection_section(load("inducing_selection.json"))
     parts += lowrank_section(load("lowrank_std.json"))
+    parts += triangle_precision_section(load("triangle_precision.json"))
     parts += inducing_candidate_section(
         load("rn_inducing_400_spent.json"), load("rn_inducing_800_spent.json"), load("model_query_speed_rn800.json")
     )
