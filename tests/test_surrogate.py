@@ -665,6 +665,12 @@ def test_compiled_kernels_in_any_dimension_match_numpy(dimensions):
         padded_train[1, :, 4:], padded_weights[1, 4:] = np.nan, np.nan
         means = fast_means(kernel, scaled_queries, padded_train, padded_weights, np.array([6, 4]))
         np.testing.assert_allclose(means[1], np.einsum("mn,n->m", expected[1][:, :4], weights[1, :4]), rtol=1e-12)
+        # correlations with each output's length: its own points, the padding neither read nor written
+        own = fast_correlations(kernel, scaled_queries, padded_train, np.array([6, 4]))
+        np.testing.assert_allclose(own[0], expected[0], rtol=1e-12)
+        np.testing.assert_allclose(own[1][:, :4], expected[1][:, :4], rtol=1e-12)
+        with pytest.raises(ValueError, match="lengths"):
+            fast_correlations(kernel, scaled_queries, scaled_train, np.array([6, 7]))
 
 
 def test_compiled_kernels_refuse_a_dimension_out_of_range():

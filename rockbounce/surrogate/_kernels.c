@@ -9,7 +9,8 @@
  * libmvec where available), then for a mean the dot product of that row, still in L1,
  * with the weights: numpy needs seven passes over an (m, n) array for this.
  *
- * correlations(kind, queries, train, out, p, m, n, d): out[k, i, j] = corr(queries[k, i], train[k, :, j])
+ * correlations(kind, queries, train, out, p, m, n, d[, lengths]): out[k, i, j] = corr(queries[k, i], train[k, :, j])
+ *   (with lengths, int64 (p,): for j < lengths[k] alone, the rest of out left as it was)
  * means(kind, queries, train, weights, lengths, out, p, m, n, d): out[k, i] = sum_{j < lengths[k]}
  *   weights[k, j] corr(...) (an output's points beyond its length are a stack's padding: not summed)
  * one_query(...): everything one query's prediction needs, transforms included (see below).
@@ -191,27 +192,35 @@ static int check_sizes(int kind, Py_ssize_t p, Py_ssize_t m, Py_ssize_t n, Py_ss
     return 0;
 }
 
+static int check_lengths(const Py_buffer *lengths, Py_ssize_t p, Py_ssize_t n);
+
 static PyObject *correlations(PyObject *self, PyObject *args)
 {
-    static const BufferSpec specs[3] = {{"queries", 0, 0}, {"train", 0, 0}, {"out", 1, 0}};
-    PyObject *objects[3];
-    Py_buffer views[3];
+    static const BufferSpec specs[4] = {{"queries", 0, 0}, {"train", 0, 0}, {"out", 1, 0}, {"lengths", 0, 1}};
+    PyObject *objects[4] = {NULL, NULL, NULL, NULL};
+    Py_buffer views[4];
     int kind;
     Py_ssize_t p, m, n, d;
-    if (!PyArg_ParseTuple(args, "iOOOnnnn", &kind, &objects[0], &objects[1], &objects[2], &p, &m, &n, &d)
-        || get_buffers(objects, views, specs, 3) < 0)
+    if (!PyArg_ParseTuple(args, "iOOOnnnn|O", &kind, &objects[0], &objects[1], &objects[2], &p, &m, &n, &d,
+                          &objects[3]))
         return NULL;
-    int ok = check_sizes(kind, p, m, n, d, &views[0], &views[1], NULL, &views[2], p * m * n) == 0;
+    const int buffers = objects[3] ? 4 : 3; /* lengths: each output's first lengths[k] points alone */
+    if (get_buffers(objects, views, specs, buffers) < 0)
+        return NULL;
+    int ok = check_sizes(kind, p, m, n, d, &views[0], &views[1], NULL, &views[2], p * m * n) == 0
+             && (buffers == 3 || check_lengths(&views[3], p, n) == 0);
     if (ok) {
         const double *a = views[0].buf, *b = views[1].buf;
+        const long *lengths = buffers == 4 ? views[3].buf : NULL;
         double *c = views[2].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t k = 0; k < p; k++)
             for (Py_ssize_t i = 0; i < m; i++)
-                correlation_row(kind, a + (k * m + i) * d, b + k * d * n, n, n, d, c + (k * m + i) * n);
+                correlation_row(kind, a + (k * m + i) * d, b + k * d * n, n, lengths ? lengths[k] : n, d,
+                                c + (k * m + i) * n);
         Py_END_ALLOW_THREADS
     }
-    release_buffers(views, 3);
+    release_buffers(views, buffers);
     if (!ok)
         return NULL;
     Py_RETURN_NONE;
@@ -1061,7 +1070,8 @@ static PyObject *rebound_many(PyObject *self, PyObject *args)
 
 static PyMethodDef methods[] = {
     {"correlations", correlations, METH_VARARGS,
-     "correlations(kind, queries, train, out, p, m, n, d): kernel correlations into out (p, m, n)"},
+     "correlations(kind, queries, train, out, p, m, n, d[, lengths]): kernel correlations into out (p, m, n), "
+     "with lengths each output's first lengths[k] points alone"},
     {"means", means, METH_VARARGS,
      "means(kind, queries, train, weights, lengths, out, p, m, n, d): weighted sums of each output's first "
      "lengths[k] correlations into out (p, m)"},

@@ -930,7 +930,7 @@ class Surrogate:
     def _latent_variance(self, stack: _Stack, queries: np.ndarray) -> np.ndarray:
         """Standardised-scale variance without the physical noise, (p, m), of one chunk of
         queries (p, m, 4) in kernel units."""
-        correlation = fast_correlations(self.kernel, queries, stack.train)
+        correlation = fast_correlations(self.kernel, queries, stack.train, stack.packed_sizes)
         variance = np.empty(queries.shape[:2])
         for k, whitening in enumerate(stack.whitening):  # v^T = W^T k*^T, W upper triangular (BLAS-3)
             v = dtrmm(1.0, whitening, correlation[k, :, : len(whitening)].T, trans_a=1)

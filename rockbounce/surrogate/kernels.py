@@ -63,13 +63,18 @@ def kernel_matrix(x1, x2, amplitude, lengthscales, kernel: str, xp=np):
 KERNEL_CODES: dict[str, int] = {"matern52": 0, "se": 1}  # the kinds of ``_kernels.c``
 
 
-def fast_correlations(kernel: str, queries: np.ndarray, train: np.ndarray) -> np.ndarray:
+def fast_correlations(
+    kernel: str, queries: np.ndarray, train: np.ndarray, lengths: np.ndarray | None = None
+) -> np.ndarray:
     """Correlations (p, m, n) between queries (p, m, d) and training points given as (p, d, n),
     both in kernel units (the compiled, fused pass of ``_kernels.c``).  Arrays must be
-    C-contiguous float64 (the prediction path's are; anything else is refused, not misread)."""
+    C-contiguous float64 (the prediction path's are; anything else is refused, not misread).
+    ``lengths`` (p,) int64: each output's first ``lengths[k]`` points alone (a stack's own; the
+    entries beyond, its padding, are left unset)."""
     (p, m, d), n = queries.shape, train.shape[2]
     out = np.empty((p, m, n))
-    _kernels.correlations(KERNEL_CODES[kernel], queries, train, out, p, m, n, d)
+    extra = () if lengths is None else (lengths,)
+    _kernels.correlations(KERNEL_CODES[kernel], queries, train, out, p, m, n, d, *extra)
     return out
 
 
