@@ -554,11 +554,8 @@ def _rebound_one(
     draw, or None where the arguments are not one valid impact, or one outside the domain under
     ``"error"``: the array path then answers or raises naming the field.  ``facing``: the
     embankment's properties for a model of the embankment domain (``_scalar_facing``), else None."""
-    plan = surrogate.rebound_plan(
-        () if facing is None else KEPT_PROPERTIES, UNIT_NORMAL_TOLERANCE, NORMAL_INCIDENCE_TOLERANCE
-    )
     facing = () if facing is None else tuple(facing.values())
-    state = plan.one(v_in, omega_in, normal, radius, density, facing, out_of_domain == "clamp", rng)
+    state = _rebound_plan(surrogate).one(v_in, omega_in, normal, radius, density, facing, out_of_domain == "clamp", rng)
     if state is None:
         return None
     inside, dimensions = state[6], len(surrogate.input_names)
@@ -695,10 +692,7 @@ def _rebound(
     toward = np.einsum("ij,ij->i", velocity, normal) < 0.0
     _require("v_in", velocity, toward, "a velocity toward the face: v_in . normal < 0")
     columns = [np.broadcast_to(a, shape).ravel() for a in facing.values()]
-    plan = surrogate.rebound_plan(
-        KEPT_PROPERTIES if embankment else (), UNIT_NORMAL_TOLERANCE, NORMAL_INCIDENCE_TOLERANCE
-    )
-    outgoing, queries = plan.many(
+    outgoing, queries = _rebound_plan(surrogate).many(
         velocity,
         spin,
         normal,
@@ -723,6 +717,13 @@ def _rebound(
         outgoing[:, 3:].reshape(shape + (3,)),
         inside.reshape(shape + (inside.shape[1],)) if with_inside else None,
     )
+
+
+def _rebound_plan(surrogate: Surrogate):
+    """``surrogate``'s compiled rebound (``Surrogate.rebound_plan``, memoised there): a model of the
+    embankment domain takes the facing's ``KEPT_PROPERTIES``, in that order."""
+    facing_names = KEPT_PROPERTIES if surrogate.input_names != INPUT_NAMES else ()
+    return surrogate.rebound_plan(facing_names, UNIT_NORMAL_TOLERANCE, NORMAL_INCIDENCE_TOLERANCE)
 
 
 def _consistent_medians_one(

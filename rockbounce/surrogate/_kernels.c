@@ -320,6 +320,14 @@ static double noise_gradient(const double *q, double u)
     return slope * q[NOISE_UNIT];
 }
 
+/* The unbounded std at the unbounded mean u from the standardised variance before the physical
+ * noise (never below 0), the noise added at the median (TransformStack.half_width's). */
+static double latent_std(const double *q, double u, double variance)
+{
+    double gradient = noise_gradient(q, u);
+    return q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
+}
+
 /* |W^T c_m|^2 into out[m] for each of count vectors c_m (stride doubles apart), W upper triangular
  * of order `order` packed by columns.  Four columns at a time: four independent sums share the
  * loads of c_m, and those four columns stay in L1 while every c_m passes: W is read once for all
@@ -429,10 +437,8 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             for (Py_ssize_t i = 0; i < dimensions; i++)
                 a[i] = x[i] * scale[i] - offset[i];
             double mean = weighted_sum(kind, a, b, w, n, lengths[k], dimensions, c);
-            double u = mean + q[LOC], variance = q[PRIOR] - squared_norm(packed + offsets[k], c, sizes[k]);
-            double gradient = noise_gradient(q, u);
-            variance = (variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient;
-            double std = q[SCALE] * sqrt(variance);
+            double u = mean + q[LOC];
+            double std = latent_std(q, u, q[PRIOR] - squared_norm(packed + offsets[k], c, sizes[k]));
             out[k] = u;
             out[p + k] = std;
             out[2 * p + k] = physical(q, u);
@@ -467,7 +473,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
  * naming the field).  rebound_many(...): n impacts the array path has validated and broadcast. */
 
 enum {
-    P_PARAMETERS, P_TRAIN, P_WEIGHTS, P_LENGTHS, P_PACKED, P_OFFSETS, P_SIZES, P_INPUT_CODES, P_LOG_INPUTS,
+    P_PARAMETERS, P_TRAIN, P_WEIGHTS, P_LENGTHS, P_PACKED, P_OFFSETS, P_INPUT_CODES, P_LOG_INPUTS,
     P_DOMAIN_LOW, P_DOMAIN_HIGH, P_BAND_INPUTS, P_CENTRES, P_MAPPED, P_MAPS, PLAN_BUFFERS
 };
 /* the integers: kernel kind, p, n, d, bands B, knots K of a score map, the stack's rows of the
@@ -497,7 +503,7 @@ typedef struct {
     long integers[INTEGERS];
     double doubles[DOUBLES];
     Py_ssize_t columns, radius, velocity, angle, spin; /* the facing's values; the impact's input columns */
-    double *scratch;                                    /* rebound_one's: one output's correlations (n) */
+    double *scratch;                                    /* rebound_one's: REBOUND_BLOCK rows of n correlations */
 } ReboundPlan;
 
 static const char PLAN_NAME[] = "rockbounce.rebound_plan";
@@ -526,20 +532,19 @@ static int check_plan(ReboundPlan *plan)
     const long *g = plan->integers, p = g[I_P], n = g[I_N], d = g[I_D], bands = g[I_BANDS], knots = g[I_KNOTS];
     if (check_kind((int)g[I_KIND]) < 0 || check_dimensions(d) < 0)
         return -1;
-    int ok = p > 0 && p <= MAX_REBOUND_ROWS && n > 0 && bands > 0 && knots > 1 && items(plan, P_PARAMETERS) == p * (2 * d + TRANSFORM_COLUMNS)
-             && items(plan, P_TRAIN) == p * d * n && items(plan, P_WEIGHTS) == p * n && items(plan, P_LENGTHS) == p
-             && items(plan, P_OFFSETS) == p && items(plan, P_SIZES) == p && items(plan, P_INPUT_CODES) == d
+    int ok = p > 0 && p <= MAX_REBOUND_ROWS && n > 0 && bands > 0 && knots > 1
+             && items(plan, P_PARAMETERS) == p * (2 * d + TRANSFORM_COLUMNS) && items(plan, P_TRAIN) == p * d * n && items(plan, P_WEIGHTS) == p * n && items(plan, P_LENGTHS) == p
+             && items(plan, P_OFFSETS) == p && items(plan, P_INPUT_CODES) == d
              && items(plan, P_LOG_INPUTS) == d && items(plan, P_DOMAIN_LOW) == d && items(plan, P_DOMAIN_HIGH) == d
              && items(plan, P_BAND_INPUTS) == p && items(plan, P_CENTRES) == p * bands && items(plan, P_MAPPED) == p
              && items(plan, P_MAPS) == p * bands * 2 * knots;
     for (int row = I_RN; ok && row <= I_RTE; row++)
         ok = g[row] >= (row == I_RTE ? -1 : 0) && g[row] < p;
     const long *lengths = PLAN_LONGS(plan, P_LENGTHS), *offsets = PLAN_LONGS(plan, P_OFFSETS);
-    const long *sizes = PLAN_LONGS(plan, P_SIZES), *codes = PLAN_LONGS(plan, P_INPUT_CODES);
-    const long *band_inputs = PLAN_LONGS(plan, P_BAND_INPUTS);
-    for (long k = 0; ok && k < p; k++)
-        ok = lengths[k] >= 0 && lengths[k] <= n && sizes[k] >= 0 && sizes[k] <= lengths[k] && offsets[k] >= 0
-             && (offsets[k] + sizes[k] * (sizes[k] + 1) / 2) <= items(plan, P_PACKED)
+    const long *codes = PLAN_LONGS(plan, P_INPUT_CODES), *band_inputs = PLAN_LONGS(plan, P_BAND_INPUTS);
+    for (long k = 0; ok && k < p; k++) /* each output's triangle is of its own order: a rebound reads it all */
+        ok = lengths[k] >= 0 && lengths[k] <= n && offsets[k] >= 0
+             && (offsets[k] + lengths[k] * (lengths[k] + 1) / 2) <= items(plan, P_PACKED)
              && band_inputs[k] >= BAND_NORMAL_SPEED && band_inputs[k] < d;
     plan->radius = plan->velocity = plan->angle = plan->spin = -1;
     plan->columns = 0;
@@ -569,10 +574,10 @@ static int check_plan(ReboundPlan *plan)
 static PyObject *rebound_plan(PyObject *self, PyObject *args)
 {
     static const BufferSpec specs[PLAN_BUFFERS] = {
-        {"parameters", 0, 0},  {"train", 0, 0},       {"weights", 0, 0},     {"lengths", 0, 1},
-        {"packed", 0, 0},      {"offsets", 0, 1},     {"sizes", 0, 1},       {"input_codes", 0, 1},
-        {"log_inputs", 0, 1},  {"domain_low", 0, 0},  {"domain_high", 0, 0}, {"band_inputs", 0, 1},
-        {"centres", 0, 0},     {"mapped", 0, 1},      {"maps", 0, 0}};
+        {"parameters", 0, 0},  {"train", 0, 0},      {"weights", 0, 0},     {"lengths", 0, 1},
+        {"packed", 0, 0},      {"offsets", 0, 1},    {"input_codes", 0, 1}, {"log_inputs", 0, 1},
+        {"domain_low", 0, 0},  {"domain_high", 0, 0}, {"band_inputs", 0, 1}, {"centres", 0, 0},
+        {"mapped", 0, 1},      {"maps", 0, 0}};
     PyObject *arrays, *integers, *doubles;
     if (!PyArg_ParseTuple(args, "O!O!O!", &PyTuple_Type, &arrays, &PyTuple_Type, &integers, &PyTuple_Type, &doubles))
         return NULL;
@@ -679,10 +684,8 @@ static double output_mean(const ReboundPlan *plan, long k, const double *xw, dou
 static double output_std(const ReboundPlan *plan, long k, double u, const double *c)
 {
     const double *q = transform_of(plan, k);
-    double variance = q[PRIOR] - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c,
-                                              PLAN_LONGS(plan, P_SIZES)[k]);
-    double gradient = noise_gradient(q, u);
-    return q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
+    return latent_std(q, u, q[PRIOR] - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c,
+                                                    PLAN_LONGS(plan, P_LENGTHS)[k]));
 }
 
 /* np.interp(z, knots, values) of a finite z */
@@ -744,8 +747,7 @@ static void rte_bounds(const ReboundPlan *plan, const double *row, double u, dou
         *high = -INFINITY;
         return;
     }
-    double gradient = noise_gradient(q, u);
-    double std = q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
+    double std = latent_std(q, u, variance);
     *low = physical(q, u + multiplier_low * std);
     *high = physical(q, u + multiplier_high * std);
 }
@@ -893,10 +895,10 @@ static void outgoing_state(const ImpactState *s, const double *v, const double *
  * density (n) on the facing (n, plan->columns), clamped where clamp, from the components' medians,
  * or one draw of each from the normal scores (3, n; NULL: medians) or (n = 1, under the GIL) from
  * rng.standard_normal(3) once the impact is known to be valid: a single call's draw, the batch of
- * one's; c: REBOUND_BLOCK x n_train doubles of scratch; model_inputs (n, d): each impact's model inputs before any
- * clamping, inside (n): their bits inside the trained domain.  Impacts go in blocks: the face
- * frames, then each output's sums over the block, then the states (RTE's triangle read once for
- * those its nested interval does not decide).  Returns 0, or
+ * one's; c: REBOUND_BLOCK x n_train doubles of scratch; model_inputs (n, d): each impact's model
+ * inputs before any clamping; inside (n, or NULL): their bits inside the trained domain.  Impacts
+ * go in blocks: the face frames, then each output's sums over the block, then the states (RTE's
+ * triangle read once for those its nested interval does not decide).  Returns 0, or
  * REBOUND_NOT_POSITIVE, REBOUND_FAILED. */
 static long rebound_block(const ReboundPlan *plan, Py_ssize_t n, const double *v, const double *w,
                           const double *normal, const double *radius, const double *density, const double *facing,
@@ -910,10 +912,12 @@ static long rebound_block(const ReboundPlan *plan, Py_ssize_t n, const double *v
         const Py_ssize_t count = n - start < REBOUND_BLOCK ? n - start : REBOUND_BLOCK;
         for (Py_ssize_t j = 0; j < count; j++) {
             Py_ssize_t i = start + j;
-            inside[i] = face_frame(plan, v + 3 * i, w + 3 * i, normal + 3 * i, radius[i], facing + plan->columns * i,
+            long bits = face_frame(plan, v + 3 * i, w + 3 * i, normal + 3 * i, radius[i], facing + plan->columns * i,
                                    clamp, &states[j], model_inputs + d * i);
-            if (inside[i] < 0)
+            if (bits < 0)
                 return REBOUND_NOT_POSITIVE;
+            if (inside)
+                inside[i] = bits;
         }
         if (rng) {
             PyObject *values = PyObject_CallMethod(rng, "standard_normal", "(n)", (Py_ssize_t)3);
@@ -954,7 +958,7 @@ static long rebound_block(const ReboundPlan *plan, Py_ssize_t n, const double *v
             for (Py_ssize_t m = 0; m < open; m++)
                 output_mean(plan, k, states[undecided[m]].xw, c + m * n_train);
             squared_norms(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c, n_train,
-                          PLAN_LONGS(plan, P_SIZES)[k], open, norms);
+                          PLAN_LONGS(plan, P_LENGTHS)[k], open, norms);
             for (Py_ssize_t m = 0; m < open; m++) {
                 ImpactState *s = &states[undecided[m]];
                 rte_bounds(plan, s->row, s->u[k], transform_of(plan, k)[PRIOR] - norms[m], 0, &s->bottom, &s->top);
@@ -1043,10 +1047,7 @@ static PyObject *rebound_many(PyObject *self, PyObject *args)
     if (!ok)
         PyErr_SetString(PyExc_ValueError, "rebound_many: buffer sizes do not match n impacts");
     double *c = ok ? scratch(REBOUND_BLOCK * plan->integers[I_N]) : NULL; /* this call's: the GIL is released */
-    long *inside = ok && c ? PyMem_RawMalloc(sizeof(long) * (n > 0 ? n : 1)) : NULL;
-    if (ok && c && !inside)
-        PyErr_NoMemory();
-    ok = ok && c && inside;
+    ok = ok && c;
     long failed = 0;
     if (ok) {
         const double *v = views[VELOCITY].buf, *w = views[SPIN].buf, *normal = views[NORMAL].buf;
@@ -1055,11 +1056,10 @@ static PyObject *rebound_many(PyObject *self, PyObject *args)
         double *out = views[OUT].buf, *model_inputs = views[MODEL_INPUTS].buf;
         Py_BEGIN_ALLOW_THREADS
         failed = rebound_block(plan, n, v, w, normal, radius, density, facing, clamp, drawn ? scores : NULL, NULL, c,
-                               out, model_inputs, inside) < 0;
+                               out, model_inputs, NULL) < 0;
         Py_END_ALLOW_THREADS
     }
     PyMem_RawFree(c);
-    PyMem_RawFree(inside);
     release_buffers(views, BUFFERS);
     if (ok && failed)
         PyErr_SetString(PyExc_ValueError, "rebound_many: a log-scaled model input is not > 0");

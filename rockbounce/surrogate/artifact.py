@@ -516,7 +516,6 @@ class Surrogate:
                 stack.packed_sizes,
                 stack.packed_whitening,
                 stack.packed_offsets,
-                stack.packed_sizes,
             ),
             tuple(learnt.index(self._base(name)) for name in COMPONENTS)
             + (learnt.index("RTE") if "RTE" in learnt else -1,),

@@ -193,8 +193,8 @@ class ReboundPlan:
         calibration: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         constants: tuple[float, ...],
     ):
-        """``stack``: (parameters, train, weights, lengths, packed, offsets, sizes) as ``fast_one_query``
-        takes them, p outputs; ``rows``: the stack's rows of the normal GP, vt_out_ratio, the spin out
+        """``stack``: (parameters, train, weights, lengths, packed, offsets) as ``fast_one_query``
+        takes them, p outputs, each output's whole triangle (of order its length) read; ``rows``: the stack's rows of the normal GP, vt_out_ratio, the spin out
         and RTE (-1: none); ``derived``: whether the normal GP is vn_out_ratio and the spin out the
         spin ratio; ``calibration``: each output's band input (p,) (an input column,
         ``BAND_NORMAL_SPEED`` or ``NO_BAND``), its bands' centres (p, B), whether it is calibrated
@@ -228,7 +228,6 @@ class ReboundPlan:
             *rows,
             *map(int, derived),
         )
-        self.facing_names = facing_names
         self.dimensions = len(input_names)
         self._capsule = _kernels.rebound_plan(arrays, integers, tuple(map(float, constants)))
 
