@@ -1143,6 +1143,41 @@ def hyperparameter_description(validation: dict) -> str:
     return f", their hyperparameters from the exact GP on {runs} space-filling runs (`--hyperparameter-runs {runs}`)"
 
 
+def spent_pooled_section(shipped: dict | None, pooled: dict | None, source: str) -> list[str]:
+    """The shipped model scored on every spent held-out run at once (``benchmarks/validation.py``): its
+    intervals' coverage with 240 more runs per campaign than its one untouched set gives."""
+    if not (shipped and pooled and pooled["model_provenance"] == shipped["model_provenance"]):
+        return []
+    rows, outside = [], []
+    for name in TARGETS:
+        scores = pooled["holdout"][name]
+        cells = [LABELS[name], number(scores["rmse"]), number(scores["q2"])]
+        for level in LEVELS:
+            key = f"coverage{round(100 * level)}"
+            low, high = pooled["coverage_interval"][name][key]
+            cells.append(f"{number(scores[key])} [{number(low)}, {number(high)}]")
+            if abs(scores[key] - level) > 0.03:
+                outside.append(f"{LABELS[name]} at {round(100 * level)} %")
+        rows.append(cells)
+    campaigns = ", ".join(f"`{campaign['campaign']}`" for campaign in pooled["holdout_provenance"])
+    verdict = (
+        "every coverage lies within ±0.03 of nominal"
+        if not outside
+        else "outside ±0.03 of nominal: " + ", ".join(outside)
+    )
+    return [
+        "### On every spent held-out run",
+        "",
+        f"The shipped model on the {pooled['n_holdout']} ok runs of {campaigns} together (`{source}`, {ran(pooled)}; "
+        "all read before: one is this model's untouched set, scored once, the others chose something for earlier "
+        "models, so this is no held-out score, but its coverages rest on every one of their runs): RMSE, Q² and the coverage of the model's own 68 / 95 / 99 % "
+        "intervals with their 95 % binomial intervals; " + verdict + ".",
+        "",
+        table(["output", "RMSE", "Q²", "68 %", "95 %", "99 %"], rows),
+        "",
+    ]
+
+
 def embankment_model_section(validation: dict | None, file_name: str, role: str, first_look: dict | None) -> list[str]:
     """A model of the embankment domain on its untouched held-out campaign, in its ``role`` (a key of
     ``MODEL_ROLES``: the shipped one, the one before it, ...); ``first_look``: its scores with
@@ -1854,6 +1889,9 @@ def embankment_page(screening: dict | None, adaptive: dict | None) -> str:
         "### Against the means of its held-out impacts' grid landings",
     )
     parts += same_holdout_section(validation_embankment, "validation_embankment_model6_on_holdout_7.json")
+    parts += spent_pooled_section(
+        validation_embankment, load("rn_inducing_400_spent.json"), "rn_inducing_400_spent.json"
+    )
     parts += consistency_section(
         load("consistency_embankment.json"),
         "consistency_embankment.json",
@@ -2027,6 +2065,50 @@ def triangle_precision_section(result: dict | None) -> list[str]:
     ]
 
 
+def mean_compression_section(result: dict | None, speed: dict | None) -> list[str]:
+    """A GP's mean summed over fewer centres than its inducing impacts (``benchmarks/mean_compression.py``)."""
+    if not result:
+        return []
+    counts = sorted({reduced["centres"] for entry in result["outputs"].values() for reduced in entry["reduced"]})
+    rows = []
+    for name, entry in result["outputs"].items():
+        held_out = entry["held_out_rmse"]
+        cells = [LABELS.get(name, name), entry["inducing_impacts"], number(held_out)]
+        tried = {reduced["centres"]: reduced for reduced in entry["reduced"]}
+        for reduced in (tried.get(count) for count in counts):
+            if reduced is None:
+                cells.append("")
+                continue
+            grown = math.hypot(held_out, reduced["physical_rmse"]) / held_out - 1.0 if held_out else None
+            cells.append(f"{number(reduced['physical_rmse'], 2)} ({'–' if grown is None else f'{100 * grown:+.1f} %'})")
+        rows.append(cells)
+    needed = (
+        ""
+        if not speed
+        else (
+            f": 10⁶ batched means a second would need {number(1e6 / speed['means_kernel']['per_second'], 2)} times "
+            f"fewer at the means kernel's {number(speed['means_kernel']['ns_per_correlation'], 2)} ns a correlation "
+            "(`model_query_speed.json`)"
+        )
+    )
+    return [
+        "## Fewer centres for the means",
+        "",
+        f"`benchmarks/mean_compression.py --model {result['model']}` (`mean_compression.json`, {ran(result)}): each "
+        "output's inducing impacts ordered by a column-pivoted QR of their correlations at "
+        f"{result['fit_queries']} random queries of the domain, the weights of the first M' fitted to the model's "
+        f"own mean there by least squares, scored at {result['test_queries']} others: the RMS error the reduction "
+        "puts on the physical median, and in brackets the held-out RMSE it would give if that error added in "
+        "quadrature to the model's own (`validation_embankment.json`):",
+        "",
+        table(["output", "inducing impacts", "held-out RMSE"] + [f"M' = {count}" for count in counts], rows),
+        "",
+        "No output stays within 5 % of its own error on a quarter of its centres, so the means' correlations "
+        f"would fall less than four-fold{needed}; not shipped.",
+        "",
+    ]
+
+
 def inducing_candidate_section(shipped: dict | None, candidate: dict | None, speed: dict | None) -> list[str]:
     """The shipped embankment model against a candidate with more inducing impacts, on spent held-out
     runs (``benchmarks/validation.py``) and in one query's cost (``benchmarks/model_query_speed.py``,
@@ -2143,6 +2225,7 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
     parts += inducing_selection_section(load("inducing_selection.json"))
     parts += lowrank_section(load("lowrank_std.json"))
     parts += triangle_precision_section(load("triangle_precision.json"))
+    parts += mean_compression_section(load("mean_compression.json"), load("model_query_speed.json"))
     parts += inducing_candidate_section(
         load("rn_inducing_400_spent.json"), load("rn_inducing_800_spent.json"), load("model_query_speed_rn800.json")
     )

@@ -78,11 +78,11 @@ def test_predict_broadcasts_inputs(model):
 
 
 def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
-    """predict() of four real scalars skips the array validation and answers one impact on floats
-    after one compiled call; every field must equal a batch's (the means to rounding, the stds and
-    intervals to the one-query kernel's), with every option, out of the domain, at normal
-    incidence and with numpy scalars too; a (1,) array gets the (1,) shape; invalid or (strict)
-    out-of-domain scalars get the array path's errors."""
+    """predict() of four real scalars skips the array validation and answers one impact in one
+    compiled call; every field must equal a batch's (the means to rounding, the stds and intervals
+    to the one-query kernel's), with every option, out of the domain, at normal incidence and with
+    numpy scalars too; a (1,) array gets the (1,) shape; invalid or (strict) out-of-domain scalars
+    get the array path's errors."""
     cases = [
         (1.0, 10.0, 30.0, 5.0),
         (0.3, 25, 90, 0),
@@ -124,6 +124,57 @@ def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
     ):
         with pytest.raises(ParameterError, match=field):
             predict(*bad, model=model)
+
+
+def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped_models(monkeypatch):
+    """One impact of Python floats never reaches the array path (``_kernels.predict_one``), on the
+    thesis model (omega_out learnt, Gaussian intervals) and on the embankment model (the spin ratio,
+    a facing, intervals banded along the speed and the normal speed): every field, with every option,
+    inside and far outside the domain, at normal incidence and without spin, is the batch's: the
+    same names in the same order, NaN where the batch's is, the means to rounding, the stds and
+    intervals to the one-query triangle's."""
+    rng = np.random.default_rng(23)
+    options = (
+        {},
+        {"interval": 0.95},
+        {"std": False},
+        {"consistent": False},
+        {"std": False, "consistent": False},
+        {"interval": 0.68, "std": False},
+        {"outputs": ("Rt", "RTE")},
+        {"outputs": ("force_max", "R_omega"), "interval": 0.9},
+    )
+    models = (resolve_model("thesis"), resolve_model("embankment"))
+    impacts = []
+    for k in range(40):
+        impact = [rng.uniform(0.1, 3.0), rng.uniform(0.5, 40.0), 90.0 if k % 10 == 0 else rng.uniform(0.5, 90.0)]
+        impacts.append([float(value) for value in impact] + [0.0 if k % 7 == 0 else float(rng.uniform(-60.0, 60.0))])
+    facings = [{"facing_friction": float(rng.uniform(10.0, 45.0)), "facing_young": float(rng.uniform(10.0, 90.0))}]
+    batches = {}
+    for surrogate in models:
+        facing = {} if surrogate.input_names == query.INPUT_NAMES else facings[0]
+        for number, option in enumerate(options):
+            batches[surrogate.input_names, number] = predict(
+                *np.array(impacts).T,
+                model=surrogate,
+                **{name: np.full(len(impacts), v) for name, v in facing.items()},
+                **option,
+            )
+    monkeypatch.setattr(query, "_array_inputs", None)  # the array path, were it taken, would fail
+    monkeypatch.setattr(query, "_embankment_inputs", None)
+    for surrogate in models:
+        facing = {} if surrogate.input_names == query.INPUT_NAMES else facings[0]
+        for number, option in enumerate(options):
+            batch = batches[surrogate.input_names, number]
+            for row, impact in enumerate(impacts):
+                one = predict(*impact, model=surrogate, **facing, **option)
+                assert list(one) == list(batch), option
+                assert bool(one.in_domain) == bool(batch.in_domain[row])
+                for name in one:
+                    tolerance = 1e-12 if not name.endswith(("_std", "_lo", "_hi")) else 1e-9
+                    np.testing.assert_allclose(one[name], batch[name][row], rtol=tolerance, err_msg=f"{name} {option}")
+    assert any(not predict(*impact, model=models[1], **facings[0]).in_domain for impact in impacts)
+    assert any(np.isnan(predict(*impact, model=models[1]).Rt) for impact in impacts)  # normal incidence
 
 
 def test_fields_by_key_and_attribute(model):
@@ -854,8 +905,6 @@ def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(m
 
     shifted = model.with_residual_quantiles({"RTE": np.linspace(0.2, 3.0, len(PROBABILITIES))})
     X = LOW + (HIGH - LOW) * np.random.default_rng(8).random((20, 4))
-    _, nested = shifted.medians_one(X[:1], query.REBOUND_OUTPUTS, ("RTE", 0.95), nested=True)
-    assert nested == (np.inf, -np.inf)
     np.testing.assert_array_equal(np.ravel(shifted.nested_intervals(X[:1], 0.95, "RTE")), [np.inf, -np.inf])
     batch = predict(*X.T, model=shifted, std=False)
     v_in, spin, normal, radius, _ = random_impacts(20, np.random.default_rng(9))
@@ -869,36 +918,6 @@ def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(m
         np.testing.assert_allclose(one_w, batch_w[i], rtol=1e-10, atol=1e-10)
     # the shifted interval lies above the median: the states' energy is pushed up to its bottom
     assert np.any(batch["RTE"] > predict(*X.T, model=model, std=False)["RTE"] + 1e-6)
-
-
-def test_medians_one_gives_predict_ones_medians_and_interval_bit_for_bit():
-    """A single rebound's lean call (``Surrogate.medians_one``) answers what ``predict_one`` does, on
-    the thesis model (omega_out learnt) and on the embankment model (omega_out derived from the spin
-    ratio, intervals banded along the speed), with and without an interval, and RTE's nested interval
-    without its triangle; an unlearnt bound is refused."""
-    rng = np.random.default_rng(7)
-    for surrogate in (resolve_model("thesis"), resolve_model("embankment")):
-        assert surrogate.residual_bands is not None or surrogate.input_names == query.INPUT_NAMES
-        for _ in range(5):
-            x = (
-                surrogate.domain_low
-                + rng.random(len(surrogate.input_names)) * (surrogate.domain_high - surrogate.domain_low)
-            )[None]
-            values, interval = surrogate.medians_one(x, query.REBOUND_OUTPUTS, ("RTE", 0.95))
-            full = surrogate.predict_one(
-                x, query.REBOUND_OUTPUTS + ("RTE",), (0.95,), interval_names=("RTE",), std_names=("RTE",)
-            )
-            assert values == [full[name][0] for name in query.REBOUND_OUTPUTS]
-            assert interval == full["RTE"][2][0.95]
-            same, nested = surrogate.medians_one(x, query.REBOUND_OUTPUTS, ("RTE", 0.95), nested=True)
-            assert same == values
-            np.testing.assert_allclose(nested, np.ravel(surrogate.nested_intervals(x, 0.95, "RTE")), rtol=1e-12)
-            assert interval[0] < nested[0] < nested[1] < interval[1]
-            alone, no_interval = surrogate.medians_one(x, ("Rt", "Rn"))
-            assert no_interval is None
-            assert alone == [surrogate.predict_one(x, ("Rt", "Rn"), std_names=())[name][0] for name in ("Rt", "Rn")]
-        with pytest.raises(KeyError, match="bound"):
-            surrogate.medians_one(x, ("Rn",), ("Rt", 0.95))
 
 
 def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
@@ -929,22 +948,24 @@ def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
         np.testing.assert_allclose(factor, exact_factor, rtol=1e-12, err_msg=name)
         np.testing.assert_allclose(energy, exact_energy, rtol=1e-12, err_msg=name)
         assert np.any(exact_factor < 1.0), name  # some states are clamped, and alike
-        # one impact's state: the nested interval where it decides, RTE's own where it may clamp
+        # one impact's state (the compiled predict): the nested interval where it decides, RTE's own
+        # where it may clamp, and the batch's answer either way
         clamped, free = np.flatnonzero(exact_factor < 1.0)[:3], np.flatnonzero(exact_factor == 1.0)[:3]
-        for i in np.concatenate([clamped, free]):
-            values, factor_one, _ = query._consistent_medians_one(
-                surrogate, impacts[i].tolist(), x[i : i + 1], query.REBOUND_OUTPUTS
+        rows = np.concatenate([clamped, free])
+        facing = [name for name in KEPT_PROPERTIES if name in surrogate.input_names]
+        properties = {name: x[rows, surrogate.input_names.index(name)] for name in facing}
+        batch = predict(*impacts[rows].T, model=surrogate, std=False, **properties)
+        for row, i in enumerate(rows):
+            single = predict(
+                *impacts[i].tolist(),
+                model=surrogate,
+                std=False,
+                **{name: float(properties[name][row]) for name in facing},
             )
-            one = [value * factor_one for value in values]
-            expected = [component[i] * exact_factor[i] for component in components]
-            np.testing.assert_allclose(one, expected, rtol=1e-12, err_msg=name)
-        if name == "thesis":  # a single predict of means takes the same two branches: the batch's answer
-            rows = np.concatenate([clamped, free])
-            batch = predict(*impacts[rows].T, model=surrogate, std=False)
-            for row, i in enumerate(rows):
-                single = predict(*impacts[i], model=surrogate, std=False)
-                for output in single:
-                    np.testing.assert_allclose(single[output], batch[output][row], rtol=1e-12, err_msg=output)
+            for output, component in zip(query.REBOUND_OUTPUTS, components):
+                np.testing.assert_allclose(single[output], component[i] * exact_factor[i], rtol=1e-12, err_msg=name)
+            for output in single:
+                np.testing.assert_allclose(single[output], batch[output][row], rtol=1e-12, err_msg=output)
 
 
 def test_the_shipped_embankment_model_is_trained_on_its_campaign_and_takes_a_facing():

@@ -627,8 +627,8 @@ def test_compiled_kernels_refuse_mismatched_buffers():
         _kernels.correlations(0, queries, train, read_only, 1, 3, 5, 4)
 
 
-def test_the_consistent_state_of_one_impact_is_the_batch_one():
-    from rockbounce.surrogate.consistency import bounded_state, bounded_state_one
+def test_the_consistent_state_carries_its_own_energy_inside_the_bounds():
+    from rockbounce.surrogate.consistency import bounded_state, component_energy, incoming_energy
 
     rng = np.random.default_rng(9)
     x = np.column_stack(
@@ -638,9 +638,10 @@ def test_the_consistent_state_of_one_impact_is_the_batch_one():
     low, high = rng.uniform(0.05, 0.3, 50), rng.uniform(0.3, 0.9, 50)
     factor, energy = bounded_state(x, rn, vt, omega, low, high)
     assert np.all((low <= energy) & (energy <= high)) and np.any(factor != 1.0) and np.any(factor == 1.0)
-    for k in range(50):
-        one = bounded_state_one(x[k].tolist(), rn[k], vt[k], omega[k], low[k], high[k])
-        assert one == pytest.approx((factor[k], energy[k]), rel=1e-13)
+    state = component_energy(x, rn * factor, vt * factor, omega * factor) / incoming_energy(x)
+    np.testing.assert_allclose(state, energy, rtol=1e-13)
+    inside = factor == 1.0
+    np.testing.assert_array_equal(energy[inside], (component_energy(x, rn, vt, omega) / incoming_energy(x))[inside])
 
 
 @pytest.mark.parametrize("dimensions", [1, 7])

@@ -32,11 +32,8 @@ from ..surrogate import RT_MIN_COS, Surrogate, load
 from ..surrogate.consistency import (
     COMPONENTS,
     ENERGY_BOUND_LEVEL,
-    bounded_ratio_one,
     bounded_state,
-    bounded_state_one,
     component_energy,
-    energy_ratio_one,
     incoming_energy,
 )
 
@@ -177,24 +174,6 @@ def _is_real_scalar(value) -> bool:
     return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
 
 
-def _scalar_inputs(radius, velocity, angle, omega) -> list[float] | None:
-    """The four inputs as floats if they are real scalars that ``predict`` accepts, else None
-    (then the array path decides, and raises its errors)."""
-    if not all(_is_real_scalar(value) for value in (radius, velocity, angle, omega)):
-        return None
-    values = [float(radius), float(velocity), float(angle), float(omega)]
-    if not (
-        values[0] > 0.0
-        and values[1] > 0.0
-        and math.isfinite(values[0])
-        and math.isfinite(values[1])
-        and PHYSICAL_LIMITS["angle"].contains(values[2])
-        and math.isfinite(values[3])
-    ):
-        return None
-    return values
-
-
 def _array_inputs(radius, velocity, angle, omega, strict: bool) -> tuple[np.ndarray, tuple, np.ndarray]:
     """Validated, broadcast inputs as a (n, 4) array, the broadcast shape and the in-domain mask."""
     inputs = {"radius": _positive("radius", radius), "velocity": _positive("velocity", velocity)}
@@ -239,9 +218,6 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
     """For a model of the embankment domain: (the impacts (n, 4), the broadcast shape, the
     in-domain mask, the model's own inputs (n, d): the spin as omega R / velocity and the
     embankment's properties, their thesis values where not given)."""
-    one = _scalar_embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
-    if one is not None:
-        return one
     values = _facing_values(properties)
     impact = [_as_float_array(name, value) for name, value in zip(INPUT_NAMES, (radius, velocity, angle, omega))]
     try:
@@ -273,25 +249,6 @@ def _embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, pro
 def _domain(input_names: tuple[str, ...]) -> dict:
     """``space.domain_of``, memoised: a single query's path calls it every time."""
     return domain_of(input_names)
-
-
-def _scalar_embankment_inputs(surrogate: Surrogate, radius, velocity, angle, omega, properties: Mapping, strict: bool):
-    """``_embankment_inputs`` of one impact given as real scalars, in plain floats (a trajectory
-    code's single call, where numpy's per-call cost would dominate); None where any value is not a
-    valid scalar or (``strict``) lies outside the domain: the array path then decides and raises."""
-    impact = _scalar_inputs(radius, velocity, angle, omega)
-    if impact is None:
-        return None
-    facing = _scalar_facing(properties)
-    if facing is None:
-        return None
-    columns = _model_columns(*impact, facing)
-    row = [columns[name] for name in surrogate.input_names]
-    domain = _domain(surrogate.input_names)
-    inside = all(domain[name].contains(value) for name, value in zip(surrogate.input_names, row))
-    if strict and not inside:
-        return None
-    return np.array([impact]), (), np.bool_(inside), np.array([row])
 
 
 def _scalar_facing(properties: Mapping) -> dict[str, float] | None:
@@ -394,17 +351,9 @@ def predict(
         if value is not None
     }
     surrogate = resolve_model(model)
-    if surrogate.input_names != INPUT_NAMES:
-        X, shape, in_domain, queries = _embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
-    else:
+    thesis = surrogate.input_names == INPUT_NAMES
+    if thesis:
         _thesis_properties(properties)
-        scalar = _scalar_inputs(radius, velocity, angle, omega)
-        inside = scalar is not None and all(DOMAIN[name].contains(value) for name, value in zip(INPUT_NAMES, scalar))
-        if scalar is None or (strict and not inside):  # the array path raises the errors
-            X, shape, in_domain = _array_inputs(radius, velocity, angle, omega, strict)
-        else:
-            X, shape, in_domain = np.array([scalar]), (), np.bool_(inside)
-        queries = X
     available = _available_outputs(surrogate.outputs)
     if outputs is None:
         names = available
@@ -414,8 +363,20 @@ def predict(
         if unknown or not names:
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     consistent = consistent and _needs_state(names, surrogate.outputs)
-    if len(queries) == 1:
-        return _predict_one(surrogate, X, queries, names, consistent, std, interval, in_domain, shape)
+    facing = {} if thesis else _scalar_facing(properties)
+    if facing is not None:  # one impact of real scalars: one compiled call
+        plan, labels = _prediction_plan(surrogate, names, std, interval, consistent)
+        one = plan.one(radius, velocity, angle, omega, tuple(facing.values()), strict)
+        if one is not None:
+            fields = dict(zip(labels, map(np.array, one[:-1])))
+            fields["in_domain"] = np.bool_(one[-1])
+            return Prediction(fields)
+    # arrays, or invalid or (strict) out-of-domain scalars: validated, broadcast, or refused naming the field
+    if thesis:
+        X, shape, in_domain = _array_inputs(radius, velocity, angle, omega, strict)
+        queries = X
+    else:
+        X, shape, in_domain, queries = _embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
     asked = _with_components(names) if consistent else names
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
@@ -460,76 +421,11 @@ def predict(
     return Prediction(fields)
 
 
-def _predict_one(
-    surrogate: Surrogate,
-    impact: np.ndarray,
-    queries: np.ndarray,
-    names: tuple[str, ...],
-    consistent: bool,
-    std: bool,
-    interval: float | None,
-    in_domain,
-    shape: tuple,
-) -> Prediction:
-    """``predict``'s answer for one impact (1, 4) of the broadcast ``shape`` (``queries``: the model's own
-    inputs of it): the batch path's steps on Python floats after one compiled call, which reads the
-    covariance triangles of the outputs whose std or interval is asked, and RTE's for the consistent
-    state's energy bound (means only: RTE's alone)."""
-    levels = (interval,) if interval is not None else ()
-    interval_names = names if interval is not None else ()
-    std_names = names if std or interval is not None else ()
-    if consistent and not std_names:  # means only: RTE's triangle read only where the state may clamp
-        asked = _components_first(names)
-        values, factor, energy = _consistent_medians_one(surrogate, impact[0].tolist(), queries, asked)
-        full = {name: (value, math.nan, {}) for name, value in zip(asked, values)}
-    elif consistent:
-        full, low_high = _predict_one_bounded(
-            surrogate, queries, _with_components(names), levels, interval_names, std_names
-        )
-        factor, energy = bounded_state_one(
-            impact[0].tolist(), full["Rn"][0], full["vt_out_ratio"][0], full["omega_out"][0], *low_high
-        )
-    else:
-        full = surrogate.predict_one(queries, names, levels, interval_names=interval_names, std_names=std_names)
-        factor, energy = 1.0, None  # x * 1.0 == x: an unscaled output keeps its GP's values bit for bit
-    normal_incidence = impact[0, ANGLE] > NORMAL_INCIDENCE_ANGLE  # Rt NaN: vt_in ~ 0
-    make = np.array if shape == () else functools.partial(np.full, shape)
-    fields = {}
-    for name, rescaled, std_key, low_key, high_key in _field_keys(names):
-        median, spread, intervals = full[name]
-        scale = factor if rescaled else 1.0
-        if name == "Rt" and normal_incidence:
-            median = spread = math.nan
-            intervals = {interval: (math.nan, math.nan)}
-        # a consistent RTE is the state's energy; its std and interval stay its GP's
-        fields[name] = make(energy if name == "RTE" and energy is not None else median * scale)
-        if std:
-            fields[std_key] = make(spread * scale)
-        if interval is not None:
-            low, high = intervals[interval]
-            fields[low_key], fields[high_key] = make(low * scale), make(high * scale)
-    fields["in_domain"] = in_domain
-    return Prediction(fields)
-
-
-@functools.lru_cache(maxsize=64)
-def _field_keys(names: tuple[str, ...]) -> tuple[tuple[str, bool, str, str, str], ...]:
-    """For each of ``names``: (name, whether the consistent state scales it, its std, low and high
-    field names): what a single query's answer is built from."""
-    return tuple((name, name in RESCALED_OUTPUTS, name + "_std", name + "_lo", name + "_hi") for name in names)
-
-
 @functools.lru_cache(maxsize=64)
 def _needs_state(names: tuple[str, ...], predicted: tuple[str, ...]) -> bool:
     """Whether ``names`` include an output of the consistent state and the surrogate predicts its
     components (learnt, or Rn derived)."""
     return any(name in RESCALED_OUTPUTS or name == "RTE" for name in names) and set(REBOUND_OUTPUTS) <= set(predicted)
-
-
-@functools.lru_cache(maxsize=64)
-def _components_first(names: tuple[str, ...]) -> tuple[str, ...]:
-    """The components of the consistent state (``REBOUND_OUTPUTS``), then the rest of ``names``."""
-    return REBOUND_OUTPUTS + tuple(name for name in names if name not in REBOUND_OUTPUTS)
 
 
 @functools.lru_cache(maxsize=64)
@@ -719,6 +615,34 @@ def _rebound(
     )
 
 
+def _prediction_plan(surrogate: Surrogate, names: tuple[str, ...], std: bool, interval, consistent: bool):
+    """``surrogate``'s compiled prediction of one impact and its fields' names
+    (``Surrogate.prediction_plan``, memoised there), on the trained domain of ``space``."""
+    return surrogate.prediction_plan(
+        names,
+        std,
+        interval,
+        consistent,
+        RESCALED_OUTPUTS,
+        NORMAL_INCIDENCE_ANGLE,
+        () if surrogate.input_names == INPUT_NAMES else KEPT_PROPERTIES,
+        _closed_bounds(surrogate.input_names),
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _closed_bounds(input_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the trained domain's parameters ``input_names`` (``DOMAIN``, or the campaign
+    domain of a model of the embankment domain), each closed (what a compiled check of one impact
+    assumes), else ValueError."""
+    domain = DOMAIN if input_names == INPUT_NAMES else _domain(input_names)
+    parameters = [domain[name] for name in input_names]
+    open_ends = [p.name for p in parameters if not (p.low_inclusive and p.high_inclusive)]
+    if open_ends:
+        raise ValueError(f"the trained domain's {open_ends} are not closed intervals")
+    return np.array([p.low for p in parameters]), np.array([p.high for p in parameters])
+
+
 def _rebound_plan(surrogate: Surrogate):
     """``surrogate``'s compiled rebound (``Surrogate.rebound_plan``, memoised there): a model of the
     embankment domain takes the facing's ``KEPT_PROPERTIES``, in that order."""
@@ -726,64 +650,14 @@ def _rebound_plan(surrogate: Surrogate):
     return surrogate.rebound_plan(facing_names, UNIT_NORMAL_TOLERANCE, NORMAL_INCIDENCE_TOLERANCE)
 
 
-def _consistent_medians_one(
-    surrogate: Surrogate, impact: list[float], inputs: np.ndarray, names: tuple[str, ...]
-) -> tuple[list[float], float, float]:
-    """The medians of ``names`` (the components first, as ``REBOUND_OUTPUTS``) for one impact (its four
-    face-frame floats) at its model inputs (1, d), the consistent state's factor k and its energy
-    ratio: from one compiled call that reads no covariance triangle where the components' energy
-    lies inside RTE's nested interval (``Surrogate.nested_intervals``), else from a second that
-    reads RTE's for its own interval."""
-    if "RTE" not in surrogate.learnt_outputs:
-        values, _ = surrogate.medians_one(inputs, names)
-        factor, energy = bounded_state_one(impact, *values[:3], *ENERGY_WITHOUT_RTE)
-        return values, factor, energy
-    bound = ("RTE", ENERGY_BOUND_LEVEL)
-    values, interval = surrogate.medians_one(inputs, names, bound, nested=True)
-    ratio = energy_ratio_one(impact, *values[:3])
-    if not (ratio > 0.0 and interval[0] <= ratio <= interval[1]):  # it may clamp: RTE's own interval
-        _, interval = surrogate.medians_one(inputs, names, bound)  # its medians are the nested call's
-    factor, energy = bounded_ratio_one(ratio, *interval)
-    return values, factor, energy
-
-
-def _predict_one_bounded(
-    surrogate: Surrogate,
-    inputs: np.ndarray,
-    names: tuple[str, ...],
-    levels: tuple[float, ...] = (),
-    interval_names: tuple[str, ...] = (),
-    std_names: tuple[str, ...] = (),
-) -> tuple[dict, tuple[float, float]]:
-    """``surrogate.predict_one`` at the model inputs (1, d) of one impact, in the same compiled call
-    as the energy ratios a consistent state may carry: (its answers, (low, high)), RTE's central
-    ``ENERGY_BOUND_LEVEL`` interval where RTE is learnt (its triangle read for it), else (0, 1)."""
-    if "RTE" not in surrogate.learnt_outputs:
-        full = surrogate.predict_one(inputs, names, levels, interval_names=interval_names, std_names=std_names)
-        return full, ENERGY_WITHOUT_RTE
-    full = surrogate.predict_one(
-        inputs,
-        names + (() if "RTE" in names else ("RTE",)),
-        levels + (() if ENERGY_BOUND_LEVEL in levels else (ENERGY_BOUND_LEVEL,)),
-        interval_names=interval_names + ("RTE",),
-        std_names=std_names + ("RTE",),
-    )
-    return full, full["RTE"][2][ENERGY_BOUND_LEVEL]
-
-
 def _consistent_state(
     surrogate: Surrogate, queries: np.ndarray, components, bounds=None, model_queries: np.ndarray | None = None
 ) -> tuple:
     """(k, RTE of the state) of the components (n,) each at the impacts ``queries`` (n, 4)
-    (``consistency.bounded_state``; one impact in plain floats), within ``bounds``, RTE's interval
-    where already computed, else ``_energy_bounds`` at ``model_queries`` (the surrogate's own
-    inputs of those impacts; default: ``queries``, a model of the thesis domain)."""
+    (``consistency.bounded_state``), within ``bounds``, RTE's interval where already computed, else
+    ``_energy_bounds`` at ``model_queries`` (the surrogate's own inputs of those impacts; default:
+    ``queries``, a model of the thesis domain)."""
     inputs = queries if model_queries is None else model_queries
-    if len(queries) == 1:
-        low, high = _energy_bounds(surrogate, inputs) if bounds is None else bounds
-        return bounded_state_one(
-            queries[0].tolist(), *(float(value[0]) for value in components), float(low[0]), float(high[0])
-        )
     if bounds is None:
         bounds = _energy_bounds(surrogate, inputs, component_energy(queries, *components) / incoming_energy(queries))
     return bounded_state(queries, *components, *bounds)

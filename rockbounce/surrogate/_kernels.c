@@ -481,6 +481,7 @@ enum {
  * vn_out / |v_in| (Rn = it / max(sin(angle), rt_min_cos)) and whether the spin out is the spin
  * ratio (omega_out = it / (R / |v|)) */
 #define MAX_REBOUND_ROWS 4 /* the components' GPs and RTE's */
+#define MAX_PLAN_ROWS 16   /* a prediction's learnt outputs */
 #define REBOUND_BLOCK 32   /* impacts whose outputs are summed one output at a time: its points stay in cache */
 enum { I_KIND, I_P, I_N, I_D, I_BANDS, I_KNOTS, I_RN, I_TANGENTIAL, I_SPIN, I_RTE, I_NORMAL_RATIO, I_SPIN_RATIO,
        INTEGERS };
@@ -508,16 +509,6 @@ typedef struct {
 
 static const char PLAN_NAME[] = "rockbounce.rebound_plan";
 
-static void free_plan(PyObject *capsule)
-{
-    ReboundPlan *plan = PyCapsule_GetPointer(capsule, PLAN_NAME);
-    if (!plan)
-        return;
-    release_buffers(plan->views, PLAN_BUFFERS);
-    PyMem_RawFree(plan->scratch);
-    PyMem_RawFree(plan);
-}
-
 static Py_ssize_t items(const ReboundPlan *plan, int buffer)
 {
     return plan->views[buffer].len / plan->views[buffer].itemsize;
@@ -526,20 +517,21 @@ static Py_ssize_t items(const ReboundPlan *plan, int buffer)
 #define PLAN_DOUBLES(plan, buffer) ((const double *)(plan)->views[buffer].buf)
 #define PLAN_LONGS(plan, buffer) ((const long *)(plan)->views[buffer].buf)
 
-/* 0 if the plan's buffers and integers agree, else -1 with ValueError set. */
-static int check_plan(ReboundPlan *plan)
+/* 0 if the plan's buffers and integers agree, else -1 with ValueError set; a rebound's (rebound)
+ * has its three components' rows and at most MAX_REBOUND_ROWS, a prediction's any rows (-1: none). */
+static int check_plan(ReboundPlan *plan, int rebound)
 {
     const long *g = plan->integers, p = g[I_P], n = g[I_N], d = g[I_D], bands = g[I_BANDS], knots = g[I_KNOTS];
     if (check_kind((int)g[I_KIND]) < 0 || check_dimensions(d) < 0)
         return -1;
-    int ok = p > 0 && p <= MAX_REBOUND_ROWS && n > 0 && bands > 0 && knots > 1
+    int ok = p > 0 && p <= (rebound ? MAX_REBOUND_ROWS : MAX_PLAN_ROWS) && n > 0 && bands > 0 && knots > 1
              && items(plan, P_PARAMETERS) == p * (2 * d + TRANSFORM_COLUMNS) && items(plan, P_TRAIN) == p * d * n && items(plan, P_WEIGHTS) == p * n && items(plan, P_LENGTHS) == p
              && items(plan, P_OFFSETS) == p && items(plan, P_INPUT_CODES) == d
              && items(plan, P_LOG_INPUTS) == d && items(plan, P_DOMAIN_LOW) == d && items(plan, P_DOMAIN_HIGH) == d
              && items(plan, P_BAND_INPUTS) == p && items(plan, P_CENTRES) == p * bands && items(plan, P_MAPPED) == p
              && items(plan, P_MAPS) == p * bands * 2 * knots;
     for (int row = I_RN; ok && row <= I_RTE; row++)
-        ok = g[row] >= (row == I_RTE ? -1 : 0) && g[row] < p;
+        ok = g[row] >= (rebound && row != I_RTE ? 0 : -1) && g[row] < p;
     const long *lengths = PLAN_LONGS(plan, P_LENGTHS), *offsets = PLAN_LONGS(plan, P_OFFSETS);
     const long *codes = PLAN_LONGS(plan, P_INPUT_CODES), *band_inputs = PLAN_LONGS(plan, P_BAND_INPUTS);
     for (long k = 0; ok && k < p; k++) /* each output's triangle is of its own order: a rebound reads it all */
@@ -570,43 +562,67 @@ static int check_plan(ReboundPlan *plan)
     return 0;
 }
 
-/* rebound_plan(arrays (PLAN_BUFFERS), integers (INTEGERS), doubles (DOUBLES)) -> a capsule. */
-static PyObject *rebound_plan(PyObject *self, PyObject *args)
+/* Fills plan (zeroed) from the tuples arrays (PLAN_BUFFERS), integers (INTEGERS) and doubles
+ * (DOUBLES) and gives it scratch for `rows` rows of correlations: 0, else -1 with an error set and
+ * nothing left held. */
+static int fill_plan(ReboundPlan *plan, PyObject *arrays, PyObject *integers, PyObject *doubles, int rebound,
+                     Py_ssize_t rows)
 {
     static const BufferSpec specs[PLAN_BUFFERS] = {
         {"parameters", 0, 0},  {"train", 0, 0},      {"weights", 0, 0},     {"lengths", 0, 1},
         {"packed", 0, 0},      {"offsets", 0, 1},    {"input_codes", 0, 1}, {"log_inputs", 0, 1},
         {"domain_low", 0, 0},  {"domain_high", 0, 0}, {"band_inputs", 0, 1}, {"centres", 0, 0},
         {"mapped", 0, 1},      {"maps", 0, 0}};
-    PyObject *arrays, *integers, *doubles;
-    if (!PyArg_ParseTuple(args, "O!O!O!", &PyTuple_Type, &arrays, &PyTuple_Type, &integers, &PyTuple_Type, &doubles))
-        return NULL;
     if (PyTuple_GET_SIZE(arrays) != PLAN_BUFFERS || PyTuple_GET_SIZE(integers) != INTEGERS
         || PyTuple_GET_SIZE(doubles) != DOUBLES) {
-        PyErr_Format(PyExc_ValueError, "rebound_plan takes %d arrays, %d integers and %d doubles", PLAN_BUFFERS,
-                     INTEGERS, DOUBLES);
-        return NULL;
+        PyErr_Format(PyExc_ValueError, "a plan takes %d arrays, %d integers and %d doubles", PLAN_BUFFERS, INTEGERS,
+                     DOUBLES);
+        return -1;
     }
-    ReboundPlan *plan = PyMem_RawCalloc(1, sizeof(ReboundPlan));
-    if (!plan)
-        return PyErr_NoMemory();
     for (int i = 0; i < INTEGERS; i++)
         plan->integers[i] = PyLong_AsLong(PyTuple_GET_ITEM(integers, i));
     for (int i = 0; i < DOUBLES; i++)
         plan->doubles[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(doubles, i));
-    if (PyErr_Occurred() || get_buffers(&PyTuple_GET_ITEM(arrays, 0), plan->views, specs, PLAN_BUFFERS) < 0) {
-        PyMem_RawFree(plan);
-        return NULL;
-    }
-    if (check_plan(plan) < 0 || !(plan->scratch = scratch(REBOUND_BLOCK * plan->integers[I_N]))) {
+    if (PyErr_Occurred() || get_buffers(&PyTuple_GET_ITEM(arrays, 0), plan->views, specs, PLAN_BUFFERS) < 0)
+        return -1;
+    if (check_plan(plan, rebound) < 0 || !(plan->scratch = scratch(rows * plan->integers[I_N]))) {
         release_buffers(plan->views, PLAN_BUFFERS);
+        return -1;
+    }
+    return 0;
+}
+
+static void empty_plan(ReboundPlan *plan)
+{
+    release_buffers(plan->views, PLAN_BUFFERS);
+    PyMem_RawFree(plan->scratch);
+}
+
+static void free_plan(PyObject *capsule)
+{
+    ReboundPlan *plan = PyCapsule_GetPointer(capsule, PLAN_NAME);
+    if (!plan)
+        return;
+    empty_plan(plan);
+    PyMem_RawFree(plan);
+}
+
+/* rebound_plan(arrays (PLAN_BUFFERS), integers (INTEGERS), doubles (DOUBLES)) -> a capsule. */
+static PyObject *rebound_plan(PyObject *self, PyObject *args)
+{
+    PyObject *arrays, *integers, *doubles;
+    if (!PyArg_ParseTuple(args, "O!O!O!", &PyTuple_Type, &arrays, &PyTuple_Type, &integers, &PyTuple_Type, &doubles))
+        return NULL;
+    ReboundPlan *plan = PyMem_RawCalloc(1, sizeof(ReboundPlan));
+    if (!plan)
+        return PyErr_NoMemory();
+    if (fill_plan(plan, arrays, integers, doubles, 1, REBOUND_BLOCK) < 0) {
         PyMem_RawFree(plan);
         return NULL;
     }
     PyObject *capsule = PyCapsule_New(plan, PLAN_NAME, free_plan);
     if (!capsule) {
-        release_buffers(plan->views, PLAN_BUFFERS);
-        PyMem_RawFree(plan->scratch);
+        empty_plan(plan);
         PyMem_RawFree(plan);
     }
     return capsule;
@@ -972,6 +988,24 @@ static long rebound_block(const ReboundPlan *plan, Py_ssize_t n, const double *v
     return 0;
 }
 
+/* The facing's values (plan->columns) from a tuple of floats into out: 0, else -1 with ValueError set. */
+static int read_facing(const ReboundPlan *plan, PyObject *facing, double *out)
+{
+    if (!PyTuple_Check(facing) || PyTuple_GET_SIZE(facing) != plan->columns) {
+        PyErr_Format(PyExc_ValueError, "facing must be a tuple of %zd floats", plan->columns);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < plan->columns; i++) {
+        PyObject *value = PyTuple_GET_ITEM(facing, i);
+        if (!PyFloat_CheckExact(value)) {
+            PyErr_SetString(PyExc_ValueError, "facing must be a tuple of floats");
+            return -1;
+        }
+        out[i] = PyFloat_AS_DOUBLE(value);
+    }
+    return 0;
+}
+
 static PyObject *rebound_one(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     if (nargs != 9) {
@@ -982,20 +1016,9 @@ static PyObject *rebound_one(PyObject *self, PyObject *const *args, Py_ssize_t n
     ReboundPlan *plan = PyCapsule_GetPointer(args[0], PLAN_NAME);
     if (!plan)
         return NULL;
-    PyObject *facing = args[6];
     double facing_values[MAX_DIMENSIONS];
-    if (!PyTuple_Check(facing) || PyTuple_GET_SIZE(facing) != plan->columns) {
-        PyErr_Format(PyExc_ValueError, "facing must be a tuple of %zd floats", plan->columns);
+    if (read_facing(plan, args[6], facing_values) < 0)
         return NULL;
-    }
-    for (Py_ssize_t i = 0; i < plan->columns; i++) {
-        PyObject *value = PyTuple_GET_ITEM(facing, i);
-        if (!PyFloat_CheckExact(value)) {
-            PyErr_SetString(PyExc_ValueError, "facing must be a tuple of floats");
-            return NULL;
-        }
-        facing_values[i] = PyFloat_AS_DOUBLE(value);
-    }
     int clamp = PyObject_IsTrue(args[7]);
     if (clamp < 0)
         return NULL;
@@ -1068,6 +1091,270 @@ static PyObject *rebound_many(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* ---- One prediction (prediction_plan, predict_one) ---------------------------------------------
+ *
+ * api.query.predict's answer for one impact given as Python objects: the model's inputs (the spin
+ * as omega R / |v| where the model takes it so, the facing's properties), whether they lie in the
+ * trained domain, each asked learnt output's median, half-width and central interval (its
+ * calibration's multipliers, blended between its bands' centres at the query), the outputs derived
+ * from them (divided by sin or cos of the angle, R / |v|, the incident spin) and, where asked, the
+ * consistent state (consistency.py: the components scaled by one factor into RTE's central
+ * interval, RTE their energy; RTE's triangle read only where its nested interval does not decide).
+ * prediction_plan(arrays, integers, doubles, fields, reads, extras): a rebound plan's arrays,
+ * integers and doubles for the stack of the learnt outputs the answer needs (its component rows -1
+ * where not consistent), fields (F, FIELD_COLUMNS) int64: what each returned value is, reads (p,)
+ * int64: the rows whose triangles are read (their stds and intervals), extras (EXTRAS doubles).
+ * predict_one(plan, radius, velocity, angle, omega, facing, strict): the F values and whether every
+ * input lies in the trained domain, or None where the arguments are not one valid impact or, with
+ * strict, one outside the domain (the array path then answers or raises naming the field). */
+
+enum { F_ROW, F_QUANTITY, F_DIVISOR, F_FLAGS, FIELD_COLUMNS };
+enum { Q_MEDIAN, Q_HALF_WIDTH, Q_LOW, Q_HIGH };
+enum { DIV_NONE, DIV_SINE, DIV_COSINE, DIV_ROLLING, DIV_SPIN, DIV_ROLLING_SPIN };
+#define FIELD_RESCALED 1    /* scaled by the consistent state's factor */
+#define FIELD_NORMAL_NAN 2  /* NaN above the normal incidence angle (Rt: vt_in ~ 0) */
+#define FIELD_ENERGY 4      /* the consistent state's energy (RTE's median) */
+/* the extras: the interval's normal score (0: none), whether the state is consistent, the angle
+ * above which FIELD_NORMAL_NAN holds, the angle's physical limits (low, high, each inclusive or not) */
+enum { X_SCORE, X_CONSISTENT, X_NORMAL_ANGLE, X_ANGLE_LOW, X_ANGLE_HIGH, X_ANGLE_LOW_INCLUSIVE,
+       X_ANGLE_HIGH_INCLUSIVE, EXTRAS };
+
+typedef struct {
+    ReboundPlan base;
+    Py_buffer fields, reads;
+    Py_ssize_t count; /* F */
+    double extras[EXTRAS];
+} PredictionPlan;
+
+static const char PREDICTION_PLAN_NAME[] = "rockbounce.prediction_plan";
+
+static void free_prediction_plan(PyObject *capsule)
+{
+    PredictionPlan *plan = PyCapsule_GetPointer(capsule, PREDICTION_PLAN_NAME);
+    if (!plan)
+        return;
+    empty_plan(&plan->base);
+    PyBuffer_Release(&plan->fields);
+    PyBuffer_Release(&plan->reads);
+    PyMem_RawFree(plan);
+}
+
+static PyObject *prediction_plan(PyObject *self, PyObject *args)
+{
+    PyObject *arrays, *integers, *doubles, *fields, *reads, *extras;
+    if (!PyArg_ParseTuple(args, "O!O!O!OOO!", &PyTuple_Type, &arrays, &PyTuple_Type, &integers, &PyTuple_Type,
+                          &doubles, &fields, &reads, &PyTuple_Type, &extras))
+        return NULL;
+    if (PyTuple_GET_SIZE(extras) != EXTRAS) {
+        PyErr_Format(PyExc_ValueError, "prediction_plan takes %d extras", EXTRAS);
+        return NULL;
+    }
+    PredictionPlan *plan = PyMem_RawCalloc(1, sizeof(PredictionPlan));
+    if (!plan)
+        return PyErr_NoMemory();
+    for (int i = 0; i < EXTRAS; i++)
+        plan->extras[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(extras, i));
+    if (PyErr_Occurred() || fill_plan(&plan->base, arrays, integers, doubles, 0, 1) < 0) {
+        PyMem_RawFree(plan);
+        return NULL;
+    }
+    if (get_array(fields, &plan->fields, 0, "fields", "l", sizeof(long), "int64") < 0) {
+        empty_plan(&plan->base);
+        PyMem_RawFree(plan);
+        return NULL;
+    }
+    if (get_array(reads, &plan->reads, 0, "reads", "l", sizeof(long), "int64") < 0) {
+        empty_plan(&plan->base);
+        PyBuffer_Release(&plan->fields);
+        PyMem_RawFree(plan);
+        return NULL;
+    }
+    const long *g = plan->base.integers, p = g[I_P], *spec = plan->fields.buf;
+    plan->count = plan->fields.len / (Py_ssize_t)(FIELD_COLUMNS * sizeof(long));
+    int ok = plan->fields.len == plan->count * (Py_ssize_t)(FIELD_COLUMNS * sizeof(long))
+             && plan->reads.len == p * (Py_ssize_t)sizeof(long)
+             && (plan->extras[X_CONSISTENT] == 0.0 || (g[I_RN] >= 0 && g[I_TANGENTIAL] >= 0 && g[I_SPIN] >= 0));
+    for (Py_ssize_t f = 0; ok && f < plan->count; f++, spec += FIELD_COLUMNS)
+        ok = spec[F_ROW] >= 0 && spec[F_ROW] < p && spec[F_QUANTITY] >= Q_MEDIAN && spec[F_QUANTITY] <= Q_HIGH
+             && spec[F_DIVISOR] >= DIV_NONE && spec[F_DIVISOR] <= DIV_ROLLING_SPIN
+             && (spec[F_QUANTITY] == Q_MEDIAN || ((const long *)plan->reads.buf)[spec[F_ROW]])
+             && (spec[F_QUANTITY] < Q_LOW || plan->extras[X_SCORE] > 0.0);
+    PyObject *capsule = NULL;
+    if (!ok)
+        PyErr_SetString(PyExc_ValueError, "prediction_plan: its fields, reads and extras do not match the stack");
+    else
+        capsule = PyCapsule_New(plan, PREDICTION_PLAN_NAME, free_prediction_plan);
+    if (!capsule) {
+        empty_plan(&plan->base);
+        PyBuffer_Release(&plan->fields);
+        PyBuffer_Release(&plan->reads);
+        PyMem_RawFree(plan);
+    }
+    return capsule;
+}
+
+/* What a derived output divides its learnt output by (_derived_divisor, one query), from the model's
+ * inputs row. */
+static double divisor(const ReboundPlan *plan, long code, const double *row)
+{
+    const double rt_min_cos = plan->doubles[D_RT_MIN_COS];
+    if (code == DIV_SINE || code == DIV_COSINE) {
+        double value = code == DIV_SINE ? sin(row[plan->angle] * RADIANS_PER_DEGREE)
+                                        : cos(row[plan->angle] * RADIANS_PER_DEGREE);
+        return rt_min_cos > value ? rt_min_cos : value;
+    }
+    double rolling = row[plan->radius] / row[plan->velocity];
+    if (code == DIV_ROLLING)
+        return rolling;
+    const long *codes = PLAN_LONGS(plan, P_INPUT_CODES);
+    double spin = codes[plan->spin] == CODE_OMEGA ? row[plan->spin]
+                                                  : row[plan->spin] * row[plan->velocity] / row[plan->radius];
+    if (code == DIV_ROLLING_SPIN)
+        spin *= rolling;
+    return spin != 0.0 ? spin : NAN;
+}
+
+static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "predict_one(plan, radius, velocity, angle, omega, facing, strict) takes 7 arguments");
+        return NULL;
+    }
+    PredictionPlan *prediction = PyCapsule_GetPointer(args[0], PREDICTION_PLAN_NAME);
+    if (!prediction)
+        return NULL;
+    const ReboundPlan *plan = &prediction->base;
+    const double *extras = prediction->extras;
+    double impact[4], facing[MAX_DIMENSIONS];
+    if (read_facing(plan, args[5], facing) < 0)
+        return NULL;
+    int strict = PyObject_IsTrue(args[6]);
+    if (strict < 0)
+        return NULL;
+    for (int i = 0; i < 4; i++)
+        if (!real_scalar(args[1 + i], &impact[i]))
+            Py_RETURN_NONE;
+    const double radius = impact[0], velocity = impact[1], angle = impact[2], omega = impact[3];
+    if (!(isfinite(radius) && radius > 0.0 && isfinite(velocity) && velocity > 0.0 && isfinite(omega)
+          && (extras[X_ANGLE_LOW_INCLUSIVE] != 0.0 ? angle >= extras[X_ANGLE_LOW] : angle > extras[X_ANGLE_LOW])
+          && (extras[X_ANGLE_HIGH_INCLUSIVE] != 0.0 ? angle <= extras[X_ANGLE_HIGH] : angle < extras[X_ANGLE_HIGH])))
+        Py_RETURN_NONE;
+
+    const long *g = plan->integers, d = g[I_D], p = g[I_P];
+    const long *codes = PLAN_LONGS(plan, P_INPUT_CODES), *log_inputs = PLAN_LONGS(plan, P_LOG_INPUTS);
+    const double *low = PLAN_DOUBLES(plan, P_DOMAIN_LOW), *high = PLAN_DOUBLES(plan, P_DOMAIN_HIGH);
+    double row[MAX_DIMENSIONS], xw[MAX_DIMENSIONS];
+    int inside = 1;
+    for (long i = 0; i < d; i++) {
+        switch (codes[i]) {
+        case CODE_RADIUS: row[i] = radius; break;
+        case CODE_SPEED: row[i] = velocity; break;
+        case CODE_ANGLE: row[i] = angle; break;
+        case CODE_OMEGA: row[i] = omega; break;
+        case CODE_SPIN_RATIO: row[i] = omega * radius / velocity; break;
+        default: row[i] = facing[codes[i] - CODE_FACING];
+        }
+        inside = inside && row[i] >= low[i] && row[i] <= high[i];
+        if (log_inputs[i] && !(row[i] > 0.0))
+            Py_RETURN_NONE;
+        xw[i] = log_inputs[i] ? log(row[i]) : row[i];
+    }
+    if (strict && !inside)
+        Py_RETURN_NONE;
+
+    /* every row's median; where read, its half-width and interval */
+    const long *reads = prediction->reads.buf, *lengths = PLAN_LONGS(plan, P_LENGTHS);
+    const long *offsets = PLAN_LONGS(plan, P_OFFSETS);
+    const double *packed = PLAN_DOUBLES(plan, P_PACKED), score = extras[X_SCORE];
+    double u[MAX_PLAN_ROWS], variance[MAX_PLAN_ROWS], values[MAX_PLAN_ROWS][4], *c = plan->scratch;
+    for (long k = 0; k < p; k++) {
+        const double *q = transform_of(plan, k);
+        u[k] = output_mean(plan, k, xw, c);
+        values[k][Q_MEDIAN] = physical(q, u[k]);
+        values[k][Q_HALF_WIDTH] = values[k][Q_LOW] = values[k][Q_HIGH] = NAN;
+        if (!reads[k])
+            continue;
+        variance[k] = q[PRIOR] - squared_norm(packed + offsets[k], c, lengths[k]);
+        double std = latent_std(q, u[k], variance[k]);
+        values[k][Q_HALF_WIDTH] = q[KIND] == 2.0 ? std : 0.5 * (physical(q, u[k] + std) - physical(q, u[k] - std));
+        if (score > 0.0) {
+            values[k][Q_LOW] = physical(q, u[k] + calibrated_score(plan, k, row, -score) * std);
+            values[k][Q_HIGH] = physical(q, u[k] + calibrated_score(plan, k, row, score) * std);
+        }
+    }
+
+    /* the consistent state: the components' energy ratio kept in RTE's interval (0 to 1 without RTE) */
+    double factor = 1.0, energy = NAN;
+    if (extras[X_CONSISTENT] != 0.0) {
+        double rn = values[g[I_RN]][Q_MEDIAN], vt = values[g[I_TANGENTIAL]][Q_MEDIAN];
+        double spin = values[g[I_SPIN]][Q_MEDIAN];
+        if (g[I_NORMAL_RATIO])
+            rn /= divisor(plan, DIV_SINE, row);
+        if (g[I_SPIN_RATIO])
+            spin /= divisor(plan, DIV_ROLLING, row);
+        double spin_in = omega * radius / velocity, normal = rn * sin(angle * RADIANS_PER_DEGREE);
+        double spin_out = spin * radius / velocity;
+        double ratio = (normal * normal + vt * vt + SPHERE_INERTIA * spin_out * spin_out)
+                       / (1.0 + SPHERE_INERTIA * spin_in * spin_in);
+        double bottom = 0.0, top = 1.0;
+        const long r = g[I_RTE];
+        if (r >= 0) {
+            int decided = 0;
+            if (!reads[r]) { /* its nested interval first: no triangle read where that decides */
+                rte_bounds(plan, row, u[r], plan->doubles[D_RTE_FLOOR], 1, &bottom, &top);
+                decided = ratio > 0.0 && bottom <= ratio && ratio <= top;
+                if (!decided) {
+                    output_mean(plan, r, xw, c);
+                    variance[r] = transform_of(plan, r)[PRIOR] - squared_norm(packed + offsets[r], c, lengths[r]);
+                }
+            }
+            if (!decided)
+                rte_bounds(plan, row, u[r], variance[r], 0, &bottom, &top);
+        }
+        energy = ratio;
+        if (bottom > energy)
+            energy = bottom;
+        if (top < energy)
+            energy = top;
+        factor = sqrt(energy / (ratio > 0.0 ? ratio : energy));
+    }
+
+    PyObject *result = PyTuple_New(prediction->count + 1);
+    if (!result)
+        return NULL;
+    const long *spec = prediction->fields.buf;
+    for (Py_ssize_t f = 0; f < prediction->count; f++, spec += FIELD_COLUMNS) {
+        const double *own = values[spec[F_ROW]];
+        double value = own[spec[F_QUANTITY]];
+        if (spec[F_DIVISOR] != DIV_NONE) {
+            double by = divisor(plan, spec[F_DIVISOR], row);
+            if (spec[F_QUANTITY] == Q_MEDIAN) {
+                value /= by;
+            } else if (spec[F_QUANTITY] == Q_HALF_WIDTH) {
+                value /= fabs(by);
+            } else { /* a negative divisor swaps the bounds */
+                double a = own[Q_LOW] / by, b = own[Q_HIGH] / by;
+                value = spec[F_QUANTITY] == Q_LOW ? (b < a ? b : a) : (b > a ? b : a);
+            }
+        }
+        if ((spec[F_FLAGS] & FIELD_NORMAL_NAN) && angle > extras[X_NORMAL_ANGLE])
+            value = NAN;
+        if (spec[F_FLAGS] & FIELD_ENERGY)
+            value = energy;
+        if (spec[F_FLAGS] & FIELD_RESCALED)
+            value *= factor;
+        PyObject *item = PyFloat_FromDouble(value);
+        if (!item) {
+            Py_DECREF(result);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(result, f, item);
+    }
+    PyTuple_SET_ITEM(result, prediction->count, PyBool_FromLong(inside));
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"correlations", correlations, METH_VARARGS,
      "correlations(kind, queries, train, out, p, m, n, d[, lengths]): kernel correlations into out (p, m, n), "
@@ -1087,6 +1374,12 @@ static PyMethodDef methods[] = {
     {"rebound_many", rebound_many, METH_VARARGS,
      "rebound_many(plan, v_in, omega_in, normal, radius, density, facing, clamp, scores, out, model_inputs, n): "
      "the rebounds of n validated impacts into out (n, 6)"},
+    {"prediction_plan", prediction_plan, METH_VARARGS,
+     "prediction_plan(arrays, integers, doubles, fields, reads, extras): a capsule of what predict_one reads "
+     "(see kernels.PredictionPlan)"},
+    {"predict_one", (PyCFunction)(void (*)(void))predict_one, METH_FASTCALL,
+     "predict_one(plan, radius, velocity, angle, omega, facing, strict): the plan's fields of one impact and "
+     "whether it lies in the trained domain, or None where the arguments are not one valid impact"},
     {NULL, NULL, 0, NULL},
 };
 

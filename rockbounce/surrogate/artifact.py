@@ -53,7 +53,13 @@ from .consistency import COMPONENTS, ENERGY_BOUND_LEVEL
 from .process import GaussianProcess, TrainingReport
 from .kernels import (
     BAND_NORMAL_SPEED,
+    DIVISORS,
+    FIELD_ENERGY,
+    FIELD_NORMAL_NAN,
+    FIELD_RESCALED,
     NO_BAND,
+    QUANTITIES,
+    PredictionPlan,
     ReboundPlan,
     DISTANCE_FACTOR,
     NO_SPREADS,
@@ -63,6 +69,7 @@ from .kernels import (
     fast_one_query,
     one_query_columns,
     packed_upper,
+    plan_arguments,
 )
 from .scaling import InputScaling, domain_bounds  # noqa: F401  (domain_bounds: re-exported)
 from .transforms import Transform, TransformStack
@@ -443,38 +450,6 @@ class Surrogate:
         }
         return self._with_derived(result, names, x, min, max)
 
-    def medians_one(
-        self, x: np.ndarray, names: tuple[str, ...], bound: tuple[str, float] | None = None, nested: bool = False
-    ) -> tuple[list[float], tuple[float, float] | None]:
-        """The medians of outputs ``names`` (a tuple; learnt or derived) at one query (1, d) as Python
-        floats, and the central ``level`` interval of the learnt output ``bound = (name, level)``
-        (None: no interval), from one compiled call that reads that output's covariance triangle
-        alone: ``predict_one``'s values, bit for bit, without its dictionaries (a trajectory code's
-        one rebound).  ``nested``: the bound's ``nested_intervals`` interval instead (inside its own,
-        its std at the noise's floor; empty where the multipliers do not straddle 0), and no
-        triangle read at all."""
-        key = ("medians", names, bound, nested)
-        plan = self._one_query_plans.get(key)
-        if plan is None:
-            plan = self._medians_plan(names, bound, nested)
-            if len(self._one_query_plans) >= _MAX_PLANS:
-                self._one_query_plans.clear()
-            self._one_query_plans[key] = plan
-        learnt, spreads, std_of, parameters, positions, bounded = plan
-        if isinstance(spreads, BandedSpreads):  # a banded calibration's: those at this query
-            spreads = spreads.at(x[0])
-        rows = self._one_query(x, learnt, spreads, std_of, parameters).tolist()
-        medians = rows[2]
-        values = [
-            medians[k] / self._derived_divisor(name, x) if derived else medians[k]
-            for name, (k, derived) in zip(names, positions)
-        ]
-        if bounded is None:
-            return values, None
-        if nested and not spreads[0, 0, bounded] <= 0.0 <= spreads[0, 1, bounded]:
-            return values, (math.inf, -math.inf)  # as nested_intervals: a narrower std is not inside
-        return values, (rows[4][bounded], rows[5][bounded])
-
     def rebound_plan(
         self, facing_names: tuple[str, ...], unit_tolerance: float, normal_tolerance: float
     ) -> ReboundPlan:
@@ -491,6 +466,93 @@ class Surrogate:
         if missing:
             raise ValueError(f"rebound needs a surrogate that predicts {COMPONENTS}; this one lacks {missing}")
         learnt = self.learnt_needed(COMPONENTS + (("RTE",) if "RTE" in self.learnt_outputs else ()))
+        density = PHYSICAL_LIMITS["density"]
+        limits = (density.low, density.high, density.low_inclusive, density.high_inclusive)
+        arguments = self._plan_arguments(
+            learnt, facing_names, (self.domain_low, self.domain_high), limits + (unit_tolerance, normal_tolerance)
+        )
+        plan = self._one_query_plans[key] = ReboundPlan(len(self.input_names), arguments)
+        return plan
+
+    def prediction_plan(
+        self,
+        names: tuple[str, ...],
+        std: bool,
+        interval: float | None,
+        consistent: bool,
+        rescaled: tuple[str, ...],
+        normal_incidence_angle: float,
+        facing_names: tuple[str, ...],
+        domain: tuple[np.ndarray, np.ndarray],
+    ) -> tuple[PredictionPlan, tuple[str, ...]]:
+        """The compiled plan of one impact's ``api.query.predict`` on this surrogate
+        (``kernels.PredictionPlan``) and the names of the values it returns, in order: for each of
+        ``names`` (learnt or derived) its median, then with ``std`` its half-width (``<name>_std``),
+        with ``interval`` (a level in (0, 1)) its central interval (``<name>_lo``, ``<name>_hi``); the
+        triangles of ``names`` read where either is asked; ``consistent``: the components'
+        (``COMPONENTS``) state kept in RTE's ``ENERGY_BOUND_LEVEL`` interval (0 to 1 without RTE),
+        ``rescaled`` scaled with them, RTE their energy; the outputs named Rt NaN above
+        ``normal_incidence_angle``; ``facing_names``: the embankment properties among the inputs, in
+        the order ``PredictionPlan.one`` takes them; ``domain``: the trained domain's (low, high) per
+        input, closed.  Memoised."""
+        key = ("prediction", names, std, interval, consistent, rescaled, normal_incidence_angle, facing_names)
+        plan = self._one_query_plans.get(key)
+        if plan is not None:
+            return plan
+        components = COMPONENTS + (("RTE",) if "RTE" in self.learnt_outputs else ()) if consistent else ()
+        learnt = self.learnt_needed(tuple(dict.fromkeys(names + components)))
+        quantities = ("median",) + (("half_width",) if std else ()) + (("low", "high") if interval is not None else ())
+        suffixes = {"median": "", "half_width": "_std", "low": "_lo", "high": "_hi"}
+        fields, labels = [], []
+        for name in names:
+            flags = (FIELD_RESCALED if consistent and name in rescaled else 0) | (
+                FIELD_NORMAL_NAN if name == "Rt" else 0
+            )
+            for quantity in quantities:
+                energy = FIELD_ENERGY if consistent and name == "RTE" and quantity == "median" else 0
+                row = learnt.index(self._base(name))
+                fields.append((row, QUANTITIES[quantity], DIVISORS[self._divisor_kind(name)], flags | energy))
+                labels.append(name + suffixes[quantity])
+        read = {self._base(name) for name in names} if std or interval is not None else set()
+        if consistent and read and "RTE" in learnt:  # RTE's interval bounds the state's energy
+            read.add("RTE")
+        physical = PHYSICAL_LIMITS["angle"]
+        plan = PredictionPlan(
+            self._plan_arguments(learnt, facing_names, domain, (0.0, 0.0, False, False, 0.0, 0.0)),
+            np.array(fields, dtype=np.int64).reshape(-1, 4),
+            np.array([name in read for name in learnt], dtype=np.int64),
+            (
+                0.0 if interval is None else _normal_quantile(interval),
+                consistent,
+                normal_incidence_angle,
+                physical.low,
+                physical.high,
+                physical.low_inclusive,
+                physical.high_inclusive,
+            ),
+        )
+        if len(self._one_query_plans) >= _MAX_PLANS:
+            self._one_query_plans.clear()
+        self._one_query_plans[key] = plan, tuple(labels)
+        return plan, tuple(labels)
+
+    def _divisor_kind(self, name: str) -> str | None:
+        """What derived output ``name`` divides its learnt output by (``_derived_divisor``, as
+        ``kernels.DIVISORS`` names it); None for a learnt output."""
+        if name not in self.derived_outputs:
+            return None
+        if name in ("Rn", "Rt"):
+            return "sine" if name == "Rn" else "cosine"
+        if name == "omega_out":
+            return "rolling"
+        return "rolling_spin" if self._derived_from[name] == "spin_out_ratio" else "spin"
+
+    def _plan_arguments(
+        self, learnt: tuple[str, ...], facing_names: tuple[str, ...], domain: tuple, limits: tuple
+    ) -> tuple[tuple, tuple, tuple]:
+        """``kernels.plan_arguments`` of the stack of ``learnt``, calibrated and banded as they are,
+        on ``domain``; ``limits``: the density's (low, high, low inclusive, high inclusive) and the
+        face frame's tolerances of a unit normal and of normal incidence (a rebound's)."""
         stack = self._stack(learnt)
         knots = len(PROBABILITIES) + 2  # score_map's: one far knot at each end
         band_inputs = np.full(len(learnt), NO_BAND)
@@ -502,13 +564,13 @@ class Surrogate:
             if self.residual_bands is not None and name in self.residual_bands:
                 band_input, centres[k] = self.residual_bands[name]
                 band_inputs[k] = BAND_NORMAL_SPEED if band_input == NORMAL_SPEED else self.input_names.index(band_input)
-        density = PHYSICAL_LIMITS["density"]
-        plan = ReboundPlan(
+        rows = tuple(learnt.index(self._base(name)) if self._base(name) in learnt else -1 for name in COMPONENTS)
+        return plan_arguments(
             self.kernel,
             self.input_names,
             facing_names,
             np.array([name in self.scaling.log_inputs for name in self.input_names]),
-            (self.domain_low, self.domain_high),
+            domain,
             (
                 stack.one_query_parameters,
                 stack.train,
@@ -517,47 +579,16 @@ class Surrogate:
                 stack.packed_whitening,
                 stack.packed_offsets,
             ),
-            tuple(learnt.index(self._base(name)) for name in COMPONENTS)
-            + (learnt.index("RTE") if "RTE" in learnt else -1,),
+            rows + (learnt.index("RTE") if "RTE" in learnt else -1,),
             (self._base("Rn") != "Rn", self._base("omega_out") != "omega_out"),
             (band_inputs, centres, np.array([name in self._score_maps for name in learnt]), maps),
             (
                 self._variance_floor("RTE") if "RTE" in learnt else 0.0,
                 _normal_quantile(ENERGY_BOUND_LEVEL),
-                density.low,
-                density.high,
-                density.low_inclusive,
-                density.high_inclusive,
-                unit_tolerance,
-                normal_tolerance,
+                *limits,
                 RT_MIN_COS,
             ),
         )
-        self._one_query_plans[key] = plan
-        return plan
-
-    def _medians_plan(self, names: tuple[str, ...], bound: tuple[str, float] | None, nested: bool) -> tuple:
-        """What ``medians_one`` works out from its arguments before the compiled call: (the learnt
-        outputs needed, their spreads (``_one_query_plan``), those whose triangles are read, the compiled call's
-        parameters (the bound's prior variance at its floor where ``nested``), each name's row and
-        whether it is derived, the bound's row)."""
-        if bound is not None and bound[0] not in self.learnt_outputs:
-            raise KeyError(f"bound: {bound[0]!r} is not a learnt output: allowed among {self.learnt_outputs}")
-        interval_names = () if bound is None else (bound[0],)
-        extra = () if bound is None or bound[0] in names else interval_names
-        _, _, learnt, spreads, std_of, _ = self._one_query_plan(
-            names + extra, () if bound is None else (bound[1],), interval_names, interval_names
-        )
-        parameters = self._stack(learnt).one_query_parameters
-        if nested and bound is not None:
-            k = learnt.index(bound[0])
-            parameters = parameters.copy()
-            parameters[k, one_query_columns(len(self.input_names)).index("prior_variance")] = self._variance_floor(
-                bound[0]
-            )
-            std_of = frozenset()
-        positions = tuple((learnt.index(self._base(name)), name in self.derived_outputs) for name in names)
-        return learnt, spreads, std_of, parameters, positions, None if bound is None else learnt.index(bound[0])
 
     def _variance_floor(self, name: str) -> float:
         """The floor of learnt output ``name``'s standardised predictive variance before its physical

@@ -20,8 +20,6 @@ where the GPs overshoot).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..space import INPUT_NAMES
@@ -54,25 +52,3 @@ def bounded_state(x: np.ndarray, rn, vt_ratio, omega_out, rte_low, rte_high) -> 
     energy = np.minimum(np.maximum(ratio, rte_low), rte_high)
     # energy / ratio is exactly 1 where the state is inside; a state without energy is left as it is
     return np.sqrt(energy / np.where(ratio > 0.0, ratio, energy)), energy
-
-
-def energy_ratio_one(x: list[float], rn: float, vt_ratio: float, omega_out: float) -> float:
-    """e_out / e_in of one impact's components in plain floats; ``x`` the four inputs."""
-    spin_in = x[OMEGA] * x[RADIUS] / x[VELOCITY]
-    normal = rn * math.sin(math.radians(x[ANGLE]))
-    spin_out = omega_out * x[RADIUS] / x[VELOCITY]
-    return (normal * normal + vt_ratio * vt_ratio + INERTIA * spin_out * spin_out) / (1.0 + INERTIA * spin_in * spin_in)
-
-
-def bounded_state_one(
-    x: list[float], rn: float, vt_ratio: float, omega_out: float, rte_low: float, rte_high: float
-) -> tuple[float, float]:
-    """``bounded_state`` of one impact in plain floats (a trajectory code's single call, where
-    numpy's per-call cost would dominate); ``x`` the four inputs."""
-    return bounded_ratio_one(energy_ratio_one(x, rn, vt_ratio, omega_out), rte_low, rte_high)
-
-
-def bounded_ratio_one(ratio: float, rte_low: float, rte_high: float) -> tuple[float, float]:
-    """``bounded_state_one`` from the components' energy ratio ``ratio`` (``energy_ratio_one``)."""
-    energy = min(max(ratio, rte_low), rte_high)
-    return math.sqrt(energy / (ratio if ratio > 0.0 else energy)), energy

@@ -175,61 +175,57 @@ FACING_CODE = 5
 NO_BAND, BAND_NORMAL_SPEED = -1, -2
 
 
+def plan_arguments(
+    kernel: str,
+    input_names: tuple[str, ...],
+    facing_names: tuple[str, ...],
+    log_inputs: np.ndarray,
+    domain: tuple[np.ndarray, np.ndarray],
+    stack: tuple[np.ndarray, ...],
+    rows: tuple[int, int, int, int],
+    derived: tuple[bool, bool],
+    calibration: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    constants: tuple[float, ...],
+) -> tuple[tuple, tuple, tuple]:
+    """The arrays, integers and doubles of a compiled plan (``_kernels.c``'s rebound and prediction
+    plans): ``stack``: (parameters, train, weights, lengths, packed, offsets) as ``fast_one_query``
+    takes them, p outputs, each output's whole triangle (of order its length) read; ``rows``: the
+    stack's rows of the normal GP, vt_out_ratio, the spin out and RTE (-1: none); ``derived``:
+    whether the normal GP is vn_out_ratio and the spin out the spin ratio; ``calibration``: each
+    output's band input (p,) (an input column, ``BAND_NORMAL_SPEED`` or ``NO_BAND``), its bands'
+    centres (p, B), whether it is calibrated (p,) and its bands' score maps (p, B, 2, K)
+    (``calibration.score_map``'s knots, then values); ``constants``: RTE's variance floor, the
+    normal score of the top of the consistent state's interval, the density's (low, high, low
+    inclusive, high inclusive), the unit normal's tolerance, the normal incidence's, ``RT_MIN_COS``."""
+    codes = [
+        REBOUND_INPUT_CODES[name] if name in REBOUND_INPUT_CODES else FACING_CODE + facing_names.index(name)
+        for name in input_names
+    ]
+    band_inputs, centres, mapped, maps = calibration
+    arrays = (
+        *stack,
+        np.array(codes, dtype=np.int64),
+        np.ascontiguousarray(log_inputs, dtype=np.int64),
+        *(np.ascontiguousarray(edge, dtype=np.float64) for edge in domain),
+        np.ascontiguousarray(band_inputs, dtype=np.int64),
+        np.ascontiguousarray(centres, dtype=np.float64),
+        np.ascontiguousarray(mapped, dtype=np.int64),
+        np.ascontiguousarray(maps, dtype=np.float64),
+    )
+    p, n = stack[2].shape
+    integers = (KERNEL_CODES[kernel], p, n, len(input_names), maps.shape[1], maps.shape[3], *rows, *map(int, derived))
+    return arrays, integers, tuple(map(float, constants))
+
+
 class ReboundPlan:
     """What the compiled rebound (``_kernels.rebound_one``, ``rebound_many``) reads for one surrogate,
     held by the compiled side (a capsule): built once (``Surrogate.rebound_plan``), then ``one``
     answers one impact and ``many`` n, each in one compiled call."""
 
-    def __init__(
-        self,
-        kernel: str,
-        input_names: tuple[str, ...],
-        facing_names: tuple[str, ...],
-        log_inputs: np.ndarray,
-        domain: tuple[np.ndarray, np.ndarray],
-        stack: tuple[np.ndarray, ...],
-        rows: tuple[int, int, int, int],
-        derived: tuple[bool, bool],
-        calibration: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-        constants: tuple[float, ...],
-    ):
-        """``stack``: (parameters, train, weights, lengths, packed, offsets) as ``fast_one_query``
-        takes them, p outputs, each output's whole triangle (of order its length) read; ``rows``: the stack's rows of the normal GP, vt_out_ratio, the spin out
-        and RTE (-1: none); ``derived``: whether the normal GP is vn_out_ratio and the spin out the
-        spin ratio; ``calibration``: each output's band input (p,) (an input column,
-        ``BAND_NORMAL_SPEED`` or ``NO_BAND``), its bands' centres (p, B), whether it is calibrated
-        (p,) and its bands' score maps (p, B, 2, K) (``calibration.score_map``'s knots, then values);
-        ``constants``: RTE's variance floor, the normal score of the top of the consistent state's
-        interval, the density's (low, high, low inclusive, high inclusive), the unit normal's
-        tolerance, the normal incidence's, ``RT_MIN_COS``."""
-        codes = [
-            REBOUND_INPUT_CODES[name] if name in REBOUND_INPUT_CODES else FACING_CODE + facing_names.index(name)
-            for name in input_names
-        ]
-        band_inputs, centres, mapped, maps = calibration
-        arrays = (
-            *stack,
-            np.array(codes, dtype=np.int64),
-            np.ascontiguousarray(log_inputs, dtype=np.int64),
-            *(np.ascontiguousarray(edge, dtype=np.float64) for edge in domain),
-            np.ascontiguousarray(band_inputs, dtype=np.int64),
-            np.ascontiguousarray(centres, dtype=np.float64),
-            np.ascontiguousarray(mapped, dtype=np.int64),
-            np.ascontiguousarray(maps, dtype=np.float64),
-        )
-        p, n = stack[2].shape
-        integers = (
-            KERNEL_CODES[kernel],
-            p,
-            n,
-            len(input_names),
-            maps.shape[1],
-            maps.shape[3],
-            *rows,
-            *map(int, derived),
-        )
-        self.dimensions = len(input_names)
-        self._capsule = _kernels.rebound_plan(arrays, integers, tuple(map(float, constants)))
+    def __init__(self, dimensions: int, arguments: tuple[tuple, tuple, tuple]):
+        """``arguments``: ``plan_arguments``' of a surrogate of ``dimensions`` inputs."""
+        self.dimensions = dimensions
+        self._capsule = _kernels.rebound_plan(*arguments)
 
     def one(self, v_in, omega_in, normal, radius, density, facing: tuple[float, ...], clamp: bool, rng=None):
         """(v_out's 3 components, omega_out's 3, the inputs inside the trained domain as bits (input
@@ -253,3 +249,43 @@ class ReboundPlan:
         outgoing, queries = np.empty((n, 6)), np.empty((n, self.dimensions))
         _kernels.rebound_many(self._capsule, *arrays, clamp, scores, outgoing, queries, n)
         return outgoing, queries
+
+
+# What each value of a compiled prediction is (``_kernels.c``'s field columns): the quantity of its
+# learnt output's row and what a derived output divides it by.
+QUANTITIES: dict[str, int] = {"median": 0, "half_width": 1, "low": 2, "high": 3}
+DIVISORS: dict[str | None, int] = {None: 0, "sine": 1, "cosine": 2, "rolling": 3, "spin": 4, "rolling_spin": 5}
+FIELD_RESCALED, FIELD_NORMAL_NAN, FIELD_ENERGY = 1, 2, 4
+
+
+class PredictionPlan:
+    """What one compiled prediction (``_kernels.predict_one``) reads: a surrogate's stack of the
+    learnt outputs an answer needs and the values it returns (``Surrogate.prediction_plan``)."""
+
+    def __init__(
+        self,
+        arguments: tuple[tuple, tuple, tuple],
+        fields: np.ndarray,
+        reads: np.ndarray,
+        extras: tuple[float, ...],
+    ):
+        """``arguments``: ``plan_arguments``'; ``fields`` (F, 4) int64: each value's stack row, its
+        ``QUANTITIES`` code, its ``DIVISORS`` code and its flags (``FIELD_RESCALED``: scaled by the
+        consistent state's factor, ``FIELD_NORMAL_NAN``: NaN above the normal incidence angle,
+        ``FIELD_ENERGY``: the consistent state's energy); ``reads`` (p,): the rows whose triangles are
+        read; ``extras``: the interval's normal score (0: none), whether the state is consistent, the
+        normal incidence angle [degree], the angle's physical limits (low, high, low inclusive, high
+        inclusive)."""
+        self._capsule = _kernels.prediction_plan(
+            *arguments,
+            np.ascontiguousarray(fields, dtype=np.int64),
+            np.ascontiguousarray(reads, dtype=np.int64),
+            tuple(map(float, extras)),
+        )
+
+    def one(self, radius, velocity, angle, omega, facing: tuple[float, ...], strict: bool):
+        """(the F values, whether every model input lies in the trained domain) of one impact, or
+        None where the arguments are not one valid impact (real scalars: radius and velocity finite
+        and > 0, the angle within its physical limits, omega finite) or, with ``strict``, one outside
+        the domain; ``facing``: the values of the plan's facing properties (floats)."""
+        return _kernels.predict_one(self._capsule, radius, velocity, angle, omega, facing, strict)
