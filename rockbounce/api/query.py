@@ -168,7 +168,8 @@ def _positive(name: str, value) -> np.ndarray:
 
 
 def _is_real_scalar(value) -> bool:
-    """Whether ``value`` is a real Python or numpy scalar (not a bool): the float paths take it."""
+    """Whether ``value`` is a real Python or numpy scalar (not a bool): what one impact's compiled call
+    takes (as a float)."""
     if type(value) is float:  # the common case first: one call per input of a single query
         return True
     return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
@@ -366,7 +367,10 @@ def predict(
     facing = {} if thesis else _scalar_facing(properties)
     if facing is not None:  # one impact of real scalars: one compiled call
         plan, labels = _prediction_plan(surrogate, names, std, interval, consistent)
-        one = plan.one(radius, velocity, angle, omega, tuple(facing.values()), strict)
+        impact = (radius, velocity, angle, omega)
+        if not all(type(value) is float for value in impact):  # numpy's other real scalars, as floats
+            impact = tuple(float(value) if _is_real_scalar(value) else value for value in impact)
+        one = plan.one(*impact, tuple(facing.values()), strict)
         if one is not None:
             fields = dict(zip(labels, map(np.array, one[:-1])))
             fields["in_domain"] = np.bool_(one[-1])

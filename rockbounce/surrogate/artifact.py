@@ -325,7 +325,9 @@ class Surrogate:
         self._stacks: dict[tuple[str, ...], _Stack] = {}
         self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._std_sizes: dict[tuple, np.ndarray] = {}  # _one_query's triangle orders, by (names, std_of)
-        self._one_query_plans: dict[tuple, tuple] = {}  # predict_one's _one_query_plan, by its arguments
+        self._one_query_plans: dict[
+            tuple, object
+        ] = {}  # one query's plans (predict_one, rebound, predict), by arguments
         self._stack(self.learnt_outputs)
 
     @property
@@ -517,8 +519,9 @@ class Surrogate:
         if consistent and read and "RTE" in learnt:  # RTE's interval bounds the state's energy
             read.add("RTE")
         physical = PHYSICAL_LIMITS["angle"]
+        unread = (0.0, 0.0, False, False, 0.0, 0.0)  # a prediction has no density nor face frame: a rebound's limits
         plan = PredictionPlan(
-            self._plan_arguments(learnt, facing_names, domain, (0.0, 0.0, False, False, 0.0, 0.0)),
+            self._plan_arguments(learnt, facing_names, domain, unread),
             np.array(fields, dtype=np.int64).reshape(-1, 4),
             np.array([name in read for name in learnt], dtype=np.int64),
             (
