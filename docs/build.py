@@ -2065,6 +2065,47 @@ def triangle_precision_section(result: dict | None) -> list[str]:
     ]
 
 
+def angle_scaling_section(shipped: dict | None, log_angle: dict | None) -> list[str]:
+    """The embankment model's GPs with the angle on a log scale against the shipped inputs, on spent
+    held-out runs (``benchmarks/angle_scaling.py``)."""
+    if not (shipped and log_angle):
+        return []
+    quarters = [
+        f"Rn RMSE {entry['range'][0]:.0f}–{entry['range'][1]:.0f}° ({entry['n']})" for entry in shipped["Rn_by_angle"]
+    ]
+    rows = [
+        [", ".join(result["log_inputs"]), number(result["fit_cpu_s"])]
+        + [number(result["holdout"][name][key]) for name in ("Rn", "vt_out_ratio", "RTE") for key in ("rmse", "q2")]
+        + [number(entry["Rn_rmse"]) for entry in result["Rn_by_angle"]]
+        for result in (shipped, log_angle)
+    ]
+    change = {
+        name: 100 * (log_angle["holdout"][name]["rmse"] / shipped["holdout"][name]["rmse"] - 1)
+        for name in ("Rn", "vt_out_ratio", "RTE")
+    }
+    held_out = ", ".join(f"`{name}`" for name in shipped["spent_holdouts"])
+    return [
+        "## The angle on a log scale",
+        "",
+        f"`benchmarks/angle_scaling.py` (`angle_scaling_shipped.json`, `angle_scaling_log_angle.json`, {ran(log_angle)}): "
+        f"Rn, the tangential ratio and RTE fitted on the {shipped['n_train']} ok runs of `{shipped['training']}` as "
+        f"the shipped embankment model is ({inducing_description(shipped['inducing_points'])}, hyperparameters "
+        f"from the exact GP on {shipped['hyperparameter_runs']} runs), with the inputs on a log scale below, scored "
+        f"on the {shipped['n_holdout']} ok runs of {held_out} (all spent):",
+        "",
+        table(
+            ["inputs on a log scale", "fit CPU [s]", "Rn RMSE", "Rn Q²", "vt RMSE", "vt Q²", "RTE RMSE", "RTE Q²"]
+            + quarters,
+            rows,
+        ),
+        "",
+        "The log angle against the shipped inputs: "
+        + ", ".join(f"{LABELS[name]} {value:+.1f} %" for name, value in change.items())
+        + " in RMSE; Rn's grazing quarter, where most of its error lies, hardly moves: the shipped inputs stayed.",
+        "",
+    ]
+
+
 def mean_compression_section(result: dict | None, speed: dict | None) -> list[str]:
     """A GP's mean summed over fewer centres than its inducing impacts (``benchmarks/mean_compression.py``)."""
     if not result:
@@ -2226,6 +2267,7 @@ def tried_page(variants: dict | None, scaling: dict | None) -> str:
     parts += lowrank_section(load("lowrank_std.json"))
     parts += triangle_precision_section(load("triangle_precision.json"))
     parts += mean_compression_section(load("mean_compression.json"), load("model_query_speed.json"))
+    parts += angle_scaling_section(load("angle_scaling_shipped.json"), load("angle_scaling_log_angle.json"))
     parts += inducing_candidate_section(
         load("rn_inducing_400_spent.json"), load("rn_inducing_800_spent.json"), load("model_query_speed_rn800.json")
     )
