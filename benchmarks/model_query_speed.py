@@ -5,7 +5,8 @@ and one ``rockbounce.rebound`` (best of three loops of 200 calls, microseconds),
 (``std=False``, ``consistent=False`` and ``True``) and rebound on 10^5 impacts, predict with std on
 10^4.  And the bound of the batched means: ``Surrogate.predict_mean`` of the outputs they are computed
 from on the same 10^5 impacts, the correlations one query sums (each GP's training or inducing
-impacts, as the kernel computes them) and so the nanoseconds of one correlation.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
+impacts, as the kernel computes them) and so the nanoseconds of one correlation; and the covariance
+triangles one predict of every output with std reads.  Run it on a quiet machine: ``taskset -c 0 .venv/bin/python benchmarks/model_query_speed.py
 [--model embankment] [--reference other.nc] [--output NAME.json]``.  Writes
 ``benchmarks/results/model_query_speed.json`` (or ``--output``: a candidate's, the shipped model's file left alone).
 """
@@ -48,6 +49,13 @@ def means_kernel(model, count: int = 100_000) -> dict:
     }
 
 
+def triangle_read(model) -> dict:
+    """What one ``predict`` of every output with std reads beyond its means: every learnt output's
+    covariance triangle (entries, MB)."""
+    packed = model._stack(model.learnt_outputs).packed_whitening
+    return {"entries": int(packed.size), "megabytes": packed.nbytes / 1e6}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="embankment", help="a model file or a shipped model's name")
@@ -84,6 +92,7 @@ def main() -> None:
         "auxiliary_inducing_points": model.fit_settings.get("auxiliary_inducing_points"),
         **cost,
         "means_kernel": means_kernel(model),
+        "triangle_read": triangle_read(model),
     }
     print(cost, payload["means_kernel"])
     if reference_entry:

@@ -467,6 +467,15 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
                 "the-campaign)).",
                 "",
             ]
+        read = shipped.get("triangle_read")
+        if read:
+            single = shipped["single_call_us"]["predict every output with std"]
+            parts += [
+                f"One `predict` of every output with its std reads every learnt output's covariance triangle, "
+                f"{number(read['megabytes'], 2)} MB, at {number(1e3 * read['megabytes'] / single, 2)} GB/s over the "
+                "whole call: its cost is that read.",
+                "",
+            ]
     if scaling:
         overhead = scaling["overhead"]
         threads = scaling["threads_vs_side_by_side"]
