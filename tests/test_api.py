@@ -142,6 +142,7 @@ def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped
         {"std": False, "consistent": False},
         {"interval": 0.68, "std": False},
         {"outputs": ("Rt", "RTE")},
+        {"outputs": ("Rn", "Rt")},  # RTE's std not asked: its triangle read only where the state needs it
         {"outputs": ("force_max", "R_omega"), "interval": 0.9},
     )
     models = (resolve_model("thesis"), resolve_model("embankment"))

@@ -491,7 +491,8 @@ class Surrogate:
         (``kernels.PredictionPlan``) and the names of the values it returns, in order: for each of
         ``names`` (learnt or derived) its median, then with ``std`` its half-width (``<name>_std``),
         with ``interval`` (a level in (0, 1)) its central interval (``<name>_lo``, ``<name>_hi``); the
-        triangles of ``names`` read where either is asked; ``consistent``: the components'
+        triangles of ``names`` read where either is asked (RTE's otherwise only where the consistent state
+        needs its own interval); ``consistent``: the components'
         (``COMPONENTS``) state kept in RTE's ``ENERGY_BOUND_LEVEL`` interval (0 to 1 without RTE),
         ``rescaled`` scaled with them, RTE their energy; the outputs named Rt NaN above
         ``normal_incidence_angle``; ``facing_names``: the embankment properties among the inputs, in
@@ -515,9 +516,9 @@ class Surrogate:
                 row = learnt.index(self._base(name))
                 fields.append((row, QUANTITIES[quantity], DIVISORS[self._divisor_kind(name)], flags | energy))
                 labels.append(name + suffixes[quantity])
+        # RTE's triangle, where its std is not asked, only where its nested interval does not decide the
+        # consistent state (the compiled call's choice, as the batch's _energy_bounds)
         read = {self._base(name) for name in names} if std or interval is not None else set()
-        if consistent and read and "RTE" in learnt:  # RTE's interval bounds the state's energy
-            read.add("RTE")
         physical = PHYSICAL_LIMITS["angle"]
         unread = (0.0, 0.0, False, False, 0.0, 0.0)  # a prediction has no density nor face frame: a rebound's limits
         plan = PredictionPlan(
