@@ -552,6 +552,21 @@ def test_rebound_error_policy_names_the_input_outside_the_domain(model):
             _face_frame_impact(2.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model, out_of_domain="error"
         )
     assert error.value.field == "velocity" and "trained domain" in str(error.value)
+    # the error takes no draw from the generator (one impact, and a batch with one outside); inside
+    # the domain, the policy draws as "extrapolate" does
+    inside, outside, normal = _face_frame_impact(12.0, 45.0), _face_frame_impact(2.0, 45.0), [0.0, 0.0, 1.0]
+    for v_in in (outside, np.stack([inside, outside])):
+        rng = np.random.default_rng(4)
+        with pytest.raises(ParameterError, match="velocity"):
+            rebound(v_in, np.zeros_like(v_in), normal, 1.0, model=model, rng=rng, out_of_domain="error")
+        assert rng.standard_normal() == np.random.default_rng(4).standard_normal()
+    for v_in in (inside, np.stack([inside, inside * 1.1])):
+        drawn = [
+            rebound(v_in, np.zeros_like(v_in), normal, 1.0, model=model, rng=np.random.default_rng(5), out_of_domain=p)
+            for p in ("error", "extrapolate")
+        ]
+        np.testing.assert_array_equal(drawn[0][0], drawn[1][0])
+        np.testing.assert_array_equal(drawn[0][1], drawn[1][1])
     with pytest.raises(ParameterError) as error:
         rebound(
             _face_frame_impact(12.0, 45.0), [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, model=model, out_of_domain="nearest"

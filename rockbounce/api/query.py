@@ -455,12 +455,16 @@ def _rebound_one(
     ``"error"``: the array path then answers or raises naming the field.  ``facing``: the
     embankment's properties for a model of the embankment domain (``_scalar_facing``), else None."""
     facing = () if facing is None else tuple(facing.values())
-    state = _rebound_plan(surrogate).one(v_in, omega_in, normal, radius, density, facing, out_of_domain == "clamp", rng)
+    plan, clamp = _rebound_plan(surrogate), out_of_domain == "clamp"
+    checked = out_of_domain == "error" and rng is not None  # no draw before the domain is known
+    state = plan.one(v_in, omega_in, normal, radius, density, facing, clamp, None if checked else rng)
     if state is None:
         return None
     inside, dimensions = state[6], len(surrogate.input_names)
     if out_of_domain == "error" and inside != (1 << dimensions) - 1:
         return None
+    if checked:
+        state = plan.one(v_in, omega_in, normal, radius, density, facing, clamp, rng)
     mask = np.array([bool(inside >> k & 1) for k in range(dimensions)]) if with_inside else None
     return np.array(state[:3]), np.array(state[3:6]), mask
 
@@ -497,7 +501,8 @@ def rebound(
     clipped to the domain, the spin set so that omega R / |v| (the spin relative to
     rolling) is kept, then clipped; Rn and vt_out_ratio are taken as they are and
     omega_out scaled back by the ratio of |v| / R (the dimensionless rebound of the
-    clamped impact); ``"error"`` raises ParameterError naming the first input outside.
+    clamped impact); ``"error"`` raises ParameterError naming the first input outside (before
+    any draw from ``rng``: the error leaves the generator as it was).
 
     Energy cap: if the kinetic energy out (translation + rotation, m = density 4/3 pi R^3,
     I = 2/5 m R^2) exceeds the energy in, v_out and omega_out are scaled down by one
@@ -592,7 +597,7 @@ def _rebound(
     toward = np.einsum("ij,ij->i", velocity, normal) < 0.0
     _require("v_in", velocity, toward, "a velocity toward the face: v_in . normal < 0")
     columns = [np.broadcast_to(a, shape).ravel() for a in facing.values()]
-    outgoing, queries = _rebound_plan(surrogate).many(
+    impacts = (
         velocity,
         spin,
         normal,
@@ -600,8 +605,10 @@ def _rebound(
         density,
         np.stack(columns, axis=1) if columns else np.empty((len(radius), 0)),
         out_of_domain == "clamp",
-        None if rng is None else rng.standard_normal((len(REBOUND_OUTPUTS), len(radius))),
     )
+    checked = out_of_domain == "error" and rng is not None  # no draw before the domain is known
+    draws = None if rng is None or checked else rng.standard_normal((len(REBOUND_OUTPUTS), len(radius)))
+    outgoing, queries = _rebound_plan(surrogate).many(*impacts, draws)
     inside = (queries >= surrogate.domain_low) & (queries <= surrogate.domain_high)
     if out_of_domain == "error" and not inside.all():
         names, low, high = surrogate.input_names, surrogate.domain_low, surrogate.domain_high
@@ -612,6 +619,8 @@ def _rebound(
             f"[{low[column]:g}, {high[column]:g}] {domain_of(names)[names[column]].units} "
             "(the trained domain; out_of_domain='clamp' or 'extrapolate' answer outside it)",
         )
+    if checked:
+        outgoing, _ = _rebound_plan(surrogate).many(*impacts, rng.standard_normal((len(REBOUND_OUTPUTS), len(radius))))
     return (
         outgoing[:, :3].reshape(shape + (3,)),
         outgoing[:, 3:].reshape(shape + (3,)),
