@@ -15,6 +15,7 @@
  *   weights[k, j] corr(...) (an output's points beyond its length are a stack's padding: not summed)
  * one_query(...): everything one query's prediction needs, transforms included (see below).
  * rebound_plan, rebound_one, rebound_many: the rebound of one impact or n (see "The rebound").
+ * prediction_plan, predict_one: api.query.predict of one impact (see "One prediction").
  * queries (p, m, d), train (p, d, n) (transposed: one row per input), weights (p, n), out:
  * C-contiguous float64 buffers (anything else is refused); the GIL is released while they run.
  */
@@ -1367,7 +1368,7 @@ static PyMethodDef methods[] = {
      "unbounded mean and std, median, half-width and the bounds at each quantile of spreads (4 + 2 L, p) "
      "of one query"},
     {"rebound_plan", rebound_plan, METH_VARARGS,
-     "rebound_plan(arrays, integers, doubles): a capsule of what rebound_one reads (see fast_rebound.py)"},
+     "rebound_plan(arrays, integers, doubles): a capsule of what rebound_one reads (see kernels.ReboundPlan)"},
     {"rebound_one", (PyCFunction)(void (*)(void))rebound_one, METH_FASTCALL,
      "rebound_one(plan, v_in, omega_in, normal, radius, density, facing, clamp, rng): (vx, vy, vz, wx, wy, wz, "
      "inside bits) of one impact, or None where the arguments are not one valid impact"},
