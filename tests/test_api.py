@@ -127,7 +127,8 @@ def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
 
 
 def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped_models(monkeypatch):
-    """One impact of real scalars never reaches the array path (``_kernels.predict_one``), on the
+    """One impact of real scalars (or arrays of one value) never reaches the array path
+    (``_kernels.predict_one``), on the
     thesis model (omega_out learnt, Gaussian intervals) and on the embankment model (the spin ratio,
     a facing, intervals banded along the speed and the normal speed): every field, with every option,
     inside and far outside the domain, at normal incidence and without spin, is the batch's: the
@@ -174,6 +175,9 @@ def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped
                 for name in one:
                     tolerance = 1e-12 if not name.endswith(("_std", "_lo", "_hi")) else 1e-9
                     np.testing.assert_allclose(one[name], batch[name][row], rtol=tolerance, err_msg=f"{name} {option}")
+    column = predict(*(np.array([value]) for value in impacts[1]), model=models[1], **facings[0])  # (1,) arrays too
+    assert all(column[name].shape == (1,) for name in column)
+    assert column.Rn[0] == predict(*impacts[1], model=models[1], **facings[0]).Rn
     numpy_scalars = predict(
         np.float32(1.5), np.int64(12), np.float64(45.0), 3, model=models[1], facing_young=np.int64(60)
     )

@@ -365,15 +365,15 @@ def predict(
             raise ParameterError("outputs", unknown[0] if unknown else names, f"names among {available}")
     consistent = consistent and _needs_state(names, surrogate.outputs)
     facing = {} if thesis else _scalar_facing(properties)
-    if facing is not None:  # one impact of real scalars: one compiled call
+    one_impact = None if facing is None else _one_impact((radius, velocity, angle, omega))
+    if one_impact is not None:  # one impact: one compiled call
+        impact, shape = one_impact
         plan, labels = _prediction_plan(surrogate, names, std, interval, consistent)
-        impact = (radius, velocity, angle, omega)
-        if not all(type(value) is float for value in impact):  # numpy's other real scalars, as floats
-            impact = tuple(float(value) if _is_real_scalar(value) else value for value in impact)
         one = plan.one(*impact, tuple(facing.values()), strict)
         if one is not None:
-            fields = dict(zip(labels, map(np.array, one[:-1])))
-            fields["in_domain"] = np.bool_(one[-1])
+            make = np.array if shape == () else functools.partial(np.full, shape)
+            fields = dict(zip(labels, map(make, one[:-1])))
+            fields["in_domain"] = np.bool_(one[-1]) if shape == () else np.full(shape, one[-1])
             return Prediction(fields)
     # arrays, or invalid or (strict) out-of-domain scalars: validated, broadcast, or refused naming the field
     if thesis:
@@ -626,6 +626,23 @@ def _rebound(
         outgoing[:, 3:].reshape(shape + (3,)),
         inside.reshape(shape + (inside.shape[1],)) if with_inside else None,
     )
+
+
+def _one_impact(impact: tuple) -> tuple[tuple, tuple] | None:
+    """The four inputs of one impact as the compiled call takes them (real scalars as floats) and
+    the answer's shape: () for scalars, the broadcast shape of arrays of one value each (a (1,)
+    column, say); None for anything else (the array path then broadcasts or refuses it)."""
+    if all(type(value) is float for value in impact):  # the common case first
+        return impact, ()
+    if not any(isinstance(value, np.ndarray) for value in impact):
+        return tuple(float(value) if _is_real_scalar(value) else value for value in impact), ()
+    try:
+        arrays = [np.asarray(value, dtype=np.float64) for value in impact]
+    except (TypeError, ValueError):
+        return None
+    if any(array.size != 1 for array in arrays):
+        return None
+    return tuple(float(array.reshape(-1)[0]) for array in arrays), np.broadcast_shapes(*(a.shape for a in arrays))
 
 
 def _prediction_plan(surrogate: Surrogate, names: tuple[str, ...], std: bool, interval, consistent: bool):
