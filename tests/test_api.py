@@ -128,9 +128,9 @@ def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
 
 def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped_models(monkeypatch):
     """One impact of real scalars (or arrays of one value) never reaches the array path
-    (``_kernels.predict_one``), on the
-    thesis model (omega_out learnt, Gaussian intervals) and on the embankment model (the spin ratio,
-    a facing, intervals banded along the speed and the normal speed): every field, with every option,
+    (``_kernels.predict_one``), on the thesis model (omega_out learnt, Gaussian intervals) and on the
+    embankment model (the spin ratio, a facing, intervals banded along the speed and the normal
+    speed): every field, with every option,
     inside and far outside the domain, at normal incidence and without spin, is the batch's: the
     same names in the same order, NaN where the batch's is, the means to rounding, the stds and
     intervals to the one-query triangle's."""
