@@ -335,6 +335,43 @@ def validation_page(validation: dict, fit: dict | None, auxiliary: dict | None, 
 # -- performance -----------------------------------------------------------------------------------
 
 
+def small_batches_section(result: dict | None) -> list[str]:
+    """A few impacts: one compiled call each against the numpy batch path (``benchmarks/small_batches.py``)."""
+    if not result:
+        return []
+    rows = [
+        [row["impacts"]]
+        + [
+            number(row[f"{route}_{kind}_us_per_impact"])
+            for kind in ("with_std", "means")
+            for route in ("each", "batch", "predict")
+        ]
+        for row in result["sizes"]
+    ]
+    return [
+        "## A few impacts at once",
+        "",
+        f"`benchmarks/small_batches.py --model {result['model']}` (`small_batches.json`, {ran(result)}): µs per "
+        "impact of n validated impacts, every output with std and means only, through one compiled call each "
+        "(the single impact's path) or the numpy batch path, and of the public `predict` (validation included), "
+        f"which takes the first up to {result['few_impacts']} impacts (`api.query.FEW_IMPACTS`):",
+        "",
+        table(
+            [
+                "impacts",
+                "with std: each",
+                "with std: batch",
+                "with std: `predict`",
+                "means: each",
+                "means: batch",
+                "means: `predict`",
+            ],
+            rows,
+        ),
+        "",
+    ]
+
+
 def performance_page(speed: dict | None, scaling: dict | None) -> str:
     parts = ["# Performance", ""]
     cost = load("cost_vs_error.json")
@@ -476,6 +513,7 @@ def performance_page(speed: dict | None, scaling: dict | None) -> str:
                 "whole call: its cost is that read.",
                 "",
             ]
+    parts += small_batches_section(load("small_batches.json"))
     if scaling:
         overhead = scaling["overhead"]
         threads = scaling["threads_vs_side_by_side"]

@@ -77,12 +77,13 @@ def test_predict_broadcasts_inputs(model):
         predict(np.ones(2), np.ones(3) * 10, 45.0, 0.0, model=model)
 
 
-def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model):
+def test_scalar_inputs_take_the_float_path_with_the_array_paths_answer(model, monkeypatch):
     """predict() of four real scalars skips the array validation and answers one impact in one
     compiled call; every field must equal a batch's (the means to rounding, the stds and intervals
     to the one-query kernel's), with every option, out of the domain, at normal incidence and with
     numpy scalars too; a (1,) array gets the (1,) shape; invalid or (strict) out-of-domain scalars
     get the array path's errors."""
+    monkeypatch.setattr(query, "FEW_IMPACTS", 0)  # the arrays take the numpy batch path: the reference
     cases = [
         (1.0, 10.0, 30.0, 5.0),
         (0.3, 25, 90, 0),
@@ -153,6 +154,7 @@ def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped
         impacts.append([float(value) for value in impact] + [0.0 if k % 7 == 0 else float(rng.uniform(-60.0, 60.0))])
     facings = [{"facing_friction": float(rng.uniform(10.0, 45.0)), "facing_young": float(rng.uniform(10.0, 90.0))}]
     batches = {}
+    monkeypatch.setattr(query, "FEW_IMPACTS", 0)  # the arrays take the numpy batch path: the reference
     for surrogate in models:
         facing = {} if surrogate.input_names == query.INPUT_NAMES else facings[0]
         for number, option in enumerate(options):
@@ -184,6 +186,34 @@ def test_one_predict_is_one_compiled_call_with_the_batchs_answer_on_both_shipped
     assert numpy_scalars.Rn == predict(1.5, 12.0, 45.0, 3.0, model=models[1], facing_young=60.0).Rn
     assert any(not predict(*impact, model=models[1], **facings[0]).in_domain for impact in impacts)
     assert any(np.isnan(predict(*impact, model=models[1]).Rt) for impact in impacts)  # normal incidence
+
+
+def test_a_few_impacts_take_one_compiled_call_each_with_the_batch_paths_answer(monkeypatch):
+    """Up to ``FEW_IMPACTS`` impacts, arrays of impacts and facings get one compiled call each
+    (``_predict_each``; the numpy batch path is not called), above it the batch path: the same
+    fields in the same shape either way, to rounding, on both shipped models and every option."""
+    rng = np.random.default_rng(29)
+    n = 17
+    impacts = [rng.uniform(0.2, 2.5, n), rng.uniform(0.8, 35.0, n), rng.uniform(1.0, 90.0, n), rng.uniform(-40, 40, n)]
+    impacts[2][:3] = 90.0
+    facing = {"facing_friction": rng.uniform(12.0, 42.0, n), "support_tension_modulus": rng.uniform(0.5, 3.5, n)}
+    options = ({}, {"interval": 0.9}, {"std": False}, {"consistent": False}, {"outputs": ("Rt", "R_omega")})
+    for surrogate in (resolve_model("thesis"), resolve_model("embankment")):
+        properties = {} if surrogate.input_names == query.INPUT_NAMES else facing
+        shaped = [value.reshape(n, 1) for value in impacts] if not properties else impacts  # a column, or (n,)
+        for option in options:
+            monkeypatch.setattr(query, "_predict_batch", None)
+            each = predict(*shaped, model=surrogate, **properties, **option)
+            monkeypatch.undo()
+            monkeypatch.setattr(query, "FEW_IMPACTS", n - 1)
+            monkeypatch.setattr(query, "_predict_each", None)
+            batch = predict(*shaped, model=surrogate, **properties, **option)
+            monkeypatch.undo()
+            assert list(each) == list(batch), option
+            for name in each:
+                assert each[name].shape == batch[name].shape == ((n,) if properties else (n, 1)), name
+                tolerance = 1e-12 if not name.endswith(("_std", "_lo", "_hi")) else 1e-9
+                np.testing.assert_allclose(each[name], batch[name], rtol=tolerance, err_msg=f"{name} {option}")
 
 
 def test_fields_by_key_and_attribute(model):
@@ -460,7 +490,8 @@ def test_predict_computes_only_the_outputs_asked_for(model):
 
 
 @pytest.mark.parametrize("consistent", [True, False])
-def test_predict_without_std_gives_the_same_means_and_no_stds(model, consistent):
+def test_predict_without_std_gives_the_same_means_and_no_stds(model, consistent, monkeypatch):
+    monkeypatch.setattr(query, "FEW_IMPACTS", 0)  # the arrays take the numpy batch path: the reference
     rng = np.random.default_rng(31)
     X = LOW + (HIGH - LOW) * rng.random((40, 4))
     for rows in (X, X[:1]):  # a batch, and one impact
@@ -597,8 +628,8 @@ def test_predict_returns_the_models_own_interval(model):
     p = predict([0.5, 1.5], 12.0, [40.0, 90.0], 5.0, model=model, interval=0.95, consistent=False)
     bounds = model.predict_intervals(np.array([[0.5, 12.0, 40.0, 5.0], [1.5, 12.0, 90.0, 5.0]]), (0.95,))
     for name in ("Rn", "RTE", "vt_out_ratio"):
-        np.testing.assert_array_equal(p[f"{name}_lo"], bounds[name][0.95][0])
-        np.testing.assert_array_equal(p[f"{name}_hi"], bounds[name][0.95][1])
+        np.testing.assert_allclose(p[f"{name}_lo"], bounds[name][0.95][0], rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(p[f"{name}_hi"], bounds[name][0.95][1], rtol=1e-12, atol=1e-13)
         assert np.all((p[f"{name}_lo"] <= p[name]) & (p[name] <= p[f"{name}_hi"]))
     assert np.isfinite(p.Rt_lo[0]) and np.isnan(p.Rt_lo[1]) and np.isnan(p.Rt_hi[1])  # normal incidence
     assert "Rn_lo" not in predict(0.5, 12.0, 40.0, 5.0, model=model)
@@ -746,10 +777,13 @@ def test_a_model_of_the_embankment_domain_validates_against_its_baselines(embank
     assert report["baselines"]["nearest"]["Rn"]["rmse"] == 0.0  # its own training impacts
 
 
-def test_one_impact_on_an_embankment_model_takes_the_float_path_with_the_array_paths_answer(embankment_model):
-    """Scalars (impact and properties, numpy scalars too) skip the array validation with the (1,)
-    array call's answer, outside the domain as well; a non-finite property or (strict) a spin
-    outside the trained ratio still gets the array path's error naming it."""
+def test_one_impact_on_an_embankment_model_takes_the_float_path_with_the_array_paths_answer(
+    embankment_model, monkeypatch
+):
+    """Scalars (impact and properties, numpy scalars too) skip the array validation with the numpy
+    batch path's answer (to rounding), outside the domain as well; a non-finite property or
+    (strict) a spin outside the trained ratio still gets the array path's error naming it."""
+    monkeypatch.setattr(query, "FEW_IMPACTS", 0)  # the arrays take the numpy batch path: the reference
     cases = [
         ((1.0, 10.0, 30.0, 5.0), {}),
         ((0.5, 3.0, 80.0, -2.0), {"facing_friction": 22.0, "support_tension_modulus": np.float64(2.5)}),
@@ -758,14 +792,15 @@ def test_one_impact_on_an_embankment_model_takes_the_float_path_with_the_array_p
     for impact, properties in cases:
         one = predict(*impact, model=embankment_model, **properties)
         batch = predict(
-            *(np.array([value]) for value in impact),
+            *(np.array([value, value]) for value in impact),
             model=embankment_model,
-            **{name: np.array([value]) for name, value in properties.items()},
+            **{name: np.array([value, value]) for name, value in properties.items()},
         )
         assert set(one) == set(batch)
         for name in one:
             assert one[name].shape == (), name
-            np.testing.assert_array_equal(one[name], batch[name][0], err_msg=name)
+            tolerance = 1e-12 if not name.endswith(("_std", "_lo", "_hi")) else 1e-9
+            np.testing.assert_allclose(one[name], batch[name][0], rtol=tolerance, err_msg=name)
     assert not predict(2.5, 35.0, 5.0, 40.0, model=embankment_model).in_domain
     with pytest.raises(ParameterError, match="facing_young"):
         predict(1.0, 10.0, 30.0, 5.0, model=embankment_model, facing_young=float("nan"))
@@ -921,10 +956,11 @@ def test_one_rebound_is_predicts_consistent_state_in_the_face_frame(name):
     assert 0 < moved.sum() < len(factors) // 2, moved.sum()
 
 
-def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(model):
+def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(model, monkeypatch):
     """Where RTE's calibrated multipliers do not straddle 0 (its residuals all above the median), an
     interval at the std's floor is not inside the model's own: one impact's energy bound (predict and
     the compiled rebound) then reads RTE's triangle, as the batch's does, and answers the batch's."""
+    monkeypatch.setattr(query, "FEW_IMPACTS", 0)  # the arrays take the numpy batch path: the reference
     from rockbounce.surrogate.calibration import PROBABILITIES
 
     shifted = model.with_residual_quantiles({"RTE": np.linspace(0.2, 3.0, len(PROBABILITIES))})
@@ -944,10 +980,11 @@ def test_a_calibration_off_centre_never_takes_the_nested_interval_for_rtes_own(m
     assert np.any(batch["RTE"] > predict(*X.T, model=model, std=False)["RTE"] + 1e-6)
 
 
-def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp():
+def test_the_energy_bound_reads_rtes_covariance_only_where_it_may_clamp(monkeypatch):
     """RTE's nested interval (from its mean, its std at the noise's floor) lies inside its own
     interval everywhere, contains most states' energy on both shipped models, and the batched
     consistent state built on it is the one built on the full intervals."""
+    monkeypatch.setattr(query, "FEW_IMPACTS", 0)  # the arrays take the numpy batch path: the reference
     from rockbounce.surrogate.consistency import bounded_state, component_energy, incoming_energy
 
     rng = np.random.default_rng(11)

@@ -57,6 +57,9 @@ NORMAL_INCIDENCE_ANGLE = math.degrees(math.acos(RT_MIN_COS))  # deg: above it Rt
 RADIUS, VELOCITY, ANGLE, OMEGA = (INPUT_NAMES.index(name) for name in ("radius", "velocity", "angle", "omega"))
 OUT_OF_DOMAIN_POLICIES = ("extrapolate", "clamp", "error")
 ENERGY_WITHOUT_RTE = (0.0, 1.0)  # the energy ratios a consistent state may carry when no RTE is learnt
+# Up to this many impacts, predict makes one compiled call each: numpy's per-call cost of the batch path
+# is larger there (small_batches.json)
+FEW_IMPACTS = 256
 
 
 @functools.lru_cache(maxsize=8)
@@ -381,6 +384,30 @@ def predict(
         queries = X
     else:
         X, shape, in_domain, queries = _embankment_inputs(surrogate, radius, velocity, angle, omega, properties, strict)
+    arguments = (surrogate, X, queries, shape, in_domain, names, std, interval, consistent)
+    return _predict_each(*arguments) if 0 < len(X) <= FEW_IMPACTS else _predict_batch(*arguments)
+
+
+def _predict_each(surrogate: Surrogate, X, queries, shape, in_domain, names, std, interval, consistent) -> Prediction:
+    """``predict`` of a few validated impacts X (n, 4), their model inputs ``queries`` (n, d), of the
+    broadcast ``shape``: one compiled call each (``_prediction_plan``), each the batch's answer to
+    rounding."""
+    plan, labels = _prediction_plan(surrogate, names, std, interval, consistent)
+    facing = [surrogate.input_names.index(name) for name in KEPT_PROPERTIES if name in surrogate.input_names]
+    values = np.array(
+        [
+            plan.one(*impact, tuple(query[column] for column in facing), False)[:-1]
+            for impact, query in zip(X.tolist(), queries.tolist())
+        ]
+    )
+    fields = {label: column.reshape(shape) for label, column in zip(labels, values.T)}
+    fields["in_domain"] = in_domain
+    return Prediction(fields)
+
+
+def _predict_batch(surrogate: Surrogate, X, queries, shape, in_domain, names, std, interval, consistent) -> Prediction:
+    """``predict`` of validated impacts X (n, 4), their model inputs ``queries`` (n, d), of the
+    broadcast ``shape``, in numpy: each output's GP over every impact at once."""
     asked = _with_components(names) if consistent else names
     # RTE's bound comes from the same evaluation where RTE is asked for anyway
     bound_level = ENERGY_BOUND_LEVEL if consistent and "RTE" in names else None
