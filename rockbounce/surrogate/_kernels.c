@@ -854,6 +854,27 @@ static long face_frame(const ReboundPlan *plan, const double *v, const double *w
     return inside;
 }
 
+/* e_out / e_in of the components (consistency.py): Rn, vt_out / |v|, omega_out [rad/s] at the
+ * impact's sin(angle), R / |v| [s] and incident spin [rad/s]. */
+static double energy_ratio(double rn, double vt, double spin_out, double sine, double rolling, double spin_in)
+{
+    double s_in = spin_in * rolling, s_out = spin_out * rolling, normal_part = rn * sine;
+    return (normal_part * normal_part + vt * vt + SPHERE_INERTIA * s_out * s_out) / (1.0 + SPHERE_INERTIA * s_in * s_in);
+}
+
+/* The consistent state of components whose energy ratio is `ratio`: the one factor that keeps it in
+ * [bottom, top] (1 inside; a state without energy left as it is), its energy into *energy. */
+static double bounded_factor(double ratio, double bottom, double top, double *energy)
+{
+    double kept = ratio;
+    if (bottom > kept)
+        kept = bottom;
+    if (top < kept)
+        kept = top;
+    *energy = kept;
+    return sqrt(kept / (ratio > 0.0 ? ratio : kept));
+}
+
 /* Stage 3: the components in physical units (Rn and omega_out divided from what their GPs learnt),
  * their energy ratio (consistency.py) and, where RTE is learnt, its nested interval (no triangle
  * read); returns whether that decides the consistent state (the ratio inside it, or no RTE). */
@@ -868,9 +889,7 @@ static int energy_state(const ReboundPlan *plan, ImpactState *s)
     if (g[I_SPIN_RATIO])
         s->component[2] /= rolling;
     double spin_in = codes[plan->spin] == CODE_OMEGA ? row[plan->spin] : row[plan->spin] * velocity / r;
-    double s_in = spin_in * rolling, s_out = s->component[2] * rolling, normal_part = s->component[0] * sine;
-    s->ratio = (normal_part * normal_part + s->component[1] * s->component[1] + SPHERE_INERTIA * s_out * s_out)
-               / (1.0 + SPHERE_INERTIA * s_in * s_in);
+    s->ratio = energy_ratio(s->component[0], s->component[1], s->component[2], sine, rolling, spin_in);
     s->bottom = 0.0;
     s->top = 1.0;
     if (g[I_RTE] < 0)
@@ -885,12 +904,7 @@ static int energy_state(const ReboundPlan *plan, ImpactState *s)
 static void outgoing_state(const ImpactState *s, const double *v, const double *w, const double *normal,
                            double radius, double density, double *out)
 {
-    double energy = s->ratio;
-    if (s->bottom > energy)
-        energy = s->bottom;
-    if (s->top < energy)
-        energy = s->top;
-    double factor = sqrt(energy / (s->ratio > 0.0 ? s->ratio : energy));
+    double energy, factor = bounded_factor(s->ratio, s->bottom, s->top, &energy);
     double rn = s->component[0] * factor, ratio_out = s->component[1] * factor;
     double spin_out = s->component[2] * factor * s->spin_scale;
     double v_out[3], w_out[3];
@@ -1294,10 +1308,7 @@ static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t n
             rn /= divisor(plan, DIV_SINE, row);
         if (g[I_SPIN_RATIO])
             spin /= divisor(plan, DIV_ROLLING, row);
-        double spin_in = omega * radius / velocity, normal = rn * sin(angle * RADIANS_PER_DEGREE);
-        double spin_out = spin * radius / velocity;
-        double ratio = (normal * normal + vt * vt + SPHERE_INERTIA * spin_out * spin_out)
-                       / (1.0 + SPHERE_INERTIA * spin_in * spin_in);
+        double ratio = energy_ratio(rn, vt, spin, sin(angle * RADIANS_PER_DEGREE), radius / velocity, omega);
         double bottom = 0.0, top = 1.0;
         const long r = g[I_RTE];
         if (r >= 0) {
@@ -1313,12 +1324,7 @@ static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t n
             if (!decided)
                 rte_bounds(plan, row, u[r], variance[r], 0, &bottom, &top);
         }
-        energy = ratio;
-        if (bottom > energy)
-            energy = bottom;
-        if (top < energy)
-            energy = top;
-        factor = sqrt(energy / (ratio > 0.0 ? ratio : energy));
+        factor = bounded_factor(ratio, bottom, top, &energy);
     }
 
     PyObject *result = PyTuple_New(prediction->count + 1);
