@@ -854,6 +854,30 @@ static long face_frame(const ReboundPlan *plan, const double *v, const double *w
     return inside;
 }
 
+/* What a derived output divides its learnt output by (Surrogate._derived_divisor of one query), from
+ * the model's inputs row: nothing, sin or cos of the angle (clipped to RT_MIN_COS), R / |v| [s], the
+ * incident spin [rad/s] or it times R / |v| (NaN where it is 0). */
+enum { DIV_NONE, DIV_SINE, DIV_COSINE, DIV_ROLLING, DIV_SPIN, DIV_ROLLING_SPIN };
+
+static double divisor(const ReboundPlan *plan, long code, const double *row)
+{
+    const double rt_min_cos = plan->doubles[D_RT_MIN_COS];
+    if (code == DIV_SINE || code == DIV_COSINE) {
+        double value = code == DIV_SINE ? sin(row[plan->angle] * RADIANS_PER_DEGREE)
+                                        : cos(row[plan->angle] * RADIANS_PER_DEGREE);
+        return rt_min_cos > value ? rt_min_cos : value;
+    }
+    double rolling = row[plan->radius] / row[plan->velocity];
+    if (code == DIV_ROLLING)
+        return rolling;
+    const long *codes = PLAN_LONGS(plan, P_INPUT_CODES);
+    double spin = codes[plan->spin] == CODE_OMEGA ? row[plan->spin]
+                                                  : row[plan->spin] * row[plan->velocity] / row[plan->radius];
+    if (code == DIV_ROLLING_SPIN)
+        spin *= rolling;
+    return spin != 0.0 ? spin : NAN;
+}
+
 /* e_out / e_in of the components (consistency.py): Rn, vt_out / |v|, omega_out [rad/s] at the
  * impact's sin(angle), R / |v| [s] and incident spin [rad/s]. */
 static double energy_ratio(double rn, double vt, double spin_out, double sine, double rolling, double spin_in)
@@ -882,12 +906,12 @@ static int energy_state(const ReboundPlan *plan, ImpactState *s)
 {
     const long *g = plan->integers, *codes = PLAN_LONGS(plan, P_INPUT_CODES);
     const double *row = s->row;
-    double sine = sin(row[plan->angle] * RADIANS_PER_DEGREE);
     if (g[I_NORMAL_RATIO])
-        s->component[0] /= sine > plan->doubles[D_RT_MIN_COS] ? sine : plan->doubles[D_RT_MIN_COS];
+        s->component[0] /= divisor(plan, DIV_SINE, row);
     double r = row[plan->radius], velocity = row[plan->velocity], rolling = r / velocity;
     if (g[I_SPIN_RATIO])
         s->component[2] /= rolling;
+    double sine = sin(row[plan->angle] * RADIANS_PER_DEGREE);
     double spin_in = codes[plan->spin] == CODE_OMEGA ? row[plan->spin] : row[plan->spin] * velocity / r;
     s->ratio = energy_ratio(s->component[0], s->component[1], s->component[2], sine, rolling, spin_in);
     s->bottom = 0.0;
@@ -1125,7 +1149,6 @@ static PyObject *rebound_many(PyObject *self, PyObject *args)
 
 enum { F_ROW, F_QUANTITY, F_DIVISOR, F_FLAGS, FIELD_COLUMNS };
 enum { Q_MEDIAN, Q_HALF_WIDTH, Q_LOW, Q_HIGH };
-enum { DIV_NONE, DIV_SINE, DIV_COSINE, DIV_ROLLING, DIV_SPIN, DIV_ROLLING_SPIN };
 #define FIELD_RESCALED 1    /* scaled by the consistent state's factor */
 #define FIELD_NORMAL_NAN 2  /* NaN above the normal incidence angle (Rt: vt_in ~ 0) */
 #define FIELD_ENERGY 4      /* the consistent state's energy (RTE's median) */
@@ -1206,27 +1229,6 @@ static PyObject *prediction_plan(PyObject *self, PyObject *args)
         PyMem_RawFree(plan);
     }
     return capsule;
-}
-
-/* What a derived output divides its learnt output by (_derived_divisor, one query), from the model's
- * inputs row. */
-static double divisor(const ReboundPlan *plan, long code, const double *row)
-{
-    const double rt_min_cos = plan->doubles[D_RT_MIN_COS];
-    if (code == DIV_SINE || code == DIV_COSINE) {
-        double value = code == DIV_SINE ? sin(row[plan->angle] * RADIANS_PER_DEGREE)
-                                        : cos(row[plan->angle] * RADIANS_PER_DEGREE);
-        return rt_min_cos > value ? rt_min_cos : value;
-    }
-    double rolling = row[plan->radius] / row[plan->velocity];
-    if (code == DIV_ROLLING)
-        return rolling;
-    const long *codes = PLAN_LONGS(plan, P_INPUT_CODES);
-    double spin = codes[plan->spin] == CODE_OMEGA ? row[plan->spin]
-                                                  : row[plan->spin] * row[plan->velocity] / row[plan->radius];
-    if (code == DIV_ROLLING_SPIN)
-        spin *= rolling;
-    return spin != 0.0 ? spin : NAN;
 }
 
 static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
