@@ -329,6 +329,13 @@ static double latent_std(const double *q, double u, double variance)
     return q[SCALE] * sqrt((variance > 0.0 ? variance : 0.0) + q[PHYSICAL] * gradient * gradient);
 }
 
+/* The 68.3 % half-width on the physical scale about the unbounded mean u of the unbounded std
+ * (TransformStack.half_width): the std itself for an identity transform. */
+static double half_width(const double *q, double u, double std)
+{
+    return q[KIND] == 2.0 ? std : 0.5 * (physical(q, u + std) - physical(q, u - std));
+}
+
 /* |W^T c_m|^2 into out[m] for each of count vectors c_m (stride doubles apart), W upper triangular
  * of order `order` packed by columns.  Four columns at a time: four independent sums share the
  * loads of c_m, and those four columns stay in L1 while every c_m passes: W is read once for all
@@ -443,7 +450,7 @@ static PyObject *one_query(PyObject *self, PyObject *args)
             out[k] = u;
             out[p + k] = std;
             out[2 * p + k] = physical(q, u);
-            out[3 * p + k] = q[KIND] == 2.0 ? std : 0.5 * (physical(q, u + std) - physical(q, u - std));
+            out[3 * p + k] = half_width(q, u, std);
             for (Py_ssize_t l = 0; l < levels; l++) {
                 out[(4 + 2 * l) * p + k] = physical(q, u + spreads[2 * l * p + k] * std);
                 out[(5 + 2 * l) * p + k] = physical(q, u + spreads[(2 * l + 1) * p + k] * std);
@@ -697,12 +704,18 @@ static double output_mean(const ReboundPlan *plan, long k, const double *xw, dou
            + transform_of(plan, k)[LOC];
 }
 
+/* The standardised variance of output row k before the physical noise (k's correlations in c: its
+ * triangle read). */
+static double output_variance(const ReboundPlan *plan, long k, const double *c)
+{
+    return transform_of(plan, k)[PRIOR]
+           - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c, PLAN_LONGS(plan, P_LENGTHS)[k]);
+}
+
 /* The unbounded std of output row k about its mean u (k's correlations in c: its triangle read). */
 static double output_std(const ReboundPlan *plan, long k, double u, const double *c)
 {
-    const double *q = transform_of(plan, k);
-    return latent_std(q, u, q[PRIOR] - squared_norm(PLAN_DOUBLES(plan, P_PACKED) + PLAN_LONGS(plan, P_OFFSETS)[k], c,
-                                                    PLAN_LONGS(plan, P_LENGTHS)[k]));
+    return latent_std(transform_of(plan, k), u, output_variance(plan, k, c));
 }
 
 /* np.interp(z, knots, values) of a finite z */
@@ -1281,9 +1294,8 @@ static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t n
         Py_RETURN_NONE;
 
     /* every row's median; where read, its half-width and interval */
-    const long *reads = prediction->reads.buf, *lengths = PLAN_LONGS(plan, P_LENGTHS);
-    const long *offsets = PLAN_LONGS(plan, P_OFFSETS);
-    const double *packed = PLAN_DOUBLES(plan, P_PACKED), score = extras[X_SCORE];
+    const long *reads = prediction->reads.buf;
+    const double score = extras[X_SCORE];
     double u[MAX_PLAN_ROWS], variance[MAX_PLAN_ROWS], values[MAX_PLAN_ROWS][4], *c = plan->scratch;
     for (long k = 0; k < p; k++) {
         const double *q = transform_of(plan, k);
@@ -1292,9 +1304,9 @@ static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t n
         values[k][Q_HALF_WIDTH] = values[k][Q_LOW] = values[k][Q_HIGH] = NAN;
         if (!reads[k])
             continue;
-        variance[k] = q[PRIOR] - squared_norm(packed + offsets[k], c, lengths[k]);
+        variance[k] = output_variance(plan, k, c);
         double std = latent_std(q, u[k], variance[k]);
-        values[k][Q_HALF_WIDTH] = q[KIND] == 2.0 ? std : 0.5 * (physical(q, u[k] + std) - physical(q, u[k] - std));
+        values[k][Q_HALF_WIDTH] = half_width(q, u[k], std);
         if (score > 0.0) {
             values[k][Q_LOW] = physical(q, u[k] + calibrated_score(plan, k, row, -score) * std);
             values[k][Q_HIGH] = physical(q, u[k] + calibrated_score(plan, k, row, score) * std);
@@ -1320,7 +1332,7 @@ static PyObject *predict_one(PyObject *self, PyObject *const *args, Py_ssize_t n
                 decided = ratio > 0.0 && bottom <= ratio && ratio <= top;
                 if (!decided) {
                     output_mean(plan, r, xw, c);
-                    variance[r] = transform_of(plan, r)[PRIOR] - squared_norm(packed + offsets[r], c, lengths[r]);
+                    variance[r] = output_variance(plan, r, c);
                 }
             }
             if (!decided)

@@ -325,9 +325,7 @@ class Surrogate:
         self._stacks: dict[tuple[str, ...], _Stack] = {}
         self._learnt_for: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._std_sizes: dict[tuple, np.ndarray] = {}  # _one_query's triangle orders, by (names, std_of)
-        self._one_query_plans: dict[
-            tuple, object
-        ] = {}  # one query's plans (predict_one, rebound, predict), by arguments
+        self._one_query_plans: dict[tuple, object] = {}  # one query's plans (predict_one, rebound, predict)
         self._stack(self.learnt_outputs)
 
     @property
@@ -508,13 +506,13 @@ class Surrogate:
         suffixes = {"median": "", "half_width": "_std", "low": "_lo", "high": "_hi"}
         fields, labels = [], []
         for name in names:
+            row, divisor = learnt.index(self._base(name)), DIVISORS[self._divisor_kind(name)]
             flags = (FIELD_RESCALED if consistent and name in rescaled else 0) | (
                 FIELD_NORMAL_NAN if name == "Rt" else 0
             )
             for quantity in quantities:
                 energy = FIELD_ENERGY if consistent and name == "RTE" and quantity == "median" else 0
-                row = learnt.index(self._base(name))
-                fields.append((row, QUANTITIES[quantity], DIVISORS[self._divisor_kind(name)], flags | energy))
+                fields.append((row, QUANTITIES[quantity], divisor, flags | energy))
                 labels.append(name + suffixes[quantity])
         # RTE's triangle, where its std is not asked, only where its nested interval does not decide the
         # consistent state (the compiled call's choice, as the batch's _energy_bounds)
@@ -541,8 +539,9 @@ class Surrogate:
         return plan, tuple(labels)
 
     def _divisor_kind(self, name: str) -> str | None:
-        """What derived output ``name`` divides its learnt output by (``_derived_divisor``, as
-        ``kernels.DIVISORS`` names it); None for a learnt output."""
+        """What derived output ``name`` divides its learnt output by, as ``kernels.DIVISORS`` names it
+        (the one choice ``_derived_divisor`` and the compiled prediction both follow); None for a
+        learnt output."""
         if name not in self.derived_outputs:
             return None
         if name in ("Rn", "Rt"):
@@ -833,30 +832,31 @@ class Surrogate:
         return x
 
     def _derived_divisor(self, name: str, x: np.ndarray) -> np.ndarray | float:
-        """What the learnt output is divided by: (m,), or a float for one query (no numpy calls).
-        R_omega's is omega_in, or omega_in R / |v_in| where it comes from spin_out_ratio."""
+        """What the learnt output is divided by (``_divisor_kind``): (m,), or a float for one query (no
+        numpy calls).  R_omega's is omega_in, or omega_in R / |v_in| where it comes from spin_out_ratio."""
+        kind = self._divisor_kind(name)
         if len(x) == 1:
             row = x[0].tolist()
-            if name == "Rn":
+            if kind == "sine":
                 return max(math.sin(math.radians(row[self._angle])), RT_MIN_COS)
-            if name == "Rt":
+            if kind == "cosine":
                 return max(math.cos(math.radians(row[self._angle])), RT_MIN_COS)
             rolling = row[self._radius] / row[self._velocity]  # [s]: omega R / |v_in| per rad/s
-            if name == "omega_out":
+            if kind == "rolling":
                 return rolling
             omega_in = self._spin_from(row[self._spin], row[self._velocity], row[self._radius])
-            if self._derived_from[name] == "spin_out_ratio":
+            if kind == "rolling_spin":
                 omega_in *= rolling
             return omega_in if omega_in != 0.0 else math.nan
-        if name == "Rn":
+        if kind == "sine":
             return np.maximum(np.sin(np.radians(x[:, self._angle])), RT_MIN_COS)
-        if name == "Rt":
+        if kind == "cosine":
             return np.maximum(np.cos(np.radians(x[:, self._angle])), RT_MIN_COS)
         rolling = x[:, self._radius] / x[:, self._velocity]
-        if name == "omega_out":
+        if kind == "rolling":
             return rolling
         omega_in = self.incident_spin(x)
-        if self._derived_from[name] == "spin_out_ratio":
+        if kind == "rolling_spin":
             omega_in = omega_in * rolling
         return np.where(omega_in != 0.0, omega_in, np.nan)
 
